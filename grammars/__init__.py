@@ -1,0 +1,1 @@
+"""The stlplan grammars (formula.lark, mission.lark), shipped as package data."""

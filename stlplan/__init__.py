@@ -1,0 +1,29 @@
+"""stlplan: plans that provably satisfy timed temporal logic missions.
+
+The Python API mirrors the ``stlplan`` command:
+
+>>> import stlplan
+>>> f = stlplan.parse_formula("G[0,2] x >= 0")
+>>> stlplan.robustness(f, stlplan.Trace.from_arrays(dt=1, x=[1, 2, 0.5]))
+0.5
+"""
+
+from stlplan.errors import SpecError, SpecSyntaxError, StlplanError, TraceError
+from stlplan.logic import (Dialect, Policy, Result, Trace, Verdict, evaluate, horizon_steps,
+                           horizon_time, nnf, parse_formula, robustify, robustness,
+                           robustness_signal, to_text)
+
+__version__ = "0.1.0"
+
+__all__ = ["Dialect", "Policy", "Result", "SpecError", "SpecSyntaxError", "StlplanError", "Trace",
+           "TraceError", "Verdict", "evaluate", "horizon_steps", "horizon_time", "nnf",
+           "parse_formula", "robustify", "robustness", "robustness_signal", "to_text",
+           "load_mission"]
+
+
+def __getattr__(name: str):
+    # The mission loader pulls in shapely; import it only when asked for.
+    if name == "load_mission":
+        from stlplan.mission.loader import load_mission
+        return load_mission
+    raise AttributeError(name)

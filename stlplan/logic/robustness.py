@@ -1,0 +1,258 @@
+"""Boolean and quantitative (space robustness) semantics on sampled traces.
+
+Definitions (Donzé and Maler 2010, discrete time; DESIGN.md "Robustness"), at sample t:
+
+- ``x >= c``, ``x > c``: x - c;  ``x <= c``, ``x < c``: c - x (linear left-hand sides alike)
+- ``in(A)``: signed distance from the agent's position to A's boundary, positive inside;
+  ``dist(a, b) >= c``: ||p_a - p_b|| - c;  a proposition, ``true``, ``false``: +-inf
+- ``!``: minus; ``&``/``|``: min/max; ``X p``: p at t+1
+- ``F[a,b] p`` / ``G[a,b] p``: max / min of p over samples t+a .. t+b
+- ``p U[a,b] q``: max over t' in [t+a, t+b] of min(q(t'), min over t'' in [t, t') of p(t''))
+  (the inner range is half-open: at t' = t only q counts); ``p R[a,b] q`` = ``!(!p U[a,b] !q)``
+
+Every operator costs O(n) numpy work (``windows.py``). Until is computed as
+``min(G[0,a-1] p, F[a,b] q, (p U q) shifted by a)``, exact in the max-min lattice.
+
+End of trace (``Policy``): STRICT, the default, gives values only at samples whose
+whole horizon lies inside the trace, and raises if there is none: unbounded
+operators read up to the last sample (the trace is the mission horizon). WEAK and
+STRONG read the trace as a prefix: every sample past its end may be anything,
+and they give the largest and smallest robustness still possible (sound bounds:
++-inf at the atoms, pushed through the tree with the polarity of each atom).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Mapping, Protocol
+
+import numpy as np
+
+from stlplan.errors import SpecError, TraceError
+from stlplan.logic import ast
+from stlplan.logic.horizon import horizon_steps
+from stlplan.logic.rewrite import desugar
+from stlplan.logic.trace import Trace
+from stlplan.logic.windows import sliding, until_unbounded
+
+_MIN, _MAX = np.minimum, np.maximum
+
+
+class RegionLike(Protocol):
+    """What the semantics needs of a region (``stlplan.mission.geometry.Region``)."""
+
+    def signed_distance(self, xy: np.ndarray, t: np.ndarray, buffer: float = 0.0) -> np.ndarray:
+        """Signed distance (metres, positive inside) of points ``xy`` (n, 2) at times ``t``."""
+        ...
+
+
+class Policy(enum.Enum):
+    """What happens when a formula needs samples past the end of the trace."""
+
+    STRICT = "strict"   #: error if no sample has its whole horizon inside the trace
+    WEAK = "weak"       #: optimistic: the largest robustness the missing suffix allows
+    STRONG = "strong"   #: pessimistic: the smallest robustness the missing suffix allows
+
+    @classmethod
+    def of(cls, value: Policy | str) -> Policy:
+        if isinstance(value, Policy):
+            return value
+        try:
+            return cls(value.lower())
+        except ValueError:
+            raise SpecError(f"unknown end-of-trace policy {value!r}; "
+                            "expected strict, weak or strong") from None
+
+
+class Verdict(enum.Enum):
+    SATISFIED = "satisfied"
+    VIOLATED = "violated"
+    UNKNOWN = "unknown"
+
+
+@dataclass(frozen=True)
+class Result:
+    """The outcome of monitoring at t = 0.
+
+    ``robustness`` is the exact value (STRICT) or, for WEAK/STRONG, the bound that
+    policy asks for; ``lower``/``upper`` bound every value a completion of the trace
+    could give. ``verdict`` is SATISFIED when lower > 0, VIOLATED when upper <= 0,
+    UNKNOWN otherwise. ``boundary`` warns that |robustness| <= tolerance: a verdict
+    on the boundary that a perturbation of the trace could flip.
+    """
+
+    robustness: float
+    lower: float
+    upper: float
+    verdict: Verdict
+    boundary: bool
+
+    @property
+    def satisfied(self) -> bool:
+        return self.verdict is Verdict.SATISFIED
+
+
+class Evaluator:
+    """Robustness signals of the subformulas of one formula over one trace.
+
+    ``pad`` is the value atoms take past the end of the trace (None: STRICT, no
+    padding). Signals are memoised by (subformula, polarity), so a subformula that
+    occurs twice is computed once.
+    """
+
+    def __init__(self, trace: Trace, regions: Mapping[str, RegionLike] | None,
+                 pad: float | None, extra: int, boolean: bool = False):
+        self.trace, self.regions, self.boolean = trace, regions or {}, boolean
+        self.pad, self.extra = pad, extra if pad is not None else 0
+        self.memo: dict[tuple[ast.Formula, bool], np.ndarray] = {}
+
+    def signal(self, f: ast.Formula, flipped: bool = False) -> np.ndarray:
+        key = (f, flipped)
+        if key not in self.memo:
+            self.memo[key] = self._eval(f, flipped)
+        return self.memo[key]
+
+    # -- atoms
+    def _padded(self, values: np.ndarray, flipped: bool) -> np.ndarray:
+        if self.pad is None or self.extra == 0:
+            return values
+        fill = -self.pad if flipped else self.pad
+        return np.concatenate([values, np.full(self.extra, fill)])
+
+    def _sign(self, margin: np.ndarray, strict: bool) -> np.ndarray:
+        """Quantitative: the margin itself; boolean: +-1 (``>=`` holds at 0, ``>`` does not)."""
+        if not self.boolean:
+            return margin
+        return np.where(margin > 0 if strict else margin >= 0, 1.0, -1.0)
+
+    def _position(self, agent: str | None, loc) -> np.ndarray:
+        prefix = f"{agent}." if agent else ""
+        return np.column_stack([self.trace.column(prefix + "x", loc),
+                                self.trace.column(prefix + "y", loc)])
+
+    def _atom(self, f: ast.Formula) -> np.ndarray:
+        n = len(self.trace)
+        match f:
+            case ast.Const(v):
+                return np.full(n, np.inf if v else -np.inf)
+            case ast.Prop(name):
+                return np.where(self.trace.column(name, f.loc) != 0, np.inf, -np.inf)
+            case ast.LinPred(terms, op, rhs):
+                lhs = np.zeros(n)
+                for c, v in terms:
+                    lhs = lhs + c * self.trace.column(str(v), f.loc)
+                margin = lhs - rhs if op in (">=", ">") else rhs - lhs
+                return self._sign(margin, op in ("<", ">"))
+            case ast.InRegion(region, agent, buffer):
+                shape = self.regions.get(region)
+                if shape is None:
+                    raise SpecError(f"region {region!r} is not defined", f.loc,
+                                    hint="regions come from a mission file (--spec)")
+                d = shape.signed_distance(self._position(agent, f.loc), self.trace.times, buffer)
+                return self._sign(d, True)
+            case ast.Dist(a, b, op, rhs):
+                gap = np.linalg.norm(self._position(a, f.loc) - self._position(b, f.loc), axis=1)
+                margin = gap - rhs if op in (">=", ">") else rhs - gap
+                return self._sign(margin, op in ("<", ">"))
+        raise TypeError(f"not an atom: {f!r}")
+
+    # -- operators
+    def _eval(self, f: ast.Formula, flipped: bool) -> np.ndarray:
+        match f:
+            case ast.Not(c):
+                return -self.signal(c, not flipped)
+            case ast.And(args):
+                return _MIN.reduce([self.signal(a, flipped) for a in args]) if args \
+                    else self._padded(self._atom(ast.Const(True)), flipped)
+            case ast.Or(args):
+                return _MAX.reduce([self.signal(a, flipped) for a in args]) if args \
+                    else self._padded(self._atom(ast.Const(False)), flipped)
+            case ast.Next(c):
+                return sliding(_MIN, self.signal(c, flipped), 1, 1)
+            case ast.Eventually(i, c):
+                return sliding(_MAX, self.signal(c, flipped), *i.steps(self.trace.dt))
+            case ast.Always(i, c):
+                return sliding(_MIN, self.signal(c, flipped), *i.steps(self.trace.dt))
+            case ast.Until(i, p, q):
+                return until(self.signal(p, flipped), self.signal(q, flipped),
+                             *i.steps(self.trace.dt))
+            case ast.Release(i, p, q):
+                return -until(-self.signal(p, flipped), -self.signal(q, flipped),
+                              *i.steps(self.trace.dt))
+            case ast.Implies() | ast.Iff():
+                return self.signal(desugar(f), flipped)
+        return self._padded(self._atom(f), flipped)
+
+
+def until(p: np.ndarray, q: np.ndarray, a: int, b: int | None) -> np.ndarray:
+    """Robustness of ``p U[a,b] q`` in steps (b None: unbounded), from the identity
+    ``min(G[0,a-1] p, F[a,b] q, (p U q)(t+a))``: exact in the max-min lattice because a
+    witness of the unbounded until beyond t+b leaves p above the value up to the
+    F[a,b] witness."""
+    out = sliding(_MAX, until_unbounded(p, q), a, a)
+    if b is not None:
+        out = _MIN(out, sliding(_MAX, q, a, b))
+    if a > 0:
+        out = _MIN(out, sliding(_MIN, p, 0, a - 1))
+    return out
+
+
+def _needed(f: ast.Formula, trace: Trace) -> int:
+    h = horizon_steps(f, trace.dt)
+    if h + 1 > len(trace):
+        raise TraceError(
+            f"the formula needs {h + 1} samples (horizon {h} steps = {h * trace.dt:g} time units "
+            f"at dt = {trace.dt:g}) but the trace has {len(trace)}",
+            f.loc, hint="use a longer trace, or --policy weak/strong to bound the robustness "
+                        "of an incomplete trace")
+    return h
+
+
+def robustness_signal(formula: ast.Formula, trace: Trace,
+                      regions: Mapping[str, RegionLike] | None = None,
+                      policy: Policy | str = Policy.STRICT, *, boolean: bool = False) -> np.ndarray:
+    """The robustness of ``formula`` at every sample of ``trace``.
+
+    STRICT: one value per sample whose horizon fits, ``len(trace) - horizon``
+    values. WEAK/STRONG: one value per sample (upper/lower bounds near the end).
+    ``boolean=True`` gives the boolean semantics as +-1 instead.
+    """
+    policy = Policy.of(policy)
+    h = horizon_steps(formula, trace.dt)
+    if policy is Policy.STRICT:
+        _needed(formula, trace)
+        ev = Evaluator(trace, regions, None, 0, boolean)
+        return ev.signal(formula)[: len(trace) - h]
+    pad = np.inf if policy is Policy.WEAK else -np.inf
+    ev = Evaluator(trace, regions, pad, h + 1, boolean)
+    return ev.signal(formula)[: len(trace)]
+
+
+def robustness(formula: ast.Formula, trace: Trace,
+               regions: Mapping[str, RegionLike] | None = None,
+               policy: Policy | str = Policy.STRICT) -> float:
+    """The robustness of ``formula`` at t = 0 (see ``robustness_signal``).
+
+    Examples
+    --------
+    >>> from stlplan import parse_formula, Trace
+    >>> robustness(parse_formula("F[0,2] x >= 1"), Trace.from_arrays(dt=1, x=[0, 3, 2]))
+    2.0
+    """
+    return float(robustness_signal(formula, trace, regions, policy)[0])
+
+
+def evaluate(formula: ast.Formula, trace: Trace,
+             regions: Mapping[str, RegionLike] | None = None,
+             policy: Policy | str = Policy.STRICT, tolerance: float = 1e-9) -> Result:
+    """Robustness, bounds and verdict at t = 0 under ``policy``."""
+    policy = Policy.of(policy)
+    if policy is Policy.STRICT:
+        lo = hi = robustness(formula, trace, regions, policy)
+    else:
+        lo = robustness(formula, trace, regions, Policy.STRONG)
+        hi = robustness(formula, trace, regions, Policy.WEAK)
+    value = {Policy.STRICT: lo, Policy.WEAK: hi, Policy.STRONG: lo}[policy]
+    verdict = (Verdict.SATISFIED if lo > 0 else Verdict.VIOLATED if hi <= 0 else Verdict.UNKNOWN)
+    return Result(value, lo, hi, verdict, bool(abs(value) <= tolerance))

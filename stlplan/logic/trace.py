@@ -1,0 +1,119 @@
+"""Sampled multi-signal traces: uniform time stamps and one numpy array per signal."""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from stlplan.errors import TraceError
+from stlplan.source import Loc
+
+TIME_COLUMNS = ("time", "t")
+
+
+@dataclass(frozen=True)
+class Trace:
+    """Samples at ``times`` (uniform spacing ``dt``, time units) of named signals.
+
+    Column names are the signals' text in formulas: ``x``, ``x[1]``, ``quad.vx``;
+    an agent's position is ``<agent>.x``, ``<agent>.y`` (``x``, ``y`` for a trace
+    of one unnamed agent); a proposition is a column of 0/1 values.
+    """
+
+    times: np.ndarray
+    signals: dict[str, np.ndarray] = field(repr=False)
+
+    def __post_init__(self) -> None:
+        n = len(self.times)
+        if n == 0:
+            raise TraceError("the trace has no samples")
+        for name, values in self.signals.items():
+            if len(values) != n:
+                raise TraceError(f"signal {name!r} has {len(values)} samples, time has {n}")
+        if n > 1:
+            steps = np.diff(self.times)
+            dt = (self.times[-1] - self.times[0]) / (n - 1)
+            if dt <= 0 or np.max(np.abs(steps - dt)) > 1e-6 * max(dt, 1e-12) + 1e-12:
+                raise TraceError("the trace is not uniformly sampled: time stamps must be "
+                                 "increasing with a constant step")
+
+    @property
+    def dt(self) -> float:
+        """The sampling period in time units (1.0 for a single sample)."""
+        n = len(self.times)
+        return float((self.times[-1] - self.times[0]) / (n - 1)) if n > 1 else 1.0
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    def column(self, name: str, loc: Loc | None = None) -> np.ndarray:
+        try:
+            return self.signals[name]
+        except KeyError:
+            have = ", ".join(sorted(self.signals)) or "none"
+            raise TraceError(f"the trace has no signal {name!r} (it has: {have})", loc) from None
+
+    @classmethod
+    def from_arrays(cls, dt: float = 1.0, t0: float = 0.0, **signals) -> Trace:
+        """A trace from equal-length arrays sampled every ``dt`` from ``t0``."""
+        cols = {k: np.asarray(v, dtype=float) for k, v in signals.items()}
+        n = len(next(iter(cols.values()))) if cols else 0
+        return cls(t0 + dt * np.arange(n), cols)
+
+    @classmethod
+    def from_csv(cls, path: str | Path, dt: float | None = None) -> Trace:
+        """Read a CSV with a header row: a ``time`` (or ``t``) column and one column per
+        signal. Without a time column, ``dt`` gives the sampling period."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise TraceError(f"cannot read trace {path}: {exc}") from None
+        return cls.from_csv_text(text, str(path), dt)
+
+    @classmethod
+    def from_csv_text(cls, text: str, file: str = "<trace>", dt: float | None = None) -> Trace:
+        rows = list(csv.reader(io.StringIO(text)))
+        rows = [r for r in rows if r and any(c.strip() for c in r)]
+        if len(rows) < 2:
+            raise TraceError(f"{file}: a trace needs a header row and at least one sample")
+        header = [h.strip() for h in rows[0]]
+        if len(set(header)) != len(header):
+            raise TraceError("duplicate column names in the header", Loc(1, 1, file=file, text=text))
+        for i, row in enumerate(rows[1:], start=2):
+            if len(row) != len(header):
+                raise TraceError(f"{len(row)} values, the header has {len(header)}",
+                                 Loc(i, 1, file=file, text=text))
+        try:
+            data = np.array(rows[1:], dtype=float)
+        except ValueError:
+            for i, row in enumerate(rows[1:], start=2):
+                for j, cell in enumerate(row):
+                    try:
+                        float(cell)
+                    except ValueError:
+                        raise TraceError(f"{cell.strip()!r} in column {header[j]!r} is not a "
+                                         "number", Loc(i, 1, file=file, text=text)) from None
+            raise
+        time_col = next((h for h in TIME_COLUMNS if h in header), None)
+        signals = {h: data[:, j] for j, h in enumerate(header) if h != time_col}
+        if time_col is not None:
+            times = data[:, header.index(time_col)]
+        elif dt is not None:
+            times = dt * np.arange(len(data))
+        else:
+            raise TraceError(f"{file}: no 'time' column; give one or pass the sampling period")
+        return cls(times, signals)
+
+    def to_csv(self) -> str:
+        names = list(self.signals)
+        out = io.StringIO()
+        w = csv.writer(out, lineterminator="\n")
+        w.writerow(["time", *names])
+        cols = np.column_stack([self.times] + [self.signals[k] for k in names])
+        w.writerows([[repr(float(v)) for v in row] for row in cols])
+        return out.getvalue()

@@ -1,0 +1,49 @@
+"""Source locations and the caret excerpts that error messages show."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Loc:
+    """A span of source text: 1-based line and column of its first and last character.
+
+    ``file`` is the path shown in messages ("<formula>" for a string given on the
+    command line); ``text`` is the whole source, kept so that a message can quote
+    the offending line without reading the file again.
+    """
+
+    line: int
+    column: int
+    end_line: int | None = None
+    end_column: int | None = None
+    file: str = "<input>"
+    text: str | None = None
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.column}"
+
+    def excerpt(self) -> str:
+        """The source line of this location with a caret line under the span."""
+        if self.text is None:
+            return ""
+        lines = self.text.splitlines() or [""]
+        if not 1 <= self.line <= len(lines):
+            return ""
+        src = lines[self.line - 1]
+        width = 1
+        if self.end_line == self.line and self.end_column and self.end_column > self.column:
+            width = self.end_column - self.column
+        width = max(1, min(width, len(src) - self.column + 2))
+        pad = "".join("\t" if ch == "\t" else " " for ch in src[: self.column - 1])
+        return f"    {src}\n    {pad}{'^' * width}"
+
+
+def loc_of(meta: object, file: str, text: str) -> Loc | None:
+    """The Loc of a lark tree's ``meta`` or a token (None when lark recorded nothing)."""
+    line = getattr(meta, "line", None)
+    if line is None:
+        return None
+    return Loc(line, getattr(meta, "column", 1), getattr(meta, "end_line", None),
+               getattr(meta, "end_column", None), file, text)

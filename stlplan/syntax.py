@@ -1,0 +1,88 @@
+"""Turning lark's parse errors into ``SpecSyntaxError`` with file:line:col, a caret
+and what was expected, and naming the common mistakes (lark's ``match_examples``)."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from lark import Lark
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from stlplan.errors import SpecSyntaxError
+from stlplan.source import Loc
+
+# Common mistakes: lark matches the parser state of a failure against these.
+FORMULA_MISTAKES: dict[str, list[str]] = {
+    "an interval needs two bounds, as in F[a, b]": ["F[2] a", "G[1] a", "a U[3] b"],
+    "missing ']' after the interval": ["F[0, 2 a", "G[0,1 a"],
+    "missing ')'": ["(a & b", "((a) | b", "in(A", "dist(a, b"],
+    "a comparison needs <=, <, >= or > (there is no equality predicate)": ["x = 1", "x == 1"],
+    "an operator needs an operand on each side": ["a &", "a |", "a ->", "a U", "& a", "a & & b"],
+}
+
+# Synonyms are listed once, by their ASCII spelling.
+_SYNONYMS = {"&&": "&", "and": "&", "∧": "&", "||": "|", "or": "|", "∨": "|",
+             "implies": "->", "→": "->", "iff": "<->", "↔": "<->", "until": "U",
+             "release": "R", "not": "!", "¬": "!", "eventually": "F", "◇": "F",
+             "always": "G", "□": "G", "next": "X"}
+_NAMES = {"NAME": "a name", "NUMBER": "a number", "INT": "an integer", "CMP": "a comparison",
+          "INF": "inf", "$END": "end of input", "BUFFER": "+ or - a number",
+          "ADDOP": "+ or -"}
+
+
+def _describe(parser: Lark, terminals: set[str] | frozenset[str]) -> str:
+    words = set()
+    for name in terminals:
+        if name in _NAMES:
+            words.add(_NAMES[name])
+            continue
+        try:
+            pattern = parser.get_terminal(name).pattern
+        except KeyError:
+            words.add(name.lower())
+            continue
+        if pattern.type == "str":
+            words.add(f"'{_SYNONYMS.get(pattern.value, pattern.value)}'")
+        else:
+            words.add(name.lower())
+    return ", ".join(sorted(words))
+
+
+def parse_or_raise(parser: Lark, text: str, file: str,
+                   mistakes: dict[str, list[str]] | None = None, *, start: str | None = None):
+    """``parser.parse(text)``; a failure becomes a ``SpecSyntaxError``."""
+    try:
+        return parser.parse(text, start=start) if start else parser.parse(text)
+    except UnexpectedInput as exc:
+        raise syntax_error(exc, parser, text, file, mistakes) from None
+
+
+def syntax_error(exc: UnexpectedInput, parser: Lark, text: str, file: str,
+                 mistakes: dict[str, list[str]] | None) -> SpecSyntaxError:
+    line, column = exc.line, exc.column
+    if isinstance(exc, UnexpectedEOF) or line is None or line < 0:
+        lines = text.splitlines() or [""]
+        line, column = len(lines), len(lines[-1]) + 1
+    loc = Loc(line, column, file=file, text=text)
+    label = None
+    char = text[exc.pos_in_stream] if isinstance(exc, UnexpectedCharacters) else None
+    if mistakes and char in (None, "="):
+        parse: Callable[[str], object] = parser.parse
+        try:
+            label = exc.match_examples(parse, mistakes, use_accepts=True)
+        except Exception:  # noqa: BLE001 - a failed match only loses the nicer label
+            label = None
+    if isinstance(exc, UnexpectedCharacters):
+        msg = f"unexpected character {char!r}"
+        expected = exc.allowed
+    elif isinstance(exc, UnexpectedToken):
+        tok = exc.token
+        what = "end of input" if tok.type == "$END" else repr(str(tok))
+        msg = f"unexpected {what}"
+        expected = exc.expected
+    else:
+        msg = "unexpected end of input"
+        expected = getattr(exc, "expected", set()) or set()
+    if expected:
+        msg += f"; expected {_describe(parser, expected)}"
+    return SpecSyntaxError(msg, loc, hint=label)
