@@ -12,7 +12,7 @@ is not a whole multiple of the sampling period.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal, Union
 
 from stlplan.errors import SpecError
@@ -230,3 +230,15 @@ def walk(f: Formula):
         node = stack.pop()
         yield node
         stack.extend(reversed(children(node)))
+
+
+def map_children(f: Formula, fn) -> Formula:
+    """``f`` with ``fn`` applied to each direct subformula."""
+    match f:
+        case Not(c) | Next(c) | Eventually(_, c) | Always(_, c):
+            return replace(f, child=fn(c))
+        case And(args) | Or(args):
+            return replace(f, args=tuple(fn(a) for a in args))
+        case Implies(a, b) | Iff(a, b) | Until(_, a, b) | Release(_, a, b):
+            return replace(f, lhs=fn(a), rhs=fn(b))
+    return f

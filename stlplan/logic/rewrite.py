@@ -18,18 +18,7 @@ def desugar(f: ast.Formula) -> ast.Formula:
         case ast.Iff(a, b):
             da, db = desugar(a), desugar(b)
             return ast.And((ast.Or((ast.Not(da), db)), ast.Or((ast.Not(db), da))), loc=f.loc)
-    return _map_children(f, desugar)
-
-
-def _map_children(f: ast.Formula, fn) -> ast.Formula:
-    match f:
-        case ast.Not(c) | ast.Next(c) | ast.Eventually(_, c) | ast.Always(_, c):
-            return replace(f, child=fn(c))
-        case ast.And(args) | ast.Or(args):
-            return replace(f, args=tuple(fn(a) for a in args))
-        case ast.Implies(a, b) | ast.Iff(a, b) | ast.Until(_, a, b) | ast.Release(_, a, b):
-            return replace(f, lhs=fn(a), rhs=fn(b))
-    return f
+    return ast.map_children(f, desugar)
 
 
 def nnf(f: ast.Formula) -> ast.Formula:
@@ -98,4 +87,4 @@ def _robust(f: ast.Formula, eps: float) -> ast.Formula:
             return replace(f, rhs=f.rhs + (2 * eps if op in (">=", ">") else -2 * eps))
         case ast.Not():
             return f
-    return _map_children(f, lambda c: _robust(c, eps))
+    return ast.map_children(f, lambda c: _robust(c, eps))

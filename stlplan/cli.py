@@ -1,0 +1,240 @@
+"""The ``stlplan`` command. Exit codes (DESIGN.md): 0 satisfied / ok, 1 violated or
+infeasible, 2 bad input or usage, 3 undetermined (no definite answer)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Sequence
+
+EXIT_OK, EXIT_NO, EXIT_USAGE, EXIT_UNKNOWN, EXIT_INTERNAL = 0, 1, 2, 3, 70
+
+
+def _num(v: float) -> str:
+    return "inf" if v == math.inf else "-inf" if v == -math.inf else f"{v:.6g}"
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--dialect", choices=["STL", "MTL", "MITL"], default=None,
+                   help="formula dialect (default: the mission's, else STL)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="stlplan", description="Plans that provably satisfy "
+                                 "timed temporal logic missions (STL, MTL, MITL).")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("check", help="parse and validate a mission file, print its summary")
+    p.add_argument("spec", help="mission file (*.stl)")
+    p.set_defaults(run=cmd_check)
+
+    p = sub.add_parser("fmt", help="print the canonical form of a mission or formula")
+    p.add_argument("spec", nargs="?", help="mission file (*.stl)")
+    p.add_argument("--formula", help="a formula instead of a mission file")
+    p.add_argument("--nnf", action="store_true", help="print formulas in negation normal form")
+    p.add_argument("-o", "--output", help="write to this file (atomically) instead of stdout")
+    _common(p)
+    p.set_defaults(run=cmd_fmt)
+
+    p = sub.add_parser("monitor", help="robustness and verdict of a trace (CSV)",
+                       description="Robustness at t = 0 and the verdict of a formula on a "
+                       "trace. Exit 0 satisfied, 1 violated, 3 unknown, 2 bad input.")
+    p.add_argument("paths", nargs="+", metavar="PATH",
+                   help="TRACE.csv with --formula, else SPEC.stl TRACE.csv")
+    p.add_argument("--formula", help="the formula (else the mission's requirements)")
+    p.add_argument("--spec", help="mission file supplying regions and agents for --formula")
+    p.add_argument("--policy", choices=["strict", "weak", "strong"], default="strict",
+                   help="end of trace: strict (error if too short), weak (optimistic bound), "
+                        "strong (pessimistic bound); weak/strong also print both bounds")
+    p.add_argument("--tolerance", type=float, default=1e-9,
+                   help="warn when |robustness| <= this (a verdict on the boundary)")
+    p.add_argument("--explain", action="store_true",
+                   help="name the atom and time that attain the robustness")
+    p.add_argument("--signal", metavar="OUT.csv", help="write the robustness signal")
+    p.add_argument("--plot", metavar="OUT.png", help="plot the signals and the robustness")
+    _common(p)
+    p.set_defaults(run=cmd_monitor)
+
+    p = sub.add_parser("doctor", help="which solvers and backends are usable here")
+    p.set_defaults(run=cmd_doctor)
+    return ap
+
+
+def cmd_check(args) -> int:
+    from stlplan.logic.horizon import horizon_steps
+    from stlplan.logic.printer import to_text
+    from stlplan.logic.rewrite import nnf
+    from stlplan.mission.loader import load_mission
+    from stlplan.mission.printer import shape_text
+
+    m = load_mission(args.spec)
+    out = [f"mission    {m.name}  ({args.spec}): valid",
+           f"dialect    {m.dialect.value}",
+           f"time       step {_num(m.dt)}, horizon {_num(m.horizon)} ({m.steps} steps)",
+           f"workspace  {shape_text(m.workspace)}"]
+    for r in m.regions.values():
+        extra = ""
+        if r.velocity:
+            extra += f", moving ({_num(r.velocity[0])}, {_num(r.velocity[1])}) per time unit"
+        if r.closed:
+            extra += ", present during " + ", ".join(f"[{_num(a)}, {_num(b)}]"
+                                                     for a, b in r.closed)
+        kind = "obstacle" if r.obstacle else "region"
+        out.append(f"{kind:10} {r.name} = {shape_text(r.shape)}  (area {_num(r.shape.polygon.area)}"
+                   f"{extra})")
+    for a in m.agents:
+        start = ", ".join(f"{k}={_num(v)}" for k, v in a.start.items() if v or k in ("x", "y"))
+        out.append(f"agent      {a.name}: {a.model}, {len(a.states)} states, inputs "
+                   f"{', '.join(a.inputs)}; start {start}; {len(a.input_bounds)} input and "
+                   f"{len(a.state_bounds)} state bounds")
+    for r in m.requirements:
+        out.append(f"require    {r.name}: {to_text(r.formula)}")
+    f = m.formula
+    h = horizon_steps(f, m.dt)
+    out.append(f"formula    {to_text(nnf(f))}  (negation normal form)")
+    out.append(f"horizon    formula {_num(h * m.dt)} ({h} steps) <= mission {_num(m.horizon)} "
+               f"({m.steps} steps)")
+    terms = " + ".join(f"{_num(w)}*{t}" for w, t in m.objective.terms) or "none (feasibility)"
+    out.append(f"objective  minimize {terms}")
+    if m.options:
+        out.append("options    " + ", ".join(f"{k}={v}" for k, v in m.options.items()))
+    print("\n".join(out))
+    return EXIT_OK
+
+
+def _emit(text: str, output: str | None, inputs: tuple[str, ...]) -> None:
+    if output:
+        from stlplan.io import write_atomic
+        write_atomic(output, text, inputs)
+    else:
+        sys.stdout.write(text)
+
+
+def cmd_fmt(args) -> int:
+    from stlplan.errors import StlplanError
+    from stlplan.logic.parser import parse_formula
+    from stlplan.logic.printer import to_text
+    from stlplan.logic.rewrite import nnf
+
+    if (args.formula is None) == (args.spec is None):
+        raise StlplanError("fmt takes a mission file or --formula, not both or neither")
+    if args.formula is not None:
+        f = parse_formula(args.formula, args.dialect or "STL")
+        _emit(to_text(nnf(f) if args.nnf else f) + "\n", args.output, ())
+        return EXIT_OK
+    from dataclasses import replace
+
+    from stlplan.mission.loader import load_mission
+    from stlplan.mission.printer import mission_text
+    m = load_mission(args.spec)
+    if args.nnf:
+        m = replace(m, requirements=tuple(replace(r, formula=nnf(r.formula))
+                                          for r in m.requirements))
+    _emit(mission_text(m), args.output, (args.spec,))
+    return EXIT_OK
+
+
+def cmd_monitor(args) -> int:
+    from stlplan.errors import StlplanError
+    from stlplan.logic.parser import parse_formula
+    from stlplan.logic.printer import to_text
+    from stlplan.logic.robustness import Policy, Verdict, evaluate, robustness_signal
+    from stlplan.logic.trace import Trace
+
+    if args.formula is not None:
+        if len(args.paths) != 1:
+            raise StlplanError("with --formula, give exactly one TRACE.csv")
+        trace_path, spec = args.paths[0], args.spec
+    else:
+        if len(args.paths) != 2 or args.spec:
+            raise StlplanError("give --formula F TRACE.csv, or SPEC.stl TRACE.csv")
+        spec, trace_path = args.paths
+    mission = None
+    if spec:
+        from stlplan.mission.loader import load_mission
+        mission = load_mission(spec)
+    if args.formula is not None:
+        dialect = args.dialect or (mission.dialect if mission else "STL")
+        formula = parse_formula(args.formula, dialect)
+        if mission:
+            from stlplan.mission.loader import resolve_formula
+            formula = resolve_formula(mission, formula)
+    else:
+        formula = mission.formula
+    regions = dict(mission.regions) if mission else None
+    trace = Trace.from_csv(trace_path)
+    policy = Policy.of(args.policy)
+    result = evaluate(formula, trace, regions, policy, args.tolerance)
+    out = [f"formula    {to_text(formula)}",
+           f"trace      {trace_path}: {len(trace)} samples, dt = {_num(trace.dt)}, "
+           f"signals {', '.join(trace.signals)}",
+           f"policy     {policy.value}"]
+    if policy is Policy.STRICT:
+        out.append(f"robustness {_num(result.robustness)}  (at t = {_num(trace.times[0])})")
+    else:
+        out.append(f"robustness {_num(result.robustness)}  ({policy.value} bound; every "
+                   f"completion lies in [{_num(result.lower)}, {_num(result.upper)}])")
+    out.append(f"verdict    {result.verdict.value}")
+    if args.explain:
+        from stlplan.logic.explain import explain
+        out.append("explain    critical path (each node's value at its sample):")
+        for step in explain(formula, trace, regions):
+            out.append(f"  t = {_num(step.time):>8}  rho = {_num(step.value):>10}  "
+                       f"{to_text(step.formula)}")
+    print("\n".join(out))
+    if result.boundary:
+        print(f"warning: |robustness| = {_num(abs(result.robustness))} <= tolerance "
+              f"{_num(args.tolerance)}: the verdict is on the boundary and a small change "
+              "of the trace could flip it", file=sys.stderr)
+    inputs = tuple(p for p in (trace_path, spec) if p)
+    if args.signal or args.plot:
+        rho = robustness_signal(formula, trace, regions, policy)
+    if args.signal:
+        from stlplan.io import write_atomic
+        body = "time,robustness\n" + "".join(
+            f"{t!r},{r!r}\n" for t, r in zip(trace.times[: len(rho)].tolist(), rho.tolist()))
+        write_atomic(args.signal, body, inputs)
+    if args.plot:
+        from stlplan.io import write_atomic
+        from stlplan.plot import monitor_figure
+        write_atomic(args.plot, monitor_figure(trace.times, trace.signals, rho,
+                                               to_text(formula)), inputs)
+    return {Verdict.SATISFIED: EXIT_OK, Verdict.VIOLATED: EXIT_NO,
+            Verdict.UNKNOWN: EXIT_UNKNOWN}[result.verdict]
+
+
+def cmd_doctor(args) -> int:
+    from stlplan.doctor import run_checks
+    bad = False
+    for check, required in run_checks():
+        mark = "ok " if check.ok else ("MISSING" if required else "absent ")
+        print(f"{mark:8} {check.name}: {check.detail}")
+        bad |= required and not check.ok
+    print("backends: milp and automata planners are not in this version yet (see the issues); "
+          "check, fmt and monitor are available")
+    return EXIT_NO if bad else EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from stlplan.errors import StlplanError
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except StlplanError as exc:
+        print(f"stlplan {args.command}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:
+        return EXIT_OK
+    except Exception as exc:  # noqa: BLE001 - a bug must not look like a user error
+        print(f"stlplan {args.command}: internal error: {type(exc).__name__}: {exc}\n"
+              "  this is a bug in stlplan; please report it with the input that caused it",
+              file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

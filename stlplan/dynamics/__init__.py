@@ -1,0 +1,1 @@
+"""Vehicle models: their signatures (states, inputs, parameters) and, later, matrices."""

@@ -1,0 +1,106 @@
+"""The dynamics models a mission may name, with their parameters, states and inputs.
+
+This is what the mission loader validates against: an agent's model name, its
+parameters (with defaults), and the state and input names its bounds and formulas
+may use. Matrices and discretisation are built from the same entries by the MILP
+backend. State names double as trace columns (``<agent>.<state>``); the first two
+states of every model are the planar position ``x``, ``y`` (metres).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+
+from stlplan.errors import SpecError
+
+ParamValue = float | tuple  # a number, or a matrix as nested tuples
+
+
+@dataclass(frozen=True)
+class Signature:
+    """States, inputs and named constants (usable in bounds) of a parameterised model."""
+
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    constants: Mapping[str, float]
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    name: str
+    doc: str
+    defaults: Mapping[str, ParamValue | None]   # None: the parameter is required
+    signature: Callable[[Mapping[str, ParamValue]], Signature]
+
+
+def _dim(p: Mapping[str, ParamValue]) -> int:
+    d = p["dim"]
+    if d not in (2, 3):
+        raise SpecError(f"dim must be 2 or 3, got {d!r}")
+    return int(d)
+
+
+def _axes(d: int) -> tuple[str, ...]:
+    return ("x", "y", "z")[:d]
+
+
+def _lti(p: Mapping[str, ParamValue]) -> Signature:
+    try:
+        A = np.array(p["A"], dtype=float)
+        B = np.array(p["B"], dtype=float)
+    except (ValueError, TypeError):
+        raise SpecError("A and B must be matrices of numbers, e.g. A = [[0, 1], [0, 0]]") from None
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] < 2:
+        raise SpecError(f"A must be a square matrix of size >= 2, got shape {A.shape}")
+    if B.ndim != 2 or B.shape[0] != A.shape[0]:
+        raise SpecError(f"B must have {A.shape[0]} rows like A, got shape {B.shape}")
+    n, m = A.shape[0], B.shape[1]
+    return Signature(("x", "y", *(f"s{i}" for i in range(2, n))),
+                     tuple(f"u{i}" for i in range(m)), {})
+
+
+MODELS: dict[str, ModelSpec] = {m.name: m for m in [
+    ModelSpec("single_integrator", "p' = u, in dim 2 or 3", {"dim": 2},
+              lambda p: Signature(_axes(_dim(p)), tuple(f"v{a}" for a in _axes(_dim(p))), {})),
+    ModelSpec("double_integrator", "p'' = u, in dim 2 or 3", {"dim": 2},
+              lambda p: Signature(_axes(_dim(p)) + tuple(f"v{a}" for a in _axes(_dim(p))),
+                                  tuple(f"a{a}" for a in _axes(_dim(p))), {})),
+    ModelSpec("quadrotor_hover",
+              "quadrotor linearised about hover (Zhou, Maity, Baras 2015): 10 states, "
+              "inputs thrust, M1, M2", {"mass": 1.0, "Ix": 0.01, "Iy": 0.01, "g": 9.81},
+              lambda p: Signature(("x", "y", "z", "phi", "theta", "u", "v", "w", "p", "q"),
+                                  ("thrust", "M1", "M2"),
+                                  {"weight": float(p["mass"]) * float(p["g"])})),
+    ModelSpec("unicycle", "unicycle / car; the MILP linearises it about `headings` discrete "
+              "headings at forward speed `speed`", {"headings": 8, "speed": 1.0},
+              lambda p: Signature(("x", "y", "theta"), ("v", "omega"), {})),
+    ModelSpec("omni", "three-wheel omnidirectional robot, wheel radius R, body radius L "
+              "(Lindemann et al. 2018)", {"R": 0.02, "L": 0.2},
+              lambda p: Signature(("x", "y", "theta"), ("w1", "w2", "w3"), {})),
+    ModelSpec("lti", "x' = A x + B u with user matrices; states x, y, s2, ..., inputs u0, ...",
+              {"A": None, "B": None}, _lti),
+]}
+
+
+def resolve_model(name: str, params: Mapping[str, ParamValue]) -> tuple[dict, Signature]:
+    """Check ``params`` against model ``name``; return (all parameters, signature).
+    Raises ``SpecError`` (without a location; the loader adds it)."""
+    spec = MODELS.get(name)
+    if spec is None:
+        raise SpecError(f"unknown dynamics model {name!r}; known models: {', '.join(MODELS)}")
+    for key, value in params.items():
+        if key not in spec.defaults:
+            known = ", ".join(spec.defaults) or "none"
+            raise SpecError(f"model {name} has no parameter {key!r} (its parameters: {known})")
+        default = spec.defaults[key]
+        if (isinstance(default, (int, float)) or default is None and key not in ("A", "B")) \
+                and not isinstance(value, (int, float)):
+            raise SpecError(f"parameter {key} of {name} must be a number")
+    missing = [k for k, v in spec.defaults.items() if v is None and k not in params]
+    if missing:
+        raise SpecError(f"model {name} needs parameter(s) {', '.join(missing)}")
+    full = {**spec.defaults, **params}
+    return full, spec.signature(full)

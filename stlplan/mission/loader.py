@@ -1,0 +1,355 @@
+"""Loading a mission file: parse, then check every name, shape and time, then
+resolve the formula against the mission (agents made explicit, region names
+turned into ``in(agent, region)``). Each failure is a ``SpecError`` at file:line:col.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+from shapely.validation import explain_validity
+
+from stlplan.dynamics.models import resolve_model
+from stlplan.errors import SpecError
+from stlplan.logic import ast
+from stlplan.logic.dialect import Dialect, check_dialect
+from stlplan.logic.horizon import horizon_steps
+from stlplan.mission.geometry import Region, Shape
+from stlplan.mission.model import (OBJECTIVE_TERMS, Agent, Bound, Mission, Objective,
+                                   Requirement)
+from stlplan.mission.parser import Stmt, parse_mission_text
+from stlplan.source import Loc
+
+MISSION_SUFFIX = ".stl"
+OPTIONS = {"backend": ("milp", "automata"), "solver": ("scip", "highs"), "cell": float,
+           "time_limit": float, "neighbours": (4.0, 8.0), "margin": float}
+_SINGLE = ("mission", "dialect", "time", "workspace", "objective")
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Read and validate a mission file (``*.stl``).
+
+    Raises ``SpecSyntaxError`` or ``SpecError`` with file:line:col on bad input.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SpecError(f"no such mission file: {path}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SpecError(f"cannot read mission file {path}: {exc}") from None
+    return loads_mission(text, str(path), default_name=path.stem)
+
+
+def loads_mission(text: str, file: str = "<mission>", default_name: str = "mission") -> Mission:
+    """Validate a mission given as text (``file`` is the name shown in messages)."""
+    return _Assembler(parse_mission_text(text, file), file, text, default_name).mission()
+
+
+def _shape(raw: tuple) -> Shape:
+    kind, data, loc = raw
+    if kind == "box":
+        xmin, xmax, ymin, ymax = data
+        if not (xmin < xmax and ymin < ymax) or any(math.isinf(v) for v in data):
+            raise SpecError("a box needs finite xmin < xmax and ymin < ymax: "
+                            "box(xmin, xmax, ymin, ymax)", loc)
+        return Shape("box", tuple(data))
+    if kind == "circle":
+        centre, r = data
+        if len(centre) != 2 or not 0 < r < math.inf:
+            raise SpecError("a circle is circle((x, y), r) with r > 0", loc)
+        return Shape("circle", (*centre, r))
+    if any(len(p) != 2 for p in data):
+        raise SpecError("polygon vertices are planar points (x, y)", loc)
+    if len(data) < 3:
+        raise SpecError("a polygon needs at least three vertices", loc)
+    shape = Shape("polygon", tuple(data))
+    if not shape.polygon.is_valid:
+        raise SpecError(f"invalid polygon: {explain_validity(shape.polygon).lower()}", loc,
+                        hint="a polygon's edges must not cross (list vertices in order)")
+    if shape.polygon.area <= 0:
+        raise SpecError("the polygon has no area", loc)
+    return shape
+
+
+class _Assembler:
+    def __init__(self, stmts: list[Stmt], file: str, text: str, default_name: str):
+        self.stmts, self.file, self.text, self.default_name = stmts, file, text, default_name
+        self.eof = Loc(max(1, len(text.splitlines())), 1, file=file, text=text)
+        self.names: dict[str, Loc | None] = {}
+
+    def _declare(self, name: str, loc: Loc | None, what: str) -> None:
+        if name in self.names:
+            first = self.names[name]
+            raise SpecError(f"duplicate name {name!r}: already declared"
+                            + (f" at line {first.line}" if first else ""), loc)
+        self.names[name] = loc
+
+    def mission(self) -> Mission:
+        seen: dict[str, Stmt] = {}
+        for s in self.stmts:
+            if s.kind in _SINGLE:
+                if s.kind in seen:
+                    raise SpecError(f"a second `{s.kind}` statement (the first is at line "
+                                    f"{seen[s.kind].loc.line})", s.loc)
+                seen[s.kind] = s
+        if "time" not in seen:
+            raise SpecError("the mission has no `time step DT horizon T` statement", self.eof)
+        if "workspace" not in seen:
+            raise SpecError("the mission has no `workspace` statement", self.eof)
+        dialect = Dialect.STL
+        if "dialect" in seen:
+            name, loc = seen["dialect"].args
+            try:
+                dialect = Dialect.of(name)
+            except SpecError as e:
+                raise SpecError(e.message, loc) from None
+        dt, horizon = self._time(seen["time"])
+        workspace = _shape(seen["workspace"].args[0])
+        regions = self._regions(workspace)
+        agents = self._agents(workspace)
+        if not agents:
+            raise SpecError("the mission declares no agent", self.eof,
+                            hint="agent NAME : MODEL { start (x, y) }")
+        reqs = self._requirements(regions, agents, dialect, dt, horizon)
+        objective = self._objective(seen.get("objective"))
+        return Mission(name=seen["mission"].args[0] if "mission" in seen else self.default_name,
+                       dialect=dialect, dt=dt, horizon=horizon, workspace=workspace,
+                       regions=regions, agents=tuple(agents), requirements=tuple(reqs),
+                       objective=objective, options=self._options(), source=self.file)
+
+    def _time(self, s: Stmt) -> tuple[float, float]:
+        dt, horizon = s.args
+        if not 0 < dt < math.inf:
+            raise SpecError(f"the time step must be positive, got {dt:g}", s.loc)
+        if not 0 < horizon < math.inf:
+            raise SpecError(f"the horizon must be positive, got {horizon:g}", s.loc)
+        ast.Interval(0, horizon, loc=s.loc).steps(dt)  # a horizon that is not k * dt fails here
+        return dt, horizon
+
+    def _regions(self, workspace: Shape) -> dict[str, Region]:
+        out: dict[str, Region] = {}
+        room = workspace.polygon.buffer(1e-9)
+        for s in self.stmts:
+            if s.kind == "region":
+                name, raw, nloc = s.args
+                motion = closed = None
+            elif s.kind == "obstacle":
+                name, raw, nloc, motion, closed = s.args
+            else:
+                continue
+            self._declare(name, nloc, s.kind)
+            shape = _shape(raw)
+            if not room.covers(shape.polygon):
+                raise SpecError(f"{s.kind} {name} lies (partly) outside the workspace", raw[2],
+                                hint="workspace bounds: " + ", ".join(
+                                    f"{v:g}" for v in workspace.bounds()))
+            windows = None
+            if closed:
+                for t0, t1, wloc in closed:
+                    if not 0 <= t0 <= t1 < math.inf:
+                        raise SpecError("a time window is [t0, t1] with 0 <= t0 <= t1", wloc)
+                windows = tuple((t0, t1) for t0, t1, _ in closed)
+            out[name] = Region(name, shape, s.kind == "obstacle", motion, windows, loc=nloc)
+        return out
+
+    def _agents(self, workspace: Shape) -> list[Agent]:
+        agents = []
+        room = workspace.polygon.buffer(1e-9)
+        for s in self.stmts:
+            if s.kind != "agent":
+                continue
+            name, model, params, items, nloc, mloc = s.args
+            self._declare(name, nloc, "agent")
+            pvals = {}
+            for key, value, ploc in params:
+                if key in pvals:
+                    raise SpecError(f"parameter {key} given twice", ploc)
+                pvals[key] = value
+            try:
+                full, sig = resolve_model(model, pvals)
+            except SpecError as e:
+                bad = next((pl for k, _, pl in params if repr(k) in e.message), None)
+                raise SpecError(e.message, bad or mloc) from None
+            start: dict[str, float] | None = None
+            bounds: dict[str, list[Bound]] = {"input": [], "state": []}
+            size = 0.0
+            for item in items:
+                if item.kind == "start_point":
+                    (point,) = item.args
+                    axes = [a for a in ("x", "y", "z") if a in sig.states][: len(point)]
+                    if len(axes) != len(point):
+                        raise SpecError(f"model {model} has no z; give start (x, y)", item.loc)
+                    start = dict(zip(axes, point))
+                elif item.kind == "start_state":
+                    start = {}
+                    for key, value, kloc in item.args[0]:
+                        if key not in sig.states:
+                            raise SpecError(f"{model} has no state {key!r} (its states: "
+                                            f"{', '.join(sig.states)})", kloc)
+                        start[key] = value
+                elif item.kind in bounds:
+                    names = sig.inputs if item.kind == "input" else sig.states
+                    bounds[item.kind] += [self._bound(b, names, sig.constants, item.kind, model)
+                                          for b in item.args[0]]
+                elif item.kind == "size":
+                    size = item.args[0]
+                    if not 0 <= size < math.inf:
+                        raise SpecError("an agent's size is a radius >= 0 (metres)", item.loc)
+            if start is None:
+                raise SpecError(f"agent {name} has no initial state", nloc,
+                                hint="add `start (x, y)` or `start x = ..., y = ...` to its block")
+            full_start = {k: float(start.get(k, 0.0)) for k in sig.states}
+            if not room.covers(Shape("box", (full_start["x"], full_start["x"] + 1e-12,
+                                             full_start["y"], full_start["y"] + 1e-12)).polygon):
+                raise SpecError(f"agent {name} starts outside the workspace", nloc)
+            agents.append(Agent(name, model, full, sig, full_start, tuple(bounds["input"]),
+                                tuple(bounds["state"]), size, loc=nloc))
+        return agents
+
+    def _bound(self, raw: tuple, names: tuple[str, ...], constants, kind: str,
+               model: str) -> Bound:
+        form, expr, op, c, loc = raw
+        terms: dict[str, float] = {}
+        offset = 0.0
+        for coef, name, nloc in expr:
+            if name in names:
+                terms[name] = terms.get(name, 0.0) + coef
+            elif name in constants:
+                offset += coef * constants[name]
+            else:
+                raise SpecError(f"{model} has no {kind} {name!r} (its {kind}s: "
+                                f"{', '.join(names)}; constants: "
+                                f"{', '.join(constants) or 'none'})", nloc)
+        if not terms:
+            raise SpecError(f"the bound names no {kind}", loc)
+        if form == "abs":
+            if op not in ("<=", "<", "≤"):
+                raise SpecError("write |expr| <= c", loc)
+            lo, hi = -c, c
+        elif form == "range":
+            lo_v, op1, op2, hi_v = op
+            if op1 not in ("<=", "<", "≤") or op2 not in ("<=", "<", "≤"):
+                raise SpecError("write lo <= expr <= hi", loc)
+            lo, hi = lo_v, hi_v
+        else:
+            lo, hi = (-math.inf, c) if op in ("<=", "<", "≤") else (c, math.inf)
+        lo, hi = lo - offset, hi - offset
+        if lo > hi:
+            raise SpecError(f"empty bound: {lo:g} > {hi:g}", loc)
+        return Bound(tuple((c, n) for n, c in terms.items()), lo, hi, loc=loc)
+
+    def _requirements(self, regions, agents, dialect, dt, horizon) -> list[Requirement]:
+        reqs = []
+        labels: dict[str, Loc | None] = {}
+        by_name = {a.name: a for a in agents}
+        for s in self.stmts:
+            if s.kind != "require":
+                continue
+            label, formula = s.args
+            name, lloc = label if label else (f"r{len(reqs) + 1}", s.loc)
+            if name in labels:
+                raise SpecError(f"duplicate requirement name {name!r}", lloc)
+            labels[name] = lloc
+            resolved = _resolve(formula, regions, by_name)
+            check_dialect(resolved, dialect)
+            h = horizon_steps(resolved, dt)
+            if h * dt > horizon + 1e-9:
+                raise SpecError(
+                    f"the formula looks {h * dt:g} time units ahead ({h} steps) but the mission "
+                    f"horizon is {horizon:g} ({round(horizon / dt)} steps)", s.loc,
+                    hint="lengthen `time ... horizon` or shorten the intervals")
+            reqs.append(Requirement(name, resolved, loc=s.loc))
+        if not reqs:
+            raise SpecError("the mission has no `require` statement", self.eof)
+        return reqs
+
+    def _objective(self, s: Stmt | None) -> Objective:
+        if s is None:
+            return Objective()
+        sense, terms = s.args
+        sign = -1.0 if sense == "maximize" else 1.0
+        out = []
+        for w, name, loc in terms:
+            if name not in OBJECTIVE_TERMS:
+                raise SpecError(f"unknown objective term {name!r}; expected one of "
+                                f"{', '.join(OBJECTIVE_TERMS)}", loc)
+            out.append((sign * w, name))
+        return Objective(tuple(out), sense, loc=s.loc)
+
+    def _options(self) -> dict[str, str | float]:
+        out: dict[str, str | float] = {}
+        for s in self.stmts:
+            if s.kind != "option":
+                continue
+            name, value, nloc = s.args
+            if name not in OPTIONS:
+                raise SpecError(f"unknown option {name!r}; known options: {', '.join(OPTIONS)}",
+                                nloc)
+            allowed = OPTIONS[name]
+            if allowed is float:
+                if not isinstance(value, float) or value <= 0:
+                    raise SpecError(f"option {name} takes a positive number", s.loc)
+            elif value not in allowed:
+                raise SpecError(f"option {name} takes one of: "
+                                f"{', '.join(str(a).removesuffix('.0') for a in allowed)}", s.loc)
+            out[name] = value
+        return out
+
+
+def resolve_formula(mission: Mission, formula: ast.Formula) -> ast.Formula:
+    """``formula`` read in the context of ``mission``: agents made explicit, region
+    names checked, and the mission's dialect enforced (used for ``--formula`` with
+    ``--spec``)."""
+    resolved = _resolve(formula, dict(mission.regions), {a.name: a for a in mission.agents})
+    check_dialect(resolved, mission.dialect)
+    return resolved
+
+
+def _agent_of(name: str | None, agents: dict[str, Agent], loc: Loc | None, what: str) -> str:
+    if name is None:
+        if len(agents) == 1:
+            return next(iter(agents))
+        raise SpecError(f"{what} names no agent, and the mission has {len(agents)}", loc,
+                        hint=f"name one: {', '.join(agents)}")
+    if name not in agents:
+        raise SpecError(f"undefined agent {name!r} (agents: {', '.join(agents)})", loc)
+    return name
+
+
+def _resolve(f: ast.Formula, regions: dict[str, Region], agents: dict[str, Agent]) -> ast.Formula:
+    """Make every agent explicit and turn region propositions into ``in(agent, R)``."""
+    match f:
+        case ast.Prop(name):
+            if name not in regions:
+                raise SpecError(f"undefined name {name!r}: not a region or obstacle", f.loc,
+                                hint=f"regions: {', '.join(regions) or 'none'}")
+            return ast.InRegion(name, _agent_of(None, agents, f.loc, f"region {name}"),
+                                loc=f.loc)
+        case ast.InRegion(region, agent):
+            if region not in regions:
+                raise SpecError(f"undefined region {region!r}", f.loc,
+                                hint=f"regions: {', '.join(regions) or 'none'}")
+            return replace(f, agent=_agent_of(agent, agents, f.loc, f"in({region})"))
+        case ast.Dist(a, b):
+            for n in (a, b):
+                _agent_of(n, agents, f.loc, "dist")
+            if a == b:
+                raise SpecError("dist(a, b) needs two different agents", f.loc)
+            return f
+        case ast.LinPred(terms):
+            out = []
+            for c, v in terms:
+                agent = agents[_agent_of(v.agent, agents, f.loc, f"signal {v}")]
+                if v.index is not None:
+                    raise SpecError(f"name the state instead of indexing it: {agent.name}.<state>"
+                                    f" with states {', '.join(agent.states)}", f.loc)
+                if v.name not in agent.states and v.name not in agent.inputs:
+                    raise SpecError(f"agent {agent.name} ({agent.model}) has no signal "
+                                    f"{v.name!r}; states: {', '.join(agent.states)}; inputs: "
+                                    f"{', '.join(agent.inputs)}", f.loc)
+                out.append((c, ast.Var(v.name, agent.name)))
+            return replace(f, terms=tuple(out))
+    return ast.map_children(f, lambda c: _resolve(c, regions, agents))

@@ -1,0 +1,108 @@
+"""The Mission: plain frozen data that every backend and command reads."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+from stlplan.dynamics.models import ParamValue, Signature
+from stlplan.logic import ast
+from stlplan.logic.dialect import Dialect
+from stlplan.mission.geometry import Region, Shape
+from stlplan.source import Loc
+
+
+@dataclass(frozen=True)
+class Bound:
+    """``lo <= sum(coef * name) <= hi`` on an agent's inputs or states (inf: no bound)."""
+
+    terms: tuple[tuple[float, str], ...]
+    lo: float = -math.inf
+    hi: float = math.inf
+    loc: Loc | None = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class Agent:
+    """A vehicle: its dynamics model, initial state, bounds and radius (metres)."""
+
+    name: str
+    model: str
+    params: Mapping[str, ParamValue]
+    signature: Signature
+    start: Mapping[str, float]
+    input_bounds: tuple[Bound, ...] = ()
+    state_bounds: tuple[Bound, ...] = ()
+    size: float = 0.0
+    loc: Loc | None = field(default=None, compare=False, repr=False)
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        return self.signature.states
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        return self.signature.inputs
+
+
+@dataclass(frozen=True)
+class Requirement:
+    """One ``require`` line: a name an infeasibility report can point at, and its formula
+    with every name resolved against the mission (agents made explicit)."""
+
+    name: str
+    formula: ast.Formula
+    loc: Loc | None = field(default=None, compare=False, repr=False)
+
+
+OBJECTIVE_TERMS = ("effort", "time", "robustness")
+
+
+@dataclass(frozen=True)
+class Objective:
+    """A weighted sum to minimise: ``((weight, term), ...)`` with term in
+    ``OBJECTIVE_TERMS``; ``maximize robustness`` is ``((-1.0, "robustness"),)``.
+    ``sense`` and ``written`` keep how the user wrote it, for printing."""
+
+    terms: tuple[tuple[float, str], ...] = ()
+    sense: str = "minimize"
+    loc: Loc | None = field(default=None, compare=False, repr=False)
+
+    def weight(self, term: str) -> float:
+        return sum(w for w, t in self.terms if t == term)
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A whole mission file, validated. Times in time units, lengths in metres."""
+
+    name: str
+    dialect: Dialect
+    dt: float
+    horizon: float
+    workspace: Shape
+    regions: Mapping[str, Region]          # regions and obstacles, by name
+    agents: tuple[Agent, ...]
+    requirements: tuple[Requirement, ...]
+    objective: Objective = Objective()
+    options: Mapping[str, str | float] = field(default_factory=dict)
+    source: str | None = None
+
+    @property
+    def steps(self) -> int:
+        """The horizon in samples: N = horizon / dt (samples 0..N)."""
+        return round(self.horizon / self.dt)
+
+    @property
+    def formula(self) -> ast.Formula:
+        """The conjunction of every requirement."""
+        fs = tuple(r.formula for r in self.requirements)
+        return fs[0] if len(fs) == 1 else ast.And(fs)
+
+    @property
+    def obstacles(self) -> tuple[Region, ...]:
+        return tuple(r for r in self.regions.values() if r.obstacle)
+
+    def agent(self, name: str) -> Agent:
+        return next(a for a in self.agents if a.name == name)
