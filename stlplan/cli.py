@@ -6,8 +6,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from pathlib import Path
-from typing import Sequence
+from collections.abc import Sequence
 
 EXIT_OK, EXIT_NO, EXIT_USAGE, EXIT_UNKNOWN, EXIT_INTERNAL = 0, 1, 2, 3, 70
 
@@ -193,8 +192,9 @@ def cmd_monitor(args) -> int:
         rho = robustness_signal(formula, trace, regions, policy)
     if args.signal:
         from stlplan.io import write_atomic
+        times = trace.times[: len(rho)].tolist()
         body = "time,robustness\n" + "".join(
-            f"{t!r},{r!r}\n" for t, r in zip(trace.times[: len(rho)].tolist(), rho.tolist()))
+            f"{t!r},{r!r}\n" for t, r in zip(times, rho.tolist(), strict=True))
         write_atomic(args.signal, body, inputs)
     if args.plot:
         from stlplan.io import write_atomic

@@ -3,7 +3,7 @@ and what was expected, and naming the common mistakes (lark's ``match_examples``
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from lark import Lark
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken

@@ -10,7 +10,7 @@ states of every model are the planar position ``x``, ``y`` (metres).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 

@@ -6,7 +6,8 @@ from stlplan.logic.horizon import horizon_steps, horizon_time
 from stlplan.logic.parser import parse_formula
 from stlplan.logic.printer import to_text
 from stlplan.logic.rewrite import nnf, robustify
-from stlplan.logic.robustness import Policy, Result, Verdict, evaluate, robustness, robustness_signal
+from stlplan.logic.robustness import (Policy, Result, Verdict, evaluate, robustness,
+                                      robustness_signal)
 from stlplan.logic.trace import Trace
 
 __all__ = ["Dialect", "Formula", "Interval", "Policy", "Result", "Trace", "Var", "Verdict",

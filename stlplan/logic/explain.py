@@ -10,13 +10,13 @@ subformula). Ties are broken towards the earliest sample.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
 from stlplan.logic import ast
 from stlplan.logic.rewrite import desugar
-from stlplan.logic.robustness import Evaluator, Policy, RegionLike, _needed
+from stlplan.logic.robustness import Evaluator, RegionLike, _needed
 from stlplan.logic.trace import Trace
 
 

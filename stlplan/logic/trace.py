@@ -83,7 +83,8 @@ class Trace:
             raise TraceError(f"{file}: a trace needs a header row and at least one sample")
         header = [h.strip() for h in rows[0]]
         if len(set(header)) != len(header):
-            raise TraceError("duplicate column names in the header", Loc(1, 1, file=file, text=text))
+            raise TraceError("duplicate column names in the header",
+                             Loc(1, 1, file=file, text=text))
         for i, row in enumerate(rows[1:], start=2):
             if len(row) != len(header):
                 raise TraceError(f"{len(row)} values, the header has {len(header)}",

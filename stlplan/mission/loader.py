@@ -182,7 +182,7 @@ class _Assembler:
                     axes = [a for a in ("x", "y", "z") if a in sig.states][: len(point)]
                     if len(axes) != len(point):
                         raise SpecError(f"model {model} has no z; give start (x, y)", item.loc)
-                    start = dict(zip(axes, point))
+                    start = dict(zip(axes, point, strict=True))
                 elif item.kind == "start_state":
                     start = {}
                     for key, value, kloc in item.args[0]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Mapping
+from collections.abc import Mapping
 
 from stlplan.dynamics.models import ParamValue, Signature
 from stlplan.logic import ast
