@@ -28,12 +28,20 @@ class Signature:
     constants: Mapping[str, float]
 
 
+Matrices = tuple[np.ndarray, np.ndarray, np.ndarray, bool]   # A, B, c, discrete?
+
+
 @dataclass(frozen=True)
 class ModelSpec:
+    """A model family: parameters with defaults, its signature, and (for models that
+    are linear or linearised) the matrices of x' = A x + B u + c, or of
+    x[k+1] = A x[k] + B u[k] + c when the last element is True."""
+
     name: str
     doc: str
     defaults: Mapping[str, ParamValue | None]   # None: the parameter is required
     signature: Callable[[Mapping[str, ParamValue]], Signature]
+    matrices: Callable[[Mapping[str, ParamValue]], Matrices] | None = None
 
 
 def _dim(p: Mapping[str, ParamValue]) -> int:
@@ -45,6 +53,37 @@ def _dim(p: Mapping[str, ParamValue]) -> int:
 
 def _axes(d: int) -> tuple[str, ...]:
     return ("x", "y", "z")[:d]
+
+
+def _integrator(p: Mapping[str, ParamValue], order: int) -> Matrices:
+    d = _dim(p)
+    if order == 1:
+        return np.zeros((d, d)), np.eye(d), np.zeros(d), False
+    A = np.zeros((2 * d, 2 * d))
+    A[:d, d:] = np.eye(d)
+    B = np.vstack([np.zeros((d, d)), np.eye(d)])
+    return A, B, np.zeros(2 * d), False
+
+
+def _quadrotor(p: Mapping[str, ParamValue]) -> Matrices:
+    """Small-angle linearisation about hover (Zhou, Maity, Baras 2015). States
+    x, y, z, phi (roll), theta (pitch), u, v, w (velocities), p, q (roll and pitch
+    rates); inputs total thrust F (newtons), moments M1, M2. u' = g theta,
+    v' = -g phi, w' = F/m - g (affine: hover needs F = m g), p' = M1/Ix, q' = M2/Iy."""
+    g, m = float(p["g"]), float(p["mass"])
+    A = np.zeros((10, 10))
+    A[0, 5] = A[1, 6] = A[2, 7] = A[3, 8] = A[4, 9] = 1.0
+    A[5, 4], A[6, 3] = g, -g
+    B = np.zeros((10, 3))
+    B[7, 0], B[8, 1], B[9, 2] = 1.0 / m, 1.0 / float(p["Ix"]), 1.0 / float(p["Iy"])
+    c = np.zeros(10)
+    c[7] = -g
+    return A, B, c, False
+
+
+def _lti_matrices(p: Mapping[str, ParamValue]) -> Matrices:
+    A, B = np.array(p["A"], dtype=float), np.array(p["B"], dtype=float)
+    return A, B, np.zeros(A.shape[0]), bool(p["discrete"])
 
 
 def _lti(p: Mapping[str, ParamValue]) -> Signature:
@@ -64,24 +103,28 @@ def _lti(p: Mapping[str, ParamValue]) -> Signature:
 
 MODELS: dict[str, ModelSpec] = {m.name: m for m in [
     ModelSpec("single_integrator", "p' = u, in dim 2 or 3", {"dim": 2},
-              lambda p: Signature(_axes(_dim(p)), tuple(f"v{a}" for a in _axes(_dim(p))), {})),
+              lambda p: Signature(_axes(_dim(p)), tuple(f"v{a}" for a in _axes(_dim(p))), {}),
+              lambda p: _integrator(p, 1)),
     ModelSpec("double_integrator", "p'' = u, in dim 2 or 3", {"dim": 2},
               lambda p: Signature(_axes(_dim(p)) + tuple(f"v{a}" for a in _axes(_dim(p))),
-                                  tuple(f"a{a}" for a in _axes(_dim(p))), {})),
+                                  tuple(f"a{a}" for a in _axes(_dim(p))), {}),
+              lambda p: _integrator(p, 2)),
     ModelSpec("quadrotor_hover",
               "quadrotor linearised about hover (Zhou, Maity, Baras 2015): 10 states, "
               "inputs thrust, M1, M2", {"mass": 1.0, "Ix": 0.01, "Iy": 0.01, "g": 9.81},
               lambda p: Signature(("x", "y", "z", "phi", "theta", "u", "v", "w", "p", "q"),
                                   ("thrust", "M1", "M2"),
-                                  {"weight": float(p["mass"]) * float(p["g"])})),
+                                  {"weight": float(p["mass"]) * float(p["g"])}),
+              _quadrotor),
     ModelSpec("unicycle", "unicycle / car; the MILP linearises it about `headings` discrete "
               "headings at forward speed `speed`", {"headings": 8, "speed": 1.0},
               lambda p: Signature(("x", "y", "theta"), ("v", "omega"), {})),
     ModelSpec("omni", "three-wheel omnidirectional robot, wheel radius R, body radius L "
               "(Lindemann et al. 2018)", {"R": 0.02, "L": 0.2},
               lambda p: Signature(("x", "y", "theta"), ("w1", "w2", "w3"), {})),
-    ModelSpec("lti", "x' = A x + B u with user matrices; states x, y, s2, ..., inputs u0, ...",
-              {"A": None, "B": None}, _lti),
+    ModelSpec("lti", "x' = A x + B u with user matrices (x[k+1] = A x[k] + B u[k] with "
+              "discrete = 1); states x, y, s2, ..., inputs u0, ...",
+              {"A": None, "B": None, "discrete": 0}, _lti, _lti_matrices),
 ]}
 
 
@@ -96,8 +139,7 @@ def resolve_model(name: str, params: Mapping[str, ParamValue]) -> tuple[dict, Si
             known = ", ".join(spec.defaults) or "none"
             raise SpecError(f"model {name} has no parameter {key!r} (its parameters: {known})")
         default = spec.defaults[key]
-        if (isinstance(default, (int, float)) or default is None and key not in ("A", "B")) \
-                and not isinstance(value, (int, float)):
+        if isinstance(default, (int, float)) and not isinstance(value, (int, float)):
             raise SpecError(f"parameter {key} of {name} must be a number")
     missing = [k for k, v in spec.defaults.items() if v is None and k not in params]
     if missing:

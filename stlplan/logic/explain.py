@@ -65,12 +65,14 @@ def _critical_child(ev: Evaluator, f: ast.Formula, t: int, flipped: bool, n: int
             return c, t + 1, flipped
         case ast.Eventually(i, c) | ast.Always(i, c):
             lo, hi = _window(t, *i.steps(dt), n)
-            w = ev.signal(c, flipped)[lo: hi + 1]
-            k = int(np.argmax(w) if isinstance(f, ast.Eventually) else np.argmin(w))
+            eventually = isinstance(f, ast.Eventually)
+            w = ev.operand(f, c, flipped, -np.inf if eventually else np.inf)[lo: hi + 1]
+            k = int(np.argmax(w) if eventually else np.argmin(w))
             return c, lo + k, flipped
         case ast.Until(i, p, q) | ast.Release(i, p, q):
             sign = 1.0 if isinstance(f, ast.Until) else -1.0
-            ps, qs = sign * ev.signal(p, flipped), sign * ev.signal(q, flipped)
+            ps = sign * ev.operand(f, p, flipped, sign * np.inf)
+            qs = sign * ev.operand(f, q, flipped, -sign * np.inf)
             a, b = i.steps(dt)
             lo, hi = _window(t, a, b, n)
             # value(t') = min(q(t'), min p[t, t')); the until takes the best t'.

@@ -13,9 +13,13 @@ Definitions (Donzé and Maler 2010, discrete time; DESIGN.md "Robustness"), at s
 Every operator costs O(n) numpy work (``windows.py``). Until is computed as
 ``min(G[0,a-1] p, F[a,b] q, (p U q) shifted by a)``, exact in the max-min lattice.
 
+Unbounded operators (no interval) mean "within the horizon": their witnesses range
+up to the last sample at which the operand's own horizon still fits, so
+``F G[0,2] A`` needs a whole 2-time-unit stay inside the trace, never a stay cut
+short by the end of the trace.
+
 End of trace (``Policy``): STRICT, the default, gives values only at samples whose
-whole horizon lies inside the trace, and raises if there is none: unbounded
-operators read up to the last sample (the trace is the mission horizon). WEAK and
+whole horizon lies inside the trace, and raises if there is none. WEAK and
 STRONG read the trace as a prefix: every sample past its end may be anything,
 and they give the largest and smallest robustness still possible (sound bounds:
 +-inf at the atoms, pushed through the tree with the polarity of each atom).
@@ -140,10 +144,10 @@ class Evaluator:
             case ast.Prop(name):
                 return np.where(self.trace.column(name, f.loc) != 0, np.inf, -np.inf)
             case ast.LinPred(terms, op, rhs):
-                lhs = np.zeros(n)
+                sign = 1.0 if op in (">=", ">") else -1.0
+                margin = np.full(n, -sign * rhs)
                 for c, v in terms:
-                    lhs = lhs + c * self.trace.column(str(v), f.loc)
-                margin = lhs - rhs if op in (">=", ">") else rhs - lhs
+                    margin += (sign * c) * self.trace.column(str(v), f.loc)
                 return self._sign(margin, op in ("<", ">"))
             case ast.InRegion(region, agent, buffer):
                 shape = self.regions.get(region)
@@ -163,27 +167,48 @@ class Evaluator:
         match f:
             case ast.Not(c):
                 return -self.signal(c, not flipped)
-            case ast.And(args):
-                return _MIN.reduce([self.signal(a, flipped) for a in args]) if args \
-                    else self._padded(self._atom(ast.Const(True)), flipped)
-            case ast.Or(args):
-                return _MAX.reduce([self.signal(a, flipped) for a in args]) if args \
-                    else self._padded(self._atom(ast.Const(False)), flipped)
+            case ast.And(args) | ast.Or(args) if args:
+                op = _MIN if isinstance(f, ast.And) else _MAX
+                out = self.signal(args[0], flipped).copy()
+                for a in args[1:]:
+                    op(out, self.signal(a, flipped), out=out)
+                return out
+            case ast.And():
+                return self._padded(self._atom(ast.Const(True)), flipped)
+            case ast.Or():
+                return self._padded(self._atom(ast.Const(False)), flipped)
             case ast.Next(c):
                 return sliding(_MIN, self.signal(c, flipped), 1, 1)
             case ast.Eventually(i, c):
-                return sliding(_MAX, self.signal(c, flipped), *i.steps(self.trace.dt))
+                return sliding(_MAX, self.operand(f, c, flipped, -np.inf),
+                               *i.steps(self.trace.dt))
             case ast.Always(i, c):
-                return sliding(_MIN, self.signal(c, flipped), *i.steps(self.trace.dt))
+                return sliding(_MIN, self.operand(f, c, flipped, np.inf),
+                               *i.steps(self.trace.dt))
             case ast.Until(i, p, q):
-                return until(self.signal(p, flipped), self.signal(q, flipped),
-                             *i.steps(self.trace.dt))
+                return until(self.operand(f, p, flipped, np.inf),
+                             self.operand(f, q, flipped, -np.inf), *i.steps(self.trace.dt))
             case ast.Release(i, p, q):
-                return -until(-self.signal(p, flipped), -self.signal(q, flipped),
-                              *i.steps(self.trace.dt))
+                return -until(-self.operand(f, p, flipped, -np.inf),
+                              -self.operand(f, q, flipped, np.inf), *i.steps(self.trace.dt))
             case ast.Implies() | ast.Iff():
                 return self.signal(desugar(f), flipped)
         return self._padded(self._atom(f), flipped)
+
+
+    def operand(self, f: ast.Formula, child: ast.Formula, flipped: bool,
+                 fill: float) -> np.ndarray:
+        """The operand's signal; for an unbounded operator, with ``fill`` (no witness)
+        after the last sample at which every operand's horizon fits."""
+        sig = self.signal(child, flipped)
+        if f.interval.bounded:
+            return sig
+        h = max(horizon_steps(c, self.trace.dt) for c in ast.children(f))
+        if h == 0:
+            return sig
+        out = sig.copy()
+        out[max(0, len(sig) - h):] = fill
+        return out
 
 
 def until(p: np.ndarray, q: np.ndarray, a: int, b: int | None) -> np.ndarray:

@@ -29,9 +29,10 @@ def suffix(op: np.ufunc, x: np.ndarray) -> np.ndarray:
 
 
 def sliding(op: np.ufunc, x: np.ndarray, a: int, b: int | None) -> np.ndarray:
-    """``out[t] = op over x[t+a .. t+b]`` (``b`` None: to the end). van Herk/Gil-Werman:
-    per block of w = b-a+1 samples, one prefix and one suffix accumulate, so about
-    three passes over the data whatever w is (van Herk 1992; Gil, Werman 1993)."""
+    """``out[t] = op over x[t+a .. t+b]`` (``b`` None: to the end). For a window of
+    w = b-a+1 samples: a sparse table of op over runs of 1, 2, 4, ... samples
+    (log2 w vectorised passes), then two overlapping runs cover the window, which is
+    exact because min and max are idempotent."""
     n = len(x)
     fill = _IDENTITY[op]
     if n == 0:
@@ -39,18 +40,16 @@ def sliding(op: np.ufunc, x: np.ndarray, a: int, b: int | None) -> np.ndarray:
     if b is None or b - a + 1 >= n:
         return _shift(suffix(op, x), a, fill)
     w = b - a + 1
-    if w <= 8:                               # a few shifted copies beat the block layout
-        out = x.copy()
-        for k in range(1, w):
-            op(out[:-k], x[k:], out=out[:-k])
-        return _shift(out, a, fill)
-    nb = -(-n // w) + 1                      # one spare block for windows that run off the end
-    padded = np.full(nb * w, fill)
-    padded[:n] = x
-    blocks = padded.reshape(nb, w)
-    pre = op.accumulate(blocks, axis=1).ravel()
-    suf = op.accumulate(blocks[:, ::-1], axis=1)[:, ::-1].ravel()
-    out = op(suf[:n], pre[w - 1: w - 1 + n])
+    run = x.copy()
+    span = 1
+    while 2 * span <= w:
+        op(run[:-span], run[span:], out=run[:-span])   # run[t] = op over x[t .. t+2span-1]
+        span *= 2
+    out = run
+    if span < w:
+        k = w - span                                    # second run starts w - span later
+        out = run.copy()
+        op(out[:-k], run[k:], out=out[:-k])
     return _shift(out, a, fill)
 
 
@@ -70,20 +69,25 @@ def _compose_scan(A: np.ndarray, B: np.ndarray) -> None:
 def until_unbounded(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """``out[s] = max over s' in [s, n) of min(q[s'], min(p[s:s']))`` (half-open inner
     range, as DESIGN.md fixes). The recurrence U(s) = max(q_s, min(p_s, U(s+1))) is a
-    chain of clamp maps; we scan it in blocks of about sqrt(n): log2(sqrt n) doubling
-    rounds inside the blocks, the same on the block heads, one pass to join them."""
+    chain of clamp maps. We compose them inside blocks of ``_BLOCK`` samples (log2 of
+    that many doubling rounds), solve the chain of block maps by the same function
+    (recursively, on n / _BLOCK heads), and join: about 5 vectorised rounds over the
+    data in all."""
     n = len(p)
-    if n == 0:
-        return q.copy()
-    w = 1 << max(1, int(np.ceil(np.log2(np.sqrt(n)))))
-    nb = -(-n // w)
-    A = np.full(nb * w, -np.inf)
-    B = np.full(nb * w, np.inf)
+    if n <= _BLOCK:
+        A, B = q.astype(float, copy=True), p.astype(float, copy=True)
+        _compose_scan(A, B)
+        return A
+    nb = -(-n // _BLOCK)
+    A = np.full(nb * _BLOCK, -np.inf)
+    B = np.full(nb * _BLOCK, np.inf)
     A[:n], B[:n] = q, p
-    A, B = A.reshape(nb, w), B.reshape(nb, w)
-    _compose_scan(A, B)                       # now: map from s to its block's end
-    heads_A, heads_B = A[:, 0].copy(), B[:, 0].copy()
-    _compose_scan(heads_A, heads_B)           # U at every block head
-    entering = np.append(heads_A[1:], -np.inf)  # U at the next block's head
+    A, B = A.reshape(nb, _BLOCK), B.reshape(nb, _BLOCK)
+    _compose_scan(A, B)                          # the map from each sample to its block's end
+    heads = until_unbounded(B[:, 0], A[:, 0])    # U at every block head
+    entering = np.append(heads[1:], -np.inf)     # U at the next block's head
     out = np.maximum(A, np.minimum(B, entering[:, None])).ravel()
     return out[:n]
+
+
+_BLOCK = 16

@@ -1,0 +1,102 @@
+"""One solver-independent sparse MILP: min c.x s.t. row_lo <= A x <= row_hi,
+lb <= x <= ub, x_j integer where ``integer[j]``.
+
+``ModelBuilder`` collects variables and rows in vectorised blocks (numpy index
+arrays, never one Python call per coefficient) and freezes them into a
+``MilpModel`` whose matrix is a scipy CSC matrix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+
+@dataclass(frozen=True, eq=False)
+class MilpModel:
+    c: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    integer: np.ndarray
+    A: sp.csc_matrix
+    row_lo: np.ndarray
+    row_hi: np.ndarray
+
+    @property
+    def num_vars(self) -> int:
+        return len(self.c)
+
+    @property
+    def num_rows(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def num_binaries(self) -> int:
+        return int(np.count_nonzero(self.integer))
+
+
+class ModelBuilder:
+    def __init__(self) -> None:
+        self._lb: list[np.ndarray] = []
+        self._ub: list[np.ndarray] = []
+        self._int: list[np.ndarray] = []
+        self._n = 0
+        self._rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._lo: list[np.ndarray] = []
+        self._hi: list[np.ndarray] = []
+        self._m = 0
+        self._cost: list[tuple[np.ndarray, np.ndarray]] = []
+
+    @property
+    def num_vars(self) -> int:
+        return self._n
+
+    def add_vars(self, shape: int | tuple[int, ...], lb=-np.inf, ub=np.inf,
+                 binary: bool = False) -> np.ndarray:
+        """New variables (an index array of ``shape``); binaries get bounds [0, 1]."""
+        count = int(np.prod(shape))
+        if binary:
+            lb, ub = 0.0, 1.0
+        idx = np.arange(self._n, self._n + count).reshape(shape)
+        self._lb.append(np.broadcast_to(np.asarray(lb, float), (count,)).copy())
+        self._ub.append(np.broadcast_to(np.asarray(ub, float), (count,)).copy())
+        self._int.append(np.full(count, binary))
+        self._n += count
+        return idx
+
+    def add_rows(self, cols: np.ndarray, vals: np.ndarray, lo, hi) -> None:
+        """Rows ``lo[i] <= sum_k vals[i, k] * x[cols[i, k]] <= hi[i]``, one per row of the
+        (rows, k) arrays ``cols``/``vals`` (vals broadcast against cols)."""
+        cols = np.atleast_2d(np.asarray(cols))
+        vals = np.broadcast_to(np.asarray(vals, float), cols.shape)
+        r = cols.shape[0]
+        if r == 0:
+            return
+        rows = np.repeat(np.arange(self._m, self._m + r), cols.shape[1])
+        self._rows.append((rows, cols.ravel(), vals.ravel()))
+        self._lo.append(np.broadcast_to(np.asarray(lo, float), (r,)).copy())
+        self._hi.append(np.broadcast_to(np.asarray(hi, float), (r,)).copy())
+        self._m += r
+
+    def add_cost(self, idx: np.ndarray, weight) -> None:
+        """Add ``weight * x[idx]`` to the objective (to be minimised)."""
+        idx = np.ravel(idx)
+        self._cost.append((idx, np.broadcast_to(np.asarray(weight, float), idx.shape)))
+
+    def build(self) -> MilpModel:
+        c = np.zeros(self._n)
+        for idx, w in self._cost:
+            np.add.at(c, idx, w)
+        if self._rows:
+            r = np.concatenate([b[0] for b in self._rows])
+            k = np.concatenate([b[1] for b in self._rows])
+            v = np.concatenate([b[2] for b in self._rows])
+            A = sp.csc_matrix((v, (r, k)), shape=(self._m, self._n))
+            lo, hi = np.concatenate(self._lo), np.concatenate(self._hi)
+        else:
+            A, lo, hi = sp.csc_matrix((0, self._n)), np.zeros(0), np.zeros(0)
+        A.sum_duplicates()
+        return MilpModel(c, np.concatenate(self._lb), np.concatenate(self._ub),
+                         np.concatenate(self._int), A, lo, hi)

@@ -1,0 +1,146 @@
+"""The MILP planner: a Mission in, a Plan out (re-checked by the monitor)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from stlplan.dynamics.lti import Discrete, zoh
+from stlplan.dynamics.models import MODELS
+from stlplan.errors import StlplanError
+from stlplan.logic.rewrite import nnf
+from stlplan.logic.robustness import robustness
+from stlplan.milp.encode import BIG, AgentVars, FormulaEncoder
+from stlplan.milp.model import ModelBuilder, MilpModel
+from stlplan.milp.solvers import SolveOptions, Status, solve, write_model
+from stlplan.mission.model import Agent, Mission
+from stlplan.plan import Plan, SolverReport, Trajectory
+
+DEFAULT_MARGIN = 1e-3   #: robustness the plan must reach (metres / signal units), > 0
+
+
+@dataclass(frozen=True)
+class MilpOptions:
+    solver: str = "scip"
+    margin: float | None = None
+    time_limit: float | None = None
+    gap: float | None = None
+    threads: int | None = None
+    verbose: bool = False
+    write_model: str | None = None
+
+
+def discretise(agent: Agent, dt: float) -> Discrete:
+    spec = MODELS[agent.model]
+    if spec.matrices is None:
+        raise StlplanError(f"the milp backend does not support model {agent.model} yet "
+                           f"(agent {agent.name}); linear models: "
+                           + ", ".join(n for n, s in MODELS.items() if s.matrices), agent.loc)
+    A, B, c, discrete = spec.matrices(agent.params)
+    return Discrete(A, B, c, dt) if discrete else zoh(A, B, c, dt)
+
+
+def equilibrium_input(agent: Agent, dt: float) -> np.ndarray:
+    """The input that holds the model still (hover thrust for the quadrotor): effort is
+    measured from it, as in the seeds' linearisation about hover."""
+    A, B, c, discrete = MODELS[agent.model].matrices(agent.params)
+    if discrete or not np.any(c):
+        return np.zeros(B.shape[1])
+    return np.linalg.lstsq(B, -c, rcond=None)[0]
+
+
+def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent, model: Discrete) -> AgentVars:
+    N, n, m = mission.steps, model.n, model.m
+    lb, ub = np.full(n, -BIG), np.full(n, BIG)
+    xmin, ymin, xmax, ymax = mission.workspace.bounds()
+    ix, iy = agent.states.index("x"), agent.states.index("y")
+    lb[ix], ub[ix], lb[iy], ub[iy] = xmin, xmax, ymin, ymax
+    ulb, uub = np.full(m, -BIG), np.full(m, BIG)
+    rows = []
+    for bounds, names, lo_arr, hi_arr, kind in ((agent.state_bounds, agent.states, lb, ub, "s"),
+                                                (agent.input_bounds, agent.inputs, ulb, uub, "u")):
+        for b in bounds:
+            if len(b.terms) == 1 and b.terms[0][0] != 0:
+                c, name = b.terms[0]
+                j = names.index(name)
+                lo, hi = (b.lo / c, b.hi / c) if c > 0 else (b.hi / c, b.lo / c)
+                lo_arr[j], hi_arr[j] = max(lo_arr[j], lo), min(hi_arr[j], hi)
+            else:
+                rows.append((kind, b))
+    X = mb.add_vars((N + 1, n), lb=np.tile(lb, N + 1), ub=np.tile(ub, N + 1))
+    U = mb.add_vars((N, m), lb=np.tile(ulb, N), ub=np.tile(uub, N))
+    start = np.array([agent.start[s] for s in agent.states])
+    if np.any(start < lb - 1e-9) or np.any(start > ub + 1e-9):
+        raise StlplanError(f"agent {agent.name} starts outside its state bounds", agent.loc)
+    mb.add_rows(X[0][:, None], 1.0, start, start)
+    for kind, b in rows:
+        names = agent.states if kind == "s" else agent.inputs
+        V = X if kind == "s" else U
+        cols = np.column_stack([V[:, names.index(name)] for _, name in b.terms])
+        mb.add_rows(cols, [c for c, _ in b.terms], b.lo, b.hi)
+    # dynamics: x[k+1] - Ad x[k] - Bd u[k] = cd, n rows per step
+    cols = np.concatenate([X[1:, :, None], np.repeat(X[:-1, None, :], n, axis=1),
+                           np.repeat(U[:, None, :], n, axis=1)], axis=2)      # (N, n, 1+n+m)
+    vals = np.concatenate([np.ones((n, 1)), -model.A, -model.B], axis=1)      # (n, 1+n+m)
+    mb.add_rows(cols.reshape(N * n, -1), np.tile(vals, (N, 1)), np.tile(model.c, N),
+                np.tile(model.c, N))
+    return AgentVars(X, U, lb, ub)
+
+
+def build(mission: Mission, margin: float) -> tuple[MilpModel, dict, np.ndarray, dict]:
+    """The MILP of ``mission``: (model, agent variables, root robustness variable,
+    discrete models)."""
+    mb = ModelBuilder()
+    models = {a.name: discretise(a, mission.dt) for a in mission.agents}
+    agents = {a.name: _agent_vars(mb, mission, a, models[a.name]) for a in mission.agents}
+    enc = FormulaEncoder(mission, mb, agents)
+    root, lo, hi = enc.rho(nnf(mission.formula))
+    mb.add_rows(root[:1][:, None], 1.0, margin, np.inf)
+    w_effort = mission.objective.weight("effort")
+    if w_effort:
+        for a in mission.agents:
+            U, ueq = agents[a.name].inputs, equilibrium_input(a, mission.dt)
+            S = mb.add_vars(U.shape, lb=0.0)
+            N, m = U.shape
+            for sign in (1.0, -1.0):                       # S >= +-(u - ueq)
+                mb.add_rows(np.column_stack([S.ravel(), U.ravel()]), [1.0, -sign],
+                            np.tile(-sign * ueq, N), np.inf)
+            mb.add_cost(S, w_effort * mission.dt)
+    w_rob = mission.objective.weight("robustness")
+    if w_rob:
+        mb.add_cost(root[:1], w_rob)
+    if mission.objective.weight("time"):
+        raise StlplanError("`minimize time` is not supported by the milp backend yet; "
+                           "use effort or robustness", mission.objective.loc)
+    return mb.build(), agents, root, models
+
+
+def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
+    """Plan ``mission`` with the MILP backend; the plan's robustness is the monitor's."""
+    margin = opts.margin if opts.margin is not None else float(
+        mission.options.get("margin", DEFAULT_MARGIN))
+    t0 = time.perf_counter()
+    model, agents, root, models = build(mission, margin)
+    build_seconds = time.perf_counter() - t0
+    if opts.write_model:
+        write_model(model, opts.write_model)
+    result = solve(model, opts.solver, SolveOptions(opts.time_limit, opts.gap, opts.threads,
+                                                    opts.verbose))
+    report = SolverReport(result.solver, result.status.value, result.objective, result.bound,
+                          result.gap, build_seconds, result.seconds, model.num_vars,
+                          model.num_binaries, model.num_rows)
+    if result.x is None or result.status in (Status.INFEASIBLE, Status.ERROR):
+        return Plan(mission.name, "milp", result.status.value, report=report)
+    x = result.x
+    times = np.arange(mission.steps + 1) * mission.dt
+    trajs = []
+    for a in mission.agents:
+        v = agents[a.name]
+        trajs.append(Trajectory(a.name, times, a.states, x[v.states], a.inputs, x[v.inputs]))
+    plan = Plan(mission.name, "milp", result.status.value, tuple(trajs), report,
+                milp_robustness=float(x[root[0]]))
+    rho = robustness(mission.formula, plan.trace(), mission.regions)
+    from dataclasses import replace
+    return replace(plan, robustness=rho)

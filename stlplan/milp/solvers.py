@@ -1,0 +1,196 @@
+"""Solver adapters over ``MilpModel``: HiGHS (highspy) and SCIP (pyscipopt).
+
+Both are fed by HiGHS's own model object, filled from the CSC arrays in one call;
+SCIP reads the MPS file that HiGHS writes from it, so neither path makes a Python
+call per coefficient. A solution is trusted only after its integrality is checked
+(solvers have been seen to call fractional binaries "optimal").
+"""
+
+from __future__ import annotations
+
+import enum
+import importlib.util
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from stlplan.errors import StlplanError
+from stlplan.milp.model import MilpModel
+
+
+class Status(enum.Enum):
+    OPTIMAL = "optimal"
+    FEASIBLE = "feasible-at-time-limit"
+    INFEASIBLE = "infeasible"
+    NO_SOLUTION = "time-limit-without-solution"
+    ERROR = "error"
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    status: Status
+    x: np.ndarray | None
+    objective: float | None
+    bound: float | None
+    gap: float | None
+    seconds: float
+    solver: str
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    time_limit: float | None = None
+    gap: float | None = None
+    threads: int | None = None
+    verbose: bool = False
+
+
+def _highs_model(model: MilpModel):
+    import highspy
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = model.num_vars, model.num_rows
+    inf = highspy.kHighsInf
+    lp.col_cost_ = model.c
+    lp.col_lower_ = np.where(np.isinf(model.lb), -inf, model.lb)
+    lp.col_upper_ = np.where(np.isinf(model.ub), inf, model.ub)
+    lp.row_lower_ = np.where(np.isinf(model.row_lo), -inf, model.row_lo)
+    lp.row_upper_ = np.where(np.isinf(model.row_hi), inf, model.row_hi)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = model.A.indptr
+    lp.a_matrix_.index_ = model.A.indices
+    lp.a_matrix_.value_ = model.A.data
+    if model.num_binaries:
+        lp.integrality_ = [highspy.HighsVarType.kInteger if i else highspy.HighsVarType.kContinuous
+                           for i in model.integer]
+    h.passModel(lp)
+    return h
+
+
+def write_model(model: MilpModel, path: str) -> None:
+    """Write the model as MPS or LP (by the file's suffix) for another solver."""
+    if not path.endswith((".mps", ".lp")):
+        raise StlplanError(f"--write-model takes a .mps or .lp file, got {path}")
+    h = _highs_model(model)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, suffix=os.path.splitext(path)[1])
+    os.close(fd)
+    try:
+        h.writeModel(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _integral(model: MilpModel, x: np.ndarray) -> bool:
+    xi = x[model.integer]
+    return bool(np.all(np.abs(xi - np.round(xi)) <= 1e-6))
+
+
+class HighsSolver:
+    name = "highs"
+
+    @staticmethod
+    def available() -> bool:
+        return importlib.util.find_spec("highspy") is not None
+
+    def solve(self, model: MilpModel, opts: SolveOptions) -> SolveResult:
+        import highspy
+        h = _highs_model(model)
+        h.setOptionValue("output_flag", opts.verbose)
+        if opts.time_limit:
+            h.setOptionValue("time_limit", float(opts.time_limit))
+        if opts.gap is not None:
+            h.setOptionValue("mip_rel_gap", float(opts.gap))
+        if opts.threads:
+            h.setOptionValue("threads", int(opts.threads))
+        t0 = time.perf_counter()
+        h.run()
+        seconds = time.perf_counter() - t0
+        ms = h.getModelStatus()
+        info = h.getInfo()
+        has_x = info.primal_solution_status == 2
+        x = np.array(h.getSolution().col_value) if has_x else None
+        S = highspy.HighsModelStatus
+        if ms == S.kOptimal:
+            status = Status.OPTIMAL
+        elif ms == S.kInfeasible:
+            status = Status.INFEASIBLE
+        elif ms in (S.kTimeLimit, S.kInterrupt, S.kIterationLimit, S.kSolutionLimit):
+            status = Status.FEASIBLE if has_x else Status.NO_SOLUTION
+        else:
+            status = Status.ERROR
+        bound = info.mip_dual_bound if model.num_binaries else info.objective_function_value
+        return SolveResult(status, x, info.objective_function_value if has_x else None,
+                           bound, info.mip_gap if model.num_binaries else 0.0, seconds, "highs")
+
+
+class ScipSolver:
+    name = "scip"
+
+    @staticmethod
+    def available() -> bool:
+        return importlib.util.find_spec("pyscipopt") is not None
+
+    def solve(self, model: MilpModel, opts: SolveOptions) -> SolveResult:
+        from pyscipopt import Model
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "model.mps")
+            _highs_model(model).writeModel(path)
+            m = Model()
+            if not opts.verbose:
+                m.hideOutput()
+            m.readProblem(path)
+        if opts.time_limit:
+            m.setParam("limits/time", float(opts.time_limit))
+        if opts.gap is not None:
+            m.setParam("limits/gap", float(opts.gap))
+        if opts.threads:
+            m.setParam("parallel/maxnthreads", int(opts.threads))
+        t0 = time.perf_counter()
+        m.optimize()
+        seconds = time.perf_counter() - t0
+        st = m.getStatus()
+        has_x = m.getNSols() > 0
+        x = None
+        if has_x:
+            sol = m.getBestSol()
+            x = np.zeros(model.num_vars)
+            for v in m.getVars():
+                name = v.name
+                if name.startswith("c") and name[1:].isdigit():
+                    x[int(name[1:])] = m.getSolVal(sol, v)
+        if st == "optimal":
+            status = Status.OPTIMAL
+        elif st == "infeasible":
+            status = Status.INFEASIBLE
+        elif st in ("timelimit", "gaplimit", "userinterrupt", "nodelimit", "sollimit"):
+            status = (Status.OPTIMAL if st == "gaplimit" and has_x
+                      else Status.FEASIBLE if has_x else Status.NO_SOLUTION)
+        else:
+            status = Status.ERROR
+        objective = m.getObjVal() if has_x else None
+        return SolveResult(status, x, objective, m.getDualbound(), m.getGap() if has_x else None,
+                           seconds, "scip")
+
+
+SOLVERS = {"scip": ScipSolver, "highs": HighsSolver}
+
+
+def solve(model: MilpModel, solver: str, opts: SolveOptions) -> SolveResult:
+    """Solve with the named solver; a result whose binaries are fractional is an error."""
+    cls = SOLVERS.get(solver)
+    if cls is None:
+        raise StlplanError(f"unknown solver {solver!r}; expected one of {', '.join(SOLVERS)}")
+    if not cls.available():
+        raise StlplanError(f"solver {solver} is not installed (see `stlplan doctor`)")
+    result = cls().solve(model, opts)
+    if result.x is not None and not _integral(model, result.x):
+        return SolveResult(Status.ERROR, result.x, result.objective, result.bound, result.gap,
+                           result.seconds, result.solver)
+    return result
