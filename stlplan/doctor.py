@@ -39,9 +39,8 @@ def _scip() -> str:
 
 
 def _highs() -> str:
-    import highspy
-    h = highspy.Highs()
-    h.silent()
+    from stlplan.milp.solvers import new_highs
+    h = new_highs()
     x = h.addIntegral(lb=0, ub=10)
     h.addConstr(2 * x >= 3)
     h.minimize(x)

@@ -16,6 +16,12 @@ def write_atomic(path: str | Path, data: str | bytes, inputs: tuple[str | Path, 
     for src in inputs:
         if Path(src).exists() and path.exists() and os.path.samefile(src, path):
             raise StlplanError(f"refusing to overwrite the input file {src}")
+    if path.exists() and not path.resolve().is_file():
+        # a device or pipe (/dev/stdout, a FIFO): nothing to replace, write straight to it
+        with open(path, "wb" if isinstance(data, bytes) else "w") as fh:
+            fh.write(data)
+        return
+    path = path.resolve() if path.is_symlink() else path   # replace the target, keep the link
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise StlplanError(f"cannot write {path}: no such folder {folder}")

@@ -28,10 +28,10 @@ class Loc:
         """The source line of this location with a caret line under the span."""
         if self.text is None:
             return ""
-        lines = self.text.splitlines() or [""]
+        lines = self.text.split("\n")
         if not 1 <= self.line <= len(lines):
             return ""
-        src = lines[self.line - 1]
+        src = lines[self.line - 1].rstrip("\r")
         width = 1
         if self.end_line == self.line and self.end_column and self.end_column > self.column:
             width = self.end_column - self.column

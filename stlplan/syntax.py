@@ -27,14 +27,15 @@ _SYNONYMS = {"&&": "&", "and": "&", "∧": "&", "||": "|", "or": "|", "∨": "|"
              "always": "G", "□": "G", "next": "X"}
 _NAMES = {"NAME": "a name", "NUMBER": "a number", "INT": "an integer", "CMP": "a comparison",
           "INF": "inf", "$END": "end of input", "BUFFER": "+ or - a number",
-          "ADDOP": "+ or -"}
+          "ADDOP": "+ or -", "ADDSUB": "+ or -", "SENSE": "'minimize', 'maximize'"}
 
 
 def _describe(parser: Lark, terminals: set[str] | frozenset[str]) -> str:
     words = set()
     for name in terminals:
-        if name in _NAMES:
-            words.add(_NAMES[name])
+        short = name.rsplit("__", 1)[-1]            # imported terminals: formula__ADDOP
+        if short in _NAMES:
+            words.add(_NAMES[short])
             continue
         try:
             pattern = parser.get_terminal(name).pattern
@@ -44,7 +45,7 @@ def _describe(parser: Lark, terminals: set[str] | frozenset[str]) -> str:
         if pattern.type == "str":
             words.add(f"'{_SYNONYMS.get(pattern.value, pattern.value)}'")
         else:
-            words.add(name.lower())
+            words.add(short.lower())
     return ", ".join(sorted(words))
 
 
@@ -57,21 +58,35 @@ def parse_or_raise(parser: Lark, text: str, file: str,
         raise syntax_error(exc, parser, text, file, mistakes) from None
 
 
+def _match(exc: UnexpectedInput, parse: Callable[[str], object],
+           mistakes: dict[str, list[str]]) -> str | None:
+    try:
+        return exc.match_examples(parse, mistakes, use_accepts=True)
+    except Exception:  # noqa: BLE001 - a failed match only loses the nicer label
+        return None
+
+
 def syntax_error(exc: UnexpectedInput, parser: Lark, text: str, file: str,
                  mistakes: dict[str, list[str]] | None) -> SpecSyntaxError:
     line, column = exc.line, exc.column
     if isinstance(exc, UnexpectedEOF) or line is None or line < 0:
-        lines = text.splitlines() or [""]
+        lines = text.split("\n")
         line, column = len(lines), len(lines[-1]) + 1
     loc = Loc(line, column, file=file, text=text)
     label = None
     char = text[exc.pos_in_stream] if isinstance(exc, UnexpectedCharacters) else None
     if mistakes and char in (None, "="):
         parse: Callable[[str], object] = parser.parse
-        try:
-            label = exc.match_examples(parse, mistakes, use_accepts=True)
-        except Exception:  # noqa: BLE001 - a failed match only loses the nicer label
-            label = None
+        label = _match(exc, parse, mistakes)
+        if label is None and line > 1:
+            # lark matches examples by parser state, which depends on what came before:
+            # match the offending line on its own as well.
+            try:
+                parse(text.split("\n")[line - 1])
+            except UnexpectedInput as alone:
+                label = _match(alone, parse, mistakes)
+            except Exception:  # noqa: BLE001 - a failed match only loses the nicer label
+                label = None
     if isinstance(exc, UnexpectedCharacters):
         msg = f"unexpected character {char!r}"
         expected = exc.allowed

@@ -42,6 +42,8 @@ class ModelSpec:
     defaults: Mapping[str, ParamValue | None]   # None: the parameter is required
     signature: Callable[[Mapping[str, ParamValue]], Signature]
     matrices: Callable[[Mapping[str, ParamValue]], Matrices] | None = None
+    positive: tuple[str, ...] = ()           # parameters that must be > 0
+    integer: tuple[str, ...] = ()            # parameters that must be whole numbers
 
 
 def _dim(p: Mapping[str, ParamValue]) -> int:
@@ -115,13 +117,15 @@ MODELS: dict[str, ModelSpec] = {m.name: m for m in [
               lambda p: Signature(("x", "y", "z", "phi", "theta", "u", "v", "w", "p", "q"),
                                   ("thrust", "M1", "M2"),
                                   {"weight": float(p["mass"]) * float(p["g"])}),
-              _quadrotor),
+              _quadrotor, positive=("mass", "Ix", "Iy", "g")),
     ModelSpec("unicycle", "unicycle / car; the MILP linearises it about `headings` discrete "
               "headings at forward speed `speed`", {"headings": 8, "speed": 1.0},
-              lambda p: Signature(("x", "y", "theta"), ("v", "omega"), {})),
+              lambda p: Signature(("x", "y", "theta"), ("v", "omega"), {}),
+              positive=("headings", "speed"), integer=("headings",)),
     ModelSpec("omni", "three-wheel omnidirectional robot, wheel radius R, body radius L "
               "(Lindemann et al. 2018)", {"R": 0.02, "L": 0.2},
-              lambda p: Signature(("x", "y", "theta"), ("w1", "w2", "w3"), {})),
+              lambda p: Signature(("x", "y", "theta"), ("w1", "w2", "w3"), {}),
+              positive=("R", "L")),
     ModelSpec("lti", "x' = A x + B u with user matrices (x[k+1] = A x[k] + B u[k] with "
               "discrete = 1); states x, y, s2, ..., inputs u0, ...",
               {"A": None, "B": None, "discrete": 0}, _lti, _lti_matrices),
@@ -141,6 +145,13 @@ def resolve_model(name: str, params: Mapping[str, ParamValue]) -> tuple[dict, Si
         default = spec.defaults[key]
         if isinstance(default, (int, float)) and not isinstance(value, (int, float)):
             raise SpecError(f"parameter {key} of {name} must be a number")
+        if isinstance(value, (int, float)):
+            if not np.isfinite(value):
+                raise SpecError(f"parameter {key} of {name} must be finite")
+            if key in spec.positive and value <= 0:
+                raise SpecError(f"parameter {key} of {name} must be positive")
+            if key in spec.integer and value != int(value):
+                raise SpecError(f"parameter {key} of {name} must be a whole number")
     missing = [k for k, v in spec.defaults.items() if v is None and k not in params]
     if missing:
         raise SpecError(f"model {name} needs parameter(s) {', '.join(missing)}")

@@ -22,8 +22,16 @@ Comparison = Literal["<=", "<", ">=", ">"]
 _LOC = field(default=None, compare=False, repr=False, kw_only=True)
 
 
-def _steps(value: float, dt: float, what: str, loc: Loc | None) -> int:
+MAX_STEPS = 10**9   #: more samples than any mission or trace can have
+
+
+def to_steps(value: float, dt: float, what: str, loc: Loc | None) -> int:
+    """``value`` (time units) as a whole number of steps of ``dt``; ``SpecError`` if it
+    is not a multiple of dt (nothing is rounded) or is absurdly many steps."""
     ratio = value / dt
+    if not abs(ratio) <= MAX_STEPS:
+        raise SpecError(f"{what} {value:g} is more than {MAX_STEPS:g} time steps of "
+                        f"dt = {dt:g}", loc)
     k = round(ratio)
     if abs(ratio - k) > 1e-9 * max(1.0, abs(ratio)):
         raise SpecError(
@@ -59,8 +67,8 @@ class Interval:
 
     def steps(self, dt: float) -> tuple[int, int | None]:
         """The interval in samples of period ``dt``: (a, b), b None when unbounded."""
-        a = _steps(self.lo, dt, "interval bound", self.loc)
-        b = _steps(self.hi, dt, "interval bound", self.loc) if self.bounded else None
+        a = to_steps(self.lo, dt, "interval bound", self.loc)
+        b = to_steps(self.hi, dt, "interval bound", self.loc) if self.bounded else None
         return a, b
 
 

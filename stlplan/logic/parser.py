@@ -21,6 +21,20 @@ from stlplan.syntax import FORMULA_MISTAKES, parse_or_raise
 
 _CMP = {"≤": "<=", "≥": ">="}
 
+#: Words the formula grammar reserves: they cannot name a signal, region or agent.
+KEYWORDS = frozenset({"F", "G", "X", "U", "R", "in", "dist", "not", "and", "or", "true", "false",
+                      "inf", "iff", "implies", "next", "eventually", "always", "until",
+                      "release"})
+
+
+def finite(tok, loc: Loc | None) -> float:
+    """A number token as a float; a literal too large for a float is an error, not inf."""
+    value = float(tok)
+    if not math.isfinite(value):
+        raise SpecError(f"the number {str(tok)[:20]} is too large", loc,
+                        hint="write `inf` for an unbounded interval")
+    return value
+
 
 @v_args(meta=True, inline=True)
 class FormulaBuilder(Transformer):
@@ -49,10 +63,10 @@ class FormulaBuilder(Transformer):
         return ast.Var(str(second), str(first), None if index is None else int(index))
 
     def scaled(self, meta, number, var):
-        return [(float(number), var)]
+        return [(finite(number, self._loc(meta)), var)]
 
     def constant(self, meta, number):
-        return [(float(number), None)]
+        return [(finite(number, self._loc(meta)), None)]
 
     def neg(self, meta, term):
         return [(-c, v) for c, v in (term if isinstance(term, list) else [(1.0, term)])]
@@ -90,15 +104,16 @@ class FormulaBuilder(Transformer):
 
     def region_atom(self, meta, first, second, buffer):
         agent, region = (None, str(first)) if second is None else (str(first), str(second))
-        grow = 0.0 if buffer is None else float(str(buffer).replace(" ", "").replace("\t", ""))
+        grow = 0.0 if buffer is None else finite("".join(str(buffer).split()), self._loc(meta))
         return ast.InRegion(region, agent, grow, loc=self._loc(meta))
 
     # -- operators
     def interval(self, meta, lo, hi):
-        def value(tok: Token) -> float:
-            return math.inf if tok.type.endswith("INF") else float(tok)
-        a, b = value(lo), value(hi)
         loc = self._loc(meta)
+
+        def value(tok: Token) -> float:
+            return math.inf if tok.type.endswith("INF") else finite(tok, loc)
+        a, b = value(lo), value(hi)
         if math.isinf(a):
             raise SpecError("an interval's lower bound must be finite", loc)
         if a > b:

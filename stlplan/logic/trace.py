@@ -34,6 +34,11 @@ class Trace:
         for name, values in self.signals.items():
             if len(values) != n:
                 raise TraceError(f"signal {name!r} has {len(values)} samples, time has {n}")
+            if np.isnan(values).any():
+                k = int(np.flatnonzero(np.isnan(values))[0])
+                raise TraceError(f"signal {name!r} is not a number (NaN) at sample {k}")
+        if not np.isfinite(self.times).all():
+            raise TraceError("the time stamps must be finite numbers")
         if n > 1:
             steps = np.diff(self.times)
             dt = (self.times[-1] - self.times[0]) / (n - 1)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import enum
 import importlib.util
 import os
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -48,10 +49,26 @@ class SolveOptions:
     verbose: bool = False
 
 
+def new_highs():
+    """A silent ``highspy.Highs``: its licence banner (printed by the C++ library to
+    file descriptor 1 on the first construction) must not mix into our output."""
+    import highspy
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            h = highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    h.setOptionValue("output_flag", False)
+    return h
+
+
 def _highs_model(model: MilpModel):
     import highspy
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
+    h = new_highs()
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = model.num_vars, model.num_rows
     inf = highspy.kHighsInf

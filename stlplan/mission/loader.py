@@ -6,6 +6,7 @@ turned into ``in(agent, region)``). Each failure is a ``SpecError`` at file:line
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from stlplan.errors import SpecError
 from stlplan.logic import ast
 from stlplan.logic.dialect import Dialect, check_dialect
 from stlplan.logic.horizon import horizon_steps
+from stlplan.logic.parser import KEYWORDS
 from stlplan.mission.geometry import Region, Shape
 from stlplan.mission.model import (OBJECTIVE_TERMS, Agent, Bound, Mission, Objective,
                                    Requirement)
@@ -35,17 +37,24 @@ def load_mission(path: str | Path) -> Mission:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise SpecError(f"no such mission file: {path}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise SpecError(f"cannot read mission file {path}: {exc}") from None
-    return loads_mission(text, str(path), default_name=path.stem)
+    return loads_mission(text, str(path), default_name=_mission_name(path.stem))
 
 
 def loads_mission(text: str, file: str = "<mission>", default_name: str = "mission") -> Mission:
     """Validate a mission given as text (``file`` is the name shown in messages)."""
     return _Assembler(parse_mission_text(text, file), file, text, default_name).mission()
+
+
+def _mission_name(stem: str) -> str:
+    """A file name made into a mission name the grammar accepts (``my-task`` -> ``my_task``)."""
+    name = re.sub(r"\W", "_", stem, flags=re.ASCII) or "mission"
+    name = name if not name[0].isdigit() else f"m{name}"
+    return f"{name}_" if name in KEYWORDS else name
 
 
 def _shape(raw: tuple) -> Shape:
@@ -77,10 +86,13 @@ def _shape(raw: tuple) -> Shape:
 class _Assembler:
     def __init__(self, stmts: list[Stmt], file: str, text: str, default_name: str):
         self.stmts, self.file, self.text, self.default_name = stmts, file, text, default_name
-        self.eof = Loc(max(1, len(text.splitlines())), 1, file=file, text=text)
+        self.eof = Loc(max(1, len(text.rstrip("\n").split("\n"))), 1, file=file, text=text)
         self.names: dict[str, Loc | None] = {}
 
     def _declare(self, name: str, loc: Loc | None, what: str) -> None:
+        if name in KEYWORDS:
+            raise SpecError(f"{name!r} is a keyword of the formula language and cannot name "
+                            f"a {what}", loc)
         if name in self.names:
             first = self.names[name]
             raise SpecError(f"duplicate name {name!r}: already declared"
@@ -92,7 +104,8 @@ class _Assembler:
         for s in self.stmts:
             if s.kind in _SINGLE:
                 if s.kind in seen:
-                    raise SpecError(f"a second `{s.kind}` statement (the first is at line "
+                    word = "minimize/maximize" if s.kind == "objective" else s.kind
+                    raise SpecError(f"a second `{word}` statement (the first is at line "
                                     f"{seen[s.kind].loc.line})", s.loc)
                 seen[s.kind] = s
         if "time" not in seen:
@@ -126,7 +139,7 @@ class _Assembler:
             raise SpecError(f"the time step must be positive, got {dt:g}", s.loc)
         if not 0 < horizon < math.inf:
             raise SpecError(f"the horizon must be positive, got {horizon:g}", s.loc)
-        ast.Interval(0, horizon, loc=s.loc).steps(dt)  # a horizon that is not k * dt fails here
+        ast.to_steps(horizon, dt, "the horizon", s.loc)
         return dt, horizon
 
     def _regions(self, workspace: Shape) -> dict[str, Region]:
@@ -146,6 +159,9 @@ class _Assembler:
                 raise SpecError(f"{s.kind} {name} lies (partly) outside the workspace", raw[2],
                                 hint="workspace bounds: " + ", ".join(
                                     f"{v:g}" for v in workspace.bounds()))
+            if motion is not None and not all(math.isfinite(v) for v in motion):
+                raise SpecError("an obstacle's velocity must be finite (metres per time unit)",
+                                s.loc)
             windows = None
             if closed:
                 for t0, t1, wloc in closed:
@@ -273,6 +289,8 @@ class _Assembler:
         sign = -1.0 if sense == "maximize" else 1.0
         out = []
         for w, name, loc in terms:
+            if not math.isfinite(w):
+                raise SpecError("objective weights must be finite", loc)
             if name not in OBJECTIVE_TERMS:
                 raise SpecError(f"unknown objective term {name!r}; expected one of "
                                 f"{', '.join(OBJECTIVE_TERMS)}", loc)
@@ -290,7 +308,7 @@ class _Assembler:
                                 nloc)
             allowed = OPTIONS[name]
             if allowed is float:
-                if not isinstance(value, float) or value <= 0:
+                if not isinstance(value, float) or not 0 < value < math.inf:
                     raise SpecError(f"option {name} takes a positive number", s.loc)
             elif value not in allowed:
                 raise SpecError(f"option {name} takes one of: "

@@ -14,7 +14,7 @@ from lark import Token, Transformer, v_args
 from lark.visitors import merge_transformers
 
 from stlplan.grammars_loader import parser
-from stlplan.logic.parser import FormulaBuilder, transform
+from stlplan.logic.parser import FormulaBuilder, finite, transform
 from stlplan.source import Loc, loc_of
 from stlplan.syntax import parse_or_raise
 
@@ -51,10 +51,10 @@ class MissionBuilder(Transformer):
 
     # numbers and values
     def snum(self, meta, tok):
-        return float(tok)
+        return finite(tok, self._tok_loc(tok))
 
     def negative(self, meta, tok):
-        return -float(tok)
+        return -finite(tok, self._tok_loc(tok))
 
     def infinity(self, meta):
         return math.inf

@@ -76,8 +76,11 @@ def mission_text(m: Mission) -> str:
         terms = ""
         for k, (w, t) in enumerate(m.objective.terms):
             w *= sign
-            mag = "" if abs(w) == 1 else f"{number(abs(w))} * "
-            terms += (("-" if w < 0 else "") if k == 0 else (" - " if w < 0 else " + ")) + mag + t
+            if k == 0:   # the grammar has no leading minus: write the weight out
+                terms += (f"{number(w)} * " if w != 1 else "") + t
+            else:
+                mag = "" if abs(w) == 1 else f"{number(abs(w))} * "
+                terms += (" - " if w < 0 else " + ") + mag + t
         out.append(f"{m.objective.sense} {terms}")
     out += [f"option {k} = {v if isinstance(v, str) else number(v)}" for k, v in m.options.items()]
     return "\n".join(out) + "\n"

@@ -1,0 +1,23 @@
+"""Shared fixtures: the repository root and a runner for the real ``stlplan`` command."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run_stlplan(*args, cwd: Path | str = REPO, timeout: float = 120) -> subprocess.CompletedProcess:
+    """``python -m stlplan ARGS`` in a subprocess (text mode, output captured)."""
+    return subprocess.run([sys.executable, "-m", "stlplan", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="session")
+def stlplan_cli():
+    """The ``run_stlplan`` function, as a fixture."""
+    return run_stlplan

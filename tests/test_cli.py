@@ -1,0 +1,365 @@
+"""The ``stlplan`` command, run as a subprocess exactly as a user runs it: exit codes,
+what it prints, the files it writes. Robustness values are computed by hand (or, for
+the mission trajectories, with shapely) and compared with what the command prints."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from shapely.affinity import translate
+from shapely.geometry import Point, Polygon, box
+
+from stlplan.mission.loader import load_mission, loads_mission
+
+REPO = Path(__file__).resolve().parents[1]
+TASK1 = REPO / "specs" / "task1.stl"
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def robustness_of(stdout: str) -> float:
+    m = re.search(r"^robustness (\S+)", stdout, re.M)
+    assert m, stdout
+    return float(m.group(1))
+
+
+def verdict_of(stdout: str) -> str:
+    m = re.search(r"^verdict    (\w+)$", stdout, re.M)
+    assert m, stdout
+    return m.group(1)
+
+
+def write_csv(path: Path, columns: dict[str, list[float] | np.ndarray]) -> Path:
+    names = list(columns)
+    rows = zip(*(columns[n] for n in names), strict=True)
+    path.write_text(",".join(names) + "\n"
+                    + "".join(",".join(repr(float(v)) for v in row) + "\n" for row in rows))
+    return path
+
+
+# A four-sample trace at dt = 0.5 with hand-computed robustness values:
+#   x - 1 = [0.25, 0.1, 1.5, -1],  y - 1 = [-1, 1, -0.5, -1]
+TRACE = {"time": [0.0, 0.5, 1.0, 1.5], "x": [1.25, 1.1, 2.5, 0.0], "y": [0.0, 2.0, 0.5, 0.0]}
+
+
+@pytest.fixture
+def trace(tmp_path) -> Path:
+    return write_csv(tmp_path / "trace.csv", TRACE)
+
+
+# ---------------------------------------------------------------------------- check
+
+def test_check_prints_the_summary(stlplan_cli):
+    r = stlplan_cli("check", TASK1)
+    assert r.returncode == 0, r.stderr
+    out = r.stdout
+    assert out.startswith(f"mission    task1  ({TASK1}): valid\n")
+    assert "time       step 0.5, horizon 20 (40 steps)\n" in out
+    for line in ["region     A = box(1, 2.5, 7, 8.5)  (area 2.25)",
+                 "region     C = polygon((7, 1), (9, 1), (9, 3), (7, 3))  (area 4)",
+                 "obstacle   wall = box(4, 5, 3, 7)  (area 4)",
+                 "obstacle   cart = box(0, 1, 4.5, 5.5)  (area 1, moving (0.3, 0) per time unit)",
+                 "obstacle   door = box(5, 6, 0, 1)  (area 1, present during [0, 4], [10, 12])"]:
+        assert line + "\n" in out
+    assert re.search(r"^agent      quad: quadrotor_hover, 10 states, inputs thrust, M1, M2; "
+                     r"start x=0.5, y=0.5; 3 input and 0 state bounds$", out, re.M)
+    assert "horizon    formula 2 (4 steps) <= mission 20 (40 steps)\n" in out
+    assert "objective  minimize 1*effort\n" in out
+
+
+def test_check_prints_the_formula_in_negation_normal_form(stlplan_cli, tmp_path):
+    spec = tmp_path / "nnf.stl"
+    spec.write_text(TASK1.read_text().replace(
+        "require avoid: G not in(wall) and G not in(cart) and G not in(door)",
+        "require avoid: !(F in(wall) | F[0, 1.5] in(cart)) & !G[0, 3] !in(A)"))
+    r = stlplan_cli("check", spec)
+    assert r.returncode == 0, r.stderr
+    assert ("require    avoid: !(F in(quad, wall) | F[0, 1.5] in(quad, cart)) & "
+            "!G[0, 3] !in(quad, A)\n") in r.stdout
+    nnf = re.search(r"^formula    (.*)  \(negation normal form\)$", r.stdout, re.M).group(1)
+    assert nnf.count("!") == 2
+    assert "G !in(quad, wall) & G[0, 1.5] !in(quad, cart)" in nnf
+    assert "F[0, 3] in(quad, A)" in nnf and "!F" not in nnf and "!G" not in nnf
+    assert "horizon    formula 3 (6 steps) <= mission 20 (40 steps)\n" in r.stdout
+
+
+# ------------------------------------------------------------------------------ fmt
+
+def test_fmt_spec_reloads_to_an_equal_mission(stlplan_cli):
+    r = stlplan_cli("fmt", TASK1)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("mission task1\n")
+    again = loads_mission(r.stdout, "fmt.stl")
+    assert replace(again, source=None) == replace(load_mission(TASK1), source=None)
+
+
+@pytest.mark.parametrize("formula, canonical", [
+    ("a & b U c", "a & b U c"),
+    ("a and (b until c)", "a & b U c"),
+    ("(a & b) U c", "(a & b) U c"),
+    ("always [0,2] (x>=1 -> eventually[0, 1] not y < 0.5)", "G[0, 2] (x >= 1 -> F[0, 1] !y < 0.5)"),
+    ("a -> b -> c", "a -> b -> c"),
+    ("(a -> b) -> c", "(a -> b) -> c"),
+])
+def test_fmt_formula_prints_canonical_text(stlplan_cli, formula, canonical):
+    r = stlplan_cli("fmt", "--formula", formula)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == canonical + "\n"
+
+
+def test_fmt_formula_syntax_error_has_caret_and_hint(stlplan_cli):
+    r = stlplan_cli("fmt", "--formula", "F[2] a")
+    assert r.returncode == 2
+    assert "<formula>:1:4: error: unexpected ']'" in r.stderr
+    assert "    F[2] a\n       ^\n" in r.stderr
+    assert "hint: an interval needs two bounds" in r.stderr
+
+
+def test_fmt_refuses_to_overwrite_its_input(stlplan_cli, tmp_path):
+    spec = tmp_path / "task1.stl"
+    shutil.copy(TASK1, spec)
+    before = spec.read_bytes()
+    for target in (spec, tmp_path / "." / "task1.stl"):
+        r = stlplan_cli("fmt", spec, "-o", target)
+        assert r.returncode == 2
+        assert "refusing to overwrite the input file" in r.stderr
+        assert spec.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["task1.stl"]  # no temp file left
+
+
+def test_fmt_output_file(stlplan_cli, tmp_path):
+    out = tmp_path / "canonical.stl"
+    r = stlplan_cli("fmt", TASK1, "-o", out)
+    assert r.returncode == 0 and r.stdout == ""
+    assert replace(load_mission(out), source=None) == replace(load_mission(TASK1), source=None)
+
+
+def test_fmt_needs_exactly_one_input(stlplan_cli):
+    for args in (("fmt",), ("fmt", TASK1, "--formula", "a")):
+        r = stlplan_cli(*args)
+        assert r.returncode == 2 and "fmt takes a mission file or --formula" in r.stderr
+
+
+# -------------------------------------------------------------------------- monitor
+
+@pytest.mark.parametrize("formula, rho, verdict, code", [
+    # F over samples 0..2 (1 time unit at dt 0.5): max(min(-.75, 1), min(.1-1, -1), min(.5, .5))
+    ("F[0,1] (x >= 2 & y <= 1)", 0.5, "satisfied", 0),
+    # the same over samples 0..1 only: the witness at t = 1 is out of reach
+    ("F[0,0.5] (x >= 2 & y <= 1)", -0.75, "violated", 1),
+    # unbounded G: the whole trace, min(x) - 0.5
+    ("G x >= 0.5", -0.5, "violated", 1),
+    # until: t' = 0.5 needs x >= 1 on [0, 0.5) only: min(y1 - 1, x0 - 1) = min(1, 0.25)
+    ("x >= 1 U[0.5,1.5] y >= 1", 0.25, "satisfied", 0),
+    ("!(x >= 1 U[0.5,1.5] y >= 1)", -0.25, "violated", 1),
+])
+def test_monitor_formula(stlplan_cli, trace, formula, rho, verdict, code):
+    r = stlplan_cli("monitor", "--formula", formula, trace)
+    assert r.returncode == code, r.stderr
+    assert robustness_of(r.stdout) == pytest.approx(rho, abs=1e-12)
+    assert verdict_of(r.stdout) == verdict
+    assert f"trace      {trace}: 4 samples, dt = 0.5, signals x, y\n" in r.stdout
+
+
+def test_monitor_weak_policy_on_a_short_trace_is_unknown(stlplan_cli, trace):
+    r = stlplan_cli("monitor", "--formula", "G[0,5] x >= -1", "--policy", "weak", trace)
+    assert r.returncode == 3, r.stderr
+    assert verdict_of(r.stdout) == "unknown"
+    # optimistic: the seen samples give min(x) + 1 = 1; the missing ones could be anything
+    assert "robustness 1  (weak bound; every completion lies in [-inf, 1])" in r.stdout
+
+
+def test_monitor_strict_on_a_short_trace_says_how_many_samples(stlplan_cli, trace):
+    r = stlplan_cli("monitor", "--formula", "G[0,5] x >= -1", trace)
+    assert r.returncode == 2
+    assert r.stdout == ""
+    # G[0,5] at dt 0.5 reads samples 0..10
+    assert "the formula needs 11 samples" in r.stderr and "the trace has 4" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_monitor_signal_file(stlplan_cli, trace, tmp_path):
+    out = tmp_path / "rho.csv"
+    r = stlplan_cli("monitor", "--formula", "G[0,0.5] x >= 0.5", trace, "--signal", out)
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.reader(io.StringIO(out.read_text())))
+    assert rows[0] == ["time", "robustness"]
+    got = [(float(t), float(v)) for t, v in rows[1:]]
+    # min of x - 0.5 over each pair of samples whose window fits: 3 of the 4 samples
+    want = [(0.0, 0.6), (0.5, 0.6), (1.0, -0.5)]
+    assert got == [(t, pytest.approx(v, abs=1e-12)) for t, v in want]
+
+
+def test_monitor_plot_is_a_png(stlplan_cli, trace, tmp_path):
+    out = tmp_path / "rho.png"
+    r = stlplan_cli("monitor", "--formula", "F[0,1] x >= 2", trace, "--plot", out)
+    assert r.returncode == 0, r.stderr
+    data = out.read_bytes()
+    assert data[:8] == PNG_MAGIC and len(data) > 1000
+
+
+def test_monitor_explain_names_the_critical_atom_and_time(stlplan_cli, trace):
+    r = stlplan_cli("monitor", "--formula", "G x >= 0.5 & F[0,1] y >= 1", trace, "--explain")
+    assert r.returncode == 1, r.stderr
+    steps = re.findall(r"^  t = +(\S+)  rho = +(\S+)  (.*)$", r.stdout, re.M)
+    assert steps[0] == ("0", "-0.5", "G x >= 0.5 & F[0, 1] y >= 1")
+    # x = 0 at t = 1.5 sets the robustness: x >= 0.5 there is -0.5
+    assert steps[-1] == ("1.5", "-0.5", "x >= 0.5")
+
+
+def test_monitor_missing_column(stlplan_cli, trace):
+    r = stlplan_cli("monitor", "--formula", "G[0,1] z >= 0", trace)
+    assert r.returncode == 2
+    assert "the trace has no signal 'z' (it has: x, y)" in r.stderr
+
+
+# ---------------------------------------------- monitoring specs/task1.stl on a trajectory
+
+DT, T = 0.5, 20.0
+# (time, x, y) corners of a piecewise-linear flight: around the cart, into A, over the
+# wall into B, down into C; it stays 2.5 s in each region.
+FLIGHT = [(0, 0.5, 0.5), (2, 3, 3), (4, 3, 7.75), (5, 1.75, 7.75), (7.5, 1.75, 7.75),
+          (10, 7.75, 7.75), (12.5, 7.75, 7.75), (15, 8, 2), (20, 8, 2)]
+# the same, but from A straight through the wall (centre (4.5, 5) at t = 8.5) to B
+CRASH = FLIGHT[:5] + [(8.5, 4.5, 5.0)] + FLIGHT[5:]
+
+
+def sampled(corners):
+    t = np.arange(0, T + DT / 2, DT)
+    tc, xc, yc = map(np.array, zip(*corners, strict=True))
+    return t, np.interp(t, tc, xc), np.interp(t, tc, yc)
+
+
+def shapely_robustness(t, x, y) -> float:
+    """Robustness of task1's formula, from shapely geometry and the definitions."""
+    def sd(poly: Polygon, px: float, py: float) -> float:
+        d = poly.boundary.distance(Point(px, py))
+        return d if poly.contains(Point(px, py)) else -d
+
+    n = len(t)
+    visits = []
+    for poly in (box(1, 7, 2.5, 8.5), box(7, 7, 8.5, 8.5),
+                 Polygon([(7, 1), (9, 1), (9, 3), (7, 3)])):
+        # F G[0,2]: the best window of 5 samples (2 s) that lies inside the trace
+        visits.append(max(min(sd(poly, x[j], y[j]) for j in range(k, k + 5))
+                          for k in range(n - 4)))
+    avoid = math.inf
+    for k in range(n):
+        avoid = min(avoid, -sd(box(4, 3, 5, 7), x[k], y[k]),
+                    -sd(translate(box(0, 4.5, 1, 5.5), 0.3 * t[k], 0), x[k], y[k]))
+        if 0 <= t[k] <= 4 or 10 <= t[k] <= 12:
+            avoid = min(avoid, -sd(box(5, 0, 6, 1), x[k], y[k]))
+    return min(*visits, avoid)
+
+
+def test_monitor_task1_satisfied(stlplan_cli, tmp_path):
+    t, x, y = sampled(FLIGHT)
+    trace = write_csv(tmp_path / "flight.csv", {"time": t, "quad.x": x, "quad.y": y})
+    want = shapely_robustness(t, x, y)
+    # by hand: 0.75 deep in A and B (1.5 m boxes), 1 in C, 0.75 above the wall
+    assert want == pytest.approx(0.75)
+    r = stlplan_cli("monitor", TASK1, trace)
+    assert r.returncode == 0, r.stderr
+    assert verdict_of(r.stdout) == "satisfied"
+    assert robustness_of(r.stdout) == pytest.approx(want, abs=1e-6)
+
+
+def test_monitor_task1_collision_with_the_wall(stlplan_cli, tmp_path):
+    t, x, y = sampled(CRASH)
+    trace = write_csv(tmp_path / "crash.csv", {"time": t, "quad.x": x, "quad.y": y})
+    want = shapely_robustness(t, x, y)
+    assert want == pytest.approx(-0.5)  # 0.5 inside the 1 m wide wall
+    r = stlplan_cli("monitor", TASK1, trace, "--explain")
+    assert r.returncode == 1, r.stderr
+    assert verdict_of(r.stdout) == "violated"
+    assert robustness_of(r.stdout) == pytest.approx(want, abs=1e-6)
+    last = re.findall(r"^  t = +(\S+)  rho = +(\S+)  (.*)$", r.stdout, re.M)[-1]
+    assert last == ("8.5", "0.5", "in(quad, wall)")
+
+
+def test_monitor_task1_reaching_c_at_the_last_sample_is_not_a_visit(stlplan_cli, tmp_path):
+    """F G[0,2] in(C) needs 2 s in C inside the trace: a window that runs past the last
+    sample is no witness (this was a bug: the truncated window counted)."""
+    late = FLIGHT[:-2] + [(20, 8, 2)]  # leave B at 12.5, in C only from t = 19
+    t, x, y = sampled(late)
+    trace = write_csv(tmp_path / "late.csv", {"time": t, "quad.x": x, "quad.y": y})
+    want = shapely_robustness(t, x, y)
+    assert want < 0
+    r = stlplan_cli("monitor", TASK1, trace)
+    assert r.returncode == 1, r.stderr
+    assert verdict_of(r.stdout) == "violated"
+    assert robustness_of(r.stdout) == pytest.approx(want, abs=1e-6)
+
+
+def test_monitor_task1_missing_column(stlplan_cli, tmp_path):
+    t, x, _ = sampled(FLIGHT)
+    trace = write_csv(tmp_path / "flight.csv", {"time": t, "quad.x": x, "y": x})
+    r = stlplan_cli("monitor", TASK1, trace)
+    assert r.returncode == 2
+    assert "the trace has no signal 'quad.y'" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_monitor_formula_with_spec_regions(stlplan_cli, tmp_path):
+    t, x, y = sampled(FLIGHT)
+    trace = write_csv(tmp_path / "flight.csv", {"time": t, "quad.x": x, "quad.y": y})
+    r = stlplan_cli("monitor", "--formula", "F[0,6] G[0,2] in(A)", "--spec", TASK1, trace)
+    assert r.returncode == 0, r.stderr
+    assert "formula    F[0, 6] G[0, 2] in(quad, A)\n" in r.stdout
+    assert robustness_of(r.stdout) == pytest.approx(0.75)
+    r = stlplan_cli("monitor", "--formula", "F in(Z)", "--spec", TASK1, trace)
+    assert r.returncode == 2 and "undefined region 'Z'" in r.stderr
+
+
+def test_monitor_nan_in_trace_is_bad_input(stlplan_cli, tmp_path):
+    trace = tmp_path / "nan.csv"
+    trace.write_text("time,x\n0,1\n0.5,nan\n1,2\n")
+    r = stlplan_cli("monitor", "--formula", "G x >= 0", trace)
+    assert r.returncode == 2
+    assert "nan" in r.stderr.lower()
+
+
+def test_monitor_huge_interval_bound_is_bad_input(stlplan_cli, trace):
+    r = stlplan_cli("monitor", "--formula", "F[0, 1e308] x >= 0", trace)
+    assert "internal error" not in r.stderr
+    assert r.returncode == 2
+
+
+def test_monitor_signal_through_a_symlink_writes_its_target(stlplan_cli, trace, tmp_path):
+    target = tmp_path / "target.csv"
+    target.write_text("")
+    link = tmp_path / "link.csv"
+    link.symlink_to(target)
+    r = stlplan_cli("monitor", "--formula", "x >= 0", trace, "--signal", link)
+    assert r.returncode == 0, r.stderr
+    assert link.is_symlink()
+    assert target.read_text().startswith("time,robustness\n")
+
+
+# --------------------------------------------------------------------- doctor, help
+
+def test_doctor(stlplan_cli):
+    r = stlplan_cli("doctor")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert re.search(r"^ok +pyscipopt .*SCIP .*solved a 1-variable MILP$", r.stdout, re.M)
+    assert "MISSING" not in r.stdout
+
+
+def test_help(stlplan_cli):
+    r = stlplan_cli("--help")
+    assert r.returncode == 0 and r.stderr == ""
+    assert r.stdout.startswith("usage: stlplan")
+    for command in ("check", "fmt", "monitor", "doctor"):
+        assert re.search(rf"^    {command} ", r.stdout, re.M), command
+
+
+def test_no_command_is_a_usage_error(stlplan_cli):
+    r = stlplan_cli()
+    assert r.returncode == 2 and "usage: stlplan" in r.stderr
