@@ -56,6 +56,28 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
     p.set_defaults(run=cmd_monitor)
 
+    p = sub.add_parser("plan", help="plan a mission; the plan is re-checked by the monitor",
+                       description="Plan a mission. Exit 0 satisfied plan, 1 no plan exists "
+                       "within the horizon (proved infeasible), 3 solver gave up (the best "
+                       "plan found, if any, is still written), 2 bad input.")
+    p.add_argument("spec", help="mission file (*.stl)")
+    p.add_argument("--backend", choices=["milp", "automata"], default=None,
+                   help="planner (default: the mission's option backend, else milp)")
+    p.add_argument("--solver", choices=["scip", "highs"], default=None, help="MILP solver")
+    p.add_argument("--margin", type=float, default=None,
+                   help="robustness the plan must reach (default 1e-3)")
+    p.add_argument("--time-limit", type=float, default=None, help="seconds")
+    p.add_argument("--gap", type=float, default=None, help="relative optimality gap to stop at")
+    p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--write-model", metavar="FILE.mps|.lp", help="save the MILP")
+    p.add_argument("--no-intersample", dest="intersample", action="store_false", default=None,
+                   help="constrain obstacle avoidance at the samples only, not between them")
+    p.add_argument("-o", "--output", metavar="PLAN.json", help="write the plan as JSON")
+    p.add_argument("--csv", metavar="TRAJ.csv", help="write the trajectories as CSV")
+    p.add_argument("--plot", metavar="PLAN.png", help="draw the workspace and trajectories")
+    p.add_argument("--verbose", action="store_true", help="show the solver's log")
+    p.set_defaults(run=cmd_plan)
+
     p = sub.add_parser("doctor", help="which solvers and backends are usable here")
     p.set_defaults(run=cmd_doctor)
     return ap
@@ -205,6 +227,52 @@ def cmd_monitor(args) -> int:
             Verdict.UNKNOWN: EXIT_UNKNOWN}[result.verdict]
 
 
+def cmd_plan(args) -> int:
+    from stlplan.backends import plan
+    from stlplan.io import write_atomic
+    from stlplan.mission.loader import load_mission
+
+    m = load_mission(args.spec)
+    p = plan(m, args.backend, solver=args.solver, margin=args.margin,
+             time_limit=args.time_limit, gap=args.gap, threads=args.threads,
+             verbose=args.verbose, write_model=args.write_model, intersample=args.intersample)
+    r = p.report
+    out = [f"mission    {m.name}  ({args.spec})", f"backend    {p.backend} ({r.solver})",
+           f"status     {p.status}",
+           f"model      {r.variables} variables ({r.binaries} binary), {r.rows} rows; built in "
+           f"{r.build_seconds:.3f} s, solved in {r.solve_seconds:.2f} s"]
+    if r.objective is not None:
+        out.append(f"objective  {_num(r.objective)} (bound {_num(r.bound)}, gap "
+                   f"{_num(r.gap) if r.gap is not None else '-'})")
+    if p.trajectories:
+        out.append(f"robustness {_num(p.robustness)} by the monitor on the plan's samples "
+                   f"(the MILP certified {_num(p.milp_robustness)})")
+        out.append(f"verdict    {'satisfied' if p.satisfied else 'VIOLATED'}")
+    print("\n".join(out))
+    inputs = (args.spec,)
+    if p.trajectories:
+        if args.output:
+            write_atomic(args.output, p.to_json(), inputs)
+        if args.csv:
+            write_atomic(args.csv, p.trace().to_csv(), inputs)
+        if args.plot:
+            from stlplan.plot import plan_figure
+            write_atomic(args.plot, plan_figure(m, p), inputs)
+    if p.status == "infeasible":
+        print(f"stlplan plan: no trajectory within the horizon ({_num(m.horizon)} time units, "
+              f"{m.steps} steps) satisfies the formula", file=sys.stderr)
+        return EXIT_NO
+    if not p.trajectories or p.status != "optimal":
+        print(f"stlplan plan: the solver stopped ({p.status})"
+              + ("; the best plan found is reported" if p.trajectories else ""), file=sys.stderr)
+        return EXIT_UNKNOWN
+    if not p.satisfied:
+        print("stlplan plan: internal error: the monitor rejects the solver's plan",
+              file=sys.stderr)
+        return EXIT_INTERNAL
+    return EXIT_OK
+
+
 def cmd_doctor(args) -> int:
     from stlplan.doctor import run_checks
     bad = False
@@ -212,8 +280,8 @@ def cmd_doctor(args) -> int:
         mark = "ok " if check.ok else ("MISSING" if required else "absent ")
         print(f"{mark:8} {check.name}: {check.detail}")
         bad |= required and not check.ok
-    print("backends: milp and automata planners are not in this version yet (see the issues); "
-          "check, fmt and monitor are available")
+    print("backends: milp (linear models: integrators, quadrotor_hover, lti); automata: "
+          "not in this version yet")
     return EXIT_NO if bad else EXIT_OK
 
 

@@ -38,3 +38,52 @@ def monitor_figure(times: np.ndarray, signals: dict[str, np.ndarray], rho: np.nd
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
     return buf.getvalue()
+
+
+def plan_figure(mission, plan) -> bytes:
+    """PNG bytes: workspace, regions (blue), obstacles (grey; moving ones drawn at a few
+    of the times the agents pass, doors hatched), trajectories with time marks."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon as Patch
+
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    ws = mission.workspace.polygon
+    ax.add_patch(Patch(list(ws.exterior.coords), fill=False, lw=1.5, color="black"))
+    times = plan.trajectories[0].times
+    for r in mission.regions.values():
+        if not r.obstacle:
+            ax.add_patch(Patch(list(r.shape.polygon.exterior.coords), color="tab:blue",
+                               alpha=0.3))
+            cx, cy = r.shape.polygon.centroid.coords[0]
+            ax.annotate(r.name, (cx, cy), ha="center", va="center", fontsize=9)
+            continue
+        moments = times[:: max(1, len(times) // 5)] if r.velocity else times[:1]
+        for k, t in enumerate(moments):
+            poly = r.at(float(t)) if r.velocity else r.shape.polygon
+            if poly is None:
+                continue
+            ax.add_patch(Patch(list(poly.exterior.coords), color="grey",
+                               alpha=0.6 if k == 0 else 0.25,
+                               hatch="//" if r.closed else None))
+        cx, cy = r.shape.polygon.centroid.coords[0]
+        ax.annotate(r.name, (cx, cy), ha="center", va="center", fontsize=8, color="white")
+    for tr in plan.trajectories:
+        x, y = tr.states[:, tr.state_names.index("x")], tr.states[:, tr.state_names.index("y")]
+        ax.plot(x, y, "-o", ms=2.5, lw=1.3, label=tr.agent)
+        step = max(1, len(tr.times) // 8)
+        for k in range(0, len(tr.times), step):
+            ax.annotate(f"{tr.times[k]:g}", (x[k], y[k]), fontsize=7, xytext=(3, 3),
+                        textcoords="offset points")
+    xmin, ymin, xmax, ymax = ws.bounds
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(f"{mission.name}: robustness {plan.robustness:.3g} ({plan.status})", fontsize=9)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()

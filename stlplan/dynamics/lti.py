@@ -3,7 +3,8 @@
 A continuous model x' = A x + B u + c, held at constant input over each step of
 ``dt`` time units (zero-order hold), becomes exactly
 
-    x[k+1] = Ad x[k] + Bd u[k] + cd,   with  expm(dt * [[A, B, c], [0, 0, 0]]) = [[Ad, Bd, cd], [0, I, 0]]
+    x[k+1] = Ad x[k] + Bd u[k] + cd,
+    with  expm(dt * [[A, B, c], [0, 0, 0]]) = [[Ad, Bd, cd], [0, I, 0]]
 
 (the block-matrix identity of Van Loan 1978). A discrete model is used as given.
 """

@@ -49,8 +49,10 @@ class AgentVars:
 class FormulaEncoder:
     """Encodes NNF formulas of one mission over the agents' state variables."""
 
-    def __init__(self, mission: Mission, mb: ModelBuilder, agents: dict[str, AgentVars]):
+    def __init__(self, mission: Mission, mb: ModelBuilder, agents: dict[str, AgentVars],
+                 intersample: bool = True):
         self.m, self.mb, self.agents = mission, mb, agents
+        self.intersample = intersample
         self.N = mission.steps
         self.dt = mission.dt
         self.times = np.arange(self.N + 1) * mission.dt
@@ -273,12 +275,18 @@ class FormulaEncoder:
         if len(on) == 0:
             return r, lo, hi
         z = self.mb.add_vars((len(on), len(B)), binary=True)
-        for j in range(len(B)):             # r <= a_j . p(t) - b_j(t) + M_j (1 - z_j)
-            M = hi - (lo_ap[j] - b_t[on, j])
-            self.mb.add_rows(np.column_stack([r[on], px[on], py[on], z[:, j]]),
-                             np.column_stack([np.ones(len(on)), -np.full(len(on), A[j, 0]),
-                                              -np.full(len(on), A[j, 1]), M]),
-                             -np.inf, M - b_t[on, j])
+        # Inter-sample safety for obstacles: the half-plane chosen at sample t also holds
+        # the next sample, so the straight segment between them (along which a_j.p - b_j
+        # is linear, moving obstacles included) stays out of the obstacle.
+        seg = np.flatnonzero(on < self.N) if (self.intersample and region.obstacle) else []
+        for j in range(len(B)):             # r <= a_j . p(s) - b_j(s) + M_j (1 - z_j[t])
+            for k, rows in ((0, np.arange(len(on))), (1, seg)):
+                s = on[rows] + k
+                M = hi - (lo_ap[j] - b_t[s, j])
+                self.mb.add_rows(np.column_stack([r[on[rows]], px[s], py[s], z[rows, j]]),
+                                 np.column_stack([np.ones(len(s)), -np.full(len(s), A[j, 0]),
+                                                  -np.full(len(s), A[j, 1]), M]),
+                                 -np.inf, M - b_t[s, j])
         self.mb.add_rows(z, 1.0, 1.0, np.inf)
         return r, lo, hi
 

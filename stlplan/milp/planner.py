@@ -30,6 +30,7 @@ class MilpOptions:
     threads: int | None = None
     verbose: bool = False
     write_model: str | None = None
+    intersample: bool = True
 
 
 def discretise(agent: Agent, dt: float) -> Discrete:
@@ -89,13 +90,14 @@ def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent, model: Discret
     return AgentVars(X, U, lb, ub)
 
 
-def build(mission: Mission, margin: float) -> tuple[MilpModel, dict, np.ndarray, dict]:
+def build(mission: Mission, margin: float, intersample: bool = True
+          ) -> tuple[MilpModel, dict, np.ndarray, dict]:
     """The MILP of ``mission``: (model, agent variables, root robustness variable,
     discrete models)."""
     mb = ModelBuilder()
     models = {a.name: discretise(a, mission.dt) for a in mission.agents}
     agents = {a.name: _agent_vars(mb, mission, a, models[a.name]) for a in mission.agents}
-    enc = FormulaEncoder(mission, mb, agents)
+    enc = FormulaEncoder(mission, mb, agents, intersample)
     root, lo, hi = enc.rho(nnf(mission.formula))
     mb.add_rows(root[:1][:, None], 1.0, margin, np.inf)
     w_effort = mission.objective.weight("effort")
@@ -122,7 +124,7 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     margin = opts.margin if opts.margin is not None else float(
         mission.options.get("margin", DEFAULT_MARGIN))
     t0 = time.perf_counter()
-    model, agents, root, models = build(mission, margin)
+    model, agents, root, models = build(mission, margin, opts.intersample)
     build_seconds = time.perf_counter() - t0
     if opts.write_model:
         write_model(model, opts.write_model)

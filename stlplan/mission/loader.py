@@ -26,7 +26,8 @@ from stlplan.source import Loc
 
 MISSION_SUFFIX = ".stl"
 OPTIONS = {"backend": ("milp", "automata"), "solver": ("scip", "highs"), "cell": float,
-           "time_limit": float, "neighbours": (4.0, 8.0), "margin": float}
+           "time_limit": float, "neighbours": (4.0, 8.0), "margin": float,
+           "intersample": ("on", "off")}
 _SINGLE = ("mission", "dialect", "time", "workspace", "objective")
 
 

@@ -1,0 +1,127 @@
+"""Satisfaction checks for MILP plans: each plan is judged by the monitor and by
+geometry and dynamics computed here, independently of the encoder."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from shapely.geometry import LineString, Point
+
+import stlplan
+from stlplan.backends import plan
+from stlplan.mission.loader import load_mission
+
+SPECS = Path(__file__).resolve().parents[2] / "specs"
+
+
+def _positions(p, agent):
+    tr = next(t for t in p.trajectories if t.agent == agent)
+    return tr.states[:, [tr.state_names.index("x"), tr.state_names.index("y")]]
+
+
+def check_plan(m, p, segments=True):
+    """The promises of a plan: monitor satisfaction, no sample (and no segment) in an
+    obstacle, inputs within bounds, the double-integrator dynamics hold."""
+    assert p.status == "optimal"
+    rho = stlplan.robustness(m.formula, p.trace(), m.regions)
+    assert rho > 0 and rho == pytest.approx(p.robustness)
+    for tr in p.trajectories:
+        agent = m.agent(tr.agent)
+        xy = _positions(p, tr.agent)
+        for ob in m.obstacles:
+            for k, t in enumerate(tr.times):
+                shape = ob.at(float(t))
+                if shape is not None:
+                    assert not shape.buffer(-1e-6).contains(Point(xy[k])), (ob.name, t)
+                if segments and k + 1 < len(xy) and shape is not None and ob.velocity is None:
+                    seg = LineString([xy[k], xy[k + 1]])
+                    assert not shape.buffer(-1e-6).intersects(seg), (ob.name, t)
+        for b in agent.input_bounds:
+            (c, name), = b.terms
+            u = c * tr.inputs[:, tr.input_names.index(name)]
+            assert np.all(u >= b.lo - 1e-6) and np.all(u <= b.hi + 1e-6)
+        if agent.model == "double_integrator":
+            dt = m.dt
+            pos, vel, acc = tr.states[:, :2], tr.states[:, 2:4], tr.inputs
+            np.testing.assert_allclose(pos[1:], pos[:-1] + dt * vel[:-1] + 0.5 * dt**2 * acc,
+                                       atol=1e-6)
+            np.testing.assert_allclose(vel[1:], vel[:-1] + dt * acc, atol=1e-6)
+        start = np.array([agent.start[s] for s in agent.states])
+        np.testing.assert_allclose(tr.states[0], start, atol=1e-9)
+
+
+@pytest.mark.parametrize("spec", ["reach_avoid", "either_or", "two_agents"])
+@pytest.mark.parametrize("solver", ["scip", "highs"])
+def test_plans_satisfy_their_missions(spec, solver):
+    m = load_mission(SPECS / f"{spec}.stl")
+    p = plan(m, solver=solver, time_limit=60)
+    check_plan(m, p)
+    if spec == "two_agents":
+        gap = np.linalg.norm(_positions(p, "a") - _positions(p, "b"), axis=1)
+        assert gap.min() >= 1 - 1e-6
+
+
+def test_scip_and_highs_agree_on_the_optimum():
+    m = load_mission(SPECS / "reach_avoid.stl")
+    a, b = plan(m, solver="scip"), plan(m, solver="highs")
+    assert a.report.objective == pytest.approx(b.report.objective, rel=1e-4)
+
+
+def test_maximize_robustness_reaches_the_bound_of_the_regions():
+    m = load_mission(SPECS / "either_or.stl")
+    p = plan(m)
+    # each region is 1 m wide: a robustness of 0.5 means dead centre, the best possible
+    assert p.robustness == pytest.approx(0.5, abs=1e-6)
+
+
+def test_intersample_safety_keeps_segments_out_of_obstacles():
+    m = load_mission(SPECS / "reach_avoid.stl")
+    wall = m.regions["wall"].shape.polygon.buffer(-1e-6)
+
+    def cuts(p):
+        xy = _positions(p, "r")
+        return any(wall.intersects(LineString([xy[k], xy[k + 1]])) for k in range(len(xy) - 1))
+
+    assert cuts(plan(m, intersample=False))       # sampled-only: the corner is cut
+    assert not cuts(plan(m))                      # the default is safe between samples
+
+
+def test_unreachable_goal_is_proved_infeasible():
+    m = load_mission(SPECS / "unreachable.stl")
+    p = plan(m)
+    assert p.status == "infeasible" and not p.trajectories
+    out = subprocess.run([sys.executable, "-m", "stlplan", "plan", str(SPECS / "unreachable.stl")],
+                         capture_output=True, text=True)
+    assert out.returncode == 1
+    assert "no trajectory within the horizon" in out.stderr
+
+
+def test_cli_writes_json_csv_plot_and_model(tmp_path):
+    files = {k: tmp_path / n for k, n in
+             [("json", "p.json"), ("csv", "p.csv"), ("png", "p.png"), ("mps", "m.mps")]}
+    out = subprocess.run([sys.executable, "-m", "stlplan", "plan", str(SPECS / "reach_avoid.stl"),
+                          "-o", files["json"], "--csv", files["csv"], "--plot", files["png"],
+                          "--write-model", files["mps"]], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    body = json.loads(files["json"].read_text())
+    assert body["schema"] == "stlplan.plan/1" and body["satisfied"] is True
+    assert len(body["agents"]["r"]["times"]) == 16
+    assert body["report"]["binaries"] > 0
+    assert files["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "ROWS" in files["mps"].read_text()
+    # the CSV is a trace the monitor accepts, and it satisfies the mission
+    mon = subprocess.run([sys.executable, "-m", "stlplan", "monitor",
+                          str(SPECS / "reach_avoid.stl"), files["csv"]],
+                         capture_output=True, text=True)
+    assert mon.returncode == 0 and "satisfied" in mon.stdout
+
+
+def test_nonlinear_model_is_refused_clearly():
+    m = load_mission(SPECS / "rooms.stl")
+    with pytest.raises(stlplan.StlplanError, match="does not support model unicycle"):
+        plan(m, backend="milp")
