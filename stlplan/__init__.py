@@ -18,12 +18,16 @@ __version__ = "0.1.0"
 __all__ = ["Dialect", "Policy", "Result", "SpecError", "SpecSyntaxError", "StlplanError", "Trace",
            "TraceError", "Verdict", "evaluate", "horizon_steps", "horizon_time", "nnf",
            "parse_formula", "robustify", "robustness", "robustness_signal", "to_text",
-           "load_mission"]
+           "load_mission", "plan"]
 
 
 def __getattr__(name: str):
-    # The mission loader pulls in shapely; import it only when asked for.
+    # The mission loader and the planners pull in shapely and the solvers: import them
+    # only when asked for.
     if name == "load_mission":
         from stlplan.mission.loader import load_mission
         return load_mission
+    if name == "plan":
+        from stlplan.backends import plan
+        return plan
     raise AttributeError(name)

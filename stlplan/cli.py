@@ -261,6 +261,8 @@ def cmd_plan(args) -> int:
     if p.status == "infeasible":
         print(f"stlplan plan: no trajectory within the horizon ({_num(m.horizon)} time units, "
               f"{m.steps} steps) satisfies the formula", file=sys.stderr)
+        for note in p.notes:
+            print(f"  {note}", file=sys.stderr)
         return EXIT_NO
     if not p.trajectories or p.status != "optimal":
         print(f"stlplan plan: the solver stopped ({p.status})"

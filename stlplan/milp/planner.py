@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -90,15 +90,23 @@ def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent, model: Discret
     return AgentVars(X, U, lb, ub)
 
 
-def build(mission: Mission, margin: float, intersample: bool = True
-          ) -> tuple[MilpModel, dict, np.ndarray, dict]:
-    """The MILP of ``mission``: (model, agent variables, root robustness variable,
-    discrete models)."""
+def build(mission: Mission, margin: float, intersample: bool = True, relax: bool = False
+          ) -> tuple[MilpModel, dict, np.ndarray, np.ndarray | None]:
+    """The MILP of ``mission``: (model, agent variables, root robustness variables,
+    relaxation binaries). With ``relax``, requirement i may be dropped by setting its
+    binary d_i, and the objective is the number of dropped requirements."""
     mb = ModelBuilder()
-    models = {a.name: discretise(a, mission.dt) for a in mission.agents}
-    agents = {a.name: _agent_vars(mb, mission, a, models[a.name]) for a in mission.agents}
+    agents = {a.name: _agent_vars(mb, mission, a, discretise(a, mission.dt))
+              for a in mission.agents}
     enc = FormulaEncoder(mission, mb, agents, intersample)
-    root, lo, hi = enc.rho(nnf(mission.formula))
+    root, _, _ = enc.rho(nnf(mission.formula))
+    if relax:
+        drop = mb.add_vars(len(mission.requirements), binary=True)
+        for k, req in enumerate(mission.requirements):   # rho_k(0) >= margin - M d_k
+            r, lo, _ = enc.rho(nnf(req.formula))
+            mb.add_rows(np.array([[r[0], drop[k]]]), [1.0, margin - lo], margin, np.inf)
+        mb.add_cost(drop, 1.0)
+        return mb.build(), agents, root, drop
     mb.add_rows(root[:1][:, None], 1.0, margin, np.inf)
     w_effort = mission.objective.weight("effort")
     if w_effort:
@@ -116,15 +124,56 @@ def build(mission: Mission, margin: float, intersample: bool = True
     if mission.objective.weight("time"):
         raise StlplanError("`minimize time` is not supported by the milp backend yet; "
                            "use effort or robustness", mission.objective.loc)
-    return mb.build(), agents, root, models
+    return mb.build(), agents, root, None
+
+
+def diagnose(mission: Mission, margin: float, opts: MilpOptions) -> tuple[str, ...]:
+    """Why an infeasible mission is infeasible, as sentences: a smallest set of
+    requirements whose removal makes the rest satisfiable (one relaxation binary per
+    requirement, minimising how many are dropped), and whether doubling the horizon
+    or the input bounds would make the whole mission satisfiable."""
+    sopts = SolveOptions(opts.time_limit, None, opts.threads)
+    notes = []
+    model, _, _, drop = build(mission, margin, opts.intersample, relax=True)
+    res = solve(model, opts.solver, sopts)
+    if res.x is not None and res.status is Status.OPTIMAL:
+        names = [r.name for r, d in zip(mission.requirements, res.x[drop], strict=True)
+                 if d > 0.5]
+        if names and len(mission.requirements) > 1:
+            notes.append("smallest set of requirements that cannot hold with the others: "
+                         + ", ".join(names))
+        elif names:
+            notes.append(f"requirement {names[0]} cannot hold on its own")
+        else:
+            notes.append("every requirement can hold on its own; the dynamics or the start "
+                         "state conflict with their conjunction")
+    elif res.status is Status.INFEASIBLE:
+        notes.append("even with every requirement dropped there is no trajectory: the start "
+                     "state violates the state bounds or the dynamics")
+        return tuple(notes)
+    for what, changed in (
+            (f"a horizon of {2 * mission.horizon:g} (double)",
+             replace(mission, horizon=2 * mission.horizon)),
+            ("input bounds twice as wide", replace(mission, agents=tuple(
+                replace(a, input_bounds=tuple(replace(b, lo=2 * b.lo, hi=2 * b.hi)
+                                              for b in a.input_bounds)) for a in mission.agents)))):
+        try:
+            r = solve(build(changed, margin, opts.intersample)[0], opts.solver, sopts)
+        except StlplanError:
+            continue
+        verdict = ("would make the mission satisfiable" if r.x is not None
+                   else "would not help" if r.status is Status.INFEASIBLE else "undecided")
+        notes.append(f"{what} {verdict}")
+    return tuple(notes)
 
 
 def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
-    """Plan ``mission`` with the MILP backend; the plan's robustness is the monitor's."""
+    """Plan ``mission`` with the MILP backend; the plan's robustness is the monitor's.
+    An infeasible mission's plan carries a diagnosis in ``notes``."""
     margin = opts.margin if opts.margin is not None else float(
         mission.options.get("margin", DEFAULT_MARGIN))
     t0 = time.perf_counter()
-    model, agents, root, models = build(mission, margin, opts.intersample)
+    model, agents, root, _ = build(mission, margin, opts.intersample)
     build_seconds = time.perf_counter() - t0
     if opts.write_model:
         write_model(model, opts.write_model)
@@ -133,7 +182,10 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     report = SolverReport(result.solver, result.status.value, result.objective, result.bound,
                           result.gap, build_seconds, result.seconds, model.num_vars,
                           model.num_binaries, model.num_rows)
-    if result.x is None or result.status in (Status.INFEASIBLE, Status.ERROR):
+    if result.status is Status.INFEASIBLE:
+        return Plan(mission.name, "milp", result.status.value, report=report,
+                    notes=diagnose(mission, margin, opts))
+    if result.x is None or result.status is Status.ERROR:
         return Plan(mission.name, "milp", result.status.value, report=report)
     x = result.x
     times = np.arange(mission.steps + 1) * mission.dt
@@ -143,6 +195,4 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
         trajs.append(Trajectory(a.name, times, a.states, x[v.states], a.inputs, x[v.inputs]))
     plan = Plan(mission.name, "milp", result.status.value, tuple(trajs), report,
                 milp_robustness=float(x[root[0]]))
-    rho = robustness(mission.formula, plan.trace(), mission.regions)
-    from dataclasses import replace
-    return replace(plan, robustness=rho)
+    return replace(plan, robustness=robustness(mission.formula, plan.trace(), mission.regions))

@@ -125,3 +125,21 @@ def test_nonlinear_model_is_refused_clearly():
     m = load_mission(SPECS / "rooms.stl")
     with pytest.raises(stlplan.StlplanError, match="does not support model unicycle"):
         plan(m, backend="milp")
+
+
+def test_infeasibility_diagnosis_names_a_conflicting_requirement():
+    m = load_mission(SPECS / "conflict.stl")
+    p = plan(m)
+    assert p.status == "infeasible"
+    dropped = next(n for n in p.notes if n.startswith("smallest set"))
+    named = dropped.split(": ")[1].split(", ")
+    assert len(named) == 1 and named[0] in ("stay_west", "go_east")
+    # dropping the named requirement really leaves a satisfiable mission
+    from dataclasses import replace
+    rest = replace(m, requirements=tuple(r for r in m.requirements if r.name != named[0]))
+    check_plan(rest, plan(rest))
+
+
+def test_diagnosis_says_a_longer_horizon_would_help():
+    p = plan(load_mission(SPECS / "unreachable.stl"))
+    assert "a horizon of 8 (double) would make the mission satisfiable" in p.notes
