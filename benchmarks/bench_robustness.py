@@ -33,9 +33,11 @@ import argparse
 import gc
 import sys
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
-from typing import Callable, Sequence, TypeVar
+from typing import Protocol, TypeVar
 
 import numpy as np
 
@@ -130,7 +132,15 @@ def best_time(fn: Callable[[], T], repeat: int) -> tuple[float, T]:
     return best, result
 
 
-def rtamt_monitor(spec_text: str):
+class OfflineMonitor(Protocol):
+    """What the benchmark uses of an rtamt offline specification."""
+
+    def evaluate(self, dataset: dict[str, list[float]]) -> list[list[float]]:
+        """The robustness at every sample, as [time, value] pairs."""
+        ...
+
+
+def rtamt_monitor(spec_text: str) -> OfflineMonitor:
     """rtamt's parsed offline discrete-time monitor of ``spec_text`` over x and y."""
     spec = rtamt.StlDiscreteTimeOfflineSpecification()
     spec.declare_var("x", "float")
@@ -186,19 +196,19 @@ def compare(ours: np.ndarray, rtamt_out: Sequence[Sequence[float]]) -> Agreement
 @dataclass(frozen=True)
 class Row:
     """One (formula, size) measurement. ``rtamt_rate`` is None when rtamt was skipped;
-    ``estimated`` then holds rtamt's rate at the largest size it ran, if any."""
+    ``rtamt_estimate`` then holds rtamt's rate at the largest size it ran, if any."""
 
     case: Case
     n: int
     rate: float | None                  #: stlplan samples/s (None: trace too short)
     rtamt_rate: float | None = None
     agreement: Agreement | None = None
-    estimated: float | None = None
+    rtamt_estimate: float | None = None
     note: str = ""
 
     @property
     def ratio(self) -> float | None:
-        theirs = self.rtamt_rate or self.estimated
+        theirs = self.rtamt_rate or self.rtamt_estimate
         return self.rate / theirs if self.rate and theirs else None
 
 
@@ -230,15 +240,15 @@ def bench_case(case: Case, sizes: Sequence[int], repeat: int, seed: int,
             row = Row(case, n, None, note=f"needs {h + 1} samples")
         else:
             trace = make_trace("smooth", n, seed)
-            seconds, ours = best_time(lambda: robustness_signal(formula, trace), repeat)
+            seconds, ours = best_time(partial(robustness_signal, formula, trace), repeat)
             rate = n / seconds
             if monitor is None:
                 row = Row(case, n, rate, note="rtamt not installed")
             elif over_budget or (rtamt_above is not None and n > rtamt_above):
-                row = Row(case, n, rate, estimated=rtamt_rate)
+                row = Row(case, n, rate, rtamt_estimate=rtamt_rate)
             else:
                 data = rtamt_dataset(trace)
-                theirs_s, theirs = best_time(lambda: monitor.evaluate(data), repeat)
+                theirs_s, theirs = best_time(partial(monitor.evaluate, data), repeat)
                 rtamt_rate, over_budget = n / theirs_s, theirs_s > budget
                 row = Row(case, n, rate, rtamt_rate, compare(ours, theirs))
         print(format_row(row), flush=True)
@@ -305,14 +315,18 @@ def run_check(args: argparse.Namespace) -> int:
 
 def _count(text: str) -> int:
     """A sample count, in any float notation: 1e6, 1000000, 2.5e5."""
-    value = float(text)
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0
     if not value.is_integer() or value < 1:
         raise argparse.ArgumentTypeError(f"{text!r} is not a positive whole number")
     return int(value)
 
 
 def _sizes(text: str) -> list[int]:
-    return [_count(s) for s in text.split(",") if s.strip()]
+    """Comma-separated sample counts, in increasing order (the rtamt budget relies on it)."""
+    return sorted({_count(s) for s in text.split(",") if s.strip()})
 
 
 def main(argv: Sequence[str] | None = None) -> int:

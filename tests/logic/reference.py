@@ -27,7 +27,7 @@ where its operands are defined: n-1 when they have horizon 0.
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -76,16 +76,24 @@ class Reference:
         assert len(lengths) == 1, "all signals must have the same length"
         self.n = lengths.pop()
         self.dt = dt
-        self.memo: dict[tuple[ast.Formula, int], float] = {}
+        # Keyed by node identity (the nodes outlive the evaluation): hashing a frozen
+        # dataclass walks the whole subtree every time.
+        self.memo: dict[tuple[int, int], float] = {}
+        self.horizons: dict[int, int] = {}
+
+    def horizon(self, f: ast.Formula) -> int:
+        if id(f) not in self.horizons:
+            self.horizons[id(f)] = horizon(f, self.dt)
+        return self.horizons[id(f)]
 
     def last(self, *operands: ast.Formula) -> int:
         """The last sample where every operand is defined."""
-        return self.n - 1 - max(horizon(g, self.dt) for g in operands)
+        return self.n - 1 - max(self.horizon(g) for g in operands)
 
     def rho(self, f: ast.Formula, t: int) -> float:
-        assert 0 <= t <= self.last(f), f"{f} is not defined at sample {t}"
-        key = (f, t)
+        key = (id(f), t)
         if key not in self.memo:
+            assert 0 <= t <= self.last(f), f"{f} is not defined at sample {t}"
             self.memo[key] = self._rho(f, t)
         return self.memo[key]
 

@@ -4,7 +4,8 @@ shapes the parser can produce (for the printer round trip)."""
 
 from __future__ import annotations
 
-import math
+import functools
+import os
 
 import numpy as np
 from hypothesis import HealthCheck, settings
@@ -19,12 +20,16 @@ PROPS = ("p", "q")
 VARS = tuple(ast.Var(s) for s in SIGNALS)
 DTS = (1.0, 0.5, 0.25, 0.1)
 
-# Every test with hypothesis uses these; examples counts are set per test.
+# Every test with hypothesis uses these; examples counts are set per test, sized so
+# that the whole logic suite runs in well under a minute on two cores. For a long
+# hunt: STLPLAN_EXAMPLES_SCALE=20 pytest tests/logic
 COMMON = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SCALE = float(os.environ.get("STLPLAN_EXAMPLES_SCALE", "1"))
 
 
-def fast(n: int):
-    return settings(max_examples=n, **COMMON)
+def examples(n: int):
+    """Hypothesis settings: ``n`` examples (times STLPLAN_EXAMPLES_SCALE), no deadline."""
+    return settings(max_examples=max(1, round(n * SCALE)), **COMMON)
 
 
 # ------------------------------------------------------------------ values
@@ -39,11 +44,12 @@ thresholds = st.one_of(st.sampled_from(GRID), st.floats(-10, 10, allow_nan=False
 
 # ------------------------------------------------------------------ formulas
 
+@functools.cache
 def atoms() -> st.SearchStrategy[ast.Formula]:
     const = st.booleans().map(ast.Const)
     prop = st.sampled_from(PROPS).map(ast.Prop)
     lin = st.builds(
-        lambda vs, cs, op, rhs: ast.LinPred(tuple(zip(cs, vs)), op, rhs),
+        lambda vs, cs, op, rhs: ast.LinPred(tuple(zip(cs, vs, strict=False)), op, rhs),
         st.lists(st.sampled_from(VARS), min_size=1, max_size=2, unique=True),
         st.lists(coefficients, min_size=2, max_size=2),
         st.sampled_from(("<=", "<", ">=", ">")),
@@ -51,6 +57,7 @@ def atoms() -> st.SearchStrategy[ast.Formula]:
     return st.one_of(lin, lin, prop, const)
 
 
+@functools.cache
 def intervals(dt: float, flat: bool, max_lo: int = 3, max_width: int = 5,
               unbounded: bool = True) -> st.SearchStrategy[ast.Interval]:
     """Intervals on the dt grid. ``flat``: only [0, 0] and [0, inf) (horizon 0)."""
@@ -68,56 +75,93 @@ TEMPORAL_OPS = (ast.Next, ast.Eventually, ast.Always, ast.Until, ast.Release)
 ALL_OPS = BOOLEAN_OPS + TEMPORAL_OPS
 
 
-@st.composite
-def formulas(draw, dt: float = 1.0, depth: int = 3, flat: bool = False,
-             ops: tuple = ALL_OPS, max_lo: int = 3, max_width: int = 5) -> ast.Formula:
-    """A random formula over x, y, z, p, q.
+_STOP = st.integers(0, 4)
+_ARITY = st.integers(2, 3)
 
-    Unbounded operators get operands of horizon 0 ("flat"): only then does "ranges
-    to the last sample" pin down one value (see test_robustness's nested-unbounded
-    tests for what stlplan does otherwise). ``flat`` formulas have horizon 0.
+
+@functools.cache
+def formulas(dt: float = 1.0, depth: int = 3, flat: bool = False, ops: tuple = ALL_OPS,
+             max_lo: int = 3, max_width: int = 5, unbounded: bool = True,
+             nested: bool = False) -> st.SearchStrategy[ast.Formula]:
+    """A random formula over x, y, z, p, q of at most ``depth`` operator levels.
+
+    Unless ``nested``, unbounded operators get operands of horizon 0 ("flat"): the
+    simple case, where "ranges to the last sample" needs no further reading. With
+    ``nested``, anything goes under them (an unbounded operator then ranges to the
+    last sample where its operands are defined, see reference.py). ``flat`` formulas
+    have horizon 0; ``unbounded=False`` leaves out [a, inf) intervals. Strategies are
+    cached: building them costs far more than drawing from them.
     """
-    if depth <= 0 or draw(st.integers(0, 4)) == 0:
+    return _formulas(dt, depth, flat, ops, max_lo, max_width, unbounded, nested)
+
+
+@functools.cache
+def _kinds(ops: tuple):
+    return st.sampled_from(ops)
+
+
+@st.composite
+def _formulas(draw, dt, depth, flat, ops, max_lo, max_width, unbounded,
+              nested) -> ast.Formula:
+    if depth <= 0 or draw(_STOP) == 0:
         return draw(atoms())
-    kind = draw(st.sampled_from(ops))
+    kind = draw(_kinds(ops))
     if flat and kind is ast.Next:
         kind = ast.Not
 
     def sub(fl: bool = flat):
-        return draw(formulas(dt, depth - 1, fl, ops, max_lo, max_width))
+        return draw(formulas(dt, depth - 1, fl, ops, max_lo, max_width, unbounded, nested))
 
     if kind is ast.Not:
         return ast.Not(sub())
     if kind is ast.Next:
         return ast.Next(sub())
     if kind in (ast.And, ast.Or):
-        n = draw(st.integers(2, 3))
-        return kind(tuple(sub() for _ in range(n)))
+        return kind(tuple(sub() for _ in range(draw(_ARITY))))
     if kind in (ast.Implies, ast.Iff):
         return kind(sub(), sub())
-    interval = draw(intervals(dt, flat, max_lo, max_width))
-    fl = flat or not interval.bounded
+    interval = draw(intervals(dt, flat, max_lo, max_width, unbounded))
+    fl = flat or (not interval.bounded and not nested)
     if kind in (ast.Eventually, ast.Always):
         return kind(interval, sub(fl))
     return kind(interval, sub(fl), sub(fl))
 
 
+@functools.cache
+def real_lists(n: int):
+    return st.lists(values, min_size=n, max_size=n)
+
+
+@functools.cache
+def bool_lists(n: int):
+    return st.lists(st.sampled_from((0.0, 1.0, 1.0, -2.0)), min_size=n, max_size=n)
+
+
 @st.composite
 def signal_columns(draw, n: int) -> dict[str, np.ndarray]:
-    cols = {s: np.array(draw(st.lists(values, min_size=n, max_size=n))) for s in SIGNALS}
+    cols = {s: np.array(draw(real_lists(n))) for s in SIGNALS}
     for p in PROPS:
-        cols[p] = np.array(draw(st.lists(st.sampled_from((0.0, 1.0, 1.0, -2.0)),
-                                         min_size=n, max_size=n)))
+        cols[p] = np.array(draw(bool_lists(n)))
     return cols
+
+
+@functools.cache
+def sampled(xs: tuple):
+    return st.sampled_from(xs)
+
+
+@functools.cache
+def ints(lo: int, hi: int):
+    return st.integers(lo, hi)
 
 
 @st.composite
 def cases(draw, depth: int = 3, ops: tuple = ALL_OPS, max_extra: int = 8,
-          max_lo: int = 3, max_width: int = 5, dts: tuple = DTS):
+          max_lo: int = 3, max_width: int = 5, dts: tuple = DTS, nested: bool = False):
     """(formula, trace, dt) with a trace long enough for the formula (STRICT)."""
-    dt = draw(st.sampled_from(dts))
-    f = draw(formulas(dt, depth, False, ops, max_lo, max_width))
-    n = horizon(f, dt) + 1 + draw(st.integers(0, max_extra))
+    dt = draw(sampled(dts))
+    f = draw(formulas(dt, depth, False, ops, max_lo, max_width, True, nested))
+    n = horizon(f, dt) + 1 + draw(ints(0, max_extra))
     cols = draw(signal_columns(n))
     return f, Trace.from_arrays(dt=dt, **cols), dt
 
@@ -153,7 +197,7 @@ def parser_linpreds(draw) -> ast.LinPred:
     vs = draw(st.lists(parser_vars(), min_size=0, max_size=3, unique=True))
     cs = [draw(finite.filter(lambda c: c != 0.0)) for _ in vs]
     op = draw(st.sampled_from(("<=", "<", ">=", ">")))
-    return ast.LinPred(tuple(zip(cs, vs)), op, draw(finite))
+    return ast.LinPred(tuple(zip(cs, vs, strict=True)), op, draw(finite))
 
 
 def parser_atoms() -> st.SearchStrategy[ast.Formula]:
