@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from lark import Lark
+from lark import Lark, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from stlplan.errors import SpecSyntaxError
@@ -49,13 +49,27 @@ def _describe(parser: Lark, terminals: set[str] | frozenset[str]) -> str:
     return ", ".join(sorted(words))
 
 
+MAX_DEPTH = 200   #: deepest parse tree accepted (recursive passes stay far from the stack limit)
+
+
 def parse_or_raise(parser: Lark, text: str, file: str,
                    mistakes: dict[str, list[str]] | None = None, *, start: str | None = None):
-    """``parser.parse(text)``; a failure becomes a ``SpecSyntaxError``."""
+    """``parser.parse(text)``; a failure becomes a ``SpecSyntaxError``, and so does a
+    formula nested more than ``MAX_DEPTH`` levels deep."""
     try:
-        return parser.parse(text, start=start) if start else parser.parse(text)
+        tree = parser.parse(text, start=start) if start else parser.parse(text)
     except UnexpectedInput as exc:
         raise syntax_error(exc, parser, text, file, mistakes) from None
+    stack = [(tree, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            meta = node.meta
+            raise SpecSyntaxError(f"nested more than {MAX_DEPTH} levels deep",
+                                  Loc(getattr(meta, "line", 1), getattr(meta, "column", 1),
+                                      file=file, text=text))
+        stack.extend((c, depth + 1) for c in node.children if isinstance(c, Tree))
+    return tree
 
 
 def _match(exc: UnexpectedInput, parse: Callable[[str], object],
@@ -75,7 +89,10 @@ def syntax_error(exc: UnexpectedInput, parser: Lark, text: str, file: str,
     loc = Loc(line, column, file=file, text=text)
     label = None
     char = text[exc.pos_in_stream] if isinstance(exc, UnexpectedCharacters) else None
-    if mistakes and char in (None, "="):
+    if isinstance(exc, UnexpectedToken) and exc.token == "]" and any(
+            e.endswith("COMMA") for e in exc.expected):
+        label = "an interval needs two bounds, as in F[a, b]"
+    elif mistakes and char in (None, "="):
         parse: Callable[[str], object] = parser.parse
         label = _match(exc, parse, mistakes)
         if label is None and line > 1:

@@ -47,6 +47,15 @@ class FormulaBuilder(Transformer):
     def _loc(self, meta) -> Loc | None:
         return loc_of(meta, self.file, self.text)
 
+    def _name(self, tok: Token, meta) -> str:
+        """A user's name; a reserved word in a place where the grammar took it for a
+        name (``U``, ``R``, ``inf``) is refused here."""
+        name = str(tok)
+        if name in KEYWORDS:
+            raise SpecError(f"{name!r} is a keyword and cannot be used as a name",
+                            loc_of(tok, self.file, self.text) or self._loc(meta))
+        return name
+
     # -- atoms
     def true(self, meta):
         return ast.Const(True, loc=self._loc(meta))
@@ -55,12 +64,13 @@ class FormulaBuilder(Transformer):
         return ast.Const(False, loc=self._loc(meta))
 
     def prop(self, meta, name):
-        return ast.Prop(str(name), loc=self._loc(meta))
+        return ast.Prop(self._name(name, meta), loc=self._loc(meta))
 
     def signal(self, meta, first, second, index):
+        k = None if index is None else int(index)
         if second is None:
-            return ast.Var(str(first), None, None if index is None else int(index))
-        return ast.Var(str(second), str(first), None if index is None else int(index))
+            return ast.Var(self._name(first, meta), None, k)
+        return ast.Var(self._name(second, meta), self._name(first, meta), k)
 
     def scaled(self, meta, number, var):
         return [(finite(number, self._loc(meta)), var)]
@@ -100,10 +110,12 @@ class FormulaBuilder(Transformer):
         coefs, const = rhs
         if coefs:
             raise SpecError("dist(a, b) is compared with a number, not a signal", self._loc(meta))
-        return ast.Dist(str(a), str(b), _CMP.get(str(op), str(op)), const, loc=self._loc(meta))
+        return ast.Dist(self._name(a, meta), self._name(b, meta), _CMP.get(str(op), str(op)),
+                        const, loc=self._loc(meta))
 
     def region_atom(self, meta, first, second, buffer):
-        agent, region = (None, str(first)) if second is None else (str(first), str(second))
+        first = self._name(first, meta)
+        agent, region = (None, first) if second is None else (first, self._name(second, meta))
         grow = 0.0 if buffer is None else finite("".join(str(buffer).split()), self._loc(meta))
         return ast.InRegion(region, agent, grow, loc=self._loc(meta))
 

@@ -199,15 +199,27 @@ class Evaluator:
     def operand(self, f: ast.Formula, child: ast.Formula, flipped: bool,
                  fill: float) -> np.ndarray:
         """The operand's signal; for an unbounded operator, with ``fill`` (no witness)
-        after the last sample at which every operand's horizon fits."""
+        after the last sample at which every operand's horizon fits.
+
+        Past the end of a prefix (WEAK/STRONG) that last sample is unknown: the trace
+        may stop now or go on. A bound takes the worse case for itself: the lower
+        bound of F/U (fewest witnesses) and the upper bound of G/R (fewest samples to
+        hold on) end the windows where the seen trace would; the other two let them
+        run over the unknown samples."""
         sig = self.signal(child, flipped)
         if f.interval.bounded:
             return sig
         h = max(horizon_steps(c, self.trace.dt) for c in ast.children(f))
-        if h == 0:
+        length = len(sig)
+        if self.pad is not None:
+            lower = (-self.pad if flipped else self.pad) < 0
+            existential = isinstance(f, (ast.Eventually, ast.Until))
+            if lower == existential:
+                length = len(self.trace)
+        if length - h >= len(sig):
             return sig
         out = sig.copy()
-        out[max(0, len(sig) - h):] = fill
+        out[max(0, length - h):] = fill
         return out
 
 
@@ -248,11 +260,12 @@ def robustness_signal(formula: ast.Formula, trace: Trace,
     h = horizon_steps(formula, trace.dt)
     if policy is Policy.STRICT:
         _needed(formula, trace)
-        ev = Evaluator(trace, regions, None, 0, boolean)
-        return ev.signal(formula)[: len(trace) - h]
-    pad = np.inf if policy is Policy.WEAK else -np.inf
-    ev = Evaluator(trace, regions, pad, h + 1, boolean)
-    return ev.signal(formula)[: len(trace)]
+        sig = Evaluator(trace, regions, None, 0, boolean).signal(formula)[: len(trace) - h]
+    else:
+        pad = np.inf if policy is Policy.WEAK else -np.inf
+        sig = Evaluator(trace, regions, pad, h + 1, boolean).signal(formula)[: len(trace)]
+    # boolean atoms are +-1, propositions and constants +-inf: the sign is the verdict
+    return np.sign(sig) if boolean else sig
 
 
 def robustness(formula: ast.Formula, trace: Trace,

@@ -26,6 +26,7 @@ class Trace:
 
     times: np.ndarray
     signals: dict[str, np.ndarray] = field(repr=False)
+    period: float | None = None     #: the sampling period, needed when there is one sample
 
     def __post_init__(self) -> None:
         n = len(self.times)
@@ -48,9 +49,13 @@ class Trace:
 
     @property
     def dt(self) -> float:
-        """The sampling period in time units (1.0 for a single sample)."""
+        """The sampling period in time units."""
         n = len(self.times)
-        return float((self.times[-1] - self.times[0]) / (n - 1)) if n > 1 else 1.0
+        if n > 1:
+            return float((self.times[-1] - self.times[0]) / (n - 1))
+        if self.period is None:
+            raise TraceError("a trace of one sample has no sampling period: give dt")
+        return self.period
 
     def __len__(self) -> int:
         return len(self.times)
@@ -67,7 +72,7 @@ class Trace:
         """A trace from equal-length arrays sampled every ``dt`` from ``t0``."""
         cols = {k: np.asarray(v, dtype=float) for k, v in signals.items()}
         n = len(next(iter(cols.values()))) if cols else 0
-        return cls(t0 + dt * np.arange(n), cols)
+        return cls(t0 + dt * np.arange(n), cols, dt)
 
     @classmethod
     def from_csv(cls, path: str | Path, dt: float | None = None) -> Trace:
@@ -82,22 +87,24 @@ class Trace:
 
     @classmethod
     def from_csv_text(cls, text: str, file: str = "<trace>", dt: float | None = None) -> Trace:
-        rows = list(csv.reader(io.StringIO(text)))
-        rows = [r for r in rows if r and any(c.strip() for c in r)]
+        reader = csv.reader(io.StringIO(text))
+        numbered = [(reader.line_num, r) for r in reader if r and any(c.strip() for c in r)]
+        lines = [k for k, _ in numbered]
+        rows = [r for _, r in numbered]
         if len(rows) < 2:
             raise TraceError(f"{file}: a trace needs a header row and at least one sample")
         header = [h.strip() for h in rows[0]]
         if len(set(header)) != len(header):
             raise TraceError("duplicate column names in the header",
                              Loc(1, 1, file=file, text=text))
-        for i, row in enumerate(rows[1:], start=2):
+        for i, row in zip(lines[1:], rows[1:], strict=True):
             if len(row) != len(header):
                 raise TraceError(f"{len(row)} values, the header has {len(header)}",
                                  Loc(i, 1, file=file, text=text))
         try:
             data = np.array(rows[1:], dtype=float)
         except ValueError:
-            for i, row in enumerate(rows[1:], start=2):
+            for i, row in zip(lines[1:], rows[1:], strict=True):
                 for j, cell in enumerate(row):
                     try:
                         float(cell)
@@ -113,7 +120,7 @@ class Trace:
             times = dt * np.arange(len(data))
         else:
             raise TraceError(f"{file}: no 'time' column; give one or pass the sampling period")
-        return cls(times, signals)
+        return cls(times, signals, dt)
 
     def to_csv(self) -> str:
         names = list(self.signals)

@@ -9,9 +9,8 @@ import math
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from lark.exceptions import VisitError
 
-from stlplan import SpecError, SpecSyntaxError, StlplanError, parse_formula
+from stlplan import SpecError, SpecSyntaxError, StlplanError, Trace, parse_formula, robustness
 from stlplan.logic.ast import (
     Always,
     And,
@@ -384,31 +383,26 @@ def test_token_soup_only_raises_stlplan_errors(tokens):
     _never_crashes("".join(tokens))
 
 
-# ====================================================================== known bugs
+# ====================================================================== former bugs
 
-@pytest.mark.xfail(strict=True, raises=(RecursionError, VisitError),
-                   reason="BUG: the Transformer recurses once per nesting level; about 500 "
-                   "nested operators give RecursionError (or a VisitError wrapping it), a "
-                   "traceback instead of a StlplanError")
 @pytest.mark.parametrize("text", ["!" * 1000 + "a", "F " * 1000 + "a", "a U " * 1000 + "b"])
 def test_deep_nesting_is_parsed_or_refused(text):
     _never_crashes(text)
+    with pytest.raises(SpecSyntaxError, match="nested more than"):
+        parse_formula(text)
 
 
-@pytest.mark.xfail(strict=True, raises=pytest.fail.Exception,
-                   reason="BUG (consistency): parser.KEYWORDS says U, R and inf cannot name a "
-                   "signal, region or agent, but lark's contextual lexer reads them as names "
-                   "wherever an operand may start: `U U R` is Until(Prop('U'), Prop('R'))")
+def test_moderate_nesting_parses_and_evaluates():
+    f = parse_formula("!" * 150 + "x >= 1")
+    assert robustness(f, Trace.from_arrays(dt=1, x=[3.0])) == 2.0
+
+
 @pytest.mark.parametrize("text", ["U & a", "R <= 1", "a U inf", "in(U)"])
 def test_reserved_words_are_not_names(text):
     with pytest.raises(StlplanError):
         P(text)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="BUG (message quality): the named hints for common mistakes come from "
-                   "match_examples on whole-formula examples, so they appear only when the "
-                   "mistake starts the formula (or its line)")
 @pytest.mark.parametrize("text", ["a & F[2] b", "G (F[1] a)"])
 def test_missing_bound_hint_inside_a_formula(text):
     assert "two bounds" in (syntax_error(text).hint or "")

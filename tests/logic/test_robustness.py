@@ -463,9 +463,6 @@ def test_undefined_region_is_a_spec_error():
 
 # ====================================================================== known bugs
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="BUG: boolean=True is documented to give +-1, but propositions and "
-                   "true/false give +-inf")
 def test_boolean_signal_is_plus_minus_one_for_propositions():
     trace = Trace.from_arrays(dt=1, p=[1, 0], x=[0.5, -3])
     got = robustness_signal(P("p | true & x >= 0"), trace, boolean=True)

@@ -248,11 +248,6 @@ def test_weak_strong_equal_strict_where_the_horizon_fits(case):
 
 # ====================================================================== known bugs
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="BUG: WEAK/STRONG read an "
-                   "unbounded operator whose operands have a horizon as if the run went on for "
-                   "at least H+1 more samples; a completion only a few samples longer (or none) "
-                   "gives a value outside [lower, upper]: STRONG says SATISFIED where STRICT on "
-                   "the completed trace says VIOLATED")
 @pytest.mark.parametrize("x, y, exact", [
     # (F[0,2] x >= 0) U y >= 0 has horizon 2, so on N samples its witnesses are
     # t' <= N-3. Seen: x = [1, 1, 1], y = [-1, -1, 5]; STRONG and WEAK both give 1
@@ -269,25 +264,17 @@ def test_weak_strong_bound_short_completions(x, y, exact):
     assert r.lower <= exact <= r.upper
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="BUG: blank lines are dropped "
-                   "before rows are numbered, so the line of a bad cell is off by the number "
-                   "of blank lines above it")
 def test_bad_cell_line_number_counts_blank_lines():
     with pytest.raises(TraceError) as e:
         Trace.from_csv_text("time,x\n0,1\n\n1,abc\n")
     assert e.value.loc.line == 4
 
 
-@pytest.mark.xfail(strict=True, raises=SpecError, reason="BUG: Trace.from_arrays(dt=...) of a "
-                   "single sample forgets dt (Trace.dt is 1.0), so a too-short trace is "
-                   "reported as 'interval bound 0.5 is not a multiple of dt = 1'")
 def test_single_sample_trace_keeps_its_dt():
     with pytest.raises(TraceError, match="needs 2 samples"):
         robustness(P("F[0,0.5] x >= 0"), Trace.from_arrays(dt=0.5, x=[1.0]))
 
 
-@pytest.mark.xfail(strict=True, raises=SpecError, reason="BUG: the same lost dt makes WEAK/STRONG "
-                   "refuse the first sample of a run: online monitoring cannot start")
 def test_weak_policy_on_a_single_sample():
     r = evaluate(P("F[0,0.5] x >= 0"), Trace.from_arrays(dt=0.5, x=[1.0]), policy="weak")
     assert (r.lower, r.upper, r.verdict) == (1.0, INF, Verdict.SATISFIED)
