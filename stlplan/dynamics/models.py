@@ -43,6 +43,8 @@ class ModelSpec:
     signature: Callable[[Mapping[str, ParamValue]], Signature]
     matrices: Callable[[Mapping[str, ParamValue]], Matrices] | None = None
     positive: tuple[str, ...] = ()           # parameters that must be > 0
+    #: a nonlinear model's linearisations about operating points: [(heading, A, B, c)]
+    linearisations: Callable[[Mapping[str, ParamValue]], list] | None = None
     integer: tuple[str, ...] = ()            # parameters that must be whole numbers
 
 
@@ -83,6 +85,23 @@ def _quadrotor(p: Mapping[str, ParamValue]) -> Matrices:
     return A, B, c, False
 
 
+def _unicycle(p: Mapping[str, ParamValue]) -> list:
+    """The unicycle x' = v cos(theta), y' = v sin(theta), theta' = omega linearised about
+    each heading theta_h = 2 pi k / H, k = -H .. H-1 (two turns, so a plan may unwind
+    through 0) at the forward speed v_h = ``speed`` (Zhou, Maity, Baras 2015, the car
+    model): x' = cos(th) v - v_h sin(th) (theta - th), y' = sin(th) v + v_h cos(th)
+    (theta - th). The MILP picks one linearisation per step by a binary."""
+    H, v = int(p["headings"]), float(p["speed"])
+    out = []
+    for k in range(-H, H):
+        th = 2 * np.pi * k / H
+        c, s = np.cos(th), np.sin(th)
+        A = np.array([[0, 0, -v * s], [0, 0, v * c], [0, 0, 0.0]])
+        B = np.array([[c, 0], [s, 0], [0, 1.0]])
+        out.append((th, A, B, np.array([v * s * th, -v * c * th, 0.0])))
+    return out
+
+
 def _lti_matrices(p: Mapping[str, ParamValue]) -> Matrices:
     A, B = np.array(p["A"], dtype=float), np.array(p["B"], dtype=float)
     return A, B, np.zeros(A.shape[0]), bool(p["discrete"])
@@ -121,7 +140,8 @@ MODELS: dict[str, ModelSpec] = {m.name: m for m in [
     ModelSpec("unicycle", "unicycle / car; the MILP linearises it about `headings` discrete "
               "headings at forward speed `speed`", {"headings": 8, "speed": 1.0},
               lambda p: Signature(("x", "y", "theta"), ("v", "omega"), {}),
-              positive=("headings", "speed"), integer=("headings",)),
+              positive=("headings", "speed"), integer=("headings",),
+              linearisations=_unicycle),
     ModelSpec("omni", "three-wheel omnidirectional robot, wheel radius R, body radius L "
               "(Lindemann et al. 2018)", {"R": 0.02, "L": 0.2},
               lambda p: Signature(("x", "y", "theta"), ("w1", "w2", "w3"), {}),

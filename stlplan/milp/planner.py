@@ -33,31 +33,50 @@ class MilpOptions:
     intersample: bool = True
 
 
-def discretise(agent: Agent, dt: float) -> Discrete:
+def discretise(agent: Agent, dt: float) -> list[tuple[float | None, Discrete]]:
+    """The agent's discrete model(s): one for a linear model; for a model given by
+    linearisations, one per operating heading (heading, model)."""
     spec = MODELS[agent.model]
+    if spec.linearisations is not None:
+        # the headings within half a turn (plus a sector) of the start heading
+        lin = spec.linearisations(agent.params)
+        sector = 2 * np.pi / int(agent.params["headings"])
+        th0 = agent.start.get("theta", 0.0)
+        return [(th, zoh(A, B, c, dt)) for th, A, B, c in lin
+                if abs(th - th0) <= np.pi + sector]
     if spec.matrices is None:
         raise StlplanError(f"the milp backend does not support model {agent.model} yet "
-                           f"(agent {agent.name}); linear models: "
-                           + ", ".join(n for n, s in MODELS.items() if s.matrices), agent.loc)
+                           f"(agent {agent.name}); supported: " + ", ".join(
+                               n for n, s in MODELS.items() if s.matrices or s.linearisations),
+                           agent.loc)
     A, B, c, discrete = spec.matrices(agent.params)
-    return Discrete(A, B, c, dt) if discrete else zoh(A, B, c, dt)
+    return [(None, Discrete(A, B, c, dt) if discrete else zoh(A, B, c, dt))]
 
 
-def equilibrium_input(agent: Agent, dt: float) -> np.ndarray:
+def equilibrium_input(agent: Agent) -> np.ndarray:
     """The input that holds the model still (hover thrust for the quadrotor): effort is
     measured from it, as in the seeds' linearisation about hover."""
-    A, B, c, discrete = MODELS[agent.model].matrices(agent.params)
+    spec = MODELS[agent.model]
+    if spec.matrices is None:
+        return np.zeros(len(agent.inputs))
+    A, B, c, discrete = spec.matrices(agent.params)
     if discrete or not np.any(c):
         return np.zeros(B.shape[1])
     return np.linalg.lstsq(B, -c, rcond=None)[0]
 
 
-def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent, model: Discrete) -> AgentVars:
-    N, n, m = mission.steps, model.n, model.m
+def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent,
+                models: list[tuple[float | None, Discrete]]) -> AgentVars:
+    N, n, m = mission.steps, models[0][1].n, models[0][1].m
     lb, ub = np.full(n, -BIG), np.full(n, BIG)
     xmin, ymin, xmax, ymax = mission.workspace.bounds()
     ix, iy = agent.states.index("x"), agent.states.index("y")
     lb[ix], ub[ix], lb[iy], ub[iy] = xmin, xmax, ymin, ymax
+    headings = [th for th, _ in models if th is not None]
+    if headings:                                  # theta within the linearised range
+        sector = 2 * np.pi / int(agent.params["headings"])
+        j = agent.states.index("theta")
+        lb[j], ub[j] = min(headings) - sector / 2, max(headings) + sector / 2
     ulb, uub = np.full(m, -BIG), np.full(m, BIG)
     rows = []
     for bounds, names, lo_arr, hi_arr, kind in ((agent.state_bounds, agent.states, lb, ub, "s"),
@@ -84,10 +103,49 @@ def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent, model: Discret
     # dynamics: x[k+1] - Ad x[k] - Bd u[k] = cd, n rows per step
     cols = np.concatenate([X[1:, :, None], np.repeat(X[:-1, None, :], n, axis=1),
                            np.repeat(U[:, None, :], n, axis=1)], axis=2)      # (N, n, 1+n+m)
-    vals = np.concatenate([np.ones((n, 1)), -model.A, -model.B], axis=1)      # (n, 1+n+m)
-    mb.add_rows(cols.reshape(N * n, -1), np.tile(vals, (N, 1)), np.tile(model.c, N),
-                np.tile(model.c, N))
+    cols = cols.reshape(N * n, -1)
+    if len(models) == 1:
+        model = models[0][1]
+        vals = np.concatenate([np.ones((n, 1)), -model.A, -model.B], axis=1)  # (n, 1+n+m)
+        mb.add_rows(cols, np.tile(vals, (N, 1)), np.tile(model.c, N), np.tile(model.c, N))
+        return AgentVars(X, U, lb, ub)
+    _switched_dynamics(mb, agent, models, X, U, cols, (lb, ub, ulb, uub))
     return AgentVars(X, U, lb, ub)
+
+
+def _switched_dynamics(mb: ModelBuilder, agent: Agent, models, X, U, cols, box) -> None:
+    """One binary per (step, heading) picks the linearisation that holds at that step
+    (the heading must lie within half a sector of it); the others are relaxed by a
+    big-M sized from the state and input box of each row."""
+    lb, ub, ulb, uub = box
+    N, n = U.shape[0], X.shape[1]
+    H = len(models)
+    pick = mb.add_vars((N, H), binary=True)
+    mb.add_rows(pick, 1.0, 1.0, 1.0)
+    j = agent.states.index("theta")
+    sector = 2 * np.pi / int(agent.params["headings"])
+    span = ub[j] - lb[j]
+    lo_box = np.concatenate([lb, lb, ulb])          # x[k+1], x[k], u[k]
+    hi_box = np.concatenate([ub, ub, uub])
+    for h, (th, model) in enumerate(models):
+        vals = np.concatenate([np.ones((n, 1)), -model.A, -model.B], axis=1)  # (n, 1+n+m)
+        # the range of x[k+1] - A x[k] - B u[k] over the box (interval arithmetic)
+        full = np.zeros((n, 2 * n + len(ulb)))
+        full[:, :n] = np.eye(n)
+        full[:, n:] = vals[:, 1:]
+        row_lo = np.where(full > 0, full * lo_box, full * hi_box).sum(axis=1) - model.c
+        row_hi = np.where(full > 0, full * hi_box, full * lo_box).sum(axis=1) - model.c
+        z = np.repeat(pick[:, h], n)
+        up, down = np.tile(np.maximum(row_hi, 0), N), np.tile(np.minimum(row_lo, 0), N)
+        ct = np.tile(model.c, N)
+        both = np.column_stack([cols, z])
+        # row - c <= up (1 - pick) and row - c >= down (1 - pick)
+        mb.add_rows(both, np.column_stack([np.tile(vals, (N, 1)), up]), -np.inf, ct + up)
+        mb.add_rows(both, np.column_stack([np.tile(vals, (N, 1)), down]), ct + down, np.inf)
+        # th - sector/2 <= theta[k] <= th + sector/2 when picked
+        theta = np.column_stack([X[:-1, j], pick[:, h]])
+        mb.add_rows(theta, [1.0, span], -np.inf, th + sector / 2 + span)
+        mb.add_rows(theta, [1.0, -span], th - sector / 2 - span, np.inf)
 
 
 def build(mission: Mission, margin: float, intersample: bool = True, relax: bool = False
@@ -111,7 +169,7 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
     w_effort = mission.objective.weight("effort")
     if w_effort:
         for a in mission.agents:
-            U, ueq = agents[a.name].inputs, equilibrium_input(a, mission.dt)
+            U, ueq = agents[a.name].inputs, equilibrium_input(a)
             S = mb.add_vars(U.shape, lb=0.0)
             N, m = U.shape
             for sign in (1.0, -1.0):                       # S >= +-(u - ueq)

@@ -122,8 +122,8 @@ def test_cli_writes_json_csv_plot_and_model(tmp_path):
 
 
 def test_nonlinear_model_is_refused_clearly():
-    m = load_mission(SPECS / "rooms.stl")
-    with pytest.raises(stlplan.StlplanError, match="does not support model unicycle"):
+    m = load_mission(SPECS / "omni_team.stl")
+    with pytest.raises(stlplan.StlplanError, match="does not support model omni"):
         plan(m, backend="milp")
 
 
@@ -143,3 +143,19 @@ def test_infeasibility_diagnosis_names_a_conflicting_requirement():
 def test_diagnosis_says_a_longer_horizon_would_help():
     p = plan(load_mission(SPECS / "unreachable.stl"))
     assert "a horizon of 8 (double) would make the mission satisfiable" in p.notes
+
+
+def test_car_plan_follows_one_heading_linearisation_per_step():
+    m = load_mission(SPECS / "car_reach.stl")
+    p = plan(m)
+    check_plan(m, p, segments=False)
+    from stlplan.milp.planner import discretise
+    tr = p.trajectories[0]
+    theta = tr.states[:, tr.state_names.index("theta")]
+    sector = 2 * np.pi / 8
+    models = discretise(m.agents[0], m.dt)
+    for k in range(len(tr.inputs)):
+        # some linearisation whose heading sector holds theta[k] maps x[k] to x[k+1]
+        assert any(abs(theta[k] - th) <= sector / 2 + 1e-6 and np.allclose(
+            d.step(tr.states[k], tr.inputs[k]), tr.states[k + 1], atol=1e-6)
+            for th, d in models), k
