@@ -1,0 +1,584 @@
+"""MILP planning: stlplan's encoder against stlpy's, both solved by the same SCIP.
+
+Usage::
+
+    python benchmarks/bench_milp.py [--horizons stlpy,30] [--scenarios all]
+                                    [--time-limit 120] [--solver scip|highs]
+                                    [--write-specs DIR]
+    python benchmarks/bench_milp.py --horizons 50        # the long run
+
+``--horizons stlpy`` is each scenario's horizon in stlpy's example script.
+
+The six double-integrator scenarios of ``stlpy.benchmarks`` (ReachAvoid, EitherOr,
+NarrowPassage, RandomMultitarget, DoorPuzzle, SteppingStones) are posed to both tools
+as exactly the same problem:
+
+- stlpy builds its mixed-integer model with ``GurobiMICPSolver(spec, sys, x0, T,
+  robustness_cost=True)`` plus the state and input bounds of its examples. The model is
+  never optimised by Gurobi: it is written to MPS (which the size-limited pip gurobipy
+  allows above its size limit) and that file is solved by SCIP (or HiGHS).
+- stlplan gets a mission file generated from the same scenario object: the stlpy
+  formula tree is translated operator by operator (``and``/``or`` over time steps
+  become ``G``/``F``/``U`` over the same steps, each linear predicate ``a.y >= b``
+  the same inequality over ``x`` and ``y``), the dynamics are stlpy's own discrete
+  matrices as ``lti(A = ..., B = ..., discrete = 1)`` with dt = 1, and the objective is
+  ``maximize robustness`` with robustness >= 0 (``margin=0.0``), as stlpy's.
+
+stlpy's horizon T means samples 0..T, stlplan's ``horizon T`` with ``time step 1`` the
+same. Both solvers run with the same time limit, one thread (SCIP's
+``parallel/maxnthreads`` is set to 1 on both sides: its default is 8 in SCIP 10) and
+otherwise default settings. Timings: stlpy's build is its model construction (solver object, bounds,
+objective, ``model.update()``); stlplan's is ``plan.report.build_seconds`` (formula and
+dynamics to sparse rows). Solve time is the solver's optimisation call alone on both
+sides (reading the MPS file is not counted).
+
+Checks, for every row: when both sides prove optimality their optimal robustness must
+agree to ``TOLERANCE``; and both monitors (stlpy's ``spec.robustness`` and stlplan's)
+must give the same robustness on both plans, which shows the two formulas are the same.
+The exit code is 1 on any disagreement, 2 for bad options or a missing package.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+# Measure the checkout this file lives in, whatever stlplan is installed.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from stlplan import Trace, robustness  # noqa: E402
+from stlplan.backends import plan as stlplan_plan  # noqa: E402
+from stlplan.mission.loader import loads_mission  # noqa: E402
+from stlplan.mission.model import Mission  # noqa: E402
+
+TOLERANCE = 1e-5          #: largest accepted difference between two robustness values
+AGENT = "r"               #: the agent's name in the generated missions
+STATUS_OPTIMAL = "optimal"
+FINISHED = (STATUS_OPTIMAL, "infeasible")    #: the statuses that are proofs
+TARGET_FAST_TOTAL = 3.0   #: s: stlplan's SCIP total over the six scenarios at stlpy's horizons
+TARGET_T50_TOTAL = 20.0   #: s: the same at T = 50
+TARGET_SPEEDUP = 10.0     #: stlplan at most a tenth of stlpy's time ...
+TARGET_SLOW_STLPY = 1.0   #: ... wherever stlpy's solve takes longer than this (s)
+TARGET_BUILD = 0.1        #: s: stlplan's model building per scenario
+
+
+@contextlib.contextmanager
+def quiet() -> Iterator[None]:
+    """Silence stdout, Python's and the C libraries' (Gurobi's licence banner, stlpy's
+    warning that pydrake is missing), so that only the tables reach the terminal."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null, contextlib.redirect_stdout(null):
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+try:
+    with quiet():
+        import gurobipy
+        from stlpy import benchmarks as stlpy_benchmarks
+        from stlpy.solvers import GurobiMICPSolver
+        from stlpy.STL import LinearPredicate, STLTree
+        gurobipy.Model().dispose()      # creates the default environment: prints the banner
+except ImportError as exc:
+    print(f"bench_milp needs stlpy and gurobipy (pip install stlpy gurobipy): {exc}",
+          file=sys.stderr)
+    sys.exit(2)
+
+
+# -- the scenarios, with the parameters, horizons, initial states and bounds of stlpy's
+# example scripts (examples/*.py in its repository): |u| <= 0.5, |v| <= 1, the position in
+# [0, 10] x [0, 10] ([0, 15] x [0, 10] for the door puzzle).
+
+@dataclass(frozen=True)
+class Scenario:
+    """One stlpy benchmark scenario with the setting its example script solves it in."""
+
+    name: str
+    horizon: int                            #: T of stlpy's example
+    make: Callable[[int], Any]              #: T -> stlpy BenchmarkScenario
+    description: str                        #: the constructor call, for the mission header
+    x0: tuple[float, float, float, float]   #: px, py, vx, vy
+    x_max: tuple[float, float, float, float] = (10.0, 10.0, 1.0, 1.0)
+    x_min: tuple[float, float, float, float] = (0.0, 0.0, -1.0, -1.0)
+    u_max: float = 0.5                      #: |u| <= u_max on both inputs
+
+
+SCENARIOS: tuple[Scenario, ...] = (
+    Scenario("reach_avoid", 15,
+             lambda T: stlpy_benchmarks.ReachAvoid((7, 8, 8, 9), (3, 5, 4, 6), T),
+             "ReachAvoid(goal=(7, 8, 8, 9), obstacle=(3, 5, 4, 6), T)", (1.0, 2.0, 0.0, 0.0)),
+    Scenario("either_or", 20,
+             lambda T: stlpy_benchmarks.EitherOr((7, 8, 8, 9), (1, 2, 6, 7), (7, 8, 4.5, 5.5),
+                                                 (3, 5, 4, 6), T, 5),
+             "EitherOr(goal=(7, 8, 8, 9), targets (1, 2, 6, 7) and (7, 8, 4.5, 5.5), "
+             "obstacle=(3, 5, 4, 6), T, dwell=5)", (2.0, 2.0, 0.0, 0.0)),
+    Scenario("narrow_passage", 25, lambda T: stlpy_benchmarks.NarrowPassage(T),
+             "NarrowPassage(T)", (3.0, 3.6, 0.0, 0.0)),
+    Scenario("multitarget", 15,
+             lambda T: stlpy_benchmarks.RandomMultitarget(1, 5, 2, T, seed=0),
+             "RandomMultitarget(obstacles=1, groups=5, targets_per_group=2, T, seed=0)",
+             (5.0, 2.0, 0.0, 0.0)),
+    Scenario("door_puzzle", 30, lambda T: stlpy_benchmarks.DoorPuzzle(T, 2),
+             "DoorPuzzle(T, N=2)", (6.0, 1.0, 0.0, 0.0), x_max=(15.0, 10.0, 1.0, 1.0)),
+    Scenario("stepping_stones", 15,
+             lambda T: stlpy_benchmarks.SteppingStones(15, T, seed=1),
+             "SteppingStones(stones=15, T, seed=1)", (2.0, 1.3, 0.0, 0.0)),
+)
+
+
+# -- stlpy formula tree -> stlplan formula text
+
+def _num(v: float) -> str:
+    """A number as the mission grammar reads it back to the same float."""
+    v = float(v)
+    return repr(int(v)) if v.is_integer() and abs(v) < 1e15 else repr(v)
+
+
+def _predicate(p: LinearPredicate) -> str:
+    """``a.y - b >= 0`` over stlpy's output y = (px, py, vx, vy, ux, uy), as the same
+    inequality over x and y (robustness a.y - b on both sides)."""
+    a, b = p.a.ravel(), float(p.b[0])
+    if np.any(a[2:] != 0):
+        raise ValueError(f"predicate {p} constrains more than the position")
+    terms = [(float(c), v) for c, v in zip(a[:2], ("x", "y"), strict=True) if c != 0]
+    if len(terms) == 1 and abs(terms[0][0]) == 1:
+        c, v = terms[0]
+        return f"{v} >= {_num(b)}" if c > 0 else f"{v} <= {_num(-b)}"
+    text = ""
+    for i, (c, v) in enumerate(terms):
+        sign = "-" if c < 0 else ("+" if i else "")
+        text += f"{' ' if i else ''}{sign}{' ' if i else ''}{_num(abs(c))}*{v}"
+    return f"{text} >= {_num(b)}"
+
+
+def _paren(node: Any, text: str) -> str:
+    return text if isinstance(node, LinearPredicate) else f"({text})"
+
+
+def _until(f: STLTree) -> tuple[Any, Any, int, int] | None:
+    """(p, q, t1, t2) if ``f`` is stlpy's expansion of ``p.until(q, t1, t2)``: the
+    disjunction over t' = t1..t2 of (p at t1..t'-1 and q at t')."""
+    if f.combination_type != "or" or any(t != 0 for t in f.timesteps):
+        return None
+    kids = f.subformula_list
+    if not all(isinstance(k, STLTree) and k.combination_type == "and" for k in kids):
+        return None
+    q, t1 = kids[0].subformula_list[-1], kids[0].timesteps[0]
+    p = kids[1].subformula_list[0] if len(kids) > 1 else None
+    for k, kid in enumerate(kids):
+        if (kid.subformula_list[-1] is not q or kid.timesteps != list(range(t1, t1 + k + 1))
+                or any(s is not p for s in kid.subformula_list[:-1])):
+            return None
+    return (p, q, t1, t1 + len(kids) - 1) if p is not None else None
+
+
+def _flatten(f: STLTree) -> list[Any]:
+    """The operands of a boolean node (all time steps 0), nested nodes of the same kind
+    merged: ``(a | b) | c`` -> [a, b, c]."""
+    out = []
+    for kid in f.subformula_list:
+        if (isinstance(kid, STLTree) and kid.combination_type == f.combination_type
+                and all(t == 0 for t in kid.timesteps)):
+            out.extend(_flatten(kid))
+        else:
+            out.append(kid)
+    return out
+
+
+def to_stlplan(f: Any) -> str:
+    """stlplan formula text with the same robustness as stlpy formula ``f`` at every
+    time step (dt = 1)."""
+    if isinstance(f, LinearPredicate):
+        return _predicate(f)
+    if not isinstance(f, STLTree):
+        raise ValueError(f"stlplan's MILP cannot express {type(f).__name__}")
+    until = _until(f)
+    if until is not None:
+        p, q, t1, t2 = until
+        text = f"{_paren(p, to_stlplan(p))} U[0,{t2 - t1}] {_paren(q, to_stlplan(q))}"
+        return text if t1 == 0 else f"F[{t1},{t1}] ({text})"
+    op = "&" if f.combination_type == "and" else "|"
+    kids, steps = f.subformula_list, f.timesteps
+    if all(t == 0 for t in steps):
+        parts = [_paren(k, to_stlplan(k)) for k in _flatten(f)]
+        return parts[0] if len(parts) == 1 else f" {op} ".join(parts)
+    if all(k is kids[0] for k in kids) and steps == list(range(steps[0], steps[-1] + 1)):
+        temporal = "G" if op == "&" else "F"
+        return f"{temporal}[{steps[0]},{steps[-1]}] {_paren(kids[0], to_stlplan(kids[0]))}"
+    # Any other tree: each operand shifted to its own step (G[t,t] p is p at t+t).
+    parts = [_paren(k, to_stlplan(k)) if t == 0 else f"G[{t},{t}] {_paren(k, to_stlplan(k))}"
+             for k, t in zip(kids, steps, strict=True)]
+    return f" {op} ".join(parts)
+
+
+def _conjuncts(f: Any) -> list[Any]:
+    """The top-level conjuncts of ``f`` (each becomes one ``require`` line)."""
+    if isinstance(f, STLTree) and f.combination_type == "and" and all(
+            t == 0 for t in f.timesteps):
+        return _flatten(f)
+    return [f]
+
+
+def _matrix(M: np.ndarray) -> str:
+    return "[" + ", ".join("[" + ", ".join(_num(v) for v in row) + "]" for row in M) + "]"
+
+
+def mission_text(sc: Scenario, T: int, spec: Any, system: Any) -> str:
+    """The stlplan mission that poses scenario ``sc`` at horizon ``T`` exactly as stlpy does."""
+    (x0, y0, vx0, vy0), lo, hi, um = sc.x0, sc.x_min, sc.x_max, _num(sc.u_max)
+    requires = "\n".join(f"require c{i}: {to_stlplan(c)}"
+                         for i, c in enumerate(_conjuncts(spec), start=1))
+    return f"""\
+# Generated by benchmarks/bench_milp.py from stlpy's {sc.description}, T = {T}:
+# the same formula, dynamics, bounds, start and objective as stlpy's MILP. Do not edit.
+mission {sc.name}_T{T}
+dialect STL
+time step 1 horizon {T}
+
+workspace box({_num(lo[0])}, {_num(hi[0])}, {_num(lo[1])}, {_num(hi[1])})
+
+agent {AGENT} : lti(A = {_matrix(system.A)}, B = {_matrix(system.B)}, discrete = 1) {{
+  start x = {_num(x0)}, y = {_num(y0)}, s2 = {_num(vx0)}, s3 = {_num(vy0)}
+  input -{um} <= u0 <= {um}, -{um} <= u1 <= {um}
+  state {_num(lo[2])} <= s2 <= {_num(hi[2])}, {_num(lo[3])} <= s3 <= {_num(hi[3])}
+}}
+
+{requires}
+maximize robustness
+"""
+
+
+# -- the two sides
+
+@dataclass(frozen=True)
+class Side:
+    """What one tool did on one scenario and horizon."""
+
+    binaries: int
+    rows: int
+    build_s: float
+    solve_s: float
+    status: str
+    robustness: float | None          #: the solver's optimal (or best) robustness
+    positions: np.ndarray | None      #: (T+1, 2) planned x, y
+
+
+@dataclass(frozen=True)
+class MpsSolve:
+    status: str
+    seconds: float
+    values: dict[str, float]          #: variable name -> value (empty without a solution)
+
+
+def solve_mps_scip(path: str, time_limit: float) -> MpsSolve:
+    """Solve an MPS file with SCIP as stlplan's adapter does: one thread, time limit,
+    every other parameter at its default."""
+    from pyscipopt import Model
+    m = Model()
+    m.hideOutput()
+    m.readProblem(path)
+    m.setParam("limits/time", float(time_limit))
+    m.setParam("parallel/maxnthreads", 1)
+    t0 = time.perf_counter()
+    m.optimize()
+    seconds = time.perf_counter() - t0
+    st, has_x = m.getStatus(), m.getNSols() > 0
+    status = {"optimal": STATUS_OPTIMAL, "infeasible": "infeasible"}.get(
+        st, ("feasible-at-time-limit" if has_x else "time-limit-without-solution")
+        if st == "timelimit" else "error")
+    values = {}
+    if has_x:
+        sol = m.getBestSol()
+        values = {v.name: m.getSolVal(sol, v) for v in m.getVars()
+                  if v.name.startswith(("x[", "rho["))}
+    return MpsSolve(status, seconds, values)
+
+
+def solve_mps_highs(path: str, time_limit: float) -> MpsSolve:
+    """Solve an MPS file with HiGHS as stlplan's adapter does (one thread, time limit)."""
+    import highspy
+    from stlplan.milp.solvers import new_highs
+    h = new_highs()
+    h.readModel(path)
+    h.setOptionValue("time_limit", float(time_limit))
+    h.setOptionValue("threads", 1)
+    t0 = time.perf_counter()
+    h.run()
+    seconds = time.perf_counter() - t0
+    ms, info = h.getModelStatus(), h.getInfo()
+    has_x = info.primal_solution_status == 2
+    S = highspy.HighsModelStatus
+    status = (STATUS_OPTIMAL if ms == S.kOptimal else "infeasible" if ms == S.kInfeasible
+              else ("feasible-at-time-limit" if has_x else "time-limit-without-solution")
+              if ms == S.kTimeLimit else "error")
+    values = {}
+    if has_x:
+        names = h.getLp().col_names_
+        values = {n: v for n, v in zip(names, h.getSolution().col_value, strict=True)
+                  if n.startswith(("x[", "rho["))}
+    return MpsSolve(status, seconds, values)
+
+
+MPS_SOLVERS: dict[str, Callable[[str, float], MpsSolve]] = {
+    "scip": solve_mps_scip, "highs": solve_mps_highs}
+
+
+def run_stlpy(sc: Scenario, spec: Any, system: Any, T: int, solver: str,
+              time_limit: float) -> Side:
+    """Build stlpy's MILP (not solved by Gurobi), write it to MPS and solve that."""
+    t0 = time.perf_counter()
+    micp = GurobiMICPSolver(spec, system, np.array(sc.x0), T, robustness_cost=True,
+                            verbose=False)
+    micp.AddControlBounds(np.full(2, -sc.u_max), np.full(2, sc.u_max))
+    micp.AddStateBounds(np.array(sc.x_min), np.array(sc.x_max))
+    micp.model.setObjective(micp.cost, gurobipy.GRB.MINIMIZE)    # as its Solve() does
+    micp.model.update()
+    build_s = time.perf_counter() - t0
+    binaries, rows = micp.model.NumBinVars, micp.model.NumConstrs
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "stlpy.mps")
+        micp.model.write(path)
+        micp.model.dispose()
+        result = MPS_SOLVERS[solver](path, time_limit)
+    rho, positions = None, None
+    if result.values:
+        rho = result.values["rho[0]"]
+        positions = np.array([[result.values[f"x[{i},{t}]"] for i in (0, 1)]
+                              for t in range(T + 1)])
+    return Side(binaries, rows, build_s, result.seconds, result.status, rho, positions)
+
+
+def run_stlplan(mission: Mission, solver: str, time_limit: float) -> Side:
+    """Plan with stlplan's MILP backend: robustness >= 0, maximised, one thread."""
+    p = stlplan_plan(mission, solver=solver, margin=0.0, time_limit=time_limit, threads=1)
+    r = p.report
+    positions = None
+    if p.trajectories:
+        tr = p.trajectories[0]
+        positions = tr.states[:, [tr.state_names.index("x"), tr.state_names.index("y")]]
+    return Side(r.binaries, r.rows, r.build_seconds, r.solve_seconds, p.status,
+                p.milp_robustness, positions)
+
+
+# -- one row: both sides, the checks
+
+def stlpy_monitor(spec: Any, positions: np.ndarray) -> float:
+    """stlpy's own robustness of a planned x, y (its predicates read nothing else)."""
+    y = np.zeros((6, len(positions)))
+    y[:2] = positions.T
+    return float(np.ravel(spec.robustness(y, 0))[0])
+
+
+def stlplan_monitor(mission: Mission, positions: np.ndarray) -> float:
+    trace = Trace.from_arrays(dt=1.0, **{f"{AGENT}.x": positions[:, 0],
+                                         f"{AGENT}.y": positions[:, 1]})
+    return robustness(mission.formula, trace, mission.regions)
+
+
+@dataclass(frozen=True)
+class Row:
+    scenario: str
+    T: int
+    default_horizon: bool
+    ours: Side
+    theirs: Side
+    monitor_gap: float | None    #: largest |stlpy monitor - stlplan monitor| on both plans
+
+    @property
+    def disagreement(self) -> float | None:
+        """|optimal robustness difference| when both proved optimality."""
+        if self.ours.status != STATUS_OPTIMAL or self.theirs.status != STATUS_OPTIMAL:
+            return None
+        return abs(self.ours.robustness - self.theirs.robustness)
+
+    def conflicts(self) -> list[str]:
+        """Results that cannot both be right: different optima, a proof of infeasibility
+        beside a plan, a plan better than the other side's proven optimum, or two
+        monitors that read the same plan differently."""
+        out = []
+        d = self.disagreement
+        if d is not None and d > TOLERANCE:
+            out.append(f"optimal robustness differs by {d:.2e}")
+        for a, b, who in ((self.ours, self.theirs, "stlplan"), (self.theirs, self.ours, "stlpy")):
+            if a.status == "infeasible" and b.robustness is not None:
+                out.append(f"{who} proved infeasibility, the other side has a plan")
+            if (a.status == STATUS_OPTIMAL and b.robustness is not None
+                    and b.robustness > a.robustness + TOLERANCE):
+                out.append(f"{who}'s proven optimum {a.robustness:.6f} is beaten by "
+                           f"{b.robustness:.6f}")
+        if self.monitor_gap is not None and self.monitor_gap > TOLERANCE:
+            out.append(f"the two monitors differ by {self.monitor_gap:.2e}")
+        return out
+
+
+def run_row(sc: Scenario, T: int, solver: str, time_limit: float,
+            write_specs: Path | None) -> Row:
+    scenario = sc.make(T)
+    spec, system = scenario.GetSpecification(), scenario.GetSystem()
+    text = mission_text(sc, T, spec, system)
+    if write_specs is not None:
+        write_specs.mkdir(parents=True, exist_ok=True)
+        (write_specs / f"{sc.name}_T{T}.stl").write_text(text)
+    mission = loads_mission(text, f"<{sc.name}_T{T}>")
+    ours = run_stlplan(mission, solver, time_limit)
+    theirs = run_stlpy(sc, spec, system, T, solver, time_limit)
+    gaps = [abs(stlpy_monitor(spec, side.positions) - stlplan_monitor(mission, side.positions))
+            for side in (ours, theirs) if side.positions is not None]
+    return Row(sc.name, T, T == sc.horizon, ours, theirs, max(gaps) if gaps else None)
+
+
+# -- output
+
+def _s(v: float) -> str:
+    return f"{v:.3f}" if v < 10 else f"{v:.1f}"
+
+
+def _rho(v: float | None) -> str:
+    return "-" if v is None else f"{v:.6f}"
+
+
+def _ratio(row: Row) -> str:
+    """stlpy's solve time over stlplan's: '>=' when only stlplan finished, '<=' when only
+    stlpy did, '-' when neither did."""
+    ours, theirs = row.ours.status in FINISHED, row.theirs.status in FINISHED
+    if not (ours or theirs):
+        return "-"
+    r = row.theirs.solve_s / max(row.ours.solve_s, 1e-6)
+    text = f"{r:.0f}x" if r >= 10 else f"{r:.1f}x" if r >= 1 else f"{r:.2f}x"
+    return text if ours == theirs else (">=" if ours else "<=") + text
+
+
+def print_table(rows: Sequence[Row], solver: str) -> None:
+    print(f"| scenario | T | binaries stlplan / stlpy | rows stlplan / stlpy "
+          f"| build s stlplan / stlpy | {solver} solve s stlplan / stlpy | solve ratio "
+          f"| status stlplan / stlpy | robustness stlplan / stlpy |")
+    print("|---|---:|---:|---:|---:|---:|---:|---|---|")
+    for r in rows:
+        a, b = r.ours, r.theirs
+        print(f"| {r.scenario} | {r.T} | {a.binaries:,} / {b.binaries:,} "
+              f"| {a.rows:,} / {b.rows:,} | {a.build_s:.4f} / {_s(b.build_s)} "
+              f"| {_s(a.solve_s)} / {_s(b.solve_s)} | {_ratio(r)} | {a.status} / {b.status} "
+              f"| {_rho(a.robustness)} / {_rho(b.robustness)} |")
+
+
+def print_checks(rows: Sequence[Row]) -> None:
+    print(f"\nChecks (tolerance {TOLERANCE:g}):")
+    for r in rows:
+        d = r.disagreement
+        opt = ("not both optimal" if d is None else f"optimal robustness differs by {d:.2e}")
+        mon = ("no plan" if r.monitor_gap is None
+               else f"monitors differ by at most {r.monitor_gap:.2e}")
+        bad = r.conflicts()
+        print(f"  {r.scenario} T={r.T}: {opt}; {mon}"
+              + ("".join(f"  <-- DISAGREEMENT: {c}" for c in bad)))
+
+
+def print_targets(rows: Sequence[Row]) -> None:
+    """The targets of benchmarks/README.md, judged on the rows that were run."""
+    def verdict(ok: bool) -> str:
+        return "met" if ok else "NOT met"
+
+    print("\nTargets:")
+    for label, chosen, limit in (("stlpy's horizons", [r for r in rows if r.default_horizon],
+                                  TARGET_FAST_TOTAL),
+                                 ("T = 50", [r for r in rows if r.T == 50], TARGET_T50_TOTAL)):
+        if len(chosen) < len(SCENARIOS):
+            print(f"  {label}: not all six scenarios were run")
+            continue
+        total = sum(r.ours.solve_s for r in chosen)
+        with_build = sum(r.ours.solve_s + r.ours.build_s for r in chosen)
+        optimal = sum(r.ours.status == STATUS_OPTIMAL for r in chosen)
+        print(f"  {label}: stlplan proved {optimal} of {len(chosen)} optimal; solve total "
+              f"{total:.2f} s ({with_build:.2f} s with building), target: all in < {limit:g} s: "
+              f"{verdict(optimal == len(chosen) and total < limit)}")
+    fewer = [r for r in rows if r.ours.binaries >= r.theirs.binaries]
+    print(f"  fewer binaries than stlpy on every row: {verdict(not fewer)}"
+          + "".join(f"; not on {r.scenario} T={r.T}" for r in fewer))
+    slow = [r for r in rows if r.theirs.solve_s > TARGET_SLOW_STLPY]
+    missed = [r for r in slow if r.ours.status not in FINISHED
+              or r.ours.solve_s * TARGET_SPEEDUP > r.theirs.solve_s]
+    print(f"  at most 1/{TARGET_SPEEDUP:g} of stlpy's time where stlpy takes "
+          f"> {TARGET_SLOW_STLPY:g} s ({len(slow)} rows): {verdict(not missed)}"
+          + "".join(f"; not on {r.scenario} T={r.T} ({_ratio(r)})" for r in missed))
+    worst = max(rows, key=lambda r: r.ours.build_s)
+    print(f"  stlplan build < {TARGET_BUILD:g} s per scenario: "
+          f"{verdict(worst.ours.build_s < TARGET_BUILD)} "
+          f"(slowest {worst.ours.build_s:.4f} s, {worst.scenario} T={worst.T})")
+
+
+# -- command line
+
+def _horizons(text: str) -> list[str | int]:
+    out: list[str | int] = []
+    for item in text.split(","):
+        item = item.strip()
+        if item == "stlpy":
+            out.append(item)
+        elif item.isdigit() and int(item) > 0:
+            out.append(int(item))
+        else:
+            raise argparse.ArgumentTypeError(
+                f"horizons are `stlpy` (each scenario's own) or positive whole numbers, "
+                f"got {item!r}")
+    return out
+
+
+def _scenarios(text: str) -> list[Scenario]:
+    if text == "all":
+        return list(SCENARIOS)
+    by_name = {s.name: s for s in SCENARIOS}
+    unknown = [n for n in text.split(",") if n not in by_name]
+    if unknown:
+        raise argparse.ArgumentTypeError(
+            f"unknown scenario(s) {', '.join(unknown)}; known: {', '.join(by_name)}")
+    return [by_name[n] for n in text.split(",")]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--horizons", type=_horizons, default=_horizons("stlpy,30"),
+                    help="comma list: `stlpy` (each scenario's example horizon) and/or "
+                         "horizons T (default: stlpy,30; add 50 for the long run)")
+    ap.add_argument("--scenarios", type=_scenarios, default=list(SCENARIOS),
+                    help="comma list of " + ", ".join(s.name for s in SCENARIOS)
+                         + " (default: all)")
+    ap.add_argument("--time-limit", type=float, default=120.0,
+                    help="seconds per solve, each side (default 120)")
+    ap.add_argument("--solver", choices=sorted(MPS_SOLVERS), default="scip",
+                    help="the solver of both sides (default scip)")
+    ap.add_argument("--write-specs", type=Path, default=None, metavar="DIR",
+                    help="also save each generated mission as DIR/<scenario>_T<T>.stl")
+    args = ap.parse_args(argv)
+    if not args.time_limit > 0 or math.isinf(args.time_limit):
+        ap.error("--time-limit takes a positive number of seconds")
+    rows = []
+    for sc in args.scenarios:
+        for h in dict.fromkeys(sc.horizon if h == "stlpy" else h for h in args.horizons):
+            rows.append(run_row(sc, h, args.solver, args.time_limit, args.write_specs))
+            r = rows[-1]
+            print(f"# {sc.name} T={h}: stlplan {r.ours.status} in {r.ours.solve_s:.2f} s, "
+                  f"stlpy {r.theirs.status} in {r.theirs.solve_s:.2f} s", file=sys.stderr)
+    print_table(rows, args.solver)
+    print_checks(rows)
+    print_targets(rows)
+    return 1 if any(r.conflicts() for r in rows) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
