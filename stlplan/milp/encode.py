@@ -38,7 +38,7 @@ BIG = 1e3            #: default magnitude bound of a state or input with no boun
 DIST_FACES = 8       #: faces of the polygon that approximates the Euclidean norm
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class AgentVars:
     states: np.ndarray      # (N+1, n) variable indices
     inputs: np.ndarray      # (N, m)
