@@ -1,24 +1,26 @@
 """Formula and dynamics to MILP rows (Raman et al. 2014; Zhou, Maity, Baras 2015).
 
-Each subformula phi of the negation normal form gets one continuous variable
-r_phi[t] per sample, constrained to be *at most* phi's robustness at t: the formula
-occurs only positively once in NNF, so one-sided rows suffice (an ``&`` needs no
-binary at all; an ``|`` of n children needs n binaries). Subformulas are memoised
-by structure, so a literal that occurs twice is encoded once. Every big-M is sized
-for its own row from interval bounds on both sides (workspace, state and input
-bounds), never one global constant.
+One robustness variable rho is shared by the whole formula, as in stlpy; each
+subformula phi of the negation normal form gets an activation s_phi[t] in [0, 1] per
+sample, meaning "phi holds at t with margin rho". The formula occurs only positively
+in NNF, so one-sided rows suffice: ``s_and <= s_child`` needs no binary; an ``|`` of n
+children gets n binaries z_i <= s_child_i with s_or <= sum z_i; an atom's rows read
+``margin(x_t) >= rho - M (1 - s)``. Subformulas are memoised by structure, so one that
+occurs twice is encoded once. Every big-M is sized for its own row from interval
+bounds (workspace, state and input bounds), and rho is bounded above by the
+robustness bound of the formula itself (a region's half-width, min over ``&``, max
+over ``|``), which lets the solver prove optimality where it is attained.
 
 Operators, at sample t, with W = [t+a, t+b] (unbounded: up to the last sample at
 which the operand's horizon fits, as the monitor reads it):
 
-- ``a.x - c``: r <= a.x - c;  ``in(A)``: r <= b_j - a_j.p for each half-plane of A;
-  ``!in(A)``: r <= a_j.p - b_j for at least one j (binaries; moving obstacles shift b_j
-  with time, absent doors drop the row)
-- ``&``: r <= r_i for all i;  ``|``: r <= r_i + M_i (1 - z_i), sum z_i >= 1
+- ``a.x - c``: one row;  ``in(A)``: one row per half-plane of A;  ``!in(A)``: at least
+  one half-plane violated (binaries; moving obstacles shift b_j with time, absent doors
+  drop the rows, and by default the next sample must lie beyond the same half-plane)
 - ``G``/``F`` over W: as ``&``/``|`` over the window (unbounded: a recursion
-  r(t) <= r_c(t) and r(t) <= r(t+1) for G, two-way disjunction for F)
-- ``p U[a,b] q`` = min(G[0,a-1] p, F[a,b] q, U(t+a)) with U(s) = max(q(s), min(p(s),
-  U(s+1))): O(T) binaries, not stlpy's O(T^2); ``R`` is its dual.
+  g(t) <= s_c(t), g(t) <= g(t+1) for G, a two-way disjunction for F)
+- ``p U[a,b] q`` = ``G[0,a-1] p & F[a,b] q & U(t+a)`` with U(s) = q(s) | (p(s) &
+  U(s+1)): O(T) binaries, not stlpy's O(T^2); ``R`` is its dual.
 """
 
 from __future__ import annotations
@@ -47,7 +49,8 @@ class AgentVars:
 
 
 class FormulaEncoder:
-    """Encodes NNF formulas of one mission over the agents' state variables."""
+    """Encodes NNF formulas of one mission over the agents' state variables, all
+    sharing the robustness variable ``rho``."""
 
     def __init__(self, mission: Mission, mb: ModelBuilder, agents: dict[str, AgentVars],
                  intersample: bool = True):
@@ -59,7 +62,22 @@ class FormulaEncoder:
         xmin, ymin, xmax, ymax = mission.workspace.bounds()
         self.corners = np.array([[xmin, ymin], [xmin, ymax], [xmax, ymin], [xmax, ymax]])
         self.diameter = float(np.hypot(xmax - xmin, ymax - ymin))
-        self.memo: dict[ast.Formula, tuple[np.ndarray, float, float]] = {}
+        self.memo: dict[ast.Formula, np.ndarray] = {}
+        self.bounds_memo: dict[ast.Formula, tuple[float, float]] = {}
+        self.rho_ub = np.inf
+        self.rho = mb.add_vars(1, lb=-np.inf, ub=np.inf)[0]
+
+    def root(self, f: ast.Formula) -> int:
+        """Require ``f`` at t = 0 and bound rho by f's robustness bound: the index of rho."""
+        self.bound_rho(f)                  # first: the big-M of every row depends on it
+        s = self.holds(f)
+        self.mb.add_rows(np.array([[s[0]]]), 1.0, 1.0, 1.0)
+        return self.rho
+
+    def bound_rho(self, f: ast.Formula) -> None:
+        lo, hi = self.bounds(f)
+        self.rho_ub = min(self.rho_ub, hi)
+        self.mb.add_rows(np.array([[self.rho]]), 1.0, -np.inf, hi)
 
     # -- helpers
     def _h(self, f: ast.Formula) -> int:
@@ -69,228 +87,231 @@ class FormulaEncoder:
         """The samples at which f's value is needed and defined: 0 .. N - h(f)."""
         return np.arange(self.N - self._h(f) + 1)
 
-    def _new(self, lb: float, ub: float) -> np.ndarray:
-        return self.mb.add_vars(self.N + 1, lb=lb, ub=ub)
+    def _act(self) -> np.ndarray:
+        return self.mb.add_vars(self.N + 1, lb=0.0, ub=1.0)
 
-    def _le(self, r: np.ndarray, T: np.ndarray, other: np.ndarray, M: np.ndarray | float = 0.0,
-            z: np.ndarray | None = None) -> None:
-        """Rows r[T] <= other + M (1 - z) (no z: r[T] <= other), elementwise over T."""
-        if z is None:
-            self.mb.add_rows(np.column_stack([r[T], other]), [1.0, -1.0], -np.inf, 0.0)
-        else:
-            M = np.broadcast_to(M, T.shape)
-            self.mb.add_rows(np.column_stack([r[T], other, z]),
-                             np.column_stack([np.ones(len(T)), -np.ones(len(T)), M]), -np.inf, M)
+    def _le(self, s: np.ndarray, cols: np.ndarray) -> None:
+        """Rows s <= cols, elementwise."""
+        self.mb.add_rows(np.column_stack([s, cols]), [1.0, -1.0], -np.inf, 0.0)
+
+    def _or(self, s: np.ndarray, parts: list[np.ndarray]) -> None:
+        """s <= OR of parts, elementwise (each part an array of activations)."""
+        if len(parts) == 1:
+            self._le(s, parts[0])
+            return
+        z = self.mb.add_vars((len(s), len(parts)), binary=True)
+        for i, cols in enumerate(parts):
+            self._le(z[:, i], cols)
+        self.mb.add_rows(np.column_stack([s, z]),
+                         np.concatenate([[1.0], -np.ones(len(parts))]), -np.inf, 0.0)
 
     def _position(self, agent: str) -> tuple[np.ndarray, np.ndarray]:
         a = self.agents[agent]
         names = self.m.agent(agent).states
         return a.states[:, names.index("x")], a.states[:, names.index("y")]
 
+    def _margin_rows(self, s: np.ndarray, cols: np.ndarray, coefs: np.ndarray,
+                     const: np.ndarray, lo: np.ndarray) -> None:
+        """Rows coefs . x[cols] + const >= rho - M (1 - s), M = rho's bound - lo (the
+        least value of the left side), one per entry of s."""
+        M = np.maximum(self.rho_bound_for_rows - lo, 0.0)
+        k = len(s)
+        self.mb.add_rows(np.column_stack([cols, np.full(k, self.rho), s]),
+                         np.column_stack([np.broadcast_to(coefs, (k, coefs.shape[-1])),
+                                          -np.ones(k), -M]), -M - const, np.inf)
+
+    # -- robustness bounds (interval arithmetic on the formula)
+    def bounds(self, f: ast.Formula) -> tuple[float, float]:
+        if f not in self.bounds_memo:
+            self.bounds_memo[f] = self._bounds(f)
+        return self.bounds_memo[f]
+
+    def _bounds(self, f: ast.Formula) -> tuple[float, float]:
+        match f:
+            case ast.Const(v):
+                return (self.diameter, self.diameter) if v else (-self.diameter, -self.diameter)
+            case ast.LinPred(terms, op, rhs):
+                coefs, lbs, ubs, _ = self._linear(terms, op)
+                sign = 1.0 if op in (">=", ">") else -1.0
+                return (float(np.sum(np.where(coefs > 0, coefs * lbs, coefs * ubs))) - sign * rhs,
+                        float(np.sum(np.where(coefs > 0, coefs * ubs, coefs * lbs))) - sign * rhs)
+            case ast.InRegion(name, _, buffer):
+                sb = self.m.regions[name].shape.bounds()
+                return -self.diameter, max(0.0, 0.5 * min(sb[2] - sb[0], sb[3] - sb[1]) + buffer)
+            case ast.Not(ast.InRegion(name, _, buffer)):
+                sb = self.m.regions[name].shape.bounds()
+                return -max(0.0, 0.5 * min(sb[2] - sb[0], sb[3] - sb[1]) + buffer), self.diameter
+            case ast.Dist(_, _, op, d):
+                if op in (">=", ">"):
+                    return -d, self.diameter - d
+                return d - self.diameter / np.cos(np.pi / DIST_FACES), d
+            case ast.And(args) | ast.Or(args):
+                kids = [self.bounds(a) for a in args]
+                pick = min if isinstance(f, ast.And) else max
+                return pick(k[0] for k in kids), pick(k[1] for k in kids)
+        kids = [self.bounds(c) for c in ast.children(f)]
+        return min(k[0] for k in kids), max(k[1] for k in kids)
+
+    @property
+    def rho_bound_for_rows(self) -> float:
+        return self.rho_ub if np.isfinite(self.rho_ub) else self.diameter
+
     # -- the recursion
-    def rho(self, f: ast.Formula) -> tuple[np.ndarray, float, float]:
-        """(r variables (N+1,), lower bound, upper bound) of f's robustness."""
+    def holds(self, f: ast.Formula) -> np.ndarray:
+        """Activations s (N+1,): s[t] = 1 forces f to hold at t with margin rho."""
         if f not in self.memo:
-            self.memo[f] = self._encode(f)
+            s = self._act()
+            self.memo[f] = s
+            self._encode(f, s)
         return self.memo[f]
 
-    def _or(self, T: np.ndarray, parts: list[tuple[np.ndarray, float]], ub: float,
-            r: np.ndarray) -> None:
-        """r[t] <= max_i parts_i[t] for t in T: parts are (variable columns (len T,), lb)."""
-        if len(parts) == 1:
-            self._le(r, T, parts[0][0])
-            return
-        z = self.mb.add_vars((len(T), len(parts)), binary=True)
-        for i, (cols, lb) in enumerate(parts):
-            self._le(r, T, cols, ub - lb, z[:, i])
-        self.mb.add_rows(z, 1.0, 1.0, np.inf)
-
-    def _encode(self, f: ast.Formula) -> tuple[np.ndarray, float, float]:
+    def _encode(self, f: ast.Formula, s: np.ndarray) -> None:
+        T = self._valid(f)
         match f:
             case ast.Const(True):
-                return self._new(self.diameter, self.diameter), self.diameter, self.diameter
+                return
             case ast.Const(False):
-                return self._new(-self.diameter, -self.diameter), -self.diameter, -self.diameter
+                self.mb.add_rows(s[:, None], 1.0, -np.inf, 0.0)
             case ast.LinPred() | ast.InRegion() | ast.Not(ast.InRegion()) | ast.Dist():
-                return self._atom(f)
-            case ast.And(args) | ast.Or(args):
-                kids = [self.rho(a) for a in args]
-                if isinstance(f, ast.And):
-                    lb, ub = min(k[1] for k in kids), min(k[2] for k in kids)
-                else:
-                    lb, ub = max(k[1] for k in kids), max(k[2] for k in kids)
-                r, T = self._new(lb, ub), self._valid(f)
-                if isinstance(f, ast.And):
-                    for k in kids:
-                        self._le(r, T, k[0][T])
-                else:
-                    self._or(T, [(k[0][T], k[1]) for k in kids], ub, r)
-                return r, lb, ub
+                self._atom(f, s)
+            case ast.And(args):
+                for a in args:
+                    self._le(s[T], self.holds(a)[T])
+            case ast.Or(args):
+                self._or(s[T], [self.holds(a)[T] for a in args])
             case ast.Next(c):
-                kc, lb, ub = self.rho(c)
-                r, T = self._new(lb, ub), self._valid(f)
-                self._le(r, T, kc[T + 1])
-                return r, lb, ub
+                self._le(s[T], self.holds(c)[T + 1])
             case ast.Eventually(i, c) | ast.Always(i, c):
-                return self._window(f, i, c)
+                self._window(f, i, c, s, T)
             case ast.Until(i, p, q) | ast.Release(i, p, q):
-                return self._until(f, i, p, q)
-        raise StlplanError(f"the milp backend cannot encode {type(f).__name__} here "
-                           "(propositions need a region or signal)")
+                self._until(f, i, p, q, s, T)
+            case _:
+                raise StlplanError(f"the milp backend cannot encode {type(f).__name__} here "
+                                   "(propositions need a region or signal)")
 
-    def _window(self, f, interval: ast.Interval, c) -> tuple[np.ndarray, float, float]:
-        kc, lb, ub = self.rho(c)
+    def _window(self, f, interval: ast.Interval, c, s: np.ndarray, T: np.ndarray) -> None:
+        sc = self.holds(c)
         a, b = interval.steps(self.dt)
-        r, T = self._new(lb, ub), self._valid(f)
         always = isinstance(f, ast.Always)
         if b is None:
             end = self.N - self._h(c)          # last sample the operand may be used at
-            # r(t) <= op(r_c(t'), t' in [t+a, end]) by the recursion s(t) = op(c(t), s(t+1)).
-            s = self._new(lb, ub)
+            g = self._act()                    # g(t) for t in [a, end]: op over [t, end]
             S = np.arange(a, end + 1)
             if always:
-                self._le(s, S, kc[S])
-                self._le(s, S[:-1], s[S[:-1] + 1])
+                self._le(g[S], sc[S])
+                self._le(g[S[:-1]], g[S[:-1] + 1])
             else:
-                self._or(S[:-1], [(kc[S[:-1]], lb), (s[S[:-1] + 1], lb)], ub, s)
-                self._le(s, S[-1:], kc[S[-1:]])
-            self._le(r, T, s[T + a])
-            return r, lb, ub
-        offsets = np.arange(a, b + 1)
-        cols = kc[T[:, None] + offsets[None, :]]          # (len T, window)
+                self._or(g[S[:-1]], [sc[S[:-1]], g[S[:-1] + 1]])
+                self._le(g[S[-1:]], sc[S[-1:]])
+            self._le(s[T], g[T + a])
+            return
+        cols = sc[T[:, None] + np.arange(a, b + 1)[None, :]]          # (len T, window)
         if always:
             for j in range(cols.shape[1]):
-                self._le(r, T, cols[:, j])
+                self._le(s[T], cols[:, j])
         else:
-            self._or(T, [(cols[:, j], lb) for j in range(cols.shape[1])], ub, r)
-        return r, lb, ub
+            self._or(s[T], [cols[:, j] for j in range(cols.shape[1])])
 
-    def _until(self, f, interval: ast.Interval, p, q) -> tuple[np.ndarray, float, float]:
-        """Until = min(G[0,a-1] p, F[a,b] q, U(t+a)); Release, the dual, swaps min and max,
-        G and F."""
+    def _until(self, f, interval: ast.Interval, p, q, s: np.ndarray, T: np.ndarray) -> None:
+        """Until = G[0,a-1] p & F[a,b] q & U(t+a); Release, the dual, swaps & and |, G and F."""
         until = isinstance(f, ast.Until)
-        (kp, lbp, ubp), (kq, lbq, ubq) = self.rho(p), self.rho(q)
+        sp, sq = self.holds(p), self.holds(q)
         a, b = interval.steps(self.dt)
-        lb, ub = min(lbp, lbq), max(ubp, ubq)
         end = self.N - max(self._h(p), self._h(q))
-        # U(s) = max(q(s), min(p(s), U(s+1))) for until; R(s) = min(q(s), max(p(s), R(s+1))).
-        u, inner = self._new(lb, ub), self._new(lb, ub)
+        # U(k) = q(k) | (p(k) & U(k+1)) for until; R(k) = q(k) & (p(k) | R(k+1)).
+        u, inner = self._act(), self._act()
         S = np.arange(0, end + 1)
         head, last = S[:-1], S[-1:]
-        self._le(u, last, kq[last])
+        self._le(u[last], sq[last])
         if until:
-            self._le(inner, head, kp[head])
-            self._le(inner, head, u[head + 1])
-            self._or(head, [(kq[head], lbq), (inner[head], lb)], ub, u)
+            self._le(inner[head], sp[head])
+            self._le(inner[head], u[head + 1])
+            self._or(u[head], [sq[head], inner[head]])
         else:
-            self._or(head, [(kp[head], lbp), (u[head + 1], lb)], ub, inner)
-            self._le(u, head, kq[head])
-            self._le(u, head, inner[head])
-        r, T = self._new(lb, ub), self._valid(f)
-        parts = [u[T + a]]
-        for k in range(a):           # G[0,a-1] p  (F for release)
-            parts.append(kp[T + k])
-        if b is not None:            # F[a,b] q   (G for release)
-            window = [kq[T + k] for k in range(a, b + 1)]
+            self._or(inner[head], [sp[head], u[head + 1]])
+            self._le(u[head], sq[head])
+            self._le(u[head], inner[head])
+        parts = [u[T + a]] + [sp[T + k] for k in range(a)]
+        if b is not None:
+            window = [sq[T + k] for k in range(a, b + 1)]
+            agg = self._act()                 # F[a,b] q for until, G[a,b] q for release
             if until:
-                wvar = self._new(lbq, ubq)
-                self._or(T, [(w, lbq) for w in window], ubq, wvar)
-                parts.append(wvar[T])
+                self._or(agg[T], window)
             else:
-                parts.extend(window)
+                for w in window:
+                    self._le(agg[T], w)
+            parts.append(agg[T])
         if until:
             for cols in parts:
-                self._le(r, T, cols)
+                self._le(s[T], cols)
         else:
-            self._or(T, [(cols, lb) for cols in parts], ub, r)
-        return r, lb, ub
+            self._or(s[T], parts)
 
     # -- atoms
-    def _linear_bounds(self, coefs: np.ndarray, lbs: np.ndarray, ubs: np.ndarray,
-                       const: float) -> tuple[float, float]:
-        lo = float(np.sum(np.where(coefs > 0, coefs * lbs, coefs * ubs))) + const
-        hi = float(np.sum(np.where(coefs > 0, coefs * ubs, coefs * lbs))) + const
-        return lo, hi
+    def _linear(self, terms, op):
+        sign = 1.0 if op in (">=", ">") else -1.0
+        cols, coefs, lbs, ubs = [], [], [], []
+        for c, v in terms:
+            agent = self.agents[v.agent]
+            names = self.m.agent(v.agent).states
+            if v.name not in names:
+                raise StlplanError(f"the milp backend cannot constrain input {v}")
+            j = names.index(v.name)
+            cols.append(agent.states[:, j])
+            coefs.append(sign * c)
+            lbs.append(agent.lb[j])
+            ubs.append(agent.ub[j])
+        return np.array(coefs), np.array(lbs), np.array(ubs), cols
 
-    def _affine_atom(self, cols: np.ndarray, coefs: np.ndarray, consts: np.ndarray,
-                     lo: float, hi: float) -> tuple[np.ndarray, float, float]:
-        """r[t] <= coefs . x[cols[t]] + consts[t] for all t (cols (N+1, k))."""
-        r = self._new(lo, hi)
-        self.mb.add_rows(np.column_stack([r, cols]),
-                         np.concatenate([[1.0], -coefs])[None, :], -np.inf, consts)
-        return r, lo, hi
-
-    def _atom(self, f) -> tuple[np.ndarray, float, float]:
+    def _atom(self, f, s: np.ndarray) -> None:
         match f:
             case ast.LinPred(terms, op, rhs):
+                coefs, _, _, cols = self._linear(terms, op)
+                lo, _ = self.bounds(f)
                 sign = 1.0 if op in (">=", ">") else -1.0
-                cols, coefs, lbs, ubs = [], [], [], []
-                for c, v in terms:
-                    agent = self.agents[v.agent]
-                    names = self.m.agent(v.agent).states
-                    if v.name not in names:
-                        raise StlplanError(f"the milp backend cannot constrain input {v}")
-                    j = names.index(v.name)
-                    cols.append(agent.states[:, j])
-                    coefs.append(sign * c)
-                    lbs.append(agent.lb[j])
-                    ubs.append(agent.ub[j])
-                coefs = np.array(coefs)
-                lo, hi = self._linear_bounds(coefs, np.array(lbs), np.array(ubs), -sign * rhs)
-                return self._affine_atom(np.column_stack(cols), coefs,
-                                         np.full(self.N + 1, -sign * rhs), lo, hi)
+                self._margin_rows(s, np.column_stack(cols), coefs,
+                                  np.full(self.N + 1, -sign * rhs), np.full(self.N + 1, lo))
             case ast.InRegion(name, agent, buffer):
-                return self._region(self.m.regions[name], agent, buffer, inside=True)
+                self._region(self.m.regions[name], agent, buffer, True, s)
             case ast.Not(ast.InRegion(name, agent, buffer)):
-                return self._region(self.m.regions[name], agent, buffer, inside=False)
+                self._region(self.m.regions[name], agent, buffer, False, s)
             case ast.Dist(a, b, op, d):
-                return self._dist(a, b, op, d)
-        raise StlplanError(f"cannot encode atom {f!r}")
+                self._dist(a, b, op, d, s)
 
-    def _region(self, region, agent: str, buffer: float, inside: bool):
+    def _region(self, region, agent: str, buffer: float, inside: bool, s: np.ndarray) -> None:
         A, B = halfplanes(region.shape, buffer, outer=not inside)
         px, py = self._position(agent)
         b_t = np.repeat(B[None, :], self.N + 1, axis=0)          # (N+1, J)
         if region.velocity is not None:
             b_t = b_t + (A @ np.asarray(region.velocity))[None, :] * self.times[:, None]
         present = region.present(self.times)
-        # a_j . p over the workspace (a box): its range bounds each row's slack
-        lo_ap = (self.corners @ A.T).min(axis=0)                  # (J,)
-        sb = region.shape.bounds()
-        half_width = max(0.0, 0.5 * min(sb[2] - sb[0], sb[3] - sb[1]) + buffer)
+        reach = self.corners @ A.T                                # (4, J): a_j . p
+        lo_ap, hi_ap = reach.min(axis=0), reach.max(axis=0)
         T = np.arange(self.N + 1)
-        if inside:
-            lo, hi = -self.diameter, half_width
-            r = self._new(lo, hi)
-            for j in range(len(B)):          # r <= b_j(t) - a_j . p(t)
-                on = T[present]
-                self.mb.add_rows(np.column_stack([r[on], px[on], py[on]]),
-                                 [1.0, A[j, 0], A[j, 1]], -np.inf, b_t[on, j])
-            off = T[~present]
-            self.mb.add_rows(np.column_stack([r[off]]), [1.0], -np.inf, lo)
-            return r, lo, hi
-        lo, hi = -half_width, self.diameter
-        r = self._new(lo, hi)
         on = T[present]
+        if inside:
+            for j in range(len(B)):        # b_j(t) - a_j . p(t) >= rho - M (1 - s)
+                self._margin_rows(s[on], np.column_stack([px[on], py[on]]), -A[j],
+                                  b_t[on, j], b_t[on, j] - hi_ap[j])
+            off = T[~present]
+            self.mb.add_rows(s[off][:, None], 1.0, -np.inf, 0.0)
+            return
         if len(on) == 0:
-            return r, lo, hi
+            return
         z = self.mb.add_vars((len(on), len(B)), binary=True)
+        self.mb.add_rows(np.column_stack([s[on], z]),
+                         np.concatenate([[1.0], -np.ones(len(B))]), -np.inf, 0.0)
         # Inter-sample safety for obstacles: the half-plane chosen at sample t also holds
         # the next sample, so the straight segment between them (along which a_j.p - b_j
         # is linear, moving obstacles included) stays out of the obstacle.
         seg = np.flatnonzero(on < self.N) if (self.intersample and region.obstacle) else []
-        for j in range(len(B)):             # r <= a_j . p(s) - b_j(s) + M_j (1 - z_j[t])
+        for j in range(len(B)):            # a_j . p(u) - b_j(u) >= rho - M (1 - z_j[t])
             for k, rows in ((0, np.arange(len(on))), (1, seg)):
-                s = on[rows] + k
-                M = hi - (lo_ap[j] - b_t[s, j])
-                self.mb.add_rows(np.column_stack([r[on[rows]], px[s], py[s], z[rows, j]]),
-                                 np.column_stack([np.ones(len(s)), -np.full(len(s), A[j, 0]),
-                                                  -np.full(len(s), A[j, 1]), M]),
-                                 -np.inf, M - b_t[s, j])
-        self.mb.add_rows(z, 1.0, 1.0, np.inf)
-        return r, lo, hi
+                u = on[rows] + k
+                self._margin_rows(z[rows, j], np.column_stack([px[u], py[u]]), A[j],
+                                  -b_t[u, j], lo_ap[j] - b_t[u, j])
 
-    def _dist(self, a: str, b: str, op: str, d: float):
+    def _dist(self, a: str, b: str, op: str, d: float, s: np.ndarray) -> None:
         """||p_a - p_b|| by a regular polygon with DIST_FACES unit normals n_k: at least
         max_k n_k . delta (so ``>=`` needs one face: a disjunction) and at most
         max_k n_k . delta / cos(pi / K) (so ``<=`` needs every face: a conjunction)."""
@@ -299,20 +320,16 @@ class FormulaEncoder:
         ang = 2 * np.pi * np.arange(DIST_FACES) / DIST_FACES
         normals = np.column_stack([np.cos(ang), np.sin(ang)])
         cols = np.column_stack([ax, ay, bx, by])
-        if op in (">=", ">"):
-            lo, hi = -d, self.diameter - d
-            r = self._new(lo, hi)
-            z = self.mb.add_vars((self.N + 1, DIST_FACES), binary=True)
-            for k, (nx, ny) in enumerate(normals):   # r <= n.(pa - pb) - d + M (1 - z)
-                M = hi + self.diameter + d
-                self.mb.add_rows(np.column_stack([r, cols, z[:, k]]),
-                                 [1.0, -nx, -ny, nx, ny, M], -np.inf, M - d)
-            self.mb.add_rows(z, 1.0, 1.0, np.inf)
-            return r, lo, hi
+        n1 = self.N + 1
+        if op in (">=", ">"):              # n.(pa - pb) - d >= rho for one face
+            z = self.mb.add_vars((n1, DIST_FACES), binary=True)
+            self.mb.add_rows(np.column_stack([s, z]),
+                             np.concatenate([[1.0], -np.ones(DIST_FACES)]), -np.inf, 0.0)
+            for k, (nx, ny) in enumerate(normals):
+                self._margin_rows(z[:, k], cols, np.array([nx, ny, -nx, -ny]),
+                                  np.full(n1, -d), np.full(n1, -self.diameter - d))
+            return
         scale = 1.0 / np.cos(np.pi / DIST_FACES)
-        lo, hi = d - self.diameter * scale, d
-        r = self._new(lo, hi)
-        for nx, ny in normals:                        # r <= d - n.(pa - pb) / cos(pi/K)
-            self.mb.add_rows(np.column_stack([r, cols]),
-                             [1.0, scale * nx, scale * ny, -scale * nx, -scale * ny], -np.inf, d)
-        return r, lo, hi
+        for nx, ny in normals:             # d - n.(pa - pb) / cos(pi/K) >= rho for all faces
+            self._margin_rows(s, cols, scale * np.array([-nx, -ny, nx, ny]), np.full(n1, d),
+                              np.full(n1, d - scale * self.diameter))

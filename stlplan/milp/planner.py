@@ -149,23 +149,26 @@ def _switched_dynamics(mb: ModelBuilder, agent: Agent, models, X, U, cols, box) 
 
 
 def build(mission: Mission, margin: float, intersample: bool = True, relax: bool = False
-          ) -> tuple[MilpModel, dict, np.ndarray, np.ndarray | None]:
-    """The MILP of ``mission``: (model, agent variables, root robustness variables,
+          ) -> tuple[MilpModel, dict, int, np.ndarray | None]:
+    """The MILP of ``mission``: (model, agent variables, the robustness variable,
     relaxation binaries). With ``relax``, requirement i may be dropped by setting its
     binary d_i, and the objective is the number of dropped requirements."""
     mb = ModelBuilder()
     agents = {a.name: _agent_vars(mb, mission, a, discretise(a, mission.dt))
               for a in mission.agents}
     enc = FormulaEncoder(mission, mb, agents, intersample)
-    root, _, _ = enc.rho(nnf(mission.formula))
     if relax:
+        enc.bound_rho(nnf(mission.formula))
+        rho = enc.rho
         drop = mb.add_vars(len(mission.requirements), binary=True)
-        for k, req in enumerate(mission.requirements):   # rho_k(0) >= margin - M d_k
-            r, lo, _ = enc.rho(nnf(req.formula))
-            mb.add_rows(np.array([[r[0], drop[k]]]), [1.0, margin - lo], margin, np.inf)
+        for k, req in enumerate(mission.requirements):   # requirement k holds unless d_k
+            s = enc.holds(nnf(req.formula))
+            mb.add_rows(np.array([[s[0], drop[k]]]), [1.0, 1.0], 1.0, np.inf)
+        mb.add_rows(np.array([[rho]]), 1.0, margin, np.inf)
         mb.add_cost(drop, 1.0)
-        return mb.build(), agents, root, drop
-    mb.add_rows(root[:1][:, None], 1.0, margin, np.inf)
+        return mb.build(), agents, rho, drop
+    rho = enc.root(nnf(mission.formula))
+    mb.add_rows(np.array([[rho]]), 1.0, margin, np.inf)
     w_effort = mission.objective.weight("effort")
     if w_effort:
         for a in mission.agents:
@@ -178,11 +181,11 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
             mb.add_cost(S, w_effort * mission.dt)
     w_rob = mission.objective.weight("robustness")
     if w_rob:
-        mb.add_cost(root[:1], w_rob)
+        mb.add_cost(np.array([rho]), w_rob)
     if mission.objective.weight("time"):
         raise StlplanError("`minimize time` is not supported by the milp backend yet; "
                            "use effort or robustness", mission.objective.loc)
-    return mb.build(), agents, root, None
+    return mb.build(), agents, rho, None
 
 
 def diagnose(mission: Mission, margin: float, opts: MilpOptions) -> tuple[str, ...]:
@@ -231,7 +234,7 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     margin = opts.margin if opts.margin is not None else float(
         mission.options.get("margin", DEFAULT_MARGIN))
     t0 = time.perf_counter()
-    model, agents, root, _ = build(mission, margin, opts.intersample)
+    model, agents, rho, _ = build(mission, margin, opts.intersample)
     build_seconds = time.perf_counter() - t0
     if opts.write_model:
         write_model(model, opts.write_model)
@@ -252,5 +255,5 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
         v = agents[a.name]
         trajs.append(Trajectory(a.name, times, a.states, x[v.states], a.inputs, x[v.inputs]))
     plan = Plan(mission.name, "milp", result.status.value, tuple(trajs), report,
-                milp_robustness=float(x[root[0]]))
+                milp_robustness=float(x[rho]))
     return replace(plan, robustness=robustness(mission.formula, plan.trace(), mission.regions))
