@@ -75,7 +75,7 @@ class FormulaEncoder:
         return self.rho
 
     def bound_rho(self, f: ast.Formula) -> None:
-        lo, hi = self.bounds(f)
+        _, hi = self.bounds(f)
         self.rho_ub = min(self.rho_ub, hi)
         self.mb.add_rows(np.array([[self.rho]]), 1.0, -np.inf, hi)
 
