@@ -87,8 +87,7 @@ CHECKS: list[tuple[str, str, Callable[[], str], bool]] = [
 def run_checks() -> list[tuple[Check, bool]]:
     out = []
     for label, dist, fn, required in CHECKS:
-        top = dist.replace("-", "_")
-        if importlib.util.find_spec(top if top != "pyscipopt" else "pyscipopt") is None:
+        if importlib.util.find_spec(dist) is None:
             out.append((Check(label, False, f"not installed (pip install {dist})"), required))
             continue
         try:

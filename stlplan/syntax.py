@@ -53,11 +53,11 @@ MAX_DEPTH = 200   #: deepest parse tree accepted (recursive passes stay far from
 
 
 def parse_or_raise(parser: Lark, text: str, file: str,
-                   mistakes: dict[str, list[str]] | None = None, *, start: str | None = None):
+                   mistakes: dict[str, list[str]] | None = None):
     """``parser.parse(text)``; a failure becomes a ``SpecSyntaxError``, and so does a
     formula nested more than ``MAX_DEPTH`` levels deep."""
     try:
-        tree = parser.parse(text, start=start) if start else parser.parse(text)
+        tree = parser.parse(text)
     except UnexpectedInput as exc:
         raise syntax_error(exc, parser, text, file, mistakes) from None
     stack = [(tree, 1)]

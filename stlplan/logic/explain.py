@@ -16,7 +16,7 @@ import numpy as np
 
 from stlplan.logic import ast
 from stlplan.logic.rewrite import desugar
-from stlplan.logic.robustness import Evaluator, RegionLike, _needed
+from stlplan.logic.robustness import Evaluator, RegionLike, require_samples
 from stlplan.logic.trace import Trace
 
 
@@ -35,7 +35,7 @@ def explain(formula: ast.Formula, trace: Trace,
     """The critical path from ``formula`` at t = 0 to the atom that sets its robustness
     (STRICT policy: the trace must cover the formula's horizon)."""
     f = desugar(formula)
-    _needed(f, trace)
+    require_samples(f, trace)
     ev = Evaluator(trace, regions, None, 0)
     path: list[Step] = []
     node, t, flipped = f, 0, False

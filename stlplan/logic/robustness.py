@@ -236,7 +236,8 @@ def until(p: np.ndarray, q: np.ndarray, a: int, b: int | None) -> np.ndarray:
     return out
 
 
-def _needed(f: ast.Formula, trace: Trace) -> int:
+def require_samples(f: ast.Formula, trace: Trace) -> int:
+    """The horizon of ``f`` in steps; ``TraceError`` if the trace is shorter than that."""
     h = horizon_steps(f, trace.dt)
     if h + 1 > len(trace):
         raise TraceError(
@@ -257,11 +258,11 @@ def robustness_signal(formula: ast.Formula, trace: Trace,
     ``boolean=True`` gives the boolean semantics as +-1 instead.
     """
     policy = Policy.of(policy)
-    h = horizon_steps(formula, trace.dt)
     if policy is Policy.STRICT:
-        _needed(formula, trace)
+        h = require_samples(formula, trace)
         sig = Evaluator(trace, regions, None, 0, boolean).signal(formula)[: len(trace) - h]
     else:
+        h = horizon_steps(formula, trace.dt)
         pad = np.inf if policy is Policy.WEAK else -np.inf
         sig = Evaluator(trace, regions, pad, h + 1, boolean).signal(formula)[: len(trace)]
     # boolean atoms are +-1, propositions and constants +-inf: the sign is the verdict

@@ -49,10 +49,6 @@ class ModelBuilder:
         self._m = 0
         self._cost: list[tuple[np.ndarray, np.ndarray]] = []
 
-    @property
-    def num_vars(self) -> int:
-        return self._n
-
     def add_vars(self, shape: int | tuple[int, ...], lb=-np.inf, ub=np.inf,
                  binary: bool = False) -> np.ndarray:
         """New variables (an index array of ``shape``); binaries get bounds [0, 1]."""

@@ -174,7 +174,7 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
         for a in mission.agents:
             U, ueq = agents[a.name].inputs, equilibrium_input(a)
             S = mb.add_vars(U.shape, lb=0.0)
-            N, m = U.shape
+            N = len(U)
             for sign in (1.0, -1.0):                       # S >= +-(u - ueq)
                 mb.add_rows(np.column_stack([S.ravel(), U.ravel()]), [1.0, -sign],
                             np.tile(-sign * ueq, N), np.inf)
