@@ -25,9 +25,9 @@ def __getattr__(name: str):
     # The mission loader and the planners pull in shapely and the solvers: import them
     # only when asked for.
     if name == "load_mission":
-        from stlplan.mission.loader import load_mission
-        return load_mission
-    if name == "plan":
-        from stlplan.backends import plan
-        return plan
-    raise AttributeError(name)
+        from stlplan.mission.loader import load_mission as value
+    elif name == "plan":
+        from stlplan.backends import plan as value
+    else:
+        raise AttributeError(name)
+    return value

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from stlplan.errors import StlplanError
 from stlplan.mission.model import Mission
-from stlplan.plan import Plan
+from stlplan.results import Plan
 
 BACKENDS = ("milp",)
 

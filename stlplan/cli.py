@@ -80,7 +80,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("doctor", help="which solvers and backends are usable here")
     p.set_defaults(run=cmd_doctor)
+
+    # Commands that live with their package: each module has a cheap-to-import
+    # ``register(sub)`` that adds its subparser and sets ``run``.
+    import importlib
+    for module in COMMAND_MODULES:
+        importlib.import_module(module).register(sub)
     return ap
+
+
+COMMAND_MODULES: tuple[str, ...] = (
+)
 
 
 def cmd_check(args) -> int:

@@ -16,7 +16,7 @@ from stlplan.milp.encode import BIG, AgentVars, FormulaEncoder
 from stlplan.milp.model import ModelBuilder, MilpModel
 from stlplan.milp.solvers import SolveOptions, Status, solve, write_model
 from stlplan.mission.model import Agent, Mission
-from stlplan.plan import Plan, SolverReport, Trajectory
+from stlplan.results import Plan, SolverReport, Trajectory
 
 DEFAULT_MARGIN = 1e-3   #: robustness the plan must reach (metres / signal units), > 0
 

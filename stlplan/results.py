@@ -1,5 +1,7 @@
 """The Plan: what a backend returns, in one form for every backend and command.
 
+(Not ``plan.py``: that module name would shadow the function ``stlplan.plan``.)
+
 A plan holds each agent's sampled trajectory (times in time units, states,
 inputs), the solver's report, and the robustness that the *monitor* computed on
 the plan's own samples (never the solver's claim). ``to_json`` writes schema
@@ -10,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,6 +58,8 @@ class Plan:
     robustness: float | None = None
     milp_robustness: float | None = None
     notes: tuple[str, ...] = field(default=())
+    #: backend-specific sizes and times (e.g. automaton locations, product states)
+    stats: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def satisfied(self) -> bool:
@@ -79,7 +84,7 @@ class Plan:
             "schema": SCHEMA, "mission": self.mission, "backend": self.backend,
             "status": self.status, "robustness": num(self.robustness),
             "satisfied": self.satisfied, "milp_robustness": num(self.milp_robustness),
-            "notes": list(self.notes),
+            "notes": list(self.notes), "stats": dict(self.stats),
             "report": None if self.report is None else {
                 k: num(v) for k, v in self.report.__dict__.items()},
             "agents": {tr.agent: {
@@ -89,3 +94,39 @@ class Plan:
             } for tr in self.trajectories},
         }
         return json.dumps(body, indent=1, allow_nan=True) + "\n"
+
+    @classmethod
+    def from_json(cls, text: str, source: str = "<plan>") -> Plan:
+        """Read what ``to_json`` wrote; a malformed file raises StlplanError naming
+        ``source`` and what is wrong."""
+        from stlplan.errors import StlplanError
+        try:
+            body = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise StlplanError(f"{source}:{exc.lineno}:{exc.colno}: not JSON: {exc.msg}") from None
+        if not isinstance(body, dict) or body.get("schema") != SCHEMA:
+            raise StlplanError(f"{source}: not a stlplan plan (expected schema {SCHEMA!r})")
+        try:
+            trajs = []
+            for agent, a in body["agents"].items():
+                states = {k: np.asarray(v, float) for k, v in a["states"].items()}
+                inputs = {k: np.asarray(v, float) for k, v in a["inputs"].items()}
+                times = np.asarray(a["times"], float)
+                n = len(times)
+                trajs.append(Trajectory(
+                    agent, times, tuple(states),
+                    np.column_stack(list(states.values())) if states else np.zeros((n, 0)),
+                    tuple(inputs),
+                    np.column_stack(list(inputs.values())) if inputs
+                    else np.zeros((max(n - 1, 0), 0))))
+            rep = body.get("report")
+            report = None if rep is None else SolverReport(**rep)
+            return cls(body["mission"], body["backend"], body["status"], tuple(trajs), report,
+                       _float(body.get("robustness")), _float(body.get("milp_robustness")),
+                       tuple(body.get("notes", ())), dict(body.get("stats", {})))
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise StlplanError(f"{source}: malformed plan: {type(exc).__name__}: {exc}") from None
+
+
+def _float(v) -> float | None:
+    return None if v is None else float(v)
