@@ -6,17 +6,23 @@ takes a Mission and returns a Plan whose robustness the monitor has re-checked.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from stlplan.errors import StlplanError
+from stlplan.logic.rewrite import robustify
+from stlplan.logic.robustness import robustness
 from stlplan.mission.model import Mission
 from stlplan.results import Plan
 
-BACKENDS = ("milp",)
+BACKENDS = ("milp", "automata")
 
 
 def plan(mission: Mission, backend: str | None = None, *, solver: str | None = None,
          margin: float | None = None, time_limit: float | None = None,
          gap: float | None = None, threads: int | None = None, verbose: bool = False,
-         write_model: str | None = None, intersample: bool | None = None) -> Plan:
+         write_model: str | None = None, intersample: bool | None = None,
+         epsilon: float | None = None, cell: float | None = None,
+         neighbours: int | None = None) -> Plan:
     """Plan ``mission``.
 
     ``solver`` is ``scip`` (default) or ``highs``; ``margin`` the robustness the plan
@@ -24,7 +30,17 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
     seconds; ``gap`` the relative optimality gap at which to stop; ``write_model`` a
     .mps or .lp path to save the MILP to; ``intersample`` (default: the mission's
     ``option intersample``, else on) keeps the segments between samples out of obstacles.
+    ``epsilon`` (metres) plans for the epsilon-robust formula: every trajectory whose
+    positions stay within ``epsilon`` of the plan's satisfies the original formula (the
+    formula planned for is ``robustify(formula, epsilon)``, and the plan's robustness is
+    still the monitor's against the original). ``cell`` (metres) and ``neighbours`` (4 or 8) set
+    the automata backend's grid (default: the mission's options, else 1 and 4).
     """
+    if epsilon:
+        return _plan_robust(mission, epsilon, backend, solver=solver, margin=margin,
+                            time_limit=time_limit, gap=gap, threads=threads, verbose=verbose,
+                            write_model=write_model, intersample=intersample, cell=cell,
+                            neighbours=neighbours)
     backend = backend or str(mission.options.get("backend", "milp"))
     if backend == "milp":
         from stlplan.milp.planner import MilpOptions, plan_milp
@@ -35,5 +51,24 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
             intersample=intersample if intersample is not None
             else mission.options.get("intersample", "on") == "on"))
     if backend == "automata":
-        raise StlplanError("the automata backend is not in this version yet; use --backend milp")
+        from stlplan.automata.planner import AutomataOptions, plan_automata
+        return plan_automata(mission, AutomataOptions(
+            cell=float(cell if cell is not None else mission.options.get("cell", 1.0)),
+            neighbours=int(neighbours if neighbours is not None
+                           else mission.options.get("neighbours", 4)),
+            time_limit=time_limit))
     raise StlplanError(f"unknown backend {backend!r}; expected one of: milp, automata")
+
+
+def _plan_robust(mission: Mission, epsilon: float, backend: str | None, **kw) -> Plan:
+    if epsilon < 0:
+        raise StlplanError(f"epsilon must be >= 0, got {epsilon}")
+    robust = replace(mission, requirements=tuple(
+        replace(r, formula=robustify(r.formula, epsilon)) for r in mission.requirements))
+    p = plan(robust, backend, **kw)
+    if not p.trajectories:
+        return p
+    rho = robustness(mission.formula, p.trace(), mission.regions)
+    return replace(p, robustness=rho, notes=p.notes + (
+        f"planned for the {epsilon:g}-robust formula (robustness {p.robustness:.6g}); the "
+        "robustness reported is against the original formula",))

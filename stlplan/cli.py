@@ -72,6 +72,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--write-model", metavar="FILE.mps|.lp", help="save the MILP")
     p.add_argument("--no-intersample", dest="intersample", action="store_false", default=None,
                    help="constrain obstacle avoidance at the samples only, not between them")
+    p.add_argument("--epsilon", type=float, default=None, metavar="EPS",
+                   help="plan for the EPS-robust formula (regions shrunk, obstacles grown by "
+                        "EPS metres): any trajectory within EPS of the plan satisfies it")
+    p.add_argument("--cell", type=float, default=None,
+                   help="automata backend: grid cell size in metres (default 1)")
+    p.add_argument("--neighbours", type=int, choices=[4, 8], default=None,
+                   help="automata backend: moves to 4 or 8 neighbouring cells (default 4)")
+    p.add_argument("--stats", action="store_true",
+                   help="print the backend's sizes and times")
     p.add_argument("-o", "--output", metavar="PLAN.json", help="write the plan as JSON")
     p.add_argument("--csv", metavar="TRAJ.csv", help="write the trajectories as CSV")
     p.add_argument("--plot", metavar="PLAN.png", help="draw the workspace and trajectories")
@@ -245,13 +254,18 @@ def cmd_plan(args) -> int:
     m = load_mission(args.spec)
     p = plan(m, args.backend, solver=args.solver, margin=args.margin,
              time_limit=args.time_limit, gap=args.gap, threads=args.threads,
-             verbose=args.verbose, write_model=args.write_model, intersample=args.intersample)
+             verbose=args.verbose, write_model=args.write_model, intersample=args.intersample,
+             epsilon=args.epsilon, cell=args.cell, neighbours=args.neighbours)
     r = p.report
-    out = [f"mission    {m.name}  ({args.spec})", f"backend    {p.backend} ({r.solver})",
-           f"status     {p.status}",
-           f"model      {r.variables} variables ({r.binaries} binary), {r.rows} rows; built in "
-           f"{r.build_seconds:.3f} s, solved in {r.solve_seconds:.2f} s"]
-    if r.objective is not None:
+    out = [f"mission    {m.name}  ({args.spec})",
+           f"backend    {p.backend}" + (f" ({r.solver})" if r else ""), f"status     {p.status}"]
+    if r and r.rows:
+        out.append(f"model      {r.variables} variables ({r.binaries} binary), {r.rows} rows; "
+                   f"built in {r.build_seconds:.3f} s, solved in {r.solve_seconds:.2f} s")
+    if args.stats:
+        out += [f"stats      {k} = {_num(v) if isinstance(v, float) else v}"
+                for k, v in p.stats.items()]
+    if r and r.objective is not None:
         out.append(f"objective  {_num(r.objective)} (bound {_num(r.bound)}, gap "
                    f"{_num(r.gap) if r.gap is not None else '-'})")
     if p.trajectories:
@@ -274,6 +288,8 @@ def cmd_plan(args) -> int:
         for note in p.notes:
             print(f"  {note}", file=sys.stderr)
         return EXIT_NO
+    for note in p.notes:
+        print(f"note       {note}")
     if not p.trajectories or p.status != "optimal":
         print(f"stlplan plan: the solver stopped ({p.status})"
               + ("; the best plan found is reported" if p.trajectories else ""), file=sys.stderr)

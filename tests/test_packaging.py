@@ -19,3 +19,6 @@ def test_wheel_ships_grammars_and_console_script(tmp_path):
     assert "stlplan/py.typed" in names
     entry = next(n for n in names if n.endswith("entry_points.txt"))
     assert "stlplan = stlplan.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()
+    # every package of the source tree ships (stlplan.milp was once left out)
+    for init in (ROOT / "stlplan").rglob("__init__.py"):
+        assert init.relative_to(ROOT).as_posix() in names

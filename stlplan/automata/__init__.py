@@ -1,0 +1,1 @@
+"""Timed automata, MITL translation, grid abstraction, product and least-time search."""

@@ -1,0 +1,1 @@
+"""Plants, tracking controllers, event triggers, coordination and simulation."""

@@ -1,0 +1,1 @@
+"""Reachable sets around plans, collision checks and control-set synthesis."""
