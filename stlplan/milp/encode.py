@@ -66,6 +66,8 @@ class FormulaEncoder:
         self.bounds_memo: dict[ast.Formula, tuple[float, float]] = {}
         self.rho_ub = np.inf
         self.rho = mb.add_vars(1, lb=-np.inf, ub=np.inf)[0]
+        #: (indicator variables, time in time units at which each settles an eventuality)
+        self.witnesses: list[tuple[np.ndarray, np.ndarray]] = []
 
     def root(self, f: ast.Formula) -> int:
         """Require ``f`` at t = 0 and bound rho by f's robustness bound: the index of rho."""
@@ -94,16 +96,24 @@ class FormulaEncoder:
         """Rows s <= cols, elementwise."""
         self.mb.add_rows(np.column_stack([s, cols]), [1.0, -1.0], -np.inf, 0.0)
 
-    def _or(self, s: np.ndarray, parts: list[np.ndarray]) -> None:
-        """s <= OR of parts, elementwise (each part an array of activations)."""
+    def _or(self, s: np.ndarray, parts: list[np.ndarray]) -> np.ndarray:
+        """s <= OR of parts, elementwise (each part an array of activations). Returns
+        the indicators (len(s), len(parts)): column i is 1 where part i is the one
+        relied on (``s`` itself when there is a single part)."""
         if len(parts) == 1:
             self._le(s, parts[0])
-            return
+            return s[:, None]
         z = self.mb.add_vars((len(s), len(parts)), binary=True)
         for i, cols in enumerate(parts):
             self._le(z[:, i], cols)
         self.mb.add_rows(np.column_stack([s, z]),
                          np.concatenate([[1.0], -np.ones(len(parts))]), -np.inf, 0.0)
+        return z
+
+    def _witness(self, z: np.ndarray, sample: np.ndarray, operand) -> None:
+        """Record that indicator z (an eventuality's choice of witness ``sample``) settles
+        it at (sample + horizon of the operand) * dt: what ``minimize time`` minimises."""
+        self.witnesses.append((z.ravel(), ((sample + self._h(operand)) * self.dt).ravel()))
 
     def _position(self, agent: str) -> tuple[np.ndarray, np.ndarray]:
         a = self.agents[agent]
@@ -201,16 +211,20 @@ class FormulaEncoder:
                 self._le(g[S], sc[S])
                 self._le(g[S[:-1]], g[S[:-1] + 1])
             else:
-                self._or(g[S[:-1]], [sc[S[:-1]], g[S[:-1] + 1]])
+                z = self._or(g[S[:-1]], [sc[S[:-1]], g[S[:-1] + 1]])
+                self._witness(z[:, 0], S[:-1], c)
                 self._le(g[S[-1:]], sc[S[-1:]])
+                self._witness(g[S[-1:]], S[-1:], c)
             self._le(s[T], g[T + a])
             return
-        cols = sc[T[:, None] + np.arange(a, b + 1)[None, :]]          # (len T, window)
+        window = T[:, None] + np.arange(a, b + 1)[None, :]
+        cols = sc[window]                                             # (len T, window)
         if always:
             for j in range(cols.shape[1]):
                 self._le(s[T], cols[:, j])
         else:
-            self._or(s[T], [cols[:, j] for j in range(cols.shape[1])])
+            self._witness(self._or(s[T], [cols[:, j] for j in range(cols.shape[1])]),
+                          window, c)
 
     def _until(self, f, interval: ast.Interval, p, q, s: np.ndarray, T: np.ndarray) -> None:
         """Until = G[0,a-1] p & F[a,b] q & U(t+a); Release, the dual, swaps & and |, G and F."""
@@ -226,7 +240,8 @@ class FormulaEncoder:
         if until:
             self._le(inner[head], sp[head])
             self._le(inner[head], u[head + 1])
-            self._or(u[head], [sq[head], inner[head]])
+            self._witness(self._or(u[head], [sq[head], inner[head]])[:, 0], head, q)
+            self._witness(u[last], last, q)
         else:
             self._or(inner[head], [sp[head], u[head + 1]])
             self._le(u[head], sq[head])
@@ -236,7 +251,8 @@ class FormulaEncoder:
             window = [sq[T + k] for k in range(a, b + 1)]
             agg = self._act()                 # F[a,b] q for until, G[a,b] q for release
             if until:
-                self._or(agg[T], window)
+                self._witness(self._or(agg[T], window),
+                              T[:, None] + np.arange(a, b + 1)[None, :], q)
             else:
                 for w in window:
                     self._le(agg[T], w)

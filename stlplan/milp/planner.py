@@ -182,10 +182,25 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
     w_rob = mission.objective.weight("robustness")
     if w_rob:
         mb.add_cost(np.array([rho]), w_rob)
-    if mission.objective.weight("time"):
-        raise StlplanError("`minimize time` is not supported by the milp backend yet; "
-                           "use effort or robustness", mission.objective.loc)
+    w_time = mission.objective.weight("time")
+    if w_time:
+        mb.add_cost(completion_time(mb, enc, mission.horizon), w_time)
     return mb.build(), agents, rho, None
+
+
+def completion_time(mb: ModelBuilder, enc: FormulaEncoder, horizon: float) -> np.ndarray:
+    """The variable t_f (time units) that ``minimize time`` minimises: the time by which
+    every eventuality the plan relies on is settled, i.e. t_f >= (w + h) dt for each
+    ``F`` (and right side of ``U``) whose witness is sample w, h the horizon of its
+    operand (so ``F G[0,2] A`` is settled when the 2 s stay ends). Eventualities that
+    the plan does not rely on do not count; with none, t_f = 0."""
+    tf = mb.add_vars(1, lb=0.0, ub=horizon)
+    if enc.witnesses:
+        z = np.concatenate([w[0] for w in enc.witnesses])
+        when = np.concatenate([w[1] for w in enc.witnesses])
+        mb.add_rows(np.column_stack([np.full(len(z), tf[0]), z]),
+                    np.column_stack([np.ones(len(z)), -when]), 0.0, np.inf)
+    return tf
 
 
 def diagnose(mission: Mission, margin: float, opts: MilpOptions) -> tuple[str, ...]:

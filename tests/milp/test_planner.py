@@ -159,3 +159,21 @@ def test_car_plan_follows_one_heading_linearisation_per_step():
         assert any(abs(theta[k] - th) <= sector / 2 + 1e-6 and np.allclose(
             d.step(tr.states[k], tr.inputs[k]), tr.states[k + 1], atol=1e-6)
             for th, d in models), k
+
+
+def test_minimize_time_equals_the_earliest_feasible_completion():
+    """``minimize time`` against brute force: the least K for which the deadlines
+    ``F[0,K-1] G[0,1] ...`` (both stays over by K) are feasible, found by solving one
+    feasibility MILP per K."""
+    m = load_mission(SPECS / "reach_soon.stl")
+    p = plan(m)
+    check_plan(m, p)
+    text = (SPECS / "reach_soon.stl").read_text().replace("minimize time", "")
+    earliest = None
+    for K in range(2, m.steps + 1):
+        mk = stlplan.mission.loader.loads_mission(text.replace(
+            "F G[0,1] A & F G[0,1] B", f"F[0,{K - 1}] G[0,1] A & F[0,{K - 1}] G[0,1] B"))
+        if plan(mk).status == "optimal":
+            earliest = K
+            break
+    assert earliest is not None and p.report.objective == pytest.approx(earliest * m.dt)
