@@ -1,5 +1,6 @@
-"""One solver-independent sparse MILP: min c.x s.t. row_lo <= A x <= row_hi,
-lb <= x <= ub, x_j integer where ``integer[j]``.
+"""One solver-independent sparse MILP: min c.x + sum_j q_j x_j^2 s.t.
+row_lo <= A x <= row_hi, lb <= x <= ub, x_j integer where ``integer[j]`` (q >= 0,
+diagonal: a convex quadratic objective such as quadratic effort; zero for a MILP).
 
 ``ModelBuilder`` collects variables and rows in vectorised blocks (numpy index
 arrays, never one Python call per coefficient) and freezes them into a
@@ -23,6 +24,7 @@ class MilpModel:
     A: sp.csc_matrix
     row_lo: np.ndarray
     row_hi: np.ndarray
+    q: np.ndarray
 
     @property
     def num_vars(self) -> int:
@@ -48,6 +50,7 @@ class ModelBuilder:
         self._hi: list[np.ndarray] = []
         self._m = 0
         self._cost: list[tuple[np.ndarray, np.ndarray]] = []
+        self._quad: list[tuple[np.ndarray, np.ndarray]] = []
 
     def add_vars(self, shape: int | tuple[int, ...], lb=-np.inf, ub=np.inf,
                  binary: bool = False) -> np.ndarray:
@@ -81,10 +84,17 @@ class ModelBuilder:
         idx = np.ravel(idx)
         self._cost.append((idx, np.broadcast_to(np.asarray(weight, float), idx.shape)))
 
+    def add_quad_cost(self, idx: np.ndarray, weight) -> None:
+        """Add ``weight * x[idx]**2`` to the objective (weight >= 0)."""
+        idx = np.ravel(idx)
+        self._quad.append((idx, np.broadcast_to(np.asarray(weight, float), idx.shape)))
+
     def build(self) -> MilpModel:
-        c = np.zeros(self._n)
+        c, q = np.zeros(self._n), np.zeros(self._n)
         for idx, w in self._cost:
             np.add.at(c, idx, w)
+        for idx, w in self._quad:
+            np.add.at(q, idx, w)
         if self._rows:
             r = np.concatenate([b[0] for b in self._rows])
             k = np.concatenate([b[1] for b in self._rows])
@@ -95,4 +105,4 @@ class ModelBuilder:
             A, lo, hi = sp.csc_matrix((0, self._n)), np.zeros(0), np.zeros(0)
         A.sum_duplicates()
         return MilpModel(c, np.concatenate(self._lb), np.concatenate(self._ub),
-                         np.concatenate(self._int), A, lo, hi)
+                         np.concatenate(self._int), A, lo, hi, q)

@@ -171,14 +171,7 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
     mb.add_rows(np.array([[rho]]), 1.0, margin, np.inf)
     w_effort = mission.objective.weight("effort")
     if w_effort:
-        for a in mission.agents:
-            U, ueq = agents[a.name].inputs, equilibrium_input(a)
-            S = mb.add_vars(U.shape, lb=0.0)
-            N = len(U)
-            for sign in (1.0, -1.0):                       # S >= +-(u - ueq)
-                mb.add_rows(np.column_stack([S.ravel(), U.ravel()]), [1.0, -sign],
-                            np.tile(-sign * ueq, N), np.inf)
-            mb.add_cost(S, w_effort * mission.dt)
+        add_effort(mb, mission, agents, w_effort)
     w_rob = mission.objective.weight("robustness")
     if w_rob:
         mb.add_cost(np.array([rho]), w_rob)
@@ -186,6 +179,24 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
     if w_time:
         mb.add_cost(completion_time(mb, enc, mission.horizon), w_time)
     return mb.build(), agents, rho, None
+
+
+def add_effort(mb: ModelBuilder, mission: Mission, agents: dict, weight: float) -> None:
+    """Effort sum_k |u_k - u_eq| dt (the seeds' cost, exactly linear: S >= +-(u - u_eq))
+    or, with ``option effort = quadratic``, sum_k (u_k - u_eq)^2 dt (a MIQP: SCIP only)."""
+    norm = mission.options.get("effort", "l1")
+    for a in mission.agents:
+        U, ueq = agents[a.name].inputs, equilibrium_input(a)
+        S = mb.add_vars(U.shape, lb=0.0 if norm == "l1" else -np.inf)
+        N = len(U)
+        pairs = np.column_stack([S.ravel(), U.ravel()])
+        if norm == "quadratic":                        # S = u - ueq
+            mb.add_rows(pairs, [1.0, -1.0], np.tile(-ueq, N), np.tile(-ueq, N))
+            mb.add_quad_cost(S, weight * mission.dt)
+            continue
+        for sign in (1.0, -1.0):                       # S >= +-(u - ueq)
+            mb.add_rows(pairs, [1.0, -sign], np.tile(-sign * ueq, N), np.inf)
+        mb.add_cost(S, weight * mission.dt)
 
 
 def completion_time(mb: ModelBuilder, enc: FormulaEncoder, horizon: float) -> np.ndarray:

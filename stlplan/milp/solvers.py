@@ -84,7 +84,18 @@ def _highs_model(model: MilpModel):
     if model.num_binaries:
         lp.integrality_ = [highspy.HighsVarType.kInteger if i else highspy.HighsVarType.kContinuous
                            for i in model.integer]
-    h.passModel(lp)
+    quad = np.flatnonzero(model.q)
+    if len(quad) == 0:
+        h.passModel(lp)
+        return h
+    full = highspy.HighsModel()             # HiGHS's objective is c.x + x'Hx / 2
+    full.lp_ = lp
+    hs = full.hessian_
+    hs.dim_, hs.format_ = model.num_vars, highspy.HessianFormat.kTriangular
+    has = np.zeros(model.num_vars + 1, dtype=np.int64)
+    has[quad + 1] = 1
+    hs.start_, hs.index_, hs.value_ = np.cumsum(has), quad, 2.0 * model.q[quad]
+    h.passModel(full)
     return h
 
 
@@ -118,6 +129,9 @@ class HighsSolver:
 
     def solve(self, model: MilpModel, opts: SolveOptions) -> SolveResult:
         import highspy
+        if model.num_binaries and np.any(model.q):
+            raise StlplanError("HiGHS cannot solve mixed-integer quadratic problems "
+                               "(quadratic effort); use --solver scip")
         h = _highs_model(model)
         h.setOptionValue("output_flag", opts.verbose)
         if opts.time_limit:

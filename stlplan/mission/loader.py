@@ -19,16 +19,16 @@ from stlplan.logic.dialect import Dialect, check_dialect
 from stlplan.logic.horizon import horizon_steps
 from stlplan.logic.parser import KEYWORDS
 from stlplan.mission.geometry import Region, Shape
-from stlplan.mission.model import (OBJECTIVE_TERMS, Agent, Bound, Mission, Objective,
-                                   Requirement)
+from stlplan.mission.model import (OBJECTIVE_TERMS, Agent, Bound, Coordination, Mission,
+                                   Network, Objective, Requirement)
 from stlplan.mission.parser import Stmt, parse_mission_text
 from stlplan.source import Loc
 
 MISSION_SUFFIX = ".stl"
 OPTIONS = {"backend": ("milp", "automata"), "solver": ("scip", "highs"), "cell": float,
            "time_limit": float, "neighbours": (4.0, 8.0), "margin": float,
-           "intersample": ("on", "off")}
-_SINGLE = ("mission", "dialect", "time", "workspace", "objective")
+           "intersample": ("on", "off"), "effort": ("l1", "quadratic")}
+_SINGLE = ("mission", "dialect", "time", "workspace", "objective", "network", "coordinate")
 
 
 def load_mission(path: str | Path) -> Mission:
@@ -129,10 +129,13 @@ class _Assembler:
                             hint="agent NAME : MODEL { start (x, y) }")
         reqs = self._requirements(regions, agents, dialect, dt, horizon)
         objective = self._objective(seen.get("objective"))
+        network = self._network(seen.get("network"), seen.get("coordinate"), agents, dt,
+                                horizon)
         return Mission(name=seen["mission"].args[0] if "mission" in seen else self.default_name,
                        dialect=dialect, dt=dt, horizon=horizon, workspace=workspace,
                        regions=regions, agents=tuple(agents), requirements=tuple(reqs),
-                       objective=objective, options=self._options(), source=self.file)
+                       objective=objective, options=self._options(), source=self.file,
+                       network=network)
 
     def _time(self, s: Stmt) -> tuple[float, float]:
         dt, horizon = s.args
@@ -297,6 +300,114 @@ class _Assembler:
                                 f"{', '.join(OBJECTIVE_TERMS)}", loc)
             out.append((sign * w, name))
         return Objective(tuple(out), sense, loc=s.loc)
+
+    def _network(self, s: Stmt | None, c: Stmt | None, agents: list[Agent], dt: float,
+                 horizon: float) -> Network | None:
+        """The ``network`` block and ``coordinate`` statement, checked: edges between
+        declared agents written for the block's direction, switch times sorted,
+        multiples of dt and within the horizon, a dropout probability in [0, 1]."""
+        if s is None:
+            if c is not None:
+                raise SpecError("`coordinate` needs a `network` block (who hears whom)", c.loc,
+                                hint="network undirected { edges a - b, b - c }")
+            return None
+        directed, items, _ = s.args
+        names = [a.name for a in agents]
+        edges: list[tuple[str, str]] = []
+        schedule: list[tuple[float, tuple[tuple[str, str], ...]]] = []
+        every = window = None
+        dropout, seed = 0.0, 0
+        once: dict[str, Stmt] = {}
+
+        def edge_list(raw) -> tuple[tuple[str, str], ...]:
+            out = []
+            for a, b, is_directed, aloc, bloc, eloc in raw:
+                for n, nloc in ((a, aloc), (b, bloc)):
+                    if n not in names:
+                        raise SpecError(f"undefined agent {n!r} in the network (agents: "
+                                        f"{', '.join(names)})", nloc)
+                if a == b:
+                    raise SpecError(f"an edge joins two different agents, not {a} to itself",
+                                    eloc)
+                if is_directed != directed:
+                    raise SpecError(
+                        f"a {'directed' if directed else 'undirected'} network's edges are "
+                        f"written {a} {'->' if directed else '-'} {b}", eloc)
+                out.append((a, b))
+            return tuple(out)
+
+        for item in items:
+            kind = "switch" if item.kind.startswith("switch") else item.kind
+            if kind != "edges":
+                if kind in once:
+                    raise SpecError(f"a second `{kind}` in the network block (the first is at "
+                                    f"line {once[kind].loc.line})", item.loc)
+                once[kind] = item
+            if item.kind == "edges":
+                edges += edge_list(item.args[0])
+            elif item.kind == "switch_every":
+                every, sets = item.args
+                if not 0 < every < math.inf:
+                    raise SpecError(f"topologies switch every T > 0 time units, got {every:g}",
+                                    item.loc)
+                ast.to_steps(every, dt, "the switching period", item.loc)
+                if every * (len(sets) - 1) >= horizon - 1e-9:
+                    raise SpecError(f"topology {len(sets)} would start at "
+                                    f"{every * (len(sets) - 1):g}, not within the horizon "
+                                    f"{horizon:g}", item.loc)
+                schedule = [(k * every, edge_list(es)) for k, es in enumerate(sets)]
+            elif item.kind == "switch_at":
+                last = -math.inf
+                for t, es, tloc in item.args[0]:
+                    if not 0 <= t < horizon:
+                        raise SpecError(f"switch time {t:g} is not within the horizon "
+                                        f"[0, {horizon:g})", tloc)
+                    if t <= last:
+                        raise SpecError(f"switch times must be increasing: {t:g} comes after "
+                                        f"{last:g}", tloc)
+                    ast.to_steps(t, dt, "the switch time", tloc)
+                    last = t
+                    schedule.append((t, edge_list(es)))
+            elif item.kind == "dropout":
+                dropout, raw_seed, _ = item.args
+                if not 0 <= dropout <= 1:
+                    raise SpecError(f"a link drop-out probability is in [0, 1], got {dropout:g}",
+                                    item.loc)
+                seed = raw_seed or 0
+            elif item.kind == "window":
+                (window,) = item.args
+                if not 0 < window <= horizon:
+                    raise SpecError(f"the connectivity window T must be in (0, {horizon:g}] "
+                                    f"(the horizon), got {window:g}", item.loc)
+                ast.to_steps(window, dt, "the connectivity window", item.loc)
+        return Network(directed, tuple(edges), tuple(schedule), every, dropout, seed, window,
+                       self._coordination(c, names, horizon), loc=s.loc)
+
+    def _coordination(self, c: Stmt | None, names: list[str], horizon: float) -> Coordination:
+        if c is None:
+            return Coordination()
+        (arrival, interval), leader = c.args
+        if arrival == "intervals":
+            if not 0 < interval < math.inf:
+                raise SpecError(f"arrivals are separated by a positive interval, got "
+                                f"{interval:g}", c.loc)
+            span = interval * (len(names) - 1)
+            if span >= horizon:
+                raise SpecError(f"arrivals every {interval:g} for {len(names)} agents span "
+                                f"{span:g} time units, not less than the horizon {horizon:g}",
+                                c.loc)
+        name, pace = None, 1.0
+        if leader is not None:
+            name, nloc, raw_pace = leader
+            if name not in names:
+                raise SpecError(f"undefined agent {name!r} as leader (agents: "
+                                f"{', '.join(names)})", nloc)
+            if raw_pace is not None:
+                if not 0 < raw_pace < math.inf:
+                    raise SpecError(f"the leader's pace is a positive rate, got {raw_pace:g}",
+                                    c.loc)
+                pace = raw_pace
+        return Coordination(arrival, interval, name, pace, loc=c.loc)
 
     def _options(self) -> dict[str, str | float]:
         out: dict[str, str | float] = {}

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -177,3 +178,18 @@ def test_minimize_time_equals_the_earliest_feasible_completion():
             earliest = K
             break
     assert earliest is not None and p.report.objective == pytest.approx(earliest * m.dt)
+
+
+def test_quadratic_effort_is_the_squared_cost_and_beats_the_l1_plan_on_it():
+    m = load_mission(SPECS / "smooth_reach.stl")
+    p = plan(m)
+    check_plan(m, p)
+    l1 = plan(replace(m, options={k: v for k, v in m.options.items() if k != "effort"}))
+
+    def cost(q, power):
+        return sum(float(np.sum(np.abs(t.inputs) ** power)) * m.dt for t in q.trajectories)
+    assert p.report.objective == pytest.approx(cost(p, 2), rel=1e-4)   # SCIP feasibility tol.
+    assert cost(p, 2) <= cost(l1, 2) + 1e-9 and cost(l1, 1) <= cost(p, 1) + 1e-9
+    assert cost(p, 2) < cost(l1, 2) - 1e-3      # the two optima differ on this mission
+    with pytest.raises(stlplan.StlplanError, match="HiGHS cannot solve mixed-integer quadratic"):
+        plan(m, solver="highs")
