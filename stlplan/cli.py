@@ -85,6 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="TRAJ.csv", help="write the trajectories as CSV")
     p.add_argument("--plot", metavar="PLAN.png", help="draw the workspace and trajectories")
     p.add_argument("--verbose", action="store_true", help="show the solver's log")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress line (elapsed, incumbent, bound, gap) during the solve")
     p.set_defaults(run=cmd_plan)
 
     p = sub.add_parser("doctor", help="which solvers and backends are usable here")
@@ -246,16 +248,49 @@ def cmd_monitor(args) -> int:
             Verdict.UNKNOWN: EXIT_UNKNOWN}[result.verdict]
 
 
+class ProgressLine:
+    """The live solver line on stderr: rewritten in place on a terminal; elsewhere (a
+    log file, CI) one line per LOG_EVERY seconds so long solves still show life."""
+
+    LOG_EVERY = 10.0
+
+    def __init__(self, stream=sys.stderr):
+        self.stream, self.tty, self.shown, self.last = stream, stream.isatty(), False, 0.0
+
+    def __call__(self, elapsed: float, incumbent, bound, gap) -> None:
+        text = (f"solving  {elapsed:7.1f} s  incumbent "
+                f"{'-' if incumbent is None else f'{incumbent:.6g}'}  bound {_num(bound)}  gap "
+                f"{'-' if gap is None else f'{100 * gap:.2f}%'}")
+        if self.tty:
+            self.stream.write("\r" + text.ljust(78)[:78])
+            self.shown = True
+        elif elapsed - self.last >= self.LOG_EVERY:
+            self.last = elapsed
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\r" + " " * 78 + "\r")
+            self.stream.flush()
+
+
 def cmd_plan(args) -> int:
     from stlplan.backends import plan
     from stlplan.io import write_atomic
     from stlplan.mission.loader import load_mission
 
     m = load_mission(args.spec)
-    p = plan(m, args.backend, solver=args.solver, margin=args.margin,
-             time_limit=args.time_limit, gap=args.gap, threads=args.threads,
-             verbose=args.verbose, write_model=args.write_model, intersample=args.intersample,
-             epsilon=args.epsilon, cell=args.cell, neighbours=args.neighbours)
+    progress = None if args.quiet or args.verbose else ProgressLine()
+    try:
+        p = plan(m, args.backend, solver=args.solver, margin=args.margin,
+                 time_limit=args.time_limit, gap=args.gap, threads=args.threads,
+                 verbose=args.verbose, write_model=args.write_model,
+                 intersample=args.intersample, epsilon=args.epsilon, cell=args.cell,
+                 neighbours=args.neighbours, progress=progress)
+    finally:
+        if progress:
+            progress.close()
     r = p.report
     out = [f"mission    {m.name}  ({args.spec})",
            f"backend    {p.backend}" + (f" ({r.solver})" if r else ""), f"status     {p.status}"]

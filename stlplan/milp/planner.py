@@ -14,7 +14,7 @@ from stlplan.logic.rewrite import nnf
 from stlplan.logic.robustness import robustness
 from stlplan.milp.encode import BIG, AgentVars, FormulaEncoder
 from stlplan.milp.model import ModelBuilder, MilpModel
-from stlplan.milp.solvers import SolveOptions, Status, solve, write_model
+from stlplan.milp.solvers import Progress, SolveOptions, Status, solve, write_model
 from stlplan.mission.model import Agent, Mission
 from stlplan.results import Plan, SolverReport, Trajectory
 
@@ -31,6 +31,7 @@ class MilpOptions:
     verbose: bool = False
     write_model: str | None = None
     intersample: bool = True
+    progress: Progress | None = None
 
 
 def discretise(agent: Agent, dt: float) -> list[tuple[float | None, Discrete]]:
@@ -265,7 +266,7 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     if opts.write_model:
         write_model(model, opts.write_model)
     result = solve(model, opts.solver, SolveOptions(opts.time_limit, opts.gap, opts.threads,
-                                                    opts.verbose))
+                                                    opts.verbose, opts.progress))
     report = SolverReport(result.solver, result.status.value, result.objective, result.bound,
                           result.gap, build_seconds, result.seconds, model.num_vars,
                           model.num_binaries, model.num_rows)

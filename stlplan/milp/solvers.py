@@ -14,6 +14,7 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,12 +42,30 @@ class SolveResult:
     solver: str
 
 
+#: called during the solve with (elapsed seconds, incumbent or None, bound, gap or None)
+Progress = Callable[[float, float | None, float, float | None], None]
+PROGRESS_EVERY = 0.5     #: seconds between two progress reports
+
+
 @dataclass(frozen=True)
 class SolveOptions:
     time_limit: float | None = None
     gap: float | None = None
     threads: int | None = None
     verbose: bool = False
+    progress: Progress | None = None
+
+
+class _Throttle:
+    """Passes at most one progress report per PROGRESS_EVERY seconds."""
+
+    def __init__(self, progress: Progress):
+        self.progress, self.last = progress, -np.inf
+
+    def __call__(self, elapsed: float, incumbent, bound, gap) -> None:
+        if elapsed - self.last >= PROGRESS_EVERY:
+            self.last = elapsed
+            self.progress(elapsed, incumbent, bound, gap)
 
 
 def new_highs():
@@ -140,6 +159,15 @@ class HighsSolver:
             h.setOptionValue("mip_rel_gap", float(opts.gap))
         if opts.threads:
             h.setOptionValue("threads", int(opts.threads))
+        if opts.progress and model.num_binaries:
+            report = _Throttle(opts.progress)
+
+            def on_tick(event) -> None:
+                d = event.data_out
+                found = abs(d.mip_primal_bound) < highspy.kHighsInf
+                report(d.running_time, d.mip_primal_bound if found else None,
+                       d.mip_dual_bound, d.mip_gap if found else None)
+            h.cbMipInterrupt.subscribe(on_tick)
         t0 = time.perf_counter()
         h.run()
         seconds = time.perf_counter() - t0
@@ -183,6 +211,9 @@ class ScipSolver:
             m.setParam("limits/gap", float(opts.gap))
         if opts.threads:
             m.setParam("parallel/maxnthreads", int(opts.threads))
+        if opts.progress:
+            m.includeEventhdlr(_scip_progress(opts.progress), "stlplan-progress",
+                               "reports elapsed time, incumbent, bound and gap")
         t0 = time.perf_counter()
         m.optimize()
         seconds = time.perf_counter() - t0
@@ -206,8 +237,31 @@ class ScipSolver:
         else:
             status = Status.ERROR
         objective = m.getObjVal() if has_x else None
-        return SolveResult(status, x, objective, m.getDualbound(), m.getGap() if has_x else None,
-                           seconds, "scip")
+        gap = m.getGap() if has_x and m.getGap() < 1e20 else None     # 1e20: SCIP's infinity
+        return SolveResult(status, x, objective, m.getDualbound(), gap, seconds, "scip")
+
+
+def _scip_progress(progress: Progress):
+    from pyscipopt import SCIP_EVENTTYPE, Eventhdlr
+    events = SCIP_EVENTTYPE.NODESOLVED | SCIP_EVENTTYPE.BESTSOLFOUND | SCIP_EVENTTYPE.LPSOLVED
+    inf = 1e20                           # SCIP's infinity
+
+    def finite(v: float) -> float | None:
+        return v if abs(v) < inf else None
+    report = _Throttle(progress)
+
+    class ScipProgress(Eventhdlr):
+        def eventinit(self):
+            self.model.catchEvent(events, self)
+
+        def eventexit(self):
+            self.model.dropEvent(events, self)
+
+        def eventexec(self, event):
+            m = self.model
+            report(m.getSolvingTime(), finite(m.getPrimalbound()), m.getDualbound(),
+                   finite(m.getGap()))
+    return ScipProgress()
 
 
 SOLVERS = {"scip": ScipSolver, "highs": HighsSolver}

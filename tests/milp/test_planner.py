@@ -193,3 +193,35 @@ def test_quadratic_effort_is_the_squared_cost_and_beats_the_l1_plan_on_it():
     assert cost(p, 2) < cost(l1, 2) - 1e-3      # the two optima differ on this mission
     with pytest.raises(stlplan.StlplanError, match="HiGHS cannot solve mixed-integer quadratic"):
         plan(m, solver="highs")
+
+
+@pytest.mark.parametrize("solver", ["scip", "highs"])
+def test_progress_reports_elapsed_incumbent_and_bound(solver):
+    m = load_mission(SPECS / "task1.stl")
+    seen = []
+    p = plan(m, solver=solver, time_limit=3, progress=lambda *a: seen.append(a))
+    assert len(seen) >= 2
+    elapsed = [s[0] for s in seen]
+    assert elapsed == sorted(elapsed) and elapsed[-1] <= 3.5
+    assert all(inc is None or inc >= bound - 1e-9 for _, inc, bound, _ in seen)
+    if p.trajectories and p.status == "optimal":
+        assert seen[-1][1] is None or seen[-1][1] >= p.report.bound - 1e-9
+
+
+def test_progress_line_rewrites_in_place_on_a_terminal_and_logs_elsewhere():
+    import io
+
+    from stlplan.cli import ProgressLine
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    tty, log = Tty(), io.StringIO()
+    for stream in (tty, log):
+        line = ProgressLine(stream)
+        for t in (0.5, 1.0, 10.5, 11.0, 21.0):
+            line(t, 2.5, 1.0, 0.6)
+        line.close()
+    assert tty.getvalue().count("\r") == 5 + 2 and "\n" not in tty.getvalue()
+    assert "incumbent 2.5  bound 1  gap 60.00%" in tty.getvalue()
+    assert log.getvalue().count("\n") == 2        # at 10.5 s and 21 s
