@@ -84,6 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", metavar="PLAN.json", help="write the plan as JSON")
     p.add_argument("--csv", metavar="TRAJ.csv", help="write the trajectories as CSV")
     p.add_argument("--plot", metavar="PLAN.png", help="draw the workspace and trajectories")
+    p.add_argument("--plot-time", metavar="TIME.png",
+                   help="draw each signal against time, the formula's windows shaded")
     p.add_argument("--verbose", action="store_true", help="show the solver's log")
     p.add_argument("--quiet", action="store_true",
                    help="no progress line (elapsed, incumbent, bound, gap) during the solve")
@@ -317,6 +319,9 @@ def cmd_plan(args) -> int:
         if args.plot:
             from stlplan.plot import plan_figure
             write_atomic(args.plot, plan_figure(m, p), inputs)
+        if args.plot_time:
+            from stlplan.plot import time_figure
+            write_atomic(args.plot_time, time_figure(m, p), inputs)
     if p.status == "infeasible":
         print(f"stlplan plan: no trajectory within the horizon ({_num(m.horizon)} time units, "
               f"{m.steps} steps) satisfies the formula", file=sys.stderr)

@@ -40,6 +40,75 @@ def monitor_figure(times: np.ndarray, signals: dict[str, np.ndarray], rho: np.nd
     return buf.getvalue()
 
 
+def formula_windows(f, horizon: float, offset: tuple[float, float] = (0.0, 0.0)
+                    ) -> list[tuple[str, float, float]]:
+    """The absolute time windows (time units) in which the formula's temporal operators
+    look, evaluated at t = 0: ``G[0,10] F[0,2] A`` gives G's [0, 10] and F's [0, 12]
+    (the inner window slides over the outer one). Unbounded ends stop at ``horizon``."""
+    from stlplan.logic import ast
+    from stlplan.logic.printer import to_text
+
+    out = []
+    lo, hi = offset
+    if isinstance(f, ast.Eventually | ast.Always | ast.Until | ast.Release):
+        a = f.interval.lo
+        b = horizon if f.interval.hi is None or not np.isfinite(f.interval.hi) else f.interval.hi
+        lo, hi = lo + a, min(hi + b, horizon)
+        text = to_text(f)
+        out.append((text if len(text) <= 40 else text[:37] + "...", lo, hi))
+        if isinstance(f, ast.Until | ast.Release):     # the left operand is read from t on
+            return (out + formula_windows(f.lhs, horizon, (offset[0], hi))
+                    + formula_windows(f.rhs, horizon, (lo, hi)))
+    for c in ast.children(f):
+        out += formula_windows(c, horizon, (lo, hi))
+    return out
+
+
+def time_figure(mission, plan) -> bytes:
+    """PNG bytes: every agent's states and inputs against time (one panel each for
+    states and inputs per agent), with the windows of the formula's temporal operators
+    (``formula_windows``) shaded and named, except those that span the whole horizon."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    windows, spans = [], set()
+    for r in mission.requirements:           # a window spanning the horizon says nothing
+        for w in formula_windows(r.formula, mission.horizon):
+            if w[1:] not in spans and w[1:] != (0.0, mission.horizon):
+                spans.add(w[1:])
+                windows.append(w)
+    windows = windows[:8]
+    colours = plt.get_cmap("tab10")
+    panels = [(tr, kind) for tr in plan.trajectories for kind in ("states", "inputs")
+              if getattr(tr, kind).shape[1]]
+    fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
+                             figsize=(8, 1.9 * len(panels) + 0.8))
+    for ax, (tr, kind) in zip(axes[:, 0], panels, strict=True):
+        names = tr.state_names if kind == "states" else tr.input_names
+        values = getattr(tr, kind)
+        t = tr.times if kind == "states" else tr.times[:-1]
+        for j, name in enumerate(names):
+            if kind == "states":
+                ax.plot(t, values[:, j], lw=1.2, label=name)
+            else:
+                ax.step(t, values[:, j], where="post", lw=1.2, label=name)
+        for k, (_, a, b) in enumerate(windows):
+            ax.axvspan(a, b, color=colours(k), alpha=0.08, lw=0)
+        ax.set_ylabel(f"{tr.agent} {kind}", fontsize=8)
+        ax.legend(loc="upper right", fontsize=7, ncol=min(len(names), 5))
+    top = axes[0, 0]
+    for k, (text, a, b) in enumerate(windows):
+        top.annotate(f"{text}  [{a:g}, {b:g}]", xy=(0.01, 1.02 + 0.09 * k),
+                     xycoords="axes fraction", fontsize=7, color=colours(k))
+    axes[-1, 0].set_xlabel("time")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()
+
+
 def plan_figure(mission, plan) -> bytes:
     """PNG bytes: workspace, regions (blue), obstacles (grey; moving ones drawn at a few
     of the times the agents pass, doors hatched), trajectories with time marks."""

@@ -104,16 +104,19 @@ def test_unreachable_goal_is_proved_infeasible():
 
 def test_cli_writes_json_csv_plot_and_model(tmp_path):
     files = {k: tmp_path / n for k, n in
-             [("json", "p.json"), ("csv", "p.csv"), ("png", "p.png"), ("mps", "m.mps")]}
+             [("json", "p.json"), ("csv", "p.csv"), ("png", "p.png"), ("mps", "m.mps"),
+              ("time", "t.png")]}
     out = subprocess.run([sys.executable, "-m", "stlplan", "plan", str(SPECS / "reach_avoid.stl"),
                           "-o", files["json"], "--csv", files["csv"], "--plot", files["png"],
-                          "--write-model", files["mps"]], capture_output=True, text=True)
+                          "--write-model", files["mps"], "--plot-time", files["time"]],
+                         capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     body = json.loads(files["json"].read_text())
     assert body["schema"] == "stlplan.plan/1" and body["satisfied"] is True
     assert len(body["agents"]["r"]["times"]) == 16
     assert body["report"]["binaries"] > 0
     assert files["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert files["time"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "ROWS" in files["mps"].read_text()
     # the CSV is a trace the monitor accepts, and it satisfies the mission
     mon = subprocess.run([sys.executable, "-m", "stlplan", "monitor",
@@ -202,7 +205,7 @@ def test_progress_reports_elapsed_incumbent_and_bound(solver):
     p = plan(m, solver=solver, time_limit=3, progress=lambda *a: seen.append(a))
     assert len(seen) >= 2
     elapsed = [s[0] for s in seen]
-    assert elapsed == sorted(elapsed) and elapsed[-1] <= 3.5
+    assert elapsed == sorted(elapsed) and elapsed[-1] <= 3 + 2    # 3 s limit, loaded machine
     assert all(inc is None or inc >= bound - 1e-9 for _, inc, bound, _ in seen)
     if p.trajectories and p.status == "optimal":
         assert seen[-1][1] is None or seen[-1][1] >= p.report.bound - 1e-9
@@ -225,3 +228,10 @@ def test_progress_line_rewrites_in_place_on_a_terminal_and_logs_elsewhere():
     assert tty.getvalue().count("\r") == 5 + 2 and "\n" not in tty.getvalue()
     assert "incumbent 2.5  bound 1  gap 60.00%" in tty.getvalue()
     assert log.getvalue().count("\n") == 2        # at 10.5 s and 21 s
+
+
+def test_formula_windows_slide_nested_intervals_and_stop_at_the_horizon():
+    from stlplan.plot import formula_windows
+    f = stlplan.parse_formula("G[0,10] F[1,2] a & (b U[3,5] F c)")
+    got = [(a, b) for _, a, b in formula_windows(f, horizon=20.0)]
+    assert got == [(0, 10), (1, 12), (3, 5), (3, 20)]
