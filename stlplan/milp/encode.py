@@ -21,6 +21,12 @@ which the operand's horizon fits, as the monitor reads it):
   g(t) <= s_c(t), g(t) <= g(t+1) for G, a two-way disjunction for F)
 - ``p U[a,b] q`` = ``G[0,a-1] p & F[a,b] q & U(t+a)`` with U(s) = q(s) | (p(s) &
   U(s+1)): O(T) binaries, not stlpy's O(T^2); ``R`` is its dual.
+
+A disjunction of n parts costs n binaries by default. ``option disjunctions = log``
+(every disjunction) or ``log-obstacles`` (only the half-planes of regions to avoid)
+uses the logarithmic encoding of Kurtz and Lin (2022, after Vielma and Nemhauser):
+continuous choices lambda_i in [0, 1], at most one nonzero (SOS1), enforced by
+ceil(log2 n) binaries through a Gray code (n >= 3).
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ from stlplan.milp.model import ModelBuilder
 from stlplan.mission.model import Mission
 
 BIG = 1e3            #: default magnitude bound of a state or input with no bound (units)
+DISJUNCTIONS = ("binary", "log", "log-obstacles")   #: encodings of a disjunction
 DIST_FACES = 8       #: faces of the polygon that approximates the Euclidean norm
 
 
@@ -53,9 +60,13 @@ class FormulaEncoder:
     sharing the robustness variable ``rho``."""
 
     def __init__(self, mission: Mission, mb: ModelBuilder, agents: dict[str, AgentVars],
-                 intersample: bool = True):
+                 intersample: bool = True, disjunctions: str = "binary"):
         self.m, self.mb, self.agents = mission, mb, agents
         self.intersample = intersample
+        if disjunctions not in DISJUNCTIONS:
+            raise StlplanError(f"disjunctions must be one of {', '.join(DISJUNCTIONS)}, got "
+                               f"{disjunctions!r}")
+        self.disjunctions = disjunctions
         self.N = mission.steps
         self.dt = mission.dt
         self.times = np.arange(self.N + 1) * mission.dt
@@ -103,12 +114,31 @@ class FormulaEncoder:
         if len(parts) == 1:
             self._le(s, parts[0])
             return s[:, None]
-        z = self.mb.add_vars((len(s), len(parts)), binary=True)
+        z = self._choice(len(s), len(parts), self.disjunctions == "log")
         for i, cols in enumerate(parts):
             self._le(z[:, i], cols)
         self.mb.add_rows(np.column_stack([s, z]),
                          np.concatenate([[1.0], -np.ones(len(parts))]), -np.inf, 0.0)
         return z
+
+    def _choice(self, rows: int, n: int, log: bool) -> np.ndarray:
+        """Indicators (rows, n) of which disjunct each row relies on: binaries, or with
+        ``log`` continuous lambdas of which at most one per row is nonzero, enforced by
+        ceil(log2 n) binaries y (for n >= 3; two parts keep two binaries): for bit j of the Gray code g(i) = i ^ (i >> 1),
+        sum of lambda_i with bit 1 <= y_j and sum of lambda_i with bit 0 <= 1 - y_j."""
+        if not log or n <= 2:
+            return self.mb.add_vars((rows, n), binary=True)
+        lam = self.mb.add_vars((rows, n), lb=0.0, ub=1.0)
+        bits = int(np.ceil(np.log2(n)))
+        y = self.mb.add_vars((rows, bits), binary=True)
+        gray = np.arange(n) ^ (np.arange(n) >> 1)
+        for j in range(bits):
+            one = (gray >> j) & 1 == 1
+            self.mb.add_rows(np.column_stack([lam[:, one], y[:, j]]),
+                             np.concatenate([np.ones(one.sum()), [-1.0]]), -np.inf, 0.0)
+            self.mb.add_rows(np.column_stack([lam[:, ~one], y[:, j]]),
+                             np.concatenate([np.ones((~one).sum()), [1.0]]), -np.inf, 1.0)
+        return lam
 
     def _witness(self, z: np.ndarray, sample: np.ndarray, operand) -> None:
         """Record that indicator z (an eventuality's choice of witness ``sample``) settles
@@ -314,7 +344,7 @@ class FormulaEncoder:
             return
         if len(on) == 0:
             return
-        z = self.mb.add_vars((len(on), len(B)), binary=True)
+        z = self._choice(len(on), len(B), self.disjunctions != "binary")
         self.mb.add_rows(np.column_stack([s[on], z]),
                          np.concatenate([[1.0], -np.ones(len(B))]), -np.inf, 0.0)
         # Inter-sample safety for obstacles: the half-plane chosen at sample t also holds

@@ -157,7 +157,8 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
     mb = ModelBuilder()
     agents = {a.name: _agent_vars(mb, mission, a, discretise(a, mission.dt))
               for a in mission.agents}
-    enc = FormulaEncoder(mission, mb, agents, intersample)
+    enc = FormulaEncoder(mission, mb, agents, intersample,
+                         str(mission.options.get("disjunctions", "binary")))
     if relax:
         enc.bound_rho(nnf(mission.formula))
         rho = enc.rho

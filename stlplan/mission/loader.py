@@ -27,7 +27,8 @@ from stlplan.source import Loc
 MISSION_SUFFIX = ".stl"
 OPTIONS = {"backend": ("milp", "automata"), "solver": ("scip", "highs"), "cell": float,
            "time_limit": float, "neighbours": (4.0, 8.0), "margin": float,
-           "intersample": ("on", "off"), "effort": ("l1", "quadratic")}
+           "intersample": ("on", "off"), "effort": ("l1", "quadratic"),
+           "disjunctions": ("binary", "log", "log-obstacles")}
 _SINGLE = ("mission", "dialect", "time", "workspace", "objective", "network", "coordinate")
 
 
@@ -331,7 +332,7 @@ class _Assembler:
                                     eloc)
                 if is_directed != directed:
                     raise SpecError(
-                        f"a {'directed' if directed else 'undirected'} network's edges are "
+                        f"{'a directed' if directed else 'an undirected'} network's edges are "
                         f"written {a} {'->' if directed else '-'} {b}", eloc)
                 out.append((a, b))
             return tuple(out)

@@ -235,3 +235,17 @@ def test_formula_windows_slide_nested_intervals_and_stop_at_the_horizon():
     f = stlplan.parse_formula("G[0,10] F[1,2] a & (b U[3,5] F c)")
     got = [(a, b) for _, a, b in formula_windows(f, horizon=20.0)]
     assert got == [(0, 10), (1, 12), (3, 5), (3, 20)]
+
+
+@pytest.mark.parametrize("spec", ["reach_avoid", "either_or"])
+def test_log_disjunctions_keep_the_optimum_with_fewer_binaries(spec):
+    """Kurtz and Lin's logarithmic disjunctions: the same optimal plan value, fewer
+    binaries, and the plan still satisfies the mission by the monitor."""
+    m = load_mission(SPECS / f"{spec}.stl")
+    base = plan(m)
+    for mode in ("log-obstacles", "log"):
+        mm = replace(m, options={**m.options, "disjunctions": mode})
+        p = plan(mm)
+        check_plan(mm, p)
+        assert p.report.objective == pytest.approx(base.report.objective, rel=1e-6, abs=1e-6)
+        assert p.report.binaries < base.report.binaries
