@@ -103,6 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 COMMAND_MODULES: tuple[str, ...] = (
+    "stlplan.automata.command",
+    "stlplan.verify.command",
+    "stlplan.control.coordination_command",
 )
 
 

@@ -130,3 +130,105 @@ class Plan:
 
 def _float(v) -> float | None:
     return None if v is None else float(v)
+
+
+EXECUTION_SCHEMA = "stlplan.execution/1"
+
+
+@dataclass(frozen=True)
+class Execution:
+    """What a plant did when tracking a plan (``stlplan.control.track``).
+
+    ``trajectories`` are sampled at the simulation rate (times in time units, the
+    true states, the held inputs). ``updates`` holds, per agent, the instants at which
+    the controller recomputed its input; ``events`` lists (time, agent, what) for
+    updates, alarms and replans; ``alarms`` (time, lower, upper) the instants at which
+    the online monitor's bound fell below the alarm threshold. ``monitor_times``,
+    ``lower``, ``upper``: the online robustness bounds after each monitored sample.
+    ``robustness`` is the offline monitor's value of the executed trajectory against
+    the ORIGINAL formula (simulation rate); ``online_robustness`` the online monitor's
+    final value (monitor rate). ``max_deviation`` (metres): the largest distance of an
+    agent's position from its reference; ``tube`` the tube radius it is judged by.
+    """
+
+    mission: str
+    plant: str
+    controller: str
+    trigger: str
+    rate: float                                  # simulation rate, Hz
+    trajectories: tuple[Trajectory, ...]
+    updates: tuple[np.ndarray, ...]
+    events: tuple[tuple[float, str, str], ...] = ()
+    alarms: tuple[tuple[float, float, float], ...] = ()
+    monitor_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    lower: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    upper: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    robustness: float | None = None
+    online_robustness: float | None = None
+    max_deviation: float = 0.0
+    tube: float | None = None
+    disturbance: float = 0.0
+    noise: float = 0.0
+    seed: int = 0
+    notes: tuple[str, ...] = ()
+
+    @property
+    def satisfied(self) -> bool:
+        return self.robustness is not None and self.robustness > 0
+
+    @property
+    def samples(self) -> int:
+        """Simulation samples summed over agents."""
+        return sum(len(tr.times) for tr in self.trajectories)
+
+    @property
+    def n_updates(self) -> int:
+        return sum(len(u) for u in self.updates)
+
+    @property
+    def min_inter_event(self) -> float | None:
+        """The smallest time between two updates of one agent (None: fewer than two)."""
+        gaps = [np.diff(u) for u in self.updates if len(u) > 1]
+        return float(min(g.min() for g in gaps)) if gaps else None
+
+    @property
+    def within_tube(self) -> bool | None:
+        return None if self.tube is None else self.max_deviation <= self.tube
+
+    def trace(self) -> Trace:
+        """The executed trajectory as a monitorable trace (columns ``agent.state`` and
+        ``agent.input``, the last input held at the final sample)."""
+        return Plan("", "", "", self.trajectories).trace()
+
+    def to_json(self) -> str:
+        def num(v):
+            return None if v is None or (isinstance(v, float) and math.isnan(v)) else v
+
+        def arr(a):
+            return [None if not np.isfinite(v) else float(v) for v in a] \
+                if a.dtype.kind == "f" else a.tolist()
+        body = {
+            "schema": EXECUTION_SCHEMA, "mission": self.mission, "plant": self.plant,
+            "controller": self.controller, "trigger": self.trigger, "rate": self.rate,
+            "robustness": num(self.robustness), "satisfied": self.satisfied,
+            "online_robustness": num(self.online_robustness),
+            "samples": self.samples, "updates_total": self.n_updates,
+            "min_inter_event": num(self.min_inter_event),
+            "max_deviation": self.max_deviation, "tube": num(self.tube),
+            "within_tube": self.within_tube,
+            "disturbance": self.disturbance, "noise": self.noise, "seed": self.seed,
+            "notes": list(self.notes),
+            "events": [{"time": t, "agent": a, "what": w} for t, a, w in self.events],
+            "alarms": [{"time": t, "lower": num(lo), "upper": num(hi)}
+                       for t, lo, hi in self.alarms],
+            "online": {"times": self.monitor_times.tolist(), "lower": arr(self.lower),
+                       "upper": arr(self.upper),
+                       "note": "null is an unbounded bound (+-inf)"},
+            "agents": {tr.agent: {
+                "times": tr.times.tolist(),
+                "updates": u.tolist(),
+                "states": {n: tr.states[:, j].tolist() for j, n in enumerate(tr.state_names)},
+                "inputs": {n: tr.inputs[:, j].tolist() for j, n in enumerate(tr.input_names)},
+            } for tr, u in zip(self.trajectories, self.updates, strict=True)},
+        }
+        return json.dumps(body, indent=1) + "\n"

@@ -73,6 +73,48 @@ class Objective:
         return sum(w for w, t in self.terms if t == term)
 
 
+Edge = tuple[str, str]
+
+
+@dataclass(frozen=True)
+class Coordination:
+    """How arrivals are timed (the ``coordinate`` statement): ``arrival`` is
+    ``"simultaneous"`` or ``"intervals"`` (agent k, in declaration order, arrives
+    ``interval`` time units after agent k-1); ``leader`` (or None) runs the
+    leader-follower law at the pace ``pace`` (virtual time units per time unit)."""
+
+    arrival: str = "simultaneous"
+    interval: float = 0.0
+    leader: str | None = None
+    pace: float = 1.0
+    loc: Loc | None = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class Network:
+    """A communication graph among the agents (the ``network`` block), over time.
+
+    ``edges`` are always present; ``schedule`` is ``((t0, edges0), (t1, edges1), ...)``
+    with sorted start times (time units): from t_k to t_k+1 the edges of entry k are
+    present as well. With ``every`` set, the schedule was written ``switch every T
+    among ...`` (t_k = k T) and repeats with period ``every * len(schedule)``; without
+    it, the last entry holds to the end. In a directed network an edge ``(a, b)`` means
+    b receives a's messages; undirected edges go both ways. Each present edge drops
+    out independently at each sample step with probability ``dropout`` (seeded by
+    ``seed``). ``window`` (time units) is the T of connectivity in the mean (None:
+    the schedule's period, else one step)."""
+
+    directed: bool
+    edges: tuple[Edge, ...] = ()
+    schedule: tuple[tuple[float, tuple[Edge, ...]], ...] = ()
+    every: float | None = None
+    dropout: float = 0.0
+    seed: int = 0
+    window: float | None = None
+    coordination: Coordination = Coordination()
+    loc: Loc | None = field(default=None, compare=False, repr=False)
+
+
 @dataclass(frozen=True)
 class Mission:
     """A whole mission file, validated. Times in time units, lengths in metres."""
@@ -88,6 +130,7 @@ class Mission:
     objective: Objective = Objective()
     options: Mapping[str, str | float] = field(default_factory=dict)
     source: str | None = None
+    network: Network | None = None
 
     @property
     def steps(self) -> int:

@@ -189,6 +189,53 @@ class MissionBuilder(Transformer):
     def option(self, meta, name, value):
         return self._stmt("option", meta, str(name), value, self._tok_loc(name))
 
+    # network and coordination
+    def undirected_edge(self, meta, a, b):
+        return (str(a), str(b), False, self._tok_loc(a), self._tok_loc(b),
+                loc_of(meta, self.file, self.text))
+
+    def directed_edge(self, meta, a, b):
+        return (str(a), str(b), True, self._tok_loc(a), self._tok_loc(b),
+                loc_of(meta, self.file, self.text))
+
+    def edge_set(self, meta, *edges):
+        return tuple(e for e in edges if e is not None)
+
+    def timed_set(self, meta, t, edges):
+        return (t, edges, loc_of(meta, self.file, self.text))
+
+    def net_edges(self, meta, *edges):
+        return self._stmt("edges", meta, edges)
+
+    def net_every(self, meta, every, *sets):
+        return self._stmt("switch_every", meta, every, sets)
+
+    def net_at(self, meta, *timed):
+        return self._stmt("switch_at", meta, timed)
+
+    def net_dropout(self, meta, p, seed):
+        return self._stmt("dropout", meta, p, None if seed is None else int(seed),
+                          None if seed is None else self._tok_loc(seed))
+
+    def net_window(self, meta, t):
+        return self._stmt("window", meta, t)
+
+    def network(self, meta, direction, *items):
+        return self._stmt("network", meta, str(direction) == "directed", items,
+                          self._tok_loc(direction))
+
+    def arrival_simultaneous(self, meta):
+        return ("simultaneous", 0.0)
+
+    def arrival_every(self, meta, t):
+        return ("intervals", t)
+
+    def leader(self, meta, name, pace):
+        return (str(name), self._tok_loc(name), pace)
+
+    def coordinate(self, meta, arrival, leader):
+        return self._stmt("coordinate", meta, arrival, leader)
+
     def start(self, meta, *statements):
         return list(statements)
 

@@ -7,7 +7,7 @@ import math
 
 from stlplan.logic.printer import number, to_text
 from stlplan.mission.geometry import Region, Shape
-from stlplan.mission.model import Agent, Bound, Mission
+from stlplan.mission.model import Agent, Bound, Mission, Network
 
 
 def shape_text(s: Shape) -> str:
@@ -61,6 +61,31 @@ def _agent(a: Agent) -> list[str]:
     return lines + ["}"]
 
 
+def _network(net: Network) -> list[str]:
+    op = " -> " if net.directed else " - "
+
+    def edges(es) -> str:
+        return ", ".join(f"{a}{op}{b}" for a, b in es)
+
+    lines = [f"network {'directed' if net.directed else 'undirected'} {{"]
+    if net.edges:
+        lines.append(f"  edges {edges(net.edges)}")
+    if net.schedule and net.every is not None:
+        lines.append(f"  switch every {number(net.every)} among "
+                     + ", ".join(f"{{{edges(es)}}}" for _, es in net.schedule))
+    elif net.schedule:
+        lines.append("  switch at " + ", ".join(f"{number(t)} {{{edges(es)}}}"
+                                                for t, es in net.schedule))
+    if net.dropout or net.seed:
+        lines.append(f"  dropout {number(net.dropout)} seed {net.seed}")
+    if net.window is not None:
+        lines.append(f"  window {number(net.window)}")
+    c = net.coordination
+    arrival = "simultaneous" if c.arrival == "simultaneous" else f"every {number(c.interval)}"
+    lead = "" if c.leader is None else f" leader {c.leader} pace {number(c.pace)}"
+    return lines + ["}", f"coordinate arrival {arrival}{lead}"]
+
+
 def mission_text(m: Mission) -> str:
     out = [f"mission {m.name}", f"dialect {m.dialect.value}",
            f"time step {number(m.dt)} horizon {number(m.horizon)}", "",
@@ -82,5 +107,7 @@ def mission_text(m: Mission) -> str:
                 mag = "" if abs(w) == 1 else f"{number(abs(w))} * "
                 terms += (" - " if w < 0 else " + ") + mag + t
         out.append(f"{m.objective.sense} {terms}")
+    if m.network is not None:
+        out += _network(m.network)
     out += [f"option {k} = {v if isinstance(v, str) else number(v)}" for k, v in m.options.items()]
     return "\n".join(out) + "\n"

@@ -1,0 +1,148 @@
+"""The synchronous product of a network's components, expanded lazily.
+
+A product state is one (location, clock value) per component, clocks capped at their
+largest constant + 1 (``stlplan.automata.timed``) and dropped (``None``) where no
+path reads them before a reset, so equivalent states are one. ``Product.moves(q, t)``
+gives the joint edges of state ``q`` at step ``t``: one edge per component, every
+request a parent emits met by an edge of the child that expects it, the labels
+conjoined; each joint edge is (literals that must hold at this step, next state).
+Joint edges are memoised by state and by the truth of the global-clock constraints
+at ``t``, so a long horizon costs no more enumeration than a short one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+from stlplan.automata.timed import GLOBAL, Edge, Lit, Network, TimedAutomaton
+
+State = tuple[tuple[str, int | None], ...]
+Move = tuple[frozenset[Lit], State]
+
+
+def _relevant(comp: TimedAutomaton) -> dict[str, bool]:
+    """Per location: whether the component's clock may be read before its next reset."""
+    if not comp.clocks:
+        return {loc: False for loc in comp.locations}
+    x = comp.clocks[0]
+    reads = {loc: any(c.clock == x for c in comp.invariants.get(loc, ())) for loc in
+             comp.locations}
+    for e in comp.edges:
+        if any(c.clock == x for c in e.guard):
+            reads[e.source] = True
+    changed = True
+    while changed:
+        changed = False
+        for e in comp.edges:
+            if x not in e.resets and reads[e.target] and not reads[e.source]:
+                reads[e.source] = changed = True
+    return reads
+
+
+class Product:
+    """The product of ``network``'s components for a horizon of ``H`` steps (the last
+    sample is step H; ``math.inf`` drops the horizon deadlines, for infinite runs)."""
+
+    def __init__(self, network: Network, H: float):
+        self.network, self.H = network, H
+        self.comps: Sequence[TimedAutomaton] = network.components
+        self.index = {c.name: i for i, c in enumerate(self.comps)}
+        self.parent = {ch: c.name for c in self.comps for ch in c.children}
+        self.out = [{loc: [e for e in c.edges if e.source == loc] for loc in c.locations}
+                    for c in self.comps]
+        self.caps = [c.caps().get(c.clocks[0], 0) if c.clocks else 0 for c in self.comps]
+        self.relevant = [_relevant(c) for c in self.comps]
+        self.global_guards = sorted({g for c in self.comps for e in c.edges for g in e.guard
+                                     if g.clock == GLOBAL}, key=str)
+        self.global_invs = sorted({g for c in self.comps for inv in c.invariants.values()
+                                   for g in inv if g.clock == GLOBAL}, key=str)
+        self.memo: dict[tuple, list[Move]] = {}
+        self.expanded = 0          #: joint-edge enumerations done (memo misses)
+
+    def initial(self) -> State:
+        return tuple((c.initial, None) for c in self.comps)
+
+    def accepting(self, q: State) -> bool:
+        """Every component in an accepting location: nothing is pending. At the end of
+        the horizon this is acceptance; earlier, it means the mission is done (only
+        unbounded safety obligations remain, which the search keeps to the end)."""
+        return all(loc in c.accepting for c, (loc, _) in zip(self.comps, q, strict=True))
+
+    def _tkey(self, t: int) -> tuple[bool, ...]:
+        return (tuple(g.holds(t, self.H) for g in self.global_guards)
+                + tuple(g.holds(t + 1, self.H) for g in self.global_invs))
+
+    def moves(self, q: State, t: int) -> list[Move]:
+        key = (q, self._tkey(t))
+        got = self.memo.get(key)
+        if got is None:
+            got = self.memo[key] = self._enumerate(q, t)
+            self.expanded += 1
+        return got
+
+    def _holds(self, guard, v: int | None, t: int) -> bool:
+        for c in guard:
+            if c.clock == GLOBAL:
+                if not c.holds(t, self.H):
+                    return False
+            elif not c.holds(v if v is not None else 0, self.H):
+                return False
+        return True
+
+    def _enumerate(self, q: State, t: int) -> list[Move]:
+        n = len(self.comps)
+        found: dict[State, list[frozenset[Lit]]] = {}
+        nxt: list[tuple[str, int | None]] = [("", None)] * n
+
+        def rec(i: int, requested: frozenset[str], label: frozenset[Lit]) -> None:
+            if i == n:
+                s = tuple(nxt)
+                labs = found.setdefault(s, [])
+                if not any(lab <= label for lab in labs):
+                    labs[:] = [lab for lab in labs if not label <= lab] + [label]
+                return
+            comp = self.comps[i]
+            loc, v = q[i]
+            req = comp.name in requested
+            for e in self.out[i][loc]:
+                if e.request is not None and e.request != req:
+                    continue
+                if not self._holds(e.guard, v, t):
+                    continue
+                lab = label | e.label if e.label else label
+                if e.label and any(Lit(x.atom, not x.positive) in lab for x in e.label):
+                    continue
+                nv = self._advance(i, e, v)
+                if not self._holds(comp.invariants.get(e.target, ()), nv, t + 1):
+                    continue
+                nxt[i] = (e.target, nv if self.relevant[i][e.target] else None)
+                rec(i + 1, requested | e.emits if e.emits else requested, lab)
+
+        rec(0, frozenset(), frozenset())
+        return [(lab, s) for s, labs in found.items() for lab in labs]
+
+    def _advance(self, i: int, e: Edge, v: int | None) -> int | None:
+        if not self.comps[i].clocks:
+            return None
+        if e.resets:
+            return 1
+        return min((v if v is not None else 0) + 1, self.caps[i])
+
+
+def accepts(network: Network, word: Iterable[frozenset[Lit]], H: int | None = None,
+            cap: bool = True) -> bool:
+    """Whether the network accepts ``word`` (the literals true at steps 0..H), run as a
+    nondeterministic automaton. ``cap=False`` runs with uncapped clocks (to test that
+    the caps change nothing)."""
+    word = list(word)
+    H = len(word) - 1 if H is None else H
+    p = Product(network, H)
+    if not cap:
+        p.caps = [math.inf if c else 0 for c in p.caps]   # type: ignore[misc]
+    states = {p.initial()}
+    for t, letter in enumerate(word):
+        states = {s for q in states for lab, s in p.moves(q, t) if lab <= letter}
+        if not states:
+            return False
+    return any(p.accepting(q) for q in states)

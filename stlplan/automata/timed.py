@@ -1,0 +1,170 @@
+"""Timed automata over integer (discrete) time, and networks of them composed by a
+synchronous product.
+
+A component (``TimedAutomaton``) has locations, clocks, invariants and edges. An edge
+has a guard (a conjunction of clock constraints), a label (a conjunction of
+propositional literals that must hold at the step it is taken), a request condition
+(whether its parent must be asking for it at that step, see ``stlplan.automata.mitl``),
+the children it requests, and the clocks it resets.
+
+Discrete-time semantics (Alur and Henzinger's digital clocks, "Real-time logics:
+complexity and expressiveness", 1993): one edge per component per time step. At step
+k a component is in (location, clock values); the edge taken at step k reads the
+clock values of step k; a clock reset by it is 0 at step k, so it reads 1 at step
+k + 1, and every other clock advances by one. The invariant of a location must hold
+for the clock values of every step spent in it. The global clock ``t`` (never reset)
+reads k at step k; a bound ``H - c`` refers to the horizon H in steps.
+
+Every clock is capped at its largest constant + 1: values above the cap satisfy
+exactly the same constraints, so the reachable state space of a network is finite
+and the product with a finite graph is exact, not an approximation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable, Mapping
+from dataclasses import dataclass, field
+from typing import Literal
+
+ClockOp = Literal["<", "<=", "==", ">=", ">"]
+GLOBAL = "t"     #: the global clock: the step index, never reset
+
+_OPS = {"<": int.__lt__, "<=": int.__le__, "==": int.__eq__, ">=": int.__ge__, ">": int.__gt__}
+
+
+@dataclass(frozen=True)
+class ClockConstraint:
+    """``clock op bound`` in steps; with ``horizon`` the bound is ``H - bound``."""
+
+    clock: str
+    op: ClockOp
+    bound: int
+    horizon: bool = False
+
+    def value(self, H: float) -> float:
+        return H - self.bound if self.horizon else self.bound
+
+    def holds(self, v: int, H: float) -> bool:
+        b = self.value(H)
+        if math.isinf(b):
+            return {"<": True, "<=": True, "==": False, ">=": False, ">": False}[self.op] \
+                if b > 0 else {"<": False, "<=": False, "==": False, ">=": True, ">": True}[self.op]
+        return _OPS[self.op](int(v), int(b))
+
+    def __str__(self) -> str:
+        b = (f"H-{self.bound}" if self.bound else "H") if self.horizon else str(self.bound)
+        return f"{self.clock} {self.op} {b}"
+
+
+Guard = tuple[ClockConstraint, ...]
+
+
+@dataclass(frozen=True)
+class Lit:
+    """A propositional literal: ``atom`` (a proposition or region membership) or its
+    negation. Labels are conjunctions of literals."""
+
+    atom: Hashable
+    positive: bool = True
+
+    def __str__(self) -> str:
+        from stlplan.logic.printer import to_text
+        try:
+            text = to_text(self.atom)
+        except Exception:  # noqa: BLE001 - any hashable atom still prints
+            text = str(self.atom)
+        return text if self.positive else f"!{text}"
+
+
+@dataclass(frozen=True)
+class Edge:
+    source: str
+    target: str
+    guard: Guard = ()
+    label: frozenset[Lit] = frozenset()
+    #: True: taken only at a step where the parent requests this component; False: only
+    #: where it does not; None: either
+    request: bool | None = None
+    emits: frozenset[str] = frozenset()      #: components requested at this step
+    resets: frozenset[str] = frozenset()
+
+    def text(self) -> str:
+        parts = [" && ".join(map(str, self.guard))] if self.guard else []
+        if self.request is not None:
+            parts.append("req" if self.request else "!req")
+        parts += sorted(map(str, self.label))
+        parts += [f"req {c}" for c in sorted(self.emits)]
+        s = f"{self.source} -> {self.target}"
+        if parts:
+            s += "  [" + ", ".join(parts) + "]"
+        if self.resets:
+            s += "  reset " + ", ".join(sorted(self.resets))
+        return s
+
+
+@dataclass(frozen=True)
+class TimedAutomaton:
+    """One component. ``formula`` is the text of the subformula it tracks."""
+
+    name: str
+    formula: str
+    locations: tuple[str, ...]
+    initial: str
+    clocks: tuple[str, ...]
+    edges: tuple[Edge, ...]
+    accepting: frozenset[str]
+    invariants: Mapping[str, Guard] = field(default_factory=dict)
+    children: tuple[str, ...] = ()
+
+    def constants(self) -> dict[str, int]:
+        """The largest constant compared with each own clock."""
+        out = {c: 0 for c in self.clocks}
+        for g in [e.guard for e in self.edges] + list(self.invariants.values()):
+            for c in g:
+                if c.clock in out:
+                    out[c.clock] = max(out[c.clock], c.bound)
+        return out
+
+    def caps(self) -> dict[str, int]:
+        return {c: v + 1 for c, v in self.constants().items()}
+
+    def text(self) -> str:
+        caps = self.caps()
+        lines = [f"automaton {self.name}: {self.formula}",
+                 "  locations " + ", ".join(
+                     (f"{loc}*" if loc in self.accepting else loc)
+                     + (f" (inv {' && '.join(map(str, self.invariants[loc]))})"
+                        if self.invariants.get(loc) else "")
+                     for loc in self.locations) + f"; initial {self.initial}; * accepting",
+                 "  clocks    " + (", ".join(f"{c} (cap {caps[c]})" for c in self.clocks)
+                                   or "none")]
+        lines += [f"  edge      {e.text()}" for e in self.edges]
+        return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class Network:
+    """Components composed by synchronous product; ``components[0]`` is the root and
+    every parent comes before its children. ``formula`` is the text of the whole."""
+
+    formula: str
+    components: tuple[TimedAutomaton, ...]
+
+    @property
+    def locations(self) -> int:
+        return sum(len(c.locations) for c in self.components)
+
+    @property
+    def edges(self) -> int:
+        return sum(len(c.edges) for c in self.components)
+
+    @property
+    def clocks(self) -> int:
+        return sum(len(c.clocks) for c in self.components)
+
+    def text(self) -> str:
+        head = (f"network for {self.formula}: {len(self.components)} components, "
+                f"{self.locations} locations, {self.clocks} clocks (+ global {GLOBAL}), "
+                f"{self.edges} edges")
+        return "\n".join([head] + [c.text() for c in self.components]) + "\n"

@@ -1,0 +1,543 @@
+"""Time-critical coordination of several vehicles along planned paths (virtual time).
+
+Each agent i follows its planned path through a virtual time gamma_i (time units)
+instead of wall time: its reference is the plan's point at plan time
+sigma_i(gamma_i), where sigma_i maps the common virtual clock onto the agent's own
+plan so that gamma = A_i is the moment agent i arrives (A_i the same for every agent
+for simultaneous arrival, A_0 + k I for arrivals every I time units). The virtual
+times follow the distributed law of Cichella, Kaminer, Xargay, Hovakimyan, Pascoal
+(time-critical cooperative path following over time-varying networks):
+
+    gamma_i'' = -b (gamma_i' - 1) - a sum_{j in N_i(t)} (gamma_i - gamma_j) - alpha_i(e_i)
+
+with alpha_i(e_i) = k_alpha (p_ref' . e_i) / (||p_ref'|| + delta), e_i = p_ref - p_i the
+path-following error (an agent that lags its reference slows its virtual time), and
+in the leader-follower variant the leader tracks a pace r(t) while each follower
+replaces the 1 by an integral state chi_i' = -b_I sum_j (gamma_i - gamma_j), which
+learns the leader's pace. Agent i uses only the gamma_j its neighbours sent it (the
+network of ``stlplan.control.network``, with drop-outs); an agent broadcasts either
+every integration step or, event-triggered, only when its gamma leaves the
+prediction gamma(t_k) + gamma'(t_k)(t - t_k) that its neighbours extrapolate by more
+than ``trigger`` (counting messages either way).
+
+The vehicles are the plants of ``stlplan.control.plants`` (double integrator; a
+kinematic single integrator for ``single_integrator`` agents) integrated with RK4
+(``stlplan.control.simulate.rk4_step``) under a seeded bounded disturbance
+(``simulate.Disturbance``), tracking the moving reference with the PD law of
+``stlplan.control.controllers`` plus the plan's feed-forward (a proportional law
+with velocity feed-forward for single integrators). The executed
+trajectories are re-checked by the monitor (``stlplan.logic.robustness``): the
+separation requirements (those built only from ``dist`` atoms) and the whole
+original formula.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from stlplan.control.controllers import DoubleIntegratorPD
+from stlplan.control.network import NetworkReport, Topology, analyse, default_window, realise
+from stlplan.control.plants import DoubleIntegrator, Plant
+from stlplan.control.reference import RefPoint
+from stlplan.control.simulate import Disturbance, rk4_step
+from stlplan.errors import StlplanError
+from stlplan.logic import ast
+from stlplan.logic.robustness import robustness
+from stlplan.logic.trace import Trace
+from stlplan.mission.model import Mission
+from stlplan.results import Plan, Trajectory
+
+SCHEMA = "stlplan.coordination/1"
+
+
+@dataclass(frozen=True)
+class SingleIntegrator(Plant):
+    """p' = v (states x, y; inputs vx, vy in m/s): the kinematic follower used for
+    ``single_integrator`` agents (plants.py has no such plant)."""
+
+    name: str = "single_integrator"
+    state_names: tuple[str, ...] = ("x", "y")
+    input_names: tuple[str, ...] = ("vx", "vy")
+    disturbed: tuple[int, ...] = (0, 1)
+
+    def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return np.asarray(u, float) + 0.0 * np.asarray(x, float)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Gains of the coordination law and of the path followers.
+
+    ``a`` consensus gain (1/time^2), ``b`` pace damping (1/time), ``b_int`` the
+    followers' integral gain, ``k_alpha`` and ``delta`` (m/s) the path-error coupling,
+    ``kp`` (1/s^2, 1/s for single integrators) and ``kd`` (1/s) the tracking PD gains,
+    ``h`` the integration step (time units). The integral gain must stay small
+    against ``a`` and ``b``: on coop_simultaneous, b_int = 2 with a = 1, b = 2 diverges."""
+
+    a: float = 1.0
+    b: float = 2.0
+    b_int: float = 0.5
+    k_alpha: float = 0.5
+    delta: float = 0.1
+    kp: float = 4.0
+    kd: float = 4.0
+    h: float = 0.02
+
+
+@dataclass(frozen=True)
+class CoordinationResult:
+    """What the coordinated team did. Times in time units, lengths in metres.
+
+    ``times``/``gamma``/``gamma_rate``/``error`` are at every integration step;
+    ``error`` is the coordination error max_ij |gamma_i - gamma_j| and ``path_error``
+    (steps, n) each agent's distance to its reference. ``executed`` holds the
+    vehicles' trajectories at the mission's dt. Arrival times are when each agent
+    first enters its goal region (``goal_regions``; else comes within ``arrive_tol``
+    of its path's end and stays) (None: never);
+    ``arrival_spread`` is the spread of (arrival - scheduled offset) over agents.
+    ``guaranteed`` says whether the network guarantees that the coordination error
+    converges, with ``reason``."""
+
+    mission: str
+    agents: tuple[str, ...]
+    times: np.ndarray
+    gamma: np.ndarray
+    gamma_rate: np.ndarray
+    error: np.ndarray
+    path_error: np.ndarray
+    executed: tuple[Trajectory, ...]
+    planned_arrival: tuple[float, ...]
+    target_arrival: tuple[float, ...]
+    arrival_times: tuple[float | None, ...]
+    arrival_spread: float
+    messages: int
+    messages_periodic: int
+    topology: Topology
+    network: NetworkReport
+    guaranteed: bool
+    reason: str
+    separation: tuple[tuple[str, float], ...]
+    robustness: float | None
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def separation_holds(self) -> bool:
+        """Every separation requirement re-checked by the monitor with robustness > 0."""
+        return all(rho > 0 for _, rho in self.separation)
+
+    def trace(self) -> Trace:
+        """The executed trajectories as a monitorable trace (``agent.state``)."""
+        cols: dict[str, np.ndarray] = {}
+        for tr in self.executed:
+            for j, name in enumerate(tr.state_names):
+                cols[f"{tr.agent}.{name}"] = tr.states[:, j]
+            held = np.vstack([tr.inputs, tr.inputs[-1:]])
+            for j, name in enumerate(tr.input_names):
+                cols[f"{tr.agent}.{name}"] = held[:, j]
+        return Trace(self.executed[0].times, cols)
+
+    def to_dict(self, every: int | None = None) -> dict:
+        """The JSON fragment: gamma(t) (sampled every ``every`` integration steps,
+        default at the mission's dt), messages, topology switches with the edges in
+        force, errors, arrivals, the guarantee and why."""
+        dt = float(self.executed[0].times[1] - self.executed[0].times[0])
+        h = float(self.times[1] - self.times[0])
+        every = every or max(1, round(dt / h))
+        idx = np.arange(0, len(self.times), every)
+
+        def num(v):
+            return None if v is None or not math.isfinite(v) else float(v)
+        top = self.topology
+        changes = [0.0, *self.network.switch_times]
+        return {
+            "schema": SCHEMA, "mission": self.mission, "agents": list(self.agents),
+            "times": self.times[idx].tolist(),
+            "gamma": {a: self.gamma[idx, i].tolist() for i, a in enumerate(self.agents)},
+            "coordination_error": self.error[idx].tolist(),
+            "max_coordination_error": float(self.error.max()),
+            "final_coordination_error": float(self.error[-1]),
+            "max_path_error": {a: float(self.path_error[:, i].max())
+                               for i, a in enumerate(self.agents)},
+            "messages": self.messages, "messages_periodic": self.messages_periodic,
+            "topology": [{"time": t, "edges": [[top.agents[j], top.agents[i]]
+                                                for i, j in zip(*np.nonzero(top.at(t)),
+                                                                strict=True)]}
+                         for t in changes],
+            "network": {"window": self.network.window, "mu": num(self.network.mu),
+                        "rate_estimate": self.network.rate,
+                        "spanning_tree_always": self.network.spanning_tree_always,
+                        "spanning_tree_in_union": self.network.spanning_tree_in_union,
+                        "laplacian_t0": self.network.laplacian0.tolist()},
+            "planned_arrival": list(self.planned_arrival),
+            "target_arrival": list(self.target_arrival),
+            "arrival_times": [num(t) for t in self.arrival_times],
+            "arrival_spread": num(self.arrival_spread),
+            "separation": {name: rho for name, rho in self.separation},
+            "robustness": num(self.robustness),
+            "guaranteed": self.guaranteed, "reason": self.reason, "notes": list(self.notes),
+            "executed": {tr.agent: {"times": tr.times.tolist(), "states": {
+                n: tr.states[:, j].tolist() for j, n in enumerate(tr.state_names)}}
+                for tr in self.executed},
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=1) + "\n"
+
+
+# ------------------------------------------------------------------ the paths
+
+
+@dataclass(frozen=True)
+class Paths:
+    """The agents' planned paths, stacked: sample k at plan time k*dt with position,
+    velocity and acceleration (n, N+1, 2); between samples the position is the exact
+    constant-acceleration arc of the plan's zero-order-hold input."""
+
+    dt: float
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+
+    def at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity, acceleration (n, 2) of each agent i at plan time s[i]."""
+        n, last = self.pos.shape[0], self.pos.shape[1] - 1
+        s = np.clip(s, 0.0, last * self.dt)
+        k = np.minimum((s / self.dt).astype(int), last)
+        tau = (s - k * self.dt)[:, None]
+        rows = np.arange(n)
+        p, v, a = self.pos[rows, k], self.vel[rows, k], self.acc[rows, k]
+        return p + v * tau + 0.5 * a * tau**2, v + a * tau, a
+
+
+def plan_paths(plan: Plan) -> Paths:
+    """The plan's positions as ``Paths``: velocities and accelerations from the
+    states vx, vy and inputs ax, ay of double integrators, else from differences."""
+    if not plan.trajectories:
+        raise StlplanError(f"the plan of {plan.mission} has no trajectories to coordinate")
+    pos, vel, acc = [], [], []
+    for tr in plan.trajectories:
+        names = tr.state_names
+        if "x" not in names or "y" not in names:
+            raise StlplanError(f"agent {tr.agent}'s plan has no planar position x, y")
+        p = tr.states[:, [names.index("x"), names.index("y")]]
+        dt = float(tr.times[1] - tr.times[0])
+        if {"vx", "vy"} <= set(names) and {"ax", "ay"} <= set(tr.input_names):
+            v = tr.states[:, [names.index("vx"), names.index("vy")]]
+            u = tr.inputs[:, [tr.input_names.index("ax"), tr.input_names.index("ay")]]
+            a = np.vstack([u, np.zeros((1, 2))])
+        else:
+            v = np.vstack([np.diff(p, axis=0) / dt, np.zeros((1, 2))])
+            a = np.zeros_like(p)
+        pos.append(p)
+        vel.append(v)
+        acc.append(a)
+    return Paths(float(plan.trajectories[0].times[1] - plan.trajectories[0].times[0]),
+                 np.stack(pos), np.stack(vel), np.stack(acc))
+
+
+def goal_regions(mission: Mission) -> dict[str, str]:
+    """Each agent's goal: the first region (not an obstacle) that the formula asks it,
+    un-negated, to reach inside an ``F`` (eventually). Agents without one are left out."""
+    goals: dict[str, str] = {}
+
+    def visit(f: ast.Formula, under_f: bool, negated: bool) -> None:
+        match f:
+            case ast.Not(child):
+                visit(child, under_f, not negated)
+                return
+            case ast.InRegion(region, agent):
+                if under_f and not negated and not mission.regions[region].obstacle:
+                    goals.setdefault(agent, region)
+                return
+            case ast.Eventually():
+                under_f = True
+        for c in ast.children(f):
+            visit(c, under_f, negated)
+
+    visit(mission.formula, False, False)
+    return goals
+
+
+def _inside(mission: Mission, region: str, xy: np.ndarray) -> np.ndarray:
+    import shapely
+    return shapely.contains_xy(mission.regions[region].shape.polygon, xy[:, 0], xy[:, 1])
+
+
+def arrival_index(mission: Mission, agent: str, xy: np.ndarray, end: np.ndarray,
+                  tol: float) -> int | None:
+    """The first sample of positions ``xy`` (K, 2) at which ``agent`` has arrived: is
+    inside its goal region (``goal_regions``), else within ``tol`` metres of ``end``
+    and staying there. None: never."""
+    goal = goal_regions(mission).get(agent)
+    if goal is not None:
+        hit = _inside(mission, goal, xy)
+        return int(np.argmax(hit)) if hit.any() else None
+    far = np.linalg.norm(xy - end, axis=1) > tol
+    if not far.any():
+        return 0
+    k = len(far) - 1 - int(np.argmax(far[::-1]))
+    return k + 1 if k + 1 < len(far) else None
+
+
+def planned_arrivals(mission: Mission, paths: Paths, tol: float) -> np.ndarray:
+    """Each agent's arrival in its plan (time units, see ``arrival_index``); an agent
+    that never arrives in its plan counts as arriving at the plan's end."""
+    last = paths.pos.shape[1] - 1
+    out = []
+    for i, a in enumerate(a.name for a in mission.agents):
+        k = arrival_index(mission, a, paths.pos[i], paths.pos[i, -1], tol)
+        out.append((last if k is None else k) * paths.dt)
+    return np.array(out, float)
+
+
+def target_arrivals(mission: Mission, planned: np.ndarray) -> np.ndarray:
+    """Virtual arrival times A_i: the latest planned arrival for everyone (simultaneous),
+    or A_0 + k I with A_0 the smallest start that asks no agent to be faster than its
+    plan (intervals, agents in declaration order)."""
+    c = mission.network.coordination
+    if c.arrival == "intervals":
+        offs = c.interval * np.arange(len(planned))
+        return float(np.max(planned - offs)) + offs
+    return np.full(len(planned), float(np.max(planned)))
+
+
+def separation_requirements(mission: Mission) -> tuple[tuple[str, ast.Formula], ...]:
+    """The requirements whose atoms are all ``dist`` (inter-vehicle separation)."""
+    out = []
+    for r in mission.requirements:
+        atoms = [f for f in ast.walk(r.formula) if not ast.children(f)]
+        if atoms and all(isinstance(f, ast.Dist) for f in atoms):
+            out.append((r.name, r.formula))
+    return tuple(out)
+
+
+def input_limits(mission: Mission, inputs: tuple[str, ...]) -> tuple[float, ...] | None:
+    """The tightest symmetric bound |u_j| <= c over the agents' one-term input bounds
+    (``input |ax| <= 1``), per input; None when some input has no such bound."""
+    out = []
+    for name in inputs:
+        c = math.inf
+        for agent in mission.agents:
+            for bd in agent.input_bounds:
+                if len(bd.terms) == 1 and bd.terms[0][1] == name:
+                    coef = abs(bd.terms[0][0])
+                    c = min(c, min(abs(bd.lo), abs(bd.hi)) / coef)
+        out.append(c)
+    return None if any(math.isinf(c) for c in out) else tuple(out)
+
+
+def _plant(mission: Mission) -> Plant:
+    """The team's plant, saturating at the agents' input bounds."""
+    models = {a.model for a in mission.agents}
+    if models == {"double_integrator"}:
+        return DoubleIntegrator(input_bounds=input_limits(mission, ("ax", "ay")))
+    if models == {"single_integrator"}:
+        return SingleIntegrator(input_bounds=input_limits(mission, ("vx", "vy")))
+    raise StlplanError("coordination simulates teams of planar double_integrator or of "
+                       "single_integrator agents; this mission has "
+                       + ", ".join(sorted(models)))
+
+
+# ------------------------------------------------------------------ the law
+
+
+def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: float = 0.0,
+               gains: Gains = Gains(), trigger: float | None = None,
+               gamma0: np.ndarray | None = None, pace: Callable[[float], float] | None = None,
+               arrive_tol: float = 0.1, settle: float = 2.0) -> CoordinationResult:
+    """Coordinate the team of ``mission`` along the paths of ``plan``.
+
+    ``seed`` seeds the disturbance and (unless the network block gives its own) the
+    link drop-outs; ``disturbance`` bounds an additive disturbance (m/s^2 on double
+    integrators, m/s on single integrators), redrawn every time unit; ``trigger``
+    (virtual time units) turns on event-triggered broadcasting; ``gamma0`` initial
+    virtual times (default 0); ``pace`` r(t) for the leader (default the mission's
+    constant pace); ``settle`` time units simulated after the last target arrival.
+    """
+    if mission.network is None:
+        raise StlplanError(f"mission {mission.name} has no `network` block to coordinate over")
+    names = tuple(a.name for a in mission.agents)
+    by_agent = {tr.agent: tr for tr in plan.trajectories}
+    if set(by_agent) != set(names):
+        raise StlplanError(f"the plan's agents ({', '.join(by_agent)}) are not the mission's "
+                           f"({', '.join(names)})")
+    plan = Plan(plan.mission, plan.backend, plan.status, tuple(by_agent[a] for a in names))
+    plant = _plant(mission)
+    paths = plan_paths(plan)
+    n = len(names)
+    coord = mission.network.coordination
+    leader = names.index(coord.leader) if coord.leader else None
+    r = pace or (lambda t: coord.pace)
+    planned = planned_arrivals(mission, paths, arrive_tol)
+    targets = target_arrivals(mission, planned)
+    scale = np.where(targets > 0, planned / np.maximum(targets, 1e-12), 1.0)
+
+    g = gains
+    h = g.h
+    t_end = max(float(targets.max()) / max(r(0.0), 1e-6) + settle, mission.horizon)
+    sub = max(1, round(mission.dt / h))
+    h = mission.dt / sub
+    steps = math.ceil(t_end / mission.dt) * sub
+    net_steps = steps // sub
+    net = mission.network
+    top = realise(net, names, mission.dt, net_steps,
+                  seed=None if net.dropout == 0 or net.seed else seed)
+    window = default_window(net, mission.dt)
+    report = analyse(top, min(window, net_steps * mission.dt), g.a, g.b)
+
+    # states
+    x = np.zeros((n, plant.n))
+    for i, a in enumerate(names):
+        tr = by_agent[a]
+        for j, s in enumerate(plant.state_names):
+            x[i, j] = tr.states[0, tr.state_names.index(s)] if s in tr.state_names else 0.0
+    gam = np.zeros(n) if gamma0 is None else np.asarray(gamma0, float).copy()
+    rate = np.ones(n)             # nominal pace; a leader starts at its own
+    chi = np.ones(n)
+    if leader is not None:
+        rate[leader] = chi[leader] = r(0.0)
+    acc_g = np.zeros(n)
+    # what receiver i holds of sender j: value, rate and time of the last message
+    est_v = np.tile(gam, (n, 1))
+    est_r = np.tile(rate, (n, 1))
+    est_t = np.zeros((n, n))
+    sent_v, sent_r, sent_t = gam.copy(), rate.copy(), np.zeros(n)
+    messages = 0
+    draw = Disturbance(disturbance, seed, hold=max(1, round(1.0 / h))).sampler(n, 2)
+    kp = g.kp
+    pd = DoubleIntegratorPD(plant, g.kp, g.kd) if plant.n == 4 else None
+    no_heading = np.zeros(n)
+
+    times = np.arange(steps + 1) * h
+    G, GR = np.zeros((steps + 1, n)), np.zeros((steps + 1, n))
+    X = np.zeros((steps + 1, n, plant.n))
+    U = np.zeros((steps, n, plant.m))
+    PE = np.zeros((steps + 1, n))
+
+    def reference(gam, rate, acc_g):
+        before = gam <= targets
+        s = np.where(before, scale * gam, planned + (gam - targets))
+        ds = np.where(before, scale, 1.0)
+        s = np.clip(s, 0.0, (paths.pos.shape[1] - 1) * paths.dt)
+        p, v, a = paths.at(s)
+        ended = (s >= (paths.pos.shape[1] - 1) * paths.dt)[:, None]
+        sdot = (ds * rate)[:, None]
+        vr = np.where(ended, 0.0, v * sdot)
+        ar = np.where(ended, 0.0, a * sdot**2 + v * (ds * acc_g)[:, None])
+        return p, vr, ar, v * ds[:, None]
+
+    for k in range(steps + 1):
+        t = k * h
+        adj = top.adjacency[min(k // sub, net_steps - 1)]
+        p_ref, v_ref, a_ref, dpdg = reference(gam, rate, acc_g)
+        e = p_ref - x[:, :2]
+        G[k], GR[k], X[k], PE[k] = gam, rate, x, np.linalg.norm(e, axis=1)
+        if k == steps:
+            break
+        # broadcast: periodic, or when gamma leaves the neighbours' prediction
+        pred = sent_v + sent_r * (t - sent_t)
+        send = np.ones(n, bool) if trigger is None else (np.abs(gam - pred) > trigger)
+        if k == 0:
+            send[:] = True
+        if send.any():
+            messages += int(send.sum())
+            sent_v, sent_r = np.where(send, gam, sent_v), np.where(send, rate, sent_r)
+            sent_t = np.where(send, t, sent_t)
+            got = (adj > 0) & send[None, :]
+            est_v = np.where(got, gam[None, :], est_v)
+            est_r = np.where(got, rate[None, :], est_r)
+            est_t = np.where(got, t, est_t)
+        heard = est_v + est_r * (t - est_t) if trigger is not None else est_v
+        cons = (adj * (gam[:, None] - heard)).sum(axis=1)
+        speed = np.linalg.norm(dpdg, axis=1)
+        alpha = g.k_alpha * (dpdg * e).sum(axis=1) / (speed + g.delta)
+        ref_rate = chi.copy()
+        if leader is None:
+            ref_rate[:] = r(t)
+        else:
+            ref_rate[leader] = r(t)
+        acc_g = -g.b * (rate - ref_rate) - g.a * cons - alpha
+        if leader is not None:
+            dchi = -g.b_int * cons
+            dchi[leader] = 0.0
+            chi = chi + h * dchi
+        # the vehicles track their moving references
+        if pd is not None:     # issue 5's PD law: a_ref + kp e + kd (v_ref - v), saturated
+            u = pd(x, RefPoint(p_ref, v_ref, a_ref, no_heading, no_heading))
+        else:
+            u = plant.saturate(v_ref + kp * e)
+        U[k] = u
+        x = rk4_step(plant, x, u, h, draw(k))
+        gam = gam + h * rate + 0.5 * h * h * acc_g
+        rate = rate + h * acc_g
+
+    error = G.max(axis=1) - G.min(axis=1)
+    # arrivals: first time within tol of the path's end
+    arrivals = tuple(
+        None if (k := arrival_index(mission, a, X[:, i, :2], paths.pos[i, -1], arrive_tol))
+        is None else float(times[k]) for i, a in enumerate(names))
+    offsets = (targets - targets.min()) / max(r(0.0), 1e-6)
+    if all(a is not None for a in arrivals):
+        rel = np.array(arrivals) - offsets
+        spread = float(rel.max() - rel.min())
+    else:
+        spread = math.inf
+    idx = np.arange(0, steps + 1, sub)
+    executed = tuple(Trajectory(a, times[idx], plant.state_names, X[idx, i],
+                                plant.input_names, U[idx[:-1], i]) for i, a in enumerate(names))
+    res_trace = _trace(executed)
+    separation = tuple((name, robustness(f, res_trace, mission.regions))
+                       for name, f in separation_requirements(mission))
+    notes = []
+    try:
+        rho = robustness(mission.formula, res_trace, mission.regions)
+    except StlplanError as exc:
+        rho = None
+        notes.append(f"the original formula was not evaluated on the execution: {exc.message}")
+    if disturbance:
+        notes.append(f"with a disturbance of {disturbance:g} the error converges to a "
+                     "neighbourhood of 0, not to 0")
+    if trigger is not None:
+        notes.append(f"event-triggered broadcast (threshold {trigger:g}): {messages} messages "
+                     f"instead of {n * steps}")
+    return CoordinationResult(
+        mission.name, names, times, G, GR, error, PE, executed,
+        tuple(float(v) for v in planned), tuple(float(v) for v in targets), arrivals, spread,
+        messages, n * steps, top, report, report.guaranteed, report.reason, separation, rho,
+        tuple(notes))
+
+
+def _trace(executed: tuple[Trajectory, ...]) -> Trace:
+    cols: dict[str, np.ndarray] = {}
+    for tr in executed:
+        for j, name in enumerate(tr.state_names):
+            cols[f"{tr.agent}.{name}"] = tr.states[:, j]
+    return Trace(executed[0].times, cols)
+
+
+def simulate_virtual_time(top: Topology, a: float, b: float, gamma0: np.ndarray,
+                          t_end: float, h: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """The coordination law alone (no vehicles, alpha = 0, pace 1) over the realised
+    topology: times and gamma (steps, n) from gamma(0) = ``gamma0``, gamma'(0) = 1.
+    Topologies beyond the realised steps repeat the last one. What the rate estimate
+    of ``stlplan.control.network`` bounds."""
+    sub = max(1, round(top.dt / h))
+    h = top.dt / sub
+    steps = math.ceil(t_end / h)
+    lap = np.eye(top.n) * top.adjacency.sum(axis=2)[:, :, None] - top.adjacency
+    gam = np.asarray(gamma0, float).copy()
+    rate = np.ones(top.n)
+    out = np.empty((steps + 1, top.n))
+    out[0] = gam
+    for k in range(steps):
+        L = lap[min(k // sub, top.steps - 1)]
+        acc = -b * (rate - 1.0) - a * (L @ gam)
+        gam = gam + h * rate + 0.5 * h * h * acc
+        rate = rate + h * acc
+        out[k + 1] = gam
+    return np.arange(steps + 1) * h, out

@@ -1,0 +1,287 @@
+"""The communication graph of a cooperative mission over time (networkx, numpy).
+
+A mission's ``network`` block (``stlplan.mission.model.Network``) gives fixed edges,
+a schedule of switching topologies and random link drop-outs. ``realise`` turns it
+into one adjacency matrix per sample step (time k*dt, seeded drop-outs), on which
+
+- ``laplacians`` gives L(t) = D(t) - A(t), with A[i, j] = 1 when agent i receives
+  agent j's coordination state (row i sums what i hears);
+- ``has_spanning_tree`` checks for a directed spanning tree (some agent whose
+  messages reach every other one, possibly relayed), as in Ren & Beard (IEEE TAC
+  2005): the condition for consensus over directed graphs;
+- ``connectivity_in_the_mean`` computes the figure mu of Cichella, Kaminer, Xargay et
+  al. (time-critical cooperative path following over time-varying networks):
+  (1/n)(1/T) integral_t^{t+T} Q L(tau) Q^T dtau >= mu I for every t, with Q the
+  (n-1) x n matrix whose rows are an orthonormal basis of the complement of 1
+  (Q 1 = 0, Q Q^T = I). mu is computed numerically as the smallest eigenvalue of
+  the (symmetric part of the) windowed integral over every window start in the
+  realised schedule, not assumed;
+- ``rate_estimate`` is the seeds' lower bound on the exponential rate at which the
+  coordination error decays.
+
+Times are in the mission's time units; a window T is in time units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+
+from stlplan.errors import StlplanError
+from stlplan.mission.model import Edge, Mission, Network
+
+
+@dataclass(frozen=True)
+class Topology:
+    """The realised network: ``adjacency[k]`` (n x n, 0/1) holds on [k dt, (k+1) dt).
+
+    ``adjacency[k, i, j] = 1`` when agent i receives agent j's messages at step k.
+    ``scheduled`` is the same before random drop-outs."""
+
+    agents: tuple[str, ...]
+    directed: bool
+    dt: float
+    adjacency: np.ndarray       # (K, n, n)
+    scheduled: np.ndarray       # (K, n, n)
+
+    @property
+    def n(self) -> int:
+        return len(self.agents)
+
+    @property
+    def steps(self) -> int:
+        return len(self.adjacency)
+
+    def at(self, t: float) -> np.ndarray:
+        """The adjacency in force at time ``t`` (held after the last step)."""
+        k = min(max(int(np.floor(t / self.dt + 1e-9)), 0), self.steps - 1)
+        return self.adjacency[k]
+
+    def graph_at(self, t: float) -> nx.DiGraph:
+        """The topology at time ``t`` as a networkx DiGraph with an edge j -> i when
+        i receives j (the direction information flows)."""
+        return to_graph(self.at(t), self.agents)
+
+    def switches(self) -> np.ndarray:
+        """Times (time units) at which the realised topology changes."""
+        diff = np.any(self.adjacency[1:] != self.adjacency[:-1], axis=(1, 2))
+        return (np.flatnonzero(diff) + 1) * self.dt
+
+
+def scheduled_edges(net: Network, t: float) -> tuple[Edge, ...]:
+    """The edges the schedule has at time ``t`` (before drop-outs): the fixed edges
+    and the schedule entry in force (periodic when written ``switch every``)."""
+    edges = list(net.edges)
+    if net.schedule:
+        starts = np.array([s for s, _ in net.schedule])
+        if net.every is not None:
+            t = t % (net.every * len(net.schedule))
+        k = int(np.searchsorted(starts, t + 1e-9, side="right")) - 1
+        if k >= 0:
+            edges += net.schedule[k][1]
+    return tuple(edges)
+
+
+def _matrix(edges: tuple[Edge, ...], index: dict[str, int], directed: bool) -> np.ndarray:
+    n = len(index)
+    a = np.zeros((n, n))
+    for src, dst in edges:
+        a[index[dst], index[src]] = 1.0          # dst hears src
+        if not directed:
+            a[index[src], index[dst]] = 1.0
+    return a
+
+
+def realise(net: Network, agents: tuple[str, ...], dt: float, steps: int,
+            seed: int | None = None) -> Topology:
+    """The topology at each of ``steps`` sample steps: scheduled edges, each dropped
+    independently per step with probability ``net.dropout`` (an undirected link drops
+    both ways). ``seed`` overrides the network's own seed."""
+    if steps < 1:
+        raise StlplanError("a network needs at least one time step")
+    index = {a: i for i, a in enumerate(agents)}
+    sched = np.stack([_matrix(scheduled_edges(net, k * dt), index, net.directed)
+                      for k in range(steps)])
+    adj = sched.copy()
+    if net.dropout > 0:
+        rng = np.random.default_rng(net.seed if seed is None else seed)
+        keep = rng.random(sched.shape) >= net.dropout
+        if not net.directed:
+            keep = np.triu(keep, 1)
+            keep = keep | np.swapaxes(keep, 1, 2)
+        adj = sched * keep
+    return Topology(agents, net.directed, dt, adj, sched)
+
+
+def mission_topology(mission: Mission, steps: int | None = None,
+                     seed: int | None = None) -> Topology:
+    """``realise`` for the mission's network over ``steps`` steps (default: the horizon)."""
+    if mission.network is None:
+        raise StlplanError(f"mission {mission.name} has no `network` block")
+    return realise(mission.network, tuple(a.name for a in mission.agents), mission.dt,
+                   steps or mission.steps, seed)
+
+
+def laplacians(adjacency: np.ndarray) -> np.ndarray:
+    """L = D - A for each adjacency matrix (..., n, n), D the in-degrees (row sums)."""
+    a = np.asarray(adjacency, float)
+    return np.eye(a.shape[-1]) * a.sum(axis=-1)[..., None] - a
+
+
+def q_matrix(n: int) -> np.ndarray:
+    """Q, (n-1) x n, with Q 1 = 0 and Q Q^T = I (normalised Helmert rows)."""
+    q = np.zeros((n - 1, n))
+    for k in range(1, n):
+        q[k - 1, :k] = 1.0
+        q[k - 1, k] = -k
+        q[k - 1] /= np.sqrt(k * (k + 1))
+    return q
+
+
+def to_graph(adjacency: np.ndarray, agents: tuple[str, ...]) -> nx.DiGraph:
+    """A networkx DiGraph with an edge j -> i wherever ``adjacency[i, j]`` is set."""
+    g = nx.DiGraph()
+    g.add_nodes_from(agents)
+    rows, cols = np.nonzero(adjacency)
+    g.add_edges_from((agents[j], agents[i]) for i, j in zip(rows, cols, strict=True))
+    return g
+
+
+def spanning_tree_roots(adjacency: np.ndarray, agents: tuple[str, ...]) -> tuple[str, ...]:
+    """The agents whose messages reach every other agent (the possible roots of a
+    directed spanning tree); empty when the graph has none."""
+    g = to_graph(adjacency, agents)
+    cond = nx.condensation(g)
+    sources = [c for c in cond.nodes if cond.in_degree(c) == 0]
+    if len(sources) != 1:
+        return ()
+    return tuple(sorted(cond.nodes[sources[0]]["members"], key=agents.index))
+
+
+def has_spanning_tree(adjacency: np.ndarray, agents: tuple[str, ...]) -> bool:
+    """Whether the graph (information flowing j -> i) has a directed spanning tree."""
+    return bool(spanning_tree_roots(adjacency, agents))
+
+
+def windowed_integrals(top: Topology, window: float) -> np.ndarray:
+    """(1/n)(1/T) integral over [t, t+T] of Q L Q^T, for every window start t = k dt with
+    the window inside the realised steps; shape (starts, n-1, n-1)."""
+    w = round(window / top.dt)
+    if w < 1 or w > top.steps:
+        raise StlplanError(f"the connectivity window {window:g} must span 1 to {top.steps} "
+                           f"steps of dt = {top.dt:g}")
+    q = q_matrix(top.n)
+    qlq = q @ laplacians(top.adjacency) @ q.T                      # (K, n-1, n-1)
+    csum = np.concatenate([np.zeros((1,) + qlq.shape[1:]), np.cumsum(qlq, axis=0)])
+    return (csum[w:] - csum[:-w]) * top.dt / (top.n * window)
+
+
+def connectivity_in_the_mean(top: Topology, window: float) -> float:
+    """mu: the largest number with (1/n)(1/T) int_t^{t+T} Q L Q^T >= mu I for every
+    window [t, t+T] of the realised schedule (T = ``window`` time units). For a
+    directed graph the symmetric part of the integral is used. 0 or less: not
+    connected in the mean over that window."""
+    if top.n < 2:
+        return np.inf
+    m = windowed_integrals(top, window)
+    m = 0.5 * (m + np.swapaxes(m, 1, 2))
+    mu = float(np.linalg.eigvalsh(m)[:, 0].min())
+    return 0.0 if abs(mu) < 1e-12 else mu
+
+
+def union_has_spanning_tree(top: Topology, window: float) -> bool:
+    """Whether the union of the graphs over every window [k dt, k dt + T] has a
+    directed spanning tree (Ren & Beard's condition for switching directed graphs)."""
+    w = round(window / top.dt)
+    csum = np.concatenate([np.zeros((1, top.n, top.n)), np.cumsum(top.adjacency, axis=0)])
+    unions = (csum[w:] - csum[:-w]) > 0
+    seen: dict[bytes, bool] = {}
+    for u in unions:
+        key = u.tobytes()
+        if key not in seen:
+            seen[key] = has_spanning_tree(u, top.agents)
+        if not seen[key]:
+            return False
+    return True
+
+
+def rate_estimate(a: float, b: float, n: int, mu: float, window: float) -> float:
+    """The seeds' estimate of the decay rate of the coordination error (1/time unit):
+    lambda = (a/b) n mu / (T (1 + (a/b) n T)^2), T the window. 0 when mu <= 0."""
+    if mu <= 0:
+        return 0.0
+    k = a / b
+    return k * n * mu / (window * (1 + k * n * window) ** 2)
+
+
+def rate_estimate_unnormalised(a: float, b: float, n: int, mu: float, window: float) -> float:
+    """The same bound without the leading 1/T: (a/b) n mu / (1 + (a/b) n T)^2, what the
+    persistency-of-excitation argument gives when mu carries the 1/T of its
+    definition. ``guaranteed_rate`` takes the smaller of the two."""
+    if mu <= 0:
+        return 0.0
+    k = a / b
+    return k * n * mu / (1 + k * n * window) ** 2
+
+
+def guaranteed_rate(a: float, b: float, n: int, mu: float, window: float) -> float:
+    """The rate used for predictions: the smaller of the two forms of the estimate."""
+    return min(rate_estimate(a, b, n, mu, window),
+               rate_estimate_unnormalised(a, b, n, mu, window))
+
+
+def default_window(net: Network, dt: float) -> float:
+    """T when the block gives none: the switching cycle (``every`` times the number of
+    topologies), the span of an explicit schedule plus one step, else one step."""
+    if net.window is not None:
+        return net.window
+    if net.schedule and net.every is not None:
+        return net.every * len(net.schedule)
+    if net.schedule:
+        return net.schedule[-1][0] + dt
+    return dt
+
+
+@dataclass(frozen=True)
+class NetworkReport:
+    """What the realised network guarantees: mu over the window T, the rate estimate,
+    spanning trees, and a verdict with its reason."""
+
+    window: float
+    mu: float
+    rate: float
+    spanning_tree_always: bool
+    spanning_tree_in_union: bool
+    guaranteed: bool
+    reason: str
+    switch_times: tuple[float, ...]
+    laplacian0: np.ndarray
+
+
+def analyse(top: Topology, window: float, a: float, b: float) -> NetworkReport:
+    """Connectivity figures of a realised topology and whether coordination is
+    guaranteed: undirected graphs need mu > 0 (then the error decays at least at
+    ``guaranteed_rate``); directed ones need a spanning tree in the union over every
+    window (Ren & Beard), for which no rate is claimed here."""
+    mu = connectivity_in_the_mean(top, window)
+    uniq = {m.tobytes(): m for m in top.adjacency}
+    always = all(has_spanning_tree(m, top.agents) for m in uniq.values())
+    union = union_has_spanning_tree(top, window)
+    rate = guaranteed_rate(a, b, top.n, mu, window) if not top.directed else 0.0
+    if top.directed:
+        ok = union
+        why = (f"the union of the graphs over every window of {window:g} has a directed "
+               "spanning tree (Ren & Beard); no rate estimate for directed graphs"
+               if ok else f"some window of {window:g} time units has no directed spanning "
+               "tree in the union of its graphs: some agent never hears the others")
+    else:
+        ok = mu > 1e-12
+        why = (f"connected in the mean: mu = {mu:.4g} over T = {window:g}, error decays at "
+               f"rate >= {rate:.4g} per time unit" if ok else
+               f"not connected in the mean over T = {window:g} (mu = {mu:.3g}): the graph "
+               "never has a spanning tree over some window, so agents can drift apart")
+    return NetworkReport(window, mu, rate, always, union, ok, why,
+                         tuple(float(t) for t in top.switches()),
+                         laplacians(top.adjacency[0]))

@@ -1,0 +1,140 @@
+"""The tracking reference: a sampled plan turned into a function of continuous time.
+
+Between samples k and k+1 (times t_k, t_k + dt) the reference follows the plan
+model's own motion when it is known exactly under the zero-order hold of its
+inputs, and straight segments otherwise:
+
+- a double-integrator plan (states vx, vy, inputs ax, ay): the exact parabola
+  p(t) = p_k + v_k s + a_k s^2 / 2, s = t - t_k;
+- any other plan: positions interpolated linearly (the segments that the MILP's
+  intersample constraint keeps out of obstacles), velocity the segment's slope.
+
+The heading reference theta_r is the plan's ``theta`` interpolated linearly when the
+plan has one, else the direction of the reference velocity (held through stops);
+omega_r is its rate. Past the last sample the reference holds the last position.
+Everything is vectorised over agents: arrays of shape (A, ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stlplan.errors import StlplanError
+from stlplan.results import Trajectory
+
+
+@dataclass(frozen=True)
+class RefPoint:
+    """The reference of every agent at one instant: p, v, a (A, 2) in m, m/s, m/s^2;
+    theta, omega (A,) in rad, rad/s."""
+
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    theta: np.ndarray
+    omega: np.ndarray
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Per-agent sampled plans on one time grid, evaluated by ``at(t)``."""
+
+    dt: float
+    t0: float
+    p: np.ndarray          # (A, N+1, 2)
+    v: np.ndarray          # (A, N+1, 2) velocities at samples (exact model only)
+    acc: np.ndarray        # (A, N, 2)   segment accelerations (exact model only)
+    exact: np.ndarray      # (A,) bool: parabola (double integrator) or straight segments
+    theta: np.ndarray      # (A, N+1) heading samples (from the plan or the path)
+    end: float
+
+    @classmethod
+    def from_trajectories(cls, trajs: tuple[Trajectory, ...]) -> Reference:
+        if not trajs:
+            raise StlplanError("the plan has no trajectories to track")
+        times = trajs[0].times
+        if len(times) < 2:
+            raise StlplanError("a plan needs at least two samples to be tracked")
+        dt = float(times[1] - times[0])
+        A, N1 = len(trajs), len(times)
+        p = np.zeros((A, N1, 2))
+        v = np.zeros((A, N1, 2))
+        acc = np.zeros((A, N1 - 1, 2))
+        exact = np.zeros(A, bool)
+        theta = np.zeros((A, N1))
+        for i, tr in enumerate(trajs):
+            if len(tr.times) != N1:
+                raise StlplanError("the plan's agents are sampled on different grids")
+            names = tr.state_names
+            p[i] = tr.states[:, [names.index("x"), names.index("y")]]
+            seg = np.diff(p[i], axis=0) / dt
+            if {"vx", "vy"} <= set(names) and {"ax", "ay"} <= set(tr.input_names):
+                exact[i] = True
+                v[i] = tr.states[:, [names.index("vx"), names.index("vy")]]
+                acc[i] = tr.inputs[:, [tr.input_names.index("ax"), tr.input_names.index("ay")]]
+            else:
+                v[i, :-1] = seg
+            if "theta" in names:
+                theta[i] = tr.states[:, names.index("theta")]
+            else:
+                theta[i] = _path_heading(seg)
+        return cls(dt, float(times[0]), p, v, acc, exact, theta, float(times[-1]))
+
+    @property
+    def agents(self) -> int:
+        return self.p.shape[0]
+
+    def at(self, t: float) -> RefPoint:
+        """The reference at time ``t`` (arrays (A, ...))."""
+        r = self.sample(np.array([float(t)]))
+        return RefPoint(r.p[0], r.v[0], r.a[0], r.theta[0], r.omega[0])
+
+    def sample(self, times: np.ndarray) -> RefPoint:
+        """The reference at many instants at once: arrays (T, A, ...)."""
+        times = np.asarray(times, float)
+        N = self.p.shape[1] - 1
+        s = np.maximum(times - self.t0, 0.0)
+        k = np.minimum((s // self.dt).astype(int), N - 1)
+        tau = (s - k * self.dt)[:, None, None]                 # (T, 1, 1)
+        after = (times >= self.end)[:, None, None]
+        pk, pk1 = self.p[:, k].swapaxes(0, 1), self.p[:, k + 1].swapaxes(0, 1)   # (T, A, 2)
+        vk = self.v[:, k].swapaxes(0, 1)
+        ak = self.acc[:, k].swapaxes(0, 1)
+        ex = self.exact[None, :, None]
+        p = np.where(ex, pk + vk * tau + 0.5 * ak * tau ** 2, pk + (tau / self.dt) * (pk1 - pk))
+        v = np.where(ex, vk + ak * tau, (pk1 - pk) / self.dt)
+        a = np.where(ex, ak, 0.0)
+        thk, thk1 = self.theta[:, k].T, self.theta[:, k + 1].T            # (T, A)
+        om = (thk1 - thk) / self.dt
+        th = thk + om * tau[:, :, 0]
+        last = self.p[:, -1][None]
+        p = np.where(after, last, p)
+        v = np.where(after, 0.0, v)
+        a = np.where(after, 0.0, a)
+        th = np.where(after[:, :, 0], self.theta[:, -1][None], th)
+        om = np.where(after[:, :, 0], 0.0, om)
+        return RefPoint(p, v, a, th, om)
+
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        """Reference positions (T, A, 2) at many instants."""
+        return self.sample(times).p
+
+
+def _path_heading(seg: np.ndarray) -> np.ndarray:
+    """Headings at samples from segment directions (N, 2): sample k takes segment k's
+    direction (the last sample the last segment's); stops hold the previous heading;
+    unwrapped so the heading never jumps by 2 pi."""
+    n = len(seg)
+    speed = np.linalg.norm(seg, axis=1)
+    ang = np.arctan2(seg[:, 1], seg[:, 0])
+    moving = speed > 1e-9
+    if not moving.any():
+        return np.zeros(n + 1)
+    idx = np.where(moving, np.arange(n), 0)
+    np.maximum.accumulate(idx, out=idx)
+    first = int(np.argmax(moving))
+    idx[:first] = first
+    th = np.unwrap(ang[idx])
+    return np.append(th, th[-1])

@@ -1,0 +1,281 @@
+"""Event-triggered tracking of a plan on a nonlinear plant: ``track(plan, ...) -> Execution``.
+
+The loop (at the simulation rate, default 100 Hz, RK4, ``stlplan.control.simulate``):
+at every step the state is measured (with seeded noise), the trigger decides per
+agent whether the tracking law recomputes its input (else the last input is held),
+and the plant moves one RK4 step under a seeded bounded disturbance. Runs are
+vectorised: ``simulate(..., runs=N)`` integrates N independent disturbed runs at
+once (state arrays (N, agents, n)), which is what the epsilon tests use.
+
+At every plan sample instant (period dt of the plan) the online monitor
+(``stlplan.logic.online``) gets the executed sample of run 0 and bounds the
+robustness of the ORIGINAL formula; an alarm is recorded when the chosen bound
+(``alarm_bound``: ``upper``, the best value still possible, by default; ``lower``, the
+worst) falls below ``alarm``, and with ``replan`` the mission is planned again from
+the current state (a fresh plan over the remaining horizon, tracked from then on).
+The executed trajectory's robustness is the offline monitor's on the whole
+simulation-rate trace, always.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from stlplan.control.controllers import make_controller
+from stlplan.control.plants import Plant, make_plant
+from stlplan.control.reference import Reference
+from stlplan.control.simulate import Disturbance, rk4_step
+from stlplan.control.triggers import Context, Trigger, parse_trigger
+from stlplan.errors import StlplanError
+from stlplan.results import Execution, Plan, Trajectory
+
+#: the plant used for a plan's model when none is named
+DEFAULT_PLANT = {"unicycle": "unicycle", "omni": "omni", "double_integrator": "double_integrator",
+                 "single_integrator": "omni"}
+
+
+@dataclass(frozen=True)
+class Runs:
+    """N simulated runs: ``times`` (K+1,), true states ``X`` (K+1, N, A, n), held inputs
+    ``U`` (K, N, A, m), ``fired`` (K, N, A): the input of step j was recomputed at t_j."""
+
+    times: np.ndarray
+    X: np.ndarray
+    U: np.ndarray
+    fired: np.ndarray
+    reference: Reference
+    notes: tuple[str, ...] = ()
+
+    def deviation(self) -> np.ndarray:
+        """Position distance to the reference, (K+1, N, A) metres."""
+        ref = self.reference.positions(self.times)            # (K+1, A, 2)
+        return np.linalg.norm(self.X[..., :2] - ref[:, None], axis=-1)
+
+    def updates(self, run: int = 0) -> list[np.ndarray]:
+        return [self.times[:-1][self.fired[:, run, a]] for a in range(self.fired.shape[2])]
+
+
+def initial_state(plant: Plant, trajs: tuple[Trajectory, ...], ref: Reference) -> np.ndarray:
+    """(A, n): the plan's first sample for every plant state the plan has (by name);
+    theta from the reference heading, other states 0."""
+    x0 = np.zeros((len(trajs), plant.n))
+    for i, tr in enumerate(trajs):
+        for j, name in enumerate(plant.state_names):
+            if name in tr.state_names:
+                x0[i, j] = tr.states[0, tr.state_names.index(name)]
+            elif name == "theta":
+                x0[i, j] = ref.theta[i, 0]
+    return x0
+
+
+def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate: float = 100.0,
+             duration: float | None = None, x0: np.ndarray | None = None, runs: int = 1,
+             disturbance: float = 0.0, noise: float = 0.0, seed: int = 0, hold: int = 1,
+             on_sample: Callable[[int, float, np.ndarray], Reference | None] | None = None,
+             sample_every: int = 0) -> Runs:
+    """Track ``reference`` with ``law`` on ``plant`` for ``runs`` seeded runs.
+
+    ``rate`` Hz; ``duration`` seconds (default: the reference's end); ``disturbance``
+    the bound on ||w|| (see ``Disturbance``; ``hold`` steps per draw); ``noise`` the
+    bound of the uniform measurement noise per state. ``on_sample(j, t, X_j)`` is
+    called every ``sample_every`` steps with the true states (N, A, n); it may return
+    a new reference, tracked from then on."""
+    if not rate > 0:
+        raise StlplanError(f"the simulation rate must be > 0 Hz, got {rate}")
+    if disturbance < 0 or noise < 0:
+        raise StlplanError("disturbance and noise bounds must be >= 0")
+    h = 1.0 / rate
+    duration = reference.end - reference.t0 if duration is None else duration
+    K = int(round(duration * rate))
+    times = reference.t0 + h * np.arange(K + 1)
+    A = reference.agents
+    x = np.broadcast_to(x0, (runs, A, plant.n)).astype(float).copy()
+    draw = Disturbance(disturbance, seed, hold).sampler(runs * A, len(plant.disturbed))
+    rng = np.random.default_rng(seed + 1)
+    X = np.empty((K + 1, runs, A, plant.n))
+    U = np.empty((K, runs, A, plant.m))
+    fired = np.zeros((K, runs, A), bool)
+    X[0] = x
+    u = np.zeros((runs, A, plant.m))
+    x_k = x.copy()
+    e_k = np.zeros((runs, A, 2))
+    t_k = np.full((runs, A), -np.inf)
+    ref_all = reference.sample(times[:-1])
+    offset = 0
+    for j in range(K):
+        t = times[j]
+        r = _index(ref_all, j - offset)
+        y = x + rng.uniform(-noise, noise, x.shape) if noise > 0 else x
+        e = r.p[None] - y[..., :2]
+        mask = trigger.fire(Context(t, t_k, y, x_k, e, e_k, law.rate, h)) | (t_k == -np.inf)
+        if mask.any():
+            new = law(y, r)
+            u = np.where(mask[..., None], new, u)
+            x_k = np.where(mask[..., None], y, x_k)
+            e_k = np.where(mask[..., None], e, e_k)
+            t_k = np.where(mask, t, t_k)
+            fired[j] = mask
+        U[j] = u
+        w = draw(j).reshape(runs, A, -1) if disturbance > 0 else None
+        x = rk4_step(plant, x, u, h, w)
+        X[j + 1] = x
+        if on_sample is not None and sample_every and (j + 1) % sample_every == 0:
+            new_ref = on_sample(j + 1, float(times[j + 1]), x)
+            if new_ref is not None:
+                reference = new_ref
+                ref_all = reference.sample(times[j + 1:-1]) if j + 1 < K else ref_all
+                offset = j + 1
+                t_k[:] = -np.inf            # recompute the input on the new plan
+    return Runs(times, X, U, fired, reference)
+
+
+def _index(r, j: int):
+    from stlplan.control.reference import RefPoint
+    return RefPoint(r.p[j], r.v[j], r.a[j], r.theta[j], r.omega[j])
+
+
+
+
+def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger = "state:0.05",
+          *, mission=None, controller: str | None = None, gains: Mapping[str, float] | None = None,
+          rate: float = 100.0, disturbance: float = 0.0, noise: float = 0.0, seed: int = 0,
+          hold: int = 1, tube: float | None = None, alarm: float | None = None,
+          alarm_bound: str = "upper", replan: bool = False, monitor: bool = True,
+          plant_params: Mapping[str, float] | None = None) -> Execution:
+    """Track ``plan`` on ``plant`` with an event-triggered law and monitor the result.
+
+    ``plant``: a name in ``PLANTS`` or a Plant (default: the plan model's plant, see
+    DEFAULT_PLANT, else unicycle). ``trigger``: ``state:DELTA``, ``periodic:T``,
+    ``tube:EPS``, ``continuous`` or a Trigger. ``mission`` (a Mission) supplies the
+    formula and regions to monitor against; without it the execution is not
+    monitored (robustness None). ``tube`` (metres) is the radius the deviation is
+    judged by (default: the mission's ``option tube``, else none). ``alarm``: threshold
+    on the online bound ``alarm_bound`` (upper or lower); ``replan`` plans again from
+    the current state on an alarm (needs ``mission``)."""
+    if not plan.trajectories:
+        raise StlplanError(f"plan of mission {plan.mission!r} has no trajectory "
+                           f"(status {plan.status}); nothing to track")
+    if alarm_bound not in ("upper", "lower"):
+        raise StlplanError(f"alarm bound must be upper or lower, got {alarm_bound!r}")
+    if replan and mission is None:
+        raise StlplanError("replanning needs the mission (give the spec)")
+    p = plant if isinstance(plant, Plant) else make_plant(
+        plant or _default_plant(plan, mission), **dict(plant_params or {}))
+    law = make_controller(p, controller, **dict(gains or {}))
+    trig = parse_trigger(trigger, 1.0 / rate) if isinstance(trigger, str) else trigger
+    ref = Reference.from_trajectories(plan.trajectories)
+    x0 = initial_state(p, plan.trajectories, ref)
+    agents = tuple(tr.agent for tr in plan.trajectories)
+    steps_per_sample = ref.dt * rate
+    if abs(steps_per_sample - round(steps_per_sample)) > 1e-6:
+        raise StlplanError(f"the plan's time step {ref.dt:g} is not a whole number of "
+                           f"simulation steps at {rate:g} Hz")
+    every = int(round(steps_per_sample))
+    if tube is None and mission is not None and "tube" in mission.options:
+        tube = float(mission.options["tube"])
+
+    mon = None
+    names: list[str] = []
+    lows, highs, mtimes = [], [], []
+    alarms: list[tuple[float, float, float]] = []
+    events: list[tuple[float, str, str]] = []
+    notes: list[str] = []
+    alarmed = [False]
+    if mission is not None and monitor:
+        from stlplan.logic.online import OnlineMonitor
+        mon = OnlineMonitor(mission.formula, ref.dt, mission.regions, ref.t0)
+        names = [f"{a}.{s}" for a in agents for s in p.state_names]
+
+        def feed(xs: np.ndarray, t: float) -> None:
+            b = mon.update(dict(zip(names, xs.ravel().tolist(), strict=True)))
+            mtimes.append(t)
+            lows.append(b.lower)
+            highs.append(b.upper)
+            value = b.upper if alarm_bound == "upper" else b.lower
+            if alarm is not None and value < alarm and not alarmed[0]:
+                alarmed[0] = True
+                alarms.append((t, b.lower, b.upper))
+                events.append((t, "*", f"alarm: {alarm_bound} bound {value:.4g} < {alarm:g}"))
+
+        feed(x0, ref.t0)
+
+    def on_sample(j: int, t: float, X: np.ndarray) -> Reference | None:
+        if mon is not None and mon.samples < mission.steps + 1:
+            feed(X[0], t)
+        if replan and alarmed[0] and not any(w == "replan" for _, _, w in events):
+            new = _replan(mission, plan, agents, p, X[0], t, notes)
+            events.append((t, "*", "replan" if new is not None else "replan failed"))
+            return new
+        return None
+
+    runs = simulate(ref, p, law, trig, rate=rate, x0=x0, runs=1, disturbance=disturbance,
+                    noise=noise, seed=seed, hold=hold, on_sample=on_sample,
+                    sample_every=every if mon is not None else 0)
+    trajs = tuple(Trajectory(a, runs.times, p.state_names, runs.X[:, 0, i], p.input_names,
+                             runs.U[:, 0, i]) for i, a in enumerate(agents))
+    updates = tuple(runs.updates(0))
+    for a, ups in zip(agents, updates, strict=True):
+        events.extend((float(t), a, "update") for t in ups)
+    events.sort(key=lambda e: e[0])
+    rho = online = None
+    if mission is not None:
+        from stlplan.logic.robustness import robustness
+        ex = Execution(plan.mission, p.name, law.name, str(trig), rate, trajs, updates)
+        rho = robustness(mission.formula, ex.trace(), mission.regions)
+        if mon is not None and mon.samples == mission.steps + 1:
+            online = mon.finish()
+    else:
+        notes.append("no mission given: the execution was not monitored")
+    dev = float(np.max(runs.deviation()[:, 0]))
+    return Execution(plan.mission, p.name, law.name, str(trig), rate, trajs, updates,
+                     tuple(events), tuple(alarms), np.array(mtimes), np.array(lows),
+                     np.array(highs), rho, online, dev, tube, disturbance, noise, seed,
+                     tuple(notes) + runs.notes)
+
+
+def _default_plant(plan: Plan, mission) -> str:
+    if mission is not None:
+        model = mission.agents[0].model
+        if model in DEFAULT_PLANT:
+            return DEFAULT_PLANT[model]
+    names = set(plan.trajectories[0].state_names)
+    if {"vx", "vy"} <= names:
+        return "double_integrator"
+    if "theta" in names:
+        return "unicycle"
+    return "omni"
+
+
+def _replan(mission, plan: Plan, agents, plant: Plant, X: np.ndarray, t: float,
+            notes: list[str]) -> Reference | None:
+    """A fresh plan of ``mission`` from the current states over the remaining horizon;
+    None (with a note) when none is found."""
+    from stlplan.backends import plan as make_plan
+    remaining = math.floor((mission.horizon - t) / mission.dt + 1e-9) * mission.dt
+    if remaining <= 0:
+        notes.append(f"replan at t={t:g}: no horizon left")
+        return None
+    new_agents = []
+    for i, ag in enumerate(mission.agents):
+        start = dict(ag.start)
+        for j, s in enumerate(plant.state_names):
+            if s in ag.states:
+                start[s] = float(X[agents.index(ag.name), j]) if ag.name in agents else start[s]
+        new_agents.append(replace(ag, start=start))
+    changed = replace(mission, agents=tuple(new_agents), horizon=remaining)
+    try:
+        new = make_plan(changed)
+    except StlplanError as exc:
+        notes.append(f"replan at t={t:g} failed: {exc}")
+        return None
+    if not new.trajectories:
+        notes.append(f"replan at t={t:g}: {new.status}")
+        return None
+    notes.append(f"replanned at t={t:g} over the remaining {remaining:g} time units "
+                 f"(new plan robustness {new.robustness})")
+    shifted = tuple(replace(tr, times=tr.times + t) for tr in new.trajectories)
+    return Reference.from_trajectories(shifted)

@@ -1,0 +1,358 @@
+"""The incremental (online) robustness monitor: one sample at a time, bounds after each.
+
+After each sample the monitor gives the interval [lower, upper] of robustness values
+at t = 0 that some completion of the trace could still produce: exactly
+``evaluate(formula, prefix, policy=STRONG).robustness`` and ``... WEAK`` on the prefix
+seen so far (the end-of-trace semantics of ``stlplan.logic.robustness``). ``finish()``
+gives the final value, equal (bit for bit: the operators are min and max) to the
+offline ``robustness(formula, trace)`` of the whole trace.
+
+How (the structure of online STL monitors with per-operator state, Deshmukh et al.,
+"Robust online monitoring of signal temporal logic", FMSD 2017, adapted to the
+"within the horizon" reading of unbounded operators that DESIGN.md fixes):
+
+The formula is split at its top boolean layer (``!``, ``&``, ``|``) into *leaves*,
+whose bounds are combined exactly as the offline semantics combines signals.
+
+- A bounded leaf (no unbounded operator inside, horizon h steps) depends on samples
+  0..h only: until they are in, its bounds are the offline WEAK/STRONG values on the
+  prefix (at most h+1 samples); then its value is final and costs nothing more.
+- An unbounded leaf ``F``/``G``/``U``/``R`` with bounded operands (operand horizon
+  h) keeps an accumulator over the operand values that are settled (sample s with
+  s + h already seen): a running max (F), a running min (G), or, for until, the
+  composition of the clamp maps u -> max(q_s, min(p_s, u)) of the recurrence
+  U(s) = max(q_s, min(p_s, U(s+1))), two numbers (release through
+  ``p R q = !(!p U !q)``). Each sample settles one more operand value, computed on
+  the last h+1 samples only. The unsettled tail is bounded by evaluating the
+  leaf on the last h+2 samples; one settled sample overlaps the accumulator, which
+  is harmless because max, min and clamp maps are idempotent.
+- Anything else (an unbounded operator under another temporal operator, e.g.
+  ``G F p``) falls back to the offline monitor on the whole prefix at each sample:
+  exact, but its per-sample cost grows with the trace (``OnlineMonitor.fallback``
+  names such leaves).
+
+So the per-sample cost is O(h) numpy work over a ring buffer of the last
+max(h)+2 samples, independent of the trace length.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from stlplan.errors import TraceError
+from stlplan.logic import ast
+from stlplan.logic.horizon import horizon_steps
+from stlplan.logic.rewrite import desugar
+from stlplan.logic.robustness import Policy, RegionLike, require_samples, robustness_signal
+from stlplan.logic.trace import Trace
+
+_INF = math.inf
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Robustness still possible at t = 0 after the samples seen: [lower, upper]."""
+
+    lower: float
+    upper: float
+
+    @property
+    def decided(self) -> bool:
+        """The verdict is known: lower > 0 (satisfied) or upper <= 0 (violated)."""
+        return self.lower > 0 or self.upper <= 0
+
+
+def _has_unbounded(f: ast.Formula) -> bool:
+    return any(isinstance(n, ast.TEMPORAL) and not n.interval.bounded for n in ast.walk(f))
+
+
+class _Buffer:
+    """The last ``size`` samples (times and columns), indexed by global sample number."""
+
+    def __init__(self, size: int, dt: float, keep_all: bool):
+        self.times: deque[float] = deque(maxlen=None if keep_all else size)
+        self.rows: deque[np.ndarray] = deque(maxlen=None if keep_all else size)
+        self.names: tuple[str, ...] | None = None
+        self.n = 0
+        self.dt = dt
+
+    def push(self, t: float, sample: Mapping[str, float]) -> None:
+        if self.names is None:
+            self.names = tuple(sample)
+        elif set(sample) != set(self.names):
+            raise TraceError(f"sample {self.n} has signals {sorted(sample)}, expected "
+                             f"{sorted(self.names)}")
+        self.times.append(float(t))
+        self.rows.append(np.array([float(sample[k]) for k in self.names]))
+        self.n += 1
+
+    def window(self, start: int, stop: int) -> Trace:
+        """Samples start..stop-1 (global numbers) as a Trace."""
+        first = self.n - len(self.rows)
+        if start < first:
+            raise AssertionError("window before the ring buffer")   # a monitor bug
+        i, j = start - first, stop - first
+        rows = np.array([self.rows[k] for k in range(i, j)])
+        times = np.array([self.times[k] for k in range(i, j)])
+        return Trace(times, {name: rows[:, c] for c, name in enumerate(self.names)},
+                     self.dt)
+
+
+class _Leaf:
+    def __init__(self, f: ast.Formula, dt: float):
+        self.f = f
+        self.h = horizon_steps(f, dt)
+
+    def update(self, buf: _Buffer, regions) -> None:
+        ...
+
+    def bounds(self, buf: _Buffer, regions) -> tuple[float, float]:
+        raise NotImplementedError
+
+    def final(self, buf: _Buffer, regions) -> float:
+        raise NotImplementedError
+
+    @property
+    def window(self) -> int:
+        return self.h + 2
+
+
+def _prefix_bounds(f: ast.Formula, trace: Trace, regions) -> tuple[float, float]:
+    lo = float(robustness_signal(f, trace, regions, Policy.STRONG)[0])
+    hi = float(robustness_signal(f, trace, regions, Policy.WEAK)[0])
+    return lo, hi
+
+
+class _BoundedLeaf(_Leaf):
+    """No unbounded operator: final once samples 0..h are in."""
+
+    def __init__(self, f: ast.Formula, dt: float):
+        super().__init__(f, dt)
+        self.value: float | None = None
+
+    def update(self, buf, regions):
+        if self.value is None and buf.n == self.h + 1:
+            self.value = float(robustness_signal(self.f, buf.window(0, buf.n), regions)[0])
+
+    def bounds(self, buf, regions):
+        if self.value is not None:
+            return self.value, self.value
+        return _prefix_bounds(self.f, buf.window(0, buf.n), regions)
+
+    def final(self, buf, regions):
+        return self.value
+
+    @property
+    def window(self) -> int:
+        return self.h + 1
+
+
+class _UnboundedLeaf(_Leaf):
+    """``F``, ``G``, ``U``, ``R`` on [a, inf) with bounded operands."""
+
+    def __init__(self, f: ast.Formula, dt: float):
+        super().__init__(f, dt)
+        self.a = f.interval.steps(dt)[0]
+        self.ops = ast.children(f)
+        self.hc = max(horizon_steps(c, dt) for c in self.ops)      # operand horizon
+        self.tail = replace(f, interval=ast.Interval())           # the same op from 0
+        self.release = isinstance(f, ast.Release)
+        self.acc = -_INF if isinstance(f, ast.Eventually) else _INF   # F, G
+        self.g = _INF               # until: min of p over [0, a)
+        self.A, self.B = -_INF, _INF   # until: the composed clamp map from a
+
+    def update(self, buf, regions):
+        s = buf.n - 1 - self.hc          # the operand sample this sample settles
+        if s < 0:
+            return
+        w = buf.window(s, buf.n)
+        vals = [float(robustness_signal(c, w, regions)[0]) for c in self.ops]
+        match self.f:
+            case ast.Eventually():
+                if s >= self.a:
+                    self.acc = max(self.acc, vals[0])
+            case ast.Always():
+                if s >= self.a:
+                    self.acc = min(self.acc, vals[0])
+            case _:
+                p, q = vals
+                if self.release:
+                    p, q = -p, -q
+                if s < self.a:
+                    self.g = min(self.g, p)
+                else:
+                    self.A = max(self.A, min(self.B, q))
+                    self.B = min(self.B, p)
+
+    def _combine(self, u: float) -> float:
+        """The leaf's value given its tail value ``u`` (its value from the first
+        unsettled operand sample on)."""
+        match self.f:
+            case ast.Eventually():
+                return max(self.acc, u)
+            case ast.Always():
+                return min(self.acc, u)
+        if self.release:
+            return -min(self.g, max(self.A, min(self.B, -u)))
+        return min(self.g, max(self.A, min(self.B, u)))
+
+    def bounds(self, buf, regions):
+        n = buf.n
+        start = n - self.hc - 1
+        if start < self.a:      # few samples yet: the offline bounds on the prefix
+            return _prefix_bounds(self.f, buf.window(0, n), regions)
+        lo, hi = _prefix_bounds(self.tail, buf.window(start, n), regions)
+        # the leaf is monotone in its tail value
+        a, b = self._combine(lo), self._combine(hi)
+        return min(a, b), max(a, b)
+
+    def final(self, buf, regions):
+        # past the last settled operand sample there is no witness: the tail value
+        # is the identity of F and U (-inf), of G and R (+inf)
+        universal = isinstance(self.f, (ast.Always, ast.Release))
+        return self._combine(_INF if universal else -_INF)
+
+    @property
+    def window(self) -> int:
+        return self.a + self.hc + 2     # the early phase reads the prefix from 0
+
+
+class _FallbackLeaf(_Leaf):
+    """Unbounded operators nested under temporal ones: the offline monitor on the
+    whole prefix (exact; cost grows with the trace)."""
+
+    def update(self, buf, regions):
+        pass
+
+    def bounds(self, buf, regions):
+        return _prefix_bounds(self.f, buf.window(0, buf.n), regions)
+
+    def final(self, buf, regions):
+        return float(robustness_signal(self.f, buf.window(0, buf.n), regions)[0])
+
+
+class OnlineMonitor:
+    """Monitor ``formula`` on a trace fed one sample at a time (period ``dt`` time
+    units, first sample at ``t0``).
+
+    Examples
+    --------
+    >>> from stlplan import parse_formula
+    >>> m = OnlineMonitor(parse_formula("G x >= 0 & F x >= 2"), dt=1.0)
+    >>> for v in [1.0, 3.0, 0.5]:
+    ...     b = m.update({"x": v})
+    >>> (b.lower, b.upper)
+    (0.5, 0.5)
+    >>> m.finish()
+    0.5
+    """
+
+    def __init__(self, formula: ast.Formula, dt: float,
+                 regions: Mapping[str, RegionLike] | None = None, t0: float = 0.0):
+        self.formula = formula
+        self.dt, self.t0 = float(dt), float(t0)
+        self.regions = regions or {}
+        self.horizon = horizon_steps(formula, self.dt)
+        self._leaves: dict[ast.Formula, _Leaf] = {}
+        self._tree = self._split(desugar(formula))
+        keep_all = any(isinstance(v, _FallbackLeaf) for v in self._leaves.values())
+        size = max((v.window for v in self._leaves.values()), default=1)
+        self._buf = _Buffer(size, self.dt, keep_all)
+        self.history: list[Bounds] = []
+
+    def _split(self, f: ast.Formula) -> ast.Formula:
+        match f:
+            case ast.Not(c):
+                self._split(c)
+                return f
+            case ast.And(args) | ast.Or(args) if args:
+                for a in args:
+                    self._split(a)
+                return f
+        if f not in self._leaves:
+            if not _has_unbounded(f):
+                leaf: _Leaf = _BoundedLeaf(f, self.dt)
+            elif (isinstance(f, ast.TEMPORAL) and not f.interval.bounded
+                  and not any(_has_unbounded(c) for c in ast.children(f))):
+                leaf = _UnboundedLeaf(f, self.dt)
+            else:
+                leaf = _FallbackLeaf(f, self.dt)
+            self._leaves[f] = leaf
+        return f
+
+    @property
+    def fallback(self) -> tuple[ast.Formula, ...]:
+        """The leaves monitored by re-evaluating the whole prefix."""
+        return tuple(f for f, v in self._leaves.items() if isinstance(v, _FallbackLeaf))
+
+    @property
+    def samples(self) -> int:
+        return self._buf.n
+
+    def update(self, sample: Mapping[str, float]) -> Bounds:
+        """Feed the next sample (signal name -> value; the columns of a Trace) and get
+        the bounds of the robustness at t = 0."""
+        buf = self._buf
+        buf.push(self.t0 + buf.n * self.dt, sample)
+        for leaf in self._leaves.values():
+            leaf.update(buf, self.regions)
+        values = {f: leaf.bounds(buf, self.regions) for f, leaf in self._leaves.items()}
+        lo, hi = _combine(self._tree, values)
+        b = Bounds(lo, hi)
+        self.history.append(b)
+        return b
+
+    def finish(self) -> float:
+        """The robustness of the whole trace fed (STRICT, as ``robustness``); TraceError
+        if the trace is shorter than the formula's horizon."""
+        if self._buf.n == 0:
+            raise TraceError("the trace has no samples")
+        require_samples(self.formula, _Length(self._buf.n, self.dt))
+        values = {f: (v, v) for f, leaf in self._leaves.items()
+                  for v in [leaf.final(self._buf, self.regions)]}
+        return _combine(self._tree, values)[0]
+
+
+@dataclass(frozen=True)
+class _Length:
+    """Just the length of a trace (what ``require_samples`` reads)."""
+
+    n: int
+    dt: float
+
+    def __len__(self) -> int:
+        return self.n
+
+
+def _combine(f: ast.Formula, leaves: Mapping[ast.Formula, tuple[float, float]]
+             ) -> tuple[float, float]:
+    if f in leaves:
+        return leaves[f]
+    match f:
+        case ast.Not(c):
+            lo, hi = _combine(c, leaves)
+            return -hi, -lo
+        case ast.And(args):
+            parts = [_combine(a, leaves) for a in args]
+            return min(p[0] for p in parts), min(p[1] for p in parts)
+        case ast.Or(args):
+            parts = [_combine(a, leaves) for a in args]
+            return max(p[0] for p in parts), max(p[1] for p in parts)
+    raise TypeError(f"not a boolean node: {f!r}")
+
+
+def monitor_trace(formula: ast.Formula, trace: Trace,
+                  regions: Mapping[str, RegionLike] | None = None
+                  ) -> tuple[list[Bounds], float]:
+    """Feed ``trace`` sample by sample: (bounds after each sample, final value)."""
+    m = OnlineMonitor(formula, trace.dt, regions, float(trace.times[0]))
+    names = list(trace.signals)
+    cols = np.column_stack([trace.signals[k] for k in names])
+    for row in cols:
+        m.update(dict(zip(names, row)))
+    return m.history, m.finish()

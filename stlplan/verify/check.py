@@ -1,0 +1,211 @@
+"""Collision checks of occupancy sets: each agent's tube projected to the plane, plus
+its size, against every obstacle and every other agent's occupancy, step by step.
+
+An occupancy is a list of *cells*, each a planar zonotope that holds the agent's
+position over a time span [t0, t1] (a sample when t0 == t1, a piece of a step when
+the inter-sample enclosure is on), tagged with the plan step it belongs to. Distances
+are exact (shapely on the zonotopes' polygons); the vehicle's radius r is not
+buffered into a polygon but subtracted: for convex sets, the distance between
+Z1 (+) disc(r1) and Z2 (+) disc(r2) is max(0, d(Z1, Z2) - r1 - r2). The *clearance*
+of a cell is d - r1 - r2 (metres; d = 0 when the sets overlap); safe means clearance > 0.
+
+Obstacles: a moving obstacle is checked in its own frame (the cell translated by
+-v t; over a span the translation sweeps a segment, which is one more generator); a
+door (closed during windows) counts when a window meets the cell's span; a circle is
+exact (distance to its centre minus its radius).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from stlplan.mission.geometry import Region
+from stlplan.verify.zonotope import polygon_vertices_batch, reduce_batch
+
+PLANAR_ORDER = 12.0   #: generators per dimension kept in the planar polygons
+
+
+@dataclass(frozen=True, eq=False)
+class Occupancy:
+    """One agent's planar cells: spans [t0, t1] (C,), plan ``step`` (C,), centres (C, 2),
+    generators (C, 2, p), and the vehicle's radius (metres)."""
+
+    agent: str
+    t0: np.ndarray
+    t1: np.ndarray
+    step: np.ndarray
+    centers: np.ndarray
+    generators: np.ndarray
+    radius: float = 0.0
+
+    @classmethod
+    def of_cells(cls, agent: str, t0, t1, step, centers, generators, radius: float = 0.0,
+                 order: float = PLANAR_ORDER) -> Occupancy:
+        c, g = reduce_batch(np.asarray(centers, float), np.asarray(generators, float), order)
+        return cls(agent, np.asarray(t0, float), np.asarray(t1, float),
+                   np.asarray(step, int), c, g, float(radius))
+
+    def polygons(self) -> np.ndarray:
+        """The cells as shapely polygons (C,)."""
+        return _polygons(self.centers, self.generators)
+
+
+def _polygons(centers: np.ndarray, gens: np.ndarray) -> np.ndarray:
+    if gens.shape[2] == 0:
+        return shapely.points(centers)
+    return shapely.polygons(polygon_vertices_batch(centers, gens))
+
+
+@dataclass(frozen=True)
+class Conflict:
+    """The closest approach at one unsafe step: what (``obstacle NAME`` or
+    ``agent NAME``), when, and the clearance (metres, <= 0)."""
+
+    step: int
+    time: float
+    agent: str
+    other: str
+    clearance: float
+
+
+@dataclass(frozen=True)
+class SafetyReport:
+    """Per plan step: ``safe`` (bool) and ``clearance`` (metres, the smallest over the
+    step's cells and everything checked); the first unsafe step (None when safe), the
+    minimum clearance, what attains it, and one conflict per unsafe step."""
+
+    times: np.ndarray
+    safe_steps: np.ndarray
+    clearance: np.ndarray
+    first_unsafe: int | None
+    min_clearance: float
+    nearest: str
+    conflicts: tuple[Conflict, ...]
+
+    @property
+    def safe(self) -> bool:
+        return self.first_unsafe is None
+
+
+def check_occupancies(occupancies: Sequence[Occupancy], obstacles: Sequence[Region],
+                      times: np.ndarray) -> SafetyReport:
+    """Check every agent's cells against every obstacle and every other agent's cells
+    (cells of two agents are compared when they have the same span). ``times`` are the
+    plan's sample times (K,); cells refer to them by ``step``."""
+    times = np.asarray(times, dtype=float)
+    K = len(times)
+    best = np.full(K, np.inf)
+    what = np.empty(K, dtype=object)
+    polys = [o.polygons() for o in occupancies]
+
+    def record(occ: Occupancy, label: str, clear: np.ndarray, steps: np.ndarray) -> None:
+        m = np.full(K, np.inf)                 # per step, the smallest over its cells
+        np.minimum.at(m, steps, clear)
+        better = m < best
+        best[better] = m[better]
+        for k in np.nonzero(better)[0]:
+            what[k] = (occ.agent, label)
+
+    for occ, P in zip(occupancies, polys, strict=True):
+        for obs in obstacles:
+            clear = _obstacle_clearance(occ, P, obs)
+            record(occ, f"obstacle {obs.name}", clear, occ.step)
+    # agent pairs: per step, an upper bound (centres' distance) over all pairs first; then
+    # exact distances only for cells whose box-distance lower bound can beat it
+    pairs = []
+    ub = best.copy()
+    for i in range(len(occupancies)):
+        for j in range(i + 1, len(occupancies)):
+            a, b = occupancies[i], occupancies[j]
+            ia, ib = _aligned(a, b)
+            if len(ia) == 0:
+                continue
+            rr = a.radius + b.radius
+            up = np.linalg.norm(a.centers[ia] - b.centers[ib], axis=1) - rr
+            np.minimum.at(ub, a.step[ia], up)
+            ra, rb = np.abs(a.generators[ia]).sum(2), np.abs(b.generators[ib]).sum(2)
+            gap = np.maximum(np.abs(a.centers[ia] - b.centers[ib]) - ra - rb, 0.0)
+            pairs.append((i, j, ia, ib, np.hypot(gap[:, 0], gap[:, 1]) - rr))
+    for i, j, ia, ib, low in pairs:
+        a, b = occupancies[i], occupancies[j]
+        need = low <= ub[a.step[ia]] + 1e-12
+        if not need.any():
+            continue
+        d = shapely.distance(polys[i][ia[need]], polys[j][ib[need]])
+        record(a, f"agent {b.agent}", d - a.radius - b.radius, a.step[ia[need]])
+    safe = best > 0
+    bad = np.nonzero(~safe)[0]
+    conflicts = tuple(Conflict(int(k), float(times[k]), what[k][0], what[k][1], float(best[k]))
+                      for k in bad)
+    finite = np.isfinite(best)
+    if finite.any():
+        k = int(np.argmin(np.where(finite, best, np.inf)))
+        min_clear, nearest = float(best[k]), f"{what[k][0]} to {what[k][1]} at t = {times[k]:g}"
+    else:
+        min_clear, nearest = np.inf, "nothing to collide with"
+    return SafetyReport(times, safe, best, int(bad[0]) if len(bad) else None, min_clear,
+                        nearest, conflicts)
+
+
+def _aligned(a: Occupancy, b: Occupancy) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of cells of ``a`` and ``b`` with the same span."""
+    if len(a.t0) == len(b.t0) and np.allclose(a.t0, b.t0) and np.allclose(a.t1, b.t1):
+        idx = np.arange(len(a.t0))
+        return idx, idx
+    def key(t0: float, t1: float) -> tuple[float, float]:
+        return round(t0, 9), round(t1, 9)
+    key_b = {key(t0, t1): j for j, (t0, t1) in enumerate(zip(b.t0, b.t1, strict=True))}
+    pairs = [(i, key_b[key(t0, t1)])
+             for i, (t0, t1) in enumerate(zip(a.t0, a.t1, strict=True)) if key(t0, t1) in key_b]
+    if not pairs:
+        return np.zeros(0, int), np.zeros(0, int)
+    ia, ib = np.array(pairs).T
+    return ia, ib
+
+
+def _obstacle_clearance(occ: Occupancy, polys: np.ndarray, obs: Region) -> np.ndarray:
+    """Clearance (C,) of each cell from ``obs``; +inf where the obstacle is absent."""
+    C = len(occ.t0)
+    present = np.ones(C, dtype=bool)
+    if obs.closed is not None:
+        present[:] = False
+        for w0, w1 in obs.closed:
+            present |= (occ.t0 <= w1) & (occ.t1 >= w0)
+    if obs.velocity is not None:
+        v = np.asarray(obs.velocity, dtype=float)
+        mid, half = 0.5 * (occ.t0 + occ.t1), 0.5 * (occ.t1 - occ.t0)
+        c = occ.centers - mid[:, None] * v
+        g = np.concatenate([occ.generators, (-half[:, None] * v)[:, :, None]], axis=2)
+        polys = _polygons(c, g)
+    shape = obs.shape
+    if shape.kind == "circle":
+        cx, cy, r = shape.data
+        d = np.maximum(shapely.distance(polys, shapely.Point(cx, cy)) - r, 0.0)
+    else:
+        d = shapely.distance(polys, shape.polygon)
+    return np.where(present, d - occ.radius, np.inf)
+
+
+def sample_occupancy(agent: str, times: np.ndarray, centers: np.ndarray, gens: np.ndarray,
+                     radius: float = 0.0) -> Occupancy:
+    """Cells at the samples only: cell k = the planar set at times[k]."""
+    t = np.asarray(times, float)
+    return Occupancy.of_cells(agent, t, t, np.arange(len(t)), centers, gens, radius)
+
+
+def merge(*occupancies: Occupancy) -> Occupancy:
+    """One agent's cells from several sources (samples and inter-sample pieces)."""
+    p = max(o.generators.shape[2] for o in occupancies)
+    pad = [np.pad(o.generators, ((0, 0), (0, 0), (0, p - o.generators.shape[2])))
+           for o in occupancies]
+    o0 = occupancies[0]
+    return Occupancy(o0.agent, np.concatenate([o.t0 for o in occupancies]),
+                     np.concatenate([o.t1 for o in occupancies]),
+                     np.concatenate([o.step for o in occupancies]),
+                     np.concatenate([o.centers for o in occupancies]),
+                     np.concatenate(pad), o0.radius)
+

@@ -1,0 +1,136 @@
+"""``stlplan verify PLAN.json --spec SPEC.stl``: is the plan safe when followed by a
+tracking controller under uncertainty? Exit 0 safe, 1 unsafe, 2 bad input.
+
+Cheap to import: numpy, shapely and scipy are imported inside ``run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+DESCRIPTION = (
+    "Reachable tubes around a plan followed by a tracking controller (LQR on the "
+    "discretised model, Q = I, R = I, unless --gain) under initial-state error, input "
+    "disturbance and sensor noise (boxes of half-widths: a number for every entry, or "
+    "NAME=VALUE,... with state/input names, optionally AGENT.NAME). Each step's "
+    "occupancy (tube plus vehicle size, between samples too unless --samples-only) "
+    "is checked against every obstacle and every other agent. "
+    "Exit 0 safe, 1 unsafe, 2 bad input.")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("verify", help="reachable tubes around a plan: safe under uncertainty?",
+                       description=DESCRIPTION)
+    p.add_argument("plan", metavar="PLAN.json", help="a plan written by `stlplan plan -o`")
+    p.add_argument("--spec", required=True, metavar="SPEC.stl",
+                   help="the mission the plan is for (obstacles, agents' models and sizes)")
+    p.add_argument("--x0-box", metavar="HW", help="initial-state error half-widths (state units)")
+    p.add_argument("--disturbance", metavar="HW",
+                   help="input disturbance half-widths (input units, held over each step)")
+    p.add_argument("--noise", metavar="HW", help="sensor noise half-widths (state units)")
+    p.add_argument("--gain", metavar="GAIN.json",
+                   help="tracking gains K (u = u_ref - K (x - x_ref)): one matrix for every "
+                        "agent, or {\"agent\": matrix, ...}")
+    p.add_argument("--scheme", choices=["iterative", "recursive"], default="iterative",
+                   help="tube scheme: iterative (A_i, S_i, V_i; Girard, Le Guernic, Maler "
+                        "2006) or recursive (Omega_i+1 = Phi Omega_i + W)")
+    p.add_argument("--order", type=float, default=20.0,
+                   help="zonotope order kept (generators per state dimension; default 20)")
+    p.add_argument("--samples-only", action="store_true",
+                   help="check the sample times only, not the motion between samples")
+    p.add_argument("--substeps", type=int, default=4,
+                   help="pieces per step of the inter-sample enclosure (default 4)")
+    p.add_argument("--steps", action="store_true", help="print every step's clearance")
+    p.add_argument("--plot", metavar="OUT.png", help="draw the tubes and sampled trajectories")
+    p.add_argument("--samples", type=int, default=30,
+                   help="simulated disturbed runs drawn with --plot (default 30)")
+    p.set_defaults(run=run)
+
+
+def _gains(path: str | None):
+    if path is None:
+        return None
+    import json
+
+    import numpy as np
+
+    from stlplan.errors import StlplanError
+    try:
+        with open(path, encoding="utf-8") as fh:
+            body = json.load(fh)
+    except FileNotFoundError:
+        raise StlplanError(f"no such gain file: {path}") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise StlplanError(f"cannot read gain file {path}: {exc}") from None
+
+    def matrix(v, who: str) -> np.ndarray:
+        try:
+            K = np.array(v, dtype=float)
+        except (TypeError, ValueError):
+            raise StlplanError(f"{path}: the gain for {who} is not a matrix of numbers") from None
+        if K.ndim != 2 or not np.all(np.isfinite(K)):
+            raise StlplanError(f"{path}: the gain for {who} must be a finite matrix")
+        return K
+
+    if isinstance(body, dict):
+        return {k: matrix(v, k) for k, v in body.items()}
+    return matrix(body, "every agent")
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from stlplan.errors import StlplanError
+    from stlplan.mission.loader import load_mission
+    from stlplan.results import Plan
+    from stlplan.verify.tubes import UncertaintySpec, parse_halfwidths, verify_plan
+
+    if args.order < 1:
+        raise StlplanError(f"--order must be >= 1, got {args.order:g}")
+    if args.substeps < 1:
+        raise StlplanError(f"--substeps must be >= 1, got {args.substeps}")
+    mission = load_mission(args.spec)
+    try:
+        text = Path(args.plan).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise StlplanError(f"no such plan file: {args.plan}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise StlplanError(f"cannot read plan file {args.plan}: {exc}") from None
+    plan = Plan.from_json(text, args.plan)
+    unc = UncertaintySpec(parse_halfwidths(args.x0_box, "--x0-box"),
+                          parse_halfwidths(args.disturbance, "--disturbance"),
+                          parse_halfwidths(args.noise, "--noise"))
+    v = verify_plan(mission, plan, unc, _gains(args.gain), args.order, args.scheme,
+                    not args.samples_only, args.substeps)
+    r = v.report
+    out = [f"plan       {args.plan}  (mission {mission.name}, {len(v.tubes)} agent(s), "
+           f"{len(r.times)} samples)",
+           f"tubes      {args.scheme} scheme, zonotope order {args.order:g}; "
+           + ("samples and between them" if v.intersample else "at the samples only")]
+    for t in v.tubes:
+        hw = t.tube.interval_hull()
+        ix, iy = t.tube.state_names.index("x"), t.tube.state_names.index("y")
+        width = float(max((hw[1][:, ix] - hw[0][:, ix]).max(), (hw[1][:, iy] - hw[0][:, iy]).max()))
+        kind = ("nonlinear: linearised along the closed-loop nominal, Lagrange remainder "
+                "added; samples only" if t.nominal is not None else "linear")
+        out.append(f"agent      {t.agent}: largest position width {width:.4g} m, "
+                   f"gain |K| {float(abs(t.gain).max()):.4g} ({kind})")
+    if args.steps:
+        for k, (tk, c) in enumerate(zip(r.times, r.clearance, strict=True)):
+            out.append(f"  step {k:4d}  t = {tk:8.4g}  clearance {c:10.4g}"
+                       + ("" if c > 0 else "  UNSAFE"))
+    out.append(f"clearance  min {r.min_clearance:.4g} m ({r.nearest})")
+    if r.safe:
+        out.append("verdict    safe: every occupancy set avoids every obstacle and agent")
+    else:
+        c = r.conflicts[0]
+        out.append(f"verdict    UNSAFE: first at step {r.first_unsafe} (t = {c.time:g}): "
+                   f"{c.agent} to {c.other}, clearance {c.clearance:.4g} m; "
+                   f"{len(r.conflicts)} unsafe step(s)")
+    print("\n".join(out))
+    if args.plot:
+        from stlplan.io import write_atomic
+        from stlplan.verify.figure import tube_figure
+        write_atomic(args.plot, tube_figure(mission, plan, v, args.samples),
+                     (args.plan, args.spec))
+    return 0 if r.safe else 1

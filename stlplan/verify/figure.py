@@ -1,0 +1,71 @@
+"""The tubes drawn over the workspace: each agent's occupancy cells as shaded
+polygons, simulated disturbed runs of the closed loop drawn inside them, obstacles in
+grey (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+
+def tube_figure(mission, plan, verification, samples: int = 30, seed: int = 0) -> bytes:
+    """PNG bytes of the tubes of ``verification`` (``tubes.verify_plan``) for ``plan``."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PolyCollection
+    from matplotlib.patches import Polygon as Patch
+
+    from stlplan.verify import reach
+    from stlplan.verify.tubes import agent_model
+    from stlplan.verify.zonotope import polygon_vertices_batch
+
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    ws = mission.workspace.polygon
+    ax.add_patch(Patch(list(ws.exterior.coords), fill=False, lw=1.5, color="black"))
+    for r in mission.obstacles:
+        poly = r.shape.polygon
+        ax.add_patch(Patch(list(poly.exterior.coords), color="grey", alpha=0.6,
+                           hatch="//" if r.closed else None))
+    rng = np.random.default_rng(seed)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (tube, traj) in enumerate(zip(verification.tubes, plan.trajectories, strict=True)):
+        col = colours[i % len(colours)]
+        occ = tube.occupancy
+        verts = polygon_vertices_batch(occ.centers, occ.generators) if occ.generators.shape[2] \
+            else occ.centers[:, None, :]
+        ax.add_collection(PolyCollection(list(verts), facecolors=col, edgecolors=col,
+                                         alpha=0.18, linewidths=0.4))
+        ix, iy = traj.state_names.index("x"), traj.state_names.index("y")
+        if tube.nominal is not None:
+            from stlplan.verify.linearize import simulate_unicycle
+            xn, un = tube.nominal
+            X = simulate_unicycle(xn, un, tube.gain, mission.dt, tube.uncertainty, samples, rng)
+            xs, ys = X[:, :, ix], X[:, :, iy]
+            ax.plot(xn[:, ix], xn[:, iy], "--", color="black", lw=0.9,
+                    label=f"{tube.agent} (closed-loop nominal)")
+        else:
+            _, model = agent_model(mission.agent(tube.agent), mission.dt)
+            errs = reach.simulate_errors(reach.closed_loop(model, tube.gain), model.B,
+                                         tube.gain, tube.uncertainty, len(traj.times) - 1,
+                                         samples, rng, False)
+            xs = traj.states[:, None, ix] + errs[:, :, ix]
+            ys = traj.states[:, None, iy] + errs[:, :, iy]
+        ax.plot(xs, ys, color=col, lw=0.5, alpha=0.6)
+        ax.plot(traj.states[:, ix], traj.states[:, iy], "-o", color="black", ms=2, lw=1,
+                label=f"{tube.agent} (plan)")
+    xmin, ymin, xmax, ymax = ws.bounds
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.legend(loc="upper left", fontsize=8)
+    rep = verification.report
+    verdict = "safe" if rep.safe else f"UNSAFE from step {rep.first_unsafe}"
+    ax.set_title(f"{mission.name}: reachable tubes, {verdict}, min clearance "
+                 f"{rep.min_clearance:.3g} m", fontsize=9)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()

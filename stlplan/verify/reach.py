@@ -1,0 +1,316 @@
+"""Reachable tubes of closed-loop linear systems, as zonotopes.
+
+Two schemes compute the sets Omega_0, Omega_1, ... of x[i+1] = Phi x[i] + v, v in V:
+
+* ``recursive`` (the seeds' scheme): Omega_{i+1} = reduce(Phi Omega_i (+) V). Every
+  reduction is mapped by Phi again, so its over-approximation compounds (the wrapping
+  effect).
+* ``iterative`` (Girard, Le Guernic, Maler 2006, "Efficient computation of reachable sets
+  of linear time-invariant systems with inputs", HSCC): A_0 = Omega_0, S_0 = {0},
+  V_0 = V; A_{i+1} = Phi A_i, S_{i+1} = reduce(S_i (+) V_i), V_{i+1} = Phi V_i, and
+  Omega_i = A_i (+) S_i. A_i is exact and only S_i is reduced, so reduction errors are
+  never propagated through Phi.
+
+For a continuous-time closed loop x' = A_c x + w, ||w||_inf <= mu (``continuous_tube``,
+Girard 2005, "Reachability of uncertain linear systems using zonotopes", HSCC), the set
+Omega_i covers the time *interval* [i delta, (i+1) delta]: Omega_0 = CH(X0 u Phi X0) (+)
+B(alpha + beta), V = B(beta), with Phi = e^{delta A}, alpha = (e^{delta||A||} - 1 -
+delta||A||) sup_{x in X0} ||x||, beta = (e^{delta||A||} - 1) / ||A|| mu (infinity norms;
+B(r) the box of radius r).
+
+``tracking_tube`` is the tube around a plan followed by the sampled tracking controller
+u[k] = u_ref[k] - K (x[k] + v[k] - x_ref[k]) + d[k] with initial-state error in a box,
+input disturbance d (held over each step, as the input is) and sensor noise v in boxes:
+the error e = x - x_ref obeys e[k+1] = (Ad - Bd K) e[k] + Bd d[k] - Bd K v[k], exactly.
+``intersample_xy`` encloses the positions between samples as well.
+
+Units: states and inputs in the model's units (metres, metres per time unit, radians,
+newtons), times in time units, ``dt`` one sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm, solve_discrete_are
+
+from stlplan.dynamics.lti import Discrete
+from stlplan.errors import StlplanError
+from stlplan.verify.zonotope import Zonotope, hull_batch, reduce_batch
+
+SCHEMES = ("iterative", "recursive")
+DEFAULT_ORDER = 20.0   #: generators per state dimension kept in a tube's sets
+
+
+@dataclass(frozen=True, eq=False)
+class Tube:
+    """Sets k = 0..K-1 as zonotopes: ``centers`` (K, n), ``generators`` (K, n, p).
+
+    Set k holds the state at ``times[k]`` (a sampled tube) or, when ``interval`` is
+    set, over the time interval [times[k], times[k] + dt] (a continuous-time tube).
+    """
+
+    times: np.ndarray
+    centers: np.ndarray
+    generators: np.ndarray
+    state_names: tuple[str, ...] = ()
+    interval: bool = False
+    dt: float = 1.0
+
+    def __len__(self) -> int:
+        return self.centers.shape[0]
+
+    def set(self, k: int) -> Zonotope:
+        return Zonotope(self.centers[k], self.generators[k])
+
+    def project(self, dims: tuple[int, ...]) -> Tube:
+        idx = list(dims)
+        return Tube(self.times, self.centers[:, idx], self.generators[:, idx],
+                    tuple(self.state_names[i] for i in idx) if self.state_names else (),
+                    self.interval, self.dt)
+
+    def scaled(self, factor: float) -> Tube:
+        """Each set shrunk or grown by ``factor`` about its centre (for testing that a
+        wrong tube is caught)."""
+        return Tube(self.times, self.centers, factor * self.generators, self.state_names,
+                    self.interval, self.dt)
+
+    def shifted(self, offsets: np.ndarray) -> Tube:
+        """The tube translated by ``offsets`` (K, n) or (n,)."""
+        return Tube(self.times, self.centers + offsets, self.generators, self.state_names,
+                    self.interval, self.dt)
+
+    def support(self, L: np.ndarray) -> np.ndarray:
+        """Support values (K, d) in the directions L (d, n)."""
+        return self.centers @ L.T + np.abs(np.einsum("dn,knp->kdp", L, self.generators)).sum(2)
+
+    def interval_hull(self) -> tuple[np.ndarray, np.ndarray]:
+        r = np.abs(self.generators).sum(axis=2)
+        return self.centers - r, self.centers + r
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """Half-widths of the boxes: initial-state error ``x0`` (n,) in state units, input
+    disturbance ``disturbance`` (m,) in input units (constant over each step), sensor
+    noise ``noise`` (n,) in state units (drawn at each sample)."""
+
+    x0: np.ndarray
+    disturbance: np.ndarray
+    noise: np.ndarray
+
+    @classmethod
+    def zero(cls, n: int, m: int) -> Uncertainty:
+        return cls(np.zeros(n), np.zeros(m), np.zeros(n))
+
+
+# ---------------------------------------------------------------- controller
+
+def lqr_gain(model: Discrete, Q: np.ndarray | None = None,
+             R: np.ndarray | None = None) -> np.ndarray:
+    """The discrete-time LQR gain K (m, n) for u = -K x on ``model`` (its ZOH
+    discretisation), from ``scipy.linalg.solve_discrete_are``. Default weights
+    Q = I_n, R = I_m: every state and input in its own unit weighs the same."""
+    n, m = model.n, model.m
+    Q = np.eye(n) if Q is None else np.asarray(Q, dtype=float)
+    R = np.eye(m) if R is None else np.asarray(R, dtype=float)
+    try:
+        P = solve_discrete_are(model.A, model.B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise StlplanError(f"no LQR gain for this model ({exc}); give a gain instead") from None
+    return np.linalg.solve(R + model.B.T @ P @ model.B, model.B.T @ P @ model.A)
+
+
+def closed_loop(model: Discrete, K: np.ndarray) -> np.ndarray:
+    """Phi = Ad - Bd K."""
+    return model.A - model.B @ K
+
+
+def error_disturbance(model: Discrete, K: np.ndarray, unc: Uncertainty) -> Zonotope:
+    """W = Bd D (+) (-Bd K) V: what one step adds to the tracking error."""
+    D = np.diag(np.asarray(unc.disturbance, dtype=float))
+    Vn = np.diag(np.asarray(unc.noise, dtype=float))
+    G = np.hstack([model.B @ D, -model.B @ K @ Vn])
+    return Zonotope(np.zeros(model.n), G[:, np.any(G != 0, axis=0)])
+
+
+# ---------------------------------------------------------------- propagation
+
+def propagate(Phi: np.ndarray, omega0: Zonotope, V: Zonotope, steps: int,
+              order: float = DEFAULT_ORDER,
+              scheme: str = "iterative") -> tuple[np.ndarray, np.ndarray]:
+    """Omega_0 .. Omega_steps of x+ = Phi x + v, v in V, by ``scheme`` (see the module
+    docstring). Returns centers (steps+1, n) and generators (steps+1, n, p), every set
+    reduced to at most ``order * n`` generators (p equal for all sets, zero-padded)."""
+    if scheme not in SCHEMES:
+        raise StlplanError(f"unknown tube scheme {scheme!r}; expected one of {', '.join(SCHEMES)}")
+    n = Phi.shape[0]
+    K = steps + 1
+    if scheme == "recursive":
+        cs, gs = [omega0.center], [omega0.reduce(order).generators]
+        c, g = cs[0], gs[0]
+        for _ in range(steps):
+            c = Phi @ c + V.center
+            g = np.hstack([Phi @ g, V.generators])
+            c1, g1 = reduce_batch(c[None], g[None], order)
+            g = g1[0]
+            cs.append(c)
+            gs.append(g)
+        return np.array(cs), _stack(gs, n)
+    # iterative: powers of Phi once, A_i = Phi^i Omega_0 exactly, S_i reduced on its own
+    P = np.empty((K, n, n))
+    P[0] = np.eye(n)
+    for i in range(1, K):
+        P[i] = Phi @ P[i - 1]
+    A_c = P @ omega0.center
+    A_g = P @ omega0.generators                         # (K, n, p0)
+    V_c = P @ V.center                                  # (K, n)
+    V_g = P @ V.generators                              # (K, n, q)
+    S_c = np.vstack([np.zeros(n), np.cumsum(V_c[:-1], axis=0)])
+    s_order = max(order - omega0.generators.shape[1] / max(n, 1), 1.0)
+    S_g: list[np.ndarray] = [np.zeros((n, 0))]
+    g = S_g[0]
+    for i in range(1, K):
+        g = np.hstack([g, V_g[i - 1]])
+        if g.shape[1] > s_order * n:
+            g = reduce_batch(np.zeros((1, n)), g[None], s_order)[1][0]
+        S_g.append(g)
+    S = _stack(S_g, n)
+    centers = A_c + S_c
+    gens = np.concatenate([A_g, S], axis=2)
+    return reduce_batch(centers, gens, order)
+
+
+def _stack(gs: list[np.ndarray], n: int) -> np.ndarray:
+    p = max(g.shape[1] for g in gs)
+    out = np.zeros((len(gs), n, p))
+    for i, g in enumerate(gs):
+        out[i, :, : g.shape[1]] = g
+    return out
+
+
+def discrete_tube(Phi: np.ndarray, X0: Zonotope, W: Zonotope, steps: int, dt: float = 1.0,
+                  order: float = DEFAULT_ORDER, scheme: str = "iterative",
+                  state_names: tuple[str, ...] = ()) -> Tube:
+    """The sampled tube of x[k+1] = Phi x[k] + w[k], x[0] in X0, w[k] in W: set k holds
+    every x[k] (times k * dt)."""
+    c, g = propagate(Phi, X0, W, steps, order, scheme)
+    return Tube(np.arange(steps + 1) * dt, c, g, state_names, False, dt)
+
+
+def continuous_tube(A: np.ndarray, X0: Zonotope, mu: float, dt: float, steps: int,
+                    order: float = DEFAULT_ORDER, scheme: str = "iterative",
+                    state_names: tuple[str, ...] = ()) -> Tube:
+    """The tube of x' = A x + w, ||w||_inf <= mu, x(0) in X0 (Girard 2005): set i
+    holds x(t) for every t in [i dt, (i+1) dt], i = 0..steps-1."""
+    A = np.asarray(A, dtype=float)
+    n = A.shape[0]
+    Phi = expm(dt * A)
+    a = np.abs(A).sum(axis=1).max()                     # induced infinity norm
+    lo, hi = X0.interval_hull()
+    sup_x = float(np.max(np.maximum(np.abs(lo), np.abs(hi)))) if n else 0.0
+    if a > 0:
+        alpha = (np.exp(dt * a) - 1 - dt * a) * sup_x
+        beta = (np.exp(dt * a) - 1) / a * mu
+    else:
+        alpha, beta = 0.0, dt * mu
+    hull = X0.convex_hull(X0.linear_map(Phi))
+    omega0 = hull + Zonotope.box(np.zeros(n), np.full(n, alpha + beta))
+    V = Zonotope.box(np.zeros(n), np.full(n, beta))
+    c, g = propagate(Phi, omega0, V, steps - 1, order, scheme)
+    return Tube(np.arange(steps) * dt, c, g, state_names, True, dt)
+
+
+# ---------------------------------------------------------------- plans
+
+def tracking_tube(x_ref: np.ndarray, model: Discrete, K: np.ndarray, unc: Uncertainty,
+                  order: float = DEFAULT_ORDER, scheme: str = "iterative",
+                  state_names: tuple[str, ...] = ()) -> Tube:
+    """The sampled tube of the plan ``x_ref`` (N+1, n) followed by the controller
+    u = u_ref - K (x + v - x_ref) + d: x_ref[k] (+) E_k, with E_0 the box ``unc.x0``."""
+    x_ref = np.asarray(x_ref, dtype=float)
+    n = model.n
+    X0 = Zonotope.box(np.zeros(n), unc.x0)
+    W = error_disturbance(model, K, unc)
+    err = discrete_tube(closed_loop(model, K), X0, W, x_ref.shape[0] - 1, model.dt, order,
+                        scheme, state_names)
+    return err.shifted(x_ref)
+
+
+def intersample_xy(x_ref: np.ndarray, u_ref: np.ndarray, A: np.ndarray, B: np.ndarray,
+                   c: np.ndarray, K: np.ndarray, unc: Uncertainty, err: Tube,
+                   dims: tuple[int, int] = (0, 1),
+                   substeps: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Enclosures of the positions (coordinates ``dims``) between samples.
+
+    Between t_k and t_k+1 the plant x' = A x + B u + c runs under the held input
+    u_k = u_ref[k] - K (e_k + v_k) + d_k, so z = (x, u, 1) is autonomous: z' = Ã z.
+    Each step is cut into ``substeps`` pieces of length h; on each piece the positions
+    lie in CH(Z_j u Z_j+1) (+) box(eps) (Girard 2005's hull), Z_j = e^{j h Ã} Z_k exact,
+    with eps_i = h^2/8 sup |z_i''| the linear-interpolation error, z'' = Ã^2 e^{tÃ} z
+    bounded componentwise by |Ã^2 z_0| + |Ã|^2 (e^{h|Ã|} - I) |z_0| (elementwise
+    absolute values, so no norm of Ã enters). Returns centers (N, s, 2) and generators
+    (N, s, 2, p): piece j of step k covers [t_k + j h, t_k + (j+1) h]."""
+    N = x_ref.shape[0] - 1
+    n, m = B.shape
+    dt = err.dt
+    h = dt / substeps
+    At = np.zeros((n + m + 1, n + m + 1))
+    At[:n, :n], At[:n, n:n + m], At[:n, -1] = A, B, c
+    # Z_k: centre (x_ref + e_c, u_ref - K e_c, 1), generators of e, noise and disturbance
+    ec, eg = err.centers[:N] - x_ref[:N], err.generators[:N]          # (N, n), (N, n, p)
+    zc = np.concatenate([x_ref[:N] + ec, u_ref[:N] - ec @ K.T, np.ones((N, 1))], axis=1)
+    extra = np.vstack([np.zeros((n, n + m)),
+                       np.hstack([-K @ np.diag(unc.noise), np.diag(unc.disturbance)]),
+                       np.zeros((1, n + m))])
+    extra = extra[:, np.any(extra != 0, axis=0)]
+    zg = np.concatenate([np.concatenate([eg, -np.einsum("mn,knp->kmp", K, eg),
+                                         np.zeros((N, 1, eg.shape[2]))], axis=1),
+                         np.broadcast_to(extra, (N,) + extra.shape)], axis=2)
+    P = np.zeros((2, n + m + 1))
+    P[0, dims[0]] = P[1, dims[1]] = 1.0
+    E = expm(h * At)
+    M = [np.eye(n + m + 1)]
+    for _ in range(substeps):
+        M.append(E @ M[-1])
+    A2 = At @ At
+    absA = np.abs(At)
+    growth = (absA @ absA @ (expm(h * absA) - np.eye(n + m + 1)))[list(dims)]   # (2, n+m+1)
+    cs, gs = [], []
+    for j in range(substeps):
+        Mj, Mj1 = M[j], M[j + 1]
+        c0, g0 = zc @ (P @ Mj).T, np.einsum("dn,knp->kdp", P @ Mj, zg)
+        c1, g1 = zc @ (P @ Mj1).T, np.einsum("dn,knp->kdp", P @ Mj1, zg)
+        hc, hg = hull_batch(c0, g0, c1, g1)
+        # sup |z_0| and sup |(Ã^2 z_0)_i| over Z_j (interval hulls)
+        zj_c, zj_g = zc @ Mj.T, np.einsum("dn,knp->kdp", Mj, zg)
+        zabs = np.abs(zj_c) + np.abs(zj_g).sum(axis=2)
+        a2 = A2[list(dims)] @ Mj                                          # (2, n+m+1)
+        a2z = np.abs(zc @ a2.T) + np.abs(np.einsum("dn,knp->kdp", a2, zg)).sum(axis=2)
+        eps = h * h / 8.0 * (a2z + zabs @ growth.T)                       # (N, 2)
+        box = eps[:, :, None] * np.eye(2)[None]
+        cs.append(hc)
+        gs.append(np.concatenate([hg, box], axis=2))
+    return np.stack(cs, axis=1), np.stack(gs, axis=1)
+
+
+def simulate_errors(Phi: np.ndarray, Bd: np.ndarray, K: np.ndarray, unc: Uncertainty,
+                    steps: int, runs: int, rng: np.random.Generator,
+                    vertices: bool = True) -> np.ndarray:
+    """Tracking errors (steps+1, runs, n) of ``runs`` disturbed closed loops, vectorised
+    over runs: e[0] uniform in the x0 box, then d[k], v[k] drawn at the boxes' vertices
+    (``vertices``, the extreme case) or uniformly inside them."""
+    n, m = Bd.shape
+    draw = (lambda size: rng.choice([-1.0, 1.0], size)) if vertices else \
+        (lambda size: rng.uniform(-1.0, 1.0, size))
+    e = rng.uniform(-1.0, 1.0, (runs, n)) * unc.x0
+    out = np.empty((steps + 1, runs, n))
+    out[0] = e
+    BK = Bd @ K
+    for k in range(steps):
+        d = draw((runs, m)) * unc.disturbance
+        v = draw((runs, n)) * unc.noise
+        e = e @ Phi.T + d @ Bd.T - v @ BK.T
+        out[k + 1] = e
+    return out

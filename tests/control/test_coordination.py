@@ -1,0 +1,234 @@
+"""Time-critical coordination along MILP-planned paths: the seeds' rate estimate
+bounds the simulated coordination error, arrivals stay within a stated tolerance
+under a seeded disturbance, a network without a spanning tree is reported as unable
+to guarantee coordination, and separation is re-checked on the executed
+trajectories by the monitor (and against distances computed here with numpy)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stlplan.backends import plan
+from stlplan.control.coordination import (Gains, coordinate, goal_regions,
+                                          separation_requirements, simulate_virtual_time)
+from stlplan.control.network import (connectivity_in_the_mean, guaranteed_rate, q_matrix,
+                                     realise)
+from stlplan.logic.parser import parse_formula
+from stlplan.mission.loader import load_mission
+from stlplan.mission.model import Coordination, Network, Requirement
+
+REPO = Path(__file__).resolve().parents[2]
+SPECS = REPO / "specs"
+TOL = 0.3          # arrival-spread tolerance, time units, under a 0.3 m/s^2 disturbance
+
+
+@pytest.fixture(scope="module")
+def simultaneous():
+    m = load_mission(SPECS / "coop_simultaneous.stl")
+    p = plan(m)
+    assert p.satisfied
+    return m, p
+
+
+@pytest.fixture(scope="module")
+def landing():
+    m = load_mission(SPECS / "coop_landing.stl")
+    p = plan(m)
+    assert p.satisfied
+    return m, p
+
+
+# ----------------------------------------------------------- the rate estimate
+
+AG = ("a", "b", "c")
+NETWORKS = {
+    "fixed-path": (Network(False, (("a", "b"), ("b", "c"))), 1.0),
+    "switching": (Network(False, (), ((0.0, (("a", "b"),)), (1.0, (("b", "c"),))), every=1.0),
+                  2.0),
+    "switching-dropout": (Network(False, (), ((0.0, (("a", "b"),)), (1.0, (("b", "c"),))),
+                                  every=1.0, dropout=0.2, seed=3), 4.0),
+}
+
+
+@pytest.mark.parametrize("name", NETWORKS)
+def test_error_decays_below_the_bound_by_the_predicted_time(name):
+    """||Q gamma(t)|| <= e^{lambda T} e^{-lambda t} ||Q gamma(0)|| with lambda the seeds'
+    estimate from the computed mu; so max |gamma_i - gamma_j| <= eps from
+    t* = T + ln(sqrt(2) ||Q gamma(0)|| / eps) / lambda on."""
+    net, window = NETWORKS[name]
+    a, b, eps = 1.0, 2.0, 1e-2
+    top = realise(net, AG, 0.5, 400)
+    mu = connectivity_in_the_mean(top, window)
+    lam = guaranteed_rate(a, b, 3, mu, window)
+    assert mu > 0 and lam > 0
+    gamma0 = np.array([0.0, -2.0, 1.5])
+    xi0 = np.linalg.norm(q_matrix(3) @ gamma0)
+    t_star = window + np.log(np.sqrt(2) * xi0 / eps) / lam
+    t, g = simulate_virtual_time(top, a, b, gamma0, t_star + 5.0, h=0.05)
+    xi = np.linalg.norm(g @ q_matrix(3).T, axis=1)
+    bound = np.exp(lam * window) * np.exp(-lam * t) * xi0
+    assert np.all(xi <= bound + 1e-9)
+    spread = g.max(axis=1) - g.min(axis=1)
+    assert spread[t >= t_star].max() <= eps
+    assert spread[0] == pytest.approx(3.5)
+
+
+def test_without_a_spanning_tree_the_error_does_not_decay():
+    top = realise(Network(False, (("a", "b"),)), AG, 0.5, 400)
+    assert connectivity_in_the_mean(top, 2.0) == 0.0
+    t, g = simulate_virtual_time(top, 1.0, 2.0, np.array([0.0, -2.0, 1.5]), 200.0, h=0.05)
+    assert abs(g[-1, 2] - g[-1, 0]) > 2.0        # c never hears anyone
+    assert abs(g[-1, 1] - g[-1, 0]) < 1e-3       # a and b agree
+
+
+# ----------------------------------------------------------- vehicles on planned paths
+
+def _min_pair_distance(result) -> float:
+    pos = np.stack([tr.states[:, :2] for tr in result.executed])
+    n = len(pos)
+    return min(np.linalg.norm(pos[i] - pos[j], axis=1).min()
+               for i in range(n) for j in range(i + 1, n))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_simultaneous_arrival_under_disturbance(simultaneous, seed):
+    m, p = simultaneous
+    r = coordinate(m, p, seed=seed, disturbance=0.3)
+    assert r.guaranteed
+    assert all(t is not None for t in r.arrival_times)
+    assert r.arrival_spread <= TOL
+    assert r.path_error.max() < 0.75                    # inputs saturate at |a| <= 1
+    # separation, re-checked by the monitor on the executed trajectories ...
+    assert [name for name, _ in r.separation] == ["separate"]
+    rho = dict(r.separation)["separate"]
+    assert rho > 0 and r.separation_holds
+    # ... and agreeing with distances computed here (G dist >= 1: min distance - 1)
+    assert rho == pytest.approx(_min_pair_distance(r) - 1.0, abs=1e-9)
+
+
+def test_coordination_absorbs_a_late_start(simultaneous):
+    m, p = simultaneous
+    late = np.array([0.0, -2.0, 0.0])                       # v2 starts 2 s late
+    r = coordinate(m, p, gamma0=late)
+    alone = coordinate(m, p, gamma0=late, gains=Gains(a=0.0, k_alpha=0.0))
+    assert r.arrival_spread <= TOL
+    assert alone.arrival_spread == pytest.approx(2.0, abs=0.1)
+    assert r.error[-1] < 0.05 * r.error[0]
+    assert r.separation_holds
+
+
+def test_disconnected_network_cannot_guarantee_coordination(simultaneous):
+    m, p = simultaneous
+    dis = load_mission(SPECS / "coop_disconnected.stl")
+    assert goal_regions(dis) == {"v1": "G1", "v2": "G2", "v3": "G3"}
+    r = coordinate(dis, p, gamma0=np.array([0.0, 0.0, -2.0]))
+    assert not r.guaranteed and r.network.mu == 0.0
+    assert "not connected in the mean" in r.reason
+    assert r.arrival_spread > 1.5                           # v3 stays 2 s behind
+
+
+def test_landing_at_set_intervals(landing):
+    m, p = landing
+    r = coordinate(m, p, seed=3, disturbance=0.3)
+    assert np.diff(r.target_arrival) == pytest.approx([2.0, 2.0])
+    gaps = np.diff(np.array(r.arrival_times, float))
+    assert np.all(np.abs(gaps - 2.0) <= TOL)
+    assert r.arrival_spread <= TOL and r.separation_holds
+
+
+def test_switching_network_connected_only_in_the_mean(landing):
+    m, p = landing
+    sw = load_mission(SPECS / "coop_switching.stl")
+    r = coordinate(sw, p, seed=1, disturbance=0.3, gamma0=np.array([0.0, -1.5, 0.0]))
+    assert r.guaranteed and r.network.mu > 0 and len(r.network.switch_times) > 5
+    assert not r.network.spanning_tree_always and r.network.spanning_tree_in_union
+    assert r.arrival_spread <= 0.5 and r.separation_holds
+    body = json.loads(r.to_json())
+    assert body["schema"] == "stlplan.coordination/1"
+    assert len(body["topology"]) == len(r.network.switch_times) + 1
+    assert set(body["gamma"]) == {"v1", "v2", "v3"}
+    assert body["guaranteed"] is True and body["messages"] == r.messages
+
+
+def test_event_triggered_broadcast_sends_fewer_messages(simultaneous):
+    m, p = simultaneous
+    periodic = coordinate(m, p, seed=2, disturbance=0.3)
+    event = coordinate(m, p, seed=2, disturbance=0.3, trigger=0.02)
+    assert periodic.messages == periodic.messages_periodic
+    assert event.messages < periodic.messages / 10
+    assert event.arrival_spread <= TOL
+
+
+def test_leader_follower_learns_the_leaders_pace(simultaneous):
+    m, p = simultaneous
+    lead = replace(m, network=replace(m.network,
+                                      coordination=Coordination("simultaneous", 0.0, "v1", 0.8)))
+    r = coordinate(lead, p, settle=10.0)
+    assert r.gamma_rate[0].tolist() == [0.8, 1.0, 1.0]     # followers start at pace 1
+    np.testing.assert_allclose(r.gamma_rate[-1], 0.8, atol=0.02)
+    arrivals = np.array(r.arrival_times, float)
+    assert np.all((arrivals > 12.0) & (arrivals < 11 / 0.8 + 0.1))   # slower than planned
+    assert r.arrival_spread <= TOL
+
+
+def test_a_violated_separation_is_reported(simultaneous):
+    m, p = simultaneous
+    far = Requirement("far", parse_formula("G dist(v1, v2) >= 20"))
+    strict = replace(m, requirements=m.requirements + (far,))
+    assert [n for n, _ in separation_requirements(strict)] == ["separate", "far"]
+    r = coordinate(strict, p)
+    assert dict(r.separation)["far"] < 0 and not r.separation_holds
+
+
+# ----------------------------------------------------------- the command
+
+def test_cli_coordinate(stlplan_cli, simultaneous, tmp_path):
+    _, p = simultaneous
+    saved = tmp_path / "plan.json"
+    saved.write_text(p.to_json())
+    out, png = tmp_path / "c.json", tmp_path / "c.png"
+    r = stlplan_cli("coordinate", SPECS / "coop_simultaneous.stl", "--plan", saved,
+                    "--disturbance", "0.2", "--seed", "4", "-o", out, "--plot", png)
+    assert r.returncode == 0, r.stderr
+    assert "verdict    coordinated" in r.stdout and "separation separate" in r.stdout
+    body = json.loads(out.read_text())
+    assert body["arrival_spread"] <= TOL and body["guaranteed"]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    r = stlplan_cli("coordinate", SPECS / "coop_disconnected.stl", "--plan", saved)
+    assert r.returncode == 1, r.stderr
+    assert "guarantee  NO" in r.stdout and "Traceback" not in r.stderr
+    r = stlplan_cli("coordinate", SPECS / "coop_simultaneous.stl", "--plan", saved,
+                    "--delay", "v9=2")
+    assert r.returncode == 2 and "no agent 'v9'" in r.stderr
+
+
+def test_single_integrator_team_with_a_directed_leader():
+    """Kinematic agents, a directed chain from the leader: the followers hear only the
+    agent ahead of them, and still arrive together with it."""
+    from stlplan.mission.loader import loads_mission
+    m = loads_mission("""mission si
+time step 1 horizon 10
+workspace box(0, 10, 0, 10)
+region A = circle((8, 8), 0.5)
+region B = circle((8, 2), 0.5)
+agent p : single_integrator { start (1, 8)  input |vx| <= 1.5, |vy| <= 1.5 }
+agent q : single_integrator { start (4, 2)  input |vx| <= 1.5, |vy| <= 1.5 }
+require F[0,8] G in(p, A) & F[0,8] G in(q, B)
+require G dist(p, q) >= 1
+minimize effort
+network directed {
+  edges p -> q
+}
+coordinate arrival simultaneous leader p
+""", "si.stl")
+    p = plan(m)
+    assert p.satisfied
+    r = coordinate(m, p, gamma0=np.array([0.0, -1.5]), seed=5, disturbance=0.2)
+    assert r.guaranteed and "spanning tree" in r.reason
+    assert r.arrival_spread <= TOL and r.separation_holds
+    assert r.executed[0].state_names == ("x", "y")
