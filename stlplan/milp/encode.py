@@ -17,6 +17,8 @@ which the operand's horizon fits, as the monitor reads it):
 - ``a.x - c``: one row;  ``in(A)``: one row per half-plane of A;  ``!in(A)``: at least
   one half-plane violated (binaries; moving obstacles shift b_j with time, absent doors
   drop the rows, and by default the next sample must lie beyond the same half-plane)
+- ``dist(a, b) >= d``: one of DIST_FACES faces of a polygon of the norm; by default the
+  face also holds at the next sample, so agents do not cross between samples
 - ``G``/``F`` over W: as ``&``/``|`` over the window (unbounded: a recursion
   g(t) <= s_c(t), g(t) <= g(t+1) for G, a two-way disjunction for F)
 - ``p U[a,b] q`` = ``G[0,a-1] p & F[a,b] q & U(t+a)`` with U(s) = q(s) | (p(s) &
@@ -371,9 +373,13 @@ class FormulaEncoder:
             z = self.mb.add_vars((n1, DIST_FACES), binary=True)
             self.mb.add_rows(np.column_stack([s, z]),
                              np.concatenate([[1.0], -np.ones(DIST_FACES)]), -np.inf, 0.0)
+            # Inter-sample separation: the face chosen at t also holds at t + 1, so the
+            # relative position stays beyond it along the straight segments between.
+            later = np.arange(self.N) if self.intersample else np.arange(0)
             for k, (nx, ny) in enumerate(normals):
-                self._margin_rows(z[:, k], cols, np.array([nx, ny, -nx, -ny]),
-                                  np.full(n1, -d), np.full(n1, -self.diameter - d))
+                for rows, u in ((np.arange(n1), np.arange(n1)), (later, later + 1)):
+                    self._margin_rows(z[rows, k], cols[u], np.array([nx, ny, -nx, -ny]),
+                                      np.full(len(u), -d), np.full(len(u), -self.diameter - d))
             return
         scale = 1.0 / np.cos(np.pi / DIST_FACES)
         for nx, ny in normals:             # d - n.(pa - pb) / cos(pi/K) >= rho for all faces

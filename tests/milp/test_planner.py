@@ -249,3 +249,18 @@ def test_log_disjunctions_keep_the_optimum_with_fewer_binaries(spec):
         check_plan(mm, p)
         assert p.report.objective == pytest.approx(base.report.objective, rel=1e-6, abs=1e-6)
         assert p.report.binaries < base.report.binaries
+
+
+def test_agents_keep_their_separation_between_samples_too():
+    """Found by `stlplan verify`: separation held at the samples while the agents crossed
+    between them. With inter-sample safety the straight segments keep dist >= 1 too."""
+    m = load_mission(SPECS / "two_agents.stl")
+    p = plan(m)
+    a, b = _positions(p, "a"), _positions(p, "b")
+    s = np.linspace(0, 1, 21)[:, None, None]
+    rel = (a[:-1] - b[:-1])[None] * (1 - s) + (a[1:] - b[1:])[None] * s
+    assert np.linalg.norm(rel, axis=2).min() >= 1 - 1e-6
+    q = plan(m, intersample=False)     # without it this plan does cross (the test can fail)
+    a, b = _positions(q, "a"), _positions(q, "b")
+    rel = (a[:-1] - b[:-1])[None] * (1 - s) + (a[1:] - b[1:])[None] * s
+    assert np.linalg.norm(rel, axis=2).min() < 1 - 1e-3
