@@ -6,8 +6,7 @@ Usage::
     python benchmarks/bench_automata.py                  # the whole table
     python benchmarks/bench_automata.py --sizes 2,4,8    # the seed's grids only
     python benchmarks/bench_automata.py --write-specs specs/automata   # the mission files
-    python benchmarks/bench_automata.py --peer-limit 300000   # networkx peer up to this
-                                                              # many product states
+    python benchmarks/bench_automata.py --peer-max-grid 64   # networkx peer on every grid
 
 Missions (``mission_text``): an n x n workspace of 1 m cells, a unicycle starting in
 the bottom-left cell, 4 neighbours, ``minimize time``.
@@ -149,8 +148,9 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="2,4,8,16,32,64", help="grid sides for phi1..phi4")
     ap.add_argument("--scaled", default="8,16,32,64", help="grid sides for the scaled rows")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--peer-limit", type=int, default=400_000,
-                    help="run the networkx peer when the product has at most this many states")
+    ap.add_argument("--peer-max-grid", type=int, default=32,
+                    help="run the networkx peer on grids up to this side (it holds the whole "
+                         "product in memory: about 1 GiB at 64x64)")
     ap.add_argument("--write-specs", metavar="DIR", help="write the mission files and exit")
     args = ap.parse_args(argv)
     try:
@@ -195,10 +195,10 @@ def main(argv=None) -> int:
         tracemalloc.stop()
         ok = p.status == "optimal" and p.satisfied
         bad += not ok
-        fin = s.get("finish_time", f"lasso {s.get('lasso_prefix_steps')}+{s.get('lasso_cycle_steps')}")
+        fin = s.get("finish_time",
+                    f"lasso {s.get('lasso_prefix_steps')}+{s.get('lasso_cycle_steps')}")
         peer_cells = ["-"] * 4
-        if s["product_states"] <= args.peer_limit and kind != "seed" or (
-                kind == "seed" and s["product_states"] <= args.peer_limit and key != "phi2"):
+        if n <= args.peer_max_grid and key != "phi2":
             b, q, nn, ne, d = peer(m)
             peer_cells = [f"{b:.3f}", f"{q:.3f}", str(nn), str(ne)]
             if d is not None and float(d) != float(s["finish_time"]):

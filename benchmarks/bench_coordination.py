@@ -13,7 +13,8 @@ uncoordinated (a = 0, k_alpha = 0: each agent on its own clock).
 
 Printed: mean and max arrival spread (time units; arrival minus scheduled offset),
 max final coordination error, messages per run, the smallest separation robustness
-(monitor, executed trajectories) and the seconds per coordinated run. No peer tool
+(monitor, executed trajectories) and the CPU seconds (``time.process_time``) of the
+plan and of each coordinated run. No peer tool
 is compared: none of the STL tools we know (stlpy, rtamt) coordinates vehicles over
 a network.
 """
@@ -42,14 +43,14 @@ def main(argv=None) -> int:
     ap.add_argument("--disturbances", default="0,0.3,0.6")
     args = ap.parse_args(argv)
     levels = [float(v) for v in args.disturbances.split(",")]
-    print("| spec | plan s | D | mode | spread mean | spread max | final error max "
-          "| messages | min separation rho | s/run |")
+    print("| spec | plan cpu s | D | mode | spread mean | spread max | final error max "
+          "| messages | min separation rho | cpu s/run |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for spec in sorted(SPECS.glob("coop_*.stl")):
         m = load_mission(spec)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         p = plan(m)
-        t_plan = time.perf_counter() - t0
+        t_plan = time.process_time() - t0
         late = np.zeros(len(m.agents))
         late[1] = -2.0
         for d in levels:
@@ -58,9 +59,9 @@ def main(argv=None) -> int:
             for mode, kw in modes.items():
                 spreads, errs, msgs, seps, secs = [], [], [], [], []
                 for seed in range(args.seeds):
-                    t0 = time.perf_counter()
+                    t0 = time.process_time()
                     r = coordinate(m, p, seed=seed, disturbance=d, gamma0=late, settle=4.0, **kw)
-                    secs.append(time.perf_counter() - t0)
+                    secs.append(time.process_time() - t0)
                     spreads.append(r.arrival_spread)
                     errs.append(r.error[-1])
                     msgs.append(r.messages)

@@ -5,8 +5,9 @@
    (A_i, S_i, V_i) and recursive schemes at zonotope order 20; the peer pypolycontain 1.4
    (PyPI; its zonotope objects, affine_map and boxing_order_reduction, the same recursive
    scheme and order); and a naive baseline: explicit Minkowski sums with no reduction.
-   Each tube's width is reported too (the x-interval of the last set), so speed is not
-   bought with looseness.
+   Each tube's looseness is reported too, so speed is not bought with it: the x-width of
+   the last set, and its support in 200 random directions over the exact set's (mean and
+   max ratio; the naive tube is exact).
 2. Pairwise checks of 2 .. 20 agents over 100 steps: each agent a double integrator on
    its own straight plan with a tube; occupancies at the samples (101 cells per agent)
    and with the inter-sample enclosure (4 pieces per step: 501 cells), all pairs.
@@ -71,27 +72,36 @@ def tubes() -> None:
     Phi, X0, W = quad_case()
     steps, order = 100, 20
     print("## Tube: quadrotor_hover, 10 states, 100 steps, order 20\n")
-    print("| method | seconds (median of 7) | x-width of the last set (m) |")
-    print("|---|---|---|")
+    print("| method | seconds (median of 7) | x-width of the last set (m) | "
+          "support / exact: mean, max |")
+    print("|---|---|---|---|")
+    t_nv, nv = timed(lambda: naive(Phi, X0, W, steps), 3)
+    c, g = nv[-1]
+    L = np.random.default_rng(0).normal(size=(200, 10))
+    exact = Zonotope(c, g).support(L) - L @ c
+
+    def ratio(cz, gz) -> str:
+        r = (Zonotope(cz, gz).support(L) - L @ cz) / exact
+        return f"{r.mean():.3f}, {r.max():.3f}"
     for scheme in reach.SCHEMES:
         t, tb = timed(lambda s=scheme: reach.discrete_tube(Phi, X0, W, steps, 0.1, order, s))
         lo, hi = tb.interval_hull()
-        print(f"| stlplan {scheme} | {t:.4f} | {hi[-1, 0] - lo[-1, 0]:.5f} |")
-    t, nv = timed(lambda: naive(Phi, X0, W, steps), 3)
-    c, g = nv[-1]
-    print(f"| naive (no reduction, {g.shape[1]} generators at the end) | {t:.4f} | "
-          f"{2 * np.abs(g[0]).sum():.5f} |")
+        print(f"| stlplan {scheme} | {t:.4f} | {hi[-1, 0] - lo[-1, 0]:.5f} | "
+              f"{ratio(tb.centers[-1], tb.generators[-1])} |")
+    print(f"| naive (no reduction, {g.shape[1]} generators at the end) | {t_nv:.4f} | "
+          f"{2 * np.abs(g[0]).sum():.5f} | 1, 1 |")
     try:
         import warnings
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             import pypolycontain  # noqa: F401
     except ImportError:
-        print("| pypolycontain | not installed | |")
+        print("| pypolycontain | not installed | | |")
     else:
         t, pz = timed(lambda: peer(Phi, X0, W, steps, order), 3)
         print(f"| pypolycontain 1.4 recursive + boxing reduction | {t:.4f} | "
-              f"{2 * np.abs(pz[-1].G[0]).sum():.5f} |")
+              f"{2 * np.abs(pz[-1].G[0]).sum():.5f} | "
+              f"{ratio(pz[-1].x.ravel(), pz[-1].G)} |")
     print()
 
 

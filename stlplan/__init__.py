@@ -18,7 +18,7 @@ __version__ = "0.1.0"
 __all__ = ["Dialect", "Policy", "Result", "SpecError", "SpecSyntaxError", "StlplanError", "Trace",
            "TraceError", "Verdict", "evaluate", "horizon_steps", "horizon_time", "nnf",
            "parse_formula", "robustify", "robustness", "robustness_signal", "to_text",
-           "load_mission", "plan"]
+           "load_mission", "plan", "track"]
 
 
 def __getattr__(name: str):
@@ -28,6 +28,8 @@ def __getattr__(name: str):
         from stlplan.mission.loader import load_mission as value
     elif name == "plan":
         from stlplan.backends import plan as value
+    elif name == "track":
+        from stlplan.control.track import track as value
     else:
         raise AttributeError(name)
     return value

@@ -106,6 +106,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "stlplan.automata.command",
     "stlplan.verify.command",
     "stlplan.control.coordination_command",
+    "stlplan.control.command",
 )
 
 

@@ -67,6 +67,23 @@ def _check(mission: Mission, f: ast.Formula, opts: AutomataOptions) -> None:
                                node.loc)
 
 
+def _input_bound_notes(agent, traj: Trajectory) -> list[str]:
+    """The agent's input bounds that the refined trajectory breaks (the grid does not
+    know them: a smaller speed needs a larger time step or smaller cells)."""
+    out = []
+    for b in agent.input_bounds:
+        try:
+            val = sum(c * traj.inputs[:, traj.input_names.index(n)] for c, n in b.terms)
+        except ValueError:
+            continue
+        worst = float(np.max(np.maximum(b.lo - val, val - b.hi))) if len(traj.inputs) else 0.0
+        if worst > 1e-9:
+            names = " + ".join(f"{c:g}*{n}" for c, n in b.terms)
+            out.append(f"the refined trajectory exceeds the input bound {b.lo:g} <= {names} <= "
+                       f"{b.hi:g} by {worst:.3g}: use a larger time step or smaller cells")
+    return out
+
+
 def is_recurrence(f: ast.Formula) -> bool:
     """An unbounded G (or R) over a temporal formula, and no unbounded eventuality: a
     safety formula whose infinite runs are lassos (``G F[0,2] A``)."""
@@ -111,7 +128,7 @@ def plan_automata(mission: Mission, options: AutomataOptions = AutomataOptions()
         "automaton_components": len(network.components),
         "automaton_locations": network.locations, "automaton_edges": network.edges,
         "automaton_clocks": network.clocks, "grid_cells": int(grid.valid.sum()),
-        "grid_shape": f"{grid.nx}x{grid.ny}", "label_patterns": labels.patterns,
+        "grid_nx": grid.nx, "grid_ny": grid.ny, "label_patterns": labels.patterns,
         "automaton_states_expanded": product.expanded,
         "product_states": res.product_states, "product_transitions": res.transitions,
         "translation_seconds": t_translate, "search_seconds": t_search}
@@ -119,6 +136,9 @@ def plan_automata(mission: Mission, options: AutomataOptions = AutomataOptions()
     if any(t != "time" for _, t in mission.objective.terms):
         notes.append("the automata backend minimises time (then moves); the mission's "
                      "other objective terms are not optimised")
+    if is_recurrence(f) and not use_lasso:
+        notes.append("a recurrence over time-varying labels (moving obstacles, doors): "
+                     "planned over the horizon, not as a lasso")
     backend_solver = "scc-lasso" if use_lasso else "layered-dijkstra"
     if res.status != "optimal":
         why = res.why
@@ -140,6 +160,7 @@ def plan_automata(mission: Mission, options: AutomataOptions = AutomataOptions()
         vel = np.diff(states[:, :2], axis=0) / (times[1] - times[0])
         traj = Trajectory(agent.name, times, ("x", "y"), states[:, :2], ("vx", "vy"), vel)
     stats["refine_seconds"] = time.perf_counter() - t2
+    notes.extend(_input_bound_notes(agent, traj))
     stats["refinement_inside_cells"] = int(in_cells)
     stats["moves"] = res.moves or 0
     # the cell path itself: the trajectory at the mission's samples

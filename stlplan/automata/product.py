@@ -49,8 +49,10 @@ class Product:
         self.comps: Sequence[TimedAutomaton] = network.components
         self.index = {c.name: i for i, c in enumerate(self.comps)}
         self.parent = {ch: c.name for c in self.comps for ch in c.children}
-        self.out = [{loc: [e for e in c.edges if e.source == loc] for loc in c.locations}
-                    for c in self.comps]
+        # per component and location: (edge, negated literals, own-clock guard, global
+        # guard, own-clock invariant of the target, global invariant of the target)
+        self.out = [{loc: [self._prepare(c, e) for e in c.edges if e.source == loc]
+                     for loc in c.locations} for c in self.comps]
         self.caps = [c.caps().get(c.clocks[0], 0) if c.clocks else 0 for c in self.comps]
         self.relevant = [_relevant(c) for c in self.comps]
         self.global_guards = sorted({g for c in self.comps for e in c.edges for g in e.guard
@@ -81,19 +83,31 @@ class Product:
             self.expanded += 1
         return got
 
-    def _holds(self, guard, v: int | None, t: int) -> bool:
-        for c in guard:
-            if c.clock == GLOBAL:
-                if not c.holds(t, self.H):
-                    return False
-            elif not c.holds(v if v is not None else 0, self.H):
-                return False
-        return True
+    @staticmethod
+    def _prepare(comp: TimedAutomaton, e: Edge):
+        inv = comp.invariants.get(e.target, ())
+        return (e, frozenset(Lit(x.atom, not x.positive) for x in e.label),
+                tuple(c for c in e.guard if c.clock != GLOBAL),
+                tuple(c for c in e.guard if c.clock == GLOBAL),
+                tuple(c for c in inv if c.clock != GLOBAL),
+                tuple(c for c in inv if c.clock == GLOBAL))
 
     def _enumerate(self, q: State, t: int) -> list[Move]:
         n = len(self.comps)
+        H = self.H
         found: dict[State, list[frozenset[Lit]]] = {}
         nxt: list[tuple[str, int | None]] = [("", None)] * n
+        now: dict = {}
+        later: dict = {}
+
+        def glob(cs, memo, tt) -> bool:
+            for c in cs:
+                v = memo.get(c)
+                if v is None:
+                    v = memo[c] = c.holds(tt, H)
+                if not v:
+                    return False
+            return True
 
         def rec(i: int, requested: frozenset[str], label: frozenset[Lit]) -> None:
             if i == n:
@@ -102,22 +116,26 @@ class Product:
                 if not any(lab <= label for lab in labs):
                     labs[:] = [lab for lab in labs if not label <= lab] + [label]
                 return
-            comp = self.comps[i]
             loc, v = q[i]
-            req = comp.name in requested
-            for e in self.out[i][loc]:
+            req = self.comps[i].name in requested
+            vv = v if v is not None else 0
+            for e, neg, own, gl, inv_own, inv_gl in self.out[i][loc]:
                 if e.request is not None and e.request != req:
                     continue
-                if not self._holds(e.guard, v, t):
+                if own and not all(c.holds(vv, H) for c in own):
                     continue
-                lab = label | e.label if e.label else label
-                if e.label and any(Lit(x.atom, not x.positive) in lab for x in e.label):
+                if gl and not glob(gl, now, t):
+                    continue
+                if neg and not label.isdisjoint(neg):
                     continue
                 nv = self._advance(i, e, v)
-                if not self._holds(comp.invariants.get(e.target, ()), nv, t + 1):
+                if inv_own and not all(c.holds(nv if nv is not None else 0, H) for c in inv_own):
+                    continue
+                if inv_gl and not glob(inv_gl, later, t + 1):
                     continue
                 nxt[i] = (e.target, nv if self.relevant[i][e.target] else None)
-                rec(i + 1, requested | e.emits if e.emits else requested, lab)
+                rec(i + 1, requested | e.emits if e.emits else requested,
+                    label | e.label if e.label else label)
 
         rec(0, frozenset(), frozenset())
         return [(lab, s) for s, labs in found.items() for lab in labs]

@@ -8,10 +8,11 @@ moves that reach (step k, q, cell) (the tie-break: among least-time paths, fewes
 moves). Automaton states are generated lazily (only those reached), joint edges once
 per state (``Product.moves``), labels once per time pattern (``Labels``); each joint
 edge then costs a few numpy operations per move direction instead of one Python step
-per (cell, state). A backward pass over the same layers gives, for every reached
-state, the fewest moves that still reach acceptance at the horizon, so the plan is
-the earliest step at which the mission is done (every component accepting) from
-which the horizon can be completed.
+per (cell, state). The search stops at the first layer T that holds an accepting
+state (the mission is done: every component accepting) from which the horizon can
+still be completed: a forward pass from those states to the horizon and a backward
+pass over it give the fewest moves that complete it (unbounded safety obligations,
+moving obstacles), so the plan is least-time first, fewest moves second.
 
 ``lasso`` (static labels, a safety network, ``Product(H=inf)``) builds the reachable
 untimed product (q, cell) with networkx, finds its strongly connected components and
@@ -57,104 +58,128 @@ def _shift(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
     return out
 
 
-def least_time(product: Product, labels: Labels, start: tuple[int, int], N: int,
-               moves: tuple[tuple[int, int], ...], time_limit: float | None = None
-               ) -> SearchResult:
-    """The least-time plan over samples 0..N (see the module doc)."""
-    t0 = time.perf_counter()
-    g = labels.grid
-    shape = (g.ny, g.nx)
-    q0 = product.initial()
-    first = np.full(shape, INF, np.int32)
-    first[start] = 0
-    R: list[dict[State, np.ndarray]] = [{q0: first}] + [{} for _ in range(N + 1)]
-    n_states = n_trans = 0
-    for k in range(N + 1):
-        if time_limit is not None and time.perf_counter() - t0 > time_limit:
-            return SearchResult("time-limit", (), product_states=n_states, transitions=n_trans,
-                                seconds=time.perf_counter() - t0,
-                                why=f"time limit reached at step {k} of {N}")
-        free = labels.free(k) if k < N else None
-        nxt = R[k + 1]
-        for q, arr in R[k].items():
+class _Layers:
+    """Forward expansion and backward costs over time layers (see the module doc)."""
+
+    def __init__(self, product: Product, labels: Labels, N: int, moves):
+        self.product, self.labels, self.N, self.moves = product, labels, N, moves
+        g = labels.grid
+        self.shape = (g.ny, g.nx)
+        self.states = self.transitions = 0
+
+    def expand(self, layer: dict[State, np.ndarray], k: int) -> dict[State, np.ndarray]:
+        """Layer k+1 from layer k: fewest moves to each (automaton state, cell)."""
+        free = self.labels.free(k) if k < self.N else None
+        nxt: dict[State, np.ndarray] = {}
+        for q, arr in layer.items():
             reached = arr < INF
-            n_states += int(np.count_nonzero(reached))
-            for lab, q2 in product.moves(q, k):
-                m = labels.mask(lab, k) & reached
+            self.states += int(np.count_nonzero(reached))
+            for lab, q2 in self.product.moves(q, k):
+                m = self.labels.mask(lab, k) & reached
                 if free is not None:
                     m &= free
                 if not m.any():
                     continue
                 src = np.where(m, arr, INF)
                 if free is None:
-                    n_trans += int(np.count_nonzero(m))
+                    self.transitions += int(np.count_nonzero(m))
                     old = nxt.get(q2)
                     nxt[q2] = src if old is None else np.minimum(old, src)
                     continue
-                for dy, dx in moves:
+                for dy, dx in self.moves:
                     dst = _shift(src, dy, dx)
                     if dy or dx:
                         dst = np.where(free, dst + 1, INF)
-                    n_trans += int(np.count_nonzero(dst < INF))
+                    self.transitions += int(np.count_nonzero(dst < INF))
                     old = nxt.get(q2)
                     nxt[q2] = dst if old is None else np.minimum(old, dst)
-    # backward: fewest moves from (k, q, cell) to acceptance after sample N
-    B: list[dict[State, np.ndarray]] = [{} for _ in range(N + 2)]
-    zero, none = np.zeros(shape, np.int32), np.full(shape, INF, np.int32)
-    B[N + 1] = {q: (zero if product.accepting(q) else none) for q in R[N + 1]}
-    for k in range(N, -1, -1):
-        free = labels.free(k) if k < N else None
-        for q in R[k]:
-            best = none
-            for lab, q2 in product.moves(q, k):
-                nb = B[k + 1].get(q2)
-                if nb is None:
-                    continue
-                m = labels.mask(lab, k)
-                if free is None:
-                    cand = np.where(m, nb, INF)
-                else:
-                    m = m & free
-                    nbf = np.where(free, nb, INF)
-                    cand = none
-                    for dy, dx in moves:
-                        c = _shift(nbf, -dy, -dx)
-                        cand = np.minimum(cand, c + 1 if (dy or dx) else c)
-                    cand = np.where(m, cand, INF)
-                best = np.minimum(best, cand)
-            B[k][q] = best
-    # the earliest step at which the mission is done and the horizon can be completed
+        return nxt
+
+    def backward(self, R: dict[int, dict[State, np.ndarray]], k0: int
+                 ) -> dict[int, dict[State, np.ndarray]]:
+        """Fewest moves from (k, q, cell) to acceptance after sample N, for the states
+        of layers k0..N+1 of ``R``."""
+        N, shape = self.N, self.shape
+        zero, none = np.zeros(shape, np.int32), np.full(shape, INF, np.int32)
+        B = {N + 1: {q: (zero if self.product.accepting(q) else none) for q in R[N + 1]}}
+        for k in range(N, k0 - 1, -1):
+            free = self.labels.free(k) if k < N else None
+            B[k] = {}
+            for q in R[k]:
+                best = none
+                for lab, q2 in self.product.moves(q, k):
+                    nb = B[k + 1].get(q2)
+                    if nb is None:
+                        continue
+                    m = self.labels.mask(lab, k)
+                    if free is None:
+                        cand = np.where(m, nb, INF)
+                    else:
+                        m = m & free
+                        nbf = np.where(free, nb, INF)
+                        cand = none
+                        for dy, dx in self.moves:
+                            c = _shift(nbf, -dy, -dx)
+                            cand = np.minimum(cand, c + 1 if (dy or dx) else c)
+                        cand = np.where(m, cand, INF)
+                    best = np.minimum(best, cand)
+                B[k][q] = best
+        return B
+
+
+def least_time(product: Product, labels: Labels, start: tuple[int, int], N: int,
+               moves: tuple[tuple[int, int], ...], time_limit: float | None = None
+               ) -> SearchResult:
+    """The least-time plan over samples 0..N (see the module doc). The forward search
+    stops at the first layer T holding an accepting state from which the horizon can
+    be completed (checked by a forward-backward pass from those states only)."""
+    t0 = time.perf_counter()
+    g = labels.grid
+    L = _Layers(product, labels, N, moves)
+    first = np.full(L.shape, INF, np.int32)
+    first[start] = 0
+    R: dict[int, dict[State, np.ndarray]] = {0: {product.initial(): first}}
     for k in range(N + 2):
-        choice = None
-        for q, arr in R[k].items():
-            if not product.accepting(q):
-                continue
-            tot = arr.astype(np.int64) + B[k][q]
-            j = int(np.argmin(tot))
-            if tot.flat[j] < INF and (choice is None or tot.flat[j] < choice[0]):
-                choice = (int(tot.flat[j]), q, divmod(j, g.nx))
-        if choice is not None:
-            break
-    else:
-        return SearchResult("infeasible", (), product_states=n_states, transitions=n_trans,
-                            seconds=time.perf_counter() - t0,
-                            why=f"no path in the product reaches acceptance within the "
-                                f"horizon ({N} steps)")
-    total, qk, ck = choice
-    cells, states = _backtrack(product, labels, R, k, qk, ck, moves)
-    fwd_cells, fwd_states = _forward(product, labels, B, k, qk, ck, N, moves)
-    cells, states = cells + fwd_cells, states + fwd_states
-    return SearchResult("optimal", tuple(cells[:N + 1]), tuple(states[:N + 1]),
-                        finish=k - 1, moves=total, product_states=n_states,
-                        transitions=n_trans, seconds=time.perf_counter() - t0)
+        if time_limit is not None and time.perf_counter() - t0 > time_limit:
+            return SearchResult("time-limit", (), product_states=L.states,
+                                transitions=L.transitions, seconds=time.perf_counter() - t0,
+                                why=f"time limit reached at step {k} of {N}")
+        done = {q: a for q, a in R[k].items() if product.accepting(q) and (a < INF).any()}
+        if done:
+            # the completions from the accepting states of layer k
+            S = {k: {q: np.where(a < INF, 0, INF).astype(np.int32) for q, a in done.items()}}
+            for j in range(k, N + 1):
+                S[j + 1] = L.expand(S[j], j)
+            B = L.backward(S, k)
+            choice = None
+            for q, arr in done.items():
+                tot = arr.astype(np.int64) + B[k][q]
+                j = int(np.argmin(tot))
+                if tot.flat[j] < INF and (choice is None or tot.flat[j] < choice[0]):
+                    choice = (int(tot.flat[j]), q, divmod(j, g.nx))
+            if choice is not None:
+                total, qk, ck = choice
+                cells, states = _backtrack(product, labels, R, k, qk, ck, moves, N)
+                fwd_cells, fwd_states = _forward(product, labels, B, k, qk, ck, N, moves)
+                cells, states = cells + fwd_cells, states + fwd_states
+                return SearchResult("optimal", tuple(cells[:N + 1]), tuple(states[:N + 1]),
+                                    finish=k - 1, moves=total, product_states=L.states,
+                                    transitions=L.transitions,
+                                    seconds=time.perf_counter() - t0)
+        if k <= N:
+            R[k + 1] = L.expand(R[k], k)
+    return SearchResult("infeasible", (), product_states=L.states, transitions=L.transitions,
+                        seconds=time.perf_counter() - t0,
+                        why=f"no path in the product reaches acceptance within the "
+                            f"horizon ({N} steps)")
 
 
-def _backtrack(product, labels, R, k, q, c, moves):
+def _backtrack(product, labels, R, k, q, c, moves, N):
     """Cells and states at samples 0..k-1 of a fewest-move path to (k, q, c)."""
     cells, states = [], []
     for j in range(k - 1, -1, -1):
         target = int(R[j + 1][q][c])
-        free = labels.free(j) if j < len(R) - 2 else None
+        free = labels.free(j) if j < N else None
         found = None
         for qp, arr in R[j].items():
             for lab, q2 in product.moves(qp, j):
@@ -247,22 +272,26 @@ def lasso(product: Product, labels: Labels, start: tuple[int, int], N: int,
                             dist[v] = dist[node] + 1
                             nxt.append(v)
         frontier = nxt
+    # the least prefix + cycle (ties: the shorter cycle): nodes of cyclic SCCs by
+    # increasing distance, with the shortest cycle through each, until no farther node
+    # can do as well (branch and bound)
     best = None
-    for comp in nx.strongly_connected_components(G):
-        entry = min(comp, key=lambda v: dist[v])
-        if len(comp) == 1 and not G.has_edge(entry, entry):
-            continue
-        if best is not None and dist[entry] >= best[0]:
-            continue
+    cyclic = [c for c in nx.strongly_connected_components(G)
+              if len(c) > 1 or G.has_edge(next(iter(c)), next(iter(c)))]
+    for comp in cyclic:
         sub = G.subgraph(comp)
-        cyc = min((nx.shortest_path(sub, nb, entry) for nb in sub.successors(entry)),
-                  key=len)
-        cost = dist[entry] + len(cyc)
-        if best is None or cost < best[0] + best[1]:
-            best = (dist[entry], len(cyc), entry, cyc)
-    for v in G.nodes:                                # waiting in place: a 1-step cycle
-        if G.has_edge(v, v) and (best is None or dist[v] + 1 <= best[0] + best[1]):
-            best = (dist[v], 1, v, [v])
+        for v in sorted(comp, key=lambda v: dist[v]):
+            if best is not None and dist[v] + 1 > best[0] + best[1]:
+                break
+            if G.has_edge(v, v):
+                if best is None or (dist[v] + 1, 1) < (best[0] + best[1], best[1]):
+                    best = (dist[v], 1, v, [v])
+                continue
+            back = nx.single_source_shortest_path(sub, v)
+            u = min(sub.predecessors(v), key=lambda u: len(back[u]))
+            cycle = back[u][1:] + [v]                      # v's successor .. v
+            if best is None or (dist[v] + len(cycle), len(cycle)) < (best[0] + best[1], best[1]):
+                best = (dist[v], len(cycle), v, cycle)
     if best is None:
         return SearchResult("infeasible", (), product_states=len(dist), transitions=n_trans,
                             seconds=time.perf_counter() - t0,
@@ -275,7 +304,8 @@ def lasso(product: Product, labels: Labels, start: tuple[int, int], N: int,
     while len(run) < N + 1:
         run.extend(loop)
     run = run[:N + 1]
+    moved = sum(1 for a, b in zip(run[:-1], run[1:], strict=True) if a[1] != b[1])
     return SearchResult("optimal", tuple(c for _, c in run), tuple(q for q, _ in run),
-                        finish=None, moves=sum(1 for a, b in zip(run, run[1:]) if a[1] != b[1]),
+                        finish=None, moves=moved,
                         product_states=len(dist), transitions=n_trans,
                         seconds=time.perf_counter() - t0, lasso=(plen, clen))

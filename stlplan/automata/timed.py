@@ -23,6 +23,7 @@ and the product with a finite graph is exact, not an approximation.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Hashable, Mapping
 from dataclasses import dataclass, field
 from typing import Literal
@@ -30,7 +31,8 @@ from typing import Literal
 ClockOp = Literal["<", "<=", "==", ">=", ">"]
 GLOBAL = "t"     #: the global clock: the step index, never reset
 
-_OPS = {"<": int.__lt__, "<=": int.__le__, "==": int.__eq__, ">=": int.__ge__, ">": int.__gt__}
+_OPS = {"<": operator.lt, "<=": operator.le, "==": operator.eq, ">=": operator.ge,
+        ">": operator.gt}
 
 
 @dataclass(frozen=True)
@@ -46,11 +48,13 @@ class ClockConstraint:
         return H - self.bound if self.horizon else self.bound
 
     def holds(self, v: int, H: float) -> bool:
+        if not self.horizon:
+            return _OPS[self.op](v, self.bound)
         b = self.value(H)
         if math.isinf(b):
             return {"<": True, "<=": True, "==": False, ">=": False, ">": False}[self.op] \
                 if b > 0 else {"<": False, "<=": False, "==": False, ">=": True, ">": True}[self.op]
-        return _OPS[self.op](int(v), int(b))
+        return _OPS[self.op](v, b)
 
     def __str__(self) -> str:
         b = (f"H-{self.bound}" if self.bound else "H") if self.horizon else str(self.bound)

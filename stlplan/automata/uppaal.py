@@ -73,8 +73,9 @@ def to_uppaal(network: Network, horizon: int) -> str:
             if assign:
                 ET.SubElement(tr, "label", kind="assignment").text = ", ".join(assign)
     names = [c.name for c in network.components]
+    procs = ", ".join(f"P_{n}" for n in names)
     ET.SubElement(nta, "system").text = (
-        "".join(f"P_{n} = {n}();\n" for n in names) + f"system {', '.join('P_' + n for n in names)};")
+        "".join(f"P_{n} = {n}();\n" for n in names) + f"system {procs};")
     queries = ET.SubElement(nta, "queries")
     q = ET.SubElement(queries, "query")
     accept = " && ".join(

@@ -130,7 +130,7 @@ class DoubleIntegratorPD:
 
 CONTROLLERS = {
     "omni": ("omni",),
-    "unicycle": ("fl", "lyapunov"),
+    "unicycle": ("lyapunov", "fl"),
     "double_integrator": ("pd",),
 }
 

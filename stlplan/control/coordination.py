@@ -97,8 +97,9 @@ class CoordinationResult:
     ``error`` is the coordination error max_ij |gamma_i - gamma_j| and ``path_error``
     (steps, n) each agent's distance to its reference. ``executed`` holds the
     vehicles' trajectories at the mission's dt. Arrival times are when each agent
-    first enters its goal region (``goal_regions``; else comes within ``arrive_tol``
-    of its path's end and stays) (None: never);
+    first comes within ``arrive_tol`` of its goal region (``goal_regions``; plans
+    reach their goals with a tiny margin, so a tracking error must not hide an
+    arrival), else within ``arrive_tol`` of its path's end to stay (None: never);
     ``arrival_spread`` is the spread of (arrival - scheduled offset) over agents.
     ``guaranteed`` says whether the network guarantees that the coordination error
     converges, with ``reason``."""
@@ -143,8 +144,9 @@ class CoordinationResult:
 
     def to_dict(self, every: int | None = None) -> dict:
         """The JSON fragment: gamma(t) (sampled every ``every`` integration steps,
-        default at the mission's dt), messages, topology switches with the edges in
-        force, errors, arrivals, the guarantee and why."""
+        default at the mission's dt), messages, topology switches with the links in
+        force as [sender, receiver] pairs (an undirected link appears both ways),
+        errors, arrivals, the guarantee and why."""
         dt = float(self.executed[0].times[1] - self.executed[0].times[0])
         h = float(self.times[1] - self.times[0])
         every = every or max(1, round(dt / h))
@@ -164,6 +166,7 @@ class CoordinationResult:
             "max_path_error": {a: float(self.path_error[:, i].max())
                                for i, a in enumerate(self.agents)},
             "messages": self.messages, "messages_periodic": self.messages_periodic,
+            "directed": top.directed,
             "topology": [{"time": t, "edges": [[top.agents[j], top.agents[i]]
                                                 for i, j in zip(*np.nonzero(top.at(t)),
                                                                 strict=True)]}
@@ -263,19 +266,20 @@ def goal_regions(mission: Mission) -> dict[str, str]:
     return goals
 
 
-def _inside(mission: Mission, region: str, xy: np.ndarray) -> np.ndarray:
+def _inside(mission: Mission, region: str, xy: np.ndarray, grow: float) -> np.ndarray:
     import shapely
-    return shapely.contains_xy(mission.regions[region].shape.polygon, xy[:, 0], xy[:, 1])
+    poly = mission.regions[region].shape.polygon
+    return shapely.contains_xy(poly.buffer(grow) if grow > 0 else poly, xy[:, 0], xy[:, 1])
 
 
 def arrival_index(mission: Mission, agent: str, xy: np.ndarray, end: np.ndarray,
-                  tol: float) -> int | None:
+                  tol: float, grow: float = 0.0) -> int | None:
     """The first sample of positions ``xy`` (K, 2) at which ``agent`` has arrived: is
-    inside its goal region (``goal_regions``), else within ``tol`` metres of ``end``
-    and staying there. None: never."""
+    inside its goal region (``goal_regions``) grown by ``grow`` metres, else within
+    ``tol`` metres of ``end`` and staying there. None: never."""
     goal = goal_regions(mission).get(agent)
     if goal is not None:
-        hit = _inside(mission, goal, xy)
+        hit = _inside(mission, goal, xy, grow)
         return int(np.argmax(hit)) if hit.any() else None
     far = np.linalg.norm(xy - end, axis=1) > tol
     if not far.any():
@@ -352,9 +356,10 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
                arrive_tol: float = 0.1, settle: float = 2.0) -> CoordinationResult:
     """Coordinate the team of ``mission`` along the paths of ``plan``.
 
-    ``seed`` seeds the disturbance and (unless the network block gives its own) the
-    link drop-outs; ``disturbance`` bounds an additive disturbance (m/s^2 on double
-    integrators, m/s on single integrators), redrawn every time unit; ``trigger``
+    ``seed`` seeds the disturbance and, when the network block gives no seed (or
+    ``seed 0``), the link drop-outs; ``disturbance`` bounds an additive disturbance
+    (m/s^2 on double integrators, m/s on single integrators), redrawn every time
+    unit; ``trigger``
     (virtual time units) turns on event-triggered broadcasting; ``gamma0`` initial
     virtual times (default 0); ``pace`` r(t) for the leader (default the mission's
     constant pace); ``settle`` time units simulated after the last target arrival.
@@ -397,6 +402,11 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
         for j, s in enumerate(plant.state_names):
             x[i, j] = tr.states[0, tr.state_names.index(s)] if s in tr.state_names else 0.0
     gam = np.zeros(n) if gamma0 is None else np.asarray(gamma0, float).copy()
+    if gam.shape != (n,) or not np.all(np.isfinite(gam)):
+        raise StlplanError(f"gamma0 needs one finite virtual time per agent ({n}), got "
+                           f"{np.shape(gamma0)}")
+    if not (disturbance >= 0 and math.isfinite(disturbance)):
+        raise StlplanError(f"the disturbance bound must be finite and >= 0, got {disturbance}")
     rate = np.ones(n)             # nominal pace; a leader starts at its own
     chi = np.ones(n)
     if leader is not None:
@@ -479,8 +489,9 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     error = G.max(axis=1) - G.min(axis=1)
     # arrivals: first time within tol of the path's end
     arrivals = tuple(
-        None if (k := arrival_index(mission, a, X[:, i, :2], paths.pos[i, -1], arrive_tol))
-        is None else float(times[k]) for i, a in enumerate(names))
+        None if (k := arrival_index(mission, a, X[:, i, :2], paths.pos[i, -1], arrive_tol,
+                                    grow=arrive_tol)) is None
+        else float(times[k]) for i, a in enumerate(names))
     offsets = (targets - targets.min()) / max(r(0.0), 1e-6)
     if all(a is not None for a in arrivals):
         rel = np.array(arrivals) - offsets

@@ -29,7 +29,7 @@ from stlplan.control.controllers import make_controller
 from stlplan.control.plants import Plant, make_plant
 from stlplan.control.reference import Reference
 from stlplan.control.simulate import Disturbance, rk4_step
-from stlplan.control.triggers import Context, Trigger, parse_trigger
+from stlplan.control.triggers import Context, Periodic, Trigger, Tube, parse_trigger
 from stlplan.errors import StlplanError
 from stlplan.results import Execution, Plan, Trajectory
 
@@ -76,20 +76,34 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
              duration: float | None = None, x0: np.ndarray | None = None, runs: int = 1,
              disturbance: float = 0.0, noise: float = 0.0, seed: int = 0, hold: int = 1,
              on_sample: Callable[[int, float, np.ndarray], Reference | None] | None = None,
-             sample_every: int = 0) -> Runs:
+             sample_every: int = 0, max_interval: float | None = None) -> Runs:
     """Track ``reference`` with ``law`` on ``plant`` for ``runs`` seeded runs.
 
     ``rate`` Hz; ``duration`` seconds (default: the reference's end); ``disturbance``
     the bound on ||w|| (see ``Disturbance``; ``hold`` steps per draw); ``noise`` the
     bound of the uniform measurement noise per state. ``on_sample(j, t, X_j)`` is
     called every ``sample_every`` steps with the true states (N, A, n); it may return
-    a new reference, tracked from then on."""
+    a new reference, tracked from then on. ``max_interval`` (seconds, default the
+    reference's sample period) forces an update when that long has passed."""
     if not rate > 0:
         raise StlplanError(f"the simulation rate must be > 0 Hz, got {rate}")
     if disturbance < 0 or noise < 0:
         raise StlplanError("disturbance and noise bounds must be >= 0")
     h = 1.0 / rate
     duration = reference.end - reference.t0 if duration is None else duration
+    max_interval = reference.dt if max_interval is None else max_interval
+    notes: list[str] = []
+    if isinstance(trigger, Tube) and trigger.twin is None:
+        twin = simulate(reference, plant, law, Periodic(h), rate=rate, duration=duration,
+                        x0=x0, runs=1)
+        dev = float(twin.deviation().max())
+        speed = float(np.max(np.linalg.norm(np.diff(twin.X[:, 0, :, :2], axis=0), axis=-1)))
+        # what continuous feedback cannot reject of the disturbance: |w| / rate
+        second_order = plant.disturbed != (0, 1)
+        trigger = trigger.bind(twin.X[:, 0], dev, 2 * speed + disturbance / law.rate,
+                               plant.disturbed if second_order else (), law.rate)
+        notes.append(f"tube trigger: continuous-feedback deviation {dev:.4g} m, "
+                     f"delta = {trigger.delta:.4g} m")
     K = int(round(duration * rate))
     times = reference.t0 + h * np.arange(K + 1)
     A = reference.agents
@@ -102,7 +116,6 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
     X[0] = x
     u = np.zeros((runs, A, plant.m))
     x_k = x.copy()
-    e_k = np.zeros((runs, A, 2))
     t_k = np.full((runs, A), -np.inf)
     ref_all = reference.sample(times[:-1])
     offset = 0
@@ -110,13 +123,11 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
         t = times[j]
         r = _index(ref_all, j - offset)
         y = x + rng.uniform(-noise, noise, x.shape) if noise > 0 else x
-        e = r.p[None] - y[..., :2]
-        mask = trigger.fire(Context(t, t_k, y, x_k, e, e_k, law.rate, h)) | (t_k == -np.inf)
+        mask = trigger.fire(Context(j, t, t_k, y, x_k, h)) | (t - t_k >= max_interval - 1e-9)
         if mask.any():
             new = law(y, r)
             u = np.where(mask[..., None], new, u)
             x_k = np.where(mask[..., None], y, x_k)
-            e_k = np.where(mask[..., None], e, e_k)
             t_k = np.where(mask, t, t_k)
             fired[j] = mask
         U[j] = u
@@ -130,7 +141,7 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
                 ref_all = reference.sample(times[j + 1:-1]) if j + 1 < K else ref_all
                 offset = j + 1
                 t_k[:] = -np.inf            # recompute the input on the new plan
-    return Runs(times, X, U, fired, reference)
+    return Runs(times, X, U, fired, reference, tuple(notes))
 
 
 def _index(r, j: int):

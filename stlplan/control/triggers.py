@@ -18,21 +18,29 @@ state:delta
     Zeno behaviour.
 tube:epsilon
     The epsilon-tube trigger (Maity and Baras): keep the event-triggered trajectory
-    within epsilon of the continuous-feedback one. Under continuous feedback the
-    position error of the tracking laws obeys e' = -lambda e (exactly for the omni
-    law and the feedback-linearised point, lambda = k), so from the last update the
-    continuous-feedback error would be e_hat(t) = e(t_k) exp(-lambda (t - t_k)). The
-    trigger fires when ||e(t) - e_hat(t)|| > delta with delta = epsilon: the
-    event-triggered position differs from the continuous-feedback one started at
-    the same state at t_k by ||e - e_hat|| <= epsilon (both follow the same
-    reference). The tracking error then stays within
-    ||e(t_k)|| exp(-lambda (t - t_k)) + epsilon. For the Lyapunov and PD laws the
-    exponential prediction is that of their dominant rate, an approximation.
+    within epsilon of the plan by keeping it close to the continuous-feedback one.
+    The continuous-feedback closed loop on the nominal model (no disturbance, no
+    noise) is simulated first, from the same initial state: a deterministic twin
+    x_c(t) that the controller can compute ahead. Its largest distance from the plan,
+    d_c = max_t ||p_c(t) - p_r(t)||, is known, so the trigger fires when
+    ||p(t) - p_c(t)|| > delta with
+    delta = epsilon - d_c - w_max / lambda - 2 v_max h, where w_max / lambda bounds
+    the error that a disturbance ||w|| <= w_max leaves under continuous feedback of
+    rate lambda (input-to-state gain of e' = -lambda e + w) and 2 v_max h covers the
+    motion during the step before an update takes effect. Then
+    ||p(t) - p_r(t)|| <= ||p - p_c|| + d_c stays within epsilon as long as the
+    updated law pulls p back to p_c as fast as that (exact for the omni law and
+    the feedback-linearised point; the Lyapunov law's rate is its along-track one). A tube narrower than d_c is
+    refused (the controller cannot stay in it even with continuous feedback).
+
+Every trigger also updates when ``max_interval`` seconds have passed since the last
+update (default: the plan's sample period), so a robot at rest that a state
+trigger never sees move still picks up a reference that has started to move.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -41,18 +49,15 @@ from stlplan.errors import StlplanError
 
 @dataclass(frozen=True)
 class Context:
-    """What a trigger may read at time ``t`` (seconds): per run and agent the measured
-    state ``x`` (R, A, n) and position error ``e`` (R, A, 2), their values at the last
-    update ``x_k``, ``e_k``, the last update times ``t_k`` (R, A), the controller's
-    convergence rate ``rate`` (1/s) and the simulation step ``h``."""
+    """What a trigger may read at step ``j``, time ``t`` (seconds): per run and agent
+    the measured state ``x`` (R, A, n), its value at the last update ``x_k``, the last
+    update times ``t_k`` (R, A) and the simulation step ``h``."""
 
+    j: int
     t: float
     t_k: np.ndarray
     x: np.ndarray
     x_k: np.ndarray
-    e: np.ndarray
-    e_k: np.ndarray
-    rate: float
     h: float
 
 
@@ -88,20 +93,42 @@ class StateDeviation:
 
 @dataclass(frozen=True)
 class Tube:
+    """The epsilon-tube trigger; ``bind`` it to the continuous-feedback twin first."""
+
     epsilon: float
+    twin: np.ndarray | None = field(default=None, repr=False, compare=False)  # (K+1, A, n)
+    delta: float | None = None
+    velocity: tuple[int, ...] = ()      # velocity states, weighted by 1 / rate
+    rate: float = 1.0
 
     def __post_init__(self):
         if not self.epsilon > 0:
             raise StlplanError(f"tube trigger needs epsilon > 0, got {self.epsilon}")
 
-    @property
-    def delta(self) -> float:
-        """The threshold on ||e - e_hat|| (metres): epsilon itself (see the module)."""
-        return self.epsilon
+    def bind(self, twin: np.ndarray, twin_deviation: float, slack: float,
+             velocity: tuple[int, ...] = (), rate: float = 1.0) -> Tube:
+        """This trigger following the ``twin`` states (K+1, A, n) whose largest distance
+        from the plan is ``twin_deviation``; ``slack`` (metres) the rest of the tube
+        already spent (disturbance, one step's motion). For a second-order plant the
+        ``velocity`` states count too, as ||v - v_c|| / ``rate``: the distance a
+        velocity error still carries the position at the closed loop's rate."""
+        delta = self.epsilon - twin_deviation - slack
+        if delta <= 0:
+            raise StlplanError(
+                f"tube {self.epsilon:g} m is too narrow for this controller: even with "
+                f"continuous feedback it deviates {twin_deviation:.3g} m from the plan; use "
+                "a wider tube, higher gains, or a smoother plan")
+        return Tube(self.epsilon, twin, delta, tuple(velocity), rate)
 
     def fire(self, c: Context) -> np.ndarray:
-        decay = np.exp(-c.rate * (c.t - c.t_k))[..., None]
-        return np.linalg.norm(c.e - c.e_k * decay, axis=-1) > self.delta
+        if self.twin is None:
+            raise AssertionError("Tube.fire before bind")     # simulate() binds it
+        twin = self.twin[c.j][None]
+        gap = np.linalg.norm(c.x[..., :2] - twin[..., :2], axis=-1)
+        if self.velocity:
+            v = list(self.velocity)
+            gap = gap + np.linalg.norm(c.x[..., v] - twin[..., v], axis=-1) / self.rate
+        return gap > self.delta
 
     def __str__(self) -> str:
         return f"tube:{self.epsilon:g}"

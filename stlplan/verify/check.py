@@ -92,10 +92,12 @@ class SafetyReport:
 
 
 def check_occupancies(occupancies: Sequence[Occupancy], obstacles: Sequence[Region],
-                      times: np.ndarray) -> SafetyReport:
+                      times: np.ndarray, separation: float = 0.0) -> SafetyReport:
     """Check every agent's cells against every obstacle and every other agent's cells
     (cells of two agents are compared when they have the same span). ``times`` are the
-    plan's sample times (K,); cells refer to them by ``step``."""
+    plan's sample times (K,); cells refer to them by ``step``. ``separation`` (metres)
+    is demanded between agents on top of their sizes: a pair's clearance is
+    d - r1 - r2 - separation."""
     times = np.asarray(times, dtype=float)
     K = len(times)
     best = np.full(K, np.inf)
@@ -124,7 +126,7 @@ def check_occupancies(occupancies: Sequence[Occupancy], obstacles: Sequence[Regi
             ia, ib = _aligned(a, b)
             if len(ia) == 0:
                 continue
-            rr = a.radius + b.radius
+            rr = a.radius + b.radius + separation
             up = np.linalg.norm(a.centers[ia] - b.centers[ib], axis=1) - rr
             np.minimum.at(ub, a.step[ia], up)
             ra, rb = np.abs(a.generators[ia]).sum(2), np.abs(b.generators[ib]).sum(2)
@@ -136,7 +138,7 @@ def check_occupancies(occupancies: Sequence[Occupancy], obstacles: Sequence[Regi
         if not need.any():
             continue
         d = shapely.distance(polys[i][ia[need]], polys[j][ib[need]])
-        record(a, f"agent {b.agent}", d - a.radius - b.radius, a.step[ia[need]])
+        record(a, f"agent {b.agent}", d - a.radius - b.radius - separation, a.step[ia[need]])
     safe = best > 0
     bad = np.nonzero(~safe)[0]
     conflicts = tuple(Conflict(int(k), float(times[k]), what[k][0], what[k][1], float(best[k]))

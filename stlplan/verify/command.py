@@ -40,11 +40,90 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="check the sample times only, not the motion between samples")
     p.add_argument("--substeps", type=int, default=4,
                    help="pieces per step of the inter-sample enclosure (default 4)")
+    p.add_argument("--separation", type=float, default=0.0, metavar="D",
+                   help="metres demanded between agents beyond their sizes (default 0: "
+                        "no collision)")
     p.add_argument("--steps", action="store_true", help="print every step's clearance")
     p.add_argument("--plot", metavar="OUT.png", help="draw the tubes and sampled trajectories")
     p.add_argument("--samples", type=int, default=30,
                    help="simulated disturbed runs drawn with --plot (default 30)")
     p.set_defaults(run=run)
+
+    p = sub.add_parser("control-sets", help="ellipsoidal collision-avoidance control sets "
+                       "for two vehicles (cvxpy), re-checked by the tube checker",
+                       description="Largest ellipsoidal control sets E(q, Q^T Q) inside each "
+                       "vehicle's input bounds such that the two reachable sets are separated "
+                       "along l* by the distance of the mission's requirement "
+                       "G[a,b] dist(p, q) >= d at those times. The result is verified by "
+                       "stlplan's own support functions and collision checker. Exit 0 "
+                       "verified, 1 infeasible or not verified, 2 bad input.")
+    p.add_argument("spec", metavar="SPEC.stl", help="a mission with two agents and a "
+                   "separation requirement (e.g. specs/verify/two_quadrotors.stl)")
+    p.add_argument("--relax", action="store_true",
+                   help="the seeds' relaxation: ||Q||_2 times the sum of norms (conservative)")
+    p.add_argument("--solver", choices=["CLARABEL", "SCS"], default="CLARABEL")
+    p.add_argument("--direction", metavar="LX,LY", help="separation direction l* "
+                   "(default: between the vehicles, or across their relative motion)")
+    p.add_argument("--separation", type=float, default=None,
+                   help="override the requirement's distance (metres)")
+    p.add_argument("--plot", metavar="OUT.png",
+                   help="draw the reachable positions under the sets, with sampled runs")
+    p.set_defaults(run=run_control_sets)
+
+
+def run_control_sets(args) -> int:
+    import numpy as np
+
+    from stlplan.errors import StlplanError
+    from stlplan.mission.loader import load_mission
+    from stlplan.verify.synthesis import synthesize_pair, vehicles_from_mission
+
+    mission = load_mission(args.spec)
+    vehicles, d, steps = vehicles_from_mission(mission)
+    if len(vehicles) != 2:
+        raise StlplanError(f"control-sets needs exactly two agents, {mission.name} has "
+                           f"{len(vehicles)}")
+    if args.separation is not None:
+        d = args.separation
+    direction = None
+    if args.direction:
+        try:
+            direction = np.array([float(t) for t in args.direction.split(",")])
+        except ValueError:
+            raise StlplanError(f"--direction: expected LX,LY, got {args.direction!r}") from None
+        if direction.shape != (2,) or not np.all(np.isfinite(direction)) \
+                or np.linalg.norm(direction) == 0:
+            raise StlplanError("--direction: two finite numbers, not both zero")
+    v1, v2 = vehicles
+    r = synthesize_pair(v1, v2, d, steps, direction, args.relax, args.solver)
+    times = ", ".join(f"{k * mission.dt:g}" for k in steps)
+    out = [f"mission    {mission.name}: {v1.name} and {v2.name}, {d:g} m apart at t = {times}",
+           f"direction  l* = ({r.direction[0]:.4g}, {r.direction[1]:.4g}); "
+           + ("relaxed (||Q||_2)" if args.relax else "exact sum of norms")
+           + f"; {args.solver}, {r.seconds:.3f} s",
+           f"status     {r.status}"]
+    for v in vehicles:
+        U = r.sets.get(v.name)
+        if U is None:
+            continue
+        axes = np.linalg.svd(U.shape_root, compute_uv=False)
+        inputs = mission.agent(v.name).inputs
+        centre = ", ".join(f"{n}={c:.4g}" for n, c in zip(inputs, U.center, strict=True))
+        out.append(f"set        {v.name}: centre ({centre}); semi-axes "
+                   f"{', '.join(f'{a:.4g}' for a in axes)}; log det {U.volume_log():.4g}")
+    if r.separation is not None:
+        out.append(f"separation {r.separation:.6g} m along l* (checker), closest "
+                   f"{r.report.min_clearance + d:.6g} m apart in the plane")
+    for note in r.notes:
+        out.append(f"note       {note}")
+    out.append("verdict    " + ("verified: the reachable sets are separated at every "
+                                "enforced step" if r.verified else "NOT verified"))
+    print("\n".join(out))
+    if args.plot and r.sets:
+        from stlplan.io import write_atomic
+        from stlplan.verify.figure import control_sets_figure
+        write_atomic(args.plot, control_sets_figure(mission, vehicles, r), (args.spec,))
+    return 0 if r.verified else 1
 
 
 def _gains(path: str | None):
@@ -87,6 +166,8 @@ def run(args) -> int:
 
     if args.order < 1:
         raise StlplanError(f"--order must be >= 1, got {args.order:g}")
+    if not 0 <= args.separation < float("inf"):
+        raise StlplanError(f"--separation must be >= 0 metres, got {args.separation:g}")
     if args.substeps < 1:
         raise StlplanError(f"--substeps must be >= 1, got {args.substeps}")
     mission = load_mission(args.spec)
@@ -101,7 +182,7 @@ def run(args) -> int:
                           parse_halfwidths(args.disturbance, "--disturbance"),
                           parse_halfwidths(args.noise, "--noise"))
     v = verify_plan(mission, plan, unc, _gains(args.gain), args.order, args.scheme,
-                    not args.samples_only, args.substeps)
+                    not args.samples_only, args.substeps, args.separation)
     r = v.report
     out = [f"plan       {args.plan}  (mission {mission.name}, {len(v.tubes)} agent(s), "
            f"{len(r.times)} samples)",

@@ -69,3 +69,62 @@ def tube_figure(mission, plan, verification, samples: int = 30, seed: int = 0) -
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
     return buf.getvalue()
+
+
+def control_sets_figure(mission, vehicles, result, samples: int = 30, seed: int = 0) -> bytes:
+    """PNG bytes: each vehicle's reachable positions under its synthesised control set
+    at every step up to the last enforced one (enclosing polygons from the exact support
+    functions), sampled runs with inputs on the sets' boundaries, and l*."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PolyCollection
+
+    from stlplan.verify.ellipsoid import outer_zonotope_2d
+    from stlplan.verify.synthesis import _reach_terms, position_support
+    from stlplan.verify.zonotope import polygon_vertices_batch
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    rng = np.random.default_rng(seed)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    last = max(result.steps)
+    for i, v in enumerate(vehicles):
+        U = result.sets[v.name]
+        col = colours[i % len(colours)]
+        polys = []
+        for k in range(1, last + 1):
+            free, drift, maps = _reach_terms(v, k)
+            c, g = outer_zonotope_2d(free + drift + maps.sum(axis=0) @ U.center,
+                                     lambda L, k=k, v=v, U=U: position_support(v, U, k, L))
+            polys.append(polygon_vertices_batch(c[None], g[None])[0])
+        enforced = [k - 1 for k in result.steps]
+        ax.add_collection(PolyCollection([p for j, p in enumerate(polys) if j not in enforced],
+                                         facecolors=col, edgecolors=col, alpha=0.12, lw=0.4))
+        ax.add_collection(PolyCollection([polys[j] for j in enforced], facecolors=col,
+                                         edgecolors="black", alpha=0.45, lw=0.8))
+        dirs = rng.normal(size=(samples, last, v.model.m))
+        dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
+        us = U.center + dirs @ U.shape_root.T
+        x = np.tile(v.x0, (samples, 1))
+        path = [x[:, list(v.position)]]
+        for j in range(last):
+            x = x @ v.model.A.T + us[:, j] @ v.model.B.T + v.model.c
+            path.append(x[:, list(v.position)])
+        path = np.array(path)
+        ax.plot(path[:, :, 0], path[:, :, 1], color=col, lw=0.5, alpha=0.7)
+        ax.plot([], [], color=col, label=f"{v.name}")
+    ax.autoscale_view()
+    ax.set_aspect("auto")
+    ell = result.direction
+    ax.annotate("", xy=(0.12 + 0.08 * ell[0], 0.12 + 0.08 * ell[1]), xytext=(0.12, 0.12),
+                xycoords="axes fraction", arrowprops={"arrowstyle": "->"})
+    ax.text(0.13, 0.06, "l*", transform=ax.transAxes, fontsize=9)
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"{mission.name}: reachable positions under the control sets; "
+                 f"separation {result.separation:.4g} m (required {result.required:g})",
+                 fontsize=9)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    return buf.getvalue()

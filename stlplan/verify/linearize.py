@@ -49,23 +49,35 @@ def _integrals(theta: np.ndarray, a: np.ndarray) -> dict[str, np.ndarray]:
 def unicycle_step(x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
     """F(x, u) for states (..., 3) = (x, y, theta) and inputs (..., 2) = (v, omega)."""
     v, w = u[..., 0], u[..., 1]
-    I = _integrals(x[..., 2], w * h)
-    return np.stack([x[..., 0] + v * h * I["c0"], x[..., 1] + v * h * I["s0"],
+    ig = _integrals(x[..., 2], w * h)
+    return np.stack([x[..., 0] + v * h * ig["c0"], x[..., 1] + v * h * ig["s0"],
                      x[..., 2] + w * h], axis=-1)
 
 
 def unicycle_jacobians(x: np.ndarray, u: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """A = dF/dx (K, 3, 3), B = dF/du (K, 3, 2) at the rows of x (K, 3), u (K, 2)."""
     v, w = u[:, 0], u[:, 1]
-    I = _integrals(x[:, 2], w * h)
+    ig = _integrals(x[:, 2], w * h)
     K = x.shape[0]
     A = np.tile(np.eye(3), (K, 1, 1))
-    A[:, 0, 2], A[:, 1, 2] = -v * h * I["s0"], v * h * I["c0"]
+    A[:, 0, 2], A[:, 1, 2] = -v * h * ig["s0"], v * h * ig["c0"]
     B = np.zeros((K, 3, 2))
-    B[:, 0, 0], B[:, 1, 0] = h * I["c0"], h * I["s0"]
-    B[:, 0, 1], B[:, 1, 1] = -v * h * h * I["s1"], v * h * h * I["c1"]
+    B[:, 0, 0], B[:, 1, 0] = h * ig["c0"], h * ig["s0"]
+    B[:, 0, 1], B[:, 1, 1] = -v * h * h * ig["s1"], v * h * h * ig["c1"]
     B[:, 2, 1] = h
     return A, B
+
+
+def remainder_bound(v: float, dtheta: float, domega: float, dv: float, h: float) -> float:
+    """Bound (metres) on |F_i(p + delta) - F_i(p) - J delta| for i = x, y, when
+    |delta_theta| <= dtheta, |delta_omega| <= domega, |delta_v| <= dv about a point with
+    speed v: 1/2 z^T H z with the second-derivative bounds H of the module docstring."""
+    z = np.array([dtheta, domega, dv])
+    vmax = abs(v) + dv
+    H = np.array([[vmax * h, vmax * h ** 2 / 2, h],
+                  [vmax * h ** 2 / 2, vmax * h ** 3 / 3, h ** 2 / 2],
+                  [h, h ** 2 / 2, 0.0]])
+    return float(0.5 * z @ H @ z)
 
 
 def ltv_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray | None = None,
@@ -115,12 +127,7 @@ def unicycle_tube(x_plan: np.ndarray, u_plan: np.ndarray, dt: float, unc: Uncert
         emax = np.maximum(np.abs(lo), np.abs(hi))
         # du = -K (e + noise) + d: its interval bound
         du_max = np.abs(Kk) @ (emax + unc.noise) + unc.disturbance
-        z = np.array([emax[2], du_max[1], du_max[0]])            # |dtheta|, |domega|, |dv|
-        vmax = abs(un[k, 0]) + du_max[0]
-        H = np.array([[vmax * dt, vmax * dt ** 2 / 2, dt],
-                      [vmax * dt ** 2 / 2, vmax * dt ** 3 / 3, dt ** 2 / 2],
-                      [dt, dt ** 2 / 2, 0.0]])
-        rem = 0.5 * z @ H @ z                                    # same bound for F_x, F_y
+        rem = remainder_bound(un[k, 0], emax[2], du_max[1], du_max[0], dt)
         G = np.hstack([Phi @ E.generators, B[k] @ np.diag(unc.disturbance),
                        -B[k] @ Kk @ np.diag(unc.noise), np.diag([rem, rem, 0.0])])
         c = Phi @ E.center

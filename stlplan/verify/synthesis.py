@@ -180,7 +180,12 @@ def synthesize_pair(v1: Vehicle, v2: Vehicle, separation: float, steps: tuple[in
     """Largest control sets (sum of log det) for ``v1`` and ``v2``, inside their
     admissible ellipsoids, whose reachable positions are ``separation`` metres apart
     along ``direction`` (default ``default_direction`` at the first enforced step;
-    vehicle 1 on its positive side) at each of ``steps``."""
+    vehicle 1 on its positive side) at each of ``steps``.
+
+    The problem is solved in normalised inputs u = c + R w (E(c, R R^T) the admissible
+    set, so w ranges over the unit ball): inputs of very different scales (newtons and
+    1e-4 N m) then stay well conditioned, log det changes by the constant log det R, and
+    the sets are mapped back, E(c + R q, (R Q)(R Q)^T)."""
     import cvxpy as cp
 
     if separation <= 0:
@@ -189,6 +194,8 @@ def synthesize_pair(v1: Vehicle, v2: Vehicle, separation: float, steps: tuple[in
         raise StlplanError("enforce the separation at one or more steps >= 1")
     ell = default_direction(v1, v2, steps[0]) if direction is None else \
         np.asarray(direction, float) / np.linalg.norm(direction)
+    originals = (v1, v2)
+    v1, v2 = (_normalised(v) for v in originals)
     vars_ = {}
     cons = []
     for v in (v1, v2):
@@ -213,10 +220,21 @@ def synthesize_pair(v1: Vehicle, v2: Vehicle, separation: float, steps: tuple[in
                                 notes=(f"no control sets separate {v1.name} and {v2.name} by "
                                        f"{separation:g} m along l* = {np.round(ell, 4).tolist()} "
                                        f"(solver status {status})",))
-    sets = {v.name: Ellipsoid(np.asarray(vars_[v.name][0].value, float),
-                              _symmetric(vars_[v.name][1].value)) for v in (v1, v2)}
-    return verify_pair(v1, v2, sets, separation, tuple(steps), ell, solver, secs,
-                       ("relaxed (||Q||_2)" if relax else "exact sum of norms",))
+    sets = {}
+    for v in originals:
+        R, c = v.admissible.shape_root, v.admissible.center
+        q, Q = np.asarray(vars_[v.name][0].value, float), _symmetric(vars_[v.name][1].value)
+        sets[v.name] = Ellipsoid(c + R @ q, R @ Q)
+    return verify_pair(*originals, sets, separation, tuple(steps), ell, solver, secs)
+
+
+def _normalised(v: Vehicle) -> Vehicle:
+    """The vehicle in inputs w with u = c + R w: B -> B R, c -> c + B c_adm, admissible
+    set the unit ball."""
+    R, c = v.admissible.shape_root, v.admissible.center
+    m = v.model
+    model = Discrete(m.A, m.B @ R, m.c + m.B @ c, m.dt)
+    return Vehicle(v.name, model, v.x0, Ellipsoid(np.zeros(len(c)), np.eye(len(c))), v.position)
 
 
 def _symmetric(Q) -> np.ndarray:

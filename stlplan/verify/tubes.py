@@ -168,9 +168,11 @@ def _unicycle_tube(agent: Agent, traj: Trajectory, dt: float, unc: reach.Uncerta
 def verify_plan(mission: Mission, plan: Plan, uncertainty: UncertaintySpec = UncertaintySpec(),
                 gains: Mapping[str, np.ndarray] | np.ndarray | None = None,
                 order: float = reach.DEFAULT_ORDER, scheme: str = "iterative",
-                intersample: bool = True, substeps: int = 4) -> Verification:
+                intersample: bool = True, substeps: int = 4,
+                separation: float = 0.0) -> Verification:
     """Every agent's tube and the safety report of ``plan`` in ``mission``. ``gains``:
-    one matrix for every agent, or per agent name (missing: the LQR gain)."""
+    one matrix for every agent, or per agent name (missing: the LQR gain).
+    ``separation``: metres demanded between agents beyond their sizes."""
     if not plan.trajectories:
         raise StlplanError(f"the plan has no trajectories (status {plan.status})")
     names = {a.name for a in mission.agents}
@@ -189,5 +191,5 @@ def verify_plan(mission: Mission, plan: Plan, uncertainty: UncertaintySpec = Unc
                                 else gains.get(agent.name),
                                 order, scheme, intersample, substeps))
     report = check.check_occupancies([t.occupancy for t in tubes], mission.obstacles,
-                                     plan.trajectories[0].times)
+                                     plan.trajectories[0].times, separation)
     return Verification(report, tuple(tubes), intersample)

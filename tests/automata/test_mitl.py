@@ -94,8 +94,7 @@ def test_product_is_finite_over_a_long_run():
         letter = frozenset({Lit(P, False), Lit(Q, True)})
         for t in range(steps):
             frontier = {s for q in frontier for lab, s in prod.moves(q, min(t, 1))
-                        if lab <= letter} | {s for q in frontier for lab, s in
-                                             prod.moves(q, min(t, 1)) if lab <= letter}
+                        if lab <= letter}
             seen = seen | frontier
         return seen
     assert len(reach(20)) == len(reach(200))

@@ -122,6 +122,23 @@ def test_coordination_absorbs_a_late_start(simultaneous):
     assert r.separation_holds
 
 
+@pytest.mark.parametrize("spec", ["simultaneous", "switching"])
+def test_vehicle_run_stays_under_the_rate_bound(simultaneous, landing, spec):
+    """With vehicles in the loop (path-error coupling alpha, saturated inputs, a
+    disturbance) the coordination error still stays under the seeds' exponential bound
+    from the computed mu, after two agents start off the common clock."""
+    m, p = (simultaneous if spec == "simultaneous" else
+            (load_mission(SPECS / "coop_switching.stl"), landing[1]))
+    gamma0 = np.array([0.0, -2.0, 1.0])
+    r = coordinate(m, p, gamma0=gamma0, seed=2, disturbance=0.3)
+    lam, window = r.network.rate, r.network.window
+    assert lam > 0
+    xi = np.linalg.norm(r.gamma @ q_matrix(3).T, axis=1)
+    assert xi[0] == pytest.approx(np.linalg.norm(q_matrix(3) @ gamma0))
+    assert np.all(xi <= np.exp(lam * window) * np.exp(-lam * r.times) * xi[0])
+    assert r.error[-1] < 0.1 * r.error[0]
+
+
 def test_disconnected_network_cannot_guarantee_coordination(simultaneous):
     m, p = simultaneous
     dis = load_mission(SPECS / "coop_disconnected.stl")
@@ -228,7 +245,13 @@ coordinate arrival simultaneous leader p
 """, "si.stl")
     p = plan(m)
     assert p.satisfied
-    r = coordinate(m, p, gamma0=np.array([0.0, -1.5]), seed=5, disturbance=0.2)
+    r = coordinate(m, p, seed=5, disturbance=0.2)
     assert r.guaranteed and "spanning tree" in r.reason
+    assert r.planned_arrival == (6.0, 3.0) and r.target_arrival == (6.0, 6.0)
     assert r.arrival_spread <= TOL and r.separation_holds
     assert r.executed[0].state_names == ("x", "y")
+    # the follower q starts 1.5 s late and catches up with a leader that never waits
+    late = coordinate(m, p, seed=5, disturbance=0.2, gamma0=np.array([0.0, -1.5]))
+    alone = coordinate(m, p, seed=5, disturbance=0.2, gamma0=np.array([0.0, -1.5]),
+                       gains=Gains(a=0.0, k_alpha=0.0))
+    assert late.arrival_spread < 0.5 < 1.4 < alone.arrival_spread

@@ -31,23 +31,26 @@ def planned(tmp_path_factory):
 
 
 @pytest.mark.parametrize("spec", sorted((SPEC.parent).glob("*.stl")))
-def test_specs_are_valid_missions(stlplan_cli, spec):
-    r = stlplan_cli("check", spec)
-    assert r.returncode == 0, r.stderr
+def test_specs_are_valid_missions(spec, capsys):
+    assert main(["check", str(spec)]) == 0, capsys.readouterr().err
 
 
-def test_safe_under_the_stated_disturbance_unsafe_under_a_larger_one(stlplan_cli, planned,
-                                                                   tmp_path):
+def test_safe_under_the_stated_disturbance(stlplan_cli, planned, tmp_path):
     _, _, path = planned
     ok = stlplan_cli("verify", path, "--spec", SPEC, "--x0-box", "0.02", "--disturbance", "0.02",
                      "--plot", tmp_path / "tube.png")
     assert ok.returncode == 0, ok.stdout + ok.stderr
     assert "verdict    safe" in ok.stdout
     assert (tmp_path / "tube.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    bad = stlplan_cli("verify", path, "--spec", SPEC, "--x0-box", "0.02", "--disturbance", "0.3",
-                      "--steps")
-    assert bad.returncode == 1, bad.stdout + bad.stderr
-    assert "UNSAFE: first at step" in bad.stdout and "obstacle wall" in bad.stdout
+
+
+
+def test_unsafe_under_a_larger_disturbance(planned, capsys):
+    _, _, path = planned
+    assert main(["verify", str(path), "--spec", str(SPEC), "--x0-box", "0.02",
+                 "--disturbance", "0.3", "--steps"]) == 1
+    out = capsys.readouterr().out
+    assert "UNSAFE: first at step" in out and "obstacle wall" in out
 
 
 def _runs_clearance(mission, p, v, runs=4000):
@@ -130,3 +133,45 @@ def test_a_user_gain_is_used(planned, tmp_path, capsys):
     assert main(["verify", str(path), "--spec", str(SPEC), "--gain", str(gain),
                  "--disturbance", "0.02"]) == 0
     assert re.search(r"gain \|K\| 1 \(linear\)$", capsys.readouterr().out, re.M)
+
+
+@pytest.mark.parametrize("name", ["two_quadrotors", "fixed_wing"])
+def test_control_sets_command(name, capsys, tmp_path):
+    spec = SPEC.parent / f"{name}.stl"
+    assert main(["control-sets", str(spec), "--plot", str(tmp_path / "sets.png")]) == 0
+    out = capsys.readouterr().out
+    assert "verdict    verified" in out and out.count("set        ") == 2
+    assert (tmp_path / "sets.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["control-sets", str(spec), "--separation", "1000"]) == 1
+    assert "infeasible" in capsys.readouterr().out
+
+
+def test_control_sets_bad_input(capsys):
+    assert main(["control-sets", str(SPEC)]) == 2
+    assert "no requirement G[a,b] dist" in capsys.readouterr().err
+    spec = SPEC.parent / "fixed_wing.stl"
+    assert main(["control-sets", str(spec), "--direction", "0,0"]) == 2
+    assert "not both zero" in capsys.readouterr().err
+
+
+def test_agent_separation_between_samples_is_caught():
+    """specs/two_agents.stl asks dist(a, b) >= 1, which the MILP enforces at the samples;
+    the agents cross between samples 6 and 7, closer than 1 m. The tube check with
+    --separation 1 finds it; the samples alone do not."""
+    from stlplan.dynamics.lti import zoh
+    spec = SPEC.parents[1] / "two_agents.stl"
+    mission = load_mission(spec)
+    p = make_plan(mission, "milp")
+    unc = UncertaintySpec(0.0, 0.001, 0.0)
+    assert verify_plan(mission, p, unc, intersample=False, separation=0.9).report.safe
+    rep = verify_plan(mission, p, unc, separation=1.0).report
+    assert not rep.safe
+    # the nominal motion itself, finely sampled (held inputs), comes closer than 1 m
+    A, B, c, _ = agent_model(mission.agents[0], mission.dt)[0] + (None,)
+    fine = zoh(A, B, c, mission.dt / 50)
+    xs = []
+    for tr in p.trajectories:
+        us = np.repeat(tr.inputs, 50, axis=0)
+        xs.append(fine.rollout(tr.states[0], us)[:, :2])
+    gap = np.hypot(*(xs[0] - xs[1]).T)
+    assert gap.min() < 1.0 and gap[::50].min() >= 1.0 - 1e-6

@@ -87,3 +87,38 @@ def test_time_varying_sets_against_an_intruder_tube():
     bad = synthesis.synthesize_time_varying(ego, ego.admissible, occ, 500.0, 4, 20,
                                             np.array([0.0, 1.0]), enforce=(20,))
     assert bad.status == "infeasible"
+
+
+def test_outer_zonotope_encloses_a_sum_of_ellipsoids_tightly():
+    from stlplan.verify.ellipsoid import outer_zonotope_2d, sum_support
+    rng = np.random.default_rng(8)
+    maps = rng.normal(size=(5, 2, 3))
+    root = np.diag([1.0, 0.3, 0.1])
+    c = np.array([1.0, -2.0])
+    cz, gz = outer_zonotope_2d(c, lambda L: sum_support(c, maps, root, L), 64)
+    Z = Zonotope(cz, gz)
+    L = rng.normal(size=(300, 2))
+    exact = sum_support(c, maps, root, L)
+    outer = Z.support(L)
+    assert np.all(outer >= exact - 1e-9)                 # encloses
+    assert np.all(outer - L @ c <= 1.01 * (exact - L @ c))   # within 1 % (64 tangents)
+    # points of the set: sums of boundary points of each ellipsoid image
+    v = rng.normal(size=(2000, 5, 3))
+    v /= np.linalg.norm(v, axis=2, keepdims=True)
+    pts = c + np.einsum("jkm,rjm->rk", maps, v @ root.T)
+    assert np.all(pts @ L.T <= outer + 1e-9)
+
+
+def test_containment_excess_is_exact_on_boxes_inscribed_ellipsoids():
+    outer = Ellipsoid(np.zeros(2), np.diag([2.0, 1.0]))
+    assert outer.containment_excess(Ellipsoid(np.array([0.5, 0.0]), np.diag([1.5, 0.1]))) \
+        == pytest.approx(0.0, abs=1e-9)
+    assert outer.containment_excess(Ellipsoid(np.array([0.5, 0.0]), np.diag([1.6, 0.1]))) \
+        == pytest.approx(0.05, abs=1e-6)
+    rot = np.array([[np.cos(0.4), -np.sin(0.4)], [np.sin(0.4), np.cos(0.4)]])
+    inner = Ellipsoid(np.array([0.2, 0.1]), rot @ np.diag([0.9, 0.5]))
+    # brute force over the inner boundary
+    th = np.linspace(0, 2 * np.pi, 20001)
+    pts = inner.center + (inner.shape_root @ np.stack([np.cos(th), np.sin(th)])).T
+    brute = np.sqrt(((pts / np.array([2.0, 1.0])) ** 2).sum(axis=1)).max() - 1
+    assert outer.containment_excess(inner) == pytest.approx(brute, abs=1e-6)

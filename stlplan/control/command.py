@@ -1,0 +1,194 @@
+"""``stlplan track PLAN.json`` and ``stlplan run SPEC``: refine a plan on a plant.
+
+Cheap to import: numpy, shapely and the solvers are imported inside the commands.
+Exit codes: 0 the executed trajectory satisfies the original formula (and stays in
+its tube when one is given), 1 it does not, 2 bad input, 3 the plan could not be
+made (solver gave up) or the execution could not be monitored.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class TrackOptions:
+    """Everything ``track`` takes besides the plan and the mission (see
+    ``stlplan.control.track.track``)."""
+
+    plant: str | None = None
+    controller: str | None = None
+    gains: dict = field(default_factory=dict)
+    trigger: str = "state:0.05"
+    rate: float = 100.0
+    disturbance: float = 0.0
+    noise: float = 0.0
+    seed: int = 0
+    tube: float | None = None
+    alarm: float | None = None
+    alarm_bound: str = "upper"
+    replan: bool = False
+
+
+def execute(mission, plan, options: TrackOptions):
+    """The tracking step of ``run``: (mission, plan, options) -> Execution."""
+    from stlplan.control.track import track
+    return track(plan, options.plant, options.trigger, mission=mission,
+                 controller=options.controller, gains=options.gains, rate=options.rate,
+                 disturbance=options.disturbance, noise=options.noise, seed=options.seed,
+                 tube=options.tube, alarm=options.alarm, alarm_bound=options.alarm_bound,
+                 replan=options.replan)
+
+
+def _gains(text: str | None) -> dict:
+    from stlplan.errors import StlplanError
+    out = {}
+    for part in (text or "").split(","):
+        if not part.strip():
+            continue
+        key, eq, value = part.partition("=")
+        try:
+            out[key.strip()] = float(value)
+        except ValueError:
+            raise StlplanError(f"bad gain {part.strip()!r}: expected NAME=NUMBER") from None
+        if not eq:
+            raise StlplanError(f"bad gain {part.strip()!r}: expected NAME=NUMBER")
+    return out
+
+
+def _tracking_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--plant", choices=["unicycle", "omni", "double_integrator"], default=None,
+                   help="plant to track on (default: from the plan's model)")
+    p.add_argument("--controller", choices=["lyapunov", "fl", "omni", "pd"], default=None,
+                   help="tracking law (default: lyapunov for the unicycle, omni, pd)")
+    p.add_argument("--gains", metavar="K=V,...", help="controller gains, e.g. k1=2,k2=4,k3=4")
+    p.add_argument("--trigger", default="state:0.05",
+                   help="state:DELTA (default state:0.05), tube:EPS, periodic:T or continuous")
+    p.add_argument("--rate", type=float, default=100.0, help="simulation rate, Hz (default 100)")
+    p.add_argument("--disturbance", type=float, default=0.0, metavar="W",
+                   help="bound on the additive disturbance (m/s; m/s^2 for the double "
+                        "integrator), seeded")
+    p.add_argument("--noise", type=float, default=0.0, help="measurement noise bound (m, rad)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--tube", type=float, default=None, metavar="R",
+                   help="tube radius (m) the deviation must stay in (run: default --epsilon)")
+    p.add_argument("--alarm", type=float, default=None, metavar="THRESH",
+                   help="record an alarm when the online bound falls below THRESH")
+    p.add_argument("--alarm-bound", choices=["upper", "lower"], default="upper",
+                   help="which online bound the alarm watches (default upper: the best "
+                        "robustness still possible)")
+    p.add_argument("--replan", action="store_true", help="plan again from the current state "
+                   "when the alarm goes off")
+    p.add_argument("-o", "--output", metavar="EXEC.json", help="write the execution as JSON")
+    p.add_argument("--plot", metavar="EXEC.png", help="draw trajectory, tube, updates, bounds")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("track", help="track a plan on a nonlinear plant, event-triggered",
+                       description="Simulate a plant tracking PLAN.json with an event-"
+                       "triggered controller; monitor the execution against the mission's "
+                       "ORIGINAL formula. Exit 0 satisfied (and within --tube), 1 not, 2 bad "
+                       "input.")
+    p.add_argument("plan", metavar="PLAN.json")
+    p.add_argument("--spec", help="mission file (default: specs/<mission>.stl of the plan is "
+                   "not guessed; give it to monitor the execution)")
+    _tracking_args(p)
+    p.set_defaults(run=cmd_track)
+
+    p = sub.add_parser("run", help="plan a mission, then track the plan on a plant",
+                       description="Plan SPEC (as `stlplan plan`), then track the plan (as "
+                       "`stlplan track`). Exit 0 the execution satisfies the original "
+                       "formula, 1 it does not or no plan exists, 3 the solver gave up.")
+    p.add_argument("spec", metavar="SPEC")
+    p.add_argument("--backend", choices=["milp", "automata"], default=None)
+    p.add_argument("--solver", choices=["scip", "highs"], default=None)
+    p.add_argument("--epsilon", type=float, default=None, metavar="EPS",
+                   help="plan for the EPS-robust formula (also the default --tube)")
+    p.add_argument("--time-limit", type=float, default=None, help="planner seconds")
+    p.add_argument("--plan-output", metavar="PLAN.json", help="also write the plan")
+    _tracking_args(p)
+    p.set_defaults(run=cmd_run)
+
+
+def _options(args, tube) -> TrackOptions:
+    return TrackOptions(args.plant, args.controller, _gains(args.gains), args.trigger,
+                        args.rate, args.disturbance, args.noise, args.seed, tube, args.alarm,
+                        args.alarm_bound, args.replan)
+
+
+def _report(mission, plan, ex, args, inputs) -> int:
+    from stlplan.io import write_atomic
+    out = [f"mission    {ex.mission}",
+           f"plant      {ex.plant}, controller {ex.controller}, trigger {ex.trigger}, "
+           f"{ex.rate:g} Hz" + (f", disturbance {ex.disturbance:g}" if ex.disturbance else "")
+           + (f", noise {ex.noise:g}" if ex.noise else "") + f", seed {ex.seed}",
+           f"updates    {ex.n_updates} of {ex.samples} samples"
+           + (f"; smallest inter-event time {ex.min_inter_event:.3g} s"
+              if ex.min_inter_event is not None else ""),
+           f"deviation  {ex.max_deviation:.4g} m from the plan"
+           + (f" (tube {ex.tube:g}: {'inside' if ex.within_tube else 'OUTSIDE'})"
+              if ex.tube is not None else "")]
+    if ex.robustness is not None:
+        out.append(f"robustness {ex.robustness:.6g} of the executed trajectory against the "
+                   "original formula (monitor, simulation rate)")
+        if ex.online_robustness is not None:
+            out.append(f"online     final {ex.online_robustness:.6g} at the plan's rate")
+        out.append(f"verdict    {'satisfied' if ex.satisfied else 'VIOLATED'}")
+    for t, lo, hi in ex.alarms:
+        out.append(f"alarm      t={t:g}: bounds [{lo:.4g}, {hi:.4g}]")
+    out += [f"note       {n}" for n in ex.notes]
+    print("\n".join(out))
+    if args.output:
+        write_atomic(args.output, ex.to_json(), inputs)
+    if args.plot:
+        if mission is None:
+            from stlplan.errors import StlplanError
+            raise StlplanError("--plot needs the mission (--spec) to draw the regions")
+        from stlplan.control.figure import execution_figure
+        write_atomic(args.plot, execution_figure(mission, plan, ex), inputs)
+    if ex.robustness is None:
+        return 3
+    return 0 if ex.satisfied and ex.within_tube is not False else 1
+
+
+def cmd_track(args) -> int:
+    from pathlib import Path
+
+    from stlplan.errors import StlplanError
+    from stlplan.results import Plan
+    try:
+        text = Path(args.plan).read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise StlplanError(f"cannot read plan {args.plan}: {exc}") from None
+    plan = Plan.from_json(text, args.plan)
+    mission = None
+    inputs = [args.plan]
+    if args.spec:
+        from stlplan.mission.loader import load_mission
+        mission = load_mission(args.spec)
+        inputs.append(args.spec)
+        if mission.name != plan.mission:
+            raise StlplanError(f"the plan is of mission {plan.mission!r}, {args.spec} is "
+                               f"mission {mission.name!r}")
+    ex = execute(mission, plan, _options(args, args.tube))
+    return _report(mission, plan, ex, args, tuple(inputs))
+
+
+def cmd_run(args) -> int:
+    from stlplan.backends import plan as make_plan
+    from stlplan.io import write_atomic
+    from stlplan.mission.loader import load_mission
+    mission = load_mission(args.spec)
+    p = make_plan(mission, args.backend, solver=args.solver, epsilon=args.epsilon,
+                  time_limit=args.time_limit)
+    print(f"plan       {p.backend}: {p.status}, robustness {p.robustness} (original formula)")
+    if args.plan_output and p.trajectories:
+        write_atomic(args.plan_output, p.to_json(), (args.spec,))
+    if not p.trajectories:
+        print(f"stlplan run: no plan to track ({p.status})", file=sys.stderr)
+        return 1 if p.status == "infeasible" else 3
+    tube = args.tube if args.tube is not None else args.epsilon
+    ex = execute(mission, p, _options(args, tube))
+    return _report(mission, p, ex, args, (args.spec,))

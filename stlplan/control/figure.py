@@ -1,0 +1,87 @@
+"""The figure of an execution (matplotlib, Agg): the trajectory inside its tube with
+the mission's regions, the triggering instants on a timeline, and the online
+robustness bounds against time."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+
+def execution_figure(mission, plan, execution) -> bytes:
+    """PNG bytes. Top left: workspace, regions (blue), obstacles (grey), the plan
+    (dashed) with its tube of radius ``execution.tube`` (shaded; none when no tube),
+    the executed path (solid). Right: one timeline row per agent with a tick per
+    control update; below it the online lower/upper robustness bounds (infinite
+    bounds clipped to the plot) and the final robustness."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon as Patch
+    from shapely.geometry import LineString
+
+    fig = plt.figure(figsize=(12, 6))
+    ax = fig.add_subplot(1, 2, 1)
+    tl = fig.add_subplot(2, 2, 2)
+    rb = fig.add_subplot(2, 2, 4, sharex=tl)
+    ws = mission.workspace.polygon
+    ax.add_patch(Patch(list(ws.exterior.coords), fill=False, lw=1.5, color="black"))
+    for r in mission.regions.values():
+        poly = r.shape.polygon
+        colour = "grey" if r.obstacle else "tab:blue"
+        ax.add_patch(Patch(list(poly.exterior.coords), color=colour, alpha=0.35))
+        cx, cy = poly.centroid.coords[0]
+        ax.annotate(r.name, (cx, cy), ha="center", va="center", fontsize=9)
+    colours = plt.get_cmap("tab10")
+    for i, (ptr, etr) in enumerate(zip(plan.trajectories, execution.trajectories, strict=True)):
+        c = colours(i % 10)
+        px = ptr.states[:, ptr.state_names.index("x")]
+        py = ptr.states[:, ptr.state_names.index("y")]
+        if execution.tube:
+            tube = LineString(np.column_stack([px, py])).buffer(execution.tube)
+            for g in getattr(tube, "geoms", [tube]):
+                ax.add_patch(Patch(list(g.exterior.coords), color=c, alpha=0.15, lw=0))
+        ax.plot(px, py, "--o", ms=2, lw=1, color=c, label=f"{ptr.agent} plan")
+        ax.plot(etr.states[:, 0], etr.states[:, 1], "-", lw=1.4, color=c,
+                label=f"{etr.agent} executed")
+    xmin, ymin, xmax, ymax = ws.bounds
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="best")
+    title = (f"{execution.mission}: {execution.plant}/{execution.controller}, "
+             f"{execution.trigger}; max deviation {execution.max_deviation:.3f} m")
+    if execution.tube:
+        title += f" (tube {execution.tube:g})"
+    ax.set_title(title, fontsize=8)
+
+    for i, (etr, ups) in enumerate(zip(execution.trajectories, execution.updates, strict=True)):
+        tl.vlines(ups, i - 0.4, i + 0.4, color=colours(i % 10), lw=0.6)
+    tl.set_yticks(range(len(execution.trajectories)),
+                  [t.agent for t in execution.trajectories], fontsize=8)
+    tl.set_title(f"control updates: {execution.n_updates} of {execution.samples} samples",
+                 fontsize=8)
+    for t, _, _ in execution.alarms:
+        tl.axvline(t, color="red", lw=1)
+    if len(execution.monitor_times):
+        lo, hi = execution.lower, execution.upper
+        finite = np.concatenate([lo[np.isfinite(lo)], hi[np.isfinite(hi)], [0.0]])
+        span = max(float(np.max(np.abs(finite))), 1e-3) * 1.5
+        rb.step(execution.monitor_times, np.clip(lo, -span, span), where="post",
+                label="lower bound", color="tab:red")
+        rb.step(execution.monitor_times, np.clip(hi, -span, span), where="post",
+                label="upper bound", color="tab:green")
+        rb.set_ylim(-span * 1.05, span * 1.05)
+    if execution.robustness is not None:
+        rb.axhline(execution.robustness, color="black", lw=0.8, ls=":",
+                   label=f"executed robustness {execution.robustness:.3g}")
+    rb.axhline(0.0, color="grey", lw=0.6)
+    rb.set_xlabel("time")
+    rb.set_ylabel("robustness")
+    rb.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    return buf.getvalue()
