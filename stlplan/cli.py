@@ -310,8 +310,11 @@ def cmd_plan(args) -> int:
         out.append(f"objective  {_num(r.objective)} (bound {_num(r.bound)}, gap "
                    f"{_num(r.gap) if r.gap is not None else '-'})")
     if p.trajectories:
-        out.append(f"robustness {_num(p.robustness)} by the monitor on the plan's samples "
-                   f"(the MILP certified {_num(p.milp_robustness)})")
+        certified = "" if p.milp_robustness is None else (
+            f" (the {'MILP' if p.backend == 'milp' else 'cell path'} certified "
+            f"{_num(p.milp_robustness)})")
+        out.append(f"robustness {_num(p.robustness)} by the monitor on the plan's samples"
+                   + certified)
         out.append(f"verdict    {'satisfied' if p.satisfied else 'VIOLATED'}")
     print("\n".join(out))
     inputs = (args.spec,)
@@ -352,8 +355,8 @@ def cmd_doctor(args) -> int:
         mark = "ok " if check.ok else ("MISSING" if required else "absent ")
         print(f"{mark:8} {check.name}: {check.detail}")
         bad |= required and not check.ok
-    print("backends: milp (linear models: integrators, quadrotor_hover, lti); automata: "
-          "not in this version yet")
+    print("backends: milp (integrators, quadrotor_hover, lti, unicycle by headings); "
+          "automata (MITL over regions, one unicycle / single_integrator)")
     return EXIT_NO if bad else EXIT_OK
 
 

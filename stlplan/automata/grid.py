@@ -7,12 +7,14 @@ are conservative, so that what the abstraction promises the continuous robot kee
 - ``in(A)`` holds on a cell at sample k only if the cell lies inside A (grown by the
   atom's ``buffer``) throughout the time window of that sample, and A exists then;
 - ``!in(A)`` holds only if the cell does not touch A at any time of the window, or A
-  does not exist during it (a door that is open). With 4 neighbours "touch" means
-  sharing interior points: the robot crosses a cell's boundary only in the middle of
-  the side shared with the next cell, which an obstacle with area cannot reach
+  does not exist during it (a door that is open). "Touch" means sharing interior
+  points: the robot crosses a cell's boundary only where it passes into the next
+  cell, in the middle of the shared side (which an obstacle with area cannot reach
   without entering one of the two open cells, so a cell that merely shares an edge
-  with a wall stays usable. With 8 neighbours the robot also passes through cell
-  corners, and boundary contact counts as touching;
+  with a wall stays usable) or, moving diagonally, through the shared corner, which
+  the search allows only when the two cells beside the move satisfy the same labels
+  and are free too (then the corner is interior to four such cells). With
+  ``boundary_touches`` boundary contact counts as touching as well;
 - a move during step k (time [k dt, (k+1) dt]) needs both cells free of every
   obstacle's swept shape during that step.
 

@@ -111,7 +111,7 @@ def plan_automata(mission: Mission, options: AutomataOptions = AutomataOptions()
     network = translate(f, dt)
     t_translate = time.perf_counter() - t0
     grid = Grid.over(mission.workspace, options.cell)
-    labels = Labels(grid, mission.regions, dt, N, boundary_touches=options.neighbours == 8)
+    labels = Labels(grid, mission.regions, dt, N)
     sx, sy = agent.start["x"], agent.start["y"]
     start = grid.cell_of(sx, sy)
     if not grid.valid[start]:

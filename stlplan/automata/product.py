@@ -149,13 +149,14 @@ class Product:
 
 
 def accepts(network: Network, word: Iterable[frozenset[Lit]], H: int | None = None,
-            cap: bool = True) -> bool:
+            cap: bool = True, product: Product | None = None) -> bool:
     """Whether the network accepts ``word`` (the literals true at steps 0..H), run as a
     nondeterministic automaton. ``cap=False`` runs with uncapped clocks (to test that
-    the caps change nothing)."""
+    the caps change nothing); ``product`` reuses a ``Product(network, H)`` (and its
+    memoised joint edges) across words."""
     word = list(word)
     H = len(word) - 1 if H is None else H
-    p = Product(network, H)
+    p = product if product is not None else Product(network, H)
     if not cap:
         p.caps = [math.inf if c else 0 for c in p.caps]   # type: ignore[misc]
     states = {p.initial()}

@@ -10,9 +10,12 @@ per state (``Product.moves``), labels once per time pattern (``Labels``); each j
 edge then costs a few numpy operations per move direction instead of one Python step
 per (cell, state). The search stops at the first layer T that holds an accepting
 state (the mission is done: every component accepting) from which the horizon can
-still be completed: a forward pass from those states to the horizon and a backward
-pass over it give the fewest moves that complete it (unbounded safety obligations,
-moving obstacles), so the plan is least-time first, fewest moves second.
+still be completed: by waiting in place, checked cell by cell for the accepting
+states with the fewest moves (no completion has fewer moves than waiting), else by a
+forward pass from those states to the horizon and a backward pass over it, which give
+the fewest moves that complete it (unbounded safety obligations, a moving obstacle
+that drives the robot out of the goal). The plan is least-time first, fewest moves
+second.
 
 ``lasso`` (static labels, a safety network, ``Product(H=inf)``) builds the reachable
 untimed product (q, cell) with networkx, finds its strongly connected components and
@@ -58,6 +61,27 @@ def _shift(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
     return out
 
 
+def _at(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
+    """``out[iy, ix] = a[iy + dy, ix + dx]`` for a boolean array, False outside."""
+    out = np.zeros_like(a)
+    ny, nx = a.shape
+    out[max(-dy, 0):ny + min(-dy, 0), max(-dx, 0):nx + min(-dx, 0)] = \
+        a[max(dy, 0):ny + min(dy, 0), max(dx, 0):nx + min(dx, 0)]
+    return out
+
+
+def _corner(ok: np.ndarray, dy: int, dx: int) -> np.ndarray:
+    """Where a diagonal move (dy, dx) may start: the two cells beside it, which share
+    the corner the robot passes through, satisfy ``ok`` too (see ``Labels``)."""
+    return _at(ok, dy, 0) & _at(ok, 0, dx)
+
+
+def _corner_at(ok: np.ndarray, c: tuple[int, int], dy: int, dx: int) -> bool:
+    ny, nx = ok.shape
+    a, b = (c[0] + dy, c[1]), (c[0], c[1] + dx)
+    return (0 <= a[0] < ny and 0 <= b[1] < nx and bool(ok[a]) and bool(ok[b]))
+
+
 class _Layers:
     """Forward expansion and backward costs over time layers (see the module doc)."""
 
@@ -75,9 +99,10 @@ class _Layers:
             reached = arr < INF
             self.states += int(np.count_nonzero(reached))
             for lab, q2 in self.product.moves(q, k):
-                m = self.labels.mask(lab, k) & reached
+                ok = self.labels.mask(lab, k)
                 if free is not None:
-                    m &= free
+                    ok = ok & free
+                m = ok & reached
                 if not m.any():
                     continue
                 src = np.where(m, arr, INF)
@@ -87,7 +112,8 @@ class _Layers:
                     nxt[q2] = src if old is None else np.minimum(old, src)
                     continue
                 for dy, dx in self.moves:
-                    dst = _shift(src, dy, dx)
+                    from_ = np.where(_corner(ok, dy, dx), src, INF) if dy and dx else src
+                    dst = _shift(from_, dy, dx)
                     if dy or dx:
                         dst = np.where(free, dst + 1, INF)
                     self.transitions += int(np.count_nonzero(dst < INF))
@@ -120,6 +146,8 @@ class _Layers:
                         cand = none
                         for dy, dx in self.moves:
                             c = _shift(nbf, -dy, -dx)
+                            if dy and dx:
+                                c = np.where(_corner(m, dy, dx), c, INF)
                             cand = np.minimum(cand, c + 1 if (dy or dx) else c)
                         cand = np.where(m, cand, INF)
                     best = np.minimum(best, cand)
@@ -146,6 +174,13 @@ def least_time(product: Product, labels: Labels, start: tuple[int, int], N: int,
                                 why=f"time limit reached at step {k} of {N}")
         done = {q: a for q, a in R[k].items() if product.accepting(q) and (a < INF).any()}
         if done:
+            quick = _wait_out(product, labels, R, k, done, N, moves)
+            if quick is not None:
+                total, cells, states, waited = quick
+                return SearchResult("optimal", tuple(cells), tuple(states), finish=k - 1,
+                                    moves=total, product_states=L.states + waited,
+                                    transitions=L.transitions + waited,
+                                    seconds=time.perf_counter() - t0)
             # the completions from the accepting states of layer k
             S = {k: {q: np.where(a < INF, 0, INF).astype(np.int32) for q, a in done.items()}}
             for j in range(k, N + 1):
@@ -174,6 +209,45 @@ def least_time(product: Product, labels: Labels, start: tuple[int, int], N: int,
                             f"horizon ({N} steps)")
 
 
+def _wait_out(product, labels, R, k, done, N, moves):
+    """The shortcut of the completion: if some accepting (q, cell) of layer k with the
+    fewest moves can stay in its cell until the horizon, no completion has fewer moves
+    (they only add moves), so that one is optimal. Returns (moves, cells, states) over
+    samples 0..N and the (state, cell) pairs it visited, or None."""
+    best = min(int(a.min()) for a in done.values())
+    waited = 0
+    for q0, arr in done.items():
+        for j in np.flatnonzero(arr.ravel() == best):
+            c = divmod(int(j), arr.shape[1])
+            layer = {q0: None}
+            trail = [layer]
+            for t in range(k, N + 1):
+                free = labels.free(t) if t < N else None
+                if free is not None and not free[c]:
+                    break
+                nxt = {}
+                for q in layer:
+                    for lab, q2 in product.moves(q, t):
+                        if q2 not in nxt and labels.mask(lab, t)[c]:
+                            nxt[q2] = q
+                layer = nxt
+                waited += len(layer)
+                trail.append(layer)
+                if not layer:
+                    break
+            else:
+                end = next((q for q in layer if product.accepting(q)), None)
+                if end is None:
+                    continue
+                states = [end]
+                for lay in reversed(trail[1:]):
+                    states.append(lay[states[-1]])
+                states = states[::-1][:-1]                  # samples k .. N
+                cells, pre = _backtrack(product, labels, R, k, q0, c, moves, N)
+                return best, cells + [c] * (N + 1 - k), pre + states, waited
+    return None
+
+
 def _backtrack(product, labels, R, k, q, c, moves, N):
     """Cells and states at samples 0..k-1 of a fewest-move path to (k, q, c)."""
     cells, states = [], []
@@ -191,6 +265,8 @@ def _backtrack(product, labels, R, k, q, c, moves, N):
                     if not (0 <= cy < m.shape[0] and 0 <= cx < m.shape[1]):
                         continue
                     if not m[cy, cx] or (free is not None and not (free[cy, cx] and free[c])):
+                        continue
+                    if dy and dx and not _corner_at(m & free, (cy, cx), dy, dx):
                         continue
                     if int(arr[cy, cx]) + (1 if (dy or dx) else 0) == target:
                         found = (qp, (cy, cx))
@@ -219,11 +295,14 @@ def _forward(product, labels, B, k, q, c, N, moves):
         found = None
         for lab, q2 in product.moves(q, j):
             nb = B[j + 1].get(q2)
-            if nb is None or not labels.mask(lab, j)[c] or not free[c]:
+            ok = labels.mask(lab, j) & free
+            if nb is None or not ok[c]:
                 continue
             for dy, dx in moves:
                 cy, cx = c[0] + dy, c[1] + dx
                 if not (0 <= cy < nb.shape[0] and 0 <= cx < nb.shape[1]) or not free[cy, cx]:
+                    continue
+                if dy and dx and not _corner_at(ok, c, dy, dx):
                     continue
                 if int(nb[cy, cx]) + (1 if (dy or dx) else 0) == target:
                     found = (q2, (cy, cx))
@@ -260,10 +339,13 @@ def lasso(product: Product, labels: Labels, start: tuple[int, int], N: int,
             if not free[cy, cx]:
                 continue
             for lab, q2 in product.moves(q, t):
-                if not labels.mask(lab, t)[cy, cx]:
+                ok = labels.mask(lab, t) & free
+                if not ok[cy, cx]:
                     continue
                 for dy, dx in moves:
                     y, x = cy + dy, cx + dx
+                    if dy and dx and not _corner_at(ok, (cy, cx), dy, dx):
+                        continue
                     if 0 <= y < g.ny and 0 <= x < g.nx and free[y, x]:
                         v = (q2, (y, x))
                         n_trans += 1

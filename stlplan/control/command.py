@@ -30,6 +30,7 @@ class TrackOptions:
     alarm: float | None = None
     alarm_bound: str = "upper"
     replan: bool = False
+    heading: float | None = None
 
 
 def execute(mission, plan, options: TrackOptions):
@@ -39,7 +40,7 @@ def execute(mission, plan, options: TrackOptions):
                  controller=options.controller, gains=options.gains, rate=options.rate,
                  disturbance=options.disturbance, noise=options.noise, seed=options.seed,
                  tube=options.tube, alarm=options.alarm, alarm_bound=options.alarm_bound,
-                 replan=options.replan)
+                 replan=options.replan, heading=options.heading)
 
 
 def _gains(text: str | None) -> dict:
@@ -79,6 +80,8 @@ def _tracking_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--alarm-bound", choices=["upper", "lower"], default="upper",
                    help="which online bound the alarm watches (default upper: the best "
                         "robustness still possible)")
+    p.add_argument("--heading", type=float, default=None, metavar="RAD",
+                   help="constant heading reference (rad) instead of the plan's/path's")
     p.add_argument("--replan", action="store_true", help="plan again from the current state "
                    "when the alarm goes off")
     p.add_argument("-o", "--output", metavar="EXEC.json", help="write the execution as JSON")
@@ -115,7 +118,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _options(args, tube) -> TrackOptions:
     return TrackOptions(args.plant, args.controller, _gains(args.gains), args.trigger,
                         args.rate, args.disturbance, args.noise, args.seed, tube, args.alarm,
-                        args.alarm_bound, args.replan)
+                        args.alarm_bound, args.replan, args.heading)
 
 
 def _report(mission, plan, ex, args, inputs) -> int:

@@ -56,7 +56,7 @@ def execution_figure(mission, plan, execution) -> bytes:
         title += f" (tube {execution.tube:g})"
     ax.set_title(title, fontsize=8)
 
-    for i, (etr, ups) in enumerate(zip(execution.trajectories, execution.updates, strict=True)):
+    for i, ups in enumerate(execution.updates):
         tl.vlines(ups, i - 0.4, i + 0.4, color=colours(i % 10), lw=0.6)
     tl.set_yticks(range(len(execution.trajectories)),
                   [t.agent for t in execution.trajectories], fontsize=8)

@@ -82,6 +82,12 @@ class Reference:
                 theta[i] = _path_heading(seg)
         return cls(dt, float(times[0]), p, v, acc, exact, theta, float(times[-1]))
 
+    def with_heading(self, theta: float) -> Reference:
+        """The same positions with the constant heading reference ``theta`` (rad), for
+        a holonomic robot whose heading is a task of its own (the omni robots' 45 deg)."""
+        from dataclasses import replace
+        return replace(self, theta=np.full_like(self.theta, float(theta)))
+
     @property
     def agents(self) -> int:
         return self.p.shape[0]

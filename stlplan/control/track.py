@@ -101,7 +101,8 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
         # what continuous feedback cannot reject of the disturbance: |w| / rate
         second_order = plant.disturbed != (0, 1)
         trigger = trigger.bind(twin.X[:, 0], dev, 2 * speed + disturbance / law.rate,
-                               plant.disturbed if second_order else (), law.rate)
+                               plant.disturbed if second_order else (), law.rate,
+                               plant.state_names.index("theta") if plant.name == "omni" else None)
         notes.append(f"tube trigger: continuous-feedback deviation {dev:.4g} m, "
                      f"delta = {trigger.delta:.4g} m")
     K = int(round(duration * rate))
@@ -156,7 +157,8 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
           rate: float = 100.0, disturbance: float = 0.0, noise: float = 0.0, seed: int = 0,
           hold: int = 1, tube: float | None = None, alarm: float | None = None,
           alarm_bound: str = "upper", replan: bool = False, monitor: bool = True,
-          plant_params: Mapping[str, float] | None = None) -> Execution:
+          plant_params: Mapping[str, float] | None = None,
+          heading: float | None = None) -> Execution:
     """Track ``plan`` on ``plant`` with an event-triggered law and monitor the result.
 
     ``plant``: a name in ``PLANTS`` or a Plant (default: the plan model's plant, see
@@ -166,7 +168,9 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
     monitored (robustness None). ``tube`` (metres) is the radius the deviation is
     judged by (default: the mission's ``option tube``, else none). ``alarm``: threshold
     on the online bound ``alarm_bound`` (upper or lower); ``replan`` plans again from
-    the current state on an alarm (needs ``mission``)."""
+    the current state on an alarm (needs ``mission``). ``heading`` (rad): a constant
+    heading reference instead of the plan's (or the path's) heading; a plant whose
+    plan has no heading then starts at heading 0 and turns to it."""
     if not plan.trajectories:
         raise StlplanError(f"plan of mission {plan.mission!r} has no trajectory "
                            f"(status {plan.status}); nothing to track")
@@ -180,6 +184,11 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
     trig = parse_trigger(trigger, 1.0 / rate) if isinstance(trigger, str) else trigger
     ref = Reference.from_trajectories(plan.trajectories)
     x0 = initial_state(p, plan.trajectories, ref)
+    if heading is not None:
+        ref = ref.with_heading(heading)
+        if "theta" in p.state_names and not any("theta" in tr.state_names
+                                                for tr in plan.trajectories):
+            x0[:, p.state_names.index("theta")] = 0.0      # start at heading 0, turn to it
     agents = tuple(tr.agent for tr in plan.trajectories)
     steps_per_sample = ref.dt * rate
     if abs(steps_per_sample - round(steps_per_sample)) > 1e-6:
@@ -217,7 +226,7 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
     def on_sample(j: int, t: float, X: np.ndarray) -> Reference | None:
         if mon is not None and mon.samples < mission.steps + 1:
             feed(X[0], t)
-        if replan and alarmed[0] and not any(w == "replan" for _, _, w in events):
+        if replan and alarmed[0] and not any(w.startswith("replan") for _, _, w in events):
             new = _replan(mission, plan, agents, p, X[0], t, notes)
             events.append((t, "*", "replan" if new is not None else "replan failed"))
             return new
@@ -271,7 +280,7 @@ def _replan(mission, plan: Plan, agents, plant: Plant, X: np.ndarray, t: float,
         notes.append(f"replan at t={t:g}: no horizon left")
         return None
     new_agents = []
-    for i, ag in enumerate(mission.agents):
+    for ag in mission.agents:
         start = dict(ag.start)
         for j, s in enumerate(plant.state_names):
             if s in ag.states:
@@ -290,3 +299,16 @@ def _replan(mission, plan: Plan, agents, plant: Plant, X: np.ndarray, t: float,
                  f"(new plan robustness {new.robustness})")
     shifted = tuple(replace(tr, times=tr.times + t) for tr in new.trajectories)
     return Reference.from_trajectories(shifted)
+
+
+def runs_robustness(runs: Runs, agents: tuple[str, ...], plant: Plant, mission) -> np.ndarray:
+    """The offline monitor's robustness of each run against the mission's (original)
+    formula, at the simulation rate: shape (N,)."""
+    from stlplan.logic.robustness import robustness
+    out = np.empty(runs.X.shape[1])
+    for r in range(len(out)):
+        trajs = tuple(Trajectory(a, runs.times, plant.state_names, runs.X[:, r, i],
+                                 plant.input_names, runs.U[:, r, i])
+                      for i, a in enumerate(agents))
+        out[r] = robustness(mission.formula, Plan("", "", "", trajs).trace(), mission.regions)
+    return out

@@ -23,15 +23,20 @@ tube:epsilon
     noise) is simulated first, from the same initial state: a deterministic twin
     x_c(t) that the controller can compute ahead. Its largest distance from the plan,
     d_c = max_t ||p_c(t) - p_r(t)||, is known, so the trigger fires when
-    ||p(t) - p_c(t)|| > delta with
+    g = ||p(t) - p_c(t)|| > delta (for the double integrator
+    g = ||p - p_c|| + ||v - v_c|| / lambda: a velocity error still carries the
+    position; for the omni robot, whose heading is a task of its own, the heading
+    error counts too, one metre per radian) with
     delta = epsilon - d_c - w_max / lambda - 2 v_max h, where w_max / lambda bounds
     the error that a disturbance ||w|| <= w_max leaves under continuous feedback of
     rate lambda (input-to-state gain of e' = -lambda e + w) and 2 v_max h covers the
     motion during the step before an update takes effect. Then
     ||p(t) - p_r(t)|| <= ||p - p_c|| + d_c stays within epsilon as long as the
     updated law pulls p back to p_c as fast as that (exact for the omni law and
-    the feedback-linearised point; the Lyapunov law's rate is its along-track one). A tube narrower than d_c is
-    refused (the controller cannot stay in it even with continuous feedback).
+    the feedback-linearised point; the Lyapunov law's rate is its along-track one,
+    an approximation, checked by the tests rather than proved). A tube narrower
+    than d_c is refused: the controller cannot stay in it even with continuous
+    feedback.
 
 Every trigger also updates when ``max_interval`` seconds have passed since the last
 update (default: the plan's sample period), so a robot at rest that a state
@@ -100,25 +105,29 @@ class Tube:
     delta: float | None = None
     velocity: tuple[int, ...] = ()      # velocity states, weighted by 1 / rate
     rate: float = 1.0
+    angle: int | None = None            # a heading state, weighted 1 m per radian
 
     def __post_init__(self):
         if not self.epsilon > 0:
             raise StlplanError(f"tube trigger needs epsilon > 0, got {self.epsilon}")
 
     def bind(self, twin: np.ndarray, twin_deviation: float, slack: float,
-             velocity: tuple[int, ...] = (), rate: float = 1.0) -> Tube:
+             velocity: tuple[int, ...] = (), rate: float = 1.0,
+             angle: int | None = None) -> Tube:
         """This trigger following the ``twin`` states (K+1, A, n) whose largest distance
         from the plan is ``twin_deviation``; ``slack`` (metres) the rest of the tube
         already spent (disturbance, one step's motion). For a second-order plant the
         ``velocity`` states count too, as ||v - v_c|| / ``rate``: the distance a
-        velocity error still carries the position at the closed loop's rate."""
+        velocity error still carries the position at the closed loop's rate. ``angle``:
+        a heading that is a task of its own (the omni robot's) counts as well, one
+        metre per radian, so a held turn rate cannot carry it away unseen."""
         delta = self.epsilon - twin_deviation - slack
         if delta <= 0:
             raise StlplanError(
                 f"tube {self.epsilon:g} m is too narrow for this controller: even with "
                 f"continuous feedback it deviates {twin_deviation:.3g} m from the plan; use "
                 "a wider tube, higher gains, or a smoother plan")
-        return Tube(self.epsilon, twin, delta, tuple(velocity), rate)
+        return Tube(self.epsilon, twin, delta, tuple(velocity), rate, angle)
 
     def fire(self, c: Context) -> np.ndarray:
         if self.twin is None:
@@ -128,6 +137,9 @@ class Tube:
         if self.velocity:
             v = list(self.velocity)
             gap = gap + np.linalg.norm(c.x[..., v] - twin[..., v], axis=-1) / self.rate
+        if self.angle is not None:
+            d = c.x[..., self.angle] - twin[..., self.angle]
+            gap = gap + np.abs(np.pi - np.mod(np.pi - d, 2 * np.pi))
         return gap > self.delta
 
     def __str__(self) -> str:

@@ -354,5 +354,5 @@ def monitor_trace(formula: ast.Formula, trace: Trace,
     names = list(trace.signals)
     cols = np.column_stack([trace.signals[k] for k in names])
     for row in cols:
-        m.update(dict(zip(names, row)))
+        m.update(dict(zip(names, row, strict=True)))
     return m.history, m.finish()

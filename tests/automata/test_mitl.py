@@ -47,9 +47,10 @@ def _check(text: str, extra: int) -> int:
     h = horizon_steps(f, 1)
     n = 0
     for length in range(h + 1, h + 1 + extra):
+        prod = Product(net, length - 1)
         for trace, word in _traces(length):
             expected = robustness(f, trace) > 0
-            assert accepts(net, word) == expected, (text, word)
+            assert accepts(net, word, product=prod) == expected, (text, word)
             n += 1
     return n
 
@@ -79,8 +80,10 @@ def test_clock_caps_change_nothing(text):
     net = translate(f)
     h = horizon_steps(f, 1)
     for length in (h + 1, h + 3):
+        capped, uncapped = Product(net, length - 1), Product(net, length - 1)
         for _, word in _traces(length):
-            assert accepts(net, word, cap=True) == accepts(net, word, cap=False)
+            assert accepts(net, word, product=capped) == accepts(net, word, cap=False,
+                                                                 product=uncapped)
 
 
 def test_product_is_finite_over_a_long_run():

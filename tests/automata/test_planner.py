@@ -31,10 +31,12 @@ def _cell_path(plan, substeps=4) -> Trace:
     return Trace(tr.times[::substeps], {f"{tr.agent}.x": xy[:, 0], f"{tr.agent}.y": xy[:, 1]})
 
 
-@pytest.mark.parametrize("path", FEASIBLE, ids=lambda p: p.stem)
-def test_every_plan_satisfies_its_formula_by_the_monitor(path):
+@pytest.mark.parametrize("path,neighbours", [(p, 4) for p in FEASIBLE] + [
+    (REPO / "specs" / "rooms.stl", 8), (REPO / "specs" / "automata" / "until_window.stl", 8),
+    (REPO / "specs" / "automata" / "recurrence.stl", 8)], ids=lambda v: getattr(v, "stem", v))
+def test_every_plan_satisfies_its_formula_by_the_monitor(path, neighbours):
     m = load_mission(path)
-    p = stlplan.plan(m, backend="automata")
+    p = stlplan.plan(m, backend="automata", neighbours=neighbours)
     assert p.status == "optimal"
     trace = p.trace()
     assert trace.dt == pytest.approx(m.dt / 4)                    # the continuous trajectory
@@ -234,6 +236,17 @@ def test_eight_neighbours_move_diagonally_and_stay_in_the_cells(tmp_path):
     assert p8.stats["finish_time"] == 3 and p4.stats["finish_time"] == 6
 
 
+def test_a_diagonal_move_needs_the_corner_clear(tmp_path):
+    """An obstacle in a cell beside a diagonal move touches the corner the robot would
+    pass through: the move is not taken, the robot goes around."""
+    text = _mission("F[0,8] A & G !B", 3, (1, 1), (1, 0), 8)
+    spec = tmp_path / "c.stl"
+    spec.write_text(text)
+    p = plan_automata(load_mission(spec), AutomataOptions(neighbours=8))
+    assert p.satisfied
+    assert p.stats["finish_time"] == 2          # up, then right: not diagonally past B
+
+
 def test_plan_json_round_trip_and_input_bound_note(tmp_path):
     from stlplan.results import Plan
     spec = tmp_path / "b.stl"
@@ -255,3 +268,20 @@ def test_recurrence_with_a_door_is_planned_over_the_horizon():
     p = plan_automata(timed)
     assert p.satisfied and "lasso_prefix_steps" not in p.stats
     assert any("not as a lasso" in n for n in p.notes)
+
+
+def test_a_moving_obstacle_drives_the_robot_out_of_the_goal_after_the_finish(tmp_path):
+    """Done at t = 2 in A, the robot cannot wait there: a cart comes down through A from
+    t = 4 on, so the completion to the horizon moves it aside (and the plan says so)."""
+    spec = tmp_path / "m.stl"
+    spec.write_text("mission m\ndialect MITL\ntime step 1 horizon 12\nworkspace box(0, 5, 0, 3)\n"
+                    "region A = box(2, 3, 0, 1)\n"
+                    "obstacle cart = box(2, 3, 2, 3) moving (0, -0.25)\n"
+                    "agent robot : unicycle {\n  start (0.5, 0.5)\n}\n"
+                    "require F[0,4] A & G !cart\n")
+    m = load_mission(spec)
+    p = plan_automata(m)
+    assert p.satisfied and p.stats["finish_time"] == 2
+    assert p.stats["moves"] > 2
+    tr = p.trajectories[0]
+    assert (m.regions["cart"].signed_distance(tr.states[:, :2], tr.times) < 0).all()

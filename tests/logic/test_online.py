@@ -100,16 +100,19 @@ def test_per_sample_cost_does_not_grow():
     assert not m.fallback
 
     def cost(k):
-        t = time.perf_counter()
-        for _ in range(k):
-            m.update({"x": float(rng.normal()), "y": float(rng.normal())})
-        return (time.perf_counter() - t) / k
+        best = math.inf
+        for _ in range(3):
+            t = time.perf_counter()
+            for _ in range(k):
+                m.update({"x": float(rng.normal()), "y": float(rng.normal())})
+            best = min(best, (time.perf_counter() - t) / k)
+        return best
 
     cost(50)
-    early = cost(200)
+    early = cost(100)
     for _ in range(1500):
         m.update({"x": float(rng.normal()), "y": float(rng.normal())})
-    late = cost(200)
+    late = cost(100)
     assert late < 3 * early, (early, late)
 
 
@@ -127,7 +130,8 @@ def test_regions_and_times(tmp_path):
     f = mission.formula
     n = mission.steps + 1
     t = np.linspace(0, 1, n)
-    trace = Trace.from_arrays(dt=mission.dt, **{"uni.x": 0.5 + 6.5 * t, "uni.y": 0.5 + 6.5 * t ** 0.5})
+    xy = {"uni.x": 0.5 + 6.5 * t, "uni.y": 0.5 + 6.5 * t ** 0.5}
+    trace = Trace.from_arrays(dt=mission.dt, **xy)
     history, final = monitor_trace(f, trace, mission.regions)
     assert final == robustness(f, trace, mission.regions)
     # G !in(pi3) is unbounded: until the trace ends any suffix could still violate it

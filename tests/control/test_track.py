@@ -1,0 +1,198 @@
+"""Event-triggered tracking (stlplan.control.track): satisfaction checks by the monitor
+on the executed trajectories, the epsilon-robust planning test, Zeno-freedom, the
+three omni robots, the Execution JSON and the commands."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import stlplan
+from stlplan.backends import plan as make_plan
+from stlplan.cli import main
+from stlplan.control.controllers import make_controller
+from stlplan.control.plants import make_plant
+from stlplan.control.reference import Reference
+from stlplan.control.track import initial_state, runs_robustness, simulate, track
+from stlplan.control.triggers import parse_trigger
+from stlplan.errors import StlplanError
+from stlplan.logic.parser import parse_formula
+from stlplan.logic.robustness import robustness
+from stlplan.logic.trace import Trace
+from stlplan.mission.loader import load_mission
+from stlplan.results import Plan
+
+SPECS = Path(__file__).resolve().parents[2] / "specs"
+TUBE = 0.25
+
+
+@pytest.fixture(scope="module")
+def seed():
+    m = load_mission(SPECS / "unicycle_seed.stl")
+    robust = make_plan(m, solver="highs", epsilon=TUBE)
+    plain = make_plan(m, solver="highs")
+    assert robust.satisfied and plain.satisfied
+    return m, robust, plain
+
+
+def _subsample(ex, every: int) -> Trace:
+    tr = ex.trace()
+    return Trace(tr.times[::every], {k: v[::every] for k, v in tr.signals.items()})
+
+
+def test_seed_unicycle_tracked_in_its_tube(seed):
+    m, robust, _ = seed
+    ex = stlplan.track(robust, plant="unicycle", trigger=f"tube:{TUBE}", mission=m,
+                       disturbance=0.05, seed=4, tube=TUBE)
+    assert ex.satisfied and ex.robustness == robustness(m.formula, ex.trace(), m.regions)
+    assert ex.max_deviation <= TUBE and ex.within_tube
+    assert ex.n_updates < ex.samples / 3
+    # the online monitor ran at the plan's rate: its final value is the offline value
+    # of the execution sampled at that rate
+    every = round(robust.trajectories[0].times[1] * ex.rate)
+    assert ex.online_robustness == robustness(m.formula, _subsample(ex, every), m.regions)
+    assert np.all(ex.lower <= ex.online_robustness) and np.all(ex.upper >= ex.online_robustness)
+
+
+def test_epsilon_margin_makes_every_disturbed_run_satisfy(seed):
+    """The centrepiece: 24 seeded runs under a bounded disturbance (||w|| <= 0.05 m/s),
+    tube trigger of radius EPS = 0.25. Planned with the margin every run satisfies
+    the original formula and stays within EPS of the plan; planned without it, in the
+    same setting, some runs violate it."""
+    m, robust, plain = seed
+    plant = make_plant("unicycle")
+    law = make_controller(plant, "lyapunov")
+    results = {}
+    for name, p in (("margin", robust), ("plain", plain)):
+        ref = Reference.from_trajectories(p.trajectories)
+        runs = simulate(ref, plant, law, parse_trigger(f"tube:{TUBE}"),
+                        x0=initial_state(plant, p.trajectories, ref), runs=24,
+                        disturbance=0.05, seed=11)
+        rho = runs_robustness(runs, ("uni",), plant, m)
+        results[name] = (rho, runs.deviation().max(axis=(0, 2)), runs.fired.sum() / 24)
+    rho, dev, updates = results["margin"]
+    assert (rho > 0).all(), rho
+    assert (dev <= TUBE).all(), dev.max()
+    assert updates < 2401 / 3
+    rho_plain, _, _ = results["plain"]
+    assert (rho_plain <= 0).sum() >= 1, rho_plain
+
+
+def test_state_trigger_has_no_zeno_behaviour(seed):
+    m, robust, _ = seed
+    delta = 0.05
+    ex = track(robust, "unicycle", f"state:{delta}", mission=m, disturbance=0.05, seed=2)
+    x = ex.trajectories[0].states
+    speed = np.max(np.linalg.norm(np.diff(x, axis=0), axis=1)) * ex.rate
+    # between two events the state moves at least delta (unless the heartbeat of one
+    # plan sample fired): the gap is at least delta / max ||x'|| , far above one step
+    assert ex.min_inter_event >= delta / speed - 1 / ex.rate
+    assert ex.min_inter_event > 3 / ex.rate
+
+
+def test_alarm_on_the_online_bound(seed):
+    m, robust, _ = seed
+    ex = track(robust, "unicycle", "state:0.05", mission=m, alarm=1.0)
+    assert len(ex.alarms) == 1
+    t, lo, hi = ex.alarms[0]
+    assert hi < 1.0 and t > 0
+    k = int(np.flatnonzero(ex.monitor_times == t)[0])
+    assert (ex.upper[:k] >= 1.0).all()
+    assert any("alarm" in what for _, _, what in ex.events)
+
+
+def test_three_omni_robots_few_updates_and_heading():
+    m = load_mission(SPECS / "omni_three.stl")
+    p = make_plan(m, solver="highs", epsilon=0.1)
+    assert p.satisfied
+    ex = track(p, "omni", "tube:0.1", mission=m, heading=np.pi / 4, tube=0.1,
+               disturbance=0.01, seed=5)
+    assert ex.satisfied and ex.within_tube
+    assert ex.n_updates < ex.samples / 50          # the seed: 185 of 7725
+    # the seed's heading part, on the executed trajectory (which has theta)
+    heading = parse_formula(" & ".join(
+        f"F[0,50] (in({r}, A{i}) & {r}.theta >= 0.70 & {r}.theta <= 0.87)"
+        for i, r in enumerate(("r1", "r2", "r3"), start=1)))
+    assert robustness(heading, ex.trace(), m.regions) > 0
+
+
+def test_execution_json(seed, tmp_path):
+    m, robust, _ = seed
+    ex = track(robust, "unicycle", "state:0.05", mission=m, tube=TUBE)
+    body = json.loads(ex.to_json())
+    assert body["schema"] == "stlplan.execution/1"
+    assert body["updates_total"] == ex.n_updates and body["samples"] == ex.samples
+    assert body["robustness"] == ex.robustness and body["satisfied"] is ex.satisfied
+    assert len(body["agents"]["uni"]["times"]) == ex.samples
+    assert len(body["online"]["times"]) == m.steps + 1
+    assert body["min_inter_event"] == ex.min_inter_event
+
+
+def test_track_command(seed, tmp_path, capsys):
+    m, robust, _ = seed
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(robust.to_json())
+    out = tmp_path / "exec.json"
+    png = tmp_path / "exec.png"
+    rc = main(["track", str(plan_file), "--spec", str(SPECS / "unicycle_seed.stl"),
+               "--plant", "unicycle", "--trigger", "tube:0.25", "--disturbance", "0.02",
+               "--seed", "3", "--tube", "0.25", "-o", str(out), "--plot", str(png)])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert "updates" in text and "satisfied" in text
+    assert json.loads(out.read_text())["satisfied"] is True
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--trigger", "sometimes"], "bad trigger"),
+    (["--trigger", "state:-1"], "delta > 0"),
+    (["--disturbance", "-0.1"], ">= 0"),
+    (["--gains", "k1"], "NAME=NUMBER"),
+    (["--controller", "pd", "--plant", "unicycle"], "no controller"),
+])
+def test_track_bad_input_exit_2(seed, tmp_path, capsys, args, message):
+    m, robust, _ = seed
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(robust.to_json())
+    rc = main(["track", str(plan_file), "--spec", str(SPECS / "unicycle_seed.stl"), *args])
+    assert rc == 2
+    assert message in capsys.readouterr().err
+
+
+def test_track_not_a_plan(tmp_path, capsys):
+    bad = tmp_path / "p.json"
+    bad.write_text("{}")
+    assert main(["track", str(bad)]) == 2
+    assert "not a stlplan plan" in capsys.readouterr().err
+
+
+def test_empty_plan_is_refused():
+    with pytest.raises(StlplanError, match="nothing to track"):
+        track(Plan("m", "milp", "infeasible"), "unicycle")
+
+
+@pytest.mark.slow
+def test_run_command(tmp_path, capsys):
+    out = tmp_path / "exec.json"
+    rc = main(["run", str(SPECS / "unicycle_seed.stl"), "--solver", "highs", "--epsilon", "0.25",
+               "--plant", "unicycle", "--trigger", "tube:0.25", "--disturbance", "0.05",
+               "-o", str(out)])
+    assert rc == 0, capsys.readouterr().out
+    body = json.loads(out.read_text())
+    assert body["satisfied"] and body["within_tube"]
+
+
+def test_replan_on_alarm_is_tried_once_and_recorded(seed):
+    m, _, plain = seed
+    ex = track(plain, "unicycle", "state:0.05", mission=m, alarm=0.2, replan=True,
+               disturbance=0.05, seed=1)
+    assert len(ex.alarms) == 1
+    tries = [w for _, a, w in ex.events if a == "*" and w.startswith("replan")]
+    assert len(tries) == 1
+    assert any(n.startswith("replan") for n in ex.notes)
+    # whatever the replan did, the verdict is the monitor's on the whole execution
+    assert ex.robustness == robustness(m.formula, ex.trace(), m.regions)
