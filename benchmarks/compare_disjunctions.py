@@ -3,7 +3,7 @@
 
 Usage: ``python benchmarks/compare_disjunctions.py benchmarks/specs/*.stl``
 """
-import sys, time
+import sys
 from dataclasses import replace
 import stlplan
 from stlplan.backends import plan
@@ -13,4 +13,5 @@ for name in sys.argv[1:]:
         mm = replace(m, options={**m.options, "disjunctions": mode})
         p = plan(mm, margin=0.0, time_limit=120, threads=1)
         r = p.report
-        print(f"{name.split('/')[-1]:28} {mode:14} bin {r.binaries:5} rows {r.rows:6} {r.solve_seconds:7.2f} s {p.status} obj {r.objective}", flush=True)
+        print(f"{name.split('/')[-1]:28} {mode:14} bin {r.binaries:5} rows {r.rows:6} "
+              f"{r.solve_seconds:7.2f} s {p.status} obj {r.objective}", flush=True)

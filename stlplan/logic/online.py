@@ -23,9 +23,11 @@ whose bounds are combined exactly as the offline semantics combines signals.
   composition of the clamp maps u -> max(q_s, min(p_s, u)) of the recurrence
   U(s) = max(q_s, min(p_s, U(s+1))), two numbers (release through
   ``p R q = !(!p U !q)``). Each sample settles one more operand value, computed on
-  the last h+1 samples only. The unsettled tail is bounded by evaluating the
-  leaf on the last h+2 samples; one settled sample overlaps the accumulator, which
-  is harmless because max, min and clamp maps are idempotent.
+  the last h+1 samples only. For F and G that is all: past the end of a prefix the
+  operand may be anything, so the bounds are (settled max, +inf) for F and
+  (-inf, settled min) for G. For U and R the unsettled tail is bounded by
+  evaluating the leaf on the last h+2 samples; one settled sample overlaps the
+  accumulator, which is harmless because clamp maps are idempotent.
 - Anything else (an unbounded operator under another temporal operator, e.g.
   ``G F p``) falls back to the offline monitor on the whole prefix at each sample:
   exact, but its per-sample cost grows with the trace (``OnlineMonitor.fallback``
@@ -206,6 +208,14 @@ class _UnboundedLeaf(_Leaf):
         start = n - self.hc - 1
         if start < self.a:      # few samples yet: the offline bounds on the prefix
             return _prefix_bounds(self.f, buf.window(0, n), regions)
+        # Past the end every atom is +inf (upper bound) or -inf (lower bound), so the
+        # padded operand is too: an unbounded F can still reach +inf and has only its
+        # settled witnesses for sure, an unbounded G the converse. No tail to evaluate.
+        match self.f:
+            case ast.Eventually():
+                return self.acc, _INF
+            case ast.Always():
+                return -_INF, self.acc
         lo, hi = _prefix_bounds(self.tail, buf.window(start, n), regions)
         # the leaf is monotone in its tail value
         a, b = self._combine(lo), self._combine(hi)

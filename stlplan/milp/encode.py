@@ -126,8 +126,9 @@ class FormulaEncoder:
     def _choice(self, rows: int, n: int, log: bool) -> np.ndarray:
         """Indicators (rows, n) of which disjunct each row relies on: binaries, or with
         ``log`` continuous lambdas of which at most one per row is nonzero, enforced by
-        ceil(log2 n) binaries y (for n >= 3; two parts keep two binaries): for bit j of the Gray code g(i) = i ^ (i >> 1),
-        sum of lambda_i with bit 1 <= y_j and sum of lambda_i with bit 0 <= 1 - y_j."""
+        ceil(log2 n) binaries y (for n >= 3; two parts keep two binaries): for bit j of
+        the Gray code g(i) = i ^ (i >> 1), sum of lambda_i with bit 1 <= y_j and sum of
+        lambda_i with bit 0 <= 1 - y_j."""
         if not log or n <= 2:
             return self.mb.add_vars((rows, n), binary=True)
         lam = self.mb.add_vars((rows, n), lb=0.0, ub=1.0)

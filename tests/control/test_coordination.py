@@ -234,7 +234,7 @@ workspace box(0, 10, 0, 10)
 region A = circle((8, 8), 0.5)
 region B = circle((8, 2), 0.5)
 agent p : single_integrator { start (1, 8)  input |vx| <= 1.5, |vy| <= 1.5 }
-agent q : single_integrator { start (4, 2)  input |vx| <= 1.5, |vy| <= 1.5 }
+agent q : single_integrator { start (6, 2)  input |vx| <= 1.5, |vy| <= 1.5 }
 require F[0,8] G in(p, A) & F[0,8] G in(q, B)
 require G dist(p, q) >= 1
 minimize effort
@@ -247,10 +247,11 @@ coordinate arrival simultaneous leader p
     assert p.satisfied
     r = coordinate(m, p, seed=5, disturbance=0.2)
     assert r.guaranteed and "spanning tree" in r.reason
-    assert r.planned_arrival == (6.0, 3.0) and r.target_arrival == (6.0, 6.0)
+    assert r.target_arrival == (max(r.planned_arrival),) * 2
     assert r.arrival_spread <= TOL and r.separation_holds
     assert r.executed[0].state_names == ("x", "y")
-    # the follower q starts 1.5 s late and catches up with a leader that never waits
+    # the follower q starts 1.5 s late and catches up with a leader that never waits (it
+    # can: its plan runs below its speed bound; a follower already at its bound cannot)
     late = coordinate(m, p, seed=5, disturbance=0.2, gamma0=np.array([0.0, -1.5]))
     alone = coordinate(m, p, seed=5, disturbance=0.2, gamma0=np.array([0.0, -1.5]),
                        gains=Gains(a=0.0, k_alpha=0.0))

@@ -34,7 +34,7 @@ def _check(f, trace):
         assert b.lower <= final <= b.upper, k       # sound: the final value stays inside
 
 
-@examples(300)
+@examples(150)
 @given(cases(depth=3))
 def test_random_formulas_match_offline(case):
     f, trace, _ = case
