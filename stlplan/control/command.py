@@ -31,6 +31,7 @@ class TrackOptions:
     alarm_bound: str = "upper"
     replan: bool = False
     heading: float | None = None
+    epsilon: float | None = None       # the margin a replan plans with
 
 
 def execute(mission, plan, options: TrackOptions):
@@ -40,7 +41,7 @@ def execute(mission, plan, options: TrackOptions):
                  controller=options.controller, gains=options.gains, rate=options.rate,
                  disturbance=options.disturbance, noise=options.noise, seed=options.seed,
                  tube=options.tube, alarm=options.alarm, alarm_bound=options.alarm_bound,
-                 replan=options.replan, heading=options.heading)
+                 replan=options.replan, heading=options.heading, epsilon=options.epsilon)
 
 
 def _gains(text: str | None) -> dict:
@@ -118,7 +119,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _options(args, tube) -> TrackOptions:
     return TrackOptions(args.plant, args.controller, _gains(args.gains), args.trigger,
                         args.rate, args.disturbance, args.noise, args.seed, tube, args.alarm,
-                        args.alarm_bound, args.replan, args.heading)
+                        args.alarm_bound, args.replan, args.heading,
+                        getattr(args, "epsilon", None))
 
 
 def _report(mission, plan, ex, args, inputs) -> int:

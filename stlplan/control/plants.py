@@ -111,12 +111,14 @@ class Omni(Plant):
         object.__setattr__(self, "_body", body)
 
     def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        x, u = np.asarray(x, float), np.asarray(u, float)
-        vb = u @ self._body.T                    # body-frame (vx, vy, omega)
-        th = x[..., 2]
+        vb = np.asarray(u, float) @ self._body.T          # body-frame (vx, vy, omega)
+        th = np.asarray(x, float)[..., 2]
         c, s = np.cos(th), np.sin(th)
-        return np.stack([c * vb[..., 0] - s * vb[..., 1],
-                         s * vb[..., 0] + c * vb[..., 1], vb[..., 2]], axis=-1)
+        out = np.empty(np.broadcast_shapes(th.shape, vb.shape[:-1]) + (3,))
+        out[..., 0] = c * vb[..., 0] - s * vb[..., 1]
+        out[..., 1] = s * vb[..., 0] + c * vb[..., 1]
+        out[..., 2] = vb[..., 2]
+        return out
 
     def wheels(self, theta: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """Wheel speeds (..., 3) that give the world-frame velocity (..., 3) =

@@ -49,10 +49,18 @@ class Runs:
     fired: np.ndarray
     reference: Reference
     notes: tuple[str, ...] = ()
+    trigger: Trigger | None = None      # as used (a tube trigger bound to its twin)
+
+    #: (first step, reference) of every reference tracked (more than one after a replan)
+    segments: tuple[tuple[int, Reference], ...] = ()
 
     def deviation(self) -> np.ndarray:
-        """Position distance to the reference, (K+1, N, A) metres."""
-        ref = self.reference.positions(self.times)            # (K+1, A, 2)
+        """Position distance to the reference tracked at each instant, (K+1, N, A) metres."""
+        segs = self.segments or ((0, self.reference),)
+        ref = np.empty((len(self.times),) + self.X.shape[2:3] + (2,))
+        for i, (start, r) in enumerate(segs):
+            stop = segs[i + 1][0] if i + 1 < len(segs) else len(self.times)
+            ref[start:stop] = r.positions(self.times[start:stop])
         return np.linalg.norm(self.X[..., :2] - ref[:, None], axis=-1)
 
     def updates(self, run: int = 0) -> list[np.ndarray]:
@@ -120,6 +128,7 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
     t_k = np.full((runs, A), -np.inf)
     ref_all = reference.sample(times[:-1])
     offset = 0
+    segments = [(0, reference)]
     for j in range(K):
         t = times[j]
         r = _index(ref_all, j - offset)
@@ -137,12 +146,31 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
         X[j + 1] = x
         if on_sample is not None and sample_every and (j + 1) % sample_every == 0:
             new_ref = on_sample(j + 1, float(times[j + 1]), x)
-            if new_ref is not None:
+            if new_ref is not None and j + 1 < K:
                 reference = new_ref
-                ref_all = reference.sample(times[j + 1:-1]) if j + 1 < K else ref_all
+                ref_all = reference.sample(times[j + 1:-1])
                 offset = j + 1
+                segments.append((j + 1, reference))
                 t_k[:] = -np.inf            # recompute the input on the new plan
-    return Runs(times, X, U, fired, reference, tuple(notes))
+                if isinstance(trigger, Tube):     # a new twin, from run 0's state now
+                    try:
+                        rest = simulate(reference, plant, law, Tube(trigger.epsilon),
+                                        rate=rate, duration=times[-1] - times[j + 1],
+                                        x0=x[0], runs=1, disturbance=disturbance)
+                        trigger = rest_trigger(rest, trigger, j + 1)
+                        notes.extend(rest.notes)
+                    except StlplanError as exc:
+                        notes.append(f"after the replan the tube trigger keeps its old "
+                                     f"twin: {exc}")
+    return Runs(times, X, U, fired, reference, tuple(notes), trigger, tuple(segments))
+
+
+def rest_trigger(rest: Runs, old: Tube, start: int) -> Tube:
+    """The tube trigger of ``rest`` (a simulation from step ``start``) re-indexed to the
+    whole simulation's steps."""
+    bound = rest.trigger
+    twin = np.concatenate([np.repeat(bound.twin[:1], start, axis=0), bound.twin])
+    return Tube(old.epsilon, twin, bound.delta, bound.velocity, bound.rate, bound.angle)
 
 
 def _index(r, j: int):
@@ -158,7 +186,7 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
           hold: int = 1, tube: float | None = None, alarm: float | None = None,
           alarm_bound: str = "upper", replan: bool = False, monitor: bool = True,
           plant_params: Mapping[str, float] | None = None,
-          heading: float | None = None) -> Execution:
+          heading: float | None = None, epsilon: float | None = None) -> Execution:
     """Track ``plan`` on ``plant`` with an event-triggered law and monitor the result.
 
     ``plant``: a name in ``PLANTS`` or a Plant (default: the plan model's plant, see
@@ -170,7 +198,8 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
     on the online bound ``alarm_bound`` (upper or lower); ``replan`` plans again from
     the current state on an alarm (needs ``mission``). ``heading`` (rad): a constant
     heading reference instead of the plan's (or the path's) heading; a plant whose
-    plan has no heading then starts at heading 0 and turns to it."""
+    plan has no heading then starts at heading 0 and turns to it. ``epsilon``: the
+    margin a replan plans with (default: ``tube``)."""
     if not plan.trajectories:
         raise StlplanError(f"plan of mission {plan.mission!r} has no trajectory "
                            f"(status {plan.status}); nothing to track")
@@ -227,7 +256,8 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
         if mon is not None and mon.samples < mission.steps + 1:
             feed(X[0], t)
         if replan and alarmed[0] and not any(w.startswith("replan") for _, _, w in events):
-            new = _replan(mission, plan, agents, p, X[0], t, notes)
+            new = _replan(mission, agents, p, X[0], t, notes,
+                          epsilon if epsilon is not None else tube)
             events.append((t, "*", "replan" if new is not None else "replan failed"))
             return new
         return None
@@ -270,8 +300,8 @@ def _default_plant(plan: Plan, mission) -> str:
     return "omni"
 
 
-def _replan(mission, plan: Plan, agents, plant: Plant, X: np.ndarray, t: float,
-            notes: list[str]) -> Reference | None:
+def _replan(mission, agents, plant: Plant, X: np.ndarray, t: float, notes: list[str],
+            epsilon: float | None) -> Reference | None:
     """A fresh plan of ``mission`` from the current states over the remaining horizon;
     None (with a note) when none is found."""
     from stlplan.backends import plan as make_plan
@@ -288,7 +318,7 @@ def _replan(mission, plan: Plan, agents, plant: Plant, X: np.ndarray, t: float,
         new_agents.append(replace(ag, start=start))
     changed = replace(mission, agents=tuple(new_agents), horizon=remaining)
     try:
-        new = make_plan(changed)
+        new = make_plan(changed, epsilon=epsilon or None)
     except StlplanError as exc:
         notes.append(f"replan at t={t:g} failed: {exc}")
         return None

@@ -55,11 +55,15 @@ class AgentVars:
     inputs: np.ndarray      # (N, m)
     lb: np.ndarray          # (n,) bounds of each state
     ub: np.ndarray
+    lo: np.ndarray          # (N+1, n) bounds of each state at each sample (reachable)
+    hi: np.ndarray
 
 
 class FormulaEncoder:
     """Encodes NNF formulas of one mission over the agents' state variables, all
     sharing the robustness variable ``rho``."""
+
+    exclusive: str = "none"      #: "none" | "pack" | "eq": see ``_pick``
 
     def __init__(self, mission: Mission, mb: ModelBuilder, agents: dict[str, AgentVars],
                  intersample: bool = True, disjunctions: str = "binary"):
@@ -119,9 +123,21 @@ class FormulaEncoder:
         z = self._choice(len(s), len(parts), self.disjunctions == "log")
         for i, cols in enumerate(parts):
             self._le(z[:, i], cols)
-        self.mb.add_rows(np.column_stack([s, z]),
-                         np.concatenate([[1.0], -np.ones(len(parts))]), -np.inf, 0.0)
+        self._pick(s, z)
         return z
+
+    def _pick(self, s: np.ndarray, z: np.ndarray) -> None:
+        """Rows tying activation s (k,) to its disjuncts' indicators z (k, n): s <= sum z,
+        and (``exclusive``) sum z <= 1 or (``exclusive == "eq"``) s = sum z. Exclusivity
+        is valid: from any plan's indicators keep one disjunct that holds where s = 1 and
+        none where s = 0 (every other row on z bounds it from above, and fewer witnesses
+        never delay ``minimize time``); it makes each disjunction a clique the solver
+        can branch on and lets presolve substitute s."""
+        coefs = np.concatenate([[1.0], -np.ones(z.shape[1])])
+        lo = 0.0 if self.exclusive == "eq" else -np.inf
+        self.mb.add_rows(np.column_stack([s, z]), coefs, lo, 0.0)
+        if self.exclusive == "pack":
+            self.mb.add_rows(z, 1.0, -np.inf, 1.0)
 
     def _choice(self, rows: int, n: int, log: bool) -> np.ndarray:
         """Indicators (rows, n) of which disjunct each row relies on: binaries, or with
@@ -297,7 +313,10 @@ class FormulaEncoder:
             self._or(s[T], parts)
 
     # -- atoms
-    def _linear(self, terms, op):
+    def _linear(self, terms, op, per_sample: bool = False):
+        """(signed coefficients, lower and upper bounds of the terms' variables, their
+        columns); the bounds are the state box, or with ``per_sample`` (N+1, k) arrays
+        of the reachable intervals at each sample."""
         sign = 1.0 if op in (">=", ">") else -1.0
         cols, coefs, lbs, ubs = [], [], [], []
         for c, v in terms:
@@ -308,18 +327,33 @@ class FormulaEncoder:
             j = names.index(v.name)
             cols.append(agent.states[:, j])
             coefs.append(sign * c)
-            lbs.append(agent.lb[j])
-            ubs.append(agent.ub[j])
-        return np.array(coefs), np.array(lbs), np.array(ubs), cols
+            lbs.append(agent.lo[:, j] if per_sample else agent.lb[j])
+            ubs.append(agent.hi[:, j] if per_sample else agent.ub[j])
+        axis = -1 if per_sample else 0
+        return np.array(coefs), np.stack(lbs, axis), np.stack(ubs, axis), cols
+
+    def _position_box(self, agent: str) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi), each (N+1, 2): the reachable interval of the agent's (x, y) at each
+        sample (within the workspace)."""
+        a = self.agents[agent]
+        names = self.m.agent(agent).states
+        j = [names.index("x"), names.index("y")]
+        return a.lo[:, j], a.hi[:, j]
+
+    @staticmethod
+    def _range(coefs: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Least and greatest of coefs . x over the boxes lo <= x <= hi (last axis)."""
+        return (np.where(coefs > 0, coefs * lo, coefs * hi).sum(axis=-1),
+                np.where(coefs > 0, coefs * hi, coefs * lo).sum(axis=-1))
 
     def _atom(self, f, s: np.ndarray) -> None:
         match f:
             case ast.LinPred(terms, op, rhs):
-                coefs, _, _, cols = self._linear(terms, op)
-                lo, _ = self.bounds(f)
+                coefs, lbs, ubs, cols = self._linear(terms, op, per_sample=True)
                 sign = 1.0 if op in (">=", ">") else -1.0
+                lo = self._range(coefs, lbs, ubs)[0] - sign * rhs
                 self._margin_rows(s, np.column_stack(cols), coefs,
-                                  np.full(self.N + 1, -sign * rhs), np.full(self.N + 1, lo))
+                                  np.full(self.N + 1, -sign * rhs), lo)
             case ast.InRegion(name, agent, buffer):
                 self._region(self.m.regions[name], agent, buffer, True, s)
             case ast.Not(ast.InRegion(name, agent, buffer)):
@@ -334,22 +368,21 @@ class FormulaEncoder:
         if region.velocity is not None:
             b_t = b_t + (A @ np.asarray(region.velocity))[None, :] * self.times[:, None]
         present = region.present(self.times)
-        reach = self.corners @ A.T                                # (4, J): a_j . p
-        lo_ap, hi_ap = reach.min(axis=0), reach.max(axis=0)
+        plo, phi = self._position_box(agent)
+        lo_ap, hi_ap = self._range(A[None, :, :], plo[:, None, :], phi[:, None, :])  # (N+1, J)
         T = np.arange(self.N + 1)
         on = T[present]
         if inside:
             for j in range(len(B)):        # b_j(t) - a_j . p(t) >= rho - M (1 - s)
                 self._margin_rows(s[on], np.column_stack([px[on], py[on]]), -A[j],
-                                  b_t[on, j], b_t[on, j] - hi_ap[j])
+                                  b_t[on, j], b_t[on, j] - hi_ap[on, j])
             off = T[~present]
             self.mb.add_rows(s[off][:, None], 1.0, -np.inf, 0.0)
             return
         if len(on) == 0:
             return
         z = self._choice(len(on), len(B), self.disjunctions != "binary")
-        self.mb.add_rows(np.column_stack([s[on], z]),
-                         np.concatenate([[1.0], -np.ones(len(B))]), -np.inf, 0.0)
+        self._pick(s[on], z)
         # Inter-sample safety for obstacles: the half-plane chosen at sample t also holds
         # the next sample, so the straight segment between them (along which a_j.p - b_j
         # is linear, moving obstacles included) stays out of the obstacle.
@@ -358,7 +391,7 @@ class FormulaEncoder:
             for k, rows in ((0, np.arange(len(on))), (1, seg)):
                 u = on[rows] + k
                 self._margin_rows(z[rows, j], np.column_stack([px[u], py[u]]), A[j],
-                                  -b_t[u, j], lo_ap[j] - b_t[u, j])
+                                  -b_t[u, j], lo_ap[u, j] - b_t[u, j])
 
     def _dist(self, a: str, b: str, op: str, d: float, s: np.ndarray) -> None:
         """||p_a - p_b|| by a regular polygon with DIST_FACES unit normals n_k: at least
@@ -370,19 +403,22 @@ class FormulaEncoder:
         normals = np.column_stack([np.cos(ang), np.sin(ang)])
         cols = np.column_stack([ax, ay, bx, by])
         n1 = self.N + 1
+        alo, ahi = self._position_box(a)
+        blo, bhi = self._position_box(b)
+        dlo, dhi = alo - bhi, ahi - blo                       # (N+1, 2): p_a - p_b
+        nd_lo, nd_hi = self._range(normals[None], dlo[:, None], dhi[:, None])   # (N+1, K)
         if op in (">=", ">"):              # n.(pa - pb) - d >= rho for one face
             z = self.mb.add_vars((n1, DIST_FACES), binary=True)
-            self.mb.add_rows(np.column_stack([s, z]),
-                             np.concatenate([[1.0], -np.ones(DIST_FACES)]), -np.inf, 0.0)
+            self._pick(s, z)
             # Inter-sample separation: the face chosen at t also holds at t + 1, so the
             # relative position stays beyond it along the straight segments between.
             later = np.arange(self.N) if self.intersample else np.arange(0)
             for k, (nx, ny) in enumerate(normals):
                 for rows, u in ((np.arange(n1), np.arange(n1)), (later, later + 1)):
                     self._margin_rows(z[rows, k], cols[u], np.array([nx, ny, -nx, -ny]),
-                                      np.full(len(u), -d), np.full(len(u), -self.diameter - d))
+                                      np.full(len(u), -d), nd_lo[u, k] - d)
             return
         scale = 1.0 / np.cos(np.pi / DIST_FACES)
-        for nx, ny in normals:             # d - n.(pa - pb) / cos(pi/K) >= rho for all faces
+        for k, (nx, ny) in enumerate(normals):   # d - n.(pa - pb) / cos(pi/K) >= rho, all faces
             self._margin_rows(s, cols, scale * np.array([-nx, -ny, nx, ny]), np.full(n1, d),
-                              np.full(n1, d - scale * self.diameter))
+                              d - scale * nd_hi[:, k])

@@ -90,11 +90,12 @@ def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent,
                 lo_arr[j], hi_arr[j] = max(lo_arr[j], lo), min(hi_arr[j], hi)
             else:
                 rows.append((kind, b))
-    X = mb.add_vars((N + 1, n), lb=np.tile(lb, N + 1), ub=np.tile(ub, N + 1))
-    U = mb.add_vars((N, m), lb=np.tile(ulb, N), ub=np.tile(uub, N))
     start = np.array([agent.start[s] for s in agent.states])
     if np.any(start < lb - 1e-9) or np.any(start > ub + 1e-9):
         raise StlplanError(f"agent {agent.name} starts outside its state bounds", agent.loc)
+    lo, hi = reach_intervals(models, start, (lb, ub), (ulb, uub), N)
+    X = mb.add_vars((N + 1, n), lb=lo.ravel(), ub=hi.ravel())
+    U = mb.add_vars((N, m), lb=np.tile(ulb, N), ub=np.tile(uub, N))
     mb.add_rows(X[0][:, None], 1.0, start, start)
     for kind, b in rows:
         names = agent.states if kind == "s" else agent.inputs
@@ -109,9 +110,37 @@ def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent,
         model = models[0][1]
         vals = np.concatenate([np.ones((n, 1)), -model.A, -model.B], axis=1)  # (n, 1+n+m)
         mb.add_rows(cols, np.tile(vals, (N, 1)), np.tile(model.c, N), np.tile(model.c, N))
-        return AgentVars(X, U, lb, ub)
+        return AgentVars(X, U, lb, ub, lo, hi)
     _switched_dynamics(mb, agent, models, X, U, cols, (lb, ub, ulb, uub))
-    return AgentVars(X, U, lb, ub)
+    return AgentVars(X, U, lb, ub, lo, hi)
+
+
+def reach_intervals(models: list[tuple[float | None, Discrete]], start: np.ndarray,
+                    state_box: tuple[np.ndarray, np.ndarray],
+                    input_box: tuple[np.ndarray, np.ndarray], N: int
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Interval bounds (lo, hi), each (N+1, n), on the state at every sample: the
+    interval image of x[k+1] = A x[k] + B u[k] + c over the box of x[k] and the input
+    box, intersected with the state box (the hull over the models of a switched
+    system), from the fixed start. Valid because every trajectory that meets the
+    dynamics, the start and the bounds stays in them (interval arithmetic encloses the
+    image of a box); the early samples, near the start, get tight bounds, so the big-M
+    of each row at those samples shrinks (reachable-set bounds, as in Kurtz and Lin 2022)."""
+    lb, ub = state_box
+    ulb, uub = input_box
+    n = len(start)
+    lo, hi = np.empty((N + 1, n)), np.empty((N + 1, n))
+    lo[0] = hi[0] = start
+    for k in range(N):                     # one vector step per sample (N is small)
+        nlo, nhi = np.full(n, np.inf), np.full(n, -np.inf)
+        for _, d in models:
+            Ap, An = np.maximum(d.A, 0), np.minimum(d.A, 0)
+            Bp, Bn = np.maximum(d.B, 0), np.minimum(d.B, 0)
+            nlo = np.minimum(nlo, Ap @ lo[k] + An @ hi[k] + Bp @ ulb + Bn @ uub + d.c)
+            nhi = np.maximum(nhi, Ap @ hi[k] + An @ lo[k] + Bp @ uub + Bn @ ulb + d.c)
+        lo[k + 1] = np.clip(nlo, lb, ub)
+        hi[k + 1] = np.clip(nhi, lb, ub)
+    return lo, hi
 
 
 def _switched_dynamics(mb: ModelBuilder, agent: Agent, models, X, U, cols, box) -> None:

@@ -196,3 +196,29 @@ def test_replan_on_alarm_is_tried_once_and_recorded(seed):
     assert any(n.startswith("replan") for n in ex.notes)
     # whatever the replan did, the verdict is the monitor's on the whole execution
     assert ex.robustness == robustness(m.formula, ex.trace(), m.regions)
+
+
+def test_replan_with_the_tube_trigger_follows_the_new_plan():
+    m = load_mission(SPECS / "reach_avoid.stl")
+    p = make_plan(m, solver="highs", epsilon=0.2)
+    # G !wall caps the upper bound at the distance to the wall (2.24 m): alarm at t = 0
+    ex = track(p, "double_integrator", "tube:0.2", mission=m, alarm=10.0, replan=True,
+               tube=0.2, seed=1)
+    assert ex.alarms[0][0] == 0.0
+    assert [(t, w) for t, a, w in ex.events if a == "*" and w.startswith("replan")] == \
+        [(1.0, "replan")]
+    assert sum("tube trigger" in n for n in ex.notes) == 2          # a second twin
+    assert any(n.startswith("replanned at t=1") for n in ex.notes)
+    # the deviation is measured against the plan tracked at each instant
+    assert ex.within_tube
+    assert ex.satisfied and ex.robustness == robustness(m.formula, ex.trace(), m.regions)
+
+
+def test_measurement_noise_is_seeded(seed):
+    m, robust, _ = seed
+    a = track(robust, "unicycle", "state:0.05", mission=m, noise=0.01, seed=9)
+    b = track(robust, "unicycle", "state:0.05", mission=m, noise=0.01, seed=9)
+    c = track(robust, "unicycle", "state:0.05", mission=m, noise=0.01, seed=10)
+    np.testing.assert_array_equal(a.trajectories[0].states, b.trajectories[0].states)
+    assert not np.array_equal(a.trajectories[0].states, c.trajectories[0].states)
+    assert a.satisfied and a.max_deviation < TUBE

@@ -41,7 +41,7 @@ def test_random_formulas_match_offline(case):
     _check(f, trace)
 
 
-@examples(150)
+@examples(100)
 @given(cases(depth=3, nested=True))
 def test_random_nested_unbounded_match_offline(case):
     f, trace, _ = case

@@ -203,7 +203,7 @@ def test_progress_reports_elapsed_incumbent_and_bound(solver):
     m = load_mission(SPECS / "task1.stl")
     seen = []
     p = plan(m, solver=solver, time_limit=3, progress=lambda *a: seen.append(a))
-    assert len(seen) >= 2
+    assert seen                     # SCIP reports per LP round and node: rare at the root
     elapsed = [s[0] for s in seen]
     assert elapsed == sorted(elapsed) and elapsed[-1] <= 3 + 2    # 3 s limit, loaded machine
     assert all(inc is None or inc >= bound - 1e-9 for _, inc, bound, _ in seen)

@@ -155,14 +155,16 @@ def test_control_sets_bad_input(capsys):
 
 
 def test_agent_separation_between_samples_is_caught():
-    """specs/two_agents.stl asks dist(a, b) >= 1, which the MILP enforces at the samples;
-    the agents cross between samples 6 and 7, closer than 1 m. The tube check with
-    --separation 1 finds it; the samples alone do not."""
+    """specs/two_agents.stl asks dist(a, b) >= 1. Planned with separation enforced at the
+    samples only (--no-intersample), the agents cross between samples, closer than 1 m:
+    the tube check with --separation 1 finds it; the samples alone do not. The default
+    plan (the separating face held over each step) passes the same check."""
     from stlplan.dynamics.lti import zoh
     spec = SPEC.parents[1] / "two_agents.stl"
     mission = load_mission(spec)
-    p = make_plan(mission, "milp")
     unc = UncertaintySpec(0.0, 0.001, 0.0)
+    assert verify_plan(mission, make_plan(mission, "milp"), unc, separation=1.0).report.safe
+    p = make_plan(mission, "milp", intersample=False)
     assert verify_plan(mission, p, unc, intersample=False, separation=0.9).report.safe
     rep = verify_plan(mission, p, unc, separation=1.0).report
     assert not rep.safe
