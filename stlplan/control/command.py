@@ -103,8 +103,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("run", help="plan a mission, then track the plan on a plant",
                        description="Plan SPEC (as `stlplan plan`), then track the plan (as "
-                       "`stlplan track`). Exit 0 the execution satisfies the original "
-                       "formula, 1 it does not or no plan exists, 3 the solver gave up.")
+                       "`stlplan track`); a mission with a `network` block is coordinated "
+                       "instead (as `stlplan coordinate`). Exit 0 the execution satisfies the "
+                       "original formula (coordinated, for a team), 1 it does not or no plan "
+                       "exists, 3 the solver gave up.")
     p.add_argument("spec", metavar="SPEC")
     p.add_argument("--backend", choices=["milp", "automata"], default=None)
     p.add_argument("--solver", choices=["scip", "highs"], default=None)
@@ -194,6 +196,10 @@ def cmd_run(args) -> int:
     if not p.trajectories:
         print(f"stlplan run: no plan to track ({p.status})", file=sys.stderr)
         return 1 if p.status == "infeasible" else 3
+    if mission.network is not None:        # a team over a network: coordinate (issue 6)
+        from stlplan.control.coordination_command import report
+        return report(mission, p, (args.spec,), seed=args.seed, disturbance=args.disturbance,
+                      output=args.output, plot=args.plot)
     tube = args.tube if args.tube is not None else args.epsilon
     ex = execute(mission, p, _options(args, tube))
     return _report(mission, p, ex, args, (args.spec,))

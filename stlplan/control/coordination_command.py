@@ -46,9 +46,7 @@ def run(args) -> int:
     import numpy as np
 
     from stlplan.backends import plan as make_plan
-    from stlplan.control.coordination import coordinate
     from stlplan.errors import StlplanError
-    from stlplan.io import write_atomic
     from stlplan.mission.loader import load_mission
     from stlplan.results import Plan
 
@@ -84,8 +82,22 @@ def run(args) -> int:
     if not p.trajectories:
         print("verdict    no plan to coordinate")
         return 3 if "time" in p.status else 1
-    r = coordinate(mission, p, seed=args.seed, disturbance=args.disturbance,
-                   trigger=args.trigger, gamma0=gamma0)
+    inputs = (args.spec,) + ((args.plan,) if args.plan else ())
+    return report(mission, p, inputs, seed=args.seed, disturbance=args.disturbance,
+                  trigger=args.trigger, gamma0=gamma0, output=args.output, plot=args.plot)
+
+
+def report(mission, p, inputs: tuple[str, ...], *, seed: int = 0, disturbance: float = 0.0,
+           trigger: float | None = None, gamma0=None, output: str | None = None,
+           plot: str | None = None) -> int:
+    """Coordinate plan ``p`` of ``mission``, print the result, write ``output`` (JSON) and
+    ``plot`` (PNG); the exit code (also used by ``stlplan run`` on a mission with a
+    network)."""
+    from stlplan.control.coordination import coordinate
+    from stlplan.io import write_atomic
+
+    r = coordinate(mission, p, seed=seed, disturbance=disturbance, trigger=trigger,
+                   gamma0=gamma0)
     net = r.network
     print(f"network    {'directed' if r.topology.directed else 'undirected'}, "
           f"{len(net.switch_times)} topology switches, mu = {net.mu:.4g} over T = "
@@ -110,12 +122,11 @@ def run(args) -> int:
               "execution (timed requirements are re-timed by coordination)")
     for note in r.notes:
         print(f"note       {note}")
-    inputs = (args.spec,) + ((args.plan,) if args.plan else ())
-    if args.output:
-        write_atomic(args.output, r.to_json(), inputs)
-    if args.plot:
+    if output:
+        write_atomic(output, r.to_json(), inputs)
+    if plot:
         from stlplan.control.coordination_plot import coordination_figure
-        write_atomic(args.plot, coordination_figure(r), inputs)
+        write_atomic(plot, coordination_figure(r), inputs)
     ok = (r.guaranteed and r.separation_holds
           and all(t is not None for t in r.arrival_times))
     print(f"verdict    {'coordinated' if ok else 'NOT coordinated'}")

@@ -64,6 +64,8 @@ class FormulaEncoder:
     sharing the robustness variable ``rho``."""
 
     exclusive: str = "none"      #: "none" | "pack" | "eq": see ``_pick``
+    region_binaries: bool = False  #: binary activations for regions to enter: see ``grounded``
+    exact_witnesses: bool = False  #: binary witnesses (``minimize time`` reads them)
 
     def __init__(self, mission: Mission, mb: ModelBuilder, agents: dict[str, AgentVars],
                  intersample: bool = True, disjunctions: str = "binary"):
@@ -113,14 +115,19 @@ class FormulaEncoder:
         """Rows s <= cols, elementwise."""
         self.mb.add_rows(np.column_stack([s, cols]), [1.0, -1.0], -np.inf, 0.0)
 
-    def _or(self, s: np.ndarray, parts: list[np.ndarray]) -> np.ndarray:
+    def _or(self, s: np.ndarray, parts: list[np.ndarray], grounded: bool = False) -> np.ndarray:
         """s <= OR of parts, elementwise (each part an array of activations). Returns
         the indicators (len(s), len(parts)): column i is 1 where part i is the one
-        relied on (``s`` itself when there is a single part)."""
+        relied on (``s`` itself when there is a single part). With ``grounded`` parts
+        (see ``grounded``) the indicators are continuous, unless they are witnesses
+        that ``minimize time`` reads (a split indicator would understate the time)."""
         if len(parts) == 1:
             self._le(s, parts[0])
             return s[:, None]
-        z = self._choice(len(s), len(parts), self.disjunctions == "log")
+        if grounded and not self.exact_witnesses:
+            z = self.mb.add_vars((len(s), len(parts)), lb=0.0, ub=1.0)
+        else:
+            z = self._choice(len(s), len(parts), self.disjunctions == "log")
         for i, cols in enumerate(parts):
             self._le(z[:, i], cols)
         self._pick(s, z)
@@ -219,10 +226,37 @@ class FormulaEncoder:
     def holds(self, f: ast.Formula) -> np.ndarray:
         """Activations s (N+1,): s[t] = 1 forces f to hold at t with margin rho."""
         if f not in self.memo:
-            s = self._act()
+            leaf = self.region_binaries and isinstance(f, ast.InRegion)
+            s = self.mb.add_vars(self.N + 1, binary=True) if leaf else self._act()
             self.memo[f] = s
             self._encode(f, s)
         return self.memo[f]
+
+    def grounded(self, f: ast.Formula) -> bool:
+        """Whether any positive activation of f (not only 1) forces f to hold: true of
+        atoms whose activation is binary (regions to enter, with ``region_binaries``),
+        of disjunctions (their binaries, or their grounded parts), and of conjunctions,
+        windows and ``X`` of grounded operands. A disjunction of grounded parts needs
+        no binaries: s <= sum z_i with continuous z_i <= s_i already forces, where
+        s > 0, some s_i > 0 and so part i to hold."""
+        match f:
+            case ast.Const():
+                return True
+            case ast.InRegion():
+                return self.region_binaries
+            case ast.LinPred():
+                return False
+            case ast.And(args):
+                return all(self.grounded(a) for a in args)
+            case ast.Always(_, c) | ast.Next(c):
+                return self.grounded(c)
+            case ast.Eventually(i, c):
+                return i.hi != np.inf or self.grounded(c)
+            case ast.Until(_, p, q):
+                return self.grounded(p) and self.grounded(q)
+            case ast.Dist(_, _, op, _):
+                return op in (">=", ">")
+        return True                      # !in(A), R: binary choices
 
     def _encode(self, f: ast.Formula, s: np.ndarray) -> None:
         T = self._valid(f)
@@ -237,7 +271,8 @@ class FormulaEncoder:
                 for a in args:
                     self._le(s[T], self.holds(a)[T])
             case ast.Or(args):
-                self._or(s[T], [self.holds(a)[T] for a in args])
+                self._or(s[T], [self.holds(a)[T] for a in args],
+                         all(self.grounded(a) for a in args))
             case ast.Next(c):
                 self._le(s[T], self.holds(c)[T + 1])
             case ast.Eventually(i, c) | ast.Always(i, c):
@@ -260,7 +295,7 @@ class FormulaEncoder:
                 self._le(g[S], sc[S])
                 self._le(g[S[:-1]], g[S[:-1] + 1])
             else:
-                z = self._or(g[S[:-1]], [sc[S[:-1]], g[S[:-1] + 1]])
+                z = self._or(g[S[:-1]], [sc[S[:-1]], g[S[:-1] + 1]], self.grounded(c))
                 self._witness(z[:, 0], S[:-1], c)
                 self._le(g[S[-1:]], sc[S[-1:]])
                 self._witness(g[S[-1:]], S[-1:], c)
@@ -272,8 +307,8 @@ class FormulaEncoder:
             for j in range(cols.shape[1]):
                 self._le(s[T], cols[:, j])
         else:
-            self._witness(self._or(s[T], [cols[:, j] for j in range(cols.shape[1])]),
-                          window, c)
+            self._witness(self._or(s[T], [cols[:, j] for j in range(cols.shape[1])],
+                                   self.grounded(c)), window, c)
 
     def _until(self, f, interval: ast.Interval, p, q, s: np.ndarray, T: np.ndarray) -> None:
         """Until = G[0,a-1] p & F[a,b] q & U(t+a); Release, the dual, swaps & and |, G and F."""

@@ -188,6 +188,7 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
               for a in mission.agents}
     enc = FormulaEncoder(mission, mb, agents, intersample,
                          str(mission.options.get("disjunctions", "binary")))
+    enc.exact_witnesses = bool(mission.objective.weight("time"))
     if relax:
         enc.bound_rho(nnf(mission.formula))
         rho = enc.rho

@@ -256,3 +256,13 @@ coordinate arrival simultaneous leader p
     alone = coordinate(m, p, seed=5, disturbance=0.2, gamma0=np.array([0.0, -1.5]),
                        gains=Gains(a=0.0, k_alpha=0.0))
     assert late.arrival_spread < 0.5 < 1.4 < alone.arrival_spread
+
+
+def test_run_coordinates_a_mission_with_a_network(tmp_path, capsys):
+    """`stlplan run` on a mission with a `network` block plans, then coordinates."""
+    from stlplan.cli import main
+    out = tmp_path / "run.json"
+    assert main(["run", str(SPECS / "coop_landing.stl"), "-o", str(out)]) == 0
+    assert "verdict    coordinated" in capsys.readouterr().out
+    body = json.loads(out.read_text())
+    assert body["schema"] == "stlplan.coordination/1" and body["mission"] == "coop_landing"
