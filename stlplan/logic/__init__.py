@@ -1,8 +1,9 @@
-"""Formulas: AST, parser, printer, rewrites, horizon, and offline semantics."""
+"""Formulas: AST, parser, printer, rewrites, horizon, offline and online semantics."""
 
 from stlplan.logic.ast import Formula, Interval, Var
 from stlplan.logic.dialect import Dialect
 from stlplan.logic.horizon import horizon_steps, horizon_time
+from stlplan.logic.online import Bounds, OnlineMonitor, monitor_trace
 from stlplan.logic.parser import parse_formula
 from stlplan.logic.printer import to_text
 from stlplan.logic.rewrite import nnf, robustify
@@ -10,6 +11,7 @@ from stlplan.logic.robustness import (Policy, Result, Verdict, evaluate, robustn
                                       robustness_signal)
 from stlplan.logic.trace import Trace
 
-__all__ = ["Dialect", "Formula", "Interval", "Policy", "Result", "Trace", "Var", "Verdict",
+__all__ = ["Bounds", "Dialect", "Formula", "Interval", "OnlineMonitor", "Policy", "Result",
+           "Trace", "Var", "Verdict", "monitor_trace",
            "evaluate", "horizon_steps", "horizon_time", "nnf", "parse_formula", "robustify",
            "robustness", "robustness_signal", "to_text"]
