@@ -63,6 +63,12 @@ class _Builder:
         self.count += 1
         return f"{kind}{self.count}"
 
+    def reserve(self, kind: str) -> tuple[str, int]:
+        """A fresh component name and its slot, taken before the operands are
+        translated so that a parent is listed before its children."""
+        self.components.append(None)  # type: ignore[arg-type]
+        return self.fresh(kind), len(self.components) - 1
+
     # ---------------------------------------------------------------- operands
     def terms(self, f: ast.Formula, multi: bool) -> list[Term]:
         """The disjunctive normal form of the operand ``f``; temporal subformulas
@@ -124,9 +130,7 @@ class _Builder:
 
     # ---------------------------------------------------------------- operators
     def eventually(self, f: ast.Eventually, multi: bool) -> str:
-        name = self.fresh("F")
-        slot = len(self.components)
-        self.components.append(None)  # type: ignore[arg-type]  # parent before children
+        name, slot = self.reserve("F")
         a, b = self.window(f, multi)
         c_terms = self.terms(f.child, multi)
         x = "x"
@@ -145,9 +149,7 @@ class _Builder:
         return name
 
     def always(self, f: ast.Always, multi: bool) -> str:
-        name = self.fresh("G")
-        slot = len(self.components)
-        self.components.append(None)  # type: ignore[arg-type]
+        name, slot = self.reserve("G")
         a, b = self.window(f, multi)
         c_terms = self.terms(f.child, multi or a != b)
         x = "x"
@@ -186,9 +188,7 @@ class _Builder:
         return name
 
     def until(self, f: ast.Until, multi: bool) -> str:
-        name = self.fresh("U")
-        slot = len(self.components)
-        self.components.append(None)  # type: ignore[arg-type]
+        name, slot = self.reserve("U")
         a, b = self.window(f, multi)
         p_terms = self.terms(f.lhs, True)
         q_terms = self.terms(f.rhs, multi)
@@ -209,9 +209,7 @@ class _Builder:
         return name
 
     def release(self, f: ast.Release, multi: bool) -> str:
-        name = self.fresh("R")
-        slot = len(self.components)
-        self.components.append(None)  # type: ignore[arg-type]
+        name, slot = self.reserve("R")
         a, b = self.window(f, multi)
         p_terms = self.terms(f.lhs, multi)
         q_terms = self.terms(f.rhs, True)
