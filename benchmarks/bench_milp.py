@@ -4,8 +4,9 @@ Usage::
 
     python benchmarks/bench_milp.py [--horizons stlpy,30] [--scenarios all]
                                     [--time-limit 120] [--solver scip|highs]
-                                    [--write-specs DIR]
+                                    [--write-specs DIR] [--stlplan-only --seeds 3]
     python benchmarks/bench_milp.py --horizons 50        # the long run
+    python benchmarks/bench_milp.py --stlplan-only --horizons stlpy   # stlplan alone
 
 ``--horizons stlpy`` is each scenario's horizon in stlpy's example script.
 
@@ -27,7 +28,8 @@ as exactly the same problem:
 stlpy's horizon T means samples 0..T, stlplan's ``horizon T`` with ``time step 1`` the
 same. Both solvers run with the same time limit, one thread (SCIP's
 ``parallel/maxnthreads`` is set to 1 on both sides: its default is 8 in SCIP 10) and
-otherwise default settings. Timings: stlpy's build is its model construction (solver object, bounds,
+otherwise the settings of stlplan's SCIP adapter (``SCIP_PRESETS``: separation off) on
+both sides. Timings: stlpy's build is its model construction (solver object, bounds,
 objective, ``model.update()``); stlplan's is ``plan.report.build_seconds`` (formula and
 dynamics to sparse rows). Solve time is the solver's optimisation call alone on both
 sides (reading the MPS file is not counted).
@@ -288,11 +290,14 @@ class MpsSolve:
 
 def solve_mps_scip(path: str, time_limit: float) -> MpsSolve:
     """Solve an MPS file with SCIP as stlplan's adapter does: one thread, time limit,
-    every other parameter at its default."""
+    the adapter's presets (``stlplan.milp.solvers.SCIP_PRESETS``: separation off), every
+    other parameter at its default; so both sides get the same settings."""
     from pyscipopt import Model
+    from stlplan.milp.solvers import SCIP_PRESETS, scip_presets
     m = Model()
     m.hideOutput()
     m.readProblem(path)
+    scip_presets(m, SCIP_PRESETS)
     m.setParam("limits/time", float(time_limit))
     m.setParam("parallel/maxnthreads", 1)
     t0 = time.perf_counter()
@@ -550,6 +555,45 @@ def _scenarios(text: str) -> list[Scenario]:
     return [by_name[n] for n in text.split(",")]
 
 
+def stlplan_only(scenarios: Sequence[Scenario], horizons: Sequence[int | str], solver: str,
+                 time_limit: float, seeds: int, write_specs: Path | None) -> int:
+    """stlplan's solve times alone: each mission planned with solver seeds 0 .. seeds-1
+    (run times of branch and bound vary a lot with the seed; the median is the figure
+    to compare). Every plan must be optimal with one robustness across the seeds, and
+    the monitor's robustness must not be below the MILP's; exit 1 otherwise."""
+    from stlplan.milp.planner import MilpOptions, plan_milp
+    print(f"| scenario | T | binaries | rows | {solver} solve s, seeds 0..{seeds - 1} "
+          f"| median s | status | robustness |")
+    print("|---|---:|---:|---:|---|---:|---|---|")
+    total, bad = 0.0, False
+    for sc in scenarios:
+        for T in dict.fromkeys(sc.horizon if h == "stlpy" else h for h in horizons):
+            scenario = sc.make(T)
+            text = mission_text(sc, T, scenario.GetSpecification(), scenario.GetSystem())
+            if write_specs is not None:
+                write_specs.mkdir(parents=True, exist_ok=True)
+                (write_specs / f"{sc.name}_T{T}.stl").write_text(text)
+            mission = loads_mission(text, f"<{sc.name}_T{T}>")
+            plans = [plan_milp(mission, MilpOptions(solver=solver, margin=0.0,
+                                                    time_limit=time_limit, threads=1,
+                                                    seed=seed)) for seed in range(seeds)]
+            times = [p.report.solve_seconds for p in plans]
+            statuses = {p.status for p in plans}
+            rhos = [p.milp_robustness for p in plans if p.milp_robustness is not None]
+            bad |= statuses != {STATUS_OPTIMAL} or max(rhos) - min(rhos) > TOLERANCE or any(
+                p.robustness < p.milp_robustness - TOLERANCE for p in plans)
+            median = float(np.median(times))
+            total += median
+            r = plans[0].report
+            print(f"| {sc.name} | {T} | {r.binaries:,} | {r.rows:,} | "
+                  f"{' / '.join(_s(t) for t in times)} | {_s(median)} | "
+                  f"{' / '.join(sorted(statuses))} | {_rho(rhos[0] if rhos else None)} |",
+                  flush=True)
+    print(f"\ntotal of the medians: {total:.2f} s" + ("" if not bad else
+          "; NOT every plan optimal with the same robustness"))
+    return 1 if bad else 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--horizons", type=_horizons, default=_horizons("stlpy,30"),
@@ -564,9 +608,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="the solver of both sides (default scip)")
     ap.add_argument("--write-specs", type=Path, default=None, metavar="DIR",
                     help="also save each generated mission as DIR/<scenario>_T<T>.stl")
+    ap.add_argument("--stlplan-only", action="store_true",
+                    help="plan with stlplan alone (no stlpy model), once per --seeds seed, "
+                         "and print each mission's median solve time and their total")
+    ap.add_argument("--seeds", type=int, default=3,
+                    help="with --stlplan-only: solver random seeds 0 .. N-1 (default 3)")
     args = ap.parse_args(argv)
     if not args.time_limit > 0 or math.isinf(args.time_limit):
         ap.error("--time-limit takes a positive number of seconds")
+    if args.seeds < 1:
+        ap.error("--seeds takes a positive whole number")
+    if args.stlplan_only:
+        return stlplan_only(args.scenarios, args.horizons, args.solver, args.time_limit,
+                            args.seeds, args.write_specs)
     rows = []
     for sc in args.scenarios:
         for h in dict.fromkeys(sc.horizon if h == "stlpy" else h for h in args.horizons):

@@ -6,10 +6,13 @@ sample, meaning "phi holds at t with margin rho". The formula occurs only positi
 in NNF, so one-sided rows suffice: ``s_and <= s_child`` needs no binary; an ``|`` of n
 children gets n binaries z_i <= s_child_i with s_or <= sum z_i; an atom's rows read
 ``margin(x_t) >= rho - M (1 - s)``. Subformulas are memoised by structure, so one that
-occurs twice is encoded once. Every big-M is sized for its own row from interval
-bounds (workspace, state and input bounds), and rho is bounded above by the
-robustness bound of the formula itself (a region's half-width, min over ``&``, max
-over ``|``), which lets the solver prove optimality where it is attained.
+occurs twice is encoded once. Every big-M is sized for its own row and sample from
+interval bounds: the reachable interval of each state at that sample (``AgentVars.lo``
+/ ``hi``, propagated from the fixed start through the dynamics and the input bounds,
+within the workspace and state bounds), so rows near the start get small M. rho is
+bounded above by the robustness bound of the formula itself (a region's half-width,
+min over ``&``, max over ``|``), which lets the solver prove optimality where it is
+attained.
 
 Operators, at sample t, with W = [t+a, t+b] (unbounded: up to the last sample at
 which the operand's horizon fits, as the monitor reads it):
@@ -20,7 +23,8 @@ which the operand's horizon fits, as the monitor reads it):
 - ``dist(a, b) >= d``: one of DIST_FACES faces of a polygon of the norm; by default the
   face also holds at the next sample, so agents do not cross between samples
 - ``G``/``F`` over W: as ``&``/``|`` over the window (unbounded: a recursion
-  g(t) <= s_c(t), g(t) <= g(t+1) for G, a two-way disjunction for F)
+  g(t) <= s_c(t), g(t) <= g(t+1) for G, a two-way disjunction for F); a bounded
+  ``F`` of a disjunction, and nested ``|``, are one flat disjunction
 - ``p U[a,b] q`` = ``G[0,a-1] p & F[a,b] q & U(t+a)`` with U(s) = q(s) | (p(s) &
   U(s+1)): O(T) binaries, not stlpy's O(T^2); ``R`` is its dual.
 
@@ -62,10 +66,6 @@ class AgentVars:
 class FormulaEncoder:
     """Encodes NNF formulas of one mission over the agents' state variables, all
     sharing the robustness variable ``rho``."""
-
-    exclusive: str = "none"      #: "none" | "pack" | "eq": see ``_pick``
-    region_binaries: bool = False  #: binary activations for regions to enter: see ``grounded``
-    exact_witnesses: bool = False  #: binary witnesses (``minimize time`` reads them)
 
     def __init__(self, mission: Mission, mb: ModelBuilder, agents: dict[str, AgentVars],
                  intersample: bool = True, disjunctions: str = "binary"):
@@ -115,36 +115,23 @@ class FormulaEncoder:
         """Rows s <= cols, elementwise."""
         self.mb.add_rows(np.column_stack([s, cols]), [1.0, -1.0], -np.inf, 0.0)
 
-    def _or(self, s: np.ndarray, parts: list[np.ndarray], grounded: bool = False) -> np.ndarray:
+    def _or(self, s: np.ndarray, parts: list[np.ndarray]) -> np.ndarray:
         """s <= OR of parts, elementwise (each part an array of activations). Returns
         the indicators (len(s), len(parts)): column i is 1 where part i is the one
-        relied on (``s`` itself when there is a single part). With ``grounded`` parts
-        (see ``grounded``) the indicators are continuous, unless they are witnesses
-        that ``minimize time`` reads (a split indicator would understate the time)."""
+        relied on (``s`` itself when there is a single part)."""
         if len(parts) == 1:
             self._le(s, parts[0])
             return s[:, None]
-        if grounded and not self.exact_witnesses:
-            z = self.mb.add_vars((len(s), len(parts)), lb=0.0, ub=1.0)
-        else:
-            z = self._choice(len(s), len(parts), self.disjunctions == "log")
+        z = self._choice(len(s), len(parts), self.disjunctions == "log")
         for i, cols in enumerate(parts):
             self._le(z[:, i], cols)
         self._pick(s, z)
         return z
 
     def _pick(self, s: np.ndarray, z: np.ndarray) -> None:
-        """Rows tying activation s (k,) to its disjuncts' indicators z (k, n): s <= sum z,
-        and (``exclusive``) sum z <= 1 or (``exclusive == "eq"``) s = sum z. Exclusivity
-        is valid: from any plan's indicators keep one disjunct that holds where s = 1 and
-        none where s = 0 (every other row on z bounds it from above, and fewer witnesses
-        never delay ``minimize time``); it makes each disjunction a clique the solver
-        can branch on and lets presolve substitute s."""
-        coefs = np.concatenate([[1.0], -np.ones(z.shape[1])])
-        lo = 0.0 if self.exclusive == "eq" else -np.inf
-        self.mb.add_rows(np.column_stack([s, z]), coefs, lo, 0.0)
-        if self.exclusive == "pack":
-            self.mb.add_rows(z, 1.0, -np.inf, 1.0)
+        """Rows s <= sum z tying activations s (k,) to their disjuncts' indicators z (k, n)."""
+        self.mb.add_rows(np.column_stack([s, z]),
+                         np.concatenate([[1.0], -np.ones(z.shape[1])]), -np.inf, 0.0)
 
     def _choice(self, rows: int, n: int, log: bool) -> np.ndarray:
         """Indicators (rows, n) of which disjunct each row relies on: binaries, or with
@@ -226,37 +213,10 @@ class FormulaEncoder:
     def holds(self, f: ast.Formula) -> np.ndarray:
         """Activations s (N+1,): s[t] = 1 forces f to hold at t with margin rho."""
         if f not in self.memo:
-            leaf = self.region_binaries and isinstance(f, ast.InRegion)
-            s = self.mb.add_vars(self.N + 1, binary=True) if leaf else self._act()
+            s = self._act()
             self.memo[f] = s
             self._encode(f, s)
         return self.memo[f]
-
-    def grounded(self, f: ast.Formula) -> bool:
-        """Whether any positive activation of f (not only 1) forces f to hold: true of
-        atoms whose activation is binary (regions to enter, with ``region_binaries``),
-        of disjunctions (their binaries, or their grounded parts), and of conjunctions,
-        windows and ``X`` of grounded operands. A disjunction of grounded parts needs
-        no binaries: s <= sum z_i with continuous z_i <= s_i already forces, where
-        s > 0, some s_i > 0 and so part i to hold."""
-        match f:
-            case ast.Const():
-                return True
-            case ast.InRegion():
-                return self.region_binaries
-            case ast.LinPred():
-                return False
-            case ast.And(args):
-                return all(self.grounded(a) for a in args)
-            case ast.Always(_, c) | ast.Next(c):
-                return self.grounded(c)
-            case ast.Eventually(i, c):
-                return i.hi != np.inf or self.grounded(c)
-            case ast.Until(_, p, q):
-                return self.grounded(p) and self.grounded(q)
-            case ast.Dist(_, _, op, _):
-                return op in (">=", ">")
-        return True                      # !in(A), R: binary choices
 
     def _encode(self, f: ast.Formula, s: np.ndarray) -> None:
         T = self._valid(f)
@@ -270,9 +230,8 @@ class FormulaEncoder:
             case ast.And(args):
                 for a in args:
                     self._le(s[T], self.holds(a)[T])
-            case ast.Or(args):
-                self._or(s[T], [self.holds(a)[T] for a in args],
-                         all(self.grounded(a) for a in args))
+            case ast.Or():
+                self._or(s[T], [self.holds(a)[T] for a in self._disjuncts(f)])
             case ast.Next(c):
                 self._le(s[T], self.holds(c)[T + 1])
             case ast.Eventually(i, c) | ast.Always(i, c):
@@ -283,10 +242,28 @@ class FormulaEncoder:
                 raise StlplanError(f"the milp backend cannot encode {type(f).__name__} here "
                                    "(propositions need a region or signal)")
 
+    @staticmethod
+    def _disjuncts(f: ast.Formula) -> list[ast.Formula]:
+        """The parts of f as one flat disjunction: the leaves of nested ``|``, else [f]."""
+        if isinstance(f, ast.Or):
+            return [p for a in f.args for p in FormulaEncoder._disjuncts(a)]
+        return [f]
+
     def _window(self, f, interval: ast.Interval, c, s: np.ndarray, T: np.ndarray) -> None:
-        sc = self.holds(c)
+        """G/F over the window. A bounded F of a disjunction is one flat disjunction over
+        (sample, part) pairs: F[a,b] (p | q) holds at t iff p or q holds at some sample
+        of the window (its robustness is the max over both, the same value), so it
+        needs (b - a + 1) binaries per part instead of that plus one per window sample
+        for the inner ``|`` (README, "Nested disjunctions get binaries at each level")."""
         a, b = interval.steps(self.dt)
         always = isinstance(f, ast.Always)
+        if b is not None and not always:
+            window = T[:, None] + np.arange(a, b + 1)[None, :]
+            parts = self._disjuncts(c)
+            cols = [self.holds(p)[window[:, j]] for j in range(window.shape[1]) for p in parts]
+            self._witness(self._or(s[T], cols), np.repeat(window, len(parts), axis=1), c)
+            return
+        sc = self.holds(c)
         if b is None:
             end = self.N - self._h(c)          # last sample the operand may be used at
             g = self._act()                    # g(t) for t in [a, end]: op over [t, end]
@@ -295,7 +272,7 @@ class FormulaEncoder:
                 self._le(g[S], sc[S])
                 self._le(g[S[:-1]], g[S[:-1] + 1])
             else:
-                z = self._or(g[S[:-1]], [sc[S[:-1]], g[S[:-1] + 1]], self.grounded(c))
+                z = self._or(g[S[:-1]], [sc[S[:-1]], g[S[:-1] + 1]])
                 self._witness(z[:, 0], S[:-1], c)
                 self._le(g[S[-1:]], sc[S[-1:]])
                 self._witness(g[S[-1:]], S[-1:], c)
@@ -303,12 +280,8 @@ class FormulaEncoder:
             return
         window = T[:, None] + np.arange(a, b + 1)[None, :]
         cols = sc[window]                                             # (len T, window)
-        if always:
-            for j in range(cols.shape[1]):
-                self._le(s[T], cols[:, j])
-        else:
-            self._witness(self._or(s[T], [cols[:, j] for j in range(cols.shape[1])],
-                                   self.grounded(c)), window, c)
+        for j in range(cols.shape[1]):
+            self._le(s[T], cols[:, j])
 
     def _until(self, f, interval: ast.Interval, p, q, s: np.ndarray, T: np.ndarray) -> None:
         """Until = G[0,a-1] p & F[a,b] q & U(t+a); Release, the dual, swaps & and |, G and F."""

@@ -32,6 +32,7 @@ class MilpOptions:
     write_model: str | None = None
     intersample: bool = True
     progress: Progress | None = None
+    seed: int | None = None
 
 
 def discretise(agent: Agent, dt: float) -> list[tuple[float | None, Discrete]]:
@@ -125,7 +126,8 @@ def reach_intervals(models: list[tuple[float | None, Discrete]], start: np.ndarr
     system), from the fixed start. Valid because every trajectory that meets the
     dynamics, the start and the bounds stays in them (interval arithmetic encloses the
     image of a box); the early samples, near the start, get tight bounds, so the big-M
-    of each row at those samples shrinks (reachable-set bounds, as in Kurtz and Lin 2022)."""
+    of each row at those samples shrinks (interval reachability, Moore's interval
+    arithmetic applied step by step)."""
     lb, ub = state_box
     ulb, uub = input_box
     n = len(start)
@@ -188,7 +190,6 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
               for a in mission.agents}
     enc = FormulaEncoder(mission, mb, agents, intersample,
                          str(mission.options.get("disjunctions", "binary")))
-    enc.exact_witnesses = bool(mission.objective.weight("time"))
     if relax:
         enc.bound_rho(nnf(mission.formula))
         rho = enc.rho
@@ -297,7 +298,7 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     if opts.write_model:
         write_model(model, opts.write_model)
     result = solve(model, opts.solver, SolveOptions(opts.time_limit, opts.gap, opts.threads,
-                                                    opts.verbose, opts.progress))
+                                                    opts.verbose, opts.progress, opts.seed))
     report = SolverReport(result.solver, result.status.value, result.objective, result.bound,
                           result.gap, build_seconds, result.seconds, model.num_vars,
                           model.num_binaries, model.num_rows)

@@ -54,6 +54,7 @@ class SolveOptions:
     threads: int | None = None
     verbose: bool = False
     progress: Progress | None = None
+    seed: int | None = None      #: solver's random seed (benchmarks: spread of run times)
 
 
 class _Throttle:
@@ -159,6 +160,8 @@ class HighsSolver:
             h.setOptionValue("mip_rel_gap", float(opts.gap))
         if opts.threads:
             h.setOptionValue("threads", int(opts.threads))
+        if opts.seed is not None:
+            h.setOptionValue("random_seed", int(opts.seed))
         if opts.progress and model.num_binaries:
             report = _Throttle(opts.progress)
 
@@ -189,6 +192,25 @@ class HighsSolver:
                            bound, info.mip_gap if model.num_binaries else 0.0, seconds, "highs")
 
 
+#: SCIP's parameter presets (``SCIP_PARAMSETTING`` names: default, aggressive, fast,
+#: off) for separating, heuristics and presolving. Separation off was measured best on
+#: the stlpy scenarios (benchmarks/README.md, "Update 3"; 3.7x less solve time at their
+#: horizons): the big-M rows of STL formulas give cutting planes little to tighten, so
+#: SCIP's default root separation rounds cost more time than they gain in bound.
+SCIP_PRESETS = {"separating": "off"}
+
+
+def scip_presets(m, presets: dict[str, str]) -> None:
+    """Apply ``presets`` ({"separating" | "heuristics" | "presolving": level}) to a
+    ``pyscipopt.Model``."""
+    from pyscipopt import SCIP_PARAMSETTING
+    setters = {"separating": m.setSeparating, "heuristics": m.setHeuristics,
+               "presolving": m.setPresolve}
+    for what, level in presets.items():
+        if level != "default":
+            setters[what](getattr(SCIP_PARAMSETTING, level.upper()))
+
+
 class ScipSolver:
     name = "scip"
 
@@ -205,12 +227,15 @@ class ScipSolver:
             if not opts.verbose:
                 m.hideOutput()
             m.readProblem(path)
+        scip_presets(m, SCIP_PRESETS)
         if opts.time_limit:
             m.setParam("limits/time", float(opts.time_limit))
         if opts.gap is not None:
             m.setParam("limits/gap", float(opts.gap))
         if opts.threads:
             m.setParam("parallel/maxnthreads", int(opts.threads))
+        if opts.seed is not None:
+            m.setParam("randomization/randomseedshift", int(opts.seed))
         if opts.progress:
             m.includeEventhdlr(_scip_progress(opts.progress), "stlplan-progress",
                                "reports elapsed time, incumbent, bound and gap")
