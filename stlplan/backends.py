@@ -23,7 +23,8 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
          gap: float | None = None, threads: int | None = None, verbose: bool = False,
          write_model: str | None = None, intersample: bool | None = None,
          epsilon: float | None = None, cell: float | None = None,
-         neighbours: int | None = None, progress: Progress | None = None) -> Plan:
+         neighbours: int | None = None, progress: Progress | None = None,
+         seed: int | None = None) -> Plan:
     """Plan ``mission``.
 
     ``solver`` is ``scip`` (default) or ``highs``; ``margin`` the robustness the plan
@@ -36,13 +37,14 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
     formula planned for is ``robustify(formula, epsilon)``, and the plan's robustness is
     still the monitor's against the original). ``cell`` (metres) and ``neighbours`` (4 or 8) set
     the automata backend's grid (default: the mission's options, else 1 and 4).
-    ``progress(elapsed_s, incumbent, bound, gap)`` is called during a MILP solve.
+    ``progress(elapsed_s, incumbent, bound, gap)`` is called during a MILP solve;
+    ``seed`` is the MILP solver's random seed (run times vary with it, optima do not).
     """
     if epsilon:
         return _plan_robust(mission, epsilon, backend, solver=solver, margin=margin,
                             time_limit=time_limit, gap=gap, threads=threads, verbose=verbose,
                             write_model=write_model, intersample=intersample, cell=cell,
-                            neighbours=neighbours, progress=progress)
+                            neighbours=neighbours, progress=progress, seed=seed)
     backend = backend or str(mission.options.get("backend", "milp"))
     if backend == "milp":
         from stlplan.milp.planner import MilpOptions, plan_milp
@@ -51,7 +53,8 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
             time_limit=time_limit if time_limit is not None else mission.options.get("time_limit"),
             gap=gap, threads=threads, verbose=verbose, write_model=write_model,
             intersample=intersample if intersample is not None
-            else mission.options.get("intersample", "on") == "on", progress=progress))
+            else mission.options.get("intersample", "on") == "on", progress=progress,
+            seed=seed))
     if backend == "automata":
         from stlplan.automata.planner import AutomataOptions, plan_automata
         return plan_automata(mission, AutomataOptions(

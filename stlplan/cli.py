@@ -69,6 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--time-limit", type=float, default=None, help="seconds")
     p.add_argument("--gap", type=float, default=None, help="relative optimality gap to stop at")
     p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--seed", type=int, default=None,
+                   help="the MILP solver's random seed (run times vary with it, optima do not)")
     p.add_argument("--write-model", metavar="FILE.mps|.lp", help="save the MILP")
     p.add_argument("--no-intersample", dest="intersample", action="store_false", default=None,
                    help="constrain obstacle avoidance at the samples only, not between them")
@@ -293,7 +295,7 @@ def cmd_plan(args) -> int:
                  time_limit=args.time_limit, gap=args.gap, threads=args.threads,
                  verbose=args.verbose, write_model=args.write_model,
                  intersample=args.intersample, epsilon=args.epsilon, cell=args.cell,
-                 neighbours=args.neighbours, progress=progress)
+                 neighbours=args.neighbours, progress=progress, seed=args.seed)
     finally:
         if progress:
             progress.close()
