@@ -19,7 +19,8 @@ which the operand's horizon fits, as the monitor reads it):
 
 - ``a.x - c``: one row;  ``in(A)``: one row per half-plane of A;  ``!in(A)``: at least
   one half-plane violated (binaries; moving obstacles shift b_j with time, absent doors
-  drop the rows, and by default the next sample must lie beyond the same half-plane)
+  drop the rows, and by default the next sample must lie beyond the same half-plane,
+  both by the agent's bulge more: the most its path strays from the straight segment)
 - ``dist(a, b) >= d``: one of DIST_FACES faces of a polygon of the norm; by default the
   face also holds at the next sample, so agents do not cross between samples
 - ``G``/``F`` over W: as ``&``/``|`` over the window (unbounded: a recursion
@@ -37,7 +38,7 @@ ceil(log2 n) binaries through a Gray code (n >= 3).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -61,6 +62,9 @@ class AgentVars:
     ub: np.ndarray
     lo: np.ndarray          # (N+1, n) bounds of each state at each sample (reachable)
     hi: np.ndarray
+    #: (2,) metres: how far the x, y path between two samples may stray from the straight
+    #: segment joining them (zero when it is straight or the model gives no bound)
+    bulge: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
 
 class FormulaEncoder:
@@ -393,13 +397,16 @@ class FormulaEncoder:
         self._pick(s[on], z)
         # Inter-sample safety for obstacles: the half-plane chosen at sample t also holds
         # the next sample, so the straight segment between them (along which a_j.p - b_j
-        # is linear, moving obstacles included) stays out of the obstacle.
-        seg = np.flatnonzero(on < self.N) if (self.intersample and region.obstacle) else []
+        # is linear, moving obstacles included) stays out of the obstacle; both samples
+        # lie beyond it by the agent's bulge more, so the true path between them does too.
+        between = self.intersample and region.obstacle
+        seg = np.flatnonzero(on < self.N) if between else []
+        extra = np.abs(A) @ self.agents[agent].bulge if between else np.zeros(len(B))
         for j in range(len(B)):            # a_j . p(u) - b_j(u) >= rho - M (1 - z_j[t])
             for k, rows in ((0, np.arange(len(on))), (1, seg)):
                 u = on[rows] + k
                 self._margin_rows(z[rows, j], np.column_stack([px[u], py[u]]), A[j],
-                                  -b_t[u, j], lo_ap[u, j] - b_t[u, j])
+                                  -b_t[u, j] - extra[j], lo_ap[u, j] - b_t[u, j] - extra[j])
 
     def _dist(self, a: str, b: str, op: str, d: float, s: np.ndarray) -> None:
         """||p_a - p_b|| by a regular polygon with DIST_FACES unit normals n_k: at least
@@ -421,10 +428,12 @@ class FormulaEncoder:
             # Inter-sample separation: the face chosen at t also holds at t + 1, so the
             # relative position stays beyond it along the straight segments between.
             later = np.arange(self.N) if self.intersample else np.arange(0)
+            bulge = self.agents[a].bulge + self.agents[b].bulge if self.intersample else 0.0
             for k, (nx, ny) in enumerate(normals):
+                need = d + float(np.abs([nx, ny]) @ bulge) if self.intersample else d
                 for rows, u in ((np.arange(n1), np.arange(n1)), (later, later + 1)):
                     self._margin_rows(z[rows, k], cols[u], np.array([nx, ny, -nx, -ny]),
-                                      np.full(len(u), -d), nd_lo[u, k] - d)
+                                      np.full(len(u), -need), nd_lo[u, k] - need)
             return
         scale = 1.0 / np.cos(np.pi / DIST_FACES)
         for k, (nx, ny) in enumerate(normals):   # d - n.(pa - pb) / cos(pi/K) >= rho, all faces

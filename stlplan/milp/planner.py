@@ -95,6 +95,7 @@ def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent,
     if np.any(start < lb - 1e-9) or np.any(start > ub + 1e-9):
         raise StlplanError(f"agent {agent.name} starts outside its state bounds", agent.loc)
     lo, hi = reach_intervals(models, start, (lb, ub), (ulb, uub), N)
+    bulge = path_bulge(agent, ulb, uub, mission.dt)
     X = mb.add_vars((N + 1, n), lb=lo.ravel(), ub=hi.ravel())
     U = mb.add_vars((N, m), lb=np.tile(ulb, N), ub=np.tile(uub, N))
     mb.add_rows(X[0][:, None], 1.0, start, start)
@@ -111,9 +112,23 @@ def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent,
         model = models[0][1]
         vals = np.concatenate([np.ones((n, 1)), -model.A, -model.B], axis=1)  # (n, 1+n+m)
         mb.add_rows(cols, np.tile(vals, (N, 1)), np.tile(model.c, N), np.tile(model.c, N))
-        return AgentVars(X, U, lb, ub, lo, hi)
+        return AgentVars(X, U, lb, ub, lo, hi, bulge)
     _switched_dynamics(mb, agent, models, X, U, cols, (lb, ub, ulb, uub))
-    return AgentVars(X, U, lb, ub, lo, hi)
+    return AgentVars(X, U, lb, ub, lo, hi, bulge)
+
+
+def path_bulge(agent: Agent, ulb: np.ndarray, uub: np.ndarray, dt: float) -> np.ndarray:
+    """How far (metres, per axis x, y) the continuous path between two samples may stray
+    from the straight segment joining them. A double integrator under a held
+    acceleration a moves on a parabola p(t) = p0 + v0 t + a t^2 / 2, which leaves the
+    chord by a (t (dt - t)) / 2 <= |a| dt^2 / 8. Single integrators move straight (0).
+    Other models are not bounded here (0: the segment is taken as the path; `stlplan
+    verify` checks the real motion)."""
+    if agent.model != "double_integrator":
+        return np.zeros(2)
+    amax = np.maximum(np.abs(ulb), np.abs(uub))[[agent.inputs.index("ax"),
+                                                 agent.inputs.index("ay")]]
+    return np.where(amax < BIG, amax * dt**2 / 8, 0.0)
 
 
 def reach_intervals(models: list[tuple[float | None, Discrete]], start: np.ndarray,

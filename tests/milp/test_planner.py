@@ -264,3 +264,41 @@ def test_agents_keep_their_separation_between_samples_too():
     a, b = _positions(q, "a"), _positions(q, "b")
     rel = (a[:-1] - b[:-1])[None] * (1 - s) + (a[1:] - b[1:])[None] * s
     assert np.linalg.norm(rel, axis=2).min() < 1 - 1e-3
+
+
+def _exact_path(m, p, agent, per_step=40):
+    """The double integrator's true positions between samples (held accelerations)."""
+    tr = next(t for t in p.trajectories if t.agent == agent)
+    tau = np.linspace(0, m.dt, per_step)[None, :, None]
+    pos, vel, acc = tr.states[:-1, None, :2], tr.states[:-1, None, 2:4], tr.inputs[:, None, :2]
+    return (pos + vel * tau + 0.5 * acc * tau**2).reshape(-1, 2)
+
+
+def test_true_path_between_samples_avoids_obstacles_not_just_the_segment():
+    """The exact parabola between samples strays up to |a| dt^2 / 8 from the straight
+    segment: the encoder keeps both samples that much further out, so the true path of
+    the plan clears the wall by at least the margin."""
+    m = load_mission(SPECS / "reach_avoid.stl")
+    wall = m.regions["wall"].shape.polygon
+    pts = _exact_path(m, plan(m), "r", 200)
+    clearance = min(wall.exterior.distance(Point(q)) for q in pts)
+    assert not wall.contains(LineString(pts)) and clearance >= 1e-3
+
+
+def test_path_bulge_is_the_largest_distance_of_the_parabola_from_its_chord():
+    from stlplan.milp.planner import path_bulge
+    m = load_mission(SPECS / "reach_avoid.stl")       # |ax|, |ay| <= 1
+    agent, dt = m.agents[0], 0.7
+    bulge = path_bulge(agent, -np.ones(2), np.ones(2), dt)
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, dt, 401)[:, None]
+    worst = np.zeros(2)
+    for _ in range(200):
+        v, a = rng.normal(size=2), rng.uniform(-1, 1, size=2)
+        a[rng.integers(2)] = rng.choice([-1.0, 1.0])      # some at the bound
+        path = v * t + 0.5 * a * t**2
+        chord = path[-1] * t / dt
+        worst = np.maximum(worst, np.abs(path - chord).max(axis=0))
+    assert np.all(worst <= bulge + 1e-12) and np.allclose(worst, bulge, rtol=1e-3)
+    assert np.all(path_bulge(replace(agent, model="single_integrator"), -np.ones(2),
+                             np.ones(2), dt) == 0)
