@@ -4,6 +4,7 @@ infeasible, 2 bad input or usage, 3 undetermined (no definite answer)."""
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import sys
 from collections.abc import Sequence
@@ -98,7 +99,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     # Commands that live with their package: each module has a cheap-to-import
     # ``register(sub)`` that adds its subparser and sets ``run``.
-    import importlib
     for module in COMMAND_MODULES:
         importlib.import_module(module).register(sub)
     return ap

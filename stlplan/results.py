@@ -78,15 +78,13 @@ class Plan:
         return Trace(self.trajectories[0].times, cols)
 
     def to_json(self) -> str:
-        def num(v):
-            return None if v is None or (isinstance(v, float) and math.isnan(v)) else v
         body = {
             "schema": SCHEMA, "mission": self.mission, "backend": self.backend,
-            "status": self.status, "robustness": num(self.robustness),
-            "satisfied": self.satisfied, "milp_robustness": num(self.milp_robustness),
+            "status": self.status, "robustness": _json_num(self.robustness),
+            "satisfied": self.satisfied, "milp_robustness": _json_num(self.milp_robustness),
             "notes": list(self.notes), "stats": dict(self.stats),
             "report": None if self.report is None else {
-                k: num(v) for k, v in self.report.__dict__.items()},
+                k: _json_num(v) for k, v in self.report.__dict__.items()},
             "agents": {tr.agent: {
                 "times": tr.times.tolist(),
                 "states": {n: tr.states[:, j].tolist() for j, n in enumerate(tr.state_names)},
@@ -126,6 +124,11 @@ class Plan:
                        tuple(body.get("notes", ())), dict(body.get("stats", {})))
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise StlplanError(f"{source}: malformed plan: {type(exc).__name__}: {exc}") from None
+
+
+def _json_num(v):
+    """A number for JSON: NaN (no value) becomes null."""
+    return None if v is None or (isinstance(v, float) and math.isnan(v)) else v
 
 
 def _float(v) -> float | None:
@@ -201,25 +204,22 @@ class Execution:
         return Plan("", "", "", self.trajectories).trace()
 
     def to_json(self) -> str:
-        def num(v):
-            return None if v is None or (isinstance(v, float) and math.isnan(v)) else v
-
         def arr(a):
             return [None if not np.isfinite(v) else float(v) for v in a] \
                 if a.dtype.kind == "f" else a.tolist()
         body = {
             "schema": EXECUTION_SCHEMA, "mission": self.mission, "plant": self.plant,
             "controller": self.controller, "trigger": self.trigger, "rate": self.rate,
-            "robustness": num(self.robustness), "satisfied": self.satisfied,
-            "online_robustness": num(self.online_robustness),
+            "robustness": _json_num(self.robustness), "satisfied": self.satisfied,
+            "online_robustness": _json_num(self.online_robustness),
             "samples": self.samples, "updates_total": self.n_updates,
-            "min_inter_event": num(self.min_inter_event),
-            "max_deviation": self.max_deviation, "tube": num(self.tube),
+            "min_inter_event": _json_num(self.min_inter_event),
+            "max_deviation": self.max_deviation, "tube": _json_num(self.tube),
             "within_tube": self.within_tube,
             "disturbance": self.disturbance, "noise": self.noise, "seed": self.seed,
             "notes": list(self.notes),
             "events": [{"time": t, "agent": a, "what": w} for t, a, w in self.events],
-            "alarms": [{"time": t, "lower": num(lo), "upper": num(hi)}
+            "alarms": [{"time": t, "lower": _json_num(lo), "upper": _json_num(hi)}
                        for t, lo, hi in self.alarms],
             "online": {"times": self.monitor_times.tolist(), "lower": arr(self.lower),
                        "upper": arr(self.upper),
