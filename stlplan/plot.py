@@ -1,4 +1,5 @@
-"""Figures (matplotlib, Agg backend: no display needed)."""
+"""Figures (matplotlib, Agg backend: no display needed), and the pieces every figure
+module shares: ``pyplot``, ``png``, ``workspace_frame``."""
 
 from __future__ import annotations
 
@@ -7,13 +8,38 @@ import io
 import numpy as np
 
 
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (figures are written as files)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def png(fig, dpi: int = 110) -> bytes:
+    """The figure as PNG bytes; the figure is closed."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    pyplot().close(fig)
+    return buf.getvalue()
+
+
+def workspace_frame(ax, mission) -> None:
+    """The workspace outline, the axes limited to it, equal scales."""
+    from matplotlib.patches import Polygon as Patch
+    ws = mission.workspace.polygon
+    ax.add_patch(Patch(list(ws.exterior.coords), fill=False, lw=1.5, color="black"))
+    xmin, ymin, xmax, ymax = ws.bounds
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+
+
 def monitor_figure(times: np.ndarray, signals: dict[str, np.ndarray], rho: np.ndarray,
                    title: str) -> bytes:
     """PNG bytes: the trace's signals above, the robustness signal below (zero line and
     the satisfied region shaded)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(8, 5.5))
     for name, values in signals.items():
@@ -34,10 +60,7 @@ def monitor_figure(times: np.ndarray, signals: dict[str, np.ndarray], rho: np.nd
     bottom.set_ylabel("robustness")
     bottom.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return buf.getvalue()
+    return png(fig)
 
 
 def formula_windows(f, horizon: float, offset: tuple[float, float] = (0.0, 0.0)
@@ -68,9 +91,7 @@ def time_figure(mission, plan) -> bytes:
     """PNG bytes: every agent's states and inputs against time (one panel each for
     states and inputs per agent), with the windows of the formula's temporal operators
     (``formula_windows``) shaded and named, except those that span the whole horizon."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     windows, spans = [], set()
     for r in mission.requirements:           # a window spanning the horizon says nothing
@@ -103,23 +124,17 @@ def time_figure(mission, plan) -> bytes:
                      xycoords="axes fraction", fontsize=7, color=colours(k))
     axes[-1, 0].set_xlabel("time")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return buf.getvalue()
+    return png(fig)
 
 
 def plan_figure(mission, plan) -> bytes:
     """PNG bytes: workspace, regions (blue), obstacles (grey; moving ones drawn at a few
     of the times the agents pass, doors hatched), trajectories with time marks."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.patches import Polygon as Patch
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
-    ws = mission.workspace.polygon
-    ax.add_patch(Patch(list(ws.exterior.coords), fill=False, lw=1.5, color="black"))
+    workspace_frame(ax, mission)
     times = plan.trajectories[0].times
     for r in mission.regions.values():
         if not r.obstacle:
@@ -145,14 +160,7 @@ def plan_figure(mission, plan) -> bytes:
         for k in range(0, len(tr.times), step):
             ax.annotate(f"{tr.times[k]:g}", (x[k], y[k]), fontsize=7, xytext=(3, 3),
                         textcoords="offset points")
-    xmin, ymin, xmax, ymax = ws.bounds
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
-    ax.set_aspect("equal")
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(f"{mission.name}: robustness {plan.robustness:.3g} ({plan.status})", fontsize=9)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return buf.getvalue()
+    return png(fig)

@@ -66,16 +66,8 @@ class Plan:
         return self.robustness is not None and self.robustness > 0
 
     def trace(self) -> Trace:
-        """The plan as a monitorable trace: columns ``agent.state`` and ``agent.input``
-        (the last input is held at the final sample)."""
-        cols: dict[str, np.ndarray] = {}
-        for tr in self.trajectories:
-            for j, name in enumerate(tr.state_names):
-                cols[f"{tr.agent}.{name}"] = tr.states[:, j]
-            held = np.vstack([tr.inputs, tr.inputs[-1:]]) if len(tr.inputs) else tr.inputs
-            for j, name in enumerate(tr.input_names):
-                cols[f"{tr.agent}.{name}"] = held[:, j]
-        return Trace(self.trajectories[0].times, cols)
+        """The plan as a monitorable trace (``trajectories_trace``)."""
+        return trajectories_trace(self.trajectories)
 
     def to_json(self) -> str:
         body = {
@@ -92,6 +84,21 @@ class Plan:
             } for tr in self.trajectories},
         }
         return json.dumps(body, indent=1, allow_nan=True) + "\n"
+
+    @classmethod
+    def read(cls, path: str) -> Plan:
+        """The plan in the file ``path`` (``from_json``); a missing or unreadable file
+        raises StlplanError naming it."""
+        from pathlib import Path
+
+        from stlplan.errors import StlplanError
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise StlplanError(f"no such plan file: {path}") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise StlplanError(f"cannot read plan file {path}: {exc}") from None
+        return cls.from_json(text, path)
 
     @classmethod
     def from_json(cls, text: str, source: str = "<plan>") -> Plan:
@@ -124,6 +131,19 @@ class Plan:
                        tuple(body.get("notes", ())), dict(body.get("stats", {})))
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise StlplanError(f"{source}: malformed plan: {type(exc).__name__}: {exc}") from None
+
+
+def trajectories_trace(trajectories: tuple[Trajectory, ...]) -> Trace:
+    """Sampled trajectories (on one time grid) as a monitorable trace: columns
+    ``agent.state`` and ``agent.input`` (the last input is held at the final sample)."""
+    cols: dict[str, np.ndarray] = {}
+    for tr in trajectories:
+        for j, name in enumerate(tr.state_names):
+            cols[f"{tr.agent}.{name}"] = tr.states[:, j]
+        held = np.vstack([tr.inputs, tr.inputs[-1:]]) if len(tr.inputs) else tr.inputs
+        for j, name in enumerate(tr.input_names):
+            cols[f"{tr.agent}.{name}"] = held[:, j]
+    return Trace(trajectories[0].times, cols)
 
 
 def _json_num(v):
@@ -199,9 +219,8 @@ class Execution:
         return None if self.tube is None else self.max_deviation <= self.tube
 
     def trace(self) -> Trace:
-        """The executed trajectory as a monitorable trace (columns ``agent.state`` and
-        ``agent.input``, the last input held at the final sample)."""
-        return Plan("", "", "", self.trajectories).trace()
+        """The executed trajectory as a monitorable trace (``trajectories_trace``)."""
+        return trajectories_trace(self.trajectories)
 
     def to_json(self) -> str:
         def arr(a):

@@ -161,15 +161,9 @@ def _report(mission, plan, ex, args, inputs) -> int:
 
 
 def cmd_track(args) -> int:
-    from pathlib import Path
-
     from stlplan.errors import StlplanError
     from stlplan.results import Plan
-    try:
-        text = Path(args.plan).read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise StlplanError(f"cannot read plan {args.plan}: {exc}") from None
-    plan = Plan.from_json(text, args.plan)
+    plan = Plan.read(args.plan)
     mission = None
     inputs = [args.plan]
     if args.spec:

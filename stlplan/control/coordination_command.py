@@ -69,12 +69,7 @@ def run(args) -> int:
         except ValueError:
             raise StlplanError(f"--delay {item}: expected AGENT=T with T a number") from None
     if args.plan:
-        from pathlib import Path
-        try:
-            text = Path(args.plan).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise StlplanError(f"cannot read plan {args.plan}: {exc}") from None
-        p = Plan.from_json(text, args.plan)
+        p = Plan.read(args.plan)
     else:
         p = make_plan(mission, args.backend, epsilon=args.epsilon)
     print(f"mission    {mission.name}  ({args.spec})")

@@ -4,8 +4,6 @@ links over time, and the executed paths."""
 
 from __future__ import annotations
 
-import io
-
 from stlplan.control.coordination import CoordinationResult
 
 
@@ -13,10 +11,10 @@ def coordination_figure(result: CoordinationResult) -> bytes:
     """A PNG: gamma_i(t) - t (each agent's lead on the wall clock); max |gamma_i -
     gamma_j| (log scale) with the topology switches as vertical lines; which links are
     up over time (one row per link, after drop-outs); the executed x-y paths."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
+
+    from stlplan.plot import png, pyplot
+    plt = pyplot()
 
     top = result.topology
     fig, ax = plt.subplots(2, 2, figsize=(11, 7.5))
@@ -54,7 +52,4 @@ def coordination_figure(result: CoordinationResult) -> bytes:
     fig.suptitle(f"{result.mission}: arrival spread {result.arrival_spread:.3g}, "
                  f"{result.messages} messages")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90)
-    plt.close(fig)
-    return buf.getvalue()
+    return png(fig, dpi=90)

@@ -4,8 +4,6 @@ robustness bounds against time."""
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
 
 
@@ -15,18 +13,17 @@ def execution_figure(mission, plan, execution) -> bytes:
     the executed path (solid). Right: one timeline row per agent with a tick per
     control update; below it the online lower/upper robustness bounds (infinite
     bounds clipped to the plot) and the final robustness."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.patches import Polygon as Patch
     from shapely.geometry import LineString
+
+    from stlplan.plot import png, pyplot, workspace_frame
+    plt = pyplot()
 
     fig = plt.figure(figsize=(12, 6))
     ax = fig.add_subplot(1, 2, 1)
     tl = fig.add_subplot(2, 2, 2)
     rb = fig.add_subplot(2, 2, 4, sharex=tl)
-    ws = mission.workspace.polygon
-    ax.add_patch(Patch(list(ws.exterior.coords), fill=False, lw=1.5, color="black"))
+    workspace_frame(ax, mission)
     for r in mission.regions.values():
         poly = r.shape.polygon
         colour = "grey" if r.obstacle else "tab:blue"
@@ -45,10 +42,6 @@ def execution_figure(mission, plan, execution) -> bytes:
         ax.plot(px, py, "--o", ms=2, lw=1, color=c, label=f"{ptr.agent} plan")
         ax.plot(etr.states[:, 0], etr.states[:, 1], "-", lw=1.4, color=c,
                 label=f"{etr.agent} executed")
-    xmin, ymin, xmax, ymax = ws.bounds
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
-    ax.set_aspect("equal")
     ax.legend(fontsize=7, loc="best")
     title = (f"{execution.mission}: {execution.plant}/{execution.controller}, "
              f"{execution.trigger}; max deviation {execution.max_deviation:.3f} m")
@@ -81,7 +74,4 @@ def execution_figure(mission, plan, execution) -> bytes:
     rb.set_ylabel("robustness")
     rb.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    return buf.getvalue()
+    return png(fig, dpi=100)

@@ -31,7 +31,7 @@ from stlplan.control.reference import Reference
 from stlplan.control.simulate import Disturbance, rk4_step
 from stlplan.control.triggers import Context, Periodic, Trigger, Tube, parse_trigger
 from stlplan.errors import StlplanError
-from stlplan.results import Execution, Plan, Trajectory
+from stlplan.results import Execution, Plan, Trajectory, trajectories_trace
 
 #: the plant used for a plan's model when none is named
 DEFAULT_PLANT = {"unicycle": "unicycle", "omni": "omni", "double_integrator": "double_integrator",
@@ -340,5 +340,5 @@ def runs_robustness(runs: Runs, agents: tuple[str, ...], plant: Plant, mission) 
         trajs = tuple(Trajectory(a, runs.times, plant.state_names, runs.X[:, r, i],
                                  plant.input_names, runs.U[:, r, i])
                       for i, a in enumerate(agents))
-        out[r] = robustness(mission.formula, Plan("", "", "", trajs).trace(), mission.regions)
+        out[r] = robustness(mission.formula, trajectories_trace(trajs), mission.regions)
     return out

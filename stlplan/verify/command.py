@@ -157,8 +157,6 @@ def _gains(path: str | None):
 
 
 def run(args) -> int:
-    from pathlib import Path
-
     from stlplan.errors import StlplanError
     from stlplan.mission.loader import load_mission
     from stlplan.results import Plan
@@ -171,13 +169,7 @@ def run(args) -> int:
     if args.substeps < 1:
         raise StlplanError(f"--substeps must be >= 1, got {args.substeps}")
     mission = load_mission(args.spec)
-    try:
-        text = Path(args.plan).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise StlplanError(f"no such plan file: {args.plan}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise StlplanError(f"cannot read plan file {args.plan}: {exc}") from None
-    plan = Plan.from_json(text, args.plan)
+    plan = Plan.read(args.plan)
     unc = UncertaintySpec(parse_halfwidths(args.x0_box, "--x0-box"),
                           parse_halfwidths(args.disturbance, "--disturbance"),
                           parse_halfwidths(args.noise, "--noise"))

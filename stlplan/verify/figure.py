@@ -4,26 +4,22 @@ grey (matplotlib, Agg backend)."""
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
 
 
 def tube_figure(mission, plan, verification, samples: int = 30, seed: int = 0) -> bytes:
     """PNG bytes of the tubes of ``verification`` (``tubes.verify_plan``) for ``plan``."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.collections import PolyCollection
     from matplotlib.patches import Polygon as Patch
 
+    from stlplan.plot import png, pyplot, workspace_frame
     from stlplan.verify import reach
     from stlplan.verify.tubes import agent_model
     from stlplan.verify.zonotope import polygon_vertices_batch
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
-    ws = mission.workspace.polygon
-    ax.add_patch(Patch(list(ws.exterior.coords), fill=False, lw=1.5, color="black"))
+    workspace_frame(ax, mission)
     for r in mission.obstacles:
         poly = r.shape.polygon
         ax.add_patch(Patch(list(poly.exterior.coords), color="grey", alpha=0.6,
@@ -55,34 +51,26 @@ def tube_figure(mission, plan, verification, samples: int = 30, seed: int = 0) -
         ax.plot(xs, ys, color=col, lw=0.5, alpha=0.6)
         ax.plot(traj.states[:, ix], traj.states[:, iy], "-o", color="black", ms=2, lw=1,
                 label=f"{tube.agent} (plan)")
-    xmin, ymin, xmax, ymax = ws.bounds
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
-    ax.set_aspect("equal")
     ax.legend(loc="upper left", fontsize=8)
     rep = verification.report
     verdict = "safe" if rep.safe else f"UNSAFE from step {rep.first_unsafe}"
     ax.set_title(f"{mission.name}: reachable tubes, {verdict}, min clearance "
                  f"{rep.min_clearance:.3g} m", fontsize=9)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return buf.getvalue()
+    return png(fig, dpi=110)
 
 
 def control_sets_figure(mission, vehicles, result, samples: int = 30, seed: int = 0) -> bytes:
     """PNG bytes: each vehicle's reachable positions under its synthesised control set
     at every step up to the last enforced one (enclosing polygons from the exact support
     functions), sampled runs with inputs on the sets' boundaries, and l*."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.collections import PolyCollection
 
+    from stlplan.plot import png, pyplot
     from stlplan.verify.ellipsoid import outer_zonotope_2d
     from stlplan.verify.synthesis import _reach_terms, position_support
     from stlplan.verify.zonotope import polygon_vertices_batch
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(7, 5))
     rng = np.random.default_rng(seed)
@@ -124,7 +112,4 @@ def control_sets_figure(mission, vehicles, result, samples: int = 30, seed: int 
                  f"separation {result.separation:.4g} m (required {result.required:g})",
                  fontsize=9)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return buf.getvalue()
+    return png(fig, dpi=110)
