@@ -241,8 +241,10 @@ def _matrix(M: np.ndarray) -> str:
     return "[" + ", ".join("[" + ", ".join(_num(v) for v in row) + "]" for row in M) + "]"
 
 
-def mission_text(sc: Scenario, T: int, spec: Any, system: Any) -> str:
-    """The stlplan mission that poses scenario ``sc`` at horizon ``T`` exactly as stlpy does."""
+def mission_text(sc: Scenario, T: int, spec: Any, system: Any,
+                 options: Sequence[str] = ()) -> str:
+    """The stlplan mission that poses scenario ``sc`` at horizon ``T`` exactly as stlpy
+    does, with ``options`` ("name = value", e.g. "avoidance = lazy") added."""
     (x0, y0, vx0, vy0), lo, hi, um = sc.x0, sc.x_min, sc.x_max, _num(sc.u_max)
     requires = "\n".join(f"require c{i}: {to_stlplan(c)}"
                          for i, c in enumerate(_conjuncts(spec), start=1))
@@ -263,7 +265,7 @@ agent {AGENT} : lti(A = {_matrix(system.A)}, B = {_matrix(system.B)}, discrete =
 
 {requires}
 maximize robustness
-"""
+""" + "".join(f"option {o}\n" for o in options)
 
 
 # -- the two sides
@@ -433,10 +435,10 @@ class Row:
 
 
 def run_row(sc: Scenario, T: int, solver: str, time_limit: float,
-            write_specs: Path | None) -> Row:
+            write_specs: Path | None, options: Sequence[str] = ()) -> Row:
     scenario = sc.make(T)
     spec, system = scenario.GetSpecification(), scenario.GetSystem()
-    text = mission_text(sc, T, spec, system)
+    text = mission_text(sc, T, spec, system, options)
     if write_specs is not None:
         write_specs.mkdir(parents=True, exist_ok=True)
         (write_specs / f"{sc.name}_T{T}.stl").write_text(text)
@@ -556,7 +558,8 @@ def _scenarios(text: str) -> list[Scenario]:
 
 
 def stlplan_only(scenarios: Sequence[Scenario], horizons: Sequence[int | str], solver: str,
-                 time_limit: float, seeds: int, write_specs: Path | None) -> int:
+                 time_limit: float, seeds: int, write_specs: Path | None,
+                 options: Sequence[str] = ()) -> int:
     """stlplan's solve times alone: each mission planned with solver seeds 0 .. seeds-1
     (run times of branch and bound vary a lot with the seed; the median is the figure
     to compare). Every plan must be optimal with one robustness across the seeds, and
@@ -569,7 +572,8 @@ def stlplan_only(scenarios: Sequence[Scenario], horizons: Sequence[int | str], s
     for sc in scenarios:
         for T in dict.fromkeys(sc.horizon if h == "stlpy" else h for h in horizons):
             scenario = sc.make(T)
-            text = mission_text(sc, T, scenario.GetSpecification(), scenario.GetSystem())
+            text = mission_text(sc, T, scenario.GetSpecification(), scenario.GetSystem(),
+                                options)
             if write_specs is not None:
                 write_specs.mkdir(parents=True, exist_ok=True)
                 (write_specs / f"{sc.name}_T{T}.stl").write_text(text)
@@ -613,18 +617,25 @@ def main(argv: Sequence[str] | None = None) -> int:
                          "and print each mission's median solve time and their total")
     ap.add_argument("--seeds", type=int, default=3,
                     help="with --stlplan-only: solver random seeds 0 .. N-1 (default 3)")
+    ap.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
+                    help="a mission option for stlplan's side, e.g. avoidance=lazy "
+                         "(repeatable)")
     args = ap.parse_args(argv)
+    if any("=" not in o for o in args.option):
+        ap.error("--option takes NAME=VALUE")
+    options = [o.replace("=", " = ", 1) for o in args.option]
     if not args.time_limit > 0 or math.isinf(args.time_limit):
         ap.error("--time-limit takes a positive number of seconds")
     if args.seeds < 1:
         ap.error("--seeds takes a positive whole number")
     if args.stlplan_only:
         return stlplan_only(args.scenarios, args.horizons, args.solver, args.time_limit,
-                            args.seeds, args.write_specs)
+                            args.seeds, args.write_specs, options)
     rows = []
     for sc in args.scenarios:
         for h in dict.fromkeys(sc.horizon if h == "stlpy" else h for h in args.horizons):
-            rows.append(run_row(sc, h, args.solver, args.time_limit, args.write_specs))
+            rows.append(run_row(sc, h, args.solver, args.time_limit, args.write_specs,
+                                options))
             r = rows[-1]
             print(f"# {sc.name} T={h}: stlplan {r.ours.status} in {r.ours.solve_s:.2f} s, "
                   f"stlpy {r.theirs.status} in {r.theirs.solve_s:.2f} s", file=sys.stderr)

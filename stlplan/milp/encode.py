@@ -72,8 +72,16 @@ class FormulaEncoder:
     sharing the robustness variable ``rho``."""
 
     def __init__(self, mission: Mission, mb: ModelBuilder, agents: dict[str, AgentVars],
-                 intersample: bool = True, disjunctions: str = "binary"):
+                 intersample: bool = True, disjunctions: str = "binary",
+                 rho_max: float = np.inf,
+                 lazy: dict[ast.Formula, np.ndarray] | None = None):
+        """``rho_max``: the most robustness the plan may be asked for. When robustness is
+        not maximised, the margin is all that is needed (every row only gets harder as
+        rho grows), so rho = margin and each big-M shrinks to margin - (least value).
+        ``lazy`` (lazy avoidance): encode each ``!in(R)`` atom only at the samples of its
+        mask (none when absent); None encodes every sample."""
         self.m, self.mb, self.agents = mission, mb, agents
+        self.lazy = lazy
         self.intersample = intersample
         if disjunctions not in DISJUNCTIONS:
             raise StlplanError(f"disjunctions must be one of {', '.join(DISJUNCTIONS)}, got "
@@ -87,16 +95,22 @@ class FormulaEncoder:
         self.diameter = float(np.hypot(xmax - xmin, ymax - ymin))
         self.memo: dict[ast.Formula, np.ndarray] = {}
         self.bounds_memo: dict[ast.Formula, tuple[float, float]] = {}
-        self.rho_ub = np.inf
-        self.rho = mb.add_vars(1, lb=-np.inf, ub=np.inf)[0]
+        self.rho_ub = rho_max
+        self.rho = mb.add_vars(1, lb=-np.inf, ub=rho_max)[0]
         #: (indicator variables, time in time units at which each settles an eventuality)
         self.witnesses: list[tuple[np.ndarray, np.ndarray]] = []
 
     def root(self, f: ast.Formula) -> int:
-        """Require ``f`` at t = 0 and bound rho by f's robustness bound: the index of rho."""
+        """Require ``f`` at t = 0 and bound rho by f's robustness bound: the index of rho.
+        Each top-level conjunct ``F[a,b] phi`` is needed at t = 0 only, so it gets the
+        tighter encoding of ``_once``; regions that cannot hold together get clique rows."""
         self.bound_rho(f)                  # first: the big-M of every row depends on it
-        s = self.holds(f)
-        self.mb.add_rows(np.array([[s[0]]]), 1.0, 1.0, 1.0)
+        for part in self._conjuncts(f):
+            if (isinstance(part, ast.Eventually) and not isinstance(part.child, ast.Or)
+                    and self._once(part)):       # F (p | q) keeps its flat disjunction
+                continue
+            self.mb.add_rows(np.array([[self.holds(part)[0]]]), 1.0, 1.0, 1.0)
+        self._exclusive_regions()
         return self.rho
 
     def bound_rho(self, f: ast.Formula) -> None:
@@ -247,6 +261,75 @@ class FormulaEncoder:
                                    "(propositions need a region or signal)")
 
     @staticmethod
+    def _conjuncts(f: ast.Formula) -> list[ast.Formula]:
+        """The parts of f as one flat conjunction: the leaves of nested ``&``, else [f]."""
+        if isinstance(f, ast.And):
+            return [p for a in f.args for p in FormulaEncoder._conjuncts(a)]
+        return [f]
+
+    def _once(self, f: ast.Eventually) -> bool:
+        """Encode ``F[a,b] phi`` required at t = 0 alone (a top-level conjunct): exactly
+        one witness sample w, z_w in [0, 1] each, sum z_w = 1, the z_w one SOS1 set (at
+        most one nonzero) in time order. SCIP branches on such a set by splitting it
+        (the witness is before or after some sample), which balances the tree where
+        branching on a single z_w does not (seed Task 1, no obstacle rows: 15-24 s to
+        2.5-4 s); solvers without SOS1 get binaries. With phi = ``G[c,d] psi``,
+        psi must hold at t wherever some chosen window [w+c, w+d] covers t, and as only
+        one window is chosen, sum of z_w over the windows covering t <= s_psi(t): one
+        row per sample, where z_w <= s_psi(t) per (window, sample) pair lets the LP
+        relaxation spread the stay thinly over every window (psi's activation at each
+        sample ~ 1/#windows). The aggregated rows make the relaxation pay for a whole
+        stay, and with the clique rows of ``_exclusive_regions`` (two disjoint regions
+        are not both occupied at one sample) the stays of different regions must share
+        the horizon. Returns False (nothing encoded) when no witness fits."""
+        a, b = f.interval.steps(self.dt)
+        phi = f.child
+        last = self.N - self._h(phi)
+        W = np.arange(a, last + 1 if b is None else min(b, last) + 1)
+        if len(W) == 0:
+            return False
+        c, d, psi = 0, 0, phi
+        if isinstance(phi, ast.Always) and phi.interval.bounded:
+            (c, d), psi = phi.interval.steps(self.dt), phi.child
+        if self.disjunctions == "log":
+            z = self._choice(1, len(W), True)[0]
+        else:                              # one SOS1 set, branched on by time (SCIP)
+            z = self.mb.add_vars(len(W), lb=0.0, ub=1.0)
+            self.mb.add_sos1(z)
+        self.mb.add_rows(z[None, :], 1.0, 1.0, 1.0)
+        self._witness(z, W, phi)
+        sp = self.holds(psi)
+        t = np.arange(W[0] + c, W[-1] + d + 1)             # samples some window covers
+        w = t[:, None] - d + np.arange(d - c + 1)[None, :]  # windows [w+c, w+d] covering t
+        inside = (w >= W[0]) & (w <= W[-1])
+        cols = np.where(inside, z[np.clip(w - W[0], 0, len(W) - 1)], sp[t][:, None])
+        self.mb.add_rows(np.column_stack([cols, sp[t]]),
+                         np.column_stack([inside.astype(float), -np.ones(len(t))]),
+                         -np.inf, 0.0)
+        return True
+
+    def _exclusive_regions(self) -> None:
+        """Clique rows sum_i s_i(t) <= 1 over regions of one agent that are pairwise
+        disjoint (closed sets, with any positive buffer): no sample is in two of them.
+        Valid since every activation is only ever an upper bound for what relies on it,
+        so a plan that needs at most one of them true at t can set the others to 0."""
+        import networkx as nx
+        atoms = [f for f in self.memo if isinstance(f, ast.InRegion)
+                 and self.m.regions[f.region].velocity is None]
+        g = nx.Graph()
+        g.add_nodes_from(range(len(atoms)))
+        shapes = [self.m.regions[f.region].shape.polygon.buffer(max(f.buffer, 0.0))
+                  for f in atoms]
+        for i in range(len(atoms)):
+            for j in range(i):
+                if atoms[i].agent == atoms[j].agent and shapes[i].disjoint(shapes[j]):
+                    g.add_edge(i, j)
+        for clique in nx.find_cliques(g):
+            if len(clique) >= 2:
+                cols = np.column_stack([self.memo[atoms[i]] for i in clique])
+                self.mb.add_rows(cols, 1.0, -np.inf, 1.0)
+
+    @staticmethod
     def _disjuncts(f: ast.Formula) -> list[ast.Formula]:
         """The parts of f as one flat disjunction: the leaves of nested ``|``, else [f]."""
         if isinstance(f, ast.Or):
@@ -369,44 +452,82 @@ class FormulaEncoder:
             case ast.InRegion(name, agent, buffer):
                 self._region(self.m.regions[name], agent, buffer, True, s)
             case ast.Not(ast.InRegion(name, agent, buffer)):
-                self._region(self.m.regions[name], agent, buffer, False, s)
+                self._region(self.m.regions[name], agent, buffer, False, s, f)
             case ast.Dist(a, b, op, d):
                 self._dist(a, b, op, d, s)
 
-    def _region(self, region, agent: str, buffer: float, inside: bool, s: np.ndarray) -> None:
+    def _shape_rows(self, region, buffer: float, inside: bool
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A (J, 2), b (N+1, J), present (N+1,)): the region's half-planes a_j . p <= b_j(t)
+        at each sample (a moving region shifts b_j with time), and whether it exists."""
         A, B = halfplanes(region.shape, buffer, outer=not inside)
-        px, py = self._position(agent)
-        b_t = np.repeat(B[None, :], self.N + 1, axis=0)          # (N+1, J)
+        b_t = np.repeat(B[None, :], self.N + 1, axis=0)
         if region.velocity is not None:
             b_t = b_t + (A @ np.asarray(region.velocity))[None, :] * self.times[:, None]
-        present = region.present(self.times)
+        return A, b_t, region.present(self.times)
+
+    def _between(self, region, agent: str, A: np.ndarray) -> tuple[bool, np.ndarray]:
+        """Whether the side of an avoided region chosen at t must also hold at t + 1
+        (inter-sample safety, for obstacles), and the margin (J,) each side needs beyond
+        rho: the agent's bulge, the most its path strays from the straight segment."""
+        between = self.intersample and region.obstacle
+        return between, (np.abs(A) @ self.agents[agent].bulge if between else np.zeros(len(A)))
+
+    def _region(self, region, agent: str, buffer: float, inside: bool, s: np.ndarray,
+                atom: ast.Formula | None = None) -> None:
+        """Rows of ``in(region)`` (``inside``) or of ``atom`` = ``!in(region)``."""
+        A, b_t, present = self._shape_rows(region, buffer, inside)
+        px, py = self._position(agent)
         plo, phi = self._position_box(agent)
         lo_ap, hi_ap = self._range(A[None, :, :], plo[:, None, :], phi[:, None, :])  # (N+1, J)
         T = np.arange(self.N + 1)
-        on = T[present]
         if inside:
-            for j in range(len(B)):        # b_j(t) - a_j . p(t) >= rho - M (1 - s)
+            on = T[present]
+            for j in range(len(A)):        # b_j(t) - a_j . p(t) >= rho - M (1 - s)
                 self._margin_rows(s[on], np.column_stack([px[on], py[on]]), -A[j],
                                   b_t[on, j], b_t[on, j] - hi_ap[on, j])
             off = T[~present]
             self.mb.add_rows(s[off][:, None], 1.0, -np.inf, 0.0)
             return
+        if self.lazy is not None:          # only the samples found violated so far
+            present = present & self.lazy.get(atom, np.zeros(self.N + 1, bool))
+        on = T[present]
         if len(on) == 0:
             return
-        z = self._choice(len(on), len(B), self.disjunctions != "binary")
+        z = self._choice(len(on), len(A), self.disjunctions != "binary")
         self._pick(s[on], z)
         # Inter-sample safety for obstacles: the half-plane chosen at sample t also holds
         # the next sample, so the straight segment between them (along which a_j.p - b_j
-        # is linear, moving obstacles included) stays out of the obstacle; both samples
-        # lie beyond it by the agent's bulge more, so the true path between them does too.
-        between = self.intersample and region.obstacle
+        # is linear, moving obstacles included) stays out of the obstacle.
+        between, extra = self._between(region, agent, A)
         seg = np.flatnonzero(on < self.N) if between else []
-        extra = np.abs(A) @ self.agents[agent].bulge if between else np.zeros(len(B))
-        for j in range(len(B)):            # a_j . p(u) - b_j(u) >= rho - M (1 - z_j[t])
+        for j in range(len(A)):            # a_j . p(u) - b_j(u) >= rho - M (1 - z_j[t])
             for k, rows in ((0, np.arange(len(on))), (1, seg)):
                 u = on[rows] + k
                 self._margin_rows(z[rows, j], np.column_stack([px[u], py[u]]), A[j],
                                   -b_t[u, j] - extra[j], lo_ap[u, j] - b_t[u, j] - extra[j])
+
+    def violations(self, x: np.ndarray, tol: float = 1e-6) -> dict[ast.Formula, np.ndarray]:
+        """For lazy avoidance: each ``!in(R)`` atom the solution ``x`` relies on at some
+        sample (activation > 0) where its rows, had they been encoded, would fail: no
+        side of R holds there with margin rho (at t and t + 1, with inter-sample safety).
+        Maps the atom to a mask of those samples; empty when x satisfies every row the
+        eager encoding has, so that x is then feasible, and optimal, for it too."""
+        out = {}
+        for f, s in self.memo.items():
+            if not (isinstance(f, ast.Not) and isinstance(f.child, ast.InRegion)):
+                continue
+            region = self.m.regions[f.child.region]
+            A, b_t, present = self._shape_rows(region, f.child.buffer, inside=False)
+            between, extra = self._between(region, f.child.agent, A)
+            px, py = self._position(f.child.agent)
+            ok = np.column_stack([x[px], x[py]]) @ A.T - b_t - extra >= x[self.rho] - tol
+            if between:
+                ok[:-1] &= ok[1:]
+            bad = (x[s] > tol) & present & ~ok.any(axis=1)
+            if bad.any():
+                out[f] = bad
+        return out
 
     def _dist(self, a: str, b: str, op: str, d: float, s: np.ndarray) -> None:
         """||p_a - p_b|| by a regular polygon with DIST_FACES unit normals n_k: at least

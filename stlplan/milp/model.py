@@ -1,6 +1,7 @@
 """One solver-independent sparse MILP: min c.x + sum_j q_j x_j^2 s.t.
 row_lo <= A x <= row_hi, lb <= x <= ub, x_j integer where ``integer[j]`` (q >= 0,
-diagonal: a convex quadratic objective such as quadratic effort; zero for a MILP).
+diagonal: a convex quadratic objective such as quadratic effort; zero for a MILP), and
+special ordered sets of type 1 (``sos1``: in each, at most one variable is nonzero).
 
 ``ModelBuilder`` collects variables and rows in vectorised blocks (numpy index
 arrays, never one Python call per coefficient) and freezes them into a
@@ -9,7 +10,7 @@ arrays, never one Python call per coefficient) and freezes them into a
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -25,6 +26,18 @@ class MilpModel:
     row_lo: np.ndarray
     row_hi: np.ndarray
     q: np.ndarray
+    #: SOS1 sets, each an index array in its order (the weights SCIP branches by). Every
+    #: set here is of [0, 1] variables summing to 1, so the binaries of
+    #: ``sos_as_binaries`` pose the same problem to a solver without SOS constraints.
+    sos1: tuple[np.ndarray, ...] = ()
+
+    def sos_as_binaries(self) -> MilpModel:
+        """The same problem with each SOS1 member an integer variable and no SOS1."""
+        if not self.sos1:
+            return self
+        integer = self.integer.copy()
+        integer[np.concatenate(self.sos1)] = True
+        return replace(self, integer=integer, sos1=())
 
     @property
     def num_vars(self) -> int:
@@ -51,6 +64,7 @@ class ModelBuilder:
         self._m = 0
         self._cost: list[tuple[np.ndarray, np.ndarray]] = []
         self._quad: list[tuple[np.ndarray, np.ndarray]] = []
+        self._sos1: list[np.ndarray] = []
 
     def add_vars(self, shape: int | tuple[int, ...], lb=-np.inf, ub=np.inf,
                  binary: bool = False) -> np.ndarray:
@@ -89,6 +103,11 @@ class ModelBuilder:
         idx = np.ravel(idx)
         self._quad.append((idx, np.broadcast_to(np.asarray(weight, float), idx.shape)))
 
+    def add_sos1(self, idx: np.ndarray) -> None:
+        """Declare ``idx`` (in [0, 1], their sum fixed to 1 by a row of the caller) an SOS1
+        set: at most one nonzero, so exactly one is 1."""
+        self._sos1.append(np.ravel(idx).copy())
+
     def build(self) -> MilpModel:
         c, q = np.zeros(self._n), np.zeros(self._n)
         for idx, w in self._cost:
@@ -105,4 +124,4 @@ class ModelBuilder:
             A, lo, hi = sp.csc_matrix((0, self._n)), np.zeros(0), np.zeros(0)
         A.sum_duplicates()
         return MilpModel(c, np.concatenate(self._lb), np.concatenate(self._ub),
-                         np.concatenate(self._int), A, lo, hi, q)
+                         np.concatenate(self._int), A, lo, hi, q, tuple(self._sos1))

@@ -195,38 +195,50 @@ def _switched_dynamics(mb: ModelBuilder, agent: Agent, models, X, U, cols, box) 
         mb.add_rows(theta, [1.0, -span], th - sector / 2 - span, np.inf)
 
 
-def build(mission: Mission, margin: float, intersample: bool = True, relax: bool = False
-          ) -> tuple[MilpModel, dict, int, np.ndarray | None]:
-    """The MILP of ``mission``: (model, agent variables, the robustness variable,
-    relaxation binaries). With ``relax``, requirement i may be dropped by setting its
-    binary d_i, and the objective is the number of dropped requirements."""
+@dataclass(frozen=True, eq=False)
+class Built:
+    """A mission's MILP and what reads its solutions: the agents' variables, the
+    robustness variable, the relaxation binaries (``build(relax=True)``) and the encoder
+    (for ``violations`` under lazy avoidance)."""
+    model: MilpModel
+    agents: dict
+    rho: int
+    encoder: FormulaEncoder
+    drop: np.ndarray | None = None
+
+
+def build(mission: Mission, margin: float, intersample: bool = True, relax: bool = False,
+          lazy: dict | None = None) -> Built:
+    """The MILP of ``mission``. With ``relax``, requirement i may be dropped by setting
+    its binary d_i, and the objective is the number of dropped requirements. ``lazy``:
+    the samples at which each avoided region is encoded (``FormulaEncoder``)."""
     mb = ModelBuilder()
     agents = {a.name: _agent_vars(mb, mission, a, discretise(a, mission.dt))
               for a in mission.agents}
+    w_rob = mission.objective.weight("robustness")
     enc = FormulaEncoder(mission, mb, agents, intersample,
-                         str(mission.options.get("disjunctions", "binary")))
+                         str(mission.options.get("disjunctions", "binary")),
+                         rho_max=np.inf if w_rob else margin, lazy=lazy)
     if relax:
         enc.bound_rho(nnf(mission.formula))
-        rho = enc.rho
         drop = mb.add_vars(len(mission.requirements), binary=True)
         for k, req in enumerate(mission.requirements):   # requirement k holds unless d_k
             s = enc.holds(nnf(req.formula))
             mb.add_rows(np.array([[s[0], drop[k]]]), [1.0, 1.0], 1.0, np.inf)
-        mb.add_rows(np.array([[rho]]), 1.0, margin, np.inf)
+        mb.add_rows(np.array([[enc.rho]]), 1.0, margin, np.inf)
         mb.add_cost(drop, 1.0)
-        return mb.build(), agents, rho, drop
+        return Built(mb.build(), agents, enc.rho, enc, drop)
     rho = enc.root(nnf(mission.formula))
     mb.add_rows(np.array([[rho]]), 1.0, margin, np.inf)
     w_effort = mission.objective.weight("effort")
     if w_effort:
         add_effort(mb, mission, agents, w_effort)
-    w_rob = mission.objective.weight("robustness")
     if w_rob:
         mb.add_cost(np.array([rho]), w_rob)
     w_time = mission.objective.weight("time")
     if w_time:
         mb.add_cost(completion_time(mb, enc, mission.horizon), w_time)
-    return mb.build(), agents, rho, None
+    return Built(mb.build(), agents, rho, enc)
 
 
 def add_effort(mb: ModelBuilder, mission: Mission, agents: dict, weight: float) -> None:
@@ -269,10 +281,10 @@ def diagnose(mission: Mission, margin: float, opts: MilpOptions) -> tuple[str, .
     or the input bounds would make the whole mission satisfiable."""
     sopts = SolveOptions(opts.time_limit, None, opts.threads)
     notes = []
-    model, _, _, drop = build(mission, margin, opts.intersample, relax=True)
-    res = solve(model, opts.solver, sopts)
+    built = build(mission, margin, opts.intersample, relax=True)
+    res = solve(built.model, opts.solver, sopts)
     if res.x is not None and res.status is Status.OPTIMAL:
-        names = [r.name for r, d in zip(mission.requirements, res.x[drop], strict=True)
+        names = [r.name for r, d in zip(mission.requirements, res.x[built.drop], strict=True)
                  if d > 0.5]
         if names and len(mission.requirements) > 1:
             notes.append("smallest set of requirements that cannot hold with the others: "
@@ -293,7 +305,7 @@ def diagnose(mission: Mission, margin: float, opts: MilpOptions) -> tuple[str, .
                 replace(a, input_bounds=tuple(replace(b, lo=2 * b.lo, hi=2 * b.hi)
                                               for b in a.input_bounds)) for a in mission.agents)))):
         try:
-            r = solve(build(changed, margin, opts.intersample)[0], opts.solver, sopts)
+            r = solve(build(changed, margin, opts.intersample).model, opts.solver, sopts)
         except StlplanError:
             continue
         verdict = ("would make the mission satisfiable" if r.x is not None
@@ -307,27 +319,77 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     An infeasible mission's plan carries a diagnosis in ``notes``."""
     margin = opts.margin if opts.margin is not None else float(
         mission.options.get("margin", DEFAULT_MARGIN))
-    t0 = time.perf_counter()
-    model, agents, rho, _ = build(mission, margin, opts.intersample)
-    build_seconds = time.perf_counter() - t0
-    if opts.write_model:
-        write_model(model, opts.write_model)
-    result = solve(model, opts.solver, SolveOptions(opts.time_limit, opts.gap, opts.threads,
-                                                    opts.verbose, opts.progress, opts.seed))
+    if str(mission.options.get("avoidance", "lazy")) == "lazy":
+        built, result, build_seconds, notes = _solve_lazily(mission, margin, opts)
+    else:
+        t0 = time.perf_counter()
+        built = build(mission, margin, opts.intersample)
+        build_seconds = time.perf_counter() - t0
+        if opts.write_model:
+            write_model(built.model, opts.write_model)
+        result, notes = solve(built.model, opts.solver, _solve_options(opts)), ()
+    model = built.model
     report = SolverReport(result.solver, result.status.value, result.objective, result.bound,
                           result.gap, build_seconds, result.seconds, model.num_vars,
                           model.num_binaries, model.num_rows)
     if result.status is Status.INFEASIBLE:
         return Plan(mission.name, "milp", result.status.value, report=report,
-                    notes=diagnose(mission, margin, opts))
+                    notes=notes + diagnose(mission, margin, opts))
     if result.x is None or result.status is Status.ERROR:
-        return Plan(mission.name, "milp", result.status.value, report=report)
+        return Plan(mission.name, "milp", result.status.value, report=report, notes=notes)
     x = result.x
     times = np.arange(mission.steps + 1) * mission.dt
     trajs = []
     for a in mission.agents:
-        v = agents[a.name]
+        v = built.agents[a.name]
         trajs.append(Trajectory(a.name, times, a.states, x[v.states], a.inputs, x[v.inputs]))
     plan = Plan(mission.name, "milp", result.status.value, tuple(trajs), report,
-                milp_robustness=float(x[rho]))
+                milp_robustness=float(x[built.rho]), notes=notes)
     return replace(plan, robustness=robustness(mission.formula, plan.trace(), mission.regions))
+
+
+def _solve_options(opts: MilpOptions, time_limit: float | None = None,
+                   offset: float = 0.0) -> SolveOptions:
+    progress = opts.progress
+    if progress is not None and offset:
+        def progress(t, inc, bound, gap, report=opts.progress):
+            report(t + offset, inc, bound, gap)
+    return SolveOptions(opts.time_limit if time_limit is None else time_limit, opts.gap,
+                        opts.threads, opts.verbose, progress, opts.seed)
+
+
+def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions):
+    """Lazy avoidance (constraint generation): solve with no rows for avoided regions,
+    then add them at the samples where the solution enters one (and the samples either
+    side) and solve again, until a solution needs none. That solution satisfies every
+    row of the eager model, and it is optimal for the relaxation, so it is optimal for
+    the eager model too; each round's bound is a valid bound for it. Pays where most
+    obstacles are far from the optimal path (seed Task 1: none binds)."""
+    lazy: dict = {}
+    build_seconds = solve_seconds = 0.0
+    rounds = 0
+    while True:
+        rounds += 1
+        t0 = time.perf_counter()
+        built = build(mission, margin, opts.intersample, lazy=lazy)
+        build_seconds += time.perf_counter() - t0
+        left = None if opts.time_limit is None else max(opts.time_limit - solve_seconds, 0.0)
+        result = solve(built.model, opts.solver, _solve_options(opts, left, solve_seconds))
+        solve_seconds += result.seconds
+        bad = built.encoder.violations(result.x) if result.x is not None else {}
+        if not bad or (left is not None and left <= result.seconds):
+            break
+        for f, mask in bad.items():
+            grow = mask.copy()
+            grow[1:] |= mask[:-1]
+            grow[:-1] |= mask[1:]
+            lazy[f] = lazy.get(f, np.zeros_like(mask)) | grow
+    if bad:                                   # out of time with a solution that enters one
+        result = replace(result, status=Status.NO_SOLUTION, x=None, objective=None, gap=None)
+    result = replace(result, seconds=solve_seconds)
+    if opts.write_model:
+        write_model(built.model, opts.write_model)
+    encoded = sum(int(m.sum()) for m in lazy.values())
+    note = (f"lazy avoidance: {rounds} round(s); avoided regions encoded at {encoded} "
+            f"(region, sample) pairs")
+    return built, result, build_seconds, (note,)

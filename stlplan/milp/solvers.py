@@ -123,7 +123,7 @@ def write_model(model: MilpModel, path: str) -> None:
     """Write the model as MPS or LP (by the file's suffix) for another solver."""
     if not path.endswith((".mps", ".lp")):
         raise StlplanError(f"--write-model takes a .mps or .lp file, got {path}")
-    h = _highs_model(model)
+    h = _highs_model(model.sos_as_binaries())
     folder = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(dir=folder, suffix=os.path.splitext(path)[1])
     os.close(fd)
@@ -136,8 +136,10 @@ def write_model(model: MilpModel, path: str) -> None:
 
 
 def _integral(model: MilpModel, x: np.ndarray) -> bool:
+    """Integer variables integral and each SOS1 set with at most one nonzero."""
     xi = x[model.integer]
-    return bool(np.all(np.abs(xi - np.round(xi)) <= 1e-6))
+    return bool(np.all(np.abs(xi - np.round(xi)) <= 1e-6)) and all(
+        np.count_nonzero(np.abs(x[g]) > 1e-6) <= 1 for g in model.sos1)
 
 
 class HighsSolver:
@@ -149,6 +151,7 @@ class HighsSolver:
 
     def solve(self, model: MilpModel, opts: SolveOptions) -> SolveResult:
         import highspy
+        model = model.sos_as_binaries()          # HiGHS has no SOS constraints
         if model.num_binaries and np.any(model.q):
             raise StlplanError("HiGHS cannot solve mixed-integer quadratic problems "
                                "(quadratic effort); use --solver scip")
@@ -227,6 +230,10 @@ class ScipSolver:
             if not opts.verbose:
                 m.hideOutput()
             m.readProblem(path)
+        if model.sos1:
+            cols = {v.name: v for v in m.getVars()}   # column j is named c<j>
+            for g in model.sos1:
+                m.addConsSOS1([cols[f"c{i}"] for i in g], weights=list(range(1, len(g) + 1)))
         scip_presets(m, SCIP_PRESETS)
         if opts.time_limit:
             m.setParam("limits/time", float(opts.time_limit))

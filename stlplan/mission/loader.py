@@ -28,7 +28,8 @@ MISSION_SUFFIX = ".stl"
 OPTIONS = {"backend": ("milp", "automata"), "solver": ("scip", "highs"), "cell": float,
            "time_limit": float, "neighbours": (4.0, 8.0), "margin": float,
            "intersample": ("on", "off"), "effort": ("l1", "quadratic"),
-           "disjunctions": ("binary", "log", "log-obstacles"), "tube": float}
+           "disjunctions": ("binary", "log", "log-obstacles"), "tube": float,
+           "avoidance": ("eager", "lazy")}
 _SINGLE = ("mission", "dialect", "time", "workspace", "objective", "network", "coordinate")
 
 

@@ -234,10 +234,11 @@ workspace box(0, 10, 0, 10)
 region A = circle((8, 8), 0.5)
 region B = circle((8, 2), 0.5)
 agent p : single_integrator { start (1, 8)  input |vx| <= 1.5, |vy| <= 1.5 }
-agent q : single_integrator { start (6, 2)  input |vx| <= 1.5, |vy| <= 1.5 }
-require F[0,8] G in(p, A) & F[0,8] G in(q, B)
+agent q : single_integrator { start (2, 2)  input |vx| <= 1.5, |vy| <= 1.5 }
+require F[6,8] G in(p, A) & F[6,8] G in(q, B)
 require G dist(p, q) >= 1
 minimize effort
+option effort = quadratic
 network directed {
   edges p -> q
 }
@@ -251,11 +252,12 @@ coordinate arrival simultaneous leader p
     assert r.arrival_spread <= TOL and r.separation_holds
     assert r.executed[0].state_names == ("x", "y")
     # the follower q starts 1.5 s late and catches up with a leader that never waits (it
-    # can: its plan runs below its speed bound; a follower already at its bound cannot)
+    # can: its plan runs below its speed bound, as quadratic effort spreads the motion
+    # over the whole window; a follower already at its bound cannot)
     late = coordinate(m, p, seed=5, disturbance=0.2, gamma0=np.array([0.0, -1.5]))
     alone = coordinate(m, p, seed=5, disturbance=0.2, gamma0=np.array([0.0, -1.5]),
                        gains=Gains(a=0.0, k_alpha=0.0))
-    assert late.arrival_spread < 0.5 < 1.4 < alone.arrival_spread
+    assert alone.arrival_spread > 1.4 and late.arrival_spread < alone.arrival_spread / 2
 
 
 def test_run_coordinates_a_mission_with_a_network(tmp_path, capsys):

@@ -302,3 +302,31 @@ def test_path_bulge_is_the_largest_distance_of_the_parabola_from_its_chord():
     assert np.all(worst <= bulge + 1e-12) and np.allclose(worst, bulge, rtol=1e-3)
     assert np.all(path_bulge(replace(agent, model="single_integrator"), -np.ones(2),
                              np.ones(2), dt) == 0)
+
+
+def _integrated_successors(m, tr):
+    """x(t_k + dt) from x(t_k) under the held input u_k, by numerical integration of the
+    model's continuous equations (RK45, tight tolerances): independent of the encoder's
+    matrix-exponential discretisation."""
+    from scipy.integrate import solve_ivp
+
+    from stlplan.dynamics.models import MODELS
+    agent = m.agent(tr.agent)
+    A, B, c, _ = MODELS[agent.model].matrices(agent.params)
+    return np.array([solve_ivp(lambda t, x, u=u: A @ x + B @ u + c, (0.0, m.dt), x,
+                               rtol=1e-11, atol=1e-12).y[:, -1]
+                     for x, u in zip(tr.states[:-1], tr.inputs, strict=True)])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spec", ["task1", "task1_ordered"])
+def test_seed_quadrotor_missions_are_planned_optimally_and_satisfied(spec):
+    """Seed Task 1 and its ordered variant (Zhou, Maity, Baras 2015) on the 10-state
+    quadrotor: proved optimal, satisfied by the monitor, clear of every obstacle at the
+    samples, within the input bounds, and true to the continuous dynamics."""
+    m = load_mission(SPECS / f"{spec}.stl")
+    p = plan(m, threads=1, time_limit=600)
+    check_plan(m, p)
+    assert p.report.gap == pytest.approx(0.0, abs=1e-9)
+    tr = p.trajectories[0]
+    np.testing.assert_allclose(_integrated_successors(m, tr), tr.states[1:], atol=1e-6)
