@@ -269,19 +269,15 @@ class FormulaEncoder:
 
     def _once(self, f: ast.Eventually) -> bool:
         """Encode ``F[a,b] phi`` required at t = 0 alone (a top-level conjunct): exactly
-        one witness sample w, z_w in [0, 1] each, sum z_w = 1, the z_w one SOS1 set (at
-        most one nonzero) in time order. SCIP branches on such a set by splitting it
-        (the witness is before or after some sample), which balances the tree where
-        branching on a single z_w does not (seed Task 1, no obstacle rows: 15-24 s to
-        2.5-4 s); solvers without SOS1 get binaries. With phi = ``G[c,d] psi``,
-        psi must hold at t wherever some chosen window [w+c, w+d] covers t, and as only
-        one window is chosen, sum of z_w over the windows covering t <= s_psi(t): one
-        row per sample, where z_w <= s_psi(t) per (window, sample) pair lets the LP
-        relaxation spread the stay thinly over every window (psi's activation at each
-        sample ~ 1/#windows). The aggregated rows make the relaxation pay for a whole
-        stay, and with the clique rows of ``_exclusive_regions`` (two disjoint regions
-        are not both occupied at one sample) the stays of different regions must share
-        the horizon. Returns False (nothing encoded) when no witness fits."""
+        one witness sample w (``_witness_set``). With phi = ``G[c,d] psi``, psi must hold
+        at t wherever the chosen window [w+c, w+d] covers t, and as only one window is
+        chosen, sum of z_w over the windows covering t <= s_psi(t): one row per sample,
+        where z_w <= s_psi(t) per (window, sample) pair lets the LP relaxation spread the
+        stay thinly over every window (psi's activation at each sample ~ 1/#windows).
+        The aggregated rows make the relaxation pay for a whole stay, and with the
+        clique rows of ``_exclusive_regions`` (two disjoint regions are not both
+        occupied at one sample) the stays of different regions must share the horizon.
+        Returns False (nothing encoded) when no witness fits."""
         a, b = f.interval.steps(self.dt)
         phi = f.child
         last = self.N - self._h(phi)
@@ -291,22 +287,36 @@ class FormulaEncoder:
         c, d, psi = 0, 0, phi
         if isinstance(phi, ast.Always) and phi.interval.bounded:
             (c, d), psi = phi.interval.steps(self.dt), phi.child
+        z = self._witness_set(W, phi)
+        t = np.arange(W[0] + c, W[-1] + d + 1)
+        self._cover(z, (t[:, None] >= W + c) & (t[:, None] <= W + d), self.holds(psi)[t])
+        return True
+
+    def _witness_set(self, W: np.ndarray, operand: ast.Formula) -> np.ndarray:
+        """Indicators z_w in [0, 1] of which sample of W witnesses an eventuality, sum
+        z_w = 1, one SOS1 set (at most one nonzero) in time order: SCIP branches on it by
+        splitting it (the witness is before or after some sample), which balances the
+        tree where branching on a single z_w does not (seed Task 1 without obstacle rows:
+        15-24 s with binaries, 2.5-4 s as a set). Solvers without SOS1 get binaries;
+        ``option disjunctions = log`` gets the Gray-code choice."""
         if self.disjunctions == "log":
             z = self._choice(1, len(W), True)[0]
-        else:                              # one SOS1 set, branched on by time (SCIP)
+        else:
             z = self.mb.add_vars(len(W), lb=0.0, ub=1.0)
             self.mb.add_sos1(z)
         self.mb.add_rows(z[None, :], 1.0, 1.0, 1.0)
-        self._witness(z, W, phi)
-        sp = self.holds(psi)
-        t = np.arange(W[0] + c, W[-1] + d + 1)             # samples some window covers
-        w = t[:, None] - d + np.arange(d - c + 1)[None, :]  # windows [w+c, w+d] covering t
-        inside = (w >= W[0]) & (w <= W[-1])
-        cols = np.where(inside, z[np.clip(w - W[0], 0, len(W) - 1)], sp[t][:, None])
-        self.mb.add_rows(np.column_stack([cols, sp[t]]),
-                         np.column_stack([inside.astype(float), -np.ones(len(t))]),
+        self._witness(z, W, operand)
+        return z
+
+    def _cover(self, z: np.ndarray, covers: np.ndarray, s: np.ndarray) -> None:
+        """Rows sum_j covers[i, j] z_j <= s_i: what holds at row i's sample whenever the
+        chosen witness is one of those that need it (``covers`` (len(s), len(z)) bool)."""
+        need = covers.any(axis=1)
+        covers, s = covers[need], s[need]
+        cols = np.where(covers, z[None, :], s[:, None])     # padding: s with coefficient 0
+        self.mb.add_rows(np.column_stack([cols, s]),
+                         np.column_stack([covers.astype(float), -np.ones(len(s))]),
                          -np.inf, 0.0)
-        return True
 
     def _exclusive_regions(self) -> None:
         """Clique rows sum_i s_i(t) <= 1 over regions of one agent that are pairwise

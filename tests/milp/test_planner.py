@@ -318,15 +318,31 @@ def _integrated_successors(m, tr):
                      for x, u in zip(tr.states[:-1], tr.inputs, strict=True)])
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("spec", ["task1", "task1_ordered"])
+@pytest.mark.parametrize("spec", ["task1", pytest.param("task1_ordered", marks=pytest.mark.slow)])
 def test_seed_quadrotor_missions_are_planned_optimally_and_satisfied(spec):
-    """Seed Task 1 and its ordered variant (Zhou, Maity, Baras 2015) on the 10-state
-    quadrotor: proved optimal, satisfied by the monitor, clear of every obstacle at the
-    samples, within the input bounds, and true to the continuous dynamics."""
+    """Seed Task 1 (about 3 s) and its ordered variant (about 20 s, slow) of Zhou, Maity
+    and Baras (2015) on the 10-state quadrotor: proved optimal, satisfied by the monitor,
+    clear of every obstacle at the samples and on the segments between, within the
+    input bounds, and true to the continuous dynamics."""
     m = load_mission(SPECS / f"{spec}.stl")
     p = plan(m, threads=1, time_limit=600)
     check_plan(m, p)
     assert p.report.gap == pytest.approx(0.0, abs=1e-9)
     tr = p.trajectories[0]
     np.testing.assert_allclose(_integrated_successors(m, tr), tr.states[1:], atol=1e-6)
+
+
+@pytest.mark.parametrize("spec", ["reach_avoid", "either_or", "two_agents"])
+def test_lazy_avoidance_reaches_the_eager_optimum(spec):
+    """Lazy avoidance (the default) adds the rows of avoided regions only where a
+    solution enters one, and re-solves: the final plan is the eager model's optimum,
+    and it keeps every sample and segment out of the obstacles. On reach_avoid the wall
+    is in the way, so the first solution crosses it and a second round is needed."""
+    m = load_mission(SPECS / f"{spec}.stl")
+    eager = replace(m, options={**m.options, "avoidance": "eager"})
+    p, q = plan(m, threads=1), plan(eager, threads=1)
+    check_plan(m, p)
+    assert p.report.objective == pytest.approx(q.report.objective, rel=1e-6, abs=1e-9)
+    rounds = int(p.notes[0].split("lazy avoidance: ")[1].split(" ")[0])
+    assert rounds >= 1 and (spec != "reach_avoid" or rounds >= 2)
+    assert p.report.rows <= q.report.rows

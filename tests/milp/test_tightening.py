@@ -97,3 +97,60 @@ def test_eventually_of_a_disjunction_is_one_flat_disjunction():
     # five F[0,15] (A | B) requirements and one G[0,15] of an obstacle's 4 half-planes
     assert p.report.binaries == 5 * 2 * 16 + 4 * 16
 
+
+
+THREE_STAYS = """mission stays
+time step 0.5 horizon 12
+workspace box(0, 10, 0, 10)
+region A = box(1, 2.5, 7, 8.5)
+region B = box(7, 8.5, 7, 8.5)
+region C = {c}
+agent r : double_integrator {{ start (0.5, 0.5)  input |ax| <= 2, |ay| <= 2 }}
+require {req}
+minimize effort
+"""
+VISITS = "F G[0,1] in(A) & F G[0,1] in(B) & F G[0,1] in(C)"
+
+
+def _stays(req: str = VISITS, c: str = "box(7, 9, 1, 3)"):
+    from stlplan.mission.loader import loads_mission
+    return loads_mission(THREE_STAYS.format(req=req, c=c), "stays.stl")
+
+
+def test_top_level_eventualities_as_witness_sets_keep_the_optimum():
+    """Each top-level ``F G[0,1] in(R)`` is one SOS1 set of windows with aggregated stay
+    rows (``FormulaEncoder._once``); under ``G[0,0]`` the same formula gets the general
+    recursion with binaries. Same optimum, by SCIP (SOS1 sets) and by HiGHS (binaries),
+    and no binaries left for the windows."""
+    sets, nested = _stays(), _stays(f"G[0,0] ({VISITS})")
+    p = plan(sets, threads=1)
+    q = plan(nested, threads=1)
+    h = plan(sets, solver="highs", threads=1)
+    for r in (p, q, h):
+        assert r.status == "optimal" and r.robustness > 0
+    assert p.report.objective == pytest.approx(q.report.objective, rel=1e-6)
+    assert h.report.objective == pytest.approx(q.report.objective, rel=1e-6)
+    assert p.report.binaries == 0 < q.report.binaries
+
+
+def test_disjoint_regions_share_a_clique_row_per_sample():
+    """Disjoint regions cannot both hold at a sample: a row per sample and maximal
+    clique of pairwise disjoint regions says so (A, B, C pairwise disjoint: one clique;
+    with C meeting A: the cliques {A, B} and {B, C}). Overlapping regions share no
+    row, so a mission that needs a sample inside both stays feasible."""
+    from stlplan.milp.planner import build
+    disjoint, overlapping = _stays(), _stays(c="box(2, 4, 8, 9.5)")     # C meets A
+    n = disjoint.steps + 1
+    rows = build(disjoint, 1e-3).model.num_rows
+    assert build(overlapping, 1e-3).model.num_rows - rows == n
+    both = _stays("F G[0,1] (in(A) & in(C))", c="box(2, 4, 8, 9.5)")
+    assert plan(both, threads=1).status == "optimal"
+    apart = _stays("F G[0,1] (in(A) & in(C))")
+    assert plan(apart, threads=1).status == "infeasible"
+
+
+def test_robustness_is_pinned_to_the_margin_unless_maximised():
+    """With ``minimize effort`` the robustness variable is the margin (every row only
+    gets harder as it grows, so the big-M of each row is sized for the margin)."""
+    p = plan(_stays(), margin=0.01, threads=1)
+    assert p.milp_robustness == pytest.approx(0.01) and p.robustness >= 0.01 - 1e-6
