@@ -73,14 +73,15 @@ class FormulaEncoder:
 
     def __init__(self, mission: Mission, mb: ModelBuilder, agents: dict[str, AgentVars],
                  intersample: bool = True, disjunctions: str = "binary",
-                 rho_max: float = np.inf,
+                 margin: float = 0.0, pinned: bool = False,
                  lazy: dict[ast.Formula, np.ndarray] | None = None):
-        """``rho_max``: the most robustness the plan may be asked for. When robustness is
-        not maximised, the margin is all that is needed (every row only gets harder as
-        rho grows), so rho = margin and each big-M shrinks to margin - (least value).
-        ``lazy`` (lazy avoidance): encode each ``!in(R)`` atom only at the samples of its
-        mask (none when absent); None encodes every sample."""
+        """rho >= ``margin``; with ``pinned`` (robustness not maximised) rho = margin, as
+        the margin is all that is needed (every row only gets harder as rho grows), and
+        each big-M shrinks to margin - (least value). ``lazy`` (lazy avoidance): encode
+        each ``!in(R)`` atom only at the samples of its mask (none when absent); None
+        encodes every sample."""
         self.m, self.mb, self.agents = mission, mb, agents
+        self.margin = margin
         self.lazy = lazy
         self.intersample = intersample
         if disjunctions not in DISJUNCTIONS:
@@ -95,8 +96,8 @@ class FormulaEncoder:
         self.diameter = float(np.hypot(xmax - xmin, ymax - ymin))
         self.memo: dict[ast.Formula, np.ndarray] = {}
         self.bounds_memo: dict[ast.Formula, tuple[float, float]] = {}
-        self.rho_ub = rho_max
-        self.rho = mb.add_vars(1, lb=-np.inf, ub=rho_max)[0]
+        self.rho_ub = margin if pinned else np.inf
+        self.rho = mb.add_vars(1, lb=margin, ub=self.rho_ub)[0]
         #: (indicator variables, time in time units at which each settles an eventuality)
         self.witnesses: list[tuple[np.ndarray, np.ndarray]] = []
 
@@ -320,9 +321,12 @@ class FormulaEncoder:
 
     def _exclusive_regions(self) -> None:
         """Clique rows sum_i s_i(t) <= 1 over regions of one agent that are pairwise
-        disjoint (closed sets, with any positive buffer): no sample is in two of them.
-        Valid since every activation is only ever an upper bound for what relies on it,
-        so a plan that needs at most one of them true at t can set the others to 0."""
+        disjoint (closed sets, with any positive buffer): no sample is in two of them
+        with robustness >= margin >= 0 (a negative margin gets none). Valid since every
+        activation is only ever an upper bound for what relies on it, so a plan that
+        needs at most one of them true at t can set the others to 0."""
+        if self.margin < 0:
+            return
         import networkx as nx
         atoms = [f for f in self.memo if isinstance(f, ast.InRegion)
                  and self.m.regions[f.region].velocity is None]

@@ -218,18 +218,16 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
     w_rob = mission.objective.weight("robustness")
     enc = FormulaEncoder(mission, mb, agents, intersample,
                          str(mission.options.get("disjunctions", "binary")),
-                         rho_max=np.inf if w_rob else margin, lazy=lazy)
+                         margin, pinned=not w_rob, lazy=lazy)
     if relax:
         enc.bound_rho(nnf(mission.formula))
         drop = mb.add_vars(len(mission.requirements), binary=True)
         for k, req in enumerate(mission.requirements):   # requirement k holds unless d_k
             s = enc.holds(nnf(req.formula))
             mb.add_rows(np.array([[s[0], drop[k]]]), [1.0, 1.0], 1.0, np.inf)
-        mb.add_rows(np.array([[enc.rho]]), 1.0, margin, np.inf)
         mb.add_cost(drop, 1.0)
         return Built(mb.build(), agents, enc.rho, enc, drop)
     rho = enc.root(nnf(mission.formula))
-    mb.add_rows(np.array([[rho]]), 1.0, margin, np.inf)
     w_effort = mission.objective.weight("effort")
     if w_effort:
         add_effort(mb, mission, agents, w_effort)

@@ -162,6 +162,9 @@ class HighsSolver:
         if opts.gap is not None:
             h.setOptionValue("mip_rel_gap", float(opts.gap))
         if opts.threads:
+            # HiGHS keeps one task scheduler per process, sized by the first run: a later
+            # run that asks for another thread count fails unless it is reset first
+            highspy.Highs.resetGlobalScheduler(True)
             h.setOptionValue("threads", int(opts.threads))
         if opts.seed is not None:
             h.setOptionValue("random_seed", int(opts.seed))

@@ -346,3 +346,13 @@ def test_lazy_avoidance_reaches_the_eager_optimum(spec):
     rounds = int(p.notes[0].split("lazy avoidance: ")[1].split(" ")[0])
     assert rounds >= 1 and (spec != "reach_avoid" or rounds >= 2)
     assert p.report.rows <= q.report.rows
+
+
+def test_highs_plans_again_with_another_thread_count():
+    """HiGHS sizes one task scheduler per process at its first run; a later run with
+    another ``threads`` used to fail with a solver error (found by the test suite's
+    order: a default-threads plan, then ``threads=1``)."""
+    m = load_mission(SPECS / "reach_avoid.stl")
+    plans = [plan(m, solver="highs", threads=t) for t in (None, 1, 2, 1)]
+    assert {p.status for p in plans} == {"optimal"}
+    assert len({round(p.report.objective, 6) for p in plans}) == 1
