@@ -303,8 +303,10 @@ def cmd_plan(args) -> int:
     out = [f"mission    {m.name}  ({args.spec})",
            f"backend    {p.backend}" + (f" ({r.solver})" if r else ""), f"status     {p.status}"]
     if r and r.rows:
-        out.append(f"model      {r.variables} variables ({r.binaries} binary), {r.rows} rows; "
-                   f"built in {r.build_seconds:.3f} s, solved in {r.solve_seconds:.2f} s")
+        sets = f", {r.sos_sets} SOS1 sets" if r.sos_sets else ""
+        out.append(f"model      {r.variables} variables ({r.binaries} binary{sets}), "
+                   f"{r.rows} rows; built in {r.build_seconds:.3f} s, "
+                   f"solved in {r.solve_seconds:.2f} s")
     if args.stats:
         out += [f"stats      {k} = {_num(v) if isinstance(v, float) else v}"
                 for k, v in p.stats.items()]

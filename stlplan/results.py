@@ -46,6 +46,7 @@ class SolverReport:
     variables: int
     binaries: int
     rows: int
+    sos_sets: int = 0            #: SOS1 sets (their members are not counted as binaries)
 
 
 @dataclass(frozen=True)

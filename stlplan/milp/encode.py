@@ -325,11 +325,11 @@ class FormulaEncoder:
         with robustness >= margin >= 0 (a negative margin gets none). Valid since every
         activation is only ever an upper bound for what relies on it, so a plan that
         needs at most one of them true at t can set the others to 0."""
-        if self.margin < 0:
-            return
-        import networkx as nx
         atoms = [f for f in self.memo if isinstance(f, ast.InRegion)
                  and self.m.regions[f.region].velocity is None]
+        if self.margin < 0 or len(atoms) < 2:
+            return
+        import networkx as nx
         g = nx.Graph()
         g.add_nodes_from(range(len(atoms)))
         shapes = [self.m.regions[f.region].shape.polygon.buffer(max(f.buffer, 0.0))

@@ -10,6 +10,7 @@ import numpy as np
 from stlplan.dynamics.lti import Discrete, zoh
 from stlplan.dynamics.models import MODELS
 from stlplan.errors import StlplanError
+from stlplan.logic import ast
 from stlplan.logic.rewrite import nnf
 from stlplan.logic.robustness import robustness
 from stlplan.milp.encode import BIG, AgentVars, FormulaEncoder
@@ -329,7 +330,7 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     model = built.model
     report = SolverReport(result.solver, result.status.value, result.objective, result.bound,
                           result.gap, build_seconds, result.seconds, model.num_vars,
-                          model.num_binaries, model.num_rows)
+                          model.num_binaries, model.num_rows, len(model.sos1))
     if result.status is Status.INFEASIBLE:
         return Plan(mission.name, "milp", result.status.value, report=report,
                     notes=notes + diagnose(mission, margin, opts))
@@ -387,6 +388,8 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions):
     result = replace(result, seconds=solve_seconds)
     if opts.write_model:
         write_model(built.model, opts.write_model)
+    if not any(isinstance(f, ast.Not) for f in built.encoder.memo):
+        return built, result, build_seconds, ()       # no region to avoid
     encoded = sum(int(m.sum()) for m in lazy.values())
     note = (f"lazy avoidance: {rounds} round(s); avoided regions encoded at {encoded} "
             f"(region, sample) pairs")

@@ -332,7 +332,7 @@ def test_seed_quadrotor_missions_are_planned_optimally_and_satisfied(spec):
     np.testing.assert_allclose(_integrated_successors(m, tr), tr.states[1:], atol=1e-6)
 
 
-@pytest.mark.parametrize("spec", ["reach_avoid", "either_or", "two_agents"])
+@pytest.mark.parametrize("spec", ["reach_avoid", "either_or", "reach_soon", "smooth_reach"])
 def test_lazy_avoidance_reaches_the_eager_optimum(spec):
     """Lazy avoidance (the default) adds the rows of avoided regions only where a
     solution enters one, and re-solves: the final plan is the eager model's optimum,
@@ -346,6 +346,11 @@ def test_lazy_avoidance_reaches_the_eager_optimum(spec):
     rounds = int(p.notes[0].split("lazy avoidance: ")[1].split(" ")[0])
     assert rounds >= 1 and (spec != "reach_avoid" or rounds >= 2)
     assert p.report.rows <= q.report.rows
+
+
+def test_a_mission_without_regions_to_avoid_has_no_lazy_note():
+    p = plan(load_mission(SPECS / "two_agents.stl"))
+    assert p.status == "optimal" and not any("lazy" in n for n in p.notes)
 
 
 def test_highs_plans_again_with_another_thread_count():
