@@ -9,8 +9,9 @@ children gets n binaries z_i <= s_child_i with s_or <= sum z_i; an atom's rows r
 occurs twice is encoded once. Every big-M is sized for its own row and sample from
 interval bounds: the reachable interval of each state at that sample (``AgentVars.lo``
 / ``hi``, propagated from the fixed start through the dynamics and the input bounds,
-within the workspace and state bounds), so rows near the start get small M. rho is
-bounded above by the robustness bound of the formula itself (a region's half-width,
+within the workspace and state bounds), so rows near the start get small M. rho is at
+least the margin, equal to it unless robustness is maximised, and bounded above by
+the robustness bound of the formula itself (a region's half-width,
 min over ``&``, max over ``|``), which lets the solver prove optimality where it is
 attained.
 
@@ -28,6 +29,13 @@ which the operand's horizon fits, as the monitor reads it):
   ``F`` of a disjunction, and nested ``|``, are one flat disjunction
 - ``p U[a,b] q`` = ``G[0,a-1] p & F[a,b] q & U(t+a)`` with U(s) = q(s) | (p(s) &
   U(s+1)): O(T) binaries, not stlpy's O(T^2); ``R`` is its dual.
+- a top-level conjunct ``F[a,b] phi`` (needed at t = 0 only): one witness, its
+  indicators one SOS1 set, with aggregated rows for a stay ``phi = G[c,d] psi``
+  (``_once``); disjoint regions share a clique row per sample.
+
+With ``lazy`` (lazy avoidance, the planner's constraint generation), a ``!in(A)`` atom
+gets rows only at the samples of its mask, and ``violations`` finds where a solution
+would break the rows left out.
 
 A disjunction of n parts costs n binaries by default. ``option disjunctions = log``
 (every disjunction) or ``log-obstacles`` (only the half-planes of regions to avoid)
