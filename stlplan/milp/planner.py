@@ -318,14 +318,15 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     An infeasible mission's plan carries a diagnosis in ``notes``."""
     margin = opts.margin if opts.margin is not None else float(
         mission.options.get("margin", DEFAULT_MARGIN))
-    if str(mission.options.get("avoidance", "lazy")) == "lazy":
+    lazy = str(mission.options.get("avoidance", "lazy")) == "lazy"
+    if opts.write_model:                  # the whole (eager) model, for other solvers
+        write_model(build(mission, margin, opts.intersample).model, opts.write_model)
+    if lazy:
         built, result, build_seconds, notes = _solve_lazily(mission, margin, opts)
     else:
         t0 = time.perf_counter()
         built = build(mission, margin, opts.intersample)
         build_seconds = time.perf_counter() - t0
-        if opts.write_model:
-            write_model(built.model, opts.write_model)
         result, notes = solve(built.model, opts.solver, _solve_options(opts)), ()
     model = built.model
     report = SolverReport(result.solver, result.status.value, result.objective, result.bound,
@@ -386,8 +387,6 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions):
     if bad:                                   # out of time with a solution that enters one
         result = replace(result, status=Status.NO_SOLUTION, x=None, objective=None, gap=None)
     result = replace(result, seconds=solve_seconds)
-    if opts.write_model:
-        write_model(built.model, opts.write_model)
     if not any(isinstance(f, ast.Not) for f in built.encoder.memo):
         return built, result, build_seconds, ()       # no region to avoid
     encoded = sum(int(m.sum()) for m in lazy.values())

@@ -117,7 +117,14 @@ def test_cli_writes_json_csv_plot_and_model(tmp_path):
     assert body["report"]["binaries"] > 0
     assert files["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert files["time"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "ROWS" in files["mps"].read_text()
+    # the file is the whole (eager) model, SOS1 sets as binaries: another solver given
+    # it alone finds the plan's optimum
+    from stlplan.milp.solvers import new_highs
+    h = new_highs()
+    h.readModel(str(files["mps"]))
+    h.run()
+    assert h.getInfo().objective_function_value == pytest.approx(body["report"]["objective"],
+                                                                 rel=1e-6)
     # the CSV is a trace the monitor accepts, and it satisfies the mission
     mon = subprocess.run([sys.executable, "-m", "stlplan", "monitor",
                           str(SPECS / "reach_avoid.stl"), files["csv"]],
