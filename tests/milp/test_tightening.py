@@ -98,7 +98,6 @@ def test_eventually_of_a_disjunction_is_one_flat_disjunction():
     assert p.report.binaries == 5 * 2 * 16 + 4 * 16
 
 
-
 THREE_STAYS = """mission stays
 time step 0.5 horizon 12
 workspace box(0, 10, 0, 10)
