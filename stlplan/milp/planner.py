@@ -318,15 +318,16 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     An infeasible mission's plan carries a diagnosis in ``notes``."""
     margin = opts.margin if opts.margin is not None else float(
         mission.options.get("margin", DEFAULT_MARGIN))
-    lazy = str(mission.options.get("avoidance", "lazy")) == "lazy"
-    if opts.write_model:                  # the whole (eager) model, for other solvers
-        write_model(build(mission, margin, opts.intersample).model, opts.write_model)
-    if lazy:
+    if str(mission.options.get("avoidance", "lazy")) == "lazy":
+        if opts.write_model:              # the whole (eager) model, for other solvers
+            write_model(build(mission, margin, opts.intersample).model, opts.write_model)
         built, result, build_seconds, notes = _solve_lazily(mission, margin, opts)
     else:
         t0 = time.perf_counter()
         built = build(mission, margin, opts.intersample)
         build_seconds = time.perf_counter() - t0
+        if opts.write_model:
+            write_model(built.model, opts.write_model)
         result, notes = solve(built.model, opts.solver, _solve_options(opts)), ()
     model = built.model
     report = SolverReport(result.solver, result.status.value, result.objective, result.bound,

@@ -27,20 +27,21 @@ SPECS = REPO / "specs"
 TOL = 0.3          # arrival-spread tolerance, time units, under a 0.3 m/s^2 disturbance
 
 
-@pytest.fixture(scope="module")
-def simultaneous():
-    m = load_mission(SPECS / "coop_simultaneous.stl")
+def _planned(spec: str):
+    m = load_mission(SPECS / f"{spec}.stl")
     p = plan(m)
     assert p.satisfied
     return m, p
+
+
+@pytest.fixture(scope="module")
+def simultaneous():
+    return _planned("coop_simultaneous")
 
 
 @pytest.fixture(scope="module")
 def landing():
-    m = load_mission(SPECS / "coop_landing.stl")
-    p = plan(m)
-    assert p.satisfied
-    return m, p
+    return _planned("coop_landing")
 
 
 # ----------------------------------------------------------- the rate estimate
