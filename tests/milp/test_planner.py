@@ -25,10 +25,10 @@ def _positions(p, agent):
     return tr.states[:, [tr.state_names.index("x"), tr.state_names.index("y")]]
 
 
-def check_plan(m, p, segments=True):
+def check_plan(m, p, segments=True, status=("optimal",)):
     """The promises of a plan: monitor satisfaction, no sample (and no segment) in an
     obstacle, inputs within bounds, the double-integrator dynamics hold."""
-    assert p.status == "optimal"
+    assert p.status in status
     rho = stlplan.robustness(m.formula, p.trace(), m.regions)
     assert rho > 0 and rho == pytest.approx(p.robustness)
     for tr in p.trajectories:
@@ -335,6 +335,20 @@ def test_seed_quadrotor_missions_are_planned_optimally_and_satisfied(spec):
     p = plan(m, threads=1, time_limit=600)
     check_plan(m, p)
     assert p.report.gap == pytest.approx(0.0, abs=1e-9)
+    tr = p.trajectories[0]
+    np.testing.assert_allclose(_integrated_successors(m, tr), tr.states[1:], atol=1e-6)
+
+
+@pytest.mark.slow
+def test_seed_task2_quadrotor_gets_a_satisfying_plan_at_the_time_limit():
+    """Seed Task 2 (four stays between four walls, 60 steps): within 90 s SCIP returns a
+    plan (found in 20-35 s; optimality is not proved: the LP bound stays near 0) that
+    the monitor, the obstacles, the input bounds and the continuous dynamics accept,
+    and the report says honestly that the gap is open."""
+    m = load_mission(SPECS / "task2.stl")
+    p = plan(m, threads=1, time_limit=90, seed=0)
+    check_plan(m, p, status=("optimal", "feasible-at-time-limit"))
+    assert p.status == "optimal" or p.report.gap > 0
     tr = p.trajectories[0]
     np.testing.assert_allclose(_integrated_successors(m, tr), tr.states[1:], atol=1e-6)
 
