@@ -1,7 +1,8 @@
 """One solver-independent sparse MILP: min c.x + sum_j q_j x_j^2 s.t.
 row_lo <= A x <= row_hi, lb <= x <= ub, x_j integer where ``integer[j]`` (q >= 0,
 diagonal: a convex quadratic objective such as quadratic effort; zero for a MILP), and
-special ordered sets of type 1 (``sos1``: in each, at most one variable is nonzero).
+special ordered sets of type 1 (``sos1``: in each, at most one variable is nonzero),
+and branching priorities (a hint for solvers that take one; SCIP does).
 
 ``ModelBuilder`` collects variables and rows in vectorised blocks (numpy index
 arrays, never one Python call per coefficient) and freezes them into a
@@ -30,6 +31,8 @@ class MilpModel:
     #: set here is of [0, 1] variables summing to 1, so the binaries of
     #: ``sos_as_binaries`` pose the same problem to a solver without SOS constraints.
     sos1: tuple[np.ndarray, ...] = ()
+    #: per column: the solver branches on higher priorities first (0: no preference)
+    priority: np.ndarray | None = None
 
     def sos_as_binaries(self) -> MilpModel:
         """The same problem with each SOS1 member an integer variable and no SOS1."""
@@ -65,6 +68,7 @@ class ModelBuilder:
         self._cost: list[tuple[np.ndarray, np.ndarray]] = []
         self._quad: list[tuple[np.ndarray, np.ndarray]] = []
         self._sos1: list[np.ndarray] = []
+        self._priority: list[tuple[np.ndarray, np.ndarray]] = []
 
     def add_vars(self, shape: int | tuple[int, ...], lb=-np.inf, ub=np.inf,
                  binary: bool = False) -> np.ndarray:
@@ -108,8 +112,17 @@ class ModelBuilder:
         set: at most one nonzero, so exactly one is 1."""
         self._sos1.append(np.ravel(idx).copy())
 
+    def branch_first(self, idx: np.ndarray, priority) -> None:
+        """Ask the solver to branch on ``idx`` by ``priority`` (broadcast; higher first)."""
+        self._priority.append((np.ravel(idx), np.broadcast_to(priority, idx.shape).ravel()))
+
     def build(self) -> MilpModel:
         c, q = np.zeros(self._n), np.zeros(self._n)
+        priority = None
+        if self._priority:
+            priority = np.zeros(self._n, int)
+            for idx, p in self._priority:
+                priority[idx] = p
         for idx, w in self._cost:
             np.add.at(c, idx, w)
         for idx, w in self._quad:
@@ -124,4 +137,4 @@ class ModelBuilder:
             A, lo, hi = sp.csc_matrix((0, self._n)), np.zeros(0), np.zeros(0)
         A.sum_duplicates()
         return MilpModel(c, np.concatenate(self._lb), np.concatenate(self._ub),
-                         np.concatenate(self._int), A, lo, hi, q, tuple(self._sos1))
+                         np.concatenate(self._int), A, lo, hi, q, tuple(self._sos1), priority)

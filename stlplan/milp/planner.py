@@ -169,6 +169,10 @@ def _switched_dynamics(mb: ModelBuilder, agent: Agent, models, X, U, cols, box) 
     N, n = U.shape[0], X.shape[1]
     H = len(models)
     pick = mb.add_vars((N, H), binary=True)
+    # Branch on the picks in time order: fixing the early headings first builds the
+    # path forward from the start (3 of task2_car's stays without obstacles, feasibility
+    # only: 33 s with SCIP's own order, 6 s so; benchmarks/README.md, "Update 5").
+    mb.branch_first(pick, (N - np.arange(N))[:, None])
     mb.add_rows(pick, 1.0, 1.0, 1.0)
     j = agent.states.index("theta")
     sector = 2 * np.pi / int(agent.params["headings"])

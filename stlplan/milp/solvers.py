@@ -233,10 +233,12 @@ class ScipSolver:
             if not opts.verbose:
                 m.hideOutput()
             m.readProblem(path)
-        if model.sos1:
-            cols = {v.name: v for v in m.getVars()}   # column j is named c<j>
-            for g in model.sos1:
-                m.addConsSOS1([cols[f"c{i}"] for i in g], weights=list(range(1, len(g) + 1)))
+        cols = {v.name: v for v in m.getVars()}       # column j is named c<j>
+        for g in model.sos1:
+            m.addConsSOS1([cols[f"c{i}"] for i in g], weights=list(range(1, len(g) + 1)))
+        if model.priority is not None:
+            for i in np.flatnonzero(model.priority):
+                m.chgVarBranchPriority(cols[f"c{i}"], int(model.priority[i]))
         scip_presets(m, SCIP_PRESETS)
         if opts.time_limit:
             m.setParam("limits/time", float(opts.time_limit))

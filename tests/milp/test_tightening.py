@@ -153,3 +153,21 @@ def test_robustness_is_pinned_to_the_margin_unless_maximised():
     gets harder as it grows, so the big-M of each row is sized for the margin)."""
     p = plan(_stays(), margin=0.01, threads=1)
     assert p.milp_robustness == pytest.approx(0.01) and p.robustness >= 0.01 - 1e-6
+
+
+def test_heading_picks_are_branched_on_in_time_order_and_keep_the_optimum():
+    """The car's heading binaries carry branching priorities that fall with the step
+    (SCIP fixes the early headings first; nothing else gets a priority), and the hint
+    changes no answer: SCIP with it and HiGHS (which takes no priorities) agree."""
+    from stlplan.milp.planner import build
+    m = load_mission(SPECS / "car_reach.stl")
+    model = build(m, 1e-3).model
+    ranked = np.flatnonzero(model.priority)
+    assert model.integer[ranked].all()
+    headings = len(discretise(m.agents[0], m.dt))
+    assert len(ranked) == m.steps * headings
+    by_step = model.priority[ranked].reshape(m.steps, headings)
+    assert np.all(by_step == (m.steps - np.arange(m.steps))[:, None])
+    p, q = plan(m, threads=1), plan(m, solver="highs", threads=1)
+    assert p.status == q.status == "optimal"
+    assert p.report.objective == pytest.approx(q.report.objective, abs=1e-6)
