@@ -302,14 +302,19 @@ class FormulaEncoder:
         return True
 
     def _witness_set(self, W: np.ndarray, operand: ast.Formula) -> np.ndarray:
-        """Indicators z_w in [0, 1] of which sample of W witnesses an eventuality, sum
-        z_w = 1, one SOS1 set (at most one nonzero) in time order: SCIP branches on it by
-        splitting it (the witness is before or after some sample), which balances the
-        tree where branching on a single z_w does not (seed Task 1 without obstacle rows:
-        15-24 s with binaries, 2.5-4 s as a set). Solvers without SOS1 get binaries;
-        ``option disjunctions = log`` gets the Gray-code choice."""
+        """Indicators z_w of which sample of W witnesses an eventuality, sum z_w = 1. For
+        a stay (``operand`` a ``G``): z_w in [0, 1], one SOS1 set (at most one nonzero)
+        in time order, which SCIP branches on by splitting it (the witness is before or
+        after some sample); that balances the tree where branching on a single z_w does
+        not (seed Task 1 without obstacle rows: 15-24 s with binaries, 2.5-4 s as a
+        set). A plain eventuality keeps binaries, measured faster there (door_puzzle
+        T = 30: 0.46 s against 0.83 s as a set; at T = 50 the six scenarios' totals are
+        equal within noise). Solvers without SOS1 get binaries; ``option disjunctions =
+        log`` gets the Gray-code choice."""
         if self.disjunctions == "log":
             z = self._choice(1, len(W), True)[0]
+        elif not isinstance(operand, ast.Always):
+            z = self.mb.add_vars(len(W), binary=True)
         else:
             z = self.mb.add_vars(len(W), lb=0.0, ub=1.0)
             self.mb.add_sos1(z)
