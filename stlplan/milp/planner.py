@@ -171,7 +171,8 @@ def _switched_dynamics(mb: ModelBuilder, agent: Agent, models, X, U, cols, box) 
     pick = mb.add_vars((N, H), binary=True)
     # Branch on the picks in time order: fixing the early headings first builds the
     # path forward from the start (3 of task2_car's stays without obstacles, feasibility
-    # only: 33 s with SCIP's own order, 6 s so; benchmarks/README.md, "Update 5").
+    # only: 7-15 s against 24 s to over 80 s in SCIP's own order, seeds 0-2;
+    # benchmarks/README.md, "Update 5").
     mb.branch_first(pick, (N - np.arange(N))[:, None])
     mb.add_rows(pick, 1.0, 1.0, 1.0)
     j = agent.states.index("theta")

@@ -27,7 +27,8 @@ def _positions(p, agent):
 
 def check_plan(m, p, segments=True, status=("optimal",)):
     """The promises of a plan: monitor satisfaction, no sample (and no segment) in an
-    obstacle, inputs within bounds, the double-integrator dynamics hold."""
+    obstacle, inputs within bounds, the double-integrator dynamics hold; its status one
+    of ``status``."""
     assert p.status in status
     rho = stlplan.robustness(m.formula, p.trace(), m.regions)
     assert rho > 0 and rho == pytest.approx(p.robustness)

@@ -132,6 +132,17 @@ def test_top_level_eventualities_as_witness_sets_keep_the_optimum():
     assert p.report.binaries == 0 < q.report.binaries
 
 
+def test_plain_top_level_eventualities_keep_binary_witnesses():
+    """Only stays (``F G[c,d] psi``) get SOS1 witness sets; ``F in(R)`` picks its
+    witness with binaries (faster there, benchmarks/README.md "Update 5"), and the
+    optimum is the general recursion's (under ``G[0,0]``)."""
+    plain = "F in(A) & F in(B) & F G[0,1] in(C)"
+    p, q = plan(_stays(plain), threads=1), plan(_stays(f"G[0,0] ({plain})"), threads=1)
+    assert p.status == q.status == "optimal" and p.robustness > 0
+    assert p.report.objective == pytest.approx(q.report.objective, rel=1e-6)
+    assert p.report.sos_sets == 1 and p.report.binaries > 0
+
+
 def test_disjoint_regions_share_a_clique_row_per_sample():
     """Disjoint regions cannot both hold at a sample: a row per sample and maximal
     clique of pairwise disjoint regions says so (A, B, C pairwise disjoint: one clique;
