@@ -396,6 +396,10 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions):
     if not any(isinstance(f, ast.Not) for f in built.encoder.memo):
         return built, result, build_seconds, ()       # no region to avoid
     encoded = sum(int(m.sum()) for m in lazy.values())
-    note = (f"lazy avoidance: {rounds} round(s); avoided regions encoded at {encoded} "
-            f"(region, sample) pairs")
-    return built, result, build_seconds, (note,)
+    notes = (f"lazy avoidance: {rounds} round(s); avoided regions encoded at {encoded} "
+             f"(region, sample) pairs",)
+    if result.status is Status.NO_SOLUTION:
+        notes += (f"the time limit ended lazy round {rounds} before it settled; where the "
+                  "path must wind between obstacles, `option avoidance = eager` finds a "
+                  "plan sooner (specs/task2.stl)",)
+    return built, result, build_seconds, notes

@@ -354,6 +354,15 @@ def test_seed_task2_quadrotor_gets_a_satisfying_plan_at_the_time_limit():
     np.testing.assert_allclose(_integrated_successors(m, tr), tr.states[1:], atol=1e-6)
 
 
+def test_lazy_avoidance_out_of_time_points_to_eager_avoidance():
+    """Task 2 with lazy avoidance: its first round (no walls) is not settled in 5 s, so
+    there is no plan, and the notes say which option plans such missions sooner."""
+    m = load_mission(SPECS / "task2.stl")
+    p = plan(replace(m, options={**m.options, "avoidance": "lazy"}), threads=1, time_limit=5)
+    assert p.status == "time-limit-without-solution" and not p.trajectories
+    assert any("`option avoidance = eager`" in n for n in p.notes)
+
+
 @pytest.mark.parametrize("spec", ["reach_avoid", "either_or", "reach_soon", "smooth_reach"])
 def test_lazy_avoidance_reaches_the_eager_optimum(spec):
     """Lazy avoidance (the default) adds the rows of avoided regions only where a
