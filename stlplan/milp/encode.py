@@ -29,8 +29,8 @@ which the operand's horizon fits, as the monitor reads it):
   ``F`` of a disjunction, and nested ``|``, are one flat disjunction
 - ``p U[a,b] q`` = ``G[0,a-1] p & F[a,b] q & U(t+a)`` with U(s) = q(s) | (p(s) &
   U(s+1)): O(T) binaries, not stlpy's O(T^2); ``R`` is its dual.
-- a top-level conjunct ``F[a,b] phi`` (needed at t = 0 only): one witness, its
-  indicators one SOS1 set, with aggregated rows for a stay ``phi = G[c,d] psi``
+- a top-level conjunct ``F[a,b] phi`` (needed at t = 0 only): one witness; for a stay
+  ``phi = G[c,d] psi`` its indicators are one SOS1 set with aggregated rows
   (``_once``); disjoint regions share a clique row per sample.
 
 With ``lazy`` (lazy avoidance, the planner's constraint generation), a ``!in(A)`` atom
@@ -311,10 +311,9 @@ class FormulaEncoder:
         T = 30: 0.46 s against 0.83 s as a set; at T = 50 the six scenarios' totals are
         equal within noise). Solvers without SOS1 get binaries; ``option disjunctions =
         log`` gets the Gray-code choice."""
-        if self.disjunctions == "log":
-            z = self._choice(1, len(W), True)[0]
-        elif not isinstance(operand, ast.Always):
-            z = self.mb.add_vars(len(W), binary=True)
+        log = self.disjunctions == "log"
+        if log or not isinstance(operand, ast.Always):
+            z = self._choice(1, len(W), log)[0]
         else:
             z = self.mb.add_vars(len(W), lb=0.0, ub=1.0)
             self.mb.add_sos1(z)

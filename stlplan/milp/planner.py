@@ -204,13 +204,17 @@ def _switched_dynamics(mb: ModelBuilder, agent: Agent, models, X, U, cols, box) 
 @dataclass(frozen=True, eq=False)
 class Built:
     """A mission's MILP and what reads its solutions: the agents' variables, the
-    robustness variable, the relaxation binaries (``build(relax=True)``) and the encoder
-    (for ``violations`` under lazy avoidance)."""
+    relaxation binaries (``build(relax=True)``) and the encoder (its robustness
+    variable; ``violations`` under lazy avoidance)."""
     model: MilpModel
     agents: dict
-    rho: int
     encoder: FormulaEncoder
     drop: np.ndarray | None = None
+
+    @property
+    def rho(self) -> int:
+        """The robustness variable's column."""
+        return self.encoder.rho
 
 
 def build(mission: Mission, margin: float, intersample: bool = True, relax: bool = False,
@@ -232,7 +236,7 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
             s = enc.holds(nnf(req.formula))
             mb.add_rows(np.array([[s[0], drop[k]]]), [1.0, 1.0], 1.0, np.inf)
         mb.add_cost(drop, 1.0)
-        return Built(mb.build(), agents, enc.rho, enc, drop)
+        return Built(mb.build(), agents, enc, drop)
     rho = enc.root(nnf(mission.formula))
     w_effort = mission.objective.weight("effort")
     if w_effort:
@@ -242,7 +246,7 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
     w_time = mission.objective.weight("time")
     if w_time:
         mb.add_cost(completion_time(mb, enc, mission.horizon), w_time)
-    return Built(mb.build(), agents, rho, enc)
+    return Built(mb.build(), agents, enc)
 
 
 def add_effort(mb: ModelBuilder, mission: Mission, agents: dict, weight: float) -> None:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from stlplan.backends import plan
-from stlplan.milp.planner import discretise, reach_intervals
+from stlplan.milp.planner import build, discretise, reach_intervals
 from stlplan.mission.loader import load_mission
 
 SPECS = Path(__file__).resolve().parents[2] / "specs"
@@ -148,7 +148,6 @@ def test_disjoint_regions_share_a_clique_row_per_sample():
     clique of pairwise disjoint regions says so (A, B, C pairwise disjoint: one clique;
     with C meeting A: the cliques {A, B} and {B, C}). Overlapping regions share no
     row, so a mission that needs a sample inside both stays feasible."""
-    from stlplan.milp.planner import build
     disjoint, overlapping = _stays(), _stays(c="box(2, 4, 8, 9.5)")     # C meets A
     n = disjoint.steps + 1
     rows = build(disjoint, 1e-3).model.num_rows
@@ -170,7 +169,6 @@ def test_heading_picks_are_branched_on_in_time_order_and_keep_the_optimum():
     """The car's heading binaries carry branching priorities that fall with the step
     (SCIP fixes the early headings first; nothing else gets a priority), and the hint
     changes no answer: SCIP with it and HiGHS (which takes no priorities) agree."""
-    from stlplan.milp.planner import build
     m = load_mission(SPECS / "car_reach.stl")
     model = build(m, 1e-3).model
     ranked = np.flatnonzero(model.priority)
