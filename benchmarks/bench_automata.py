@@ -44,7 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 SEED = {   # the seed's figures (Zhou, Maity, Baras 2016, Table I): transitions, seconds
     "phi1": {2: (22, 0.016)}, }
 SEED_NOTE = ("the seed reports 22 .. 1795 transitions and 0.016 .. 0.32 s synthesis "
-             "over phi1..phi4 on 2x2 .. 8x8 grids (DESIGN.md)")
+             "over phi1..phi4 on 2x2 .. 8x8 grids (docs/design.md)")
 
 FORMULAS = {
     "phi1": "(!A U B) & F A",

@@ -1,5 +1,6 @@
-"""The ``stlplan`` command. Exit codes (DESIGN.md): 0 satisfied / ok, 1 violated or
-infeasible, 2 bad input or usage, 3 undetermined (no definite answer)."""
+"""The ``stlplan`` command. Exit codes (docs/design.md, ``stlplan.status``): 0 satisfied /
+ok, 1 violated or infeasible, 2 bad input or usage, 3 undetermined (gave up with the best
+result kept), 130 interrupted, 70 internal error (a bug)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ import math
 import sys
 from collections.abc import Sequence
 
-EXIT_OK, EXIT_NO, EXIT_USAGE, EXIT_UNKNOWN, EXIT_INTERNAL = 0, 1, 2, 3, 70
+from stlplan.status import (EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_NO, EXIT_OK, EXIT_UNKNOWN,
+                            EXIT_USAGE, Status)
 
 
 def _num(v: float) -> str:
@@ -333,7 +335,7 @@ def cmd_plan(args) -> int:
         if args.plot_time:
             from stlplan.plot import time_figure
             write_atomic(args.plot_time, time_figure(m, p), inputs)
-    if p.status == "infeasible":
+    if p.status is Status.INFEASIBLE:
         print(f"stlplan plan: no trajectory within the horizon ({_num(m.horizon)} time units, "
               f"{m.steps} steps) satisfies the formula", file=sys.stderr)
         for note in p.notes:
@@ -341,15 +343,14 @@ def cmd_plan(args) -> int:
         return EXIT_NO
     for note in p.notes:
         print(f"note       {note}")
-    if not p.trajectories or p.status != "optimal":
-        print(f"stlplan plan: the solver stopped ({p.status})"
+    if p.status is not Status.OPTIMAL:
+        gap = f", gap {_num(r.gap)}" if r and r.gap is not None and p.trajectories else ""
+        print(f"stlplan plan: the solver stopped ({p.status}{gap})"
               + ("; the best plan found is reported" if p.trajectories else ""), file=sys.stderr)
-        return EXIT_UNKNOWN
-    if not p.satisfied:
-        print("stlplan plan: internal error: the monitor rejects the solver's plan",
-              file=sys.stderr)
-        return EXIT_INTERNAL
-    return EXIT_OK
+    elif not p.satisfied:
+        print("stlplan plan: the plan does not satisfy the mission by the monitor "
+              f"(robustness {_num(p.robustness)}); it is reported, not trusted", file=sys.stderr)
+    return p.exit_code
 
 
 def cmd_doctor(args) -> int:
@@ -373,7 +374,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"stlplan {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK
     except Exception as exc:  # noqa: BLE001 - a bug must not look like a user error

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stlplan.logic.trace import Trace
+from stlplan.status import Status
 
 SCHEMA = "stlplan.plan/1"
 
@@ -53,7 +54,7 @@ class SolverReport:
 class Plan:
     mission: str
     backend: str
-    status: str                  # optimal, feasible-at-time-limit, infeasible, ...
+    status: Status               #: one vocabulary for every backend (stlplan.status)
     trajectories: tuple[Trajectory, ...] = ()
     report: SolverReport | None = None
     robustness: float | None = None
@@ -62,9 +63,18 @@ class Plan:
     #: backend-specific sizes and times (e.g. automaton locations, product states)
     stats: Mapping[str, float] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "status", Status.of(self.status))
+
     @property
     def satisfied(self) -> bool:
         return self.robustness is not None and self.robustness > 0
+
+    @property
+    def exit_code(self) -> int:
+        """The command's exit code for this plan (``stlplan.status.exit_code``)."""
+        from stlplan.status import exit_code
+        return exit_code(self.status, self.satisfied if self.trajectories else None)
 
     def trace(self) -> Trace:
         """The plan as a monitorable trace (``trajectories_trace``)."""
@@ -73,7 +83,7 @@ class Plan:
     def to_json(self) -> str:
         body = {
             "schema": SCHEMA, "mission": self.mission, "backend": self.backend,
-            "status": self.status, "robustness": _json_num(self.robustness),
+            "status": self.status.value, "robustness": _json_num(self.robustness),
             "satisfied": self.satisfied, "milp_robustness": _json_num(self.milp_robustness),
             "notes": list(self.notes), "stats": dict(self.stats),
             "report": None if self.report is None else {

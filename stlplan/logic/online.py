@@ -9,7 +9,7 @@ offline ``robustness(formula, trace)`` of the whole trace.
 
 How (the structure of online STL monitors with per-operator state, Deshmukh et al.,
 "Robust online monitoring of signal temporal logic", FMSD 2017, adapted to the
-"within the horizon" reading of unbounded operators that DESIGN.md fixes):
+"within the horizon" reading of unbounded operators that docs/design.md fixes):
 
 The formula is split at its top boolean layer (``!``, ``&``, ``|``) into *leaves*,
 whose bounds are combined exactly as the offline semantics combines signals.

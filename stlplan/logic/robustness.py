@@ -1,6 +1,6 @@
 """Boolean and quantitative (space robustness) semantics on sampled traces.
 
-Definitions (Donzé and Maler 2010, discrete time; DESIGN.md "Robustness"), at sample t:
+Definitions (Donzé and Maler 2010, discrete time; docs/design.md "Robustness"), at sample t:
 
 - ``x >= c``, ``x > c``: x - c;  ``x <= c``, ``x < c``: c - x (linear left-hand sides alike)
 - ``in(A)``: signed distance from the agent's position to A's boundary, positive inside;

@@ -68,7 +68,7 @@ def _compose_scan(A: np.ndarray, B: np.ndarray) -> None:
 
 def until_unbounded(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """``out[s] = max over s' in [s, n) of min(q[s'], min(p[s:s']))`` (half-open inner
-    range, as DESIGN.md fixes). The recurrence U(s) = max(q_s, min(p_s, U(s+1))) is a
+    range, as docs/design.md fixes). The recurrence U(s) = max(q_s, min(p_s, U(s+1))) is a
     chain of clamp maps. We compose them inside blocks of ``_BLOCK`` samples (log2 of
     that many doubling rounds), solve the chain of block maps by the same function
     (recursively, on n / _BLOCK heads), and join: about 5 vectorised rounds over the

@@ -2,7 +2,7 @@
 
 ``a`` rows have norm 1, so ``b - a . p`` is the distance from p to that edge's line
 and ``min_j (b_j - a_j . p)`` is the polyhedral robustness of ``in(shape)``: equal to
-the signed distance inside a convex polygon, never larger outside (DESIGN.md). A
+the signed distance inside a convex polygon, never larger outside (docs/design.md). A
 circle is replaced by a regular polygon: inscribed where the region must be entered,
 circumscribed where it must be avoided, so either way the MILP is conservative.
 """

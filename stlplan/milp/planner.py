@@ -395,14 +395,14 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions):
             grow[:-1] |= mask[1:]
             lazy[f] = lazy.get(f, np.zeros_like(mask)) | grow
     if bad:                                   # out of time with a solution that enters one
-        result = replace(result, status=Status.NO_SOLUTION, x=None, objective=None, gap=None)
+        result = replace(result, status=Status.TIME_LIMIT, x=None, objective=None, gap=None)
     result = replace(result, seconds=solve_seconds)
     if not any(isinstance(f, ast.Not) for f in built.encoder.memo):
         return built, result, build_seconds, ()       # no region to avoid
     encoded = sum(int(m.sum()) for m in lazy.values())
     notes = (f"lazy avoidance: {rounds} round(s); avoided regions encoded at {encoded} "
              f"(region, sample) pairs",)
-    if result.status is Status.NO_SOLUTION:
+    if result.status is Status.TIME_LIMIT:
         notes += (f"the time limit ended lazy round {rounds} before it settled; where the "
                   "path must wind between obstacles, `option avoidance = eager` finds a "
                   "plan sooner (specs/task2.stl)",)

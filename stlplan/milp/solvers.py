@@ -8,7 +8,6 @@ call per coefficient. A solution is trusted only after its integrality is checke
 
 from __future__ import annotations
 
-import enum
 import importlib.util
 import os
 import sys
@@ -21,14 +20,7 @@ import numpy as np
 
 from stlplan.errors import StlplanError
 from stlplan.milp.model import MilpModel
-
-
-class Status(enum.Enum):
-    OPTIMAL = "optimal"
-    FEASIBLE = "feasible-at-time-limit"
-    INFEASIBLE = "infeasible"
-    NO_SOLUTION = "time-limit-without-solution"
-    ERROR = "error"
+from stlplan.status import Status
 
 
 @dataclass(frozen=True)
@@ -189,8 +181,10 @@ class HighsSolver:
             status = Status.OPTIMAL
         elif ms == S.kInfeasible:
             status = Status.INFEASIBLE
-        elif ms in (S.kTimeLimit, S.kInterrupt, S.kIterationLimit, S.kSolutionLimit):
-            status = Status.FEASIBLE if has_x else Status.NO_SOLUTION
+        elif ms == S.kInterrupt:
+            status = Status.INTERRUPTED
+        elif ms in (S.kTimeLimit, S.kIterationLimit, S.kSolutionLimit):
+            status = Status.FEASIBLE if has_x else Status.TIME_LIMIT
         else:
             status = Status.ERROR
         bound = info.mip_dual_bound if model.num_binaries else info.objective_function_value
@@ -268,9 +262,11 @@ class ScipSolver:
             status = Status.OPTIMAL
         elif st == "infeasible":
             status = Status.INFEASIBLE
-        elif st in ("timelimit", "gaplimit", "userinterrupt", "nodelimit", "sollimit"):
-            status = (Status.OPTIMAL if st == "gaplimit" and has_x
-                      else Status.FEASIBLE if has_x else Status.NO_SOLUTION)
+        elif st == "userinterrupt":
+            status = Status.INTERRUPTED
+        elif st in ("timelimit", "gaplimit", "nodelimit", "sollimit"):
+            # a gap limit is not a proof of optimality: the plan is feasible, with its gap
+            status = Status.FEASIBLE if has_x else Status.TIME_LIMIT
         else:
             status = Status.ERROR
         objective = m.getObjVal() if has_x else None

@@ -1,4 +1,4 @@
-"""A deliberately naive robustness evaluator, written straight from DESIGN.md
+"""A deliberately naive robustness evaluator, written straight from docs/design.md
 ("Conventions: Robustness") and nothing else.
 
 It shares no code with ``stlplan.logic.windows`` or ``stlplan.logic.robustness``:

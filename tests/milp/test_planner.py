@@ -348,7 +348,7 @@ def test_seed_task2_quadrotor_gets_a_satisfying_plan_at_the_time_limit():
     and the report says honestly that the gap is open."""
     m = load_mission(SPECS / "task2.stl")
     p = plan(m, threads=1, time_limit=90, seed=0)
-    check_plan(m, p, status=("optimal", "feasible-at-time-limit"))
+    check_plan(m, p, status=("optimal", "feasible"))
     assert p.status == "optimal" or p.report.gap > 0
     tr = p.trajectories[0]
     np.testing.assert_allclose(_integrated_successors(m, tr), tr.states[1:], atol=1e-6)
@@ -359,7 +359,7 @@ def test_lazy_avoidance_out_of_time_points_to_eager_avoidance():
     there is no plan, and the notes say which option plans such missions sooner."""
     m = load_mission(SPECS / "task2.stl")
     p = plan(replace(m, options={**m.options, "avoidance": "lazy"}), threads=1, time_limit=5)
-    assert p.status == "time-limit-without-solution" and not p.trajectories
+    assert p.status == "time-limit" and not p.trajectories
     assert any("`option avoidance = eager`" in n for n in p.notes)
 
 
