@@ -154,26 +154,53 @@ class _BoundedLeaf(_Leaf):
         return self.h + 1
 
 
-class _UnboundedLeaf(_Leaf):
-    """``F``, ``G``, ``U``, ``R`` on [a, inf) with bounded operands."""
+class _TemporalLeaf(_Leaf):
+    """``F``, ``G``, ``U``, ``R`` on [a, b] (b may be inf) with bounded operands.
 
-    def __init__(self, f: ast.Formula, dt: float):
+    The operands are streamed (``stlplan.logic.streaming``: each operand value is
+    final h_c samples after its time, in O(1) amortised), and the settled ones are
+    folded into an accumulator: a running max (F), min (G), or for until the
+    composition of the clamp maps u -> max(q_s, min(p_s, u)) of the recurrence
+    U(s) = max(q_s, min(p_s, U(s+1))) (release through ``p R q = !(!p U !q)``).
+    The unsettled rest (operand samples from ``start`` on) is bounded by the leaf on
+    the last h_c + 1 samples with the window clamped at the end of the prefix: past
+    it every padded operand value is the same, and min, max and clamp maps are
+    idempotent, so a longer window changes nothing. Cost per sample: O(h_c) numpy
+    work for the bounds, independent of the window and of the trace."""
+
+    def __init__(self, f: ast.Formula, dt: float, regions):
         super().__init__(f, dt)
-        self.a = f.interval.steps(dt)[0]
+        from stlplan.logic.streaming import StreamMonitor
+        self.dt = dt
+        self.a, self.b = f.interval.steps(dt)
         self.ops = ast.children(f)
         self.hc = max(horizon_steps(c, dt) for c in self.ops)      # operand horizon
-        self.tail = replace(f, interval=ast.Interval())           # the same op from 0
+        self.streams = [StreamMonitor(c, dt, regions) for c in self.ops]
+        self.pending: list[deque[float]] = [deque() for _ in self.ops]
         self.release = isinstance(f, ast.Release)
         self.acc = -_INF if isinstance(f, ast.Eventually) else _INF   # F, G
         self.g = _INF               # until: min of p over [0, a)
         self.A, self.B = -_INF, _INF   # until: the composed clamp map from a
+        self.settled = 0            # operand samples folded in
+
+    @property
+    def done(self) -> bool:
+        """Every operand sample the leaf reads is settled: its value is final."""
+        return self.b is not None and self.settled > self.b
 
     def update(self, buf, regions):
-        s = buf.n - 1 - self.hc          # the operand sample this sample settles
-        if s < 0:
-            return
-        w = buf.window(s, buf.n)
-        vals = [float(robustness_signal(c, w, regions)[0]) for c in self.ops]
+        row = buf.rows[-1]
+        sample = dict(zip(buf.names, row.tolist(), strict=True))
+        for j, stream in enumerate(self.streams):
+            got = stream.update(sample)
+            if got is not None:
+                self.pending[j].append(got[1])
+        while all(self.pending) and not self.done:
+            self._settle([q.popleft() for q in self.pending])
+
+    def _settle(self, vals: list[float]) -> None:
+        s = self.settled
+        self.settled += 1
         match self.f:
             case ast.Eventually():
                 if s >= self.a:
@@ -203,29 +230,34 @@ class _UnboundedLeaf(_Leaf):
             return -min(self.g, max(self.A, min(self.B, -u)))
         return min(self.g, max(self.A, min(self.B, u)))
 
+    def _identity(self) -> float:
+        """The tail value with no operand sample left: the identity of F and U (-inf),
+        of G and R (+inf)."""
+        return _INF if isinstance(self.f, (ast.Always, ast.Release)) else -_INF
+
     def bounds(self, buf, regions):
+        if self.done:
+            v = self._combine(self._identity())
+            return v, v
         n = buf.n
-        start = n - self.hc - 1
-        if start < self.a:      # few samples yet: the offline bounds on the prefix
-            return _prefix_bounds(self.f, buf.window(0, n), regions)
-        # Past the end every atom is +inf (upper bound) or -inf (lower bound), so the
-        # padded operand is too: an unbounded F can still reach +inf and has only its
-        # settled witnesses for sure, an unbounded G the converse. No tail to evaluate.
-        match self.f:
-            case ast.Eventually():
-                return self.acc, _INF
-            case ast.Always():
-                return -_INF, self.acc
-        lo, hi = _prefix_bounds(self.tail, buf.window(start, n), regions)
-        # the leaf is monotone in its tail value
-        a, b = self._combine(lo), self._combine(hi)
+        start = self.settled - 1     # the last settled sample: the tail overlaps it, which
+        if start < self.a:           # min, max and clamp maps (idempotent) do not mind
+            return _prefix_bounds(self.f, buf.window(0, n), regions)   # early: the prefix
+        if self.b is None:
+            if isinstance(self.f, (ast.Eventually, ast.Always)):
+                # unbounded F can still reach +inf past the end, G -inf: only the
+                # settled part is sure
+                return ((self.acc, _INF) if isinstance(self.f, ast.Eventually)
+                        else (-_INF, self.acc))
+            tail = replace(self.f, interval=ast.Interval())
+        else:
+            tail = replace(self.f, interval=ast.Interval(0.0, (min(self.b, n) - start) * self.dt))
+        lo, hi = _prefix_bounds(tail, buf.window(start, n), regions)
+        a, b = self._combine(lo), self._combine(hi)     # monotone in the tail value
         return min(a, b), max(a, b)
 
     def final(self, buf, regions):
-        # past the last settled operand sample there is no witness: the tail value
-        # is the identity of F and U (-inf), of G and R (+inf)
-        universal = isinstance(self.f, (ast.Always, ast.Release))
-        return self._combine(_INF if universal else -_INF)
+        return self._combine(self._identity())
 
     @property
     def window(self) -> int:
@@ -253,7 +285,7 @@ class OnlineMonitor:
     Examples
     --------
     >>> from stlplan import parse_formula
-    >>> m = OnlineMonitor(parse_formula("G x >= 0 & F x >= 2"), dt=1.0)
+    >>> m = OnlineMonitor(parse_formula("G[0,2] x >= 0 & F[0,2] x >= 2"), dt=1.0)
     >>> for v in [1.0, 3.0, 0.5]:
     ...     b = m.update({"x": v})
     >>> (b.lower, b.upper)
@@ -285,11 +317,11 @@ class OnlineMonitor:
                     self._split(a)
                 return f
         if f not in self._leaves:
-            if not _has_unbounded(f):
-                leaf: _Leaf = _BoundedLeaf(f, self.dt)
-            elif (isinstance(f, ast.TEMPORAL) and not f.interval.bounded
-                  and not any(_has_unbounded(c) for c in ast.children(f))):
-                leaf = _UnboundedLeaf(f, self.dt)
+            if isinstance(f, ast.TEMPORAL) and not any(_has_unbounded(c)
+                                                       for c in ast.children(f)):
+                leaf: _Leaf = _TemporalLeaf(f, self.dt, self.regions)
+            elif not _has_unbounded(f):
+                leaf = _BoundedLeaf(f, self.dt)
             else:
                 leaf = _FallbackLeaf(f, self.dt)
             self._leaves[f] = leaf
