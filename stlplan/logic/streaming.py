@@ -73,8 +73,13 @@ class _Lin(_Node):
         self.terms = tuple((sign * c, str(v)) for c, v in f.terms)
 
     def step(self, n, sample, t):
+        terms = self.terms
+        if len(terms) == 1:                 # the offline evaluator's order of operations
+            c, name = terms[0]
+            self.v = self.base + c * sample[name]
+            return
         m = self.base
-        for c, name in self.terms:          # the offline evaluator's order of operations
+        for c, name in terms:
             m += c * sample[name]
         self.v = m
 
@@ -386,14 +391,14 @@ class StreamMonitor:
         self._order: list[_Node] = []
         self._leaves: dict[ast.Formula, _Unbounded | _First] = {}
         self._local = 0                    # samples fed to this program
-        if self.deferred:
-            self._root = None
-            return
-        if self.streaming:
+        self._root = None
+        if self.streaming and not self.deferred:
             self._root = self._node(self._f)
-        else:
-            self._root = None
+        elif not self.deferred:
             self._top(self._f)
+        self._steps = [node.step for node in self._order]          # bound once
+        self._leaf_steps = [leaf.step for leaf in self._leaves.values()]
+        self._cost = len(self._steps) + len(self._leaf_steps)
 
     def _top(self, f: ast.Formula) -> None:
         """The top boolean layer: unbounded leaves get accumulators."""
@@ -459,11 +464,11 @@ class StreamMonitor:
 
     def _feed(self, sample: Mapping[str, float], t: float) -> None:
         self._local = n = self._local + 1
-        for node in self._order:
-            node.step(n, sample, t)
-        for leaf in self._leaves.values():
-            leaf.step()
-        self.work += len(self._order) + len(self._leaves)
+        for step in self._steps:
+            step(n, sample, t)
+        for leaf in self._leaf_steps:
+            leaf()
+        self.work += self._cost
 
     def update(self, sample: Mapping[str, float]) -> tuple[float, float] | None:
         """Feed the next sample (signal name -> value); return (time, robustness) of
@@ -478,7 +483,12 @@ class StreamMonitor:
         self._rows.append((t, sample))
         if self.deferred:
             return None
-        self._feed(sample, t)
+        self._local = n = self._local + 1          # _feed, inlined on the hot path
+        for step in self._steps:
+            step(n, sample, t)
+        for leaf in self._leaf_steps:
+            leaf()
+        self.work += self._cost
         root = self._root
         if root is None or root.v is None:
             return None
