@@ -44,7 +44,8 @@ def monitor_stream(formula: ast.Formula, lines: Iterable[str], source: str,
     header = _header(next(rows, None), source)
     tcol = next((j for j, h in enumerate(header) if h in TIME_COLUMNS), None)
     if tcol is None:
-        raise TraceError(f"{source}:1: the header needs a time column ({' or '.join(TIME_COLUMNS)})")
+        raise TraceError(f"{source}:1: the header needs a time column "
+                         f"({' or '.join(TIME_COLUMNS)})")
     names = [(j, h) for j, h in enumerate(header) if j != tcol]
     mon: StreamMonitor | None = None
     t0 = dt = None

@@ -623,7 +623,8 @@ def stream_signal(formula: ast.Formula, trace: Trace,
     """The robustness signal of ``trace`` computed sample by sample (``update``)."""
     m = StreamMonitor(formula, trace.dt, regions, float(trace.times[0]))
     names = list(trace.signals)
-    cols = np.column_stack([trace.signals[k] for k in names]) if names else np.zeros((len(trace), 0))
+    cols = (np.column_stack([trace.signals[k] for k in names]) if names
+            else np.zeros((len(trace), 0)))
     out = []
     for row in cols:
         r = m.update(dict(zip(names, row.tolist(), strict=True)))

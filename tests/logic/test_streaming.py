@@ -134,3 +134,55 @@ def test_stream_signal_with_regions():
     got = stream_signal(f, trace, m.regions)
     if want is not None:
         assert got.tolist() == want.tolist()
+
+
+# ---------------------------------------------------------------- monitor --online
+
+def _csv(tmp_path, xs, dt=0.5):
+    path = tmp_path / "trace.csv"
+    path.write_text("time,x\n" + "".join(f"{k * dt!r},{x!r}\n" for k, x in enumerate(xs)))
+    return path
+
+
+@examples(25)
+@given(st.lists(st.floats(-3, 3, allow_nan=False), min_size=8, max_size=30))
+def test_cli_online_verdict_equals_offline(tmp_path_factory, xs):
+    from stlplan.cli import main
+    import contextlib
+    import io
+    path = _csv(tmp_path_factory.mktemp("t"), xs)
+    f = "G[0,1] (x >= 0 -> F[0,1.5] x <= -1)"
+    want = robustness(P(f), Trace.from_arrays(dt=0.5, x=xs))
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(["monitor", "--online", "--formula", f, str(path)])
+    assert code == (0 if want > 0 else 1)
+    assert f"robustness {want:.6g}" in out.getvalue()
+
+
+def test_cli_online_reads_stdin_and_stops_at_the_first_violation(monkeypatch, capsys):
+    import io
+
+    from stlplan.cli import main
+    rows = "time,x\n" + "".join(f"{k},{v}\n" for k, v in enumerate([1, 2, -1, 0.5, 3, 3]))
+    monkeypatch.setattr("sys.stdin", io.StringIO(rows))
+    assert main(["monitor", "--online", "--stop-on-violation", "--formula",
+                 "F[0,1] x >= 1.5", "-"]) == 1
+    out = capsys.readouterr().out
+    assert "violation  first at t = 2 (robustness -1), known at t = 3" in out
+    assert "stopped    at the first violation (4 samples read)" in out
+
+
+@pytest.mark.parametrize("rows, message", [
+    ("time,x\n0,1\n1,nan\n", "trace.csv:3: column 'x': expected a finite number, got 'nan'"),
+    ("time,x\n0,1\n1,2\n3,1\n", "trace.csv:4: the trace is not uniformly sampled at t = 3"),
+    ("time,x\n0,1\n0,2\n", "trace.csv:3: time stamps must increase"),
+    ("x\n1\n2\n", "trace.csv:1: the header needs a time column"),
+    ("time,x\n0,1\n1\n", "trace.csv:3: 1 values, the header has 2"),
+])
+def test_cli_online_bad_trace_names_file_and_line(tmp_path, capsys, rows, message):
+    from stlplan.cli import main
+    path = tmp_path / "trace.csv"
+    path.write_text(rows)
+    assert main(["monitor", "--online", "--formula", "F[0,1] x >= 1.5", str(path)]) == 2
+    assert message in capsys.readouterr().err
