@@ -19,7 +19,7 @@ plan = stlplan.plan(mission, epsilon=0.1)
 print(f"plan:    {plan.status}, robustness {plan.robustness:.3f} (monitor, original formula)")
 
 # 2. track it on a double integrator with a bounded disturbance, updating the control
-#    only when the state has moved 5 cm since the last update
+#    only when the tracking error has changed by 5 cm since the last update
 run = stlplan.track(plan, plant="double_integrator", trigger="state:0.05", mission=mission,
                     disturbance=0.05, seed=1)
 print(f"track:   {run.n_updates} control updates of {run.samples} samples, deviation "

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from stlplan.errors import StlplanError
-from stlplan.logic.rewrite import robustify
+from stlplan.logic.rewrite import promise, robustify
 from stlplan.logic.robustness import robustness
 from stlplan.milp.solvers import Progress
 from stlplan.mission.model import Mission
@@ -24,7 +24,8 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
          write_model: str | None = None, intersample: bool | None = None,
          epsilon: float | None = None, cell: float | None = None,
          neighbours: int | None = None, progress: Progress | None = None,
-         seed: int | None = None) -> Plan:
+         seed: int | None = None, max_model_size: float | None = None,
+         max_states: float | None = None) -> Plan:
     """Plan ``mission``.
 
     ``solver`` is ``scip`` (default) or ``highs``; ``margin`` the robustness the plan
@@ -39,35 +40,46 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
     the automata backend's grid (default: the mission's options, else 1 and 4).
     ``progress(elapsed_s, incumbent, bound, gap)`` is called during a MILP solve;
     ``seed`` is the MILP solver's random seed (run times vary with it, optima do not).
+    ``max_model_size`` (matrix nonzeros; default the mission's ``option
+    max_model_size``, else 1e7): a larger MILP is refused before it is built;
+    ``max_states`` the same for the automata search, in (cell, sample) states
+    (default ``stlplan.automata.planner.MAX_STATES``).
     """
     if epsilon:
-        return _plan_robust(mission, epsilon, backend, solver=solver, margin=margin,
-                            time_limit=time_limit, gap=gap, threads=threads, verbose=verbose,
-                            write_model=write_model, intersample=intersample, cell=cell,
-                            neighbours=neighbours, progress=progress, seed=seed)
+        return _stamped(mission, _plan_robust(
+            mission, epsilon, backend, solver=solver, margin=margin, time_limit=time_limit,
+            gap=gap, threads=threads, verbose=verbose, write_model=write_model,
+            intersample=intersample, cell=cell, neighbours=neighbours, progress=progress,
+            seed=seed, max_model_size=max_model_size, max_states=max_states))
     backend = backend or str(mission.options.get("backend", "milp"))
     if backend == "milp":
         from stlplan.milp.planner import MilpOptions, plan_milp
-        return plan_milp(mission, MilpOptions(
+        return _stamped(mission, plan_milp(mission, MilpOptions(
             solver=solver or str(mission.options.get("solver", "scip")), margin=margin,
             time_limit=time_limit if time_limit is not None else mission.options.get("time_limit"),
             gap=gap, threads=threads, verbose=verbose, write_model=write_model,
             intersample=intersample if intersample is not None
             else mission.options.get("intersample", "on") == "on", progress=progress,
-            seed=seed))
+            seed=seed, max_model_size=max_model_size)))
     if backend == "automata":
         from stlplan.automata.planner import AutomataOptions, plan_automata
-        return plan_automata(mission, AutomataOptions(
+        return _stamped(mission, plan_automata(mission, AutomataOptions(
             cell=float(cell if cell is not None else mission.options.get("cell", 1.0)),
             neighbours=int(neighbours if neighbours is not None
                            else mission.options.get("neighbours", 4)),
-            time_limit=time_limit))
+            time_limit=time_limit, max_states=max_states)))
     raise StlplanError(f"unknown backend {backend!r}; expected one of: milp, automata")
 
 
+def _stamped(mission: Mission, p: Plan) -> Plan:
+    """``p`` carrying the fingerprint of ``mission`` (the mission the caller asked for,
+    not a robustified or otherwise rewritten one), so that verify and track can refuse
+    it for another mission."""
+    from stlplan.mission.fingerprint import fingerprint
+    return replace(p, fingerprint=fingerprint(mission))
+
+
 def _plan_robust(mission: Mission, epsilon: float, backend: str | None, **kw) -> Plan:
-    if epsilon < 0:
-        raise StlplanError(f"epsilon must be >= 0, got {epsilon}")
     robust = replace(mission, requirements=tuple(
         replace(r, formula=robustify(r.formula, epsilon)) for r in mission.requirements))
     p = plan(robust, backend, **kw)
@@ -76,4 +88,5 @@ def _plan_robust(mission: Mission, epsilon: float, backend: str | None, **kw) ->
     rho = robustness(mission.formula, p.trace(), mission.regions)
     return replace(p, robustness=rho, notes=p.notes + (
         f"planned for the {epsilon:g}-robust formula (robustness {p.robustness:.6g}); the "
-        "robustness reported is against the original formula",))
+        "robustness reported is against the original formula",
+        promise(mission.formula, epsilon)))

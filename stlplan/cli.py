@@ -7,9 +7,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
+import os
 import sys
+import warnings
 from collections.abc import Sequence
 
+from stlplan import cli_types as T
 from stlplan.status import (EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_NO, EXIT_OK, EXIT_UNKNOWN,
                             EXIT_USAGE, Status)
 
@@ -23,39 +26,57 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="formula dialect (default: the mission's, else STL)")
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-paragraph error: the command, the option and what was
+    expected, and where the usage is (exit 2)."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n  (usage: {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="stlplan", description="Plans that provably satisfy "
+    ap = Parser(prog="stlplan", description="Plans that provably satisfy "
                                  "timed temporal logic missions (STL, MTL, MITL).")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("check", help="parse and validate a mission file, print its summary")
-    p.add_argument("spec", help="mission file (*.stl)")
+    p.add_argument("spec", type=T.input_path, help="mission file (*.stl)")
     p.set_defaults(run=cmd_check)
 
     p = sub.add_parser("fmt", help="print the canonical form of a mission or formula")
-    p.add_argument("spec", nargs="?", help="mission file (*.stl)")
+    p.add_argument("spec", nargs="?", type=T.input_path, help="mission file (*.stl)")
     p.add_argument("--formula", help="a formula instead of a mission file")
     p.add_argument("--nnf", action="store_true", help="print formulas in negation normal form")
-    p.add_argument("-o", "--output", help="write to this file (atomically) instead of stdout")
+    p.add_argument("-o", "--output", type=T.output_path,
+                   help="write to this file (atomically) instead of stdout")
     _common(p)
     p.set_defaults(run=cmd_fmt)
 
     p = sub.add_parser("monitor", help="robustness and verdict of a trace (CSV)",
                        description="Robustness at t = 0 and the verdict of a formula on a "
                        "trace. Exit 0 satisfied, 1 violated, 3 unknown, 2 bad input.")
-    p.add_argument("paths", nargs="+", metavar="PATH",
+    p.add_argument("paths", nargs="+", metavar="PATH", type=T.input_path,
                    help="TRACE.csv with --formula, else SPEC.stl TRACE.csv")
     p.add_argument("--formula", help="the formula (else the mission's requirements)")
-    p.add_argument("--spec", help="mission file supplying regions and agents for --formula")
+    p.add_argument("--spec", type=T.input_path,
+                   help="mission file supplying regions and agents for --formula")
     p.add_argument("--policy", choices=["strict", "weak", "strong"], default="strict",
                    help="end of trace: strict (error if too short), weak (optimistic bound), "
                         "strong (pessimistic bound); weak/strong also print both bounds")
-    p.add_argument("--tolerance", type=float, default=1e-9,
+    p.add_argument("--tolerance", type=T.TOLERANCE, default=1e-9,
                    help="warn when |robustness| <= this (a verdict on the boundary)")
     p.add_argument("--explain", action="store_true",
                    help="name the atom and time that attain the robustness")
-    p.add_argument("--signal", metavar="OUT.csv", help="write the robustness signal")
-    p.add_argument("--plot", metavar="OUT.png", help="plot the signals and the robustness")
+    p.add_argument("--online", action="store_true",
+                   help="stream the trace (TRACE may be - for stdin) through the streaming "
+                        "monitor: the verdict as soon as it is final, the first violation")
+    p.add_argument("--stop-on-violation", action="store_true",
+                   help="with --online: stop at the first sample whose robustness is final "
+                        "and not positive (exit 1)")
+    p.add_argument("--signal", metavar="OUT.csv", type=T.output_path,
+                   help="write the robustness signal")
+    p.add_argument("--plot", metavar="OUT.png", type=T.output_path,
+                   help="plot the signals and the robustness")
     _common(p)
     p.set_defaults(run=cmd_monitor)
 
@@ -63,33 +84,43 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Plan a mission. Exit 0 satisfied plan, 1 no plan exists "
                        "within the horizon (proved infeasible), 3 solver gave up (the best "
                        "plan found, if any, is still written), 2 bad input.")
-    p.add_argument("spec", help="mission file (*.stl)")
+    p.add_argument("spec", type=T.input_path, help="mission file (*.stl)")
     p.add_argument("--backend", choices=["milp", "automata"], default=None,
                    help="planner (default: the mission's option backend, else milp)")
     p.add_argument("--solver", choices=["scip", "highs"], default=None, help="MILP solver")
-    p.add_argument("--margin", type=float, default=None,
+    p.add_argument("--margin", type=T.MARGIN, default=None,
                    help="robustness the plan must reach (default 1e-3)")
-    p.add_argument("--time-limit", type=float, default=None, help="seconds")
-    p.add_argument("--gap", type=float, default=None, help="relative optimality gap to stop at")
-    p.add_argument("--threads", type=int, default=None)
-    p.add_argument("--seed", type=int, default=None,
+    p.add_argument("--time-limit", type=T.SECONDS, default=None, help="seconds")
+    p.add_argument("--gap", type=T.GAP, default=None, help="relative optimality gap to stop at")
+    p.add_argument("--threads", type=T.THREADS, default=None)
+    p.add_argument("--seed", type=T.SEED, default=None,
                    help="the MILP solver's random seed (run times vary with it, optima do not)")
-    p.add_argument("--write-model", metavar="FILE.mps|.lp", help="save the MILP")
+    p.add_argument("--max-model-size", type=T.POSITIVE, default=None, metavar="NONZEROS",
+                   help="the largest MILP to build, in matrix nonzeros, estimated before "
+                        "building it (default: option max_model_size, else 1e7)")
+    p.add_argument("--write-model", metavar="FILE.mps|.lp", type=T.model_path,
+                   help="save the MILP")
     p.add_argument("--no-intersample", dest="intersample", action="store_false", default=None,
                    help="constrain obstacle avoidance at the samples only, not between them")
-    p.add_argument("--epsilon", type=float, default=None, metavar="EPS",
+    p.add_argument("--epsilon", type=T.LENGTH, default=None, metavar="EPS",
                    help="plan for the EPS-robust formula (regions shrunk, obstacles grown by "
                         "EPS metres): any trajectory within EPS of the plan satisfies it")
-    p.add_argument("--cell", type=float, default=None,
+    p.add_argument("--cell", type=T.POSITIVE_LENGTH, default=None,
                    help="automata backend: grid cell size in metres (default 1)")
+    p.add_argument("--max-states", type=T.POSITIVE, default=None, metavar="STATES",
+                   help="automata backend: the largest search, in (cell, sample) states, "
+                        "estimated before it starts (default 5e7)")
     p.add_argument("--neighbours", type=int, choices=[4, 8], default=None,
                    help="automata backend: moves to 4 or 8 neighbouring cells (default 4)")
     p.add_argument("--stats", action="store_true",
                    help="print the backend's sizes and times")
-    p.add_argument("-o", "--output", metavar="PLAN.json", help="write the plan as JSON")
-    p.add_argument("--csv", metavar="TRAJ.csv", help="write the trajectories as CSV")
-    p.add_argument("--plot", metavar="PLAN.png", help="draw the workspace and trajectories")
-    p.add_argument("--plot-time", metavar="TIME.png",
+    p.add_argument("-o", "--output", metavar="PLAN.json", type=T.output_path,
+                   help="write the plan as JSON")
+    p.add_argument("--csv", metavar="TRAJ.csv", type=T.output_path,
+                   help="write the trajectories as CSV")
+    p.add_argument("--plot", metavar="PLAN.png", type=T.output_path,
+                   help="draw the workspace and trajectories")
+    p.add_argument("--plot-time", metavar="TIME.png", type=T.output_path,
                    help="draw each signal against time, the formula's windows shaded")
     p.add_argument("--verbose", action="store_true", help="show the solver's log")
     p.add_argument("--quiet", action="store_true",
@@ -148,6 +179,8 @@ def cmd_check(args) -> int:
     out.append(f"formula    {to_text(nnf(f))}  (negation normal form)")
     out.append(f"horizon    formula {_num(h * m.dt)} ({h} steps) <= mission {_num(m.horizon)} "
                f"({m.steps} steps)")
+    from stlplan.logic.horizon_cut import horizon_warnings
+    out += [f"warning    {w}" for w in horizon_warnings(m)]
     terms = " + ".join(f"{_num(w)}*{t}" for w, t in m.objective.terms) or "none (feasibility)"
     out.append(f"objective  minimize {terms}")
     if m.options:
@@ -216,6 +249,10 @@ def cmd_monitor(args) -> int:
     else:
         formula = mission.formula
     regions = dict(mission.regions) if mission else None
+    if args.online:
+        return _monitor_online(args, formula, regions, trace_path)
+    if args.stop_on_violation:
+        raise StlplanError("--stop-on-violation needs --online")
     trace = Trace.from_csv(trace_path)
     policy = Policy.of(args.policy)
     result = evaluate(formula, trace, regions, policy, args.tolerance)
@@ -258,6 +295,38 @@ def cmd_monitor(args) -> int:
             Verdict.UNKNOWN: EXIT_UNKNOWN}[result.verdict]
 
 
+def _monitor_online(args, formula, regions, trace_path: str) -> int:
+    from stlplan.errors import StlplanError
+    from stlplan.logic.online_command import monitor_stream
+    from stlplan.logic.printer import to_text
+    for flag in ("explain", "signal", "plot"):
+        if getattr(args, flag):
+            raise StlplanError(f"--{flag} is not available with --online")
+    if args.policy != "strict":
+        raise StlplanError("--online monitors with the strict policy: values become final "
+                           "as the samples arrive")
+    print(f"formula    {to_text(formula)}\ntrace      {trace_path} (streamed)", flush=True)
+    if str(trace_path) == "-":
+        r = monitor_stream(formula, sys.stdin, "<stdin>", regions,
+                           stop_on_violation=args.stop_on_violation, out=sys.stdout)
+    else:
+        try:
+            with open(trace_path, encoding="utf-8", newline="") as fh:
+                r = monitor_stream(formula, fh, str(trace_path), regions,
+                                   stop_on_violation=args.stop_on_violation, out=sys.stdout)
+        except FileNotFoundError:
+            raise StlplanError(f"no such trace file: {trace_path}") from None
+        except UnicodeDecodeError:
+            raise StlplanError(f"cannot read trace {trace_path}: not UTF-8 text") from None
+    if r.violation is not None and args.stop_on_violation:
+        print(f"stopped    at the first violation ({r.samples} samples read)")
+        return EXIT_NO
+    print(f"robustness {_num(r.robustness)}  (at t = 0; {r.samples} samples, "
+          f"{len(r.signal)} final values)")
+    print(f"verdict    {'satisfied' if r.robustness > 0 else 'violated'}")
+    return EXIT_OK if r.robustness > 0 else EXIT_NO
+
+
 class ProgressLine:
     """The live solver line on stderr: rewritten in place on a terminal; elsewhere (a
     log file, CI) one line per LOG_EVERY seconds so long solves still show life."""
@@ -297,7 +366,8 @@ def cmd_plan(args) -> int:
                  time_limit=args.time_limit, gap=args.gap, threads=args.threads,
                  verbose=args.verbose, write_model=args.write_model,
                  intersample=args.intersample, epsilon=args.epsilon, cell=args.cell,
-                 neighbours=args.neighbours, progress=progress, seed=args.seed)
+                 neighbours=args.neighbours, progress=progress, seed=args.seed,
+                 max_model_size=args.max_model_size, max_states=args.max_states)
     finally:
         if progress:
             progress.close()
@@ -322,6 +392,8 @@ def cmd_plan(args) -> int:
         out.append(f"robustness {_num(p.robustness)} by the monitor on the plan's samples"
                    + certified)
         out.append(f"verdict    {'satisfied' if p.satisfied else 'VIOLATED'}")
+        from stlplan.logic.horizon_cut import horizon_warnings
+        out += [f"warning    {w}" for w in horizon_warnings(m, p)]
     print("\n".join(out))
     inputs = (args.spec,)
     if p.trajectories:
@@ -345,7 +417,9 @@ def cmd_plan(args) -> int:
         print(f"note       {note}")
     if p.status is not Status.OPTIMAL:
         gap = f", gap {_num(r.gap)}" if r and r.gap is not None and p.trajectories else ""
-        print(f"stlplan plan: the solver stopped ({p.status}{gap})"
+        why = ("interrupted (Ctrl-C" if p.status is Status.INTERRUPTED
+               else f"the solver stopped ({p.status}")
+        print(f"stlplan plan: {why}{gap})"
               + ("; the best plan found is reported" if p.trajectories else ""), file=sys.stderr)
     elif not p.satisfied:
         print("stlplan plan: the plan does not satisfy the mission by the monitor "
@@ -365,15 +439,59 @@ def cmd_doctor(args) -> int:
     return EXIT_NO if bad else EXIT_OK
 
 
+def check_paths(args: argparse.Namespace) -> None:
+    """Before any work: no output (``cli_types.output_path``) is an input
+    (``cli_types.input_path``) or another output. Each output was already checked
+    writable by its type; an option's name is ``--`` + its dest."""
+    from stlplan.errors import StlplanError
+    from stlplan.io import check_writable
+
+    def paths(kind: type) -> list[tuple[str, str]]:
+        out = []
+        for dest, value in vars(args).items():
+            for v in value if isinstance(value, list) else [value]:
+                if isinstance(v, kind):
+                    out.append(("--" + dest.replace("_", "-"), v))
+        return out
+
+    inputs = tuple(v for _, v in paths(T.InputPath))
+    outputs = paths(T.OutputPath)
+    seen: dict[str, str] = {}
+    for option, path in outputs:
+        check_writable(path, inputs, option)
+        where = os.path.realpath(path)
+        if os.path.exists(where) and not os.path.isfile(where):
+            continue                        # /dev/null, a pipe: may take several outputs
+        if where in seen:
+            raise StlplanError(f"{option}: {path} is also the file of {seen[where]}; "
+                               "expected a file of its own")
+        seen[where] = option
+
+
+def _warning_line(command: str):
+    """A ``warnings.showwarning`` that prints one line, ``stlplan COMMAND: warning: ...``,
+    without the library's file path and source line (numpy's RuntimeWarnings)."""
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        print(f"stlplan {command}: warning: {category.__name__}: {message}", file=sys.stderr)
+    return show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from stlplan.errors import StlplanError
-    args = build_parser().parse_args(argv)
     try:
-        return args.run(args)
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:        # usage errors and --help: argparse has said why
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    try:
+        check_paths(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _warning_line(args.command)
+            return args.run(args)
     except StlplanError as exc:
         print(f"stlplan {args.command}: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:         # Ctrl-C outside a solve (a solve keeps its best plan)
+        print(f"stlplan {args.command}: interrupted (Ctrl-C)", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_OK

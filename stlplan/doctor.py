@@ -26,26 +26,28 @@ def _version(dist: str) -> str:
         return "?"
 
 
-def _scip() -> str:
-    from pyscipopt import Model
-    m = Model()
-    m.hideOutput()
-    x = m.addVar("x", vtype="I", lb=0, ub=10)
-    m.addCons(2 * x >= 3)
-    m.setObjective(x, "minimize")
-    m.optimize()
-    assert m.getStatus() == "optimal" and round(m.getVal(x)) == 2
-    return f"SCIP {m.version()} solved a 1-variable MILP"
+def _tiny_milp():
+    """min x over integers x in [0, 10] with 2 x >= 3: the optimum is x = 2."""
+    import numpy as np
+    import scipy.sparse as sp
+    from stlplan.milp.model import MilpModel
+    return MilpModel(c=np.array([1.0]), lb=np.array([0.0]), ub=np.array([10.0]),
+                     integer=np.array([True]), A=sp.csc_matrix(np.array([[2.0]])),
+                     row_lo=np.array([3.0]), row_hi=np.array([np.inf]), q=np.zeros(1))
 
 
-def _highs() -> str:
-    from stlplan.milp.solvers import new_highs
-    h = new_highs()
-    x = h.addIntegral(lb=0, ub=10)
-    h.addConstr(2 * x >= 3)
-    h.minimize(x)
-    assert round(h.val(x)) == 2
-    return "HiGHS solved a 1-variable MILP"
+def _solver_check(solver: str) -> Callable[[], str]:
+    """Solve the tiny MILP through the planner's own adapter (the path `stlplan plan
+    --solver` takes, model transfer included) and check the optimum."""
+    def check() -> str:
+        from stlplan.milp.solvers import SolveOptions, Status, solve
+        res = solve(_tiny_milp(), solver, SolveOptions())
+        if res.status is not Status.OPTIMAL or res.x is None or round(res.x[0]) != 2:
+            raise RuntimeError(f"the 1-variable MILP came back {res.status} with x = "
+                               f"{None if res.x is None else res.x.tolist()}, expected "
+                               "optimal with x = 2")
+        return f"stlplan's {'SCIP' if solver == 'scip' else 'HiGHS'} adapter solved a 1-variable MILP"
+    return check
 
 
 def _cvxpy() -> str:
@@ -76,8 +78,8 @@ CHECKS: list[tuple[str, str, Callable[[], str], bool]] = [
     ("scipy", "scipy", _module("scipy.linalg"), True),
     ("shapely (geometry)", "shapely", _module("shapely"), True),
     ("networkx (automata backend graphs)", "networkx", _module("networkx"), True),
-    ("pyscipopt (MILP backend, default solver SCIP)", "pyscipopt", _scip, True),
-    ("highspy (MILP backend, solver HiGHS)", "highspy", _highs, False),
+    ("pyscipopt (MILP backend, default solver SCIP)", "pyscipopt", _solver_check("scip"), True),
+    ("highspy (MILP backend, solver HiGHS)", "highspy", _solver_check("highs"), False),
     ("cvxpy (control-set synthesis)", "cvxpy", _cvxpy, True),
     ("matplotlib (plots)", "matplotlib", _matplotlib, True),
     ("rtamt (benchmarks only)", "rtamt", _module("rtamt"), False),

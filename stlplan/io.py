@@ -1,36 +1,204 @@
-"""Writing output files atomically, never over an input."""
+"""Reading and writing files: outputs checked before any work, written atomically with
+the umask's permissions, never over an input; JSON read with one error vocabulary and
+written strictly (RFC 8259: no NaN or Infinity literals).
+
+Infinities in JSON (docs/design.md, "JSON"): a number that is +inf or -inf is written
+as the string ``"inf"`` or ``"-inf"``; NaN (no value) is written as ``null``.
+``json_number`` reads both back.
+"""
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from stlplan.errors import StlplanError
+
+#: how +inf and -inf are spelled in every JSON file stlplan writes
+JSON_INF, JSON_NEG_INF = "inf", "-inf"
+
+
+def _target(path: Path) -> Path:
+    """The file a write to ``path`` replaces: a symlink's target (the link is kept)."""
+    return path.resolve() if path.is_symlink() else path
+
+
+def _folder(path: Path) -> Path:
+    return path.parent if str(path.parent) else Path(".")
+
+
+def _tmp_prefix(target: Path) -> str:
+    """The temporary file's name start: the target's (cut short, so that a target name
+    near the file system's limit still leaves room for the random part)."""
+    return f".{target.name[:32]}."
+
+
+def _same_file(a: str | Path, b: str | Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def check_writable(path: str | Path, inputs: tuple[str | Path, ...] = (),
+                   option: str | None = None) -> None:
+    """Refuse, before any work, an output ``path`` that write_atomic could not write:
+    a directory, a missing or unwritable folder, a read-only file, or one of ``inputs``.
+    ``option`` (e.g. ``--plot``) heads the message. The folder's writability is probed by
+    creating (and removing) an empty temporary file, which also covers read-only file
+    systems and a superuser, for whom permission bits say nothing."""
+    head = f"{option}: " if option else ""
+    try:
+        _check_writable(Path(path), inputs, head)
+    except OSError as exc:              # a name too long, a loop of links, ...
+        raise StlplanError(f"{head}cannot write {path}: {exc.strerror or exc}") from None
+
+
+def _check_writable(path: Path, inputs: tuple[str | Path, ...], head: str) -> None:
+    for src in inputs:
+        if _same_file(src, path):
+            raise StlplanError(f"{head}refusing to overwrite the input file {src}")
+    if path.is_dir():
+        raise StlplanError(f"{head}{path} is a directory; expected a file name")
+    if path.exists() and not path.resolve().is_file():
+        if not os.access(path, os.W_OK):
+            raise StlplanError(f"{head}cannot write {path}: permission denied")
+        return                                   # a device or a pipe: written straight to
+    target = _target(path)
+    if target.exists() and not os.access(target, os.W_OK):
+        raise StlplanError(f"{head}{path} exists and is read-only; expected a file "
+                           "stlplan may replace")
+    folder = _folder(target)
+    if not folder.is_dir():
+        raise StlplanError(f"{head}cannot write {path}: no such folder {folder}")
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=_tmp_prefix(target), suffix=".tmp")
+    except OSError as exc:
+        raise StlplanError(f"{head}cannot write {path}: the folder {folder} is not "
+                           f"writable ({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _mode_for(target: Path) -> int:
+    """The permissions a new file gets (0o666 less the umask), or the mode of the
+    file being replaced."""
+    try:
+        return target.stat().st_mode & 0o7777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
 
 
 def write_atomic(path: str | Path, data: str | bytes, inputs: tuple[str | Path, ...] = ()) -> None:
     """Write ``data`` to ``path`` via a temporary file in the same folder and a rename,
-    so a reader never sees half a file. Refuses to write over any of ``inputs``."""
+    so a reader never sees half a file; the file gets the permissions any other tool
+    would give it (the umask, or the replaced file's mode). Refuses to write over any of
+    ``inputs``; any failure is a StlplanError naming the path and leaves no temporary
+    file behind."""
     path = Path(path)
-    for src in inputs:
-        if Path(src).exists() and path.exists() and os.path.samefile(src, path):
-            raise StlplanError(f"refusing to overwrite the input file {src}")
+    check_writable(path, inputs)
+    binary = isinstance(data, bytes)
+    mode, encoding = ("wb", None) if binary else ("w", "utf-8")
     if path.exists() and not path.resolve().is_file():
         # a device or pipe (/dev/stdout, a FIFO): nothing to replace, write straight to it
-        with open(path, "wb" if isinstance(data, bytes) else "w") as fh:
-            fh.write(data)
+        try:
+            with open(path, mode, encoding=encoding) as fh:
+                fh.write(data)
+        except OSError as exc:
+            raise StlplanError(f"cannot write {path}: {exc.strerror or exc}") from None
         return
-    path = path.resolve() if path.is_symlink() else path   # replace the target, keep the link
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise StlplanError(f"cannot write {path}: no such folder {folder}")
-    mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+    target = _target(path)
+    perms = _mode_for(target)
     try:
-        with os.fdopen(fd, mode) as fh:
+        fd, tmp = tempfile.mkstemp(dir=_folder(target), prefix=_tmp_prefix(target),
+                                   suffix=".tmp")
+    except OSError as exc:
+        raise StlplanError(f"cannot write {path}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, mode, encoding=encoding) as fh:
             fh.write(data)
-        os.replace(tmp, path)
+        os.chmod(tmp, perms)
+        os.replace(tmp, target)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise StlplanError(f"cannot write {path}: {exc.strerror or exc}") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def strict(value: Any) -> Any:
+    """``value`` (dicts, lists, tuples, numbers, strings) with every non-finite float
+    replaced by its JSON spelling: +-inf by ``"inf"``/``"-inf"``, NaN by None."""
+    if isinstance(value, float):
+        if math.isnan(value):
+            return None
+        return value if math.isfinite(value) else (JSON_INF if value > 0 else JSON_NEG_INF)
+    if isinstance(value, dict):
+        return {k: strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict(v) for v in value]
+    return value
+
+
+def dumps_json(body: Any) -> str:
+    """Strict JSON text (RFC 8259) of ``body``, infinities encoded by ``strict``."""
+    return json.dumps(strict(body), indent=1, allow_nan=False) + "\n"
+
+
+def json_number(v: Any, where: str) -> float | None:
+    """A number read back from stlplan's JSON: a number, ``"inf"``/``"-inf"``, or null
+    (None). Anything else is a StlplanError naming ``where``."""
+    if v is None:
+        return None
+    if v == JSON_INF:
+        return math.inf
+    if v == JSON_NEG_INF:
+        return -math.inf
+    if not isinstance(v, bool) and isinstance(v, (int, float)):
+        try:
+            return float(v)
+        except OverflowError:           # an integer with hundreds of digits
+            pass
+    raise StlplanError(f"{where}: expected a number, \"inf\", \"-inf\" or null, got "
+                       f"{json.dumps(v)[:40]}")
+
+
+def _reject_constant(name: str) -> float:
+    raise ValueError(f"{name} is not JSON (RFC 8259); stlplan writes infinities as "
+                     f"\"{JSON_INF}\" and \"{JSON_NEG_INF}\", no value as null")
+
+
+def read_json(path: str | Path, what: str) -> Any:
+    """The JSON value in the file ``path`` (a ``what``: "plan", "gain", ...). A missing,
+    unreadable, binary, non-JSON (NaN/Infinity literals included) or absurdly nested file
+    raises StlplanError naming it."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise StlplanError(f"no such {what} file: {path}") from None
+    except IsADirectoryError:
+        raise StlplanError(f"{path}: is a directory; expected a {what} file (JSON)") from None
+    except UnicodeDecodeError:
+        raise StlplanError(f"{path}: not a {what} file: not UTF-8 text (binary?)") from None
+    except OSError as exc:
+        raise StlplanError(f"cannot read {what} file {path}: {exc.strerror or exc}") from None
+    return loads_json(text, str(path), what)
+
+
+def loads_json(text: str, source: str, what: str) -> Any:
+    """``read_json`` on ``text`` already read from ``source``."""
+    try:
+        return json.loads(text, parse_constant=_reject_constant)
+    except json.JSONDecodeError as exc:
+        raise StlplanError(f"{source}:{exc.lineno}:{exc.colno}: not JSON: {exc.msg}") from None
+    except ValueError as exc:
+        raise StlplanError(f"{source}: not JSON: {exc}") from None
+    except RecursionError:
+        raise StlplanError(f"{source}: not a {what} file: JSON nested too deeply") from None

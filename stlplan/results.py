@@ -10,8 +10,8 @@ the plan's own samples (never the solver's claim). ``to_json`` writes schema
 
 from __future__ import annotations
 
+import dataclasses
 import json
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -62,6 +62,8 @@ class Plan:
     notes: tuple[str, ...] = field(default=())
     #: backend-specific sizes and times (e.g. automaton locations, product states)
     stats: Mapping[str, float] = field(default_factory=dict)
+    #: the mission's fingerprint (stlplan.mission.fingerprint); None in older files
+    fingerprint: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "status", Status.of(self.status))
@@ -81,67 +83,202 @@ class Plan:
         return trajectories_trace(self.trajectories)
 
     def to_json(self) -> str:
+        """Strict JSON, schema ``stlplan.plan/1`` (infinities as ``stlplan.io.strict``)."""
+        from stlplan.io import dumps_json
         body = {
             "schema": SCHEMA, "mission": self.mission, "backend": self.backend,
-            "status": self.status.value, "robustness": _json_num(self.robustness),
-            "satisfied": self.satisfied, "milp_robustness": _json_num(self.milp_robustness),
+            "status": self.status.value, "robustness": self.robustness,
+            "satisfied": self.satisfied, "milp_robustness": self.milp_robustness,
             "notes": list(self.notes), "stats": dict(self.stats),
-            "report": None if self.report is None else {
-                k: _json_num(v) for k, v in self.report.__dict__.items()},
+            "fingerprint": self.fingerprint,
+            "report": None if self.report is None else dict(self.report.__dict__),
             "agents": {tr.agent: {
                 "times": tr.times.tolist(),
                 "states": {n: tr.states[:, j].tolist() for j, n in enumerate(tr.state_names)},
                 "inputs": {n: tr.inputs[:, j].tolist() for j, n in enumerate(tr.input_names)},
             } for tr in self.trajectories},
         }
-        return json.dumps(body, indent=1, allow_nan=True) + "\n"
+        return dumps_json(body)
 
     @classmethod
     def read(cls, path: str) -> Plan:
-        """The plan in the file ``path`` (``from_json``); a missing or unreadable file
-        raises StlplanError naming it."""
-        from pathlib import Path
-
-        from stlplan.errors import StlplanError
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise StlplanError(f"no such plan file: {path}") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise StlplanError(f"cannot read plan file {path}: {exc}") from None
-        return cls.from_json(text, path)
+        """The plan in the file ``path``, validated (``from_json``); a missing, unreadable
+        or malformed file raises StlplanError naming it and the field."""
+        from stlplan.io import read_json
+        return _PlanReader(str(path)).plan(read_json(path, "plan"))
 
     @classmethod
     def from_json(cls, text: str, source: str = "<plan>") -> Plan:
-        """Read what ``to_json`` wrote; a malformed file raises StlplanError naming
-        ``source`` and what is wrong."""
+        """Read what ``to_json`` wrote, validated against schema ``stlplan.plan/1``:
+        required fields and their types, finite samples, equal lengths, one uniform
+        strictly increasing time grid shared by all agents. A malformed text raises
+        StlplanError naming ``source`` and the field, e.g.
+        ``p.json: malformed plan: agents.r.states.x[3]: expected a finite number of
+        magnitude at most 1e9, got 1e+300``."""
+        from stlplan.io import loads_json
+        return _PlanReader(source).plan(loads_json(text, source, "plan"))
+
+
+def _show(v) -> str:
+    """A JSON value as the file spells it, cut short."""
+    text = json.dumps(v)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+#: the largest magnitude of a plan's sample (time units, metres, ...): far beyond any
+#: workspace, far below where squares and products of samples overflow
+SAMPLE_LIMIT = 1e9
+
+
+class _PlanReader:
+    """The one validating reader of plan files (schema ``stlplan.plan/1``): each check
+    names the file and the field that fails it."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, where: str, expected: str, got) -> None:
         from stlplan.errors import StlplanError
+        raise StlplanError(f"{self.source}: malformed plan: {where}: expected {expected}, "
+                           f"got {_show(got)}")
+
+    def field(self, body: dict, key: str, kind: type | tuple, expected: str, where: str = "",
+              default=KeyError):
+        if key not in body:
+            if default is KeyError:
+                from stlplan.errors import StlplanError
+                raise StlplanError(f"{self.source}: malformed plan: {where}{key}: missing "
+                                   f"(expected {expected})")
+            return default
+        v = body[key]
+        if not isinstance(v, kind) or (isinstance(v, bool) and bool not in
+                                       (kind if isinstance(kind, tuple) else (kind,))):
+            self.fail(where + key, expected, v)
+        return v
+
+    def number(self, v, where: str) -> float | None:
+        """A number, "inf"/"-inf" or null (``stlplan.io.json_number``)."""
+        from stlplan.errors import StlplanError
+        from stlplan.io import json_number
         try:
-            body = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise StlplanError(f"{source}:{exc.lineno}:{exc.colno}: not JSON: {exc.msg}") from None
+            return json_number(v, where)
+        except StlplanError:
+            self.fail(where, 'a number, "inf", "-inf" or null', v)
+
+    def samples(self, v, where: str, n: int | None) -> np.ndarray:
+        """A list of finite numbers of magnitude at most SAMPLE_LIMIT (of length ``n``
+        unless None)."""
+        if not isinstance(v, list):
+            self.fail(where, "a list of numbers", v)
+        for k, x in enumerate(v):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) \
+                    or not abs(x) <= SAMPLE_LIMIT:
+                self.fail(f"{where}[{k}]", f"a finite number of magnitude at most "
+                          f"{SAMPLE_LIMIT:.0e}".replace("e+0", "e"), x)
+        if n is not None and len(v) != n:
+            from stlplan.errors import StlplanError
+            raise StlplanError(f"{self.source}: malformed plan: {where}: expected {n} "
+                               f"samples, got {len(v)}")
+        return np.asarray(v, dtype=float).reshape(len(v))
+
+    def columns(self, body, where: str, n: int) -> dict[str, np.ndarray]:
+        if not isinstance(body, dict):
+            self.fail(where, "an object of named sample lists", body)
+        return {k: self.samples(v, f"{where}.{k}", n) for k, v in body.items()}
+
+    def times(self, v, where: str) -> np.ndarray:
+        from stlplan.logic.trace import first_irregular
+        t = self.samples(v, where, None)
+        if len(t) == 0:
+            self.fail(where, "at least one sample", v)
+        bad = first_irregular(t)
+        if bad is not None:
+            self.fail(f"{where}[{bad}]", "uniformly spaced, strictly increasing time stamps",
+                      float(t[bad]))
+        return t
+
+    def trajectory(self, agent: str, a, grid: np.ndarray | None) -> Trajectory:
+        where = f"agents.{agent}"
+        if not isinstance(a, dict):
+            self.fail(where, "an object with times, states, inputs", a)
+        times = self.times(self.field(a, "times", list, "a list of time stamps", where + "."),
+                           where + ".times")
+        if grid is not None and not np.array_equal(times, grid):
+            self.fail(where + ".times", "the same time stamps as the first agent's",
+                      times.tolist())
+        n = len(times)
+        states = self.columns(self.field(a, "states", dict, "an object", where + "."),
+                              where + ".states", n)
+        inputs = self.columns(self.field(a, "inputs", dict, "an object", where + "."),
+                              where + ".inputs", max(n - 1, 0))
+        return Trajectory(
+            agent, times, tuple(states),
+            np.column_stack(list(states.values())) if states else np.zeros((n, 0)),
+            tuple(inputs),
+            np.column_stack(list(inputs.values())) if inputs else np.zeros((max(n - 1, 0), 0)))
+
+    def report(self, rep) -> SolverReport | None:
+        """The solver report: each field of ``SolverReport`` by its declared type (str;
+        int: a count >= 0; float: a number, "inf", "-inf" or null, seconds >= 0); fields
+        with a default may be missing (older files), unknown fields are refused."""
+        if rep is None:
+            return None
+        if not isinstance(rep, dict):
+            self.fail("report", "an object or null", rep)
+        fields = {f.name: f for f in dataclasses.fields(SolverReport)}
+        for key in rep:
+            if key not in fields:
+                self.fail(f"report.{key}", "no such field (fields: " + ", ".join(fields)
+                          + ")", rep[key])
+        args = {}
+        for name, f in fields.items():
+            has_default = f.default is not dataclasses.MISSING
+            if has_default and name not in rep:
+                continue
+            if f.type == "str":
+                args[name] = self.field(rep, name, str, "a string", "report.")
+            elif f.type == "int":
+                args[name] = self.field(rep, name, int, "a whole number >= 0", "report.")
+                if args[name] < 0:
+                    self.fail(f"report.{name}", "a whole number >= 0", args[name])
+            else:
+                args[name] = self.number(self.field(rep, name, (int, float, str, type(None)),
+                                                    "a number", "report."), f"report.{name}")
+                seconds = args[name]
+                if name.endswith("_seconds") and (seconds is None or not seconds >= 0):
+                    self.fail(f"report.{name}", "a number of seconds >= 0", rep[name])
+        return SolverReport(**args)
+
+    def plan(self, body) -> Plan:
+        from stlplan.errors import StlplanError
         if not isinstance(body, dict) or body.get("schema") != SCHEMA:
-            raise StlplanError(f"{source}: not a stlplan plan (expected schema {SCHEMA!r})")
+            got = body.get("schema") if isinstance(body, dict) else None
+            raise StlplanError(f"{self.source}: not a stlplan plan (expected schema {SCHEMA!r}"
+                               + (f", got {_show(got)})" if got is not None else ")"))
+        text = {k: self.field(body, k, str, "a string") for k in ("mission", "backend", "status")}
         try:
-            trajs = []
-            for agent, a in body["agents"].items():
-                states = {k: np.asarray(v, float) for k, v in a["states"].items()}
-                inputs = {k: np.asarray(v, float) for k, v in a["inputs"].items()}
-                times = np.asarray(a["times"], float)
-                n = len(times)
-                trajs.append(Trajectory(
-                    agent, times, tuple(states),
-                    np.column_stack(list(states.values())) if states else np.zeros((n, 0)),
-                    tuple(inputs),
-                    np.column_stack(list(inputs.values())) if inputs
-                    else np.zeros((max(n - 1, 0), 0))))
-            rep = body.get("report")
-            report = None if rep is None else SolverReport(**rep)
-            return cls(body["mission"], body["backend"], body["status"], tuple(trajs), report,
-                       _float(body.get("robustness")), _float(body.get("milp_robustness")),
-                       tuple(body.get("notes", ())), dict(body.get("stats", {})))
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            raise StlplanError(f"{source}: malformed plan: {type(exc).__name__}: {exc}") from None
+            status = Status.of(text["status"])
+        except StlplanError as exc:
+            raise StlplanError(f"{self.source}: malformed plan: status: {exc.message}") from None
+        agents = self.field(body, "agents", dict, "an object of agents' trajectories")
+        trajs: list[Trajectory] = []
+        for name, a in agents.items():
+            trajs.append(self.trajectory(name, a, trajs[0].times if trajs else None))
+        notes = self.field(body, "notes", list, "a list of strings", default=[])
+        for k, note in enumerate(notes):
+            if not isinstance(note, str):
+                self.fail(f"notes[{k}]", "a string", note)
+        stats = self.field(body, "stats", dict, "an object", default={})
+        for k, v in stats.items():
+            if not isinstance(v, (int, float, str)) or v is True or v is False:
+                self.fail(f"stats.{k}", "a number or a string", v)
+        fingerprint = self.field(body, "fingerprint", (str, type(None)), "a string or null",
+                                 default=None)
+        return Plan(text["mission"], text["backend"], status, tuple(trajs),
+                    self.report(body.get("report")),
+                    self.number(body.get("robustness"), "robustness"),
+                    self.number(body.get("milp_robustness"), "milp_robustness"),
+                    tuple(notes), dict(stats), fingerprint)
 
 
 def trajectories_trace(trajectories: tuple[Trajectory, ...]) -> Trace:
@@ -155,15 +292,6 @@ def trajectories_trace(trajectories: tuple[Trajectory, ...]) -> Trace:
         for j, name in enumerate(tr.input_names):
             cols[f"{tr.agent}.{name}"] = held[:, j]
     return Trace(trajectories[0].times, cols)
-
-
-def _json_num(v):
-    """A number for JSON: NaN (no value) becomes null."""
-    return None if v is None or (isinstance(v, float) and math.isnan(v)) else v
-
-
-def _float(v) -> float | None:
-    return None if v is None else float(v)
 
 
 EXECUTION_SCHEMA = "stlplan.execution/1"
@@ -234,26 +362,24 @@ class Execution:
         return trajectories_trace(self.trajectories)
 
     def to_json(self) -> str:
-        def arr(a):
-            return [None if not np.isfinite(v) else float(v) for v in a] \
-                if a.dtype.kind == "f" else a.tolist()
+        """Strict JSON, schema ``stlplan.execution/1``: +-inf (an unbounded online bound,
+        say) is written ``"inf"``/``"-inf"``, NaN ``null`` (``stlplan.io.strict``)."""
+        from stlplan.io import dumps_json
         body = {
             "schema": EXECUTION_SCHEMA, "mission": self.mission, "plant": self.plant,
             "controller": self.controller, "trigger": self.trigger, "rate": self.rate,
-            "robustness": _json_num(self.robustness), "satisfied": self.satisfied,
-            "online_robustness": _json_num(self.online_robustness),
+            "robustness": self.robustness, "satisfied": self.satisfied,
+            "online_robustness": self.online_robustness,
             "samples": self.samples, "updates_total": self.n_updates,
-            "min_inter_event": _json_num(self.min_inter_event),
-            "max_deviation": self.max_deviation, "tube": _json_num(self.tube),
+            "min_inter_event": self.min_inter_event,
+            "max_deviation": self.max_deviation, "tube": self.tube,
             "within_tube": self.within_tube,
             "disturbance": self.disturbance, "noise": self.noise, "seed": self.seed,
             "notes": list(self.notes),
             "events": [{"time": t, "agent": a, "what": w} for t, a, w in self.events],
-            "alarms": [{"time": t, "lower": _json_num(lo), "upper": _json_num(hi)}
-                       for t, lo, hi in self.alarms],
-            "online": {"times": self.monitor_times.tolist(), "lower": arr(self.lower),
-                       "upper": arr(self.upper),
-                       "note": "null is an unbounded bound (+-inf)"},
+            "alarms": [{"time": t, "lower": lo, "upper": hi} for t, lo, hi in self.alarms],
+            "online": {"times": self.monitor_times.tolist(), "lower": self.lower.tolist(),
+                       "upper": self.upper.tolist()},
             "agents": {tr.agent: {
                 "times": tr.times.tolist(),
                 "updates": u.tolist(),
@@ -261,4 +387,4 @@ class Execution:
                 "inputs": {n: tr.inputs[:, j].tolist() for j, n in enumerate(tr.input_names)},
             } for tr, u in zip(self.trajectories, self.updates, strict=True)},
         }
-        return json.dumps(body, indent=1) + "\n"
+        return dumps_json(body)

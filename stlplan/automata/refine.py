@@ -1,105 +1,242 @@
-"""From a cell path to a continuous unicycle trajectory that stays in the cells.
+"""From a cell path to a continuous unicycle trajectory whose samples keep the cell
+path's labels.
 
-Each step moves the robot from its point in cell c_k to the centre of c_{k+1} (or
-keeps it still) along straight legs: one leg for a move between cells sharing a side
-(their union is a rectangle, so the segment stays inside it), two legs through the
-shared corner for a diagonal move that does not start at the centre. On each leg
-the unicycle x' = v cos(theta), y' = v sin(theta), theta' = omega first turns in place
-and then drives straight; both motions are integrated exactly.
+The guarantee (what the search certified is about the cells c_0 .. c_N at the
+samples k dt; the trajectory is sampled S times per step, every h = dt / S):
+
+- at every trajectory sample of step k (times k dt + j h, j = 0 .. S-1) the robot is
+  inside c_k, at least ``margin`` from its boundary (only the samples of step 0 may
+  be closer, if the start itself is), so every literal that holds on c_k holds there
+  with robustness >= margin, and the trajectory's samples spell the cell word with
+  each letter repeated S times;
+- it crosses into c_{k+1} only during the last sub-step [(k+1) dt - h, (k+1) dt]:
+  never before the sample at which the cell path enters c_{k+1} ("enter A, not
+  before a");
+- between samples it stays in c_k (shrunk by the margin) and, while crossing, in the
+  union of c_k and c_{k+1}: through the middle of their shared side, or for a
+  diagonal move through their shared corner (``Labels`` explains why those points
+  are safe).
+
+Why the samples satisfy what the cell path does (on the fragment ``mitl`` translates,
+in which an operator needed at many steps -- under G, on the left of U -- has a window
+starting at 0; windows are multiples of dt): write "block k" for the samples of step k.
+By induction on the formula, (P) an operand needed at many steps that holds on the
+cell word at k holds at every sample of block k, and (Q) any formula that holds on the
+cell word at k holds at the first sample of block k. For atoms both are the margin
+above. F[0,b] p at a sample of block k: the cell word's witness j is block k itself or
+the first sample of block j <= k + b; G[0,b] p needs p on blocks k .. k+b, which (P)
+gives; p U[0,b] q: the witness is the sample itself (j = k) or the first sample of
+block j, with p on blocks k .. j-1. At the first sample of a block, F[a,b], G[a,b] and
+U[a,b] take the cell word's witness j at the first sample of block j, and need their
+many-step operands on whole blocks only. Every literal the search relied on has
+robustness >= margin at every sample, so the trajectory's robustness is > 0 (except
+where the start itself is on a cell's edge). Between samples no such claim is made:
+entering A "at t = 2 and not before" cannot hold with positive robustness in
+continuous time; the plan's notes say so.
+
+Each step is a short sequence of phases, each a whole number of sub-steps with
+constant inputs, integrated exactly: turn in place, drive straight. A move goes
+from where the robot is to the centre of c_k, turns to face the crossing point x,
+drives to x - margin d and crosses to x + margin d in the last sub-step (d the
+move's direction in cells); the robot then points at the centre of c_{k+1}, so the
+next step needs no turn before its first leg. A wait drives to the centre of c_k.
+Of that route and the straight one (turn, drive to x - margin d, turn, cross) a step
+takes the one that fits its sub-steps with the smallest input rates relative to the
+agent's bounds (only the straight one fits a step from an off-centre start that needs
+a turn before its first leg).
 
 Time scaling (the lemma of Zhou, Maity and Baras, ECC 2016): if u(s), s in [0, 1],
 moves the robot along a path in unit time, then u_lambda(t) = u(t / lambda) / lambda
-moves it along the same path in time lambda, and the cost integral |u|^2 dt scales
-by 1 / lambda, so a control optimal in unit time stays optimal in time lambda. The
-unit-time control of a leg with turn d_theta and length d is the energy-optimal one
-among turn-then-drive controls with constant rates: the turn takes the fraction
-tau = |d_theta| / (|d_theta| + d) of the time (the minimiser of
-d_theta^2 / tau + d^2 / (1 - tau)), rounded to the S substeps of a step so that the
-inputs are piecewise constant on the trajectory's samples; it is then scaled to
-lambda = dt.
+moves it along the same path in time lambda, so the peak speed of a step is its
+unit-time peak / lambda: an input bound |v| <= v_max needs steps of at least
+lambda = (unit-time peak) / v_max (the planner reports it). The sub-steps of a step are
+given to its phases so that the largest input rate is small: one per turn, each
+further one to the drive that is then the fastest. The margin, margin = cell / (2 S),
+makes a straight move one constant speed, cell / dt, the least any refinement needs;
+a step with a turn spends a sub-step on it (through the centre it drives cell metres
+in S - 1 sub-steps, straight to the crossing about 0.7 cell in S - 3 and the crossing
+in one: at most cell / dt from S = 8 on, for moves to the 4 neighbours; a diagonal
+move covers about 1.4 cell).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from stlplan.automata.grid import Grid
+from stlplan.errors import StlplanError
+
+#: fewest sub-steps per step: turn, drive, turn, cross (a step from an off-centre start)
+MIN_SUBSTEPS = 4
+_EPS = 1e-12
 
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def unit_leg(d_theta: float, length: float, substeps: int) -> list[tuple[float, float]]:
-    """The unit-time control of one leg over ``substeps`` equal parts: (v, omega) per
-    part, in metres and radians per unit time."""
-    S = substeps
-    if length == 0 and d_theta == 0:
-        return [(0.0, 0.0)] * S
-    if length == 0:
-        return [(0.0, d_theta)] * S
-    if d_theta == 0:
-        return [(length, 0.0)] * S
-    tau = abs(d_theta) / (abs(d_theta) + length)
-    j = min(max(round(tau * S), 1), S - 1)
-    return [(0.0, d_theta * S / j)] * j + [(length * S / (S - j), 0.0)] * (S - j)
+def default_margin(cell: float, substeps: int) -> float:
+    """The distance (metres) the samples keep from their cell's boundary."""
+    return cell / (2 * substeps)
 
 
-def scale(control: list[tuple[float, float]], lam: float) -> list[tuple[float, float]]:
-    """u_lambda(t) = u(t / lambda) / lambda: the same path in time ``lam``."""
-    return [(v / lam, w / lam) for v, w in control]
+@dataclass
+class _Phase:
+    """Turn in place by ``amount`` radians or drive straight ``amount`` metres, over
+    ``n`` sub-steps."""
+
+    turn: bool
+    amount: float
+    n: int = 1
+
+    def rate(self) -> float:
+        return abs(self.amount) / self.n
+
+
+def _phases(pos: tuple[float, float], heading: float, points: list[tuple[float, float]]
+            ) -> tuple[list[_Phase], float]:
+    """Turn-then-drive phases through ``points`` from ``pos`` at ``heading``; a drive
+    that needs no turn joins the previous one. Returns the phases and the final heading."""
+    out: list[_Phase] = []
+    x, y = pos
+    for px, py in points:
+        d = math.hypot(px - x, py - y)
+        if d <= _EPS:
+            continue
+        dth = _wrap(math.atan2(py - y, px - x) - heading)
+        if abs(dth) > _EPS:
+            out.append(_Phase(True, dth))
+            heading += dth
+        if out and not out[-1].turn:
+            out[-1].amount += d
+        else:
+            out.append(_Phase(False, d))
+        x, y = px, py
+    return out, heading
+
+
+def _allot(phases: list[_Phase], slots: int) -> None:
+    """Give ``slots`` sub-steps to ``phases`` (at least one each): a turn keeps one,
+    each further sub-step goes to the drive that is then the fastest (with no drive,
+    the robot first waits in place)."""
+    for p in phases:
+        p.n = 1
+    drives = [p for p in phases if not p.turn]
+    if not drives and slots > len(phases):          # nothing to drive: wait first
+        phases.insert(0, _Phase(False, 0.0, slots - len(phases)))
+        return
+    for _ in range(slots - len(phases)):
+        max(drives, key=_Phase.rate).n += 1
+
+
+def _crossing(grid: Grid, a: tuple[int, int], b: tuple[int, int]
+              ) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The point the robot crosses at from cell a to cell b (the middle of their shared
+    side, or their shared corner) and the move's direction in cells (dx, dy)."""
+    (ay, ax), (by, bx) = a, b
+    dx, dy = bx - ax, by - ay
+    cx, cy = grid.centre(ay, ax)
+    half = grid.cell / 2
+    return (cx + dx * half, cy + dy * half), (float(dx), float(dy))
+
+
+def _cost(phases: list[_Phase], limits: tuple[float, float]) -> float:
+    """The largest input rate of ``phases`` relative to ``limits`` (|v|, |omega| per
+    unit time; infinite: no bound, and turns then cost nothing)."""
+    v_max, w_max = limits
+    v_max = 1.0 if math.isinf(v_max) else v_max
+    return max((p.rate() / (w_max if p.turn else v_max) for p in phases), default=0.0)
+
+
+def _step_plan(grid: Grid, a: tuple[int, int], b: tuple[int, int], pos: tuple[float, float],
+               heading: float, S: int, margin: float,
+               limits: tuple[float, float] = (math.inf, math.inf)) -> list[_Phase]:
+    """The phases of one step from ``pos`` (in cell a) at ``heading`` to cell b: of the
+    routes through the centre and straight to the crossing, the one that fits the
+    sub-steps with the smallest ``_cost``."""
+    centre = grid.centre(*a)
+    if a == b:
+        phases, _ = _phases(pos, heading, [centre])
+        _allot(phases, S)
+        return phases
+    (xx, xy), (dx, dy) = _crossing(grid, a, b)
+    pre = (xx - margin * dx, xy - margin * dy)
+    cross = _Phase(False, 2 * margin * math.hypot(dx, dy))
+    best: list[_Phase] | None = None
+    for route in ([centre, pre], [pre]):
+        phases, h = _phases(pos, heading, route)
+        face = _wrap(math.atan2(dy, dx) - h)
+        if abs(face) > _EPS:
+            phases.append(_Phase(True, face))
+        if len(phases) > S - 1:
+            continue
+        _allot(phases, S - 1)
+        phases.append(cross)
+        if best is None or _cost(phases, limits) < _cost(best, limits) - _EPS:
+            best = phases
+    assert best is not None, "the straight route needs at most turn, drive, turn, cross"
+    return best
 
 
 def refine(grid: Grid, cells: tuple[tuple[int, int], ...], start: tuple[float, float, float],
-           dt: float, substeps: int = 4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+           dt: float, substeps: int = MIN_SUBSTEPS, margin: float | None = None,
+           limits: tuple[float, float] = (math.inf, math.inf)
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(times, states (x, y, theta), inputs (v, omega)) sampled every dt / substeps for
-    the cell path ``cells`` (samples 0..N), starting at ``start`` = (x, y, theta).
-    ``substeps`` must be even (a diagonal move from off-centre uses two legs)."""
-    if substeps < 2 or substeps % 2:
-        raise ValueError("substeps must be even and at least 2")
+    the cell path ``cells`` (samples 0..N), starting at ``start`` = (x, y, theta); see
+    the module doc for what the samples guarantee. ``margin`` metres (default
+    ``default_margin``) must leave room inside a cell: 0 < margin < cell / 2.
+    ``limits`` = (|v|, |omega|) bounds steer the choice of each step's route (their
+    keeping is checked by the caller)."""
+    if not isinstance(substeps, int) or substeps < MIN_SUBSTEPS:
+        raise StlplanError(f"substeps must be an integer >= {MIN_SUBSTEPS}, got {substeps!r}")
+    if not (dt > 0 and math.isfinite(dt)):
+        raise StlplanError(f"the time step must be a positive number, got {dt!r}")
     S, h = substeps, dt / substeps
+    mu = default_margin(grid.cell, S) if margin is None else margin
+    if not 0 < mu < grid.cell / 2:
+        raise StlplanError(f"the refinement margin must be in (0, {grid.cell / 2:g}) m "
+                           f"(half the cell), got {mu!r}")
     x, y, th = start
     states = [(x, y, th)]
     inputs: list[tuple[float, float]] = []
     for k in range(len(cells) - 1):
-        (cy, cx), (ny_, nx_) = cells[k], cells[k + 1]
-        if (cy, cx) == (ny_, nx_):
-            legs = []
-        else:
-            tx, ty = grid.centre(ny_, nx_)
-            centre = grid.centre(cy, cx)
-            diagonal = cy != ny_ and cx != nx_
-            if diagonal and math.hypot(x - centre[0], y - centre[1]) > 1e-12:
-                corner = (grid.x0 + max(cx, nx_) * grid.cell, grid.y0 + max(cy, ny_) * grid.cell)
-                legs = [corner, (tx, ty)]
-            else:
-                legs = [(tx, ty)]
-        unit: list[tuple[float, float]] = []
-        if not legs:
-            unit = [(0.0, 0.0)] * S
-        else:
-            per = S // len(legs)
-            hx, hy, hth = x, y, th
-            for lx, ly in legs:
-                d = math.hypot(lx - hx, ly - hy)
-                heading = math.atan2(ly - hy, lx - hx) if d > 0 else hth
-                dth = _wrap(heading - hth)
-                unit += unit_leg(dth, d, per)
-                hx, hy, hth = lx, ly, hth + dth
-        for v, w in scale(unit, dt):
-            if v == 0:
-                th = th + w * h
-            else:
-                x, y = x + v * h * math.cos(th), y + v * h * math.sin(th)
-            states.append((x, y, th))
-            inputs.append((v, w))
-        if legs:   # land exactly on the centre (no drift from the trigonometry)
-            x, y = legs[-1]
+        phases = _step_plan(grid, cells[k], cells[k + 1], (x, y), th, S, mu, limits)
+        used = 0
+        for p in phases:
+            for _ in range(p.n):
+                if p.turn:
+                    th += p.amount / p.n
+                    inputs.append((0.0, p.amount / p.n / h))
+                else:
+                    x += p.amount / p.n * math.cos(th)
+                    y += p.amount / p.n * math.sin(th)
+                    inputs.append((p.amount / p.n / h, 0.0))
+                states.append((x, y, th))
+                used += 1
+        assert used == S, "the phases of a step fill its sub-steps"
+        if cells[k + 1] != cells[k]:     # land exactly (no drift from the trigonometry)
+            (xx, xy), (dx, dy) = _crossing(grid, cells[k], cells[k + 1])
+            x, y = xx + mu * dx, xy + mu * dy
             states[-1] = (x, y, th)
     times = np.arange(len(states)) * h
     return times, np.array(states), np.array(inputs).reshape(-1, 2)
+
+
+def sample_margins(grid: Grid, cells: tuple[tuple[int, int], ...], xy: np.ndarray,
+                   substeps: int) -> np.ndarray:
+    """Per sample, the signed distance (metres) from the sample to the boundary of the
+    cell it must be in (c_k for the samples of step k, c_N for the last one): positive
+    inside."""
+    c = np.array(cells)
+    k = np.minimum(np.arange(len(xy)) // substeps, len(cells) - 1)
+    x0 = grid.x0 + c[k, 1] * grid.cell
+    y0 = grid.y0 + c[k, 0] * grid.cell
+    return np.minimum.reduce([xy[:, 0] - x0, x0 + grid.cell - xy[:, 0],
+                              xy[:, 1] - y0, y0 + grid.cell - xy[:, 1]])
 
 
 def inside_cells(grid: Grid, cells: tuple[tuple[int, int], ...], xy: np.ndarray,

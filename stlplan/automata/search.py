@@ -32,13 +32,14 @@ import numpy as np
 
 from stlplan.automata.grid import Labels
 from stlplan.automata.product import Product, State
+from stlplan.status import Status
 
 INF = np.int32(2**30)
 
 
 @dataclass(frozen=True)
 class SearchResult:
-    status: str                         #: optimal, infeasible, time-limit
+    status: Status                      #: OPTIMAL, INFEASIBLE or TIME_LIMIT
     cells: tuple[tuple[int, int], ...]  #: (iy, ix) at samples 0..N
     states: tuple[State, ...] = ()      #: the automaton state before reading each sample
     finish: int | None = None           #: sample at which the last obligation was met
@@ -169,7 +170,7 @@ def least_time(product: Product, labels: Labels, start: tuple[int, int], N: int,
     R: dict[int, dict[State, np.ndarray]] = {0: {product.initial(): first}}
     for k in range(N + 2):
         if time_limit is not None and time.perf_counter() - t0 > time_limit:
-            return SearchResult("time-limit", (), product_states=L.states,
+            return SearchResult(Status.TIME_LIMIT, (), product_states=L.states,
                                 transitions=L.transitions, seconds=time.perf_counter() - t0,
                                 why=f"time limit reached at step {k} of {N}")
         done = {q: a for q, a in R[k].items() if product.accepting(q) and (a < INF).any()}
@@ -177,7 +178,7 @@ def least_time(product: Product, labels: Labels, start: tuple[int, int], N: int,
             quick = _wait_out(product, labels, R, k, done, N, moves)
             if quick is not None:
                 total, cells, states, waited = quick
-                return SearchResult("optimal", tuple(cells), tuple(states), finish=k - 1,
+                return SearchResult(Status.OPTIMAL, tuple(cells), tuple(states), finish=k - 1,
                                     moves=total, product_states=L.states + waited,
                                     transitions=L.transitions + waited,
                                     seconds=time.perf_counter() - t0)
@@ -197,13 +198,13 @@ def least_time(product: Product, labels: Labels, start: tuple[int, int], N: int,
                 cells, states = _backtrack(product, labels, R, k, qk, ck, moves, N)
                 fwd_cells, fwd_states = _forward(product, labels, B, k, qk, ck, N, moves)
                 cells, states = cells + fwd_cells, states + fwd_states
-                return SearchResult("optimal", tuple(cells[:N + 1]), tuple(states[:N + 1]),
+                return SearchResult(Status.OPTIMAL, tuple(cells[:N + 1]), tuple(states[:N + 1]),
                                     finish=k - 1, moves=total, product_states=L.states,
                                     transitions=L.transitions,
                                     seconds=time.perf_counter() - t0)
         if k <= N:
             R[k + 1] = L.expand(R[k], k)
-    return SearchResult("infeasible", (), product_states=L.states, transitions=L.transitions,
+    return SearchResult(Status.INFEASIBLE, (), product_states=L.states, transitions=L.transitions,
                         seconds=time.perf_counter() - t0,
                         why=f"no path in the product reaches acceptance within the "
                             f"horizon ({N} steps)")
@@ -330,8 +331,9 @@ def lasso(product: Product, labels: Labels, start: tuple[int, int], N: int,
     n_trans = 0
     while frontier:
         if time_limit is not None and time.perf_counter() - t0 > time_limit:
-            return SearchResult("time-limit", (), product_states=len(dist), transitions=n_trans,
-                                seconds=time.perf_counter() - t0, why="time limit reached")
+            return SearchResult(Status.TIME_LIMIT, (), product_states=len(dist),
+                                transitions=n_trans, seconds=time.perf_counter() - t0,
+                                why="time limit reached")
         nxt = []
         for node in frontier:
             q, (cy, cx) = node
@@ -375,7 +377,7 @@ def lasso(product: Product, labels: Labels, start: tuple[int, int], N: int,
             if best is None or (dist[v] + len(cycle), len(cycle)) < (best[0] + best[1], best[1]):
                 best = (dist[v], len(cycle), v, cycle)
     if best is None:
-        return SearchResult("infeasible", (), product_states=len(dist), transitions=n_trans,
+        return SearchResult(Status.INFEASIBLE, (), product_states=len(dist), transitions=n_trans,
                             seconds=time.perf_counter() - t0,
                             why="no cycle of the product can be reached: no infinite run "
                                 "satisfies the formula")
@@ -387,7 +389,7 @@ def lasso(product: Product, labels: Labels, start: tuple[int, int], N: int,
         run.extend(loop)
     run = run[:N + 1]
     moved = sum(1 for a, b in zip(run[:-1], run[1:], strict=True) if a[1] != b[1])
-    return SearchResult("optimal", tuple(c for _, c in run), tuple(q for q, _ in run),
+    return SearchResult(Status.OPTIMAL, tuple(c for _, c in run), tuple(q for q, _ in run),
                         finish=None, moves=moved,
                         product_states=len(dist), transitions=n_trans,
                         seconds=time.perf_counter() - t0, lasso=(plen, clen))

@@ -3,13 +3,16 @@
 Cheap to import: numpy, shapely and the solvers are imported inside the commands.
 Exit codes: 0 the executed trajectory satisfies the original formula (and stays in
 its tube when one is given), 1 it does not, 2 bad input, 3 the plan could not be
-made (solver gave up) or the execution could not be monitored.
+made (solver gave up) or the execution could not be monitored, 130 interrupted
+(Ctrl-C; during ``run``'s planning the plan is kept and nothing is tracked).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+
+from stlplan import cli_types as T
 from dataclasses import dataclass, field
 
 
@@ -45,6 +48,8 @@ def execute(mission, plan, options: TrackOptions):
 
 
 def _gains(text: str | None) -> dict:
+    import math
+
     from stlplan.errors import StlplanError
     out = {}
     for part in (text or "").split(","):
@@ -55,7 +60,7 @@ def _gains(text: str | None) -> dict:
             out[key.strip()] = float(value)
         except ValueError:
             raise StlplanError(f"bad gain {part.strip()!r}: expected NAME=NUMBER") from None
-        if not eq:
+        if not eq or not math.isfinite(out[key.strip()]):
             raise StlplanError(f"bad gain {part.strip()!r}: expected NAME=NUMBER")
     return out
 
@@ -66,27 +71,29 @@ def _tracking_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", choices=["lyapunov", "fl", "omni", "pd"], default=None,
                    help="tracking law (default: lyapunov for the unicycle, omni, pd)")
     p.add_argument("--gains", metavar="K=V,...", help="controller gains, e.g. k1=2,k2=4,k3=4")
-    p.add_argument("--trigger", default="state:0.05",
+    p.add_argument("--trigger", default="state:0.05", type=T.trigger,
                    help="state:DELTA (default state:0.05), tube:EPS, periodic:T or continuous")
-    p.add_argument("--rate", type=float, default=100.0, help="simulation rate, Hz (default 100)")
-    p.add_argument("--disturbance", type=float, default=0.0, metavar="W",
+    p.add_argument("--rate", type=T.RATE, default=100.0, help="simulation rate, Hz (default 100)")
+    p.add_argument("--disturbance", type=T.BOUND, default=0.0, metavar="W",
                    help="bound on the additive disturbance (m/s; m/s^2 for the double "
                         "integrator), seeded")
-    p.add_argument("--noise", type=float, default=0.0, help="measurement noise bound (m, rad)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--tube", type=float, default=None, metavar="R",
+    p.add_argument("--noise", type=T.BOUND, default=0.0, help="measurement noise bound (m, rad)")
+    p.add_argument("--seed", type=T.SEED, default=0)
+    p.add_argument("--tube", type=T.LENGTH, default=None, metavar="R",
                    help="tube radius (m) the deviation must stay in (run: default --epsilon)")
-    p.add_argument("--alarm", type=float, default=None, metavar="THRESH",
+    p.add_argument("--alarm", type=T.THRESHOLD, default=None, metavar="THRESH",
                    help="record an alarm when the online bound falls below THRESH")
     p.add_argument("--alarm-bound", choices=["upper", "lower"], default="upper",
                    help="which online bound the alarm watches (default upper: the best "
                         "robustness still possible)")
-    p.add_argument("--heading", type=float, default=None, metavar="RAD",
+    p.add_argument("--heading", type=T.ANGLE, default=None, metavar="RAD",
                    help="constant heading reference (rad) instead of the plan's/path's")
     p.add_argument("--replan", action="store_true", help="plan again from the current state "
                    "when the alarm goes off")
-    p.add_argument("-o", "--output", metavar="EXEC.json", help="write the execution as JSON")
-    p.add_argument("--plot", metavar="EXEC.png", help="draw trajectory, tube, updates, bounds")
+    p.add_argument("-o", "--output", metavar="EXEC.json", type=T.output_path,
+                   help="write the execution as JSON")
+    p.add_argument("--plot", metavar="EXEC.png", type=T.output_path,
+                   help="draw trajectory, tube, updates, bounds")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -95,8 +102,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "triggered controller; monitor the execution against the mission's "
                        "ORIGINAL formula. Exit 0 satisfied (and within --tube), 1 not, 2 bad "
                        "input.")
-    p.add_argument("plan", metavar="PLAN.json")
-    p.add_argument("--spec", help="mission file (default: specs/<mission>.stl of the plan is "
+    p.add_argument("plan", metavar="PLAN.json", type=T.input_path)
+    p.add_argument("--spec", type=T.input_path,
+                   help="mission file (default: specs/<mission>.stl of the plan is "
                    "not guessed; give it to monitor the execution)")
     _tracking_args(p)
     p.set_defaults(run=cmd_track)
@@ -107,13 +115,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "instead (as `stlplan coordinate`). Exit 0 the execution satisfies the "
                        "original formula (coordinated, for a team), 1 it does not or no plan "
                        "exists, 3 the solver gave up.")
-    p.add_argument("spec", metavar="SPEC")
+    p.add_argument("spec", metavar="SPEC", type=T.input_path)
     p.add_argument("--backend", choices=["milp", "automata"], default=None)
     p.add_argument("--solver", choices=["scip", "highs"], default=None)
-    p.add_argument("--epsilon", type=float, default=None, metavar="EPS",
+    p.add_argument("--epsilon", type=T.LENGTH, default=None, metavar="EPS",
                    help="plan for the EPS-robust formula (also the default --tube)")
-    p.add_argument("--time-limit", type=float, default=None, help="planner seconds")
-    p.add_argument("--plan-output", metavar="PLAN.json", help="also write the plan")
+    p.add_argument("--time-limit", type=T.SECONDS, default=None, help="planner seconds")
+    p.add_argument("--plan-output", metavar="PLAN.json", type=T.output_path,
+                   help="also write the plan")
     _tracking_args(p)
     p.set_defaults(run=cmd_run)
 
@@ -163,17 +172,19 @@ def _report(mission, plan, ex, args, inputs) -> int:
 def cmd_track(args) -> int:
     from stlplan.errors import StlplanError
     from stlplan.results import Plan
+    if args.plot and not args.spec:
+        raise StlplanError("--plot needs the mission (--spec) to draw the regions")
+    options = _options(args, args.tube)
     plan = Plan.read(args.plan)
     mission = None
     inputs = [args.plan]
     if args.spec:
+        from stlplan.mission.fingerprint import check_plan_matches
         from stlplan.mission.loader import load_mission
         mission = load_mission(args.spec)
         inputs.append(args.spec)
-        if mission.name != plan.mission:
-            raise StlplanError(f"the plan is of mission {plan.mission!r}, {args.spec} is "
-                               f"mission {mission.name!r}")
-    ex = execute(mission, plan, _options(args, args.tube))
+        check_plan_matches(mission, plan, args.plan, args.spec)
+    ex = execute(mission, plan, options)
     return _report(mission, plan, ex, args, tuple(inputs))
 
 
@@ -181,19 +192,31 @@ def cmd_run(args) -> int:
     from stlplan.backends import plan as make_plan
     from stlplan.io import write_atomic
     from stlplan.mission.loader import load_mission
+    tube = args.tube if args.tube is not None else args.epsilon
+    options = _options(args, tube)          # every option checked before planning
     mission = load_mission(args.spec)
-    p = make_plan(mission, args.backend, solver=args.solver, epsilon=args.epsilon,
-                  time_limit=args.time_limit)
-    print(f"plan       {p.backend}: {p.status}, robustness {p.robustness} (original formula)")
+    if mission.network is not None:        # plan with the margin coordination needs
+        from stlplan.control.coordination_command import plan_with_margin
+        p = plan_with_margin(mission, args.backend, args.epsilon, args.disturbance,
+                             solver=args.solver, time_limit=args.time_limit)
+    else:
+        p = make_plan(mission, args.backend, solver=args.solver, epsilon=args.epsilon,
+                      time_limit=args.time_limit)
+        print(f"plan       {p.backend}: {p.status}, robustness {p.robustness} (original formula)")
     if args.plan_output and p.trajectories:
         write_atomic(args.plan_output, p.to_json(), (args.spec,))
     if not p.trajectories:
         print(f"stlplan run: no plan to track ({p.status})", file=sys.stderr)
-        return 1 if p.status == "infeasible" else 3
+        from stlplan.status import Status, exit_code
+        return exit_code(Status.of(p.status))
+    if p.status == "interrupted":    # Ctrl-C while planning: the plan is kept, not tracked
+        from stlplan.status import EXIT_INTERRUPTED
+        print("stlplan run: interrupted (Ctrl-C) while planning; nothing tracked",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     if mission.network is not None:        # a team over a network: coordinate (issue 6)
         from stlplan.control.coordination_command import report
         return report(mission, p, (args.spec,), seed=args.seed, disturbance=args.disturbance,
                       output=args.output, plot=args.plot)
-    tube = args.tube if args.tube is not None else args.epsilon
-    ex = execute(mission, p, _options(args, tube))
+    ex = execute(mission, p, options)
     return _report(mission, p, ex, args, (args.spec,))

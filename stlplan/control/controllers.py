@@ -4,7 +4,8 @@ Every law takes the measured state ``x`` (..., A, n) and the reference of the A
 agents at that instant (``RefPoint``, arrays (A, ...)) and returns the input
 (..., A, m). Each also states ``rate``, the decay rate (1/s) of its position error
 under continuous feedback, which the epsilon-tube trigger
-(``stlplan.control.triggers.Tube``) uses to predict the continuous-feedback error.
+(``stlplan.control.triggers.Tube``) uses in its bound on how fast the deviation can
+grow (the law moves the plant at most ``rate`` x deviation faster than the reference).
 
 Laws
 ----

@@ -26,14 +26,16 @@ kinematic single integrator for ``single_integrator`` agents) integrated with RK
 (``simulate.Disturbance``), tracking the moving reference with the PD law of
 ``stlplan.control.controllers`` plus the plan's feed-forward (a proportional law
 with velocity feed-forward for single integrators). The executed
-trajectories are re-checked by the monitor (``stlplan.logic.robustness``): the
-separation requirements (those built only from ``dist`` atoms) and the whole
-original formula.
+trajectories are re-checked by the monitor (``stlplan.logic.robustness``) at the
+integration step, over the mission horizon (the formula's own semantics, with the
+same end of trace as the plan's): every requirement and the whole original formula.
+A verdict of "coordinated" needs that robustness > 0 (``CoordinationResult.verdict``).
+A Ctrl-C during the simulation ends it at the step reached: the result so far is
+kept, marked interrupted.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -102,7 +104,11 @@ class CoordinationResult:
     arrival), else within ``arrive_tol`` of its path's end to stay (None: never);
     ``arrival_spread`` is the spread of (arrival - scheduled offset) over agents.
     ``guaranteed`` says whether the network guarantees that the coordination error
-    converges, with ``reason``."""
+    converges, with ``reason``. ``fine`` holds the same trajectories at every
+    integration step; the monitor reads them over [0, horizon] for ``requirements``
+    (each requirement's robustness), ``separation`` (those of them built only from
+    ``dist``) and ``robustness`` (the whole formula; None: it could not be
+    evaluated). ``interrupted``: a Ctrl-C ended the simulation early."""
 
     mission: str
     agents: tuple[str, ...]
@@ -125,6 +131,31 @@ class CoordinationResult:
     separation: tuple[tuple[str, float], ...]
     robustness: float | None
     notes: tuple[str, ...] = field(default=())
+    fine: tuple[Trajectory, ...] = field(default=())
+    requirements: tuple[tuple[str, float], ...] = field(default=())
+    horizon: float = math.inf
+    interrupted: bool = False
+
+    @property
+    def verdict(self) -> str:
+        """``interrupted``; ``unknown`` (the formula could not be evaluated on the
+        execution); ``violated`` (robustness <= 0 on the executed trajectories);
+        ``not coordinated`` (the network cannot guarantee it, or an agent never
+        arrived); else ``coordinated``."""
+        if self.interrupted:
+            return "interrupted"
+        if self.robustness is None:
+            return "unknown"
+        if not self.robustness > 0:
+            return "violated"
+        if not self.guaranteed or any(t is None for t in self.arrival_times):
+            return "not coordinated"
+        return "coordinated"
+
+    @property
+    def failed(self) -> tuple[tuple[str, float], ...]:
+        """The requirements with robustness <= 0 on the execution (name, robustness)."""
+        return tuple((n, rho) for n, rho in self.requirements if not rho > 0)
 
     @property
     def separation_holds(self) -> bool:
@@ -183,13 +214,19 @@ class CoordinationResult:
             "separation": {name: rho for name, rho in self.separation},
             "robustness": num(self.robustness),
             "guaranteed": self.guaranteed, "reason": self.reason, "notes": list(self.notes),
+            "status": "interrupted" if self.interrupted else "complete",
+            "verdict": self.verdict,
+            "requirements": {name: num(rho) for name, rho in self.requirements},
+            "monitored_until": num(self.horizon),
             "executed": {tr.agent: {"times": tr.times.tolist(), "states": {
                 n: tr.states[:, j].tolist() for j, n in enumerate(tr.state_names)}}
                 for tr in self.executed},
         }
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), indent=1) + "\n"
+        """Strict JSON (infinities as "inf"/"-inf", ``stlplan.io.dumps_json``)."""
+        from stlplan.io import dumps_json
+        return dumps_json(self.to_dict())
 
 
 # ------------------------------------------------------------------ the paths
@@ -347,6 +384,37 @@ def _plant(mission: Mission) -> Plant:
                        + ", ".join(sorted(models)))
 
 
+# ------------------------------------------------------------------ the margin
+
+#: metres: the margin ``stlplan coordinate`` plans with on top of the disturbance bound,
+#: for what the bound leaves out (the integration and the motion between samples)
+DEFAULT_MARGIN = 0.05
+
+
+def deviation_gain(mission: Mission, gains: Gains = Gains()) -> float:
+    """How far (metres per unit of disturbance) the path followers stray from their
+    references under a disturbance ||w|| <= 1, while no input saturates.
+
+    With the plan's feed-forward the error e = p_ref - p obeys e'' + kd e' + kp e = -w
+    (double integrator, PD law) or e' + kp e = -w (single integrator), from e = 0, so
+    ||e(t)|| <= sup ||w|| * integral of |g| with g the impulse response: 1/kp when the
+    poles are real (g >= 0), computed numerically when they are complex."""
+    g = gains
+    if _plant(mission).n != 4 or g.kd ** 2 >= 4 * g.kp:
+        return 1.0 / g.kp
+    sigma, omega = g.kd / 2, math.sqrt(g.kp - g.kd ** 2 / 4)
+    t = np.linspace(0.0, 40.0 / sigma, 200001)
+    return float(np.trapezoid(np.abs(np.exp(-sigma * t) * np.sin(omega * t)) / omega, t))
+
+
+def coordination_margin(mission: Mission, disturbance: float, gains: Gains = Gains()) -> float:
+    """The epsilon (metres) a plan for coordination is made with by default:
+    ``DEFAULT_MARGIN`` plus the tracking error bound ``disturbance * deviation_gain``.
+    Re-timing that saturates the inputs can stray further; the verdict's monitor
+    catches that."""
+    return DEFAULT_MARGIN + disturbance * deviation_gain(mission, gains)
+
+
 # ------------------------------------------------------------------ the law
 
 
@@ -441,50 +509,61 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
         ar = np.where(ended, 0.0, a * sdot**2 + v * (ds * acc_g)[:, None])
         return p, vr, ar, v * ds[:, None]
 
-    for k in range(steps + 1):
-        t = k * h
-        adj = top.adjacency[min(k // sub, net_steps - 1)]
-        p_ref, v_ref, a_ref, dpdg = reference(gam, rate, acc_g)
-        e = p_ref - x[:, :2]
-        G[k], GR[k], X[k], PE[k] = gam, rate, x, np.linalg.norm(e, axis=1)
-        if k == steps:
-            break
-        # broadcast: periodic, or when gamma leaves the neighbours' prediction
-        pred = sent_v + sent_r * (t - sent_t)
-        send = np.ones(n, bool) if trigger is None else (np.abs(gam - pred) > trigger)
-        if k == 0:
-            send[:] = True
-        if send.any():
-            messages += int(send.sum())
-            sent_v, sent_r = np.where(send, gam, sent_v), np.where(send, rate, sent_r)
-            sent_t = np.where(send, t, sent_t)
-            got = (adj > 0) & send[None, :]
-            est_v = np.where(got, gam[None, :], est_v)
-            est_r = np.where(got, rate[None, :], est_r)
-            est_t = np.where(got, t, est_t)
-        heard = est_v + est_r * (t - est_t) if trigger is not None else est_v
-        cons = (adj * (gam[:, None] - heard)).sum(axis=1)
-        speed = np.linalg.norm(dpdg, axis=1)
-        alpha = g.k_alpha * (dpdg * e).sum(axis=1) / (speed + g.delta)
-        ref_rate = chi.copy()
-        if leader is None:
-            ref_rate[:] = r(t)
-        else:
-            ref_rate[leader] = r(t)
-        acc_g = -g.b * (rate - ref_rate) - g.a * cons - alpha
-        if leader is not None:
-            dchi = -g.b_int * cons
-            dchi[leader] = 0.0
-            chi = chi + h * dchi
-        # the vehicles track their moving references
-        if pd is not None:     # issue 5's PD law: a_ref + kp e + kd (v_ref - v), saturated
-            u = pd(x, RefPoint(p_ref, v_ref, a_ref, no_heading, no_heading))
-        else:
-            u = plant.saturate(v_ref + kp * e)
-        U[k] = u
-        x = rk4_step(plant, x, u, h, draw(k))
-        gam = gam + h * rate + 0.5 * h * h * acc_g
-        rate = rate + h * acc_g
+    done = -1                 # the last step whose state is recorded
+    try:
+        for k in range(steps + 1):
+            t = k * h
+            adj = top.adjacency[min(k // sub, net_steps - 1)]
+            p_ref, v_ref, a_ref, dpdg = reference(gam, rate, acc_g)
+            e = p_ref - x[:, :2]
+            G[k], GR[k], X[k], PE[k] = gam, rate, x, np.linalg.norm(e, axis=1)
+            done = k
+            if k == steps:
+                break
+            # broadcast: periodic, or when gamma leaves the neighbours' prediction
+            pred = sent_v + sent_r * (t - sent_t)
+            send = np.ones(n, bool) if trigger is None else (np.abs(gam - pred) > trigger)
+            if k == 0:
+                send[:] = True
+            if send.any():
+                messages += int(send.sum())
+                sent_v, sent_r = np.where(send, gam, sent_v), np.where(send, rate, sent_r)
+                sent_t = np.where(send, t, sent_t)
+                got = (adj > 0) & send[None, :]
+                est_v = np.where(got, gam[None, :], est_v)
+                est_r = np.where(got, rate[None, :], est_r)
+                est_t = np.where(got, t, est_t)
+            heard = est_v + est_r * (t - est_t) if trigger is not None else est_v
+            cons = (adj * (gam[:, None] - heard)).sum(axis=1)
+            speed = np.linalg.norm(dpdg, axis=1)
+            alpha = g.k_alpha * (dpdg * e).sum(axis=1) / (speed + g.delta)
+            ref_rate = chi.copy()
+            if leader is None:
+                ref_rate[:] = r(t)
+            else:
+                ref_rate[leader] = r(t)
+            acc_g = -g.b * (rate - ref_rate) - g.a * cons - alpha
+            if leader is not None:
+                dchi = -g.b_int * cons
+                dchi[leader] = 0.0
+                chi = chi + h * dchi
+            # the vehicles track their moving references
+            if pd is not None:     # issue 5's PD law: a_ref + kp e + kd (v_ref - v), saturated
+                u = pd(x, RefPoint(p_ref, v_ref, a_ref, no_heading, no_heading))
+            else:
+                u = plant.saturate(v_ref + kp * e)
+            U[k] = u
+            x = rk4_step(plant, x, u, h, draw(k))
+            gam = gam + h * rate + 0.5 * h * h * acc_g
+            rate = rate + h * acc_g
+    except KeyboardInterrupt:     # Ctrl-C: keep what was simulated, marked interrupted
+        if done < sub:        # not even one sample at the mission's dt
+            raise
+    interrupted = done < steps
+    if interrupted:
+        steps = done
+        times, G, GR, X, PE, U = (times[:done + 1], G[:done + 1], GR[:done + 1],
+                                  X[:done + 1], PE[:done + 1], U[:done])
 
     error = G.max(axis=1) - G.min(axis=1)
     # arrivals: first time within tol of the path's end
@@ -501,15 +580,12 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     idx = np.arange(0, steps + 1, sub)
     executed = tuple(Trajectory(a, times[idx], plant.state_names, X[idx, i],
                                 plant.input_names, U[idx[:-1], i]) for i, a in enumerate(names))
-    res_trace = _trace(executed)
-    separation = tuple((name, robustness(f, res_trace, mission.regions))
-                       for name, f in separation_requirements(mission))
-    notes = []
-    try:
-        rho = robustness(mission.formula, res_trace, mission.regions)
-    except StlplanError as exc:
-        rho = None
-        notes.append(f"the original formula was not evaluated on the execution: {exc.message}")
+    fine = tuple(Trajectory(a, times, plant.state_names, X[:, i], plant.input_names, U[:, i])
+                 for i, a in enumerate(names))
+    notes = [f"interrupted (Ctrl-C) at t = {times[-1]:g} of {t_end:g}"] if interrupted else []
+    requirements, rho = _monitor(mission, fine, notes)
+    seps = {name for name, _ in separation_requirements(mission)}
+    separation = tuple((name, v) for name, v in requirements if name in seps)
     if disturbance:
         notes.append(f"with a disturbance of {disturbance:g} the error converges to a "
                      "neighbourhood of 0, not to 0")
@@ -520,7 +596,35 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
         mission.name, names, times, G, GR, error, PE, executed,
         tuple(float(v) for v in planned), tuple(float(v) for v in targets), arrivals, spread,
         messages, n * steps, top, report, report.guaranteed, report.reason, separation, rho,
-        tuple(notes))
+        tuple(notes), fine, requirements, mission.horizon, interrupted)
+
+
+def _monitor(mission: Mission, fine: tuple[Trajectory, ...], notes: list[str]
+             ) -> tuple[tuple[tuple[str, float], ...], float | None]:
+    """Each requirement's robustness and the whole formula's on the executed
+    trajectories ``fine`` over [0, horizon] (the mission's semantics: unbounded
+    operators reach the horizon, as in the plan); a requirement that cannot be
+    evaluated (a run interrupted before its horizon) is left out, with a note."""
+    trace = _until(fine, mission.horizon)
+    out = []
+    for r in mission.requirements:
+        try:
+            out.append((r.name, robustness(r.formula, trace, mission.regions)))
+        except StlplanError as exc:
+            notes.append(f"requirement {r.name} was not evaluated on the execution: "
+                         f"{exc.message}")
+    try:
+        rho = robustness(mission.formula, trace, mission.regions)
+    except StlplanError:
+        rho = None
+    return tuple(out), rho
+
+
+def _until(fine: tuple[Trajectory, ...], horizon: float) -> Trace:
+    """The trace of trajectories ``fine`` over [0, ``horizon``] (time units)."""
+    keep = fine[0].times <= horizon + 1e-9
+    return _trace(tuple(Trajectory(tr.agent, tr.times[keep], tr.state_names, tr.states[keep],
+                                   tr.input_names, tr.inputs[keep[1:]]) for tr in fine))
 
 
 def _trace(executed: tuple[Trajectory, ...]) -> Trace:

@@ -1,16 +1,24 @@
 """``stlplan coordinate SPEC``: plan a cooperative mission, then coordinate the team's
 progress along the planned paths over the mission's network (virtual time).
 
-Exit 0: the network guarantees coordination, every agent arrived and the separation
-requirements hold on the executed trajectories (re-checked by the monitor); 1: the
-plan is infeasible, the network cannot guarantee coordination, an agent never
-arrived, or separation is violated; 2: bad input; 3: the planner gave up.
+Exit 0: the mission's formula holds on the executed trajectories (robustness > 0 by
+the monitor, over the mission horizon), the network guarantees coordination and every
+agent arrived; 1: the plan is infeasible, the formula is violated on the execution
+(the failing requirements are named), the network cannot guarantee coordination, or
+an agent never arrived; 2: bad input; 3: the planner gave up, or the execution could
+not be monitored; 130: interrupted (Ctrl-C), with the result so far kept.
+
+Unless ``--epsilon`` or ``--plan`` is given, the plan is made for the epsilon-robust
+formula with the margin the coordination needs (``coordination_margin``), where the
+mission allows it, and the margin used is printed.
 Cheap to import: numpy, shapely and the solvers load inside ``run``.
 """
 
 from __future__ import annotations
 
 import argparse
+
+from stlplan import cli_types as T
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,31 +29,33 @@ def register(sub: argparse._SubParsersAction) -> None:
         "arrive together (or at the set intervals). Exit 0 coordinated and separated, "
         "1 not guaranteed / separation violated / infeasible, 2 bad input, 3 planner "
         "gave up.")
-    p.add_argument("spec", help="mission file (*.stl) with a `network` block")
-    p.add_argument("--plan", metavar="PLAN.json", help="coordinate this plan (from "
+    p.add_argument("spec", type=T.input_path, help="mission file (*.stl) with a `network` block")
+    p.add_argument("--plan", metavar="PLAN.json", type=T.input_path,
+                   help="coordinate this plan (from "
                    "`stlplan plan -o`) instead of planning")
     p.add_argument("--backend", choices=["milp", "automata"], default=None)
-    p.add_argument("--epsilon", type=float, default=None, metavar="EPS",
+    p.add_argument("--epsilon", type=T.LENGTH, default=None, metavar="EPS",
                    help="plan for the EPS-robust formula, so that tracking errors below EPS "
                         "metres keep the original formula's spatial margins")
-    p.add_argument("--seed", type=int, default=0, help="seed of the disturbance and "
+    p.add_argument("--seed", type=T.SEED, default=0, help="seed of the disturbance and "
                    "of drop-outs when the network gives no seed (default 0)")
-    p.add_argument("--disturbance", type=float, default=0.0, metavar="D",
+    p.add_argument("--disturbance", type=T.BOUND, default=0.0, metavar="D",
                    help="bound of the additive disturbance (m/s^2 on double integrators)")
-    p.add_argument("--trigger", type=float, default=None, metavar="E",
+    p.add_argument("--trigger", type=T.POSITIVE, default=None, metavar="E",
                    help="broadcast gamma only when it leaves the neighbours' prediction "
                         "by more than E (default: every step)")
     p.add_argument("--delay", action="append", default=[], metavar="AGENT=T",
                    help="start AGENT's virtual time T time units late (repeatable)")
-    p.add_argument("-o", "--output", metavar="OUT.json", help="write the result as JSON")
-    p.add_argument("--plot", metavar="OUT.png", help="coordination errors and topology")
+    p.add_argument("-o", "--output", metavar="OUT.json", type=T.output_path,
+                   help="write the result as JSON")
+    p.add_argument("--plot", metavar="OUT.png", type=T.output_path,
+                   help="coordination errors and topology")
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     import numpy as np
 
-    from stlplan.backends import plan as make_plan
     from stlplan.errors import StlplanError
     from stlplan.mission.loader import load_mission
     from stlplan.results import Plan
@@ -68,31 +78,93 @@ def run(args) -> int:
             gamma0[names.index(agent)] = -float(value)
         except ValueError:
             raise StlplanError(f"--delay {item}: expected AGENT=T with T a number") from None
-    if args.plan:
+        if not np.isfinite(gamma0[names.index(agent)]):
+            raise StlplanError(f"--delay {item}: expected AGENT=T with T a finite number")
+    if args.plan:                          # read (and validated) before any output
         p = Plan.read(args.plan)
-    else:
-        p = make_plan(mission, args.backend, epsilon=args.epsilon)
     print(f"mission    {mission.name}  ({args.spec})")
-    print(f"plan       {p.backend}: {p.status}, robustness {p.robustness}")
-    if not p.trajectories:
-        print("verdict    no plan to coordinate")
-        return 3 if "time" in p.status else 1
+    if args.plan:
+        print(f"margin     that of the given plan {args.plan}")
+    else:
+        p = plan_with_margin(mission, args.backend, args.epsilon, args.disturbance)
     inputs = (args.spec,) + ((args.plan,) if args.plan else ())
     return report(mission, p, inputs, seed=args.seed, disturbance=args.disturbance,
                   trigger=args.trigger, gamma0=gamma0, output=args.output, plot=args.plot)
+
+
+def plan_with_margin(mission, backend: str | None, epsilon: float | None,
+                     disturbance: float, **kw):
+    """Plan ``mission`` for coordination and print the margin used: for the
+    ``epsilon``-robust formula, by default (None) with ``coordination_margin`` metres,
+    falling back to the formula as written when the mission does not allow that margin
+    (the robust formula is infeasible). ``kw`` goes to ``stlplan.backends.plan``
+    (also used by ``stlplan run`` on a mission with a network)."""
+    from stlplan.backends import plan as make_plan
+    from stlplan.control.coordination import DEFAULT_MARGIN, coordination_margin
+    from stlplan.status import Status
+
+    if epsilon is not None:
+        p = make_plan(mission, backend, epsilon=epsilon or None, **kw)
+        print(f"margin     {epsilon:g} m (--epsilon)")
+        return p
+    margin = coordination_margin(mission, disturbance)
+    p = make_plan(mission, backend, epsilon=margin, **kw)
+    why = (f"default {DEFAULT_MARGIN:g} m + disturbance bound {margin - DEFAULT_MARGIN:.3g} m"
+           if disturbance else f"default {DEFAULT_MARGIN:g} m")
+    if Status.of(p.status) is Status.INFEASIBLE:
+        print(f"margin     0 m: the mission does not allow the margin of {margin:.3g} m "
+              f"({why}); planned for the formula as written")
+        return make_plan(mission, backend, **kw)
+    print(f"margin     {margin:.3g} m ({why}): planned for the {margin:.3g}-robust formula")
+    return p
 
 
 def report(mission, p, inputs: tuple[str, ...], *, seed: int = 0, disturbance: float = 0.0,
            trigger: float | None = None, gamma0=None, output: str | None = None,
            plot: str | None = None) -> int:
     """Coordinate plan ``p`` of ``mission``, print the result, write ``output`` (JSON) and
-    ``plot`` (PNG); the exit code (also used by ``stlplan run`` on a mission with a
-    network)."""
+    ``plot`` (PNG); the exit code of the verdict (``CoordinationResult.verdict``; also
+    used by ``stlplan run`` on a mission with a network). A plan the user interrupted
+    is still coordinated (its best trajectories), and the result is marked interrupted."""
+    from dataclasses import replace
+
     from stlplan.control.coordination import coordinate
     from stlplan.io import write_atomic
+    from stlplan.logic.horizon_cut import horizon_warnings
+    from stlplan.status import EXIT_INTERRUPTED, Status, exit_code
 
-    r = coordinate(mission, p, seed=seed, disturbance=disturbance, trigger=trigger,
-                   gamma0=gamma0)
+    status = Status.of(p.status)
+    print(f"plan       {p.backend}: {p.status}, robustness {p.robustness}")
+    if not p.trajectories:
+        print("verdict    no plan to coordinate")
+        return exit_code(status, None)
+    for warning in horizon_warnings(mission, p):
+        print(f"warning    {warning}")
+    try:
+        r = coordinate(mission, p, seed=seed, disturbance=disturbance, trigger=trigger,
+                       gamma0=gamma0)
+    except KeyboardInterrupt:         # before a single sample was simulated
+        print("verdict    interrupted (Ctrl-C) before the first sample; nothing to keep")
+        return EXIT_INTERRUPTED
+    if status is Status.INTERRUPTED:
+        r = replace(r, interrupted=True, notes=r.notes + (
+            "the planner was interrupted (Ctrl-C): its best plan was coordinated",))
+    _print(r)
+    if output:
+        write_atomic(output, r.to_json(), inputs)
+    if plot:
+        from stlplan.control.coordination_plot import coordination_figure
+        write_atomic(plot, coordination_figure(r), inputs)
+    return VERDICT_EXIT[r.verdict]
+
+
+#: exit code of each verdict (stlplan.status)
+VERDICT_EXIT = {"coordinated": 0, "violated": 1, "not coordinated": 1, "unknown": 3,
+                "interrupted": 130}
+
+
+def _print(r) -> None:
+    """The result's lines, ending with the verdict and why."""
     net = r.network
     print(f"network    {'directed' if r.topology.directed else 'undirected'}, "
           f"{len(net.switch_times)} topology switches, mu = {net.mu:.4g} over T = "
@@ -109,20 +181,27 @@ def report(mission, p, inputs: tuple[str, ...], *, seed: int = 0, disturbance: f
     print(f"error      coordination max {r.error.max():.3g}, final {r.error[-1]:.3g}; "
           f"path-following max {r.path_error.max():.3g} m")
     print(f"messages   {r.messages} (periodic broadcast would send {r.messages_periodic})")
-    for name, rho in r.separation:
-        print(f"separation {name}: robustness {rho:.4g} by the monitor on the execution "
+    h = float(r.times[1] - r.times[0])
+    for name, rho in r.requirements:
+        print(f"require    {name}: robustness {rho:.4g} on the executed trajectories "
               f"({'holds' if rho > 0 else 'VIOLATED'})")
     if r.robustness is not None:
-        print(f"formula    robustness {r.robustness:.4g} of the original formula on the "
-              "execution (timed requirements are re-timed by coordination)")
+        print(f"formula    robustness {r.robustness:.4g} of the mission formula on the "
+              f"executed trajectories (monitor, every {h:g} over [0, {r.horizon:g}])")
     for note in r.notes:
         print(f"note       {note}")
-    if output:
-        write_atomic(output, r.to_json(), inputs)
-    if plot:
-        from stlplan.control.coordination_plot import coordination_figure
-        write_atomic(plot, coordination_figure(r), inputs)
-    ok = (r.guaranteed and r.separation_holds
-          and all(t is not None for t in r.arrival_times))
-    print(f"verdict    {'coordinated' if ok else 'NOT coordinated'}")
-    return 0 if ok else 1
+    why = {
+        "coordinated": "",
+        "violated": ": " + (", ".join(f"requirement {n} fails (robustness {rho:.4g})"
+                                      for n, rho in r.failed) or "the mission formula fails")
+                    + " on the executed trajectories",
+        "not coordinated": (": the network cannot guarantee coordination" if not r.guaranteed
+                            else ": " + ", ".join(a for a, t in zip(r.agents, r.arrival_times,
+                                                                   strict=True) if t is None)
+                            + " never arrived"),
+        "unknown": ": the mission formula could not be evaluated on the execution",
+        "interrupted": " (Ctrl-C): the result so far is kept",
+    }[r.verdict]
+    word = r.verdict if r.verdict in ("coordinated", "interrupted", "unknown") \
+        else r.verdict.upper()
+    print(f"verdict    {word}{why}")

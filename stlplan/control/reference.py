@@ -10,8 +10,15 @@ inputs, and straight segments otherwise:
   intersample constraint keeps out of obstacles), velocity the segment's slope.
 
 The heading reference theta_r is the plan's ``theta`` interpolated linearly when the
-plan has one, else the direction of the reference velocity (held through stops);
-omega_r is its rate. Past the last sample the reference holds the last position.
+plan has one. Otherwise it is the direction of the reference velocity: on a parabola
+the exact one, theta_r = atan2(v_y, v_x) with omega_r = (v_x a_y - v_y a_x) / |v|^2,
+wherever |v| >= ``HEADING_SPEED``; on straight segments (and on a parabola slower than
+that, where the direction is ill-defined) the segment directions at the samples,
+interpolated linearly and held through stops, with omega_r their rate. (The sampled
+directions lag the parabola's turn by up to a few tenths of a radian, which the
+Lyapunov law turned into 0.18 m of cross-track error even with continuous feedback
+on specs/unicycle_seed.stl; with the exact heading it is 0.002 m.)
+Past the last sample the reference holds the last position.
 Everything is vectorised over agents: arrays of shape (A, ...).
 """
 
@@ -23,6 +30,9 @@ import numpy as np
 
 from stlplan.errors import StlplanError
 from stlplan.results import Trajectory
+
+#: below this reference speed (m/s) a parabola's heading falls back to the sampled one
+HEADING_SPEED = 0.05
 
 
 @dataclass(frozen=True)
@@ -49,6 +59,8 @@ class Reference:
     exact: np.ndarray      # (A,) bool: parabola (double integrator) or straight segments
     theta: np.ndarray      # (A, N+1) heading samples (from the plan or the path)
     end: float
+    #: (A,) bool: the heading is the exact velocity direction (a parabola, no plan theta)
+    velocity_heading: np.ndarray | None = None
 
     @classmethod
     def from_trajectories(cls, trajs: tuple[Trajectory, ...]) -> Reference:
@@ -64,6 +76,7 @@ class Reference:
         acc = np.zeros((A, N1 - 1, 2))
         exact = np.zeros(A, bool)
         theta = np.zeros((A, N1))
+        from_velocity = np.zeros(A, bool)
         for i, tr in enumerate(trajs):
             if len(tr.times) != N1:
                 raise StlplanError("the plan's agents are sampled on different grids")
@@ -80,13 +93,16 @@ class Reference:
                 theta[i] = tr.states[:, names.index("theta")]
             else:
                 theta[i] = _path_heading(seg)
-        return cls(dt, float(times[0]), p, v, acc, exact, theta, float(times[-1]))
+                from_velocity[i] = exact[i]
+        return cls(dt, float(times[0]), p, v, acc, exact, theta, float(times[-1]),
+                   from_velocity)
 
     def with_heading(self, theta: float) -> Reference:
         """The same positions with the constant heading reference ``theta`` (rad), for
         a holonomic robot whose heading is a task of its own (the omni robots' 45 deg)."""
         from dataclasses import replace
-        return replace(self, theta=np.full_like(self.theta, float(theta)))
+        return replace(self, theta=np.full_like(self.theta, float(theta)),
+                       velocity_heading=np.zeros(self.agents, bool))
 
     @property
     def agents(self) -> int:
@@ -115,6 +131,8 @@ class Reference:
         thk, thk1 = self.theta[:, k].T, self.theta[:, k + 1].T            # (T, A)
         om = (thk1 - thk) / self.dt
         th = thk + om * tau[:, :, 0]
+        if self.velocity_heading is not None and self.velocity_heading.any():
+            th, om = _velocity_heading(v, a, th, om, self.velocity_heading)
         last = self.p[:, -1][None]
         p = np.where(after, last, p)
         v = np.where(after, 0.0, v)
@@ -126,6 +144,43 @@ class Reference:
     def positions(self, times: np.ndarray) -> np.ndarray:
         """Reference positions (T, A, 2) at many instants."""
         return self.sample(times).p
+
+    @property
+    def max_speed(self) -> float:
+        """The largest reference speed (m/s): at the samples, which bound it between them
+        too (|v_k + a_k s| is convex in s; straight segments have constant speed)."""
+        ends = self.v[:, :-1] + self.acc * self.dt * self.exact[:, None, None]
+        return float(max(np.linalg.norm(self.v, axis=-1).max(),
+                         np.linalg.norm(ends, axis=-1).max(initial=0.0)))
+
+
+def tracking_error(x: np.ndarray, r: RefPoint, names: tuple[str, ...]) -> np.ndarray:
+    """The tracking error x - x_r (..., A, n) of states ``x`` (..., A, n) named ``names``
+    from the reference ``r`` at that instant: position from p, ``vx``, ``vy`` from v,
+    ``theta`` from theta (wrapped to (-pi, pi]): every plant's states are among these."""
+    e = np.array(x, float, copy=True)
+    source = {"x": r.p[..., 0], "y": r.p[..., 1], "vx": r.v[..., 0], "vy": r.v[..., 1],
+              "theta": r.theta}
+    for j, name in enumerate(names):
+        e[..., j] -= source[name]
+    if "theta" in names:
+        j = names.index("theta")
+        e[..., j] = np.pi - np.mod(np.pi - e[..., j], 2 * np.pi)
+    return e
+
+
+def _velocity_heading(v: np.ndarray, a: np.ndarray, th: np.ndarray, om: np.ndarray,
+                      agents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The exact heading of the motion (T, A) and its rate for the ``agents`` (A,) whose
+    velocity ``v`` (T, A, 2) is at least HEADING_SPEED, with acceleration ``a``; the
+    sampled ``th``, ``om`` elsewhere. The heading is taken within pi of the sampled one,
+    so it stays as unwrapped as that."""
+    speed2 = np.einsum("tai,tai->ta", v, v)
+    use = agents[None, :] & (speed2 >= HEADING_SPEED ** 2)
+    exact = np.arctan2(v[..., 1], v[..., 0])
+    exact = th + (np.pi - np.mod(np.pi - (exact - th), 2 * np.pi))
+    rate = (v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0]) / np.maximum(speed2, HEADING_SPEED ** 2)
+    return np.where(use, exact, th), np.where(use, rate, om)
 
 
 def _path_heading(seg: np.ndarray) -> np.ndarray:

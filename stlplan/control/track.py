@@ -27,7 +27,7 @@ import numpy as np
 
 from stlplan.control.controllers import make_controller
 from stlplan.control.plants import Plant, make_plant
-from stlplan.control.reference import Reference
+from stlplan.control.reference import Reference, tracking_error
 from stlplan.control.simulate import Disturbance, rk4_step
 from stlplan.control.triggers import Context, Periodic, Trigger, Tube, parse_trigger
 from stlplan.errors import StlplanError
@@ -49,7 +49,7 @@ class Runs:
     fired: np.ndarray
     reference: Reference
     notes: tuple[str, ...] = ()
-    trigger: Trigger | None = None      # as used (a tube trigger bound to its twin)
+    trigger: Trigger | None = None      # as used (a tube trigger bound: level, dwell)
 
     #: (first step, reference) of every reference tracked (more than one after a replan)
     segments: tuple[tuple[int, Reference], ...] = ()
@@ -84,35 +84,26 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
              duration: float | None = None, x0: np.ndarray | None = None, runs: int = 1,
              disturbance: float = 0.0, noise: float = 0.0, seed: int = 0, hold: int = 1,
              on_sample: Callable[[int, float, np.ndarray], Reference | None] | None = None,
-             sample_every: int = 0, max_interval: float | None = None) -> Runs:
+             sample_every: int = 0) -> Runs:
     """Track ``reference`` with ``law`` on ``plant`` for ``runs`` seeded runs.
 
     ``rate`` Hz; ``duration`` seconds (default: the reference's end); ``disturbance``
     the bound on ||w|| (see ``Disturbance``; ``hold`` steps per draw); ``noise`` the
     bound of the uniform measurement noise per state. ``on_sample(j, t, X_j)`` is
     called every ``sample_every`` steps with the true states (N, A, n); it may return
-    a new reference, tracked from then on. ``max_interval`` (seconds, default the
-    reference's sample period) forces an update when that long has passed."""
+    a new reference, tracked from then on. The input is computed at the first step and
+    again on a new reference, otherwise when the trigger fires; no update comes sooner
+    than ``trigger.dwell`` after the previous one (those two included)."""
     if not rate > 0:
         raise StlplanError(f"the simulation rate must be > 0 Hz, got {rate}")
     if disturbance < 0 or noise < 0:
         raise StlplanError("disturbance and noise bounds must be >= 0")
     h = 1.0 / rate
     duration = reference.end - reference.t0 if duration is None else duration
-    max_interval = reference.dt if max_interval is None else max_interval
     notes: list[str] = []
-    if isinstance(trigger, Tube) and trigger.twin is None:
-        twin = simulate(reference, plant, law, Periodic(h), rate=rate, duration=duration,
-                        x0=x0, runs=1)
-        dev = float(twin.deviation().max())
-        speed = float(np.max(np.linalg.norm(np.diff(twin.X[:, 0, :, :2], axis=0), axis=-1)))
-        # what continuous feedback cannot reject of the disturbance: |w| / rate
-        second_order = plant.disturbed != (0, 1)
-        trigger = trigger.bind(twin.X[:, 0], dev, 2 * speed + disturbance / law.rate,
-                               plant.disturbed if second_order else (), law.rate,
-                               plant.state_names.index("theta") if plant.name == "omni" else None)
-        notes.append(f"tube trigger: continuous-feedback deviation {dev:.4g} m, "
-                     f"delta = {trigger.delta:.4g} m")
+    if isinstance(trigger, Tube) and trigger.level is None:
+        trigger = bind_tube(trigger, reference, plant, law, rate, duration, x0, disturbance)
+        notes.append(tube_note(trigger))
     K = int(round(duration * rate))
     times = reference.t0 + h * np.arange(K + 1)
     A = reference.agents
@@ -124,21 +115,25 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
     fired = np.zeros((K, runs, A), bool)
     X[0] = x
     u = np.zeros((runs, A, plant.m))
-    x_k = x.copy()
+    e_k = np.zeros_like(x)
     t_k = np.full((runs, A), -np.inf)
-    ref_all = reference.sample(times[:-1])
+    stale = np.ones((runs, A), bool)          # no input computed for this reference yet
+    ref_all = reference.sample(times)
     offset = 0
     segments = [(0, reference)]
     for j in range(K):
         t = times[j]
         r = _index(ref_all, j - offset)
         y = x + rng.uniform(-noise, noise, x.shape) if noise > 0 else x
-        mask = trigger.fire(Context(j, t, t_k, y, x_k, h)) | (t - t_k >= max_interval - 1e-9)
+        e = tracking_error(y, r, plant.state_names)
+        c = Context(j, t, t_k, y, h, e, e_k, u, plant, ref_all.p[j + 1 - offset])
+        mask = (stale | trigger.fire(c)) & (t - t_k >= trigger.dwell - 1e-9)
         if mask.any():
             new = law(y, r)
             u = np.where(mask[..., None], new, u)
-            x_k = np.where(mask[..., None], y, x_k)
+            e_k = np.where(mask[..., None], e, e_k)
             t_k = np.where(mask, t, t_k)
+            stale &= ~mask
             fired[j] = mask
         U[j] = u
         w = draw(j).reshape(runs, A, -1) if disturbance > 0 else None
@@ -148,36 +143,56 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
             new_ref = on_sample(j + 1, float(times[j + 1]), x)
             if new_ref is not None and j + 1 < K:
                 reference = new_ref
-                ref_all = reference.sample(times[j + 1:-1])
+                ref_all = reference.sample(times[j + 1:])
                 offset = j + 1
                 segments.append((j + 1, reference))
-                t_k[:] = -np.inf            # recompute the input on the new plan
-                if isinstance(trigger, Tube):     # a new twin, from run 0's state now
+                stale[:] = True             # recompute the input on the new plan
+                if isinstance(trigger, Tube):     # bound again, from run 0's state now
                     try:
-                        rest = simulate(reference, plant, law, Tube(trigger.epsilon),
-                                        rate=rate, duration=times[-1] - times[j + 1],
-                                        x0=x[0], runs=1, disturbance=disturbance)
-                        trigger = rest_trigger(rest, trigger, j + 1)
-                        notes.extend(rest.notes)
+                        rest = times[-1] - times[j + 1]
+                        trigger = bind_tube(Tube(trigger.epsilon), reference, plant, law,
+                                            rate, rest, x[0], disturbance)
+                        notes.append(tube_note(trigger))
                     except StlplanError as exc:
                         notes.append(f"after the replan the tube trigger keeps its old "
-                                     f"twin: {exc}")
+                                     f"level and dwell: {exc}")
     return Runs(times, X, U, fired, reference, tuple(notes), trigger, tuple(segments))
 
 
-def rest_trigger(rest: Runs, old: Tube, start: int) -> Tube:
-    """The tube trigger of ``rest`` (a simulation from step ``start``) re-indexed to the
-    whole simulation's steps."""
-    bound = rest.trigger
-    twin = np.concatenate([np.repeat(bound.twin[:1], start, axis=0), bound.twin])
-    return Tube(old.epsilon, twin, bound.delta, bound.velocity, bound.rate, bound.angle)
+def continuous_deviation(reference: Reference, plant: Plant, law, rate: float,
+                         duration: float, x0: np.ndarray) -> float:
+    """d_c (m): the largest position deviation from ``reference`` of the continuous-
+    feedback closed loop (an update every step) on the nominal plant (no disturbance,
+    no noise) from ``x0`` over ``duration`` seconds."""
+    twin = simulate(reference, plant, law, Periodic(1.0 / rate), rate=rate, duration=duration,
+                    x0=x0, runs=1)
+    return float(twin.deviation().max())
+
+
+def bind_tube(trigger: Tube, reference: Reference, plant: Plant, law, rate: float,
+              duration: float, x0: np.ndarray, disturbance: float) -> Tube:
+    """``trigger`` with its level and dwell (``Tube.bind``) for this loop: d_c from the
+    continuous-feedback twin, s_1 = w h (kinematic plants) or w h^2 / 2 (a disturbance
+    on the velocity), L = 2 v_r + lambda epsilon + w (see ``stlplan.control.triggers``)."""
+    h = 1.0 / rate
+    d_c = continuous_deviation(reference, plant, law, rate, duration, x0)
+    kinematic = plant.disturbed == (0, 1)
+    s_1 = disturbance * (h if kinematic else h * h / 2)
+    growth = 2 * reference.max_speed + law.rate * trigger.epsilon + disturbance
+    return trigger.bind(d_c, s_1, growth)
+
+
+def tube_note(trigger: Tube) -> str:
+    """What the tube trigger was bound to, for the execution's notes."""
+    return (f"tube trigger: continuous-feedback deviation {trigger.twin_deviation:.4g} m; "
+            f"fires when the error changes by {trigger.delta:.4g} or the one-step "
+            f"prediction leaves {trigger.level:.4g} m of the plan; dwell {trigger.dwell:.4g} s "
+            "(no two updates closer)")
 
 
 def _index(r, j: int):
     from stlplan.control.reference import RefPoint
     return RefPoint(r.p[j], r.v[j], r.a[j], r.theta[j], r.omega[j])
-
-
 
 
 def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger = "state:0.05",

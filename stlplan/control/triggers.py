@@ -3,7 +3,9 @@
 Between updates the input computed at the last update instant t_k is held
 (zero-order hold). Each trigger is checked at every simulation step, on the
 measured state, and is vectorised over runs and agents: ``fire`` gets arrays
-(R, A, ...) and returns a boolean mask (R, A).
+(R, A, ...) and returns a boolean mask (R, A). No trigger updates sooner than its
+``dwell`` (seconds) after the last update, so every inter-event time is at least
+that (``stlplan.control.track.simulate`` enforces it, for forced updates too).
 
 Triggers
 --------
@@ -11,59 +13,83 @@ periodic:T
     Every T seconds (the time-triggered baseline; ``continuous`` is every
     simulation step).
 state:delta
-    ||x(t) - x(t_k)|| > delta on the full measured state (metres; an angle counts in
-    radians): Lindemann, Maity, Baras, Dimarogonas, "Event-triggered feedback
-    control for signal temporal logic tasks", CDC 2018. Between events the state
-    moves at most delta, so the inter-event time is at least delta / max ||x'||: no
-    Zeno behaviour.
+    ||e(t) - e(t_k)|| > delta with e = x - x_r the tracking error (metres; a heading
+    error counts in radians, wrapped): the rule ||x(t) - x(t_k)|| > delta of Lindemann,
+    Maity, Baras, Dimarogonas, "Event-triggered feedback control for signal temporal
+    logic tasks", CDC 2018, written for the state of the tracking problem, which is
+    the error (for a reference at rest the two are the same). On the plant's own
+    state the rule cannot see a reference that moves away from a robot at rest: on
+    the seed plan tracked by the omni robot it let the deviation reach 0.24 m where
+    periodic:0.1 keeps 0.016 m. Zeno-free: ||e'|| <= ||x'|| + ||x_r'||, so the
+    inter-event time is at least delta / sup(||x'|| + ||x_r'||).
 tube:epsilon
-    The epsilon-tube trigger (Maity and Baras): keep the event-triggered trajectory
-    within epsilon of the plan by keeping it close to the continuous-feedback one.
-    The continuous-feedback closed loop on the nominal model (no disturbance, no
-    noise) is simulated first, from the same initial state: a deterministic twin
-    x_c(t) that the controller can compute ahead. Its largest distance from the plan,
-    d_c = max_t ||p_c(t) - p_r(t)||, is known, so the trigger fires when
-    g = ||p(t) - p_c(t)|| > delta (for the double integrator
-    g = ||p - p_c|| + ||v - v_c|| / lambda: a velocity error still carries the
-    position; for the omni robot, whose heading is a task of its own, the heading
-    error counts too, one metre per radian) with
-    delta = epsilon - d_c - w_max / lambda - 2 v_max h, where w_max / lambda bounds
-    the error that a disturbance ||w|| <= w_max leaves under continuous feedback of
-    rate lambda (input-to-state gain of e' = -lambda e + w) and 2 v_max h covers the
-    motion during the step before an update takes effect. Then
-    ||p(t) - p_r(t)|| <= ||p - p_c|| + d_c stays within epsilon as long as the
-    updated law pulls p back to p_c as fast as that (exact for the omni law and
-    the feedback-linearised point; the Lyapunov law's rate is its along-track one,
-    an approximation, checked by the tests rather than proved). A tube narrower
-    than d_c is refused: the controller cannot stay in it even with continuous
-    feedback.
+    Keep the position within epsilon of the plan with few updates (Maity and Baras:
+    an epsilon-robust plan is satisfied by every trajectory within epsilon of it, so
+    the tracker only has to stay in the tube). Two rules, either fires:
 
-Every trigger also updates when ``max_interval`` seconds have passed since the last
-update (default: the plan's sample period), so a robot at rest that a state
-trigger never sees move still picks up a reference that has started to move.
+    - the state rule above, ||e(t) - e(t_k)|| > delta: the held input was computed
+      from an error within delta of the current one, which keeps the loop close to
+      continuous feedback (on a straight stretch the held input is exact and nothing
+      fires);
+    - a guard at the tube's edge: the controller predicts with the nominal model where
+      the held input takes the plant in one step from the measured state, and updates
+      when that prediction plus what the disturbance can add in one step
+      (s_1 = w_max h for the kinematic plants, whose heading the disturbance does not
+      enter, so the bound is exact; w_max h^2 / 2 for the double integrator) lies
+      farther than the level theta from the reference:
+      ||p^(t + h) - p_r(t + h)|| + s_1 > theta. A step that does not fire therefore
+      keeps the next sample within theta (noise-free measurement).
+
+    With d_c the deviation of the continuous-feedback closed loop on the nominal model
+    (no disturbance, no noise; simulated first, from the same initial state) and
+    room = epsilon - d_c - s_1: delta = room / 4, theta = epsilon - delta.
+    Minimum inter-event time (the standard dwell-time argument): after an update the
+    trigger stays silent for the dwell tau = delta / L, where L bounds the rate
+    ||p' - p_r'|| at which the deviation can grow: L = 2 v_r + lambda epsilon + w_max,
+    v_r the plan's largest speed, lambda the law's rate (a law moves the plant at most
+    lambda e faster than the reference, e <= epsilon: exact for the omni law's
+    velocity and the Lyapunov law's speed, an estimate for fl and pd). Every
+    inter-event time is at least tau > 0 by construction, and a deviation at most
+    theta at an update stays within theta + L tau = epsilon through the dwell. What
+    the argument cannot check beforehand (the deviation is at most theta when a dwell
+    ends; L holds) is why the run's largest deviation is always checked against the
+    tube afterwards (``Execution.within_tube``), never assumed. A tube with room <= 0
+    is refused: then even the continuous-feedback loop leaves no margin in it.
+
+The input is also computed at the first step and on a new reference (a replan), so a
+plant at rest starts tracking; no heartbeat is needed besides: the state and tube
+triggers watch the deviation from the moving reference themselves.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
+from stlplan.control.plants import Plant
+from stlplan.control.simulate import rk4_step
 from stlplan.errors import StlplanError
 
 
 @dataclass(frozen=True)
 class Context:
-    """What a trigger may read at step ``j``, time ``t`` (seconds): per run and agent
-    the measured state ``x`` (R, A, n), its value at the last update ``x_k``, the last
-    update times ``t_k`` (R, A) and the simulation step ``h``."""
+    """What a trigger may read at step ``j``, time ``t`` (seconds), per run and agent:
+    the measured state ``x`` (R, A, n), the last update times ``t_k`` (R, A), the
+    tracking error ``e`` = x - x_r (R, A, n) and its
+    value at the last update ``e_k``, the held input ``u`` (R, A, m), the ``plant``, the
+    reference positions one step ahead ``p_next`` (A, 2) and the simulation step ``h``."""
 
     j: int
     t: float
     t_k: np.ndarray
     x: np.ndarray
-    x_k: np.ndarray
     h: float
+    e: np.ndarray
+    e_k: np.ndarray
+    u: np.ndarray
+    plant: Plant
+    p_next: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -73,6 +99,10 @@ class Periodic:
     def __post_init__(self):
         if not self.period > 0:
             raise StlplanError(f"periodic trigger needs a period > 0, got {self.period}")
+
+    @property
+    def dwell(self) -> float:
+        return 0.0
 
     def fire(self, c: Context) -> np.ndarray:
         return c.t - c.t_k >= self.period - 1e-9
@@ -89,8 +119,16 @@ class StateDeviation:
         if not self.delta > 0:
             raise StlplanError(f"state trigger needs delta > 0, got {self.delta}")
 
+    @property
+    def dwell(self) -> float:
+        return 0.0
+
     def fire(self, c: Context) -> np.ndarray:
-        return np.linalg.norm(c.x - c.x_k, axis=-1) > self.delta
+        d = c.e - c.e_k
+        if "theta" in c.plant.state_names:            # both errors are wrapped
+            j = c.plant.state_names.index("theta")
+            d[..., j] = np.pi - np.mod(np.pi - d[..., j], 2 * np.pi)
+        return np.linalg.norm(d, axis=-1) > self.delta
 
     def __str__(self) -> str:
         return f"state:{self.delta:g}"
@@ -98,49 +136,41 @@ class StateDeviation:
 
 @dataclass(frozen=True)
 class Tube:
-    """The epsilon-tube trigger; ``bind`` it to the continuous-feedback twin first."""
+    """The epsilon-tube trigger (metres); ``bind`` sets its error step delta (m), level
+    theta (m), dwell tau (s) and one-step disturbance margin s_1 (m) before use."""
 
     epsilon: float
-    twin: np.ndarray | None = field(default=None, repr=False, compare=False)  # (K+1, A, n)
     delta: float | None = None
-    velocity: tuple[int, ...] = ()      # velocity states, weighted by 1 / rate
-    rate: float = 1.0
-    angle: int | None = None            # a heading state, weighted 1 m per radian
+    level: float | None = None
+    dwell: float = 0.0
+    step_margin: float = 0.0
+    twin_deviation: float | None = None       # d_c (m)
 
     def __post_init__(self):
         if not self.epsilon > 0:
             raise StlplanError(f"tube trigger needs epsilon > 0, got {self.epsilon}")
 
-    def bind(self, twin: np.ndarray, twin_deviation: float, slack: float,
-             velocity: tuple[int, ...] = (), rate: float = 1.0,
-             angle: int | None = None) -> Tube:
-        """This trigger following the ``twin`` states (K+1, A, n) whose largest distance
-        from the plan is ``twin_deviation``; ``slack`` (metres) the rest of the tube
-        already spent (disturbance, one step's motion). For a second-order plant the
-        ``velocity`` states count too, as ||v - v_c|| / ``rate``: the distance a
-        velocity error still carries the position at the closed loop's rate. ``angle``:
-        a heading that is a task of its own (the omni robot's) counts as well, one
-        metre per radian, so a held turn rate cannot carry it away unseen."""
-        delta = self.epsilon - twin_deviation - slack
-        if delta <= 0:
+    def bind(self, twin_deviation: float, step_margin: float, growth: float) -> Tube:
+        """This trigger for a loop whose continuous-feedback twin deviates
+        ``twin_deviation`` d_c m from the plan, with the one-step disturbance margin
+        ``step_margin`` s_1 (m) and the bound ``growth`` L (m/s) on the deviation's
+        rate (see the module's docstring for the rules)."""
+        room = self.epsilon - twin_deviation - step_margin
+        if room <= 0:
             raise StlplanError(
-                f"tube {self.epsilon:g} m is too narrow for this controller: even with "
-                f"continuous feedback it deviates {twin_deviation:.3g} m from the plan; use "
-                "a wider tube, higher gains, or a smoother plan")
-        return Tube(self.epsilon, twin, delta, tuple(velocity), rate, angle)
+                f"tube {self.epsilon:g} m is too narrow for this controller: with continuous "
+                f"feedback and no disturbance it deviates {twin_deviation:.3g} m from the "
+                f"plan, and the disturbance can add {step_margin:.3g} m in one step; use a "
+                "wider tube, higher gains, or a smoother plan")
+        delta = room / 4
+        return Tube(self.epsilon, delta, self.epsilon - delta, delta / growth, step_margin,
+                    twin_deviation)
 
     def fire(self, c: Context) -> np.ndarray:
-        if self.twin is None:
+        if self.level is None:
             raise AssertionError("Tube.fire before bind")     # simulate() binds it
-        twin = self.twin[c.j][None]
-        gap = np.linalg.norm(c.x[..., :2] - twin[..., :2], axis=-1)
-        if self.velocity:
-            v = list(self.velocity)
-            gap = gap + np.linalg.norm(c.x[..., v] - twin[..., v], axis=-1) / self.rate
-        if self.angle is not None:
-            d = c.x[..., self.angle] - twin[..., self.angle]
-            gap = gap + np.abs(np.pi - np.mod(np.pi - d, 2 * np.pi))
-        return gap > self.delta
+        ahead = np.linalg.norm(rk4_step(c.plant, c.x, c.u, c.h)[..., :2] - c.p_next, axis=-1)
+        return (ahead + self.step_margin > self.level) | StateDeviation(self.delta).fire(c)
 
     def __str__(self) -> str:
         return f"tube:{self.epsilon:g}"

@@ -46,6 +46,7 @@ class ModelSpec:
     #: a nonlinear model's linearisations about operating points: [(heading, A, B, c)]
     linearisations: Callable[[Mapping[str, ParamValue]], list] | None = None
     integer: tuple[str, ...] = ()            # parameters that must be whole numbers
+    flags: tuple[str, ...] = ()              # parameters that must be 0 or 1 (no / yes)
 
 
 def _dim(p: Mapping[str, ParamValue]) -> int:
@@ -104,7 +105,7 @@ def _unicycle(p: Mapping[str, ParamValue]) -> list:
 
 def _lti_matrices(p: Mapping[str, ParamValue]) -> Matrices:
     A, B = np.array(p["A"], dtype=float), np.array(p["B"], dtype=float)
-    return A, B, np.zeros(A.shape[0]), bool(p["discrete"])
+    return A, B, np.zeros(A.shape[0]), p["discrete"] == 1
 
 
 def _lti(p: Mapping[str, ParamValue]) -> Signature:
@@ -148,7 +149,7 @@ MODELS: dict[str, ModelSpec] = {m.name: m for m in [
               positive=("R", "L")),
     ModelSpec("lti", "x' = A x + B u with user matrices (x[k+1] = A x[k] + B u[k] with "
               "discrete = 1); states x, y, s2, ..., inputs u0, ...",
-              {"A": None, "B": None, "discrete": 0}, _lti, _lti_matrices),
+              {"A": None, "B": None, "discrete": 0}, _lti, _lti_matrices, flags=("discrete",)),
 ]}
 
 
@@ -172,6 +173,9 @@ def resolve_model(name: str, params: Mapping[str, ParamValue]) -> tuple[dict, Si
                 raise SpecError(f"parameter {key} of {name} must be positive")
             if key in spec.integer and value != int(value):
                 raise SpecError(f"parameter {key} of {name} must be a whole number")
+            if key in spec.flags and value not in (0, 1):
+                raise SpecError(f"parameter {key!r} of {name} must be 0 (no) or 1 (yes), "
+                                f"got {value:g}")
     missing = [k for k, v in spec.defaults.items() if v is None and k not in params]
     if missing:
         raise SpecError(f"model {name} needs parameter(s) {', '.join(missing)}")

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
+from stlplan.errors import StlplanError
 from stlplan.logic import ast
 
 _FLIP = {"<=": ">", "<": ">=", ">=": "<", ">": "<="}
@@ -64,17 +66,43 @@ def _nnf(f: ast.Formula, negate: bool) -> ast.Formula:
     return f
 
 
+#: the state names that are planar position coordinates (metres): the only signals
+#: the epsilon-tube (a disc of radius epsilon about each sample's x, y) bounds
+POSITION_STATES = ("x", "y")
+
+
 def robustify(f: ast.Formula, epsilon: float) -> ast.Formula:
     """The epsilon-robust formula: every region that must be entered is shrunk by
-    ``epsilon`` metres, every region that must be avoided is grown by it, and every
-    ``dist(a, b) >= c`` becomes ``>= c + 2 epsilon`` (both agents may be off by
-    epsilon). Any trajectory whose positions stay within ``epsilon`` of one that
-    satisfies the result satisfies ``f`` (the epsilon-tube argument of Maity and
-    Baras; Lindemann et al. 2018). The shapes are buffered with shapely when the
-    formula is evaluated (``InRegion.buffer``). Returned in negation normal form."""
-    if epsilon < 0:
-        raise ValueError("epsilon must be >= 0")
+    ``epsilon`` metres, every region that must be avoided is grown by it, every
+    ``dist(a, b) >= c`` becomes ``>= c + 2 epsilon`` (``<= c``: ``<= c - 2 epsilon``; both
+    agents may be off by epsilon), and every linear predicate on planar positions only,
+    ``sum_i c_i p_i >= r`` with each p_i an agent's ``x`` or ``y``, becomes
+    ``>= r + epsilon * sum_agents ||(c_x, c_y)||`` (Cauchy-Schwarz: a displacement of at
+    most epsilon of each agent's (x, y) moves the left side by at most that much).
+
+    The promise: any trajectory whose planar position (x, y) stays, at every sample,
+    within ``epsilon`` (Euclidean) of that of a trajectory satisfying the result, with
+    the other signals equal, satisfies ``f`` (the epsilon-tube argument of Maity and
+    Baras; Lindemann et al. 2018). It covers ``in``, ``!in``, ``dist`` and linear
+    predicates on x, y; a linear predicate on any other signal (velocity, height, angle)
+    is kept as written and NOT covered (``uncovered`` lists them). The shapes are
+    buffered with shapely when the formula is evaluated (``InRegion.buffer``). Returned
+    in negation normal form."""
+    if not (0 <= epsilon < math.inf):
+        raise StlplanError(f"epsilon must be a finite number of metres >= 0, got {epsilon:g}")
     return _robust(nnf(f), epsilon)
+
+
+def uncovered(f: ast.Formula) -> tuple[ast.LinPred, ...]:
+    """The predicates of ``f`` the epsilon-robust promise of ``robustify`` does not cover:
+    linear predicates with a term that is not a planar position."""
+    if isinstance(f, ast.LinPred):
+        return () if _on_positions(f) else (f,)
+    return tuple(p for c in ast.children(f) for p in uncovered(c))
+
+
+def _on_positions(f: ast.LinPred) -> bool:
+    return all(v.name in POSITION_STATES and v.index is None for _, v in f.terms)
 
 
 def _robust(f: ast.Formula, eps: float) -> ast.Formula:
@@ -85,6 +113,38 @@ def _robust(f: ast.Formula, eps: float) -> ast.Formula:
             return replace(f, child=replace(r, buffer=r.buffer + eps))
         case ast.Dist(op=op):
             return replace(f, rhs=f.rhs + (2 * eps if op in (">=", ">") else -2 * eps))
+        case ast.LinPred(terms, op, rhs) if _on_positions(f):
+            norms: dict[str | None, list[float]] = {}
+            for c, v in terms:                 # per agent: its coefficients of x and y
+                per = norms.setdefault(v.agent, [0.0, 0.0])
+                per[POSITION_STATES.index(v.name)] += c
+            shift = eps * sum(math.hypot(*cs) for cs in norms.values())
+            return replace(f, rhs=rhs + (shift if op in (">=", ">") else -shift))
         case ast.Not():
             return f
     return ast.map_children(f, lambda c: _robust(c, eps))
+
+
+def scale_time(f: ast.Formula, factor: float) -> ast.Formula:
+    """``f`` with every time interval [a, b] of its operators scaled to
+    [factor a, factor b] (what "a longer mission" means for a formula whose windows
+    are part of the task, e.g. doubling both the horizon and every deadline)."""
+    g = ast.map_children(f, lambda c: scale_time(c, factor))
+    interval = getattr(g, "interval", None)
+    if interval is None:
+        return g
+    return replace(g, interval=replace(interval, lo=interval.lo * factor,
+                                       hi=interval.hi * factor))
+
+
+def promise(f: ast.Formula, epsilon: float) -> str:
+    """What planning for ``robustify(f, epsilon)`` guarantees, as a sentence naming the
+    predicates of ``f`` it does not cover (README, "Epsilon-robust plans")."""
+    from stlplan.logic.printer import to_text
+    text = (f"any trajectory whose x, y stay within {epsilon:g} m of the plan's at every "
+            "sample (other signals equal) satisfies the regions, obstacles, distances and "
+            "linear predicates on x, y of the formula")
+    missed = dict.fromkeys(to_text(p) for p in uncovered(f))
+    if missed:
+        text += "; NOT covered (kept as written): " + ", ".join(missed)
+    return text

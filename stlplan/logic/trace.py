@@ -15,6 +15,20 @@ from stlplan.source import Loc
 TIME_COLUMNS = ("time", "t")
 
 
+def first_irregular(times: np.ndarray) -> int | None:
+    """The first index k whose time stamp breaks uniform, strictly increasing sampling
+    (the first step is the reference; relative tolerance 1e-6), or None when the stamps
+    are uniform."""
+    steps = np.diff(times)
+    if len(steps) == 0:
+        return None
+    dt = steps[0]
+    if not dt > 0:
+        return 1
+    off = np.abs(steps - dt) > 1e-6 * dt + 1e-12
+    return int(np.flatnonzero(off)[0]) + 1 if off.any() else None
+
+
 @dataclass(frozen=True)
 class Trace:
     """Samples at ``times`` (uniform spacing ``dt``, time units) of named signals.
@@ -40,12 +54,11 @@ class Trace:
                 raise TraceError(f"signal {name!r} is not a number (NaN) at sample {k}")
         if not np.isfinite(self.times).all():
             raise TraceError("the time stamps must be finite numbers")
-        if n > 1:
-            steps = np.diff(self.times)
-            dt = (self.times[-1] - self.times[0]) / (n - 1)
-            if dt <= 0 or np.max(np.abs(steps - dt)) > 1e-6 * max(dt, 1e-12) + 1e-12:
-                raise TraceError("the trace is not uniformly sampled: time stamps must be "
-                                 "increasing with a constant step")
+        bad = first_irregular(self.times)
+        if bad is not None:
+            raise TraceError(f"the trace is not uniformly sampled at sample {bad} (t = "
+                             f"{self.times[bad]:g}): time stamps must be increasing with a "
+                             "constant step")
 
     @property
     def dt(self) -> float:
@@ -77,18 +90,28 @@ class Trace:
     @classmethod
     def from_csv(cls, path: str | Path, dt: float | None = None) -> Trace:
         """Read a CSV with a header row: a ``time`` (or ``t``) column and one column per
-        signal. Without a time column, ``dt`` gives the sampling period."""
+        signal. Without a time column, ``dt`` gives the sampling period.
+
+        Every value must be a finite number: ``nan`` and ``inf`` are refused, naming the
+        file, line and column (a trace records what was measured; an infinite
+        measurement is an error, not a robustness of +-inf). Time stamps must increase
+        with a constant step; the first line that breaks it is named."""
         path = Path(path)
         try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise TraceError(f"cannot read trace {path}: {exc}") from None
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise TraceError(f"cannot read trace {path}: not UTF-8 text (binary?)") from None
+        except OSError as exc:
+            raise TraceError(f"cannot read trace {path}: {exc.strerror or exc}") from None
         return cls.from_csv_text(text, str(path), dt)
 
     @classmethod
     def from_csv_text(cls, text: str, file: str = "<trace>", dt: float | None = None) -> Trace:
         reader = csv.reader(io.StringIO(text))
-        numbered = [(reader.line_num, r) for r in reader if r and any(c.strip() for c in r)]
+        try:
+            numbered = [(reader.line_num, r) for r in reader if r and any(c.strip() for c in r)]
+        except csv.Error as exc:
+            raise TraceError(f"{file}:{reader.line_num}: not CSV: {exc}") from None
         lines = [k for k, _ in numbered]
         rows = [r for _, r in numbered]
         if len(rows) < 2:
@@ -101,21 +124,18 @@ class Trace:
             if len(row) != len(header):
                 raise TraceError(f"{len(row)} values, the header has {len(header)}",
                                  Loc(i, 1, file=file, text=text))
-        try:
-            data = np.array(rows[1:], dtype=float)
-        except ValueError:
-            for i, row in zip(lines[1:], rows[1:], strict=True):
-                for j, cell in enumerate(row):
-                    try:
-                        float(cell)
-                    except ValueError:
-                        raise TraceError(f"{cell.strip()!r} in column {header[j]!r} is not a "
-                                         "number", Loc(i, 1, file=file, text=text)) from None
-            raise
+        data = np.array([[_finite(c, header[j], i, file, text) for j, c in enumerate(row)]
+                         for i, row in zip(lines[1:], rows[1:], strict=True)], dtype=float)
         time_col = next((h for h in TIME_COLUMNS if h in header), None)
         signals = {h: data[:, j] for j, h in enumerate(header) if h != time_col}
         if time_col is not None:
             times = data[:, header.index(time_col)]
+            bad = first_irregular(times)
+            if bad is not None:
+                raise TraceError(f"the trace is not uniformly sampled at time stamp "
+                                 f"{times[bad]:g}: time stamps must be increasing with a "
+                                 "constant step",
+                                 Loc(lines[1 + bad], 1, file=file, text=text))
         elif dt is not None:
             times = dt * np.arange(len(data))
         else:
@@ -130,3 +150,17 @@ class Trace:
         cols = np.column_stack([self.times] + [self.signals[k] for k in names])
         w.writerows([[repr(float(v)) for v in row] for row in cols])
         return out.getvalue()
+
+
+def _finite(cell: str, column: str, line: int, file: str, text: str) -> float:
+    """The finite number in a CSV ``cell`` (at ``line`` of ``file``), else a TraceError
+    naming the file, line and column."""
+    try:
+        v = float(cell)
+    except ValueError:
+        raise TraceError(f"{cell.strip()!r} in column {column!r} is not a number",
+                         Loc(line, 1, file=file, text=text)) from None
+    if not np.isfinite(v):
+        raise TraceError(f"{cell.strip()!r} in column {column!r}: expected a finite number",
+                         Loc(line, 1, file=file, text=text))
+    return v

@@ -57,7 +57,6 @@ from stlplan.milp.halfplanes import halfplanes
 from stlplan.milp.model import ModelBuilder
 from stlplan.mission.model import Mission
 
-BIG = 1e3            #: default magnitude bound of a state or input with no bound (units)
 DISJUNCTIONS = ("binary", "log", "log-obstacles")   #: encodings of a disjunction
 DIST_FACES = 8       #: faces of the polygon that approximates the Euclidean norm
 
@@ -453,6 +452,22 @@ class FormulaEncoder:
         axis = -1 if per_sample else 0
         return np.array(coefs), np.stack(lbs, axis), np.stack(ubs, axis), cols
 
+    def _need_finite(self, f: ast.LinPred, lbs: np.ndarray, ubs: np.ndarray) -> None:
+        """Refuse a linear predicate on a signal with no finite bound at some sample: its
+        big-M would be infinite, and no bound is made up (issue 13). The bounds come
+        from the workspace, the state bounds, and the input bounds through the dynamics
+        (``AgentVars.lo``/``hi``)."""
+        free = ~np.isfinite(lbs).all(axis=0) | ~np.isfinite(ubs).all(axis=0)
+        if not free.any():
+            return
+        names = [str(v) for (_, v), bad in zip(f.terms, free, strict=True) if bad]
+        raise StlplanError(
+            f"the milp backend needs a bound on {', '.join(names)} to encode this predicate, "
+            "and the mission gives none (neither a state bound nor input bounds that limit "
+            "it over the horizon)", f.loc,
+            hint="add a state bound such as `state |" + names[0].split(".")[-1]
+            + "| <= ...`, or bounds on the agent's inputs")
+
     def _position_box(self, agent: str) -> tuple[np.ndarray, np.ndarray]:
         """(lo, hi), each (N+1, 2): the reachable interval of the agent's (x, y) at each
         sample (within the workspace)."""
@@ -472,6 +487,7 @@ class FormulaEncoder:
             case ast.LinPred(terms, op, rhs):
                 coefs, lbs, ubs, cols = self._linear(terms, op, per_sample=True)
                 sign = 1.0 if op in (">=", ">") else -1.0
+                self._need_finite(f, lbs, ubs)
                 lo = self._range(coefs, lbs, ubs)[0] - sign * rhs
                 self._margin_rows(s, np.column_stack(cols), coefs,
                                   np.full(self.N + 1, -sign * rhs), lo)
@@ -497,7 +513,19 @@ class FormulaEncoder:
         (inter-sample safety, for obstacles), and the margin (J,) each side needs beyond
         rho: the agent's bulge, the most its path strays from the straight segment."""
         between = self.intersample and region.obstacle
-        return between, (np.abs(A) @ self.agents[agent].bulge if between else np.zeros(len(A)))
+        return between, (np.abs(A) @ self._bulge(agent) if between else np.zeros(len(A)))
+
+    def _bulge(self, agent: str) -> np.ndarray:
+        """The agent's bulge (``AgentVars.bulge``), refused when infinite: inter-sample
+        safety of a double integrator needs its acceleration bounds."""
+        bulge = self.agents[agent].bulge
+        if not np.all(np.isfinite(bulge)):
+            raise StlplanError(
+                f"inter-sample safety of agent {agent} needs bounds on its accelerations "
+                "(how far its path may bulge between samples); the mission gives none",
+                self.m.agent(agent).loc, hint="add `input |ax| <= ..., |ay| <= ...`, or plan "
+                "with --no-intersample (`option intersample = off`)")
+        return bulge
 
     def _region(self, region, agent: str, buffer: float, inside: bool, s: np.ndarray,
                 atom: ast.Formula | None = None) -> None:
@@ -575,7 +603,7 @@ class FormulaEncoder:
             # Inter-sample separation: the face chosen at t also holds at t + 1, so the
             # relative position stays beyond it along the straight segments between.
             later = np.arange(self.N) if self.intersample else np.arange(0)
-            bulge = self.agents[a].bulge + self.agents[b].bulge if self.intersample else 0.0
+            bulge = self._bulge(a) + self._bulge(b) if self.intersample else 0.0
             for k, (nx, ny) in enumerate(normals):
                 need = d + float(np.abs([nx, ny]) @ bulge) if self.intersample else d
                 for rows, u in ((np.arange(n1), np.arange(n1)), (later, later + 1)):

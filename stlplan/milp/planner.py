@@ -11,15 +11,22 @@ from stlplan.dynamics.lti import Discrete, zoh
 from stlplan.dynamics.models import MODELS
 from stlplan.errors import StlplanError
 from stlplan.logic import ast
-from stlplan.logic.rewrite import nnf
+from stlplan.logic.rewrite import nnf, scale_time
 from stlplan.logic.robustness import robustness
-from stlplan.milp.encode import BIG, AgentVars, FormulaEncoder
+from stlplan.milp.encode import AgentVars, FormulaEncoder
+from stlplan.milp.halfplanes import CIRCLE_FACES
 from stlplan.milp.model import ModelBuilder, MilpModel
 from stlplan.milp.solvers import Progress, SolveOptions, Status, solve, write_model
 from stlplan.mission.model import Agent, Mission
 from stlplan.results import Plan, SolverReport, Trajectory
 
 DEFAULT_MARGIN = 1e-3   #: robustness the plan must reach (metres / signal units), > 0
+#: the largest MILP built by default, in nonzeros of its matrix (estimated first by
+#: ``estimate_size``); raise it with ``option max_model_size`` or ``--max-model-size``
+MAX_MODEL_SIZE = 10_000_000
+#: rough memory a solver takes per nonzero (SCIP keeps row and column copies, the LP
+#: and presolve more): what the refusal message quotes
+BYTES_PER_NONZERO = 100
 
 
 @dataclass(frozen=True)
@@ -34,6 +41,7 @@ class MilpOptions:
     intersample: bool = True
     progress: Progress | None = None
     seed: int | None = None
+    max_model_size: float | None = None   #: nonzeros; None: option max_model_size, else default
 
 
 def discretise(agent: Agent, dt: float) -> list[tuple[float | None, Discrete]]:
@@ -71,7 +79,7 @@ def equilibrium_input(agent: Agent) -> np.ndarray:
 def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent,
                 models: list[tuple[float | None, Discrete]]) -> AgentVars:
     N, n, m = mission.steps, models[0][1].n, models[0][1].m
-    lb, ub = np.full(n, -BIG), np.full(n, BIG)
+    lb, ub = np.full(n, -np.inf), np.full(n, np.inf)     # no silent bounds (issue 13)
     xmin, ymin, xmax, ymax = mission.workspace.bounds()
     ix, iy = agent.states.index("x"), agent.states.index("y")
     lb[ix], ub[ix], lb[iy], ub[iy] = xmin, xmax, ymin, ymax
@@ -80,7 +88,7 @@ def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent,
         sector = 2 * np.pi / int(agent.params["headings"])
         j = agent.states.index("theta")
         lb[j], ub[j] = min(headings) - sector / 2, max(headings) + sector / 2
-    ulb, uub = np.full(m, -BIG), np.full(m, BIG)
+    ulb, uub = np.full(m, -np.inf), np.full(m, np.inf)
     rows = []
     for bounds, names, lo_arr, hi_arr, kind in ((agent.state_bounds, agent.states, lb, ub, "s"),
                                                 (agent.input_bounds, agent.inputs, ulb, uub, "u")):
@@ -105,6 +113,10 @@ def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent,
         V = X if kind == "s" else U
         cols = np.column_stack([V[:, names.index(name)] for _, name in b.terms])
         mb.add_rows(cols, [c for c, _ in b.terms], b.lo, b.hi)
+    if mission.options.get("terminal") == "stop":
+        terminal_stop(mb, agent, models, X, U, (ulb, uub))
+    # the hull of the reachable intervals: a valid (and tighter) box of each state
+    out = AgentVars(X, U, lo.min(axis=0), hi.max(axis=0), lo, hi, bulge)
     # dynamics: x[k+1] - Ad x[k] - Bd u[k] = cd, n rows per step
     cols = np.concatenate([X[1:, :, None], np.repeat(X[:-1, None, :], n, axis=1),
                            np.repeat(U[:, None, :], n, axis=1)], axis=2)      # (N, n, 1+n+m)
@@ -113,23 +125,49 @@ def _agent_vars(mb: ModelBuilder, mission: Mission, agent: Agent,
         model = models[0][1]
         vals = np.concatenate([np.ones((n, 1)), -model.A, -model.B], axis=1)  # (n, 1+n+m)
         mb.add_rows(cols, np.tile(vals, (N, 1)), np.tile(model.c, N), np.tile(model.c, N))
-        return AgentVars(X, U, lb, ub, lo, hi, bulge)
-    _switched_dynamics(mb, agent, models, X, U, cols, (lb, ub, ulb, uub))
-    return AgentVars(X, U, lb, ub, lo, hi, bulge)
+        return out
+    _switched_dynamics(mb, agent, models, X, U, cols, (out.lb, out.ub, ulb, uub))
+    return out
+
+
+#: models whose inputs are velocities: they are at rest when the input is zero
+KINEMATIC = ("single_integrator", "unicycle", "omni")
+
+
+def terminal_stop(mb: ModelBuilder, agent: Agent, models: list[tuple[float | None, Discrete]],
+                  X: np.ndarray, U: np.ndarray, input_box: tuple[np.ndarray, np.ndarray]) -> None:
+    """``option terminal = stop``: the agent ends the horizon at rest, so a ``G`` or stay
+    that the horizon cuts short goes on holding after it (for regions that do not move).
+
+    A kinematic model (inputs are velocities, ``KINEMATIC``) gets its last input zero:
+    it does not move over the last step. Any other linear model gets a last state that
+    it can hold for ever: x_N = A x_N + B u + c for some input u within the input box
+    (velocities zero for a double integrator, level hover for the quadrotor)."""
+    if agent.model in KINEMATIC:
+        mb.add_rows(U[-1][:, None], 1.0, 0.0, 0.0)
+        return
+    if len(models) != 1:
+        raise StlplanError(f"option terminal = stop: no rest state is defined for agent "
+                           f"{agent.name}'s model {agent.model}", agent.loc)
+    d = models[0][1]
+    hold = mb.add_vars(d.m, lb=input_box[0], ub=input_box[1])
+    # (I - A) x_N - B u = c, one row per state
+    cols = np.column_stack([np.tile(X[-1], (d.n, 1)), np.tile(hold, (d.n, 1))])
+    mb.add_rows(cols, np.column_stack([np.eye(d.n) - d.A, -d.B]), d.c, d.c)
 
 
 def path_bulge(agent: Agent, ulb: np.ndarray, uub: np.ndarray, dt: float) -> np.ndarray:
     """How far (metres, per axis x, y) the continuous path between two samples may stray
     from the straight segment joining them. A double integrator under a held
     acceleration a moves on a parabola p(t) = p0 + v0 t + a t^2 / 2, which leaves the
-    chord by a (t (dt - t)) / 2 <= |a| dt^2 / 8. Single integrators move straight (0).
-    Other models are not bounded here (0: the segment is taken as the path; `stlplan
-    verify` checks the real motion)."""
+    chord by a (t (dt - t)) / 2 <= |a| dt^2 / 8 (inf: the acceleration is unbounded, so
+    is the bulge). Single integrators move straight (0). Other models are not bounded
+    here (0: the segment is taken as the path; `stlplan verify` checks the real motion)."""
     if agent.model != "double_integrator":
         return np.zeros(2)
     amax = np.maximum(np.abs(ulb), np.abs(uub))[[agent.inputs.index("ax"),
                                                  agent.inputs.index("ay")]]
-    return np.where(amax < BIG, amax * dt**2 / 8, 0.0)
+    return amax * dt**2 / 8
 
 
 def reach_intervals(models: list[tuple[float | None, Discrete]], start: np.ndarray,
@@ -152,13 +190,23 @@ def reach_intervals(models: list[tuple[float | None, Discrete]], start: np.ndarr
     for k in range(N):                     # one vector step per sample (N is small)
         nlo, nhi = np.full(n, np.inf), np.full(n, -np.inf)
         for _, d in models:
-            Ap, An = np.maximum(d.A, 0), np.minimum(d.A, 0)
-            Bp, Bn = np.maximum(d.B, 0), np.minimum(d.B, 0)
-            nlo = np.minimum(nlo, Ap @ lo[k] + An @ hi[k] + Bp @ ulb + Bn @ uub + d.c)
-            nhi = np.maximum(nhi, Ap @ hi[k] + An @ lo[k] + Bp @ uub + Bn @ ulb + d.c)
+            xlo, xhi = _interval_image(d.A, lo[k], hi[k])
+            ulo, uhi = _interval_image(d.B, ulb, uub)
+            nlo = np.minimum(nlo, xlo + ulo + d.c)
+            nhi = np.maximum(nhi, xhi + uhi + d.c)
         lo[k + 1] = np.clip(nlo, lb, ub)
         hi[k + 1] = np.clip(nhi, lb, ub)
     return lo, hi
+
+
+def _interval_image(M: np.ndarray, lo: np.ndarray, hi: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The least and greatest of M v over the box lo <= v <= hi (bounds may be
+    infinite; a zero coefficient ignores its variable, so 0 * inf counts as 0)."""
+    with np.errstate(invalid="ignore"):
+        pos = np.where(M > 0, M * lo, np.where(M < 0, M * hi, 0.0)).sum(axis=1)
+        neg = np.where(M > 0, M * hi, np.where(M < 0, M * lo, 0.0)).sum(axis=1)
+    return pos, neg
 
 
 def _switched_dynamics(mb: ModelBuilder, agent: Agent, models, X, U, cols, box) -> None:
@@ -166,6 +214,10 @@ def _switched_dynamics(mb: ModelBuilder, agent: Agent, models, X, U, cols, box) 
     (the heading must lie within half a sector of it); the others are relaxed by a
     big-M sized from the state and input box of each row."""
     lb, ub, ulb, uub = box
+    _need_bounds(agent, agent.states, lb, ub, "state", "the big-M of its switched "
+                 "linearisations")
+    _need_bounds(agent, agent.inputs, ulb, uub, "input", "the big-M of its switched "
+                 "linearisations")
     N, n = U.shape[0], X.shape[1]
     H = len(models)
     pick = mb.add_vars((N, H), binary=True)
@@ -201,6 +253,19 @@ def _switched_dynamics(mb: ModelBuilder, agent: Agent, models, X, U, cols, box) 
         mb.add_rows(theta, [1.0, -span], th - sector / 2 - span, np.inf)
 
 
+def _need_bounds(agent: Agent, names: tuple[str, ...], lo: np.ndarray, hi: np.ndarray,
+                 kind: str, why: str) -> None:
+    """Refuse (StlplanError) where the encoding needs a finite bound that the mission
+    does not give: no bound is ever made up (issue 13)."""
+    free = [nm for nm, a, b in zip(names, lo, hi, strict=True) if not np.isfinite(a - b)]
+    if free:
+        raise StlplanError(
+            f"agent {agent.name} ({agent.model}): the milp backend needs bounds on "
+            f"{kind}(s) {', '.join(free)} for {why}; the mission gives none",
+            agent.loc, hint=f"add e.g. `{kind} " + ", ".join(f"|{nm}| <= ..." for nm in free)
+            + f"` to agent {agent.name}")
+
+
 @dataclass(frozen=True, eq=False)
 class Built:
     """A mission's MILP and what reads its solutions: the agents' variables, the
@@ -220,7 +285,9 @@ class Built:
 def build(mission: Mission, margin: float, intersample: bool = True, relax: bool = False,
           lazy: dict | None = None) -> Built:
     """The MILP of ``mission``. With ``relax``, requirement i may be dropped by setting
-    its binary d_i, and the objective is the number of dropped requirements. ``lazy``:
+    its binary d_i, and the objective is the number of dropped requirements; rho is
+    pinned to the margin there (a requirement that cannot reach it is dropped, not the
+    whole model made infeasible, as bounding rho by the whole formula did). ``lazy``:
     the samples at which each avoided region is encoded (``FormulaEncoder``)."""
     mb = ModelBuilder()
     agents = {a.name: _agent_vars(mb, mission, a, discretise(a, mission.dt))
@@ -228,9 +295,8 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
     w_rob = mission.objective.weight("robustness")
     enc = FormulaEncoder(mission, mb, agents, intersample,
                          str(mission.options.get("disjunctions", "binary")),
-                         margin, pinned=not w_rob, lazy=lazy)
+                         margin, pinned=relax or not w_rob, lazy=lazy)
     if relax:
-        enc.bound_rho(nnf(mission.formula))
         drop = mb.add_vars(len(mission.requirements), binary=True)
         for k, req in enumerate(mission.requirements):   # requirement k holds unless d_k
             s = enc.holds(nnf(req.formula))
@@ -283,12 +349,15 @@ def completion_time(mb: ModelBuilder, enc: FormulaEncoder, horizon: float) -> np
 
 
 def diagnose(mission: Mission, margin: float, opts: MilpOptions) -> tuple[str, ...]:
-    """Why an infeasible mission is infeasible, as sentences: a smallest set of
-    requirements whose removal makes the rest satisfiable (one relaxation binary per
-    requirement, minimising how many are dropped), and whether doubling the horizon
-    or the input bounds would make the whole mission satisfiable."""
+    """Why an infeasible mission is infeasible, as sentences: regions that a buffer (an
+    epsilon-robust formula) made empty or all-covering; a smallest set of requirements
+    whose removal makes the rest satisfiable (one relaxation binary per requirement,
+    minimising how many are dropped), or, when even dropping all leaves no trajectory,
+    which agent cannot stay within its bounds and from when; and what each of doubling
+    the horizon only, doubling the horizon and every time window, and doubling the
+    input bounds would do (a "satisfiable" verdict is a plan the monitor accepted)."""
     sopts = SolveOptions(opts.time_limit, None, opts.threads)
-    notes = []
+    notes = list(_vanished_regions(mission))
     built = build(mission, margin, opts.intersample, relax=True)
     res = solve(built.model, opts.solver, sopts)
     if res.x is not None and res.status is Status.OPTIMAL:
@@ -303,30 +372,195 @@ def diagnose(mission: Mission, margin: float, opts: MilpOptions) -> tuple[str, .
             notes.append("every requirement can hold on its own; the dynamics or the start "
                          "state conflict with their conjunction")
     elif res.status is Status.INFEASIBLE:
-        notes.append("even with every requirement dropped there is no trajectory: the start "
-                     "state violates the state bounds or the dynamics")
+        notes += _stuck_agents(mission, opts)
         return tuple(notes)
-    for what, changed in (
-            (f"a horizon of {2 * mission.horizon:g} (double)",
-             replace(mission, horizon=2 * mission.horizon)),
-            ("input bounds twice as wide", replace(mission, agents=tuple(
-                replace(a, input_bounds=tuple(replace(b, lo=2 * b.lo, hi=2 * b.hi)
-                                              for b in a.input_bounds)) for a in mission.agents)))):
-        try:
-            r = solve(build(changed, margin, opts.intersample).model, opts.solver, sopts)
-        except StlplanError:
-            continue
-        verdict = ("would make the mission satisfiable" if r.x is not None
-                   else "would not help" if r.status is Status.INFEASIBLE else "undecided")
-        notes.append(f"{what} {verdict}")
+    for what, changed in _larger_missions(mission):
+        notes.append(f"{what} {_verdict(changed, margin, opts, sopts)}")
     return tuple(notes)
+
+
+def _larger_missions(mission: Mission):
+    """(what was changed, the changed mission) for the diagnosis to try."""
+    twice = 2 * mission.horizon
+    yield (f"doubling the horizon only (to {twice:g}, the formula's time windows kept)",
+           replace(mission, horizon=twice))
+    if any(getattr(f, "interval", ast.Interval()).bounded for f in ast.walk(mission.formula)):
+        yield (f"doubling the horizon (to {twice:g}) and every time window of the formula",
+               replace(mission, horizon=twice, requirements=tuple(
+                   replace(r, formula=scale_time(r.formula, 2.0)) for r in mission.requirements)))
+    if any(a.input_bounds for a in mission.agents):
+        yield ("input bounds twice as wide", replace(mission, agents=tuple(
+            replace(a, input_bounds=tuple(replace(b, lo=2 * b.lo, hi=2 * b.hi)
+                                          for b in a.input_bounds)) for a in mission.agents)))
+
+
+def _verdict(mission: Mission, margin: float, opts: MilpOptions, sopts: SolveOptions) -> str:
+    """Whether ``mission`` has a plan: solved, and a plan re-checked by the monitor."""
+    try:
+        check_size(mission, _size_limit(mission, opts))
+        built = build(mission, margin, opts.intersample)
+        r = solve(built.model, opts.solver, sopts)
+    except StlplanError as e:
+        return f"was not tried ({e.message})"
+    if r.x is not None:
+        trace = _plan_of(mission, built, r).trace()
+        if robustness(mission.formula, trace, mission.regions) > 0:
+            return "would make the mission satisfiable"
+        return "is undecided (the solver's plan fails the monitor)"
+    return "would not help" if r.status is Status.INFEASIBLE else "is undecided"
+
+
+def _vanished_regions(mission: Mission) -> list[str]:
+    """Notes on regions a buffer (``robustify``'s epsilon, or a written one) turned into
+    nothing to enter, or into an obstacle covering the whole workspace."""
+    notes = []
+    for f in dict.fromkeys(ast.walk(nnf(mission.formula))):
+        if isinstance(f, ast.InRegion) and f.buffer < 0:
+            if mission.regions[f.region].shape.polygon.buffer(f.buffer).is_empty:
+                notes.append(f"region {f.region} shrunk by {-f.buffer:g} m (an "
+                             "epsilon-robust or buffered `in`) is empty: nothing is inside it")
+        elif isinstance(f, ast.Not) and isinstance(f.child, ast.InRegion) and f.child.buffer > 0:
+            grown = mission.regions[f.child.region].shape.polygon.buffer(f.child.buffer)
+            if grown.contains(mission.workspace.polygon):
+                notes.append(f"region {f.child.region} grown by {f.child.buffer:g} m (an "
+                             "epsilon-robust or buffered `!in`) covers the whole workspace")
+    return notes
+
+
+def _stuck_agents(mission: Mission, opts: MilpOptions) -> list[str]:
+    """For a mission with no trajectory even without requirements: each agent that
+    cannot stay within the workspace and its state bounds over the horizon, with the
+    last time it can (bisection on the horizon of its dynamics-and-bounds model)."""
+    notes = []
+    for agent in mission.agents:
+        if _alone(mission, agent, mission.steps, opts):
+            continue
+        ok, bad = 0, mission.steps              # feasible with ok steps, not with bad
+        while bad - ok > 1:
+            mid = (ok + bad) // 2
+            ok, bad = (mid, bad) if _alone(mission, agent, mid, opts) else (ok, mid)
+        note = (f"even with every requirement dropped there is no trajectory: agent "
+                f"{agent.name} cannot stay within the workspace and its state bounds past "
+                f"t = {ok * mission.dt:g} (the horizon is {mission.horizon:g}) under its "
+                "dynamics and input bounds, from its start")
+        if agent.model == "lti" and agent.params.get("discrete", 0) == 0:
+            note += ("; its lti model is continuous-time (x' = A x + B u): if A and B are "
+                     "the matrices of a discrete-time model, add `discrete = 1`")
+        notes.append(note)
+    return notes or ["even with every requirement dropped the solver finds no trajectory, "
+                     "yet each agent alone stays within its bounds over the horizon "
+                     "(undecided: numerical trouble?)"]
+
+
+def _alone(mission: Mission, agent: Agent, steps: int, opts: MilpOptions) -> bool:
+    """Whether ``agent`` has a trajectory over ``steps`` samples that meets its
+    dynamics, start, state and input bounds and the workspace (nothing else)."""
+    mb = ModelBuilder()
+    _agent_vars(mb, replace(mission, horizon=steps * mission.dt), agent,
+                discretise(agent, mission.dt))
+    r = solve(mb.build(), opts.solver, SolveOptions(opts.time_limit, None, opts.threads))
+    return r.status is not Status.INFEASIBLE
+
+
+def _plan_of(mission: Mission, built: Built, result) -> Plan:
+    """The plan that solution ``result.x`` of ``built`` describes (robustness unset)."""
+    x = result.x
+    times = np.arange(mission.steps + 1) * mission.dt
+    trajs = tuple(Trajectory(a.name, times, a.states, x[built.agents[a.name].states],
+                             a.inputs, x[built.agents[a.name].inputs]) for a in mission.agents)
+    return Plan(mission.name, "milp", result.status.value, trajs,
+                milp_robustness=float(x[built.rho]))
+
+
+@dataclass(frozen=True)
+class ModelSize:
+    """An estimate of a mission's MILP: columns, rows, nonzeros of the matrix."""
+    variables: float
+    rows: float
+    nonzeros: float
+
+
+def estimate_size(mission: Mission) -> ModelSize:
+    """The MILP's size from the mission alone, in time linear in the formula's size and
+    independent of the horizon (so a horizon of 10^8 samples is refused at once): per
+    sample and per distinct subformula of the NNF, the variables and rows its encoding
+    adds (``FormulaEncoder``), and per agent the dynamics rows. An estimate of the same
+    order as what ``build`` makes (tests/milp/test_planner.py checks it against
+    built models), used only to refuse a model too large to build."""
+    n1 = mission.steps + 1
+    size = np.zeros(3)                                   # variables, rows, nonzeros
+    for agent in mission.agents:
+        n, m = len(agent.states), len(agent.inputs)
+        H = 2 * int(agent.params["headings"]) if agent.model == "unicycle" else 1
+        size += n1 * np.array([n + m + H, n * (2 * H - 1) + 2 * H, n * (2 * H) * (2 + n + m)])
+    for f in dict.fromkeys(ast.walk(nnf(mission.formula))):
+        size += n1 * np.array(_per_sample(mission, f))
+    return ModelSize(*map(float, size))
+
+
+def _per_sample(mission: Mission, f: ast.Formula) -> tuple[float, float, float]:
+    """(variables, rows, nonzeros) that the encoding of ``f`` adds per sample."""
+    dt = mission.dt
+    match f:
+        case ast.LinPred(terms):
+            return 1, 1, len(terms) + 2
+        case ast.InRegion(name) | ast.Not(ast.InRegion(name)):
+            J = _faces(mission.regions[name].shape)
+            if isinstance(f, ast.InRegion):
+                return 1, J, 4 * J
+            return 1 + J, 1 + 2 * J, 1 + 9 * J
+        case ast.Dist():
+            return 9, 17, 97
+        case ast.And(args) | ast.Or(args):
+            return 1 + len(args), 1 + len(args), 3 * len(args) + 1
+        case ast.Eventually(i, _) | ast.Always(i, _):
+            a, b = i.steps(dt)
+            w = 3 if b is None else b - a + 1
+            return 1 + w, 1 + w, 3 * w + 1
+        case ast.Until(i, _, _) | ast.Release(i, _, _):
+            a, b = i.steps(dt)
+            w = 1 if b is None else b - a + 1
+            return 3 + w, 6 + a + w, 3 * (6 + a + w)
+    return 1, 1, 2
+
+
+def _faces(shape) -> int:
+    """Half-planes of a region (``halfplanes``)."""
+    if shape.kind == "box":
+        return 4
+    if shape.kind == "circle":
+        return CIRCLE_FACES
+    return len(shape.data)
+
+
+def _size_limit(mission: Mission, opts: MilpOptions) -> float:
+    if opts.max_model_size is not None:
+        return float(opts.max_model_size)
+    return float(mission.options.get("max_model_size", MAX_MODEL_SIZE))
+
+
+def check_size(mission: Mission, limit: float) -> None:
+    """Refuse (StlplanError) a mission whose MILP ``estimate_size`` puts above ``limit``
+    nonzeros, before anything of its size is built."""
+    est = estimate_size(mission)
+    if est.nonzeros > limit:
+        raise StlplanError(
+            f"the MILP of mission {mission.name} would have about {est.variables:.3g} "
+            f"variables, {est.rows:.3g} rows and {est.nonzeros:.3g} nonzeros (a solver "
+            f"needs roughly {est.nonzeros * BYTES_PER_NONZERO / 1e9:.3g} GB for it), above "
+            f"the limit of {limit:.3g} nonzeros ({mission.steps} samples: horizon "
+            f"{mission.horizon:g} / time step {mission.dt:g})",
+            hint="shorten the horizon or lengthen the time step, or raise the limit with "
+                 "`option max_model_size = N` (stlplan plan --max-model-size N)")
 
 
 def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     """Plan ``mission`` with the MILP backend; the plan's robustness is the monitor's.
-    An infeasible mission's plan carries a diagnosis in ``notes``."""
+    An infeasible mission's plan carries a diagnosis in ``notes``. A mission whose MILP
+    would be too large (``check_size``) is refused before it is built."""
     margin = opts.margin if opts.margin is not None else float(
         mission.options.get("margin", DEFAULT_MARGIN))
+    check_size(mission, _size_limit(mission, opts))
     if str(mission.options.get("avoidance", "lazy")) == "lazy":
         if opts.write_model:              # the whole (eager) model, for other solvers
             write_model(build(mission, margin, opts.intersample).model, opts.write_model)
@@ -347,14 +581,7 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
                     notes=notes + diagnose(mission, margin, opts))
     if result.x is None or result.status is Status.ERROR:
         return Plan(mission.name, "milp", result.status.value, report=report, notes=notes)
-    x = result.x
-    times = np.arange(mission.steps + 1) * mission.dt
-    trajs = []
-    for a in mission.agents:
-        v = built.agents[a.name]
-        trajs.append(Trajectory(a.name, times, a.states, x[v.states], a.inputs, x[v.inputs]))
-    plan = Plan(mission.name, "milp", result.status.value, tuple(trajs), report,
-                milp_robustness=float(x[built.rho]), notes=notes)
+    plan = replace(_plan_of(mission, built, result), report=report, notes=notes)
     return replace(plan, robustness=robustness(mission.formula, plan.trace(), mission.regions))
 
 
@@ -387,15 +614,18 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions):
         result = solve(built.model, opts.solver, _solve_options(opts, left, solve_seconds))
         solve_seconds += result.seconds
         bad = built.encoder.violations(result.x) if result.x is not None else {}
-        if not bad or (left is not None and left <= result.seconds):
+        stopped = result.status is Status.INTERRUPTED or (left is not None
+                                                          and left <= result.seconds)
+        if not bad or stopped:
             break
         for f, mask in bad.items():
             grow = mask.copy()
             grow[1:] |= mask[:-1]
             grow[:-1] |= mask[1:]
             lazy[f] = lazy.get(f, np.zeros_like(mask)) | grow
-    if bad:                                   # out of time with a solution that enters one
-        result = replace(result, status=Status.TIME_LIMIT, x=None, objective=None, gap=None)
+    if bad:              # out of time or Ctrl-C, with a solution that enters one: no plan
+        status = Status.INTERRUPTED if result.status is Status.INTERRUPTED else Status.TIME_LIMIT
+        result = replace(result, status=status, x=None, objective=None, gap=None)
     result = replace(result, seconds=solve_seconds)
     if not any(isinstance(f, ast.Not) for f in built.encoder.memo):
         return built, result, build_seconds, ()       # no region to avoid

@@ -1,17 +1,28 @@
 """Solver adapters over ``MilpModel``: HiGHS (highspy) and SCIP (pyscipopt).
 
-Both are fed by HiGHS's own model object, filled from the CSC arrays in one call;
-SCIP reads the MPS file that HiGHS writes from it, so neither path makes a Python
-call per coefficient. A solution is trusted only after its integrality is checked
-(solvers have been seen to call fractional binaries "optimal").
+HiGHS is fed its own model object, filled from the CSC arrays in one call. SCIP reads
+an MPS file that ``mps_text`` formats with numpy array operations: pyscipopt's own
+per-row ``addCons`` costs about 40 us a row (2-3x the whole MPS round trip on
+specs/task2.stl, 5478 rows), and its matrix API loops over the same calls. Neither
+path makes a Python call per coefficient, and the SCIP path does not need highspy.
+
+Each adapter maps its solver's status to ``stlplan.status.Status`` once
+(``highs_status``, ``scip_status``). While a solve runs, Ctrl-C (SIGINT) asks the
+solver to stop (``StopOnSigint``): the solve returns ``Status.INTERRUPTED`` with the
+best solution found so far, so the caller can still report and write it.
+
+A solution is trusted only after its integrality is checked (solvers have been seen
+to call fractional binaries "optimal").
 """
 
 from __future__ import annotations
 
 import importlib.util
 import os
+import signal
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -59,6 +70,35 @@ class _Throttle:
         if elapsed - self.last >= PROGRESS_EVERY:
             self.last = elapsed
             self.progress(elapsed, incumbent, bound, gap)
+
+
+class StopOnSigint:
+    """While active, Ctrl-C (SIGINT) sets ``requested`` instead of raising
+    ``KeyboardInterrupt``; the adapters' solver callbacks read it and ask the solver to
+    stop, so the solve returns with its best solution instead of losing it.
+
+    Python runs a signal handler only in the main thread, between two bytecodes: during
+    a solver call that is the next time the solver calls back into Python (SCIP's event
+    handler, HiGHS's interrupt callbacks), a few milliseconds apart. Off the main
+    thread (where no handler can be installed) it does nothing.
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._saved = None
+
+    def _handler(self, signum, frame) -> None:
+        self.requested = True
+
+    def __enter__(self) -> StopOnSigint:
+        if threading.current_thread() is threading.main_thread():
+            self._saved = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._saved is not None:
+            signal.signal(signal.SIGINT, self._saved)
+            self._saved = None
 
 
 def new_highs():
@@ -112,19 +152,107 @@ def _highs_model(model: MilpModel):
 
 
 def write_model(model: MilpModel, path: str) -> None:
-    """Write the model as MPS or LP (by the file's suffix) for another solver."""
+    """Write the model as MPS or LP (by the file's suffix) for another solver, each
+    SOS1 set as binaries (MPS readers differ in their SOS sections). MPS is written
+    here; LP needs highspy."""
+    from stlplan.io import write_atomic
     if not path.endswith((".mps", ".lp")):
         raise StlplanError(f"--write-model takes a .mps or .lp file, got {path}")
-    h = _highs_model(model.sos_as_binaries())
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=os.path.splitext(path)[1])
-    os.close(fd)
-    try:
-        h.writeModel(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    plain = model.sos_as_binaries()
+    if path.endswith(".mps"):
+        write_atomic(path, mps_text(plain))
+        return
+    if not HighsSolver.available():
+        raise StlplanError(f"--write-model {path}: writing LP files needs highspy "
+                           "(pip install highspy); a .mps file does not")
+    with tempfile.TemporaryDirectory() as tmp:
+        lp = os.path.join(tmp, "model.lp")
+        _highs_model(plain).writeModel(lp)
+        with open(lp, encoding="utf-8") as fh:
+            write_atomic(path, fh.read())
+
+
+#: SCIP's infinity: a bound at or beyond it is no bound
+SCIP_INF = 1e20
+
+
+def _lines(fmt: str, *columns) -> str:
+    """One line ``fmt % (column values)`` per element, formatted by a single
+    ``%`` over all of them (C-level; 2x faster than numpy's string ufuncs here).
+    Float columns are clipped to +-SCIP_INF (what every MPS reader takes as infinite)
+    and written by ``%r``: the shortest decimal that reads back to the same double."""
+    cols = [np.clip(c, -SCIP_INF, SCIP_INF).tolist() if c.dtype.kind == "f" else c.tolist()
+            for c in map(np.asarray, columns)]
+    k = len(cols[0])
+    flat: list = [None] * (k * len(cols))
+    for i, c in enumerate(cols):
+        flat[i::len(cols)] = c
+    return (fmt * k) % tuple(flat)
+
+
+def mps_text(model: MilpModel) -> str:
+    """The model in free MPS format: columns c0.., rows r0.., objective row obj, the
+    quadratic objective in QUADOBJ (objective c.x + 1/2 x'Hx, H = diag(2 q), as HiGHS
+    and SCIP read it). SOS1 sets and branching priorities are not written (MPS readers
+    differ on them; ``scip_model`` adds them). No Python step per coefficient.
+
+    Bounds: binaries (integer, [0, 1]) BV; other integers LI then UI; continuous
+    columns FX when fixed, else UP (when finite), then LO or MI. The orders are the
+    ones SCIP and HiGHS both read back exactly for every sign of either bound (SCIP
+    takes a negative UP with the default lower bound 0 as "lower bound -inf", and a
+    UI before LI loses the UI); a column with lb > ub must not reach this writer
+    (``ScipSolver`` answers infeasible without it)."""
+    n, m = model.num_vars, model.num_rows
+    lo, hi = model.row_lo, model.row_hi
+    equal, below = lo == hi, np.isneginf(lo)
+    kind = np.where(equal, "E", np.where(below, "L", "G"))
+    rows = np.arange(m)
+    ranged = np.flatnonzero(~equal & ~below & np.isfinite(hi))
+    A = model.A.tocsc(copy=True)
+    A.eliminate_zeros()
+    counts = np.diff(A.indptr)
+    objective = np.flatnonzero((model.c != 0) | (counts == 0))   # every column appears
+    col = np.concatenate([objective, np.repeat(np.arange(n), counts)])
+    order = np.argsort(col, kind="stable")
+    col = col[order]
+    label = np.array(["obj"] + [f"r{i}" for i in range(m)], dtype=object)
+    row = label[np.concatenate([np.zeros(len(objective), int), A.indices + 1])[order]]
+    val = np.concatenate([model.c[objective], A.data])[order]
+    # integer columns between INTORG/INTEND markers, one pair per run of them (as
+    # HiGHS writes them: SCIP then builds the same problem, in the same variable order)
+    integer = np.concatenate([[False], model.integer, [False]]).astype(np.int8)
+    starts, ends = np.flatnonzero(np.diff(integer) == 1), np.flatnonzero(np.diff(integer) == -1)
+    first = np.r_[True, col[1:] != col[:-1]]
+    last = np.r_[col[1:] != col[:-1], True]
+    before = np.full(len(col), "", dtype=object)
+    after = np.full(len(col), "", dtype=object)
+    before[first & np.isin(col, starts)] = " M 'MARKER' 'INTORG'\n"
+    after[last & np.isin(col, ends - 1)] = " M 'MARKER' 'INTEND'\n"
+    out = ["NAME stlplan\nROWS\n N obj\n", _lines(" %s r%d\n", kind, rows) if m else "",
+           "COLUMNS\n", _lines("%s c%d %s %r\n%s", before, col, row, val, after),
+           "RHS\n", _lines(" rhs r%d %r\n", rows, np.where(below, hi, lo)) if m else ""]
+    if len(ranged):
+        out += ["RANGES\n", _lines(" rng r%d %r\n", ranged, hi[ranged] - lo[ranged])]
+    out.append("BOUNDS\n")
+    lb, ub, integer = model.lb, model.ub, model.integer
+    binary = integer & (lb == 0) & (ub == 1)
+    other = integer & ~binary
+    fixed = ~integer & (lb == ub)
+    free = ~integer & ~fixed
+    up = free & np.isfinite(ub)
+    low, minus = free & np.isfinite(lb), free & np.isneginf(lb)
+    for fmt, mask, values in ((" BV bnd c%d\n", binary, None), (" FX bnd c%d %r\n", fixed, lb),
+                              (" LI bnd c%d %r\n", other, lb), (" UI bnd c%d %r\n", other, ub),
+                              (" UP bnd c%d %r\n", up, ub), (" LO bnd c%d %r\n", low, lb),
+                              (" MI bnd c%d\n", minus, None)):
+        if mask.any():
+            j = np.flatnonzero(mask)
+            out.append(_lines(fmt, j) if values is None else _lines(fmt, j, values[j]))
+    quad = np.flatnonzero(model.q)
+    if len(quad):
+        out += ["QUADOBJ\n", _lines(" c%d c%d %r\n", quad, quad, 2.0 * model.q[quad])]
+    out.append("ENDATA\n")
+    return "".join(out)
 
 
 def _integral(model: MilpModel, x: np.ndarray) -> bool:
@@ -148,6 +276,7 @@ class HighsSolver:
             raise StlplanError("HiGHS cannot solve mixed-integer quadratic problems "
                                "(quadratic effort); use --solver scip")
         h = _highs_model(model)
+        default_gap = h.getOptionValue("mip_rel_gap")[1]
         h.setOptionValue("output_flag", opts.verbose)
         if opts.time_limit:
             h.setOptionValue("time_limit", float(opts.time_limit))
@@ -160,36 +289,115 @@ class HighsSolver:
             h.setOptionValue("threads", int(opts.threads))
         if opts.seed is not None:
             h.setOptionValue("random_seed", int(opts.seed))
-        if opts.progress and model.num_binaries:
-            report = _Throttle(opts.progress)
-
-            def on_tick(event) -> None:
-                d = event.data_out
-                found = abs(d.mip_primal_bound) < highspy.kHighsInf
-                report(d.running_time, d.mip_primal_bound if found else None,
-                       d.mip_dual_bound, d.mip_gap if found else None)
-            h.cbMipInterrupt.subscribe(on_tick)
-        t0 = time.perf_counter()
-        h.run()
-        seconds = time.perf_counter() - t0
-        ms = h.getModelStatus()
+        with StopOnSigint() as stop, _stdout_to_stderr(opts.verbose):
+            best = _highs_callbacks(h, opts.progress if model.num_binaries else None, stop)
+            t0 = time.perf_counter()
+            ended = _run_abandonable(h, stop)
+            seconds = time.perf_counter() - t0
+        if not ended:        # still running after Ctrl-C: report the last incumbent seen
+            x = best.get("x")
+            return SolveResult(Status.INTERRUPTED, x, best.get("objective"),
+                               best.get("bound"), best.get("gap"), seconds, "highs")
         info = h.getInfo()
         has_x = info.primal_solution_status == 2
         x = np.array(h.getSolution().col_value) if has_x else None
-        S = highspy.HighsModelStatus
-        if ms == S.kOptimal:
-            status = Status.OPTIMAL
-        elif ms == S.kInfeasible:
-            status = Status.INFEASIBLE
-        elif ms == S.kInterrupt:
-            status = Status.INTERRUPTED
-        elif ms in (S.kTimeLimit, S.kIterationLimit, S.kSolutionLimit):
-            status = Status.FEASIBLE if has_x else Status.TIME_LIMIT
-        else:
-            status = Status.ERROR
+        # HiGHS calls a solve that a gap limit stopped "optimal": only a gap within its
+        # default optimality tolerance counts as proved
+        stopped_at_gap = (opts.gap is not None and model.num_binaries > 0
+                          and info.mip_gap > default_gap)
+        status = highs_status(h.getModelStatus(), has_x, stopped_at_gap, stop.requested)
         bound = info.mip_dual_bound if model.num_binaries else info.objective_function_value
         return SolveResult(status, x, info.objective_function_value if has_x else None,
                            bound, info.mip_gap if model.num_binaries else 0.0, seconds, "highs")
+
+
+#: seconds HiGHS gets to stop by itself after Ctrl-C: it honours an interrupt only at
+#: its interrupt callbacks, which in a MIP come from once a few milliseconds to once
+#: in several seconds (root cut rounds, heuristics)
+HIGHS_GRACE = 1.0
+
+
+def _run_abandonable(h, stop: StopOnSigint) -> bool:
+    """``h.run()`` in a worker thread (highspy releases the GIL while HiGHS runs), the
+    main thread waiting on it, so Ctrl-C is seen at once. True when the run ended;
+    False when it was still running HIGHS_GRACE seconds after Ctrl-C: the daemon
+    thread is left to stop at its next interrupt callback (or with the process)."""
+    done = threading.Event()
+    failed: list[BaseException] = []
+
+    def work() -> None:
+        try:
+            h.run()
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+            failed.append(exc)
+        finally:
+            done.set()
+    threading.Thread(target=work, name="highs", daemon=True).start()
+    deadline = None
+    while not done.wait(0.05):
+        if stop.requested and deadline is None:
+            deadline = time.monotonic() + HIGHS_GRACE
+        if deadline is not None and time.monotonic() > deadline:
+            return False
+    if failed:
+        raise failed[0]
+    return True
+
+
+def highs_status(ms, has_x: bool, stopped_at_gap: bool = False,
+                 interrupted: bool = False) -> Status:
+    """The Status of a HiGHS solve that ended with model status ``ms``
+    (``highspy.HighsModelStatus``); ``has_x``: it has a feasible solution;
+    ``stopped_at_gap``: a user's gap limit, not optimality, ended it; ``interrupted``:
+    Ctrl-C was pressed during it (interrupted even if the solver finished meanwhile:
+    the user asked to stop, and a caller that solves again must not)."""
+    import highspy
+    S = highspy.HighsModelStatus
+    if interrupted or ms == S.kInterrupt:
+        return Status.INTERRUPTED
+    if ms == S.kOptimal:
+        return Status.FEASIBLE if stopped_at_gap else Status.OPTIMAL
+    if ms == S.kInfeasible:
+        return Status.INFEASIBLE
+    if ms in (S.kTimeLimit, S.kIterationLimit, S.kSolutionLimit):
+        return Status.FEASIBLE if has_x else Status.TIME_LIMIT
+    return Status.ERROR      # unbounded (not possible here), infeasible-or-unbounded, failures
+
+
+def _highs_callbacks(h, progress: Progress | None, stop: StopOnSigint) -> dict:
+    """Subscribe the callbacks that stop ``h`` once ``stop.requested`` (each of HiGHS's
+    interrupt points: simplex, interior point, MIP), report MIP progress, and keep the
+    last incumbent: the returned dict gets its x, objective, bound and gap."""
+    import highspy
+    report = _Throttle(progress) if progress else None
+    best: dict = {}
+
+    def on_lp(event) -> None:
+        if stop.requested:
+            event.interrupt()
+
+    def on_mip(event) -> None:
+        if stop.requested:
+            event.interrupt()
+        if report:
+            d = event.data_out
+            found = abs(d.mip_primal_bound) < highspy.kHighsInf
+            report(d.running_time, d.mip_primal_bound if found else None,
+                   d.mip_dual_bound, d.mip_gap if found else None)
+
+    n = h.getNumCol()
+
+    def on_incumbent(event) -> None:
+        d = event.data_out
+        x = np.array(d.mip_solution, dtype=float)
+        if len(x) == n:
+            best.update(x=x, objective=d.objective_function_value, bound=d.mip_dual_bound,
+                        gap=d.mip_gap)
+    h.cbSimplexInterrupt.subscribe(on_lp)
+    h.cbIpmInterrupt.subscribe(on_lp)
+    h.cbMipInterrupt.subscribe(on_mip)
+    h.cbMipImprovingSolution.subscribe(on_incumbent)
+    return best
 
 
 #: SCIP's parameter presets (``SCIP_PARAMSETTING`` names: default, aggressive, fast,
@@ -219,21 +427,13 @@ class ScipSolver:
         return importlib.util.find_spec("pyscipopt") is not None
 
     def solve(self, model: MilpModel, opts: SolveOptions) -> SolveResult:
-        from pyscipopt import Model
-        with tempfile.TemporaryDirectory() as tmp:
-            path = os.path.join(tmp, "model.mps")
-            _highs_model(model).writeModel(path)
-            m = Model()
-            if not opts.verbose:
-                m.hideOutput()
-            m.readProblem(path)
-        cols = {v.name: v for v in m.getVars()}       # column j is named c<j>
-        for g in model.sos1:
-            m.addConsSOS1([cols[f"c{i}"] for i in g], weights=list(range(1, len(g) + 1)))
-        if model.priority is not None:
-            for i in np.flatnonzero(model.priority):
-                m.chgVarBranchPriority(cols[f"c{i}"], int(model.priority[i]))
+        if np.any(model.lb > model.ub):        # an empty domain: infeasible, proved
+            return SolveResult(Status.INFEASIBLE, None, None, None, None, 0.0, "scip")
+        m, cols = scip_model(model, opts.verbose)
         scip_presets(m, SCIP_PRESETS)
+        # SCIP's own Ctrl-C handler prints "pressed CTRL-C" on stdout and exits the
+        # process at the fifth press; StopOnSigint takes over instead
+        m.setParam("misc/catchctrlc", False)
         if opts.time_limit:
             m.setParam("limits/time", float(opts.time_limit))
         if opts.gap is not None:
@@ -242,48 +442,101 @@ class ScipSolver:
             m.setParam("parallel/maxnthreads", int(opts.threads))
         if opts.seed is not None:
             m.setParam("randomization/randomseedshift", int(opts.seed))
-        if opts.progress:
-            m.includeEventhdlr(_scip_progress(opts.progress), "stlplan-progress",
-                               "reports elapsed time, incumbent, bound and gap")
-        t0 = time.perf_counter()
-        m.optimize()
-        seconds = time.perf_counter() - t0
-        st = m.getStatus()
+        with StopOnSigint() as stop, _stdout_to_stderr(opts.verbose):
+            m.includeEventhdlr(_scip_events(opts.progress, stop), "stlplan-events",
+                               "stops on Ctrl-C; reports time, incumbent, bound and gap")
+            t0 = time.perf_counter()
+            m.optimize()
+            seconds = time.perf_counter() - t0
         has_x = m.getNSols() > 0
         x = None
         if has_x:
             sol = m.getBestSol()
-            x = np.zeros(model.num_vars)
-            for v in m.getVars():
-                name = v.name
-                if name.startswith("c") and name[1:].isdigit():
-                    x[int(name[1:])] = m.getSolVal(sol, v)
-        if st == "optimal":
-            status = Status.OPTIMAL
-        elif st == "infeasible":
-            status = Status.INFEASIBLE
-        elif st == "userinterrupt":
-            status = Status.INTERRUPTED
-        elif st in ("timelimit", "gaplimit", "nodelimit", "sollimit"):
-            # a gap limit is not a proof of optimality: the plan is feasible, with its gap
-            status = Status.FEASIBLE if has_x else Status.TIME_LIMIT
-        else:
-            status = Status.ERROR
+            x = np.array([m.getSolVal(sol, v) for v in cols])
+        status = scip_status(m.getStatus(), has_x, stop.requested)
         objective = m.getObjVal() if has_x else None
-        gap = m.getGap() if has_x and m.getGap() < 1e20 else None     # 1e20: SCIP's infinity
+        gap = m.getGap() if has_x and m.getGap() < SCIP_INF else None
         return SolveResult(status, x, objective, m.getDualbound(), gap, seconds, "scip")
 
 
-def _scip_progress(progress: Progress):
+def scip_model(model: MilpModel, verbose: bool = False):
+    """A ``pyscipopt.Model`` of ``model`` and its variables in column order: read from
+    ``mps_text`` (a temporary file: SCIP reads problems from files only), then the SOS1
+    sets (weights 1, 2, .. in each set's order) and the branching priorities added."""
+    from pyscipopt import Model
+    m = Model()
+    if not verbose:
+        m.hideOutput()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "model.mps")
+        with open(path, "w", encoding="ascii") as fh:
+            fh.write(mps_text(model))
+        with _stdout_to_stderr(verbose):
+            m.readProblem(path)
+    cols = [None] * model.num_vars
+    for v in m.getVars():        # SCIP lists them by type (binaries first); column j is c<j>
+        name = v.name            # (a quadratic objective adds SCIP's own epigraph variable)
+        if name[0] == "c" and name[1:].isdigit():
+            cols[int(name[1:])] = v
+    for g in model.sos1:
+        m.addConsSOS1([cols[i] for i in g], weights=list(range(1, len(g) + 1)))
+    if model.priority is not None:
+        for i in np.flatnonzero(model.priority):
+            m.chgVarBranchPriority(cols[i], int(model.priority[i]))
+    return m, cols
+
+
+def scip_status(st: str, has_x: bool, interrupted: bool = False) -> Status:
+    """The Status of a SCIP solve that ended with status ``st`` (``Model.getStatus``);
+    ``has_x``: it has a feasible solution; ``interrupted``: Ctrl-C was pressed during
+    it (see ``highs_status``)."""
+    if interrupted or st == "userinterrupt":
+        return Status.INTERRUPTED
+    if st == "optimal":
+        return Status.OPTIMAL
+    if st == "infeasible":
+        return Status.INFEASIBLE
+    if st in ("timelimit", "gaplimit", "nodelimit", "totalnodelimit", "stallnodelimit",
+              "sollimit", "bestsollimit", "restartlimit", "primallimit", "duallimit"):
+        # a gap limit is not a proof of optimality: the plan is feasible, with its gap
+        return Status.FEASIBLE if has_x else Status.TIME_LIMIT
+    return Status.ERROR     # unbounded, inforunbd (not possible here), memlimit, unknown
+
+
+class _stdout_to_stderr:
+    """While active (and ``on``), what C code writes to file descriptor 1 goes to 2:
+    the solver's log (``--verbose``) must not mix into the report on stdout."""
+
+    def __init__(self, on: bool):
+        self.on, self.saved = on, None
+
+    def __enter__(self):
+        if self.on:
+            sys.stdout.flush()
+            self.saved = os.dup(1)
+            os.dup2(2, 1)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.saved is not None:
+            os.dup2(self.saved, 1)
+            os.close(self.saved)
+            self.saved = None
+
+
+def _scip_events(progress: Progress | None, stop: StopOnSigint):
+    """SCIP's event handler: on each solved LP and node, and each new incumbent, stop
+    the solve once Ctrl-C was pressed (``Model.interruptSolve``) and report progress.
+    These callbacks are also where Python gets to run the SIGINT handler."""
     from pyscipopt import SCIP_EVENTTYPE, Eventhdlr
-    events = SCIP_EVENTTYPE.NODESOLVED | SCIP_EVENTTYPE.BESTSOLFOUND | SCIP_EVENTTYPE.LPSOLVED
-    inf = 1e20                           # SCIP's infinity
+    events = (SCIP_EVENTTYPE.NODESOLVED | SCIP_EVENTTYPE.BESTSOLFOUND
+              | SCIP_EVENTTYPE.LPSOLVED | SCIP_EVENTTYPE.PRESOLVEROUND)
 
     def finite(v: float) -> float | None:
-        return v if abs(v) < inf else None
-    report = _Throttle(progress)
+        return v if abs(v) < SCIP_INF else None
+    report = _Throttle(progress) if progress else None
 
-    class ScipProgress(Eventhdlr):
+    class ScipEvents(Eventhdlr):
         def eventinit(self):
             self.model.catchEvent(events, self)
 
@@ -292,9 +545,12 @@ def _scip_progress(progress: Progress):
 
         def eventexec(self, event):
             m = self.model
-            report(m.getSolvingTime(), finite(m.getPrimalbound()), m.getDualbound(),
-                   finite(m.getGap()))
-    return ScipProgress()
+            if stop.requested:
+                m.interruptSolve()
+            elif report:
+                report(m.getSolvingTime(), finite(m.getPrimalbound()), m.getDualbound(),
+                       finite(m.getGap()))
+    return ScipEvents()
 
 
 SOLVERS = {"scip": ScipSolver, "highs": HighsSolver}

@@ -29,7 +29,11 @@ OPTIONS = {"backend": ("milp", "automata"), "solver": ("scip", "highs"), "cell":
            "time_limit": float, "neighbours": (4.0, 8.0), "margin": float,
            "intersample": ("on", "off"), "effort": ("l1", "quadratic"),
            "disjunctions": ("binary", "log", "log-obstacles"), "tube": float,
-           "avoidance": ("eager", "lazy")}
+           "avoidance": ("eager", "lazy"),
+           # stop: every agent ends at rest (stlplan.milp.planner.terminal_stop)
+           "terminal": ("free", "stop"),
+           # the largest MILP built, in nonzeros (stlplan.milp.planner.check_size)
+           "max_model_size": float}
 _SINGLE = ("mission", "dialect", "time", "workspace", "objective", "network", "coordinate")
 
 

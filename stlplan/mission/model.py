@@ -148,4 +148,10 @@ class Mission:
         return tuple(r for r in self.regions.values() if r.obstacle)
 
     def agent(self, name: str) -> Agent:
-        return next(a for a in self.agents if a.name == name)
+        """The agent called ``name``; StlplanError naming the mission's agents if none."""
+        for a in self.agents:
+            if a.name == name:
+                return a
+        from stlplan.errors import StlplanError
+        raise StlplanError(f"mission {self.name} has no agent {name!r} (its agents: "
+                           f"{', '.join(a.name for a in self.agents) or 'none'})")

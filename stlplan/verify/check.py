@@ -7,7 +7,12 @@ the inter-sample enclosure is on), tagged with the plan step it belongs to. Dist
 are exact (shapely on the zonotopes' polygons); the vehicle's radius r is not
 buffered into a polygon but subtracted: for convex sets, the distance between
 Z1 (+) disc(r1) and Z2 (+) disc(r2) is max(0, d(Z1, Z2) - r1 - r2). The *clearance*
-of a cell is d - r1 - r2 (metres; d = 0 when the sets overlap); safe means clearance > 0.
+of a cell is s - r1 - r2 (metres) with s the signed distance of the two sets: their
+distance when apart, minus the penetration depth when they overlap (the length of the
+shortest translation that separates them: the distance from the origin to the
+boundary of the Minkowski difference B (+) (-Z), built exactly from convex pieces of B).
+So the clearance keeps decreasing as a tube grows into an obstacle; safe means
+clearance > 0.
 
 Obstacles: a moving obstacle is checked in its own frame (the cell translated by
 -v t; over a span the translation sweeps a segment, which is one more generator); a
@@ -117,7 +122,8 @@ def check_occupancies(occupancies: Sequence[Occupancy], obstacles: Sequence[Regi
             clear = _obstacle_clearance(occ, P, obs)
             record(occ, f"obstacle {obs.name}", clear, occ.step)
     # agent pairs: per step, an upper bound (centres' distance) over all pairs first; then
-    # exact distances only for cells whose box-distance lower bound can beat it
+    # exact distances only for cells whose box-distance lower bound can beat it (boxes
+    # that overlap bound nothing: the sets may penetrate deeply)
     pairs = []
     ub = best.copy()
     for i in range(len(occupancies)):
@@ -131,14 +137,22 @@ def check_occupancies(occupancies: Sequence[Occupancy], obstacles: Sequence[Regi
             np.minimum.at(ub, a.step[ia], up)
             ra, rb = np.abs(a.generators[ia]).sum(2), np.abs(b.generators[ib]).sum(2)
             gap = np.maximum(np.abs(a.centers[ia] - b.centers[ib]) - ra - rb, 0.0)
-            pairs.append((i, j, ia, ib, np.hypot(gap[:, 0], gap[:, 1]) - rr))
+            low = np.hypot(gap[:, 0], gap[:, 1]) - rr
+            pairs.append((i, j, ia, ib, np.where(np.any(gap > 0, axis=1), low, -np.inf)))
     for i, j, ia, ib, low in pairs:
         a, b = occupancies[i], occupancies[j]
         need = low <= ub[a.step[ia]] + 1e-12
         if not need.any():
             continue
-        d = shapely.distance(polys[i][ia[need]], polys[j][ib[need]])
-        record(a, f"agent {b.agent}", d - a.radius - b.radius - separation, a.step[ia[need]])
+        ka, kb = ia[need], ib[need]
+        d = shapely.distance(polys[i][ka], polys[j][kb])
+        hit = d <= 0
+        if hit.any():       # the Minkowski difference of two zonotopes is a zonotope
+            d[hit] = -_boundary_distance(
+                b.centers[kb[hit]] - a.centers[ka[hit]],
+                np.concatenate([b.generators[kb[hit]], a.generators[ka[hit]]], axis=2),
+                np.zeros((int(hit.sum()), 2)))
+        record(a, f"agent {b.agent}", d - a.radius - b.radius - separation, a.step[ka])
     safe = best > 0
     bad = np.nonzero(~safe)[0]
     conflicts = tuple(Conflict(int(k), float(times[k]), what[k][0], what[k][1], float(best[k]))
@@ -177,6 +191,7 @@ def _obstacle_clearance(occ: Occupancy, polys: np.ndarray, obs: Region) -> np.nd
         present[:] = False
         for w0, w1 in obs.closed:
             present |= (occ.t0 <= w1) & (occ.t1 >= w0)
+    c, g = occ.centers, occ.generators
     if obs.velocity is not None:
         v = np.asarray(obs.velocity, dtype=float)
         mid, half = 0.5 * (occ.t0 + occ.t1), 0.5 * (occ.t1 - occ.t0)
@@ -186,10 +201,50 @@ def _obstacle_clearance(occ: Occupancy, polys: np.ndarray, obs: Region) -> np.nd
     shape = obs.shape
     if shape.kind == "circle":
         cx, cy, r = shape.data
-        d = np.maximum(shapely.distance(polys, shapely.Point(cx, cy)) - r, 0.0)
+        d = shapely.distance(polys, shapely.Point(cx, cy))
+        hit = d <= 0              # the centre inside the cell: minus its depth there
+        d[hit] = -_boundary_distance(c[hit], g[hit], np.tile([cx, cy], (int(hit.sum()), 1)))
+        d = d - r
     else:
         d = shapely.distance(polys, shape.polygon)
+        hit = present & (d <= 0)
+        d[hit] = -_penetration(c[hit], g[hit], shape.polygon)
     return np.where(present, d - occ.radius, np.inf)
+
+
+def _vertices(centers: np.ndarray, gens: np.ndarray) -> np.ndarray:
+    """Vertices (C, V, 2) of planar zonotopes (a point: its centre, V = 1)."""
+    if gens.shape[2] == 0:
+        return centers[:, None, :]
+    return polygon_vertices_batch(centers, gens)
+
+
+def _boundary_distance(centers: np.ndarray, gens: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Distance (C,) from points[k] to the boundary of planar zonotope k (a point inside
+    a convex polygon: its depth; a degenerate zonotope is its own boundary)."""
+    v = _vertices(centers, gens)
+    ring = np.concatenate([v, v[:, :1]], axis=1)          # closed, >= 2 coordinates
+    return shapely.distance(shapely.linestrings(ring), shapely.points(points))
+
+
+def _penetration(centers: np.ndarray, gens: np.ndarray, obstacle) -> np.ndarray:
+    """Penetration depth (C,) of each planar zonotope into the polygon ``obstacle``:
+    the distance from the origin to the boundary of M = obstacle (+) (-Z), the set of
+    translations that make them meet. M is the union over convex pieces Q of the
+    obstacle (itself if convex, else its constrained Delaunay triangles) of the convex
+    hulls of the vertex differences q - z."""
+    if len(centers) == 0:
+        return np.zeros(0)
+    if obstacle.convex_hull.equals(obstacle):
+        pieces = [np.asarray(obstacle.exterior.coords)[:-1]]
+    else:
+        tri = shapely.get_parts(shapely.constrained_delaunay_triangles(obstacle))
+        pieces = [np.asarray(t.exterior.coords)[:-1] for t in tri]
+    zv = _vertices(centers, gens)                         # (C, V, 2)
+    hulls = [shapely.convex_hull(shapely.multipoints(
+        (q[None, :, None, :] - zv[:, None, :, :]).reshape(len(zv), -1, 2))) for q in pieces]
+    M = shapely.union_all(np.stack(hulls, axis=1), axis=1) if len(hulls) > 1 else hulls[0]
+    return shapely.distance(shapely.boundary(M), shapely.points(np.zeros((len(zv), 2))))
 
 
 def sample_occupancy(agent: str, times: np.ndarray, centers: np.ndarray, gens: np.ndarray,

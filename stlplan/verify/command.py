@@ -8,44 +8,51 @@ from __future__ import annotations
 
 import argparse
 
+from stlplan import cli_types as T
+
 DESCRIPTION = (
     "Reachable tubes around a plan followed by a tracking controller (LQR on the "
     "discretised model, Q = I, R = I, unless --gain) under initial-state error, input "
     "disturbance and sensor noise (boxes of half-widths: a number for every entry, or "
-    "NAME=VALUE,... with state/input names, optionally AGENT.NAME). Each step's "
-    "occupancy (tube plus vehicle size, between samples too unless --samples-only) "
-    "is checked against every obstacle and every other agent. "
+    "NAME=VALUE,... with state/input names, optionally AGENT.NAME). The actuator "
+    "saturates at the agent's input bounds (modelled where the inputs reach them). Each "
+    "step's occupancy (tube plus vehicle size, between samples too unless --samples-only) "
+    "is checked against every obstacle and every other agent; clearances are signed "
+    "(minus the penetration depth on overlap). The plan must be of the mission (name, "
+    "fingerprint, agents, time step, horizon). "
     "Exit 0 safe, 1 unsafe, 2 bad input.")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("verify", help="reachable tubes around a plan: safe under uncertainty?",
                        description=DESCRIPTION)
-    p.add_argument("plan", metavar="PLAN.json", help="a plan written by `stlplan plan -o`")
-    p.add_argument("--spec", required=True, metavar="SPEC.stl",
+    p.add_argument("plan", metavar="PLAN.json", type=T.input_path,
+                   help="a plan written by `stlplan plan -o`")
+    p.add_argument("--spec", required=True, metavar="SPEC.stl", type=T.input_path,
                    help="the mission the plan is for (obstacles, agents' models and sizes)")
     p.add_argument("--x0-box", metavar="HW", help="initial-state error half-widths (state units)")
     p.add_argument("--disturbance", metavar="HW",
                    help="input disturbance half-widths (input units, held over each step)")
     p.add_argument("--noise", metavar="HW", help="sensor noise half-widths (state units)")
-    p.add_argument("--gain", metavar="GAIN.json",
+    p.add_argument("--gain", metavar="GAIN.json", type=T.input_path,
                    help="tracking gains K (u = u_ref - K (x - x_ref)): one matrix for every "
                         "agent, or {\"agent\": matrix, ...}")
     p.add_argument("--scheme", choices=["iterative", "recursive"], default="iterative",
                    help="tube scheme: iterative (A_i, S_i, V_i; Girard, Le Guernic, Maler "
                         "2006) or recursive (Omega_i+1 = Phi Omega_i + W)")
-    p.add_argument("--order", type=float, default=20.0,
+    p.add_argument("--order", type=T.ORDER, default=20.0,
                    help="zonotope order kept (generators per state dimension; default 20)")
     p.add_argument("--samples-only", action="store_true",
                    help="check the sample times only, not the motion between samples")
-    p.add_argument("--substeps", type=int, default=4,
+    p.add_argument("--substeps", type=T.COUNT, default=4,
                    help="pieces per step of the inter-sample enclosure (default 4)")
-    p.add_argument("--separation", type=float, default=0.0, metavar="D",
+    p.add_argument("--separation", type=T.LENGTH, default=0.0, metavar="D",
                    help="metres demanded between agents beyond their sizes (default 0: "
                         "no collision)")
     p.add_argument("--steps", action="store_true", help="print every step's clearance")
-    p.add_argument("--plot", metavar="OUT.png", help="draw the tubes and sampled trajectories")
-    p.add_argument("--samples", type=int, default=30,
+    p.add_argument("--plot", metavar="OUT.png", type=T.output_path,
+                   help="draw the tubes and sampled trajectories")
+    p.add_argument("--samples", type=T.SAMPLES, default=30,
                    help="simulated disturbed runs drawn with --plot (default 30)")
     p.set_defaults(run=run)
 
@@ -57,16 +64,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "G[a,b] dist(p, q) >= d at those times. The result is verified by "
                        "stlplan's own support functions and collision checker. Exit 0 "
                        "verified, 1 infeasible or not verified, 2 bad input.")
-    p.add_argument("spec", metavar="SPEC.stl", help="a mission with two agents and a "
+    p.add_argument("spec", metavar="SPEC.stl", type=T.input_path,
+                   help="a mission with two agents and a "
                    "separation requirement (e.g. specs/verify/two_quadrotors.stl)")
     p.add_argument("--relax", action="store_true",
                    help="the seeds' relaxation: ||Q||_2 times the sum of norms (conservative)")
     p.add_argument("--solver", choices=["CLARABEL", "SCS"], default="CLARABEL")
     p.add_argument("--direction", metavar="LX,LY", help="separation direction l* "
                    "(default: between the vehicles, or across their relative motion)")
-    p.add_argument("--separation", type=float, default=None,
+    p.add_argument("--separation", type=T.LENGTH, default=None,
                    help="override the requirement's distance (metres)")
-    p.add_argument("--plot", metavar="OUT.png",
+    p.add_argument("--plot", metavar="OUT.png", type=T.output_path,
                    help="draw the reachable positions under the sets, with sampled runs")
     p.set_defaults(run=run_control_sets)
 
@@ -112,8 +120,9 @@ def run_control_sets(args) -> int:
         out.append(f"set        {v.name}: centre ({centre}); semi-axes "
                    f"{', '.join(f'{a:.4g}' for a in axes)}; log det {U.volume_log():.4g}")
     if r.separation is not None:
-        out.append(f"separation {r.separation:.6g} m along l* (checker), closest "
-                   f"{r.report.min_clearance + d:.6g} m apart in the plane")
+        out.append(f"separation {r.separation:.6g} m along l* (checker); in the plane the "
+                   f"sets' signed distance is {r.report.min_clearance + d:.6g} m at the "
+                   "closest (negative: overlapping)")
     for note in r.notes:
         out.append(f"note       {note}")
     out.append("verdict    " + ("verified: the reachable sets are separated at every "
@@ -129,18 +138,11 @@ def run_control_sets(args) -> int:
 def _gains(path: str | None):
     if path is None:
         return None
-    import json
-
     import numpy as np
 
     from stlplan.errors import StlplanError
-    try:
-        with open(path, encoding="utf-8") as fh:
-            body = json.load(fh)
-    except FileNotFoundError:
-        raise StlplanError(f"no such gain file: {path}") from None
-    except (OSError, json.JSONDecodeError) as exc:
-        raise StlplanError(f"cannot read gain file {path}: {exc}") from None
+    from stlplan.io import read_json
+    body = read_json(path, "gain")
 
     def matrix(v, who: str) -> np.ndarray:
         try:
@@ -174,20 +176,24 @@ def run(args) -> int:
                           parse_halfwidths(args.disturbance, "--disturbance"),
                           parse_halfwidths(args.noise, "--noise"))
     v = verify_plan(mission, plan, unc, _gains(args.gain), args.order, args.scheme,
-                    not args.samples_only, args.substeps, args.separation)
+                    not args.samples_only, args.substeps, args.separation,
+                    (args.plan, args.spec))
     r = v.report
     out = [f"plan       {args.plan}  (mission {mission.name}, {len(v.tubes)} agent(s), "
            f"{len(r.times)} samples)",
-           f"tubes      {args.scheme} scheme, zonotope order {args.order:g}; "
-           + ("samples and between them" if v.intersample else "at the samples only")]
+           f"tubes      zonotope order {args.order:g}"]
     for t in v.tubes:
         hw = t.tube.interval_hull()
         ix, iy = t.tube.state_names.index("x"), t.tube.state_names.index("y")
         width = float(max((hw[1][:, ix] - hw[0][:, ix]).max(), (hw[1][:, iy] - hw[0][:, iy]).max()))
         kind = ("nonlinear: linearised along the closed-loop nominal, Lagrange remainder "
-                "added; samples only" if t.nominal is not None else "linear")
+                "added" if t.loop is not None else "linear")
+        if t.saturated:
+            kind += "; inputs saturate at their bounds"
+        scheme = args.scheme if t.loop is None and not t.saturated else "recursive"
+        where = "samples and between them" if t.between else "at the samples only"
         out.append(f"agent      {t.agent}: largest position width {width:.4g} m, "
-                   f"gain |K| {float(abs(t.gain).max()):.4g} ({kind})")
+                   f"gain |K| {float(abs(t.gain).max()):.4g} ({kind}; {scheme} scheme; {where})")
     if args.steps:
         for k, (tk, c) in enumerate(zip(r.times, r.clearance, strict=True)):
             out.append(f"  step {k:4d}  t = {tk:8.4g}  clearance {c:10.4g}"

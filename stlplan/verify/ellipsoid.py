@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stlplan.errors import StlplanError
+
 
 @dataclass(frozen=True, eq=False)
 class Ellipsoid:
@@ -52,7 +54,8 @@ class Ellipsoid:
         of ||v|| = 1 (bisection; the hard case adds the top eigenvector)."""
         w, V = np.linalg.eigh(self.shape)
         if np.any(w <= 0):
-            raise ValueError("the outer ellipsoid must be full-dimensional")
+            raise StlplanError("the outer ellipsoid must be full-dimensional (an input set "
+                               "with a zero semi-axis contains no full-dimensional set)")
         S = V @ np.diag(w ** -0.5) @ V.T
         s = S @ (inner.center - self.center)
         M = S @ inner.shape_root

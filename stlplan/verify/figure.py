@@ -14,7 +14,7 @@ def tube_figure(mission, plan, verification, samples: int = 30, seed: int = 0) -
 
     from stlplan.plot import png, pyplot, workspace_frame
     from stlplan.verify import reach
-    from stlplan.verify.tubes import agent_model
+    from stlplan.verify.tubes import agent_model, input_box
     from stlplan.verify.zonotope import polygon_vertices_batch
     plt = pyplot()
 
@@ -34,18 +34,20 @@ def tube_figure(mission, plan, verification, samples: int = 30, seed: int = 0) -
         ax.add_collection(PolyCollection(list(verts), facecolors=col, edgecolors=col,
                                          alpha=0.18, linewidths=0.4))
         ix, iy = traj.state_names.index("x"), traj.state_names.index("y")
-        if tube.nominal is not None:
+        if tube.loop is not None:
             from stlplan.verify.linearize import simulate_unicycle
-            xn, un = tube.nominal
-            X = simulate_unicycle(xn, un, tube.gain, mission.dt, tube.uncertainty, samples, rng)
+            xn = tube.loop.states
+            X = simulate_unicycle(tube.loop, tube.uncertainty, samples, rng)
             xs, ys = X[:, :, ix], X[:, :, iy]
             ax.plot(xn[:, ix], xn[:, iy], "--", color="black", lw=0.9,
                     label=f"{tube.agent} (closed-loop nominal)")
         else:
-            _, model = agent_model(mission.agent(tube.agent), mission.dt)
+            agent = mission.agent(tube.agent)
+            _, model = agent_model(agent, mission.dt)
+            lo, hi, _ = input_box(agent)
             errs = reach.simulate_errors(reach.closed_loop(model, tube.gain), model.B,
                                          tube.gain, tube.uncertainty, len(traj.times) - 1,
-                                         samples, rng, False)
+                                         samples, rng, False, (traj.inputs, lo, hi))
             xs = traj.states[:, None, ix] + errs[:, :, ix]
             ys = traj.states[:, None, iy] + errs[:, :, iy]
         ax.plot(xs, ys, color=col, lw=0.5, alpha=0.6)

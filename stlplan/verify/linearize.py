@@ -11,27 +11,32 @@ over a step of h time units, has the exact step map F(x, u) (phi(s) = theta + om
 
 Along a nominal (x_n[k], u_n[k]) with x_n[k+1] = F(x_n[k], u_n[k]), the error
 e = x - x_n under u = u_n + du obeys e[k+1] = A_k e[k] + B_k du[k] + L_k, A_k, B_k the
-Jacobians of F and L_k the Lagrange remainder, |L_k,i| <= 1/2 z^T H_i z with z =
-(|dtheta|, |domega|, |dv|) bounded over the current tube and H_i bounds of the second
-derivatives of F_i over all headings: |d2/dtheta2| <= v_max h, |d2/dtheta domega| <=
-v_max h^2 / 2, |d2/domega2| <= v_max h^3 / 3, |d2/dv dtheta| <= h, |d2/dv domega| <= h^2 / 2,
-d2/dv2 = 0 (|cos|, |sin| <= 1 under the integrals), v_max the largest |v| in the input
-range reached. The tube is causal: the remainder at step k needs only the set at step
+Jacobians of F and L_k the Lagrange remainder. Splitting the speed's deviation off
+exactly (``remainder_bound``), |L_k,x| <= |dv| h (dtheta + domega h / 2) S +
+|v| h / 2 (dtheta^2 + dtheta domega h + domega^2 h^2 / 3) C (L_k,y with S and C
+swapped), S and C the largest |sin| and |cos| over the headings the step can reach,
+dtheta, domega, dv bounds over the current tube; the heading is exact (L_k,theta = 0).
+The tube is causal: the remainder at step k needs only the set at step
 k, so no fixed-point iteration is needed in discrete time.
 
-The controller is du = -K_k (e + noise) + d with time-varying LQR gains (backward
-Riccati recursion on the Jacobians along the plan, Q = I, R = I). The nominal is the
-closed loop without disturbance tracking the plan from its first sample, so plan
-samples that do not satisfy the exact unicycle (the MILP plans with headings
-linearised) are tracked, not assumed.
+The controller is u = clip(u_n - K_k (e + noise), lo, hi) + d: time-varying LQR gains
+(backward Riccati recursion on the Jacobians along the plan, Q = I, R = I), the
+actuator saturating at the agent's input bounds (enclosed by its chord,
+``saturation_chord``), the disturbance d after the actuator. The nominal is that loop
+without uncertainty tracking the plan from its first sample (so its inputs are within
+the bounds), and plan samples that do not satisfy the exact unicycle (the MILP plans
+with headings linearised) are tracked, not assumed.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from stlplan.verify.reach import DEFAULT_ORDER, Tube, Uncertainty
-from stlplan.verify.zonotope import Zonotope, reduce_batch
+from stlplan.verify.reach import (DEFAULT_ORDER, Tube, Uncertainty, saturated_input,
+                                  stack_generators)
+from stlplan.verify.zonotope import Zonotope
 
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(20)
 _S = 0.5 * (_NODES + 1.0)          # Gauss-Legendre on [0, 1]
@@ -68,16 +73,36 @@ def unicycle_jacobians(x: np.ndarray, u: np.ndarray, h: float) -> tuple[np.ndarr
     return A, B
 
 
-def remainder_bound(v: float, dtheta: float, domega: float, dv: float, h: float) -> float:
-    """Bound (metres) on |F_i(p + delta) - F_i(p) - J delta| for i = x, y, when
+def remainder_bound(v: float, dtheta: float, domega: float, dv: float, h: float,
+                    theta: float | None = None, omega: float = 0.0) -> np.ndarray:
+    """Bounds (2,) (metres) on |F_i(p + delta) - F_i(p) - J delta| for i = x, y, when
     |delta_theta| <= dtheta, |delta_omega| <= domega, |delta_v| <= dv about a point with
-    speed v: 1/2 z^T H z with the second-derivative bounds H of the module docstring."""
-    z = np.array([dtheta, domega, dv])
-    vmax = abs(v) + dv
-    H = np.array([[vmax * h, vmax * h ** 2 / 2, h],
-                  [vmax * h ** 2 / 2, vmax * h ** 3 / 3, h ** 2 / 2],
-                  [h, h ** 2 / 2, 0.0]])
-    return float(0.5 * z @ H @ z)
+    speed v (heading ``theta`` and turn rate ``omega``; None: any heading). With
+    dphi(s) = delta_theta + delta_omega h s the remainder of F_x is exactly
+
+        delta_v h int [cos(phi + dphi) - cos(phi)] ds
+        + v h int [cos(phi + dphi) - cos(phi) + sin(phi) dphi] ds,
+
+    bounded by |delta_v| h (dtheta + domega h / 2) S + |v| h / 2 (dtheta^2 + dtheta
+    domega h + domega^2 h^2 / 3) C, with S, C the largest |sin|, |cos| over the headings
+    the step can reach (F_y: S and C swapped)."""
+    if theta is None:
+        c = s = 1.0
+    else:
+        reach = dtheta + domega * h
+        c, s = _max_abs_cos_sin(theta + min(0.0, omega * h) - reach,
+                                theta + max(0.0, omega * h) + reach)
+    first = abs(dv) * h * (dtheta + domega * h / 2)
+    second = abs(v) * h / 2 * (dtheta ** 2 + dtheta * domega * h + domega ** 2 * h ** 2 / 3)
+    return np.array([first * s + second * c, first * c + second * s])
+
+
+def _max_abs_cos_sin(lo: float, hi: float) -> tuple[float, float]:
+    """max |cos| and max |sin| over the angles [lo, hi] (radians)."""
+    def peak(offset: float, f) -> float:      # a peak of |f| at offset + k pi inside?
+        k = np.ceil((lo - offset) / np.pi)
+        return 1.0 if offset + k * np.pi <= hi else max(abs(f(lo)), abs(f(hi)))
+    return peak(0.0, np.cos), peak(np.pi / 2, np.sin)
 
 
 def ltv_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray | None = None,
@@ -98,63 +123,150 @@ def ltv_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray | None = None,
     return Ks
 
 
+@dataclass(frozen=True, eq=False)
+class UnicycleLoop:
+    """The unicycle's closed loop around a plan: nominal states (N+1, 3) and inputs
+    (N, 2), time-varying gains (N, 2, 3), the input box [lo, hi] (2,) at which the
+    actuator saturates (+-inf: no bound), and the step h (time units)."""
+
+    states: np.ndarray
+    inputs: np.ndarray
+    gains: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    dt: float
+
+    def command(self, k: int, x: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        """The applied (saturated) input at step k for measured states x + noise (runs, 3)."""
+        u = self.inputs[k] - (x + noise - self.states[k]) @ self.gains[k].T
+        return np.clip(u, self.lo, self.hi)
+
+
+@dataclass(frozen=True, eq=False)
+class UnicycleTube:
+    """The sampled tube (nominal (+) E_k, k = 0..N), the loop it is around, and per step
+    how the input deviates from the nominal's: -K_eff e + w, with the effective gains
+    ``k_eff`` (N, 2, 3) (the saturation's chord slope times K), w in the zonotope
+    ``w_centers`` (N, 2), ``w_generators`` (N, 2, q) (noise, saturation, disturbance),
+    and the applied deviation's bound ``du_max`` (N, 2); ``saturated``: whether the
+    nominal or some run reaches the input bounds."""
+
+    tube: Tube
+    loop: UnicycleLoop
+    k_eff: np.ndarray
+    w_centers: np.ndarray
+    w_generators: np.ndarray
+    du_max: np.ndarray
+    saturated: bool
+
+
+def _error_step(xn: np.ndarray, un: np.ndarray, K: np.ndarray, E: Zonotope,
+                wc: np.ndarray, wg: np.ndarray, du_max: np.ndarray, h: float) -> Zonotope:
+    """The error set after holding the input for h from the nominal state xn with input
+    un, when the input deviation is -K e + w (w in the zonotope (wc, wg)) and bounded
+    by du_max: (A_h - B_h K) E (+) B_h W (+) box(remainder), with the Jacobians and the
+    Lagrange remainder bound of the h-step map (module docstring)."""
+    A, B = unicycle_jacobians(xn[None], un[None], h)
+    A, B = A[0], B[0]
+    lo, hi = E.interval_hull()
+    dtheta = float(max(abs(lo[2]), abs(hi[2])))
+    rem = remainder_bound(un[0], dtheta, du_max[1], du_max[0], h, xn[2], un[1])
+    G = np.hstack([(A - B @ K) @ E.generators, B @ wg, np.diag([rem[0], rem[1], 0.0])])
+    return Zonotope((A - B @ K) @ E.center + B @ wc, G[:, np.any(G != 0, axis=0)])
+
+
 def unicycle_tube(x_plan: np.ndarray, u_plan: np.ndarray, dt: float, unc: Uncertainty,
                   gains: np.ndarray | None = None, order: float = DEFAULT_ORDER,
                   state_names: tuple[str, ...] = ("x", "y", "theta"),
-                  ) -> tuple[Tube, np.ndarray, np.ndarray, np.ndarray]:
+                  lo: np.ndarray | None = None, hi: np.ndarray | None = None,
+                  ) -> UnicycleTube:
     """The sampled tube of the unicycle tracking ``x_plan`` (N+1, 3) with feed-forward
-    ``u_plan`` (N, 2). Returns (tube around the nominal, nominal states (N+1, 3),
-    nominal inputs (N, 2), gains (N, 2, 3)); the tube's sets are nominal (+) E_k."""
+    ``u_plan`` (N, 2) and the saturated controller u = clip(u_n - K_k (e + noise),
+    lo, hi) + d. The nominal is that loop without uncertainty (so its inputs stay in
+    the bounds); the tube's sets are nominal (+) E_k, E_k propagated by
+    ``_error_step`` with the saturation's effect enclosed by ``reach.saturated_input``."""
     x_plan = np.asarray(x_plan, float)
     u_plan = np.asarray(u_plan, float)
     N = u_plan.shape[0]
+    lo = np.full(2, -np.inf) if lo is None else np.asarray(lo, float)
+    hi = np.full(2, np.inf) if hi is None else np.asarray(hi, float)
     if gains is None:
         Ap, Bp = unicycle_jacobians(x_plan[:N], u_plan, dt)
         gains = ltv_lqr(Ap, Bp)
     xn = np.empty((N + 1, 3))
     un = np.empty((N, 2))
     xn[0] = x_plan[0]
+    saturated = False
     for k in range(N):
-        un[k] = u_plan[k] - gains[k] @ (xn[k] - x_plan[k])
+        u = u_plan[k] - gains[k] @ (xn[k] - x_plan[k])
+        un[k] = np.clip(u, lo, hi)
+        saturated |= bool(np.any(un[k] != u))
         xn[k + 1] = unicycle_step(xn[k], un[k], dt)
-    A, B = unicycle_jacobians(xn[:N], un, dt)
+    loop = UnicycleLoop(xn, un, np.asarray(gains, float), lo, hi, dt)
     E = Zonotope.box(np.zeros(3), unc.x0)
-    cs, gs = [E.center], [E.generators]
+    sets = [E]
+    kes, wcs, wgs, dus = [], [], [], []
     for k in range(N):
-        Kk = gains[k]
-        Phi = A[k] - B[k] @ Kk
-        lo, hi = E.interval_hull()
-        emax = np.maximum(np.abs(lo), np.abs(hi))
-        # du = -K (e + noise) + d: its interval bound
-        du_max = np.abs(Kk) @ (emax + unc.noise) + unc.disturbance
-        rem = remainder_bound(un[k, 0], emax[2], du_max[1], du_max[0], dt)
-        G = np.hstack([Phi @ E.generators, B[k] @ np.diag(unc.disturbance),
-                       -B[k] @ Kk @ np.diag(unc.noise), np.diag([rem, rem, 0.0])])
-        c = Phi @ E.center
-        c1, g1 = reduce_batch(c[None], G[:, np.any(G != 0, axis=0)][None], order)
-        E = Zonotope(c1[0], g1[0])
-        cs.append(E.center)
-        gs.append(E.generators)
-    p = max(g.shape[1] for g in gs)
-    G = np.zeros((N + 1, 3, p))
-    for k, g in enumerate(gs):
-        G[k, :, : g.shape[1]] = g
-    tube = Tube(np.arange(N + 1) * dt, np.array(cs) + xn, G, state_names, False, dt)
-    return tube, xn, un, gains
+        Ke, wc, wg, du = saturated_input(gains[k], E, unc, lo - un[k], hi - un[k])
+        E = _error_step(xn[k], un[k], Ke, E, wc, wg, du, dt).reduce(order)
+        sets.append(E)
+        saturated |= bool(np.any(Ke != gains[k]) or np.any(wc != 0))
+        kes.append(Ke)
+        wcs.append(wc)
+        wgs.append(wg)
+        dus.append(du)
+    tube = Tube(np.arange(N + 1) * dt, np.array([z.center for z in sets]) + xn,
+                stack_generators([z.generators for z in sets], 3), state_names, False, dt)
+    return UnicycleTube(tube, loop, np.array(kes).reshape(N, 2, 3), np.array(wcs).reshape(N, 2),
+                        stack_generators(wgs, 2), np.array(dus).reshape(N, 2), saturated)
 
 
-def simulate_unicycle(xn: np.ndarray, un: np.ndarray, gains: np.ndarray, dt: float,
-                      unc: Uncertainty, runs: int, rng: np.random.Generator) -> np.ndarray:
-    """States (N+1, runs, 3) of the disturbed nonlinear closed loop (exact step map),
-    disturbances and noise at the vertices of their boxes, vectorised over runs."""
-    N = un.shape[0]
-    x = xn[0] + rng.uniform(-1, 1, (runs, 3)) * unc.x0
+def unicycle_intersample(ut: UnicycleTube, substeps: int = 4,
+                         order: float = DEFAULT_ORDER) -> tuple[np.ndarray, np.ndarray]:
+    """Enclosures of the positions between samples. The state at t_k + tau is the
+    tau-step map of the held input, so its set is ``_error_step`` with h = tau from
+    E_k (tau = j h / S, j = 1..S-1). Over a piece [tau_j, tau_j+1] of length l the
+    position is within l^2 / 8 max|p''| = l^2 |v| |omega| / 8 (per coordinate) of the
+    chord between its ends (linear interpolation error, |p''| = |v omega|), and the
+    chord lies in the convex hull of the two sets. Returns centres (N, S, 2) and
+    generators (N, S, 2, p): piece j of step k covers [t_k + j l, t_k + (j+1) l]."""
+    loop, tube = ut.loop, ut.tube
+    N = len(loop.inputs)
+    l = loop.dt / substeps
+    cs, gs = [], []
+    for k in range(N):
+        E = Zonotope(tube.centers[k] - loop.states[k], tube.generators[k])
+        ends = [tube.set(k).project((0, 1))]
+        for j in range(1, substeps):
+            tau = j * l
+            Ej = _error_step(loop.states[k], loop.inputs[k], ut.k_eff[k], E,
+                             ut.w_centers[k], ut.w_generators[k], ut.du_max[k], tau)
+            ends.append(Ej.translate(unicycle_step(loop.states[k], loop.inputs[k], tau))
+                        .project((0, 1)).reduce(order))
+        ends.append(tube.set(k + 1).project((0, 1)))
+        vmax = abs(loop.inputs[k, 0]) + ut.du_max[k, 0]
+        wmax = abs(loop.inputs[k, 1]) + ut.du_max[k, 1]
+        sag = l * l * vmax * wmax / 8.0
+        for j in range(substeps):
+            hull = ends[j].convex_hull(ends[j + 1]) + Zonotope.box(np.zeros(2), [sag, sag])
+            cs.append(hull.center)
+            gs.append(hull.generators)
+    G = stack_generators(gs, 2)
+    return np.array(cs).reshape(N, substeps, 2), G.reshape(N, substeps, 2, G.shape[2])
+
+
+def simulate_unicycle(loop: UnicycleLoop, unc: Uncertainty, runs: int,
+                      rng: np.random.Generator) -> np.ndarray:
+    """States (N + 1, runs, 3) at the samples of the disturbed, saturated nonlinear
+    closed loop (exact step map), initial errors uniform in their box, disturbances and
+    noise at the vertices of their boxes, vectorised over runs."""
+    N = loop.inputs.shape[0]
+    x = loop.states[0] + rng.uniform(-1, 1, (runs, 3)) * unc.x0
     out = np.empty((N + 1, runs, 3))
     out[0] = x
     for k in range(N):
         v = rng.choice([-1.0, 1.0], (runs, 3)) * unc.noise
         d = rng.choice([-1.0, 1.0], (runs, 2)) * unc.disturbance
-        u = un[k] - (x + v - xn[k]) @ gains[k].T + d
-        x = unicycle_step(x, u, dt)
+        x = unicycle_step(x, loop.command(k, x, v) + d, loop.dt)
         out[k + 1] = x
     return out

@@ -157,7 +157,7 @@ def propagate(Phi: np.ndarray, omega0: Zonotope, V: Zonotope, steps: int,
             g = g1[0]
             cs.append(c)
             gs.append(g)
-        return np.array(cs), _stack(gs, n)
+        return np.array(cs), stack_generators(gs, n)
     # iterative: powers of Phi once, A_i = Phi^i Omega_0 exactly, S_i reduced on its own
     P = np.empty((K, n, n))
     P[0] = np.eye(n)
@@ -176,14 +176,15 @@ def propagate(Phi: np.ndarray, omega0: Zonotope, V: Zonotope, steps: int,
         if g.shape[1] > s_order * n:
             g = reduce_batch(np.zeros((1, n)), g[None], s_order)[1][0]
         S_g.append(g)
-    S = _stack(S_g, n)
+    S = stack_generators(S_g, n)
     centers = A_c + S_c
     gens = np.concatenate([A_g, S], axis=2)
     return reduce_batch(centers, gens, order)
 
 
-def _stack(gs: list[np.ndarray], n: int) -> np.ndarray:
-    p = max(g.shape[1] for g in gs)
+def stack_generators(gs: list[np.ndarray], n: int) -> np.ndarray:
+    """Generator matrices (n, p_k) stacked into (K, n, max p), zero-padded."""
+    p = max((g.shape[1] for g in gs), default=0)
     out = np.zeros((len(gs), n, p))
     for i, g in enumerate(gs):
         out[i, :, : g.shape[1]] = g
@@ -224,6 +225,72 @@ def continuous_tube(A: np.ndarray, X0: Zonotope, mu: float, dt: float, steps: in
 
 # ---------------------------------------------------------------- plans
 
+def saturation_chord(a: np.ndarray, b: np.ndarray, lo: np.ndarray,
+                     hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """clip(z, lo, hi) = alpha z + beta + gamma xi, |xi| <= 1, for every z in [a, b]
+    (elementwise): alpha the chord's slope over [a, b], beta and gamma the centre and
+    half-range of clip(z) - alpha z, which is piecewise linear, so its extremes are at
+    a, b and the corners lo, hi inside [a, b]. alpha = 1, beta = gamma = 0 when [a, b]
+    lies within [lo, hi] (no saturation: the linear loop is exact)."""
+    ca, cb = np.clip(a, lo, hi), np.clip(b, lo, hi)
+    width = b - a
+    alpha = np.where(width > 0, (cb - ca) / np.where(width > 0, width, 1.0), 1.0)
+    alpha = np.where((a >= lo) & (b <= hi), 1.0, alpha)
+    pts = np.stack([a, b, np.clip(lo, a, b), np.clip(hi, a, b)])
+    dev = np.clip(pts, lo, hi) - alpha * pts
+    lo_dev, hi_dev = dev.min(axis=0), dev.max(axis=0)
+    return alpha, 0.5 * (lo_dev + hi_dev), 0.5 * (hi_dev - lo_dev)
+
+
+def saturated_tracking_tube(x_ref: np.ndarray, u_ref: np.ndarray, model: Discrete,
+                            K: np.ndarray, unc: Uncertainty, lo: np.ndarray, hi: np.ndarray,
+                            order: float = DEFAULT_ORDER, state_names: tuple[str, ...] = ()
+                            ) -> tuple[Tube, np.ndarray, np.ndarray, np.ndarray]:
+    """The sampled tube of the plan followed by u = clip(u_ref - K (x + v - x_ref),
+    lo, hi) + d: the actuator saturates at the input box [lo, hi] (m,), the
+    disturbance acts after it. At step k the commanded deviation z = -K (e + v) ranges
+    over [a, b] (from the set E_k); ``saturation_chord`` encloses clip(z) - u_ref as
+    alpha_k z + beta_k + gamma_k xi, so E_k+1 = (Ad - Bd alpha_k K) E_k (+) Bd W_k with
+    W_k = beta_k + [-alpha_k K V, gamma_k, D] (recursive scheme, exact up to order
+    reduction). Returns the tube x_ref (+) E_k and, per step, the effective gains
+    alpha_k K (N, m, n) and W_k's centres (N, m) and generators (N, m, q)."""
+    x_ref, u_ref = np.asarray(x_ref, float), np.asarray(u_ref, float)
+    N, n, m = len(u_ref), model.n, model.m
+    E = Zonotope.box(np.zeros(n), unc.x0)
+    sets, kes, wcs, wgs = [E], [], [], []
+    for k in range(N):
+        Ke, wc, wg, _ = saturated_input(K, E, unc, lo - u_ref[k], hi - u_ref[k])
+        Phi = model.A - model.B @ Ke
+        G = np.hstack([Phi @ E.generators, model.B @ wg])
+        E = Zonotope(Phi @ E.center + model.B @ wc, G[:, np.any(G != 0, axis=0)]).reduce(order)
+        sets.append(E)
+        kes.append(Ke)
+        wcs.append(wc)
+        wgs.append(wg)
+    tube = Tube(np.arange(N + 1) * model.dt, np.array([z.center for z in sets]) + x_ref,
+                stack_generators([z.generators for z in sets], n), state_names, False, model.dt)
+    return tube, np.array(kes).reshape(N, m, n), np.array(wcs).reshape(N, m), stack_generators(wgs, m)
+
+
+def saturated_input(K: np.ndarray, E: Zonotope, unc: Uncertainty, room_lo: np.ndarray,
+                    room_hi: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The applied input deviation clip(-K (e + v), room_lo, room_hi) + d for e in E,
+    |v| <= noise, |d| <= disturbance (the actuator's room around the nominal input,
+    the disturbance after the actuator), as -(alpha K) e + w: returns alpha K (m, n),
+    w's centre (m,) and generators (m, q) (-alpha K V, the chord's error, D), and the
+    bound (m,) of the applied deviation's magnitude."""
+    cmd = E.linear_map(-K)
+    r = np.abs(cmd.generators).sum(axis=1) + np.abs(K) @ unc.noise
+    a, b = cmd.center - r, cmd.center + r
+    alpha, beta, gamma = saturation_chord(a, b, room_lo, room_hi)
+    Ke = alpha[:, None] * K
+    wg = np.hstack([-Ke @ np.diag(unc.noise), np.diag(gamma), np.diag(unc.disturbance)])
+    applied = np.maximum(np.abs(np.clip(a, room_lo, room_hi)), np.abs(np.clip(b, room_lo, room_hi)))
+    return Ke, beta, wg[:, np.any(wg != 0, axis=0)], applied + unc.disturbance
+
+
+
 def tracking_tube(x_ref: np.ndarray, model: Discrete, K: np.ndarray, unc: Uncertainty,
                   order: float = DEFAULT_ORDER, scheme: str = "iterative",
                   state_names: tuple[str, ...] = ()) -> Tube:
@@ -240,12 +307,15 @@ def tracking_tube(x_ref: np.ndarray, model: Discrete, K: np.ndarray, unc: Uncert
 
 def intersample_xy(x_ref: np.ndarray, u_ref: np.ndarray, A: np.ndarray, B: np.ndarray,
                    c: np.ndarray, K: np.ndarray, unc: Uncertainty, err: Tube,
-                   dims: tuple[int, int] = (0, 1),
-                   substeps: int = 4) -> tuple[np.ndarray, np.ndarray]:
+                   dims: tuple[int, int] = (0, 1), substeps: int = 4,
+                   inputs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Enclosures of the positions (coordinates ``dims``) between samples.
 
     Between t_k and t_k+1 the plant x' = A x + B u + c runs under the held input
-    u_k = u_ref[k] - K (e_k + v_k) + d_k, so z = (x, u, 1) is autonomous: z' = Ã z.
+    u_k = u_ref[k] - K (e_k + v_k) + d_k, or, with ``inputs`` = (K_k (N, m, n), w
+    centres (N, m), w generators (N, m, q)) from ``saturated_tracking_tube``,
+    u_k = u_ref[k] - K_k e_k + w_k; so z = (x, u, 1) is autonomous: z' = Ã z.
     Each step is cut into ``substeps`` pieces of length h; on each piece the positions
     lie in CH(Z_j u Z_j+1) (+) box(eps) (Girard 2005's hull), Z_j = e^{j h Ã} Z_k exact,
     with eps_i = h^2/8 sup |z_i''| the linear-interpolation error, z'' = Ã^2 e^{tÃ} z
@@ -258,16 +328,21 @@ def intersample_xy(x_ref: np.ndarray, u_ref: np.ndarray, A: np.ndarray, B: np.nd
     h = dt / substeps
     At = np.zeros((n + m + 1, n + m + 1))
     At[:n, :n], At[:n, n:n + m], At[:n, -1] = A, B, c
-    # Z_k: centre (x_ref + e_c, u_ref - K e_c, 1), generators of e, noise and disturbance
+    # Z_k: centre (x_ref + e_c, u_ref - K e_c + w_c, 1), generators of e and of w
+    if inputs is None:
+        w = np.hstack([-K @ np.diag(unc.noise), np.diag(unc.disturbance)])
+        w = w[:, np.any(w != 0, axis=0)]
+        inputs = (np.broadcast_to(K, (N, m, n)), np.zeros((N, m)),
+                  np.broadcast_to(w, (N,) + w.shape))
+    Ks, wc, wg = inputs
     ec, eg = err.centers[:N] - x_ref[:N], err.generators[:N]          # (N, n), (N, n, p)
-    zc = np.concatenate([x_ref[:N] + ec, u_ref[:N] - ec @ K.T, np.ones((N, 1))], axis=1)
-    extra = np.vstack([np.zeros((n, n + m)),
-                       np.hstack([-K @ np.diag(unc.noise), np.diag(unc.disturbance)]),
-                       np.zeros((1, n + m))])
-    extra = extra[:, np.any(extra != 0, axis=0)]
-    zg = np.concatenate([np.concatenate([eg, -np.einsum("mn,knp->kmp", K, eg),
+    zc = np.concatenate([x_ref[:N] + ec, u_ref[:N] - np.einsum("kmn,kn->km", Ks, ec) + wc,
+                         np.ones((N, 1))], axis=1)
+    extra = np.concatenate([np.zeros((N, n, wg.shape[2])), wg,
+                            np.zeros((N, 1, wg.shape[2]))], axis=1)
+    zg = np.concatenate([np.concatenate([eg, -np.einsum("kmn,knp->kmp", Ks, eg),
                                          np.zeros((N, 1, eg.shape[2]))], axis=1),
-                         np.broadcast_to(extra, (N,) + extra.shape)], axis=2)
+                         extra], axis=2)
     P = np.zeros((2, n + m + 1))
     P[0, dims[0]] = P[1, dims[1]] = 1.0
     E = expm(h * At)
@@ -297,20 +372,28 @@ def intersample_xy(x_ref: np.ndarray, u_ref: np.ndarray, A: np.ndarray, B: np.nd
 
 def simulate_errors(Phi: np.ndarray, Bd: np.ndarray, K: np.ndarray, unc: Uncertainty,
                     steps: int, runs: int, rng: np.random.Generator,
-                    vertices: bool = True) -> np.ndarray:
+                    vertices: bool = True,
+                    saturation: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                    ) -> np.ndarray:
     """Tracking errors (steps+1, runs, n) of ``runs`` disturbed closed loops, vectorised
     over runs: e[0] uniform in the x0 box, then d[k], v[k] drawn at the boxes' vertices
-    (``vertices``, the extreme case) or uniformly inside them."""
+    (``vertices``, the extreme case) or uniformly inside them. ``saturation`` =
+    (u_ref (steps, m), lo, hi): the actuator clips u_ref - K (e + v) into [lo, hi]
+    (the loop of ``saturated_tracking_tube``)."""
     n, m = Bd.shape
     draw = (lambda size: rng.choice([-1.0, 1.0], size)) if vertices else \
         (lambda size: rng.uniform(-1.0, 1.0, size))
     e = rng.uniform(-1.0, 1.0, (runs, n)) * unc.x0
     out = np.empty((steps + 1, runs, n))
     out[0] = e
-    BK = Bd @ K
+    Ad = Phi + Bd @ K
     for k in range(steps):
         d = draw((runs, m)) * unc.disturbance
         v = draw((runs, n)) * unc.noise
-        e = e @ Phi.T + d @ Bd.T - v @ BK.T
+        du = -(e + v) @ K.T
+        if saturation is not None:
+            u_ref, lo, hi = saturation
+            du = np.clip(u_ref[k] + du, lo, hi) - u_ref[k]
+        e = e @ Ad.T + (du + d) @ Bd.T
         out[k + 1] = e
     return out

@@ -18,9 +18,11 @@ import numpy as np
 from stlplan.dynamics.lti import zoh
 from stlplan.dynamics.models import MODELS
 from stlplan.errors import StlplanError
-from stlplan.mission.model import Agent, Mission
+from stlplan.mission.fingerprint import check_plan_matches
+from stlplan.mission.model import Agent, Bound, Mission
 from stlplan.results import Plan, Trajectory
 from stlplan.verify import check, reach
+from stlplan.verify.linearize import UnicycleLoop, unicycle_intersample, unicycle_tube
 
 
 @dataclass(frozen=True)
@@ -34,21 +36,43 @@ class UncertaintySpec:
 
     def for_agent(self, agent: str, states: tuple[str, ...],
                   inputs: tuple[str, ...]) -> reach.Uncertainty:
-        return reach.Uncertainty(_vector(self.x0, agent, states, "--x0-box"),
-                                 _vector(self.disturbance, agent, inputs, "--disturbance"),
-                                 _vector(self.noise, agent, states, "--noise"))
+        return reach.Uncertainty(_vector(self.x0, agent, states),
+                                 _vector(self.disturbance, agent, inputs),
+                                 _vector(self.noise, agent, states))
+
+    def check_names(self, mission: Mission) -> None:
+        """Raise StlplanError on a name that is no state (``--x0-box``, ``--noise``) or
+        input (``--disturbance``) of any agent of ``mission`` (of agent A for ``A.name``):
+        an unknown name would otherwise silently mean a zero half-width."""
+        for spec, what, kind in ((self.x0, "--x0-box", "states"),
+                                 (self.disturbance, "--disturbance", "inputs"),
+                                 (self.noise, "--noise", "states")):
+            if not isinstance(spec, (int, float)):
+                for key in spec:
+                    _check_name(key, mission, what, kind)
 
 
-def _vector(spec: float | Mapping[str, float], agent: str, names: tuple[str, ...],
-            what: str) -> np.ndarray:
+def _check_name(key: str, mission: Mission, what: str, kind: str) -> None:
+    who, _, name = key.rpartition(".")
+    agents = [a for a in mission.agents if not who or a.name == who]
+    if not agents:
+        raise StlplanError(f"{what}: {key!r}: no agent {who!r} in mission {mission.name} "
+                           f"(agents: {', '.join(a.name for a in mission.agents)})")
+    valid = sorted({n for a in agents for n in getattr(a, kind)})
+    if name not in valid:
+        raise StlplanError(f"{what}: {key!r}: {name!r} is not one of the {kind[:-1]} names "
+                           f"of {who or 'any agent'}; valid: {', '.join(valid)} (for one "
+                           "agent: AGENT.NAME)")
+
+
+def _vector(spec: float | Mapping[str, float], agent: str, names: tuple[str, ...]) -> np.ndarray:
+    """The half-widths of ``agent``'s ``names`` (names checked by ``check_names``)."""
     if isinstance(spec, (int, float)):
         return np.full(len(names), float(spec))
     out = np.zeros(len(names))
     for key, v in spec.items():
         who, _, name = key.rpartition(".")
-        if who and who != agent:
-            continue
-        if name in names:
+        if (not who or who == agent) and name in names:
             out[names.index(name)] = v
     return out
 
@@ -80,16 +104,22 @@ def parse_halfwidths(text: str | None, what: str) -> float | dict[str, float]:
 @dataclass(frozen=True, eq=False)
 class AgentTube:
     """One agent's tube (sampled, full state), its gain (m, n; for the unicycle the
-    time-varying gains (N, m, n)), and its planar occupancy."""
+    time-varying gains (N, m, n)), and its planar occupancy; ``between`` says whether
+    the occupancy covers the motion between samples too (not for discrete-time models,
+    whose motion between samples is not defined, nor under ``intersample=False``)."""
 
     agent: str
     tube: reach.Tube
     gain: np.ndarray
     occupancy: check.Occupancy
     uncertainty: reach.Uncertainty
-    #: the nonlinear closed loop's nominal (states (N+1, n), inputs (N, m)), when the
-    #: tube is around it rather than around the plan
-    nominal: tuple[np.ndarray, np.ndarray] | None = None
+    between: bool = False
+    #: whether the controller's inputs reach the bounds, where the actuator saturates
+    #: (then the tube is the saturated loop's, ``reach.saturated_tracking_tube``)
+    saturated: bool = False
+    #: the nonlinear closed loop (its nominal, gains, saturation), when the tube is
+    #: around its nominal rather than around the plan
+    loop: UnicycleLoop | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,40 +146,47 @@ def agent_tube(agent: Agent, traj: Trajectory, dt: float, unc: reach.Uncertainty
                gain: np.ndarray | None = None, order: float = reach.DEFAULT_ORDER,
                scheme: str = "iterative", intersample: bool = True,
                substeps: int = 4) -> AgentTube:
-    """One agent's tube and occupancy. Linear models: ``reach.tracking_tube`` (plus the
-    inter-sample enclosure); the unicycle: ``linearize.unicycle_tube`` around the
-    closed-loop nominal, at the samples."""
-    if tuple(traj.state_names) != tuple(agent.states):
-        raise StlplanError(f"plan agent {agent.name} has states {', '.join(traj.state_names)}; "
-                           f"the mission's model has {', '.join(agent.states)}")
+    """One agent's tube and occupancy, with the inter-sample enclosure when
+    ``intersample`` (continuous-time models). Linear models: ``reach.tracking_tube``
+    while the commanded inputs stay within the input bounds, else (the actuator
+    saturates) ``reach.saturated_tracking_tube``; then ``reach.intersample_xy``. The
+    unicycle: ``linearize.unicycle_tube`` around the saturated closed-loop nominal and
+    ``linearize.unicycle_intersample``."""
     if agent.model == "unicycle":
-        return _unicycle_tube(agent, traj, dt, unc, gain, order)
+        return _unicycle_tube(agent, traj, dt, unc, gain, order, intersample, substeps)
     cont, model = agent_model(agent, dt)
     K = reach.lqr_gain(model) if gain is None else np.asarray(gain, dtype=float)
     if K.shape != (model.m, model.n):
         raise StlplanError(f"gain for agent {agent.name} must be {model.m} x {model.n}, "
                            f"got {K.shape[0]} x {K.shape[1] if K.ndim > 1 else 1}")
     tube = reach.tracking_tube(traj.states, model, K, unc, order, scheme, agent.states)
+    lo, hi, others = input_box(agent)
+    uc, ug = _commanded_inputs(traj, K, unc, tube)
+    _check_bounds(agent, traj, others, uc, ug)
+    inputs = None
+    if len(traj.inputs) and _saturates(lo, hi, uc, ug):
+        if others:
+            raise StlplanError(f"agent {agent.name}: the tracking controller saturates its "
+                               "inputs, and verify models saturation only for agents whose "
+                               "input bounds are all on single inputs", others[0].loc)
+        tube, *rest = reach.saturated_tracking_tube(traj.states, traj.inputs, model, K, unc,
+                                                    lo, hi, order, agent.states)
+        inputs = tuple(rest)
     ix, iy = agent.states.index("x"), agent.states.index("y")
     xy = tube.project((ix, iy))
     occ = check.sample_occupancy(agent.name, traj.times, xy.centers, xy.generators, agent.size)
-    if intersample and cont is not None and len(traj.times) > 1:
+    between = intersample and cont is not None and len(traj.times) > 1
+    if between:
         A, B, c = cont
         cs, gs = reach.intersample_xy(traj.states, traj.inputs, A, B, c, K, unc, tube,
-                                      (ix, iy), substeps)
-        N, s = cs.shape[:2]
-        h = dt / s
-        t0 = traj.times[:N, None] + h * np.arange(s)[None]
-        pieces = check.Occupancy.of_cells(
-            agent.name, t0.ravel(), (t0 + h).ravel(), np.repeat(np.arange(N), s),
-            cs.reshape(N * s, 2), gs.reshape(N * s, 2, -1), agent.size)
-        occ = check.merge(occ, pieces)
-    return AgentTube(agent.name, tube, K, occ, unc)
+                                      (ix, iy), substeps, inputs)
+        occ = check.merge(occ, _pieces(agent, traj, dt, cs, gs))
+    return AgentTube(agent.name, tube, K, occ, unc, between, inputs is not None)
 
 
 def _unicycle_tube(agent: Agent, traj: Trajectory, dt: float, unc: reach.Uncertainty,
-                   gain: np.ndarray | None, order: float) -> AgentTube:
-    from stlplan.verify.linearize import unicycle_tube
+                   gain: np.ndarray | None, order: float, intersample: bool,
+                   substeps: int) -> AgentTube:
     N = len(traj.inputs)
     gains = None
     if gain is not None:
@@ -158,33 +195,112 @@ def _unicycle_tube(agent: Agent, traj: Trajectory, dt: float, unc: reach.Uncerta
             raise StlplanError(f"gain for agent {agent.name} must be 2 x 3, got "
                                f"{K.shape[0]} x {K.shape[1] if K.ndim > 1 else 1}")
         gains = np.broadcast_to(K, (N, 2, 3))
-    tube, xn, un, Ks = unicycle_tube(traj.states, traj.inputs, dt, unc, gains, order,
-                                     agent.states)
+    lo, hi, others = input_box(agent)
+    if others:
+        raise StlplanError(f"verify models the unicycle's input bounds as saturation of "
+                           f"each input; agent {agent.name} has a bound on a combination of "
+                           "inputs", others[0].loc)
+    ut = unicycle_tube(traj.states, traj.inputs, dt, unc, gains, order, agent.states, lo, hi)
+    tube = ut.tube
     xy = tube.project((0, 1))
     occ = check.sample_occupancy(agent.name, traj.times, xy.centers, xy.generators, agent.size)
-    return AgentTube(agent.name, tube, Ks, occ, unc, (xn, un))
+    between = intersample and len(traj.inputs) > 0
+    if between:
+        cs, gs = unicycle_intersample(ut, substeps, order)
+        occ = check.merge(occ, _pieces(agent, traj, dt, cs, gs))
+    return AgentTube(agent.name, tube, ut.loop.gains, occ, unc, between, ut.saturated, ut.loop)
+
+
+def _pieces(agent: Agent, traj: Trajectory, dt: float, cs: np.ndarray,
+            gs: np.ndarray) -> check.Occupancy:
+    """Inter-sample cells: piece j of step k (centres (N, S, 2), generators
+    (N, S, 2, p)) covers [t_k + j dt / S, t_k + (j+1) dt / S]."""
+    N, S = cs.shape[:2]
+    h = dt / S
+    t0 = traj.times[:N, None] + h * np.arange(S)[None]
+    return check.Occupancy.of_cells(agent.name, t0.ravel(), (t0 + h).ravel(),
+                                    np.repeat(np.arange(N), S), cs.reshape(N * S, 2),
+                                    gs.reshape(N * S, 2, -1), agent.size)
+
+
+def input_box(agent: Agent) -> tuple[np.ndarray, np.ndarray, list[Bound]]:
+    """The box [lo, hi] (m,) of the agent's one-input bounds (c u <= hi etc.), and the
+    bounds on combinations of inputs (not boxes)."""
+    m = len(agent.inputs)
+    lo, hi = np.full(m, -np.inf), np.full(m, np.inf)
+    others = []
+    for b in agent.input_bounds:
+        if len(b.terms) == 1 and b.terms[0][0] != 0:
+            c, name = b.terms[0]
+            j = agent.inputs.index(name)
+            a, z = (b.lo / c, b.hi / c) if c > 0 else (b.hi / c, b.lo / c)
+            lo[j], hi[j] = max(lo[j], a), min(hi[j], z)
+        else:
+            others.append(b)
+    return lo, hi, others
+
+
+def _commanded_inputs(traj: Trajectory, K: np.ndarray, unc: reach.Uncertainty,
+                      tube: reach.Tube) -> tuple[np.ndarray, np.ndarray]:
+    """The inputs the tracking controller commands, u_ref[k] - K (e + noise) for every
+    error e in the tube's set k, as zonotopes: centres (N, m), generators (N, m, q)."""
+    N = len(traj.inputs)
+    ec, eg = tube.centers[:N] - traj.states[:N], tube.generators[:N]
+    ug = np.concatenate([-np.einsum("mn,knp->kmp", K, eg),
+                         np.broadcast_to(-K @ np.diag(unc.noise), (N,) + K.shape)], axis=2)
+    return traj.inputs - ec @ K.T, ug
+
+
+def _check_bounds(agent: Agent, traj: Trajectory, bounds: list[Bound], uc: np.ndarray,
+                  ug: np.ndarray) -> None:
+    """Raise StlplanError unless the input sets (centres uc (N, m), generators ug
+    (N, m, q)) satisfy every bound in ``bounds`` at every step: bounds on combinations
+    of inputs, which verify does not model as saturation."""
+    for b in bounds:
+        a = np.zeros(len(agent.inputs))
+        for c, name in b.terms:
+            a[agent.inputs.index(name)] += c
+        mid, rad = uc @ a, np.abs(np.einsum("m,kmp->kp", a, ug)).sum(axis=1)
+        bad = np.nonzero((mid - rad < b.lo - 1e-9) | (mid + rad > b.hi + 1e-9))[0]
+        if len(bad):
+            k = int(bad[0])
+            raise StlplanError(
+                f"agent {agent.name}: at step {k} (t = {traj.times[k]:g}) the tracking "
+                f"controller commands {_terms(b)} in [{mid[k] - rad[k]:.4g}, "
+                f"{mid[k] + rad[k]:.4g}], outside its bound [{b.lo:g}, {b.hi:g}]; verify "
+                "models saturation of single inputs only, so it cannot certify this plan",
+                b.loc, hint="a smaller uncertainty, a softer --gain, or a plan with "
+                            "input margin")
+
+
+def _saturates(lo: np.ndarray, hi: np.ndarray, uc: np.ndarray, ug: np.ndarray) -> bool:
+    """Whether some commanded input set (centres (N, m), generators (N, m, q)) leaves
+    the box [lo, hi] at some step."""
+    r = np.abs(ug).sum(axis=2)
+    return bool(np.any(uc - r < lo - 1e-12) or np.any(uc + r > hi + 1e-12))
+
+
+def _terms(b: Bound) -> str:
+    return " + ".join(n if c == 1 else f"{c:g} {n}" for c, n in b.terms)
 
 
 def verify_plan(mission: Mission, plan: Plan, uncertainty: UncertaintySpec = UncertaintySpec(),
                 gains: Mapping[str, np.ndarray] | np.ndarray | None = None,
                 order: float = reach.DEFAULT_ORDER, scheme: str = "iterative",
                 intersample: bool = True, substeps: int = 4,
-                separation: float = 0.0) -> Verification:
+                separation: float = 0.0,
+                sources: tuple[str, str] = ("the plan", "the spec")) -> Verification:
     """Every agent's tube and the safety report of ``plan`` in ``mission``. ``gains``:
     one matrix for every agent, or per agent name (missing: the LQR gain).
-    ``separation``: metres demanded between agents beyond their sizes."""
-    if not plan.trajectories:
-        raise StlplanError(f"the plan has no trajectories (status {plan.status})")
-    names = {a.name for a in mission.agents}
+    ``separation``: metres demanded between agents beyond their sizes. ``sources``
+    (plan file, spec file) name the inputs in messages. A plan that is not of
+    ``mission`` (``check_plan_matches``) or an uncertainty naming no state or input
+    raises StlplanError."""
+    check_plan_matches(mission, plan, *sources)
+    uncertainty.check_names(mission)
     tubes = []
     for traj in plan.trajectories:
-        if traj.agent not in names:
-            raise StlplanError(f"plan agent {traj.agent!r} is not in mission {mission.name} "
-                               f"(its agents: {', '.join(sorted(names))})")
         agent = mission.agent(traj.agent)
-        if len(traj.times) > 1 and not np.allclose(np.diff(traj.times), mission.dt):
-            raise StlplanError(f"plan samples of {traj.agent} are not {mission.dt:g} apart "
-                               "(the mission's time step)")
         unc = uncertainty.for_agent(agent.name, agent.states, agent.inputs)
         tubes.append(agent_tube(agent, traj, mission.dt, unc,
                                 gains if gains is None or isinstance(gains, np.ndarray)

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stlplan.errors import StlplanError
+
 
 @dataclass(frozen=True, eq=False)
 class Zonotope:
@@ -104,7 +106,7 @@ class Zonotope:
     def vertices_2d(self) -> np.ndarray:
         """The vertices (2p, 2), counter-clockwise, of a 2-D zonotope."""
         if self.dim != 2:
-            raise ValueError(f"vertices_2d needs a 2-D zonotope, got dimension {self.dim}")
+            raise StlplanError(f"vertices_2d needs a 2-D zonotope, got dimension {self.dim}")
         return polygon_vertices_batch(self.center[None], self.generators[None])[0]
 
     def contains(self, x: np.ndarray, tol: float = 1e-9) -> bool:

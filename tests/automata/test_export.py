@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 
 from stlplan.automata.dot import to_dot
@@ -16,30 +17,36 @@ def test_uppaal_xml_parses_back_with_the_network_structure():
     root = ET.fromstring(to_uppaal(net, 12).split("\n", 2)[2])
     assert root.tag == "nta"
     decl = root.find("declaration").text
-    assert "clock t;" in decl and "const int H = 12;" in decl
-    assert "bool a;" in decl and "bool b;" in decl
+    assert "const int H = 12;" in decl and "int[0,13] t = 0;" in decl
+    assert f"int[0,{len(net.components) + 1}] turn = 0;" in decl
+    assert "bool p_a;" in decl and "bool p_b;" in decl
+    assert not re.search(r"^\s*clock\b", decl, re.M)        # discrete time: no clocks
     templates = root.findall("template")
-    assert [t.find("name").text for t in templates] == [c.name for c in net.components]
-    for tpl, comp in zip(templates, net.components, strict=True):
+    assert [t.find("name").text for t in templates] == ["Env"] + [c.name for c in net.components]
+    for tpl, comp in zip(templates[1:], net.components, strict=True):
         assert len(tpl.findall("location")) == len(comp.locations)
         assert len(tpl.findall("transition")) == len(comp.edges)
         ids = {loc.get("id") for loc in tpl.findall("location")}
         assert tpl.find("init").get("ref") in ids
         for tr in tpl.findall("transition"):
             assert tr.find("source").get("ref") in ids and tr.find("target").get("ref") in ids
-        for x in comp.clocks:
-            assert f"clock {x};" in tpl.find("declaration").text
-    f1 = templates[1]
-    invs = [lab.text for lab in f1.iter("label") if lab.get("kind") == "invariant"]
-    assert invs == ["x <= 4"]
+        for x, cap in comp.caps().items():
+            assert f"int[0,{cap}] {x} = 0;" in tpl.find("declaration").text
+    names = [loc.find("name").text for t in templates for loc in t.findall("location")]
+    assert "init" not in names and "init_" in names          # a UPPAAL keyword
+    f1 = templates[2]
+    comments = [lab.text for lab in f1.iter("label") if lab.get("kind") == "comments"]
+    assert comments and comments[0].startswith("invariant x <= 4")
     guards = [lab.text for lab in f1.iter("label") if lab.get("kind") == "guard"]
-    assert any("x >= 2" in g and "x <= 4" in g and "a" in g for g in guards)
+    assert all(g.startswith("turn == 2") for g in guards)
+    assert any("x >= 2" in g and "x <= 4" in g and "p_a" in g for g in guards)
     assigns = [lab.text for lab in f1.iter("label") if lab.get("kind") == "assignment"]
-    assert "x = 0" in assigns
+    assert any(a.startswith("x = 1, req_F1 = false") for a in assigns)
     system = root.find("system").text
-    assert "system P_phi, P_F1, P_U2;" in system
+    assert "system P_Env, P_phi, P_F1, P_U2;" in system
     query = root.find("queries/query/formula").text
-    assert query.startswith("E<> (") and "P_F1.idle" in query
+    assert query.startswith("E<> (t == H + 1 && turn == 0 && (P_phi.run)")
+    assert "(P_F1.idle)" in query
 
 
 def test_dot_has_one_cluster_per_component():
@@ -61,6 +68,17 @@ def test_automaton_command_prints_and_exports(tmp_path, capsys):
     assert "stats      edges = 12" in out and "translation_seconds" in out
     ET.fromstring(xml.read_text().split("\n", 2)[2])
     assert dot.read_text().startswith("digraph")
+
+
+def test_uppaal_horizon_shorter_than_the_formula_is_refused(tmp_path, capsys):
+    """Traces of H + 1 samples that do not cover the formula's horizon cannot decide it."""
+    xml = tmp_path / "x.xml"
+    assert main(["automaton", "--formula", "F[0,5] p", "--horizon", "4",
+                 "--uppaal", str(xml)]) == 2
+    assert "--horizon 4 is shorter than the formula's horizon, 5 steps" in capsys.readouterr().err
+    assert not xml.exists()
+    assert main(["automaton", "--formula", "F[0,5] p", "--horizon", "5",
+                 "--uppaal", str(xml)]) == 0 and xml.exists()
 
 
 def test_automaton_command_bad_input_exits_2(capsys):

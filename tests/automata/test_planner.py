@@ -89,8 +89,9 @@ def test_recurrence_plan_is_a_lasso_checked_unrolled():
     assert np.allclose(xy[pre:pre + cyc], xy[pre + cyc:pre + 2 * cyc])
     # the cycle visits A and B; the 4-step cycle A, mid, B, mid needs a longer prefix
     # to get in phase (its clocks differ in the first steps), so 3 + 5 is least
-    cells = {tuple(c) for c in xy[pre:pre + cyc]}
-    assert {(0.5, 3.5), (2.5, 3.5)} <= cells
+    grid = Grid.over(m.workspace, 1.0)
+    cells = {grid.cell_of(x, y) for x, y in xy[pre:pre + cyc]}
+    assert {grid.cell_of(0.5, 3.5), grid.cell_of(2.5, 3.5)} <= cells
     assert (pre, cyc) == (3, 5)
 
 
@@ -254,8 +255,11 @@ def test_plan_json_round_trip_and_input_bound_note(tmp_path):
                     "region A = box(3, 4, 0, 1)\nagent robot : unicycle {\n  start (0.5, 0.5)\n"
                     "  input |v| <= 0.5\n}\nrequire F[0,5] A\n")
     p = plan_automata(load_mission(spec))
-    assert p.satisfied
-    assert any("exceeds the input bound" in n for n in p.notes)
+    # 1 m cells in 1 s steps need 1 m/s: the bound cannot be kept, the plan is not
+    # satisfied (it used to say satisfied, exit 0)
+    assert not p.satisfied and p.exit_code == 1
+    assert p.robustness <= -0.5 + 1e-9
+    assert any("exceeds the input bound" in n and "would need" in n for n in p.notes)
     q = Plan.from_json(p.to_json())
     assert q.stats == dict(p.stats) and q.robustness == p.robustness
 
@@ -285,3 +289,127 @@ def test_a_moving_obstacle_drives_the_robot_out_of_the_goal_after_the_finish(tmp
     assert p.stats["moves"] > 2
     tr = p.trajectories[0]
     assert (m.regions["cart"].signed_distance(tr.states[:, :2], tr.times) < 0).all()
+
+
+# ---------------------------------------------------------------- issue 13 / 14
+
+def _corridor(formula: str, horizon: int = 4, bound: str = "") -> str:
+    return ("mission c\ndialect MITL\ntime step 1 horizon " f"{horizon}\n"
+            "workspace box(0, 3, 0, 1)\nregion A = box(2, 3, 0, 1)\n"
+            "agent robot : unicycle {\n  start (0.5, 0.5)\n" f"{bound}" "}\n"
+            f"require {formula}\n")
+
+
+@pytest.mark.parametrize("formula", ["!A U[2,4] A", "!A U[0,4] A"])
+def test_the_refined_path_enters_a_not_before_the_cell_path_does(tmp_path, formula, capsys):
+    """Issue 13: the refined trajectory entered A before t = 2 (robustness -0.25), or
+    sat on the cell edge (robustness -0), and the plan exited 70 or 1."""
+    from stlplan.mission.loader import loads_mission
+    m = loads_mission(_corridor(formula))
+    p = plan_automata(m)
+    assert p.status == "optimal" and p.stats["finish_time"] == 2
+    tr = p.trajectories[0]
+    inside = tr.states[:, 0] > 2                       # A is x in [2, 3]
+    assert not inside[tr.times < 2].any() and inside[tr.times >= 2].all()
+    assert p.robustness == robustness(m.formula, p.trace(), m.regions) > 0.1
+    assert p.stats["refinement_margin"] > 0.1
+    assert any("guarantee: at each of the plan's samples" in n for n in p.notes)
+    spec = tmp_path / "c.stl"
+    spec.write_text(_corridor(formula))
+    assert main(["plan", str(spec), "--backend", "automata"]) == 0
+    assert "internal error" not in capsys.readouterr().err
+
+
+def test_every_sample_keeps_the_margin_inside_its_cell():
+    from stlplan.automata.refine import default_margin, refine, sample_margins
+    m = load_mission(REPO / "specs" / "rooms.stl")
+    grid = Grid.over(m.workspace, 1.0)
+    rng = np.random.default_rng(1)
+    for S in (4, 6, 8):
+        # a random walk of 4- and 8-neighbour moves and waits, from off-centre starts
+        cells = [(1, 1)]
+        for _ in range(30):
+            dy, dx = rng.integers(-1, 2, 2)
+            c = (int(np.clip(cells[-1][0] + dy, 0, grid.ny - 1)),
+                 int(np.clip(cells[-1][1] + dx, 0, grid.nx - 1)))
+            cells.append(c)
+        start = (1.2, 1.9, float(rng.uniform(-3, 3)))
+        times, states, inputs = refine(grid, tuple(cells), start, 1.0, S)
+        marg = sample_margins(grid, tuple(cells), states[:, :2], S)
+        assert marg[S:].min() >= default_margin(1.0, S) - 1e-9
+        assert inside_cells(grid, tuple(cells), states[:, :2], S)
+        # the inputs reproduce the states (exact integration of turn-then-drive)
+        x, y, th = start
+        h = times[1]
+        for (v, w), s in zip(inputs, states[1:], strict=True):
+            th += w * h
+            x, y = x + v * h * np.cos(th), y + v * h * np.sin(th)
+            assert np.allclose((x, y), s[:2], atol=1e-9)
+            assert v == 0 or w == 0                    # turn in place, or drive straight
+            x, y = s[:2]
+
+
+def test_refine_rejects_bad_arguments_with_stlplan_errors():
+    from stlplan.automata.refine import refine
+    grid = Grid(0, 0, 1.0, 3, 1, np.ones((1, 3), bool))
+    for kw in ({"substeps": 2}, {"substeps": 4.0}, {"margin": 0.5}, {"margin": -1.0}):
+        with pytest.raises(stlplan.StlplanError):
+            refine(grid, ((0, 0), (0, 1)), (0.5, 0.5, 0.0), 1.0, **kw)
+    with pytest.raises(stlplan.StlplanError):
+        refine(grid, ((0, 0), (0, 1)), (0.5, 0.5, 0.0), 0.0)
+    with pytest.raises(stlplan.StlplanError, match="substeps"):
+        plan_automata(load_mission(REPO / "specs" / "rooms.stl"), AutomataOptions(substeps=3))
+
+
+def test_an_input_bound_the_refinement_cannot_keep_is_not_satisfied(tmp_path, capsys):
+    """Issue 13: with |v| <= 1 and 8 neighbours the refined trajectory exceeded the
+    bound by 0.886 and the plan said satisfied, exit 0."""
+    text = _mission("F[0,8] A", 4, (3, 3), (3, 0), 8).replace(
+        "  start (0.5, 0.5)\n", "  start (0.5, 0.5)\n  input |v| <= 1\n")
+    spec = tmp_path / "v.stl"
+    spec.write_text(text)
+    m = load_mission(spec)
+    p = plan_automata(m, AutomataOptions(neighbours=8))
+    v = p.trajectories[0].inputs[:, 0]
+    assert np.abs(v).max() > 1                         # a diagonal cell in 1 s needs 1.41 m/s
+    assert not p.satisfied and p.robustness <= 1 - np.abs(v).max() + 1e-9
+    assert any("would need" in n for n in p.notes)
+    assert main(["plan", str(spec), "--backend", "automata", "--neighbours", "8"]) == 1
+    # 4 neighbours: the staircase keeps |v| <= 1 (8 sub-steps, corners cut inside the
+    # cells), the route and the sub-steps chosen for the bound
+    p4 = plan_automata(m, AutomataOptions(neighbours=4))
+    assert p4.satisfied and p4.stats["substeps"] == 8
+    assert np.abs(p4.trajectories[0].inputs[:, 0]).max() <= 1 + 1e-9
+    assert p4.robustness == robustness(m.formula, p4.trace(), m.regions)
+    # a straight corridor keeps |v| <= 1 exactly: one speed, cell / dt
+    q = plan_automata(load_mission(_write(tmp_path, _corridor("F[0,4] A", 4,
+                                                              "  input |v| <= 1\n"))))
+    assert q.satisfied and np.abs(q.trajectories[0].inputs[:, 0]).max() <= 1 + 1e-9
+    # slower than cell / dt: the planner reports the step it would need
+    r = plan_automata(load_mission(_write(tmp_path, _corridor("F[0,4] A", 4,
+                                                              "  input |v| <= 0.5\n"))))
+    assert not r.satisfied and any("would need 2 time units" in n for n in r.notes)
+
+
+def _write(tmp_path, text: str) -> Path:
+    spec = tmp_path / "w.stl"
+    spec.write_text(text)
+    return spec
+
+
+def test_a_huge_horizon_is_refused_before_the_search(tmp_path, capsys):
+    """Issue 14: horizon 1e8 passed check and hung plan on the automata backend."""
+    import time
+    spec = _write(tmp_path, _corridor("F A", 100_000_000))
+    m = load_mission(spec)
+    t = time.perf_counter()
+    with pytest.raises(stlplan.StlplanError, match="max-states"):
+        plan_automata(m)
+    assert time.perf_counter() - t < 1
+    assert main(["plan", str(spec), "--backend", "automata"]) == 2
+    assert "(cell, sample) states" in capsys.readouterr().err
+    # the limit is the user's: a small one refuses a small mission, a raised one plans it
+    small = load_mission(_write(tmp_path, _corridor("F A", 40)))
+    with pytest.raises(stlplan.StlplanError):
+        plan_automata(small, AutomataOptions(max_states=100))
+    assert plan_automata(small, AutomataOptions(max_states=200)).satisfied

@@ -76,7 +76,7 @@ def test_epsilon_margin_makes_every_disturbed_run_satisfy(seed):
     rho, dev, updates = results["margin"]
     assert (rho > 0).all(), rho
     assert (dev <= TUBE).all(), dev.max()
-    assert updates < 2401 / 3
+    assert updates <= 0.024 * 2401          # issue 13: it was 456 (19 %)
     rho_plain, _, _ = results["plain"]
     assert (rho_plain <= 0).sum() >= 1, rho_plain
 
@@ -85,12 +85,68 @@ def test_state_trigger_has_no_zeno_behaviour(seed):
     m, robust, _ = seed
     delta = 0.05
     ex = track(robust, "unicycle", f"state:{delta}", mission=m, disturbance=0.05, seed=2)
-    x = ex.trajectories[0].states
-    speed = np.max(np.linalg.norm(np.diff(x, axis=0), axis=1)) * ex.rate
-    # between two events the state moves at least delta (unless the heartbeat of one
-    # plan sample fired): the gap is at least delta / max ||x'|| , far above one step
-    assert ex.min_inter_event >= delta / speed - 1 / ex.rate
+    tr = ex.trajectories[0]
+    r = Reference.from_trajectories(robust.trajectories).sample(tr.times)
+    x_r = np.column_stack([r.p[:, 0], r.theta[:, 0]])
+    rate = sum(np.max(np.linalg.norm(np.diff(z, axis=0), axis=1)) * ex.rate
+               for z in (tr.states, x_r))
+    # between two events the error e = x - x_r changes by delta, at most at
+    # ||x'|| + ||x_r'||: the gap is at least delta / that, far above one step
+    assert ex.min_inter_event >= delta / rate - 1 / ex.rate
     assert ex.min_inter_event > 3 / ex.rate
+
+
+def _plan_positions(plan: Plan, t: np.ndarray) -> np.ndarray:
+    """The test's own reference (T, 2): the plan's parabolas p_k + v_k s + a_k s^2 / 2."""
+    tr = plan.trajectories[0]
+    dt = tr.times[1] - tr.times[0]
+    k = np.minimum((t // dt).astype(int), len(tr.inputs) - 1)
+    s = (t - k * dt)[:, None]
+    return tr.states[k, :2] + tr.states[k, 2:] * s + 0.5 * tr.inputs[k] * s ** 2
+
+
+def _check_verdicts(m, plan: Plan, rng: np.random.Generator, robust: bool) -> bool:
+    """One random disturbed run of ``plan`` with the tube trigger: its verdicts against
+    the offline monitor and the test's own deviation; the reported smallest
+    inter-event time against the updates; for a ``robust`` (TUBE-robust) plan, inside
+    the tube means satisfied. Returns whether the run stayed in the tube."""
+    ex = track(plan, "unicycle", f"tube:{TUBE}", mission=m, tube=TUBE,
+               disturbance=float(rng.uniform(0.0, 0.3)), seed=int(rng.integers(10 ** 6)))
+    rho = robustness(m.formula, ex.trace(), m.regions)
+    assert ex.robustness == rho and ex.satisfied is bool(rho > 0)
+    tr = ex.trajectories[0]
+    own = np.linalg.norm(tr.states[:, :2] - _plan_positions(plan, tr.times), axis=1).max()
+    assert ex.max_deviation == pytest.approx(own, abs=1e-9)
+    assert ex.within_tube is bool(own <= TUBE)
+    body = json.loads(ex.to_json())
+    ups = np.asarray(body["agents"]["uni"]["updates"])
+    np.testing.assert_array_equal(ups, ex.updates[0])
+    assert body["min_inter_event"] == ex.min_inter_event == float(np.diff(ups).min())
+    assert ex.min_inter_event > 0.1                   # the dwell: no chattering
+    assert ex.n_updates <= 0.024 * ex.samples
+    if robust and ex.within_tube:
+        assert ex.satisfied
+    return bool(ex.within_tube)
+
+
+@pytest.mark.parametrize("case", range(3))
+def test_tube_verdicts_agree_with_the_monitor_on_random_runs(seed, case):
+    """Issue 13's differential test on the shipped seed mission: random disturbance
+    bounds (up to 0.3 m/s) and seeds, the 0.25-robust plan. Satisfied and inside the
+    tube are the offline monitor's and the test's own verdicts, every run inside the
+    tube satisfies the formula (the epsilon-robust guarantee), and the smallest
+    inter-event time reported is the one of the updates."""
+    m, robust, _ = seed
+    assert _check_verdicts(m, robust, np.random.default_rng(1300 + case), robust=True)
+
+
+@pytest.mark.slow
+def test_tube_verdicts_agree_with_the_monitor_on_many_random_runs(seed):
+    m, robust, plain = seed
+    rng = np.random.default_rng(13)
+    for _ in range(10):
+        assert _check_verdicts(m, robust, rng, robust=True)
+        _check_verdicts(m, plain, rng, robust=False)   # the verdicts agree either way
 
 
 def test_alarm_on_the_online_bound(seed):
@@ -143,7 +199,11 @@ def test_track_command(seed, tmp_path, capsys):
     text = capsys.readouterr().out
     assert rc == 0, text
     assert "updates" in text and "satisfied" in text
-    assert json.loads(out.read_text())["satisfied"] is True
+    body = json.loads(out.read_text())
+    assert body["satisfied"] is True
+    gap = float(np.diff(body["agents"]["uni"]["updates"]).min())
+    assert body["min_inter_event"] == gap
+    assert f"smallest inter-event time {gap:.3g} s" in text
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 

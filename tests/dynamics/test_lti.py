@@ -35,3 +35,20 @@ def test_quadrotor_hovers_at_weight_thrust():
     d = zoh(A, B, c, 0.5)
     np.testing.assert_allclose(d.step(np.zeros(10), np.array([1.5 * 9.81, 0, 0])), 0, atol=1e-12)
     assert d.step(np.zeros(10), np.array([2 * 9.81, 0, 0]))[7] > 0   # more thrust climbs
+
+
+@pytest.mark.parametrize("value", ["0.5", "-1", "1e-9", "2"])
+def test_lti_discrete_must_be_0_or_1(value):
+    """Issue 18: `discrete = 0.5` (or -1, 1e-9) used to be taken as discrete silently;
+    the loader now refuses it at the parameter, exit 2 from the CLI."""
+    from stlplan.errors import SpecError
+    from stlplan.mission.loader import loads_mission
+    text = ("mission t\ntime step 1 horizon 2\nworkspace box(0, 10, 0, 10)\n"
+            f"agent r : lti(A = [[0, 1], [0, 0]], B = [[0], [1]], discrete = {value}) {{\n"
+            "  start (1, 1)\n}\nrequire go: F r.x >= 1\n")
+    with pytest.raises(SpecError, match="'discrete' of lti must be 0 .no. or 1 .yes.") as e:
+        loads_mission(text)
+    assert e.value.loc is not None and e.value.loc.line == 4
+    for ok in ("0", "1"):
+        m = loads_mission(text.replace(f"discrete = {value}", f"discrete = {ok}"))
+        assert MODELS["lti"].matrices(m.agents[0].params)[3] is (ok == "1")

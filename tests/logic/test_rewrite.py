@@ -4,6 +4,7 @@ traces in test_robustness.py.)"""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -27,7 +28,8 @@ from stlplan.logic.ast import (
     Until,
     Var,
 )
-from stlplan.logic.rewrite import desugar
+from stlplan.errors import StlplanError
+from stlplan.logic.rewrite import desugar, promise, scale_time, uncovered
 from tests.logic.strategies import examples, parser_asts
 
 P = parse_formula
@@ -138,14 +140,62 @@ def test_robustify_separation():
 
 
 def test_robustify_leaves_the_rest():
-    f = P("F[0,2] (x >= 1 & p) U !q")
+    f = P("F[0,2] (vx >= 1 & p) U !q")
     assert robustify(f, 0.3) == nnf(f)
     assert robustify(P("in(A) & !in(O)"), 0.0) == nnf(P("in(A) & !in(O)"))
+    assert uncovered(f) == (nnf(P("vx >= 1")),)
 
 
-def test_robustify_refuses_negative_epsilon():
-    with pytest.raises(ValueError, match="epsilon"):
-        robustify(P("in(A)"), -0.1)
+def test_robustify_tightens_linear_predicates_on_positions():
+    """Issue 13: `quad.x >= 2` is tightened with the region, by eps times the norm of
+    each agent's (x, y) coefficients; a predicate on a velocity is not (and is named)."""
+    f = P("G[0,2] (quad.x >= 2 & in(quad, A))")
+    assert robustify(f, 0.5) == Always(Interval(0, 2), And((
+        LinPred(((1.0, Var("x", "quad")),), ">=", 2.5), InRegion("A", "quad", -0.5))))
+    assert robustify(P("3 * a.x + 4 * a.y <= 1"), 0.5).rhs == pytest.approx(-1.5)
+    assert robustify(P("!(a.x - b.x > 1)"), 0.1).rhs == pytest.approx(1 - 0.2)
+    g = P("a.x >= 1 & a.vx <= 2 & a.x + a.vx >= 0")
+    assert [str(p.terms[-1][1]) for p in uncovered(g)] == ["a.vx", "a.vx"]
+    assert "NOT covered (kept as written): a.vx <= 2, a.x + a.vx >= 0" in promise(g, 0.1)
+    assert "NOT covered" not in promise(f, 0.1)
+
+
+@examples(100)
+@given(st.floats(0.05, 2), st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3)),
+                                    min_size=1, max_size=2),
+       st.floats(-5, 5), st.sampled_from([">=", "<="]), st.integers(0, 2**31))
+def test_robustified_position_predicate_holds_for_every_trajectory_within_eps(
+        eps, coefs, rhs, op, seed):
+    """The promise on random data: where the robust predicate holds, it still holds
+    after moving each agent's (x, y) by at most eps (the worst case included)."""
+    terms = tuple((c, Var(ax, ag)) for ag, (cx, cy) in zip("ab", coefs)
+                  for c, ax in ((cx, "x"), (cy, "y")))
+    rob = robustify(LinPred(terms, op, rhs), eps)
+    rng = np.random.default_rng(seed)
+    sign = 1 if op == ">=" else -1
+    for _ in range(20):
+        pos = {(ag, ax): rng.uniform(-10, 10) for ag in "ab" for ax in "xy"}
+        lhs = sum(c * pos[v.agent, v.name] for c, v in terms)
+        if sign * (lhs - rob.rhs) < 0:
+            continue
+        for ag, (cx, cy) in zip("ab", coefs):      # the worst displacement of norm eps
+            n = np.hypot(cx, cy)
+            if n > 0:
+                pos[ag, "x"] -= sign * eps * cx / n
+                pos[ag, "y"] -= sign * eps * cy / n
+        moved = sum(c * pos[v.agent, v.name] for c, v in terms)
+        assert sign * (moved - rhs) >= -1e-9
+
+
+@pytest.mark.parametrize("eps", [-0.1, float("inf"), float("nan")])
+def test_robustify_refuses_a_bad_epsilon_as_a_user_error(eps):
+    with pytest.raises(StlplanError, match="epsilon"):
+        robustify(P("in(A)"), eps)
+
+
+def test_scale_time_scales_every_window_and_nothing_else():
+    f = P("F[0,5] G[1,2] in(A) & (p U[0,3] q) & G !in(O)")
+    assert scale_time(f, 2.0) == P("F[0,10] G[2,4] in(A) & (p U[0,6] q) & G !in(O)")
 
 
 def _regions(f):

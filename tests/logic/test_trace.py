@@ -217,8 +217,9 @@ def test_weak_and_strong_bound_every_completion(case):
 
 
 def test_nan_is_refused():
-    with pytest.raises(TraceError, match="'x' is not a number \\(NaN\\) at sample 1"):
-        Trace.from_csv_text("time,x\n0,1\n1,nan\n")
+    with pytest.raises(TraceError, match="^run.csv:3:1: error: 'nan' in column 'x': expected "
+                       "a finite number"):
+        Trace.from_csv_text("time,x\n0,1\n1,nan\n", "run.csv")
     with pytest.raises(TraceError, match="NaN"):
         Trace.from_arrays(dt=1, x=[0, 1, float("nan")])
     with pytest.raises(TraceError, match="time stamps must be finite"):

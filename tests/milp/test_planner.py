@@ -154,7 +154,8 @@ def test_infeasibility_diagnosis_names_a_conflicting_requirement():
 
 def test_diagnosis_says_a_longer_horizon_would_help():
     p = plan(load_mission(SPECS / "unreachable.stl"))
-    assert "a horizon of 8 (double) would make the mission satisfiable" in p.notes
+    assert ("doubling the horizon only (to 8, the formula's time windows kept) would make "
+            "the mission satisfiable") in p.notes
 
 
 def test_car_plan_follows_one_heading_linearisation_per_step():
@@ -392,3 +393,208 @@ def test_highs_plans_again_with_another_thread_count():
     plans = [plan(m, solver="highs", threads=t) for t in (None, 1, 2, 1)]
     assert {p.status for p in plans} == {"optimal"}
     assert len({round(p.report.objective, 6) for p in plans}) == 1
+
+
+# ------------------------------------------------- issue 13: diagnosis, bounds, sizes
+
+def _mission(body: str, horizon: float = 5, model: str = "single_integrator",
+             lines: str = "input |vx| <= 1, |vy| <= 1", workspace: str = "box(0, 10, 0, 10)",
+             region: str = "region"):
+    """A one-agent mission with region (or ``region = "obstacle"``) A = box(2, 4, 2, 4),
+    the agent's block ``lines`` and the requirements ``body``."""
+    from stlplan.mission.loader import loads_mission
+    return loads_mission(f"mission t\ntime step 1 horizon {horizon:g}\n"
+                         f"workspace {workspace}\n{region} A = box(2, 4, 2, 4)\n"
+                         f"agent r : {model} {{\n  start (1, 1)\n  {lines}\n}}\n{body}\n")
+
+
+def test_diagnosis_names_a_requirement_whose_bound_is_below_the_margin():
+    """Issue 13: `far` (x >= 20 in a 10 m workspace) cannot reach any margin; the
+    relaxation used to bound rho by the whole formula and blamed the start state."""
+    m = _mission("require ok: F[0,5] in(A)\nrequire far: F[0,5] r.x >= 20")
+    p = plan(m)
+    assert p.status == "infeasible"
+    assert "smallest set of requirements that cannot hold with the others: far" in p.notes
+    assert not any("start" in n for n in p.notes)
+    rest = replace(m, requirements=m.requirements[:1])
+    assert plan(rest).satisfied
+
+
+def test_an_unbounded_velocity_is_refused_not_silently_bounded():
+    """Issue 13: with no input bound, vx >= 1500 used to be "proved infeasible" by a
+    hidden bound of +-1000. Now the predicate is refused, naming what to add; with an
+    input bound (or a state bound) the velocity bound is derived and the plan exists."""
+    body = "require fast: F[0,5] r.vx >= 1500"
+    ws = "box(-1e6, 1e6, -1e6, 1e6)"
+    with pytest.raises(stlplan.StlplanError, match=r"needs a bound on r\.vx") as e:
+        plan(_mission(body, model="double_integrator", lines="", workspace=ws))
+    assert "state |vx| <= ..." in str(e.value)
+    for limit in ("input |ax| <= 400, |ay| <= 400", "state |vx| <= 2000"):
+        p = plan(_mission(body, model="double_integrator", lines=limit, workspace=ws))
+        assert p.satisfied and p.status == "optimal", limit
+        assert p.trajectories[0].states[:, 2].max() >= 1500
+
+
+def test_intersample_safety_without_acceleration_bounds_is_refused():
+    m = _mission("require avoid: G !in(A)\nrequire go: F[0,5] r.x >= 8",
+                 model="double_integrator", lines="", region="obstacle")
+    with pytest.raises(stlplan.StlplanError, match="accelerations") as e:
+        plan(m)
+    assert "--no-intersample" in str(e.value)
+    p = plan(m, intersample=False)          # at the samples only: no bound needed
+    assert p.satisfied
+
+
+def test_unicycle_without_input_bounds_is_refused_naming_them():
+    m = _mission("require go: F[0,5] in(A)", model="unicycle", lines="")
+    with pytest.raises(stlplan.StlplanError, match=r"bounds on input\(s\) v, omega"):
+        plan(m)
+
+
+def test_diagnosis_says_whether_it_doubled_the_windows_too():
+    """Issue 13: a deadline F[0,4] that is too short is not helped by a longer horizon
+    alone, only by a longer deadline; the notes say which was tried."""
+    m = _mission("require late: F[0,4] r.x >= 8.5", horizon=4)
+    p = plan(m)
+    assert p.status == "infeasible"
+    assert ("doubling the horizon only (to 8, the formula's time windows kept) would not "
+            "help") in p.notes
+    assert ("doubling the horizon (to 8) and every time window of the formula would make "
+            "the mission satisfiable") in p.notes
+    assert "input bounds twice as wide would make the mission satisfiable" in p.notes
+
+
+def test_continuous_lti_given_discrete_matrices_is_diagnosed_as_such():
+    """Issue 13: stlpy's discrete double integrator passed to `lti` without
+    `discrete = 1` is x' = A x + B u, which leaves the bounds within a step whatever the
+    input; the diagnosis says so (not that the start violates the bounds)."""
+    text = (Path(__file__).resolve().parents[2] / "benchmarks" / "specs"
+            / "reach_avoid_T15.stl").read_text()
+    from stlplan.mission.loader import loads_mission
+    cont = loads_mission(text.replace(", discrete = 1)", ")"))
+    p = plan(cont)
+    assert p.status == "infeasible"
+    note, = [n for n in p.notes if "every requirement dropped" in n]
+    assert "agent r cannot stay within the workspace and its state bounds past t = " in note
+    assert "add `discrete = 1`" in note
+    last = float(note.split("past t = ")[1].split(" ")[0])
+    # independent check (scipy: expm and linprog): the continuous model's trajectories
+    # that keep the bounds exist up to `last` and not one step further
+    assert _bounded_lp_feasible(cont, round(last)) and not _bounded_lp_feasible(
+        cont, round(last) + 1)
+    assert plan(loads_mission(text)).satisfied      # with `discrete = 1` it plans
+
+
+def _input_box(a) -> list[tuple[float, float]]:
+    box = [(None, None)] * len(a.inputs)
+    for b in a.input_bounds:
+        (c, name), = b.terms
+        box[a.inputs.index(name)] = (b.lo / c, b.hi / c)
+    return box
+
+
+def _bounded_lp_feasible(m, steps: int) -> bool:
+    """Whether the lti agent of ``m`` (continuous, zero-order hold) has inputs within
+    bounds keeping every state within its bound box for ``steps`` steps (an LP in the
+    inputs alone, states written out as x_k = Ad^k x0 + sum Ad^(k-1-j) Bd u_j)."""
+    from scipy.linalg import expm
+    from scipy.optimize import linprog
+    a = m.agents[0]
+    A, B = np.array(a.params["A"], float), np.array(a.params["B"], float)
+    n, k = B.shape
+    E = expm(np.block([[A, B], [np.zeros((k, n + k))]]) * m.dt)
+    Ad, Bd = E[:n, :n], E[:n, n:]
+    lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    lo[:2], hi[:2] = m.workspace.bounds()[:2], m.workspace.bounds()[2:]
+    for b in a.state_bounds:
+        (c, name), = b.terms
+        lo[a.states.index(name)], hi[a.states.index(name)] = b.lo / c, b.hi / c
+    x0 = np.array([a.start[s] for s in a.states])
+    rows, rhs_lo, rhs_hi = [], [], []
+    for t in range(1, steps + 1):
+        G = np.zeros((n, k * steps))
+        for j in range(t):
+            G[:, j * k:(j + 1) * k] = np.linalg.matrix_power(Ad, t - 1 - j) @ Bd
+        free = np.linalg.matrix_power(Ad, t) @ x0
+        rows.append(G)
+        rhs_lo.append(lo - free)
+        rhs_hi.append(hi - free)
+    G, L, H = np.vstack(rows), np.concatenate(rhs_lo), np.concatenate(rhs_hi)
+    keep_hi, keep_lo = np.isfinite(H), np.isfinite(L)
+    res = linprog(np.zeros(k * steps), A_ub=np.vstack([G[keep_hi], -G[keep_lo]]),
+                  b_ub=np.concatenate([H[keep_hi], -L[keep_lo]]),
+                  bounds=_input_box(a) * steps, method="highs")
+    return res.status == 0
+
+
+def test_gap_limited_plan_is_feasible_with_its_gap_never_optimal():
+    """Issue 13: with --gap 0.5 SCIP stops at its gap limit on either_or (maximise
+    robustness); the plan is "feasible" with its gap, and the command exits 3."""
+    from stlplan.cli import main
+    m = load_mission(SPECS / "either_or.stl")
+    for solver in ("scip", "highs"):
+        p = plan(m, solver=solver, gap=0.5)
+        r = p.report
+        assert p.satisfied
+        if p.status == "optimal":         # only when the gap is really closed
+            assert r.objective == pytest.approx(r.bound, abs=1e-6)
+        else:
+            assert p.status == "feasible" and r.gap > 1e-6
+            assert r.gap == pytest.approx(abs(r.bound - r.objective) / abs(r.objective),
+                                          rel=1e-3)
+    assert plan(m, solver="scip", gap=0.5).status == "feasible"   # the issue's case
+    assert main(["plan", str(SPECS / "either_or.stl"), "--gap", "0.5", "--quiet"]) == 3
+
+
+def test_a_huge_horizon_is_refused_at_once_with_the_option_to_raise_the_limit():
+    """Issue 14: `horizon 100000000` used to hang `plan`; the size is estimated from the
+    mission before anything is built and the mission is refused in well under 1 s."""
+    import importlib
+    import time
+    importlib.import_module("stlplan.milp.planner")   # time the refusal, not the import
+    m = _mission("require ok: F[0,5] in(A)", horizon=100_000_000)
+    t0 = time.perf_counter()
+    with pytest.raises(stlplan.StlplanError, match="max_model_size") as e:
+        plan(m)
+    assert time.perf_counter() - t0 < 1.0
+    assert "1e+08 samples" in str(e.value) or "100000000 samples" in str(e.value)
+    small = load_mission(SPECS / "reach_avoid.stl")
+    with pytest.raises(stlplan.StlplanError, match="above the limit of 100 nonzeros"):
+        plan(small, max_model_size=100)
+    capped = replace(small, options={**small.options, "max_model_size": 100.0})
+    with pytest.raises(stlplan.StlplanError, match="limit of 100 nonzeros"):
+        plan(capped)
+    assert plan(capped, max_model_size=1e6).satisfied       # the flag raises it
+
+
+@pytest.mark.parametrize("spec", ["reach_avoid", "either_or", "two_agents", "car_reach",
+                                  "task1", "formation", "unicycle_tube"])
+def test_size_estimate_is_an_upper_bound_of_the_same_order_as_the_model(spec):
+    from stlplan.milp.planner import build, estimate_size
+    m = load_mission(SPECS / f"{spec}.stl")
+    model, est = build(m, 1e-3).model, estimate_size(m)
+    assert model.A.nnz <= est.nonzeros <= 4 * model.A.nnz
+    assert model.num_vars <= est.variables <= 5 * model.num_vars
+    assert model.num_rows <= est.rows <= 4 * model.num_rows
+
+
+def test_an_epsilon_that_makes_regions_vanish_is_diagnosed_so():
+    """Issue 14: --epsilon 1e9 used to blame the start state; the notes now say that
+    the goal shrinks to nothing and the wall covers the workspace."""
+    p = plan(load_mission(SPECS / "reach_avoid.stl"), epsilon=1e9)
+    assert p.status == "infeasible"
+    assert "region goal shrunk by 1e+09 m (an epsilon-robust or buffered `in`) is empty: " \
+           "nothing is inside it" in p.notes
+    assert any(n.startswith("region wall grown by 1e+09 m") for n in p.notes)
+    assert not any("start" in n for n in p.notes)
+
+
+def test_epsilon_plan_states_the_predicates_its_promise_covers():
+    m = _mission("require go: F[0,5] (r.x >= 3 & r.y >= 2)\nrequire slow: G r.vx <= 1",
+                 model="double_integrator", lines="input |ax| <= 1, |ay| <= 1")
+    p = plan(m, epsilon=0.25)
+    assert p.satisfied
+    promise = next(n for n in p.notes if "NOT covered" in n)
+    assert promise.endswith("NOT covered (kept as written): r.vx <= 1")
+    xy = p.trajectories[0].states[:, :2]
+    assert np.any((xy[:, 0] >= 3.25 - 1e-6) & (xy[:, 1] >= 2.25 - 1e-6))   # tightened

@@ -63,13 +63,38 @@ def test_agents_pairwise_per_step():
     b = check.sample_occupancy("b", t, np.array([[4, 0], [2, 0], [2.1, 0.0]]),
                                np.tile(np.diag([0.2, 0.2]), (3, 1, 1)), 0.1)
     r = check.check_occupancies([a, b], [], t)
-    np.testing.assert_allclose(r.clearance, [4 - 0.4 - 0.2, 1 - 0.4 - 0.2, -0.2], atol=1e-12)
+    # step 2: the squares overlap by 0.3 m along x (penetration depth), minus both radii
+    np.testing.assert_allclose(r.clearance, [4 - 0.4 - 0.2, 1 - 0.4 - 0.2, -0.3 - 0.2],
+                               atol=1e-12)
     assert r.first_unsafe == 2 and r.conflicts[0].other == "agent b"
 
 
-def test_pairwise_prefilter_matches_brute_force():
-    """The per-step minimum over agent pairs equals shapely's distance on every pair."""
+def _sat_signed_distance(P, Q) -> float:
+    """Signed distance of two convex shapely polygons: shapely's distance when apart;
+    when they overlap, minus the penetration depth, which for convex polygons is the
+    smallest overlap of their projections on the edge normals of either (the
+    separating axis theorem)."""
     import shapely
+    d = shapely.distance(P, Q)
+    if d > 0:
+        return d
+    a, b = np.asarray(P.exterior.coords)[:-1], np.asarray(Q.exterior.coords)[:-1]
+    best = np.inf
+    for V in (a, b):
+        edges = np.roll(V, -1, axis=0) - V
+        for n in np.column_stack([-edges[:, 1], edges[:, 0]]):
+            if np.hypot(*n) < 1e-12:
+                continue
+            n = n / np.hypot(*n)
+            pa, pb = a @ n, b @ n
+            best = min(best, min(pa.max() - pb.min(), pb.max() - pa.min()))
+    return -best
+
+
+def test_pairwise_prefilter_matches_brute_force():
+    """The per-step minimum over agent pairs equals a brute-force signed distance on
+    every pair (shapely apart, separating axes when overlapping): the prefilter drops
+    nothing and overlaps report their depth."""
     rng = np.random.default_rng(5)
     t = np.arange(30.0)
     occs = [check.sample_occupancy(f"a{i}", t, rng.uniform(0, 6, (30, 2)),
@@ -79,7 +104,59 @@ def test_pairwise_prefilter_matches_brute_force():
     brute = np.full(30, np.inf)
     for i in range(6):
         for j in range(i + 1, 6):
-            d = shapely.distance(occs[i].polygons(), occs[j].polygons()) - 0.1
+            d = [_sat_signed_distance(P, Q) - 0.1
+                 for P, Q in zip(occs[i].polygons(), occs[j].polygons(), strict=True)]
             brute = np.minimum(brute, d)
-    np.testing.assert_allclose(r.clearance, brute, atol=1e-12)
+    assert (brute < -0.1).sum() >= 3           # overlaps deeper than the radii occur
+    np.testing.assert_allclose(r.clearance, brute, atol=1e-9)
     assert (~r.safe_steps).sum() == (brute <= 0).sum()
+
+
+def _apart(P, shape: Shape) -> bool:
+    """Whether the polygon P and the obstacle's exact shape are apart."""
+    import shapely
+    if shape.kind == "circle":
+        cx, cy, r = shape.data
+        return shapely.distance(P, shapely.Point(cx, cy)) > r
+    return shapely.distance(P, shape.polygon) > 0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_overlap_depth_is_the_shortest_separating_translation(seed):
+    """Cells overlapping a box, a convex polygon, a non-convex polygon (an L) and a
+    circle report minus the penetration depth: no translation of the cell shorter than
+    the depth (by 1e-3, 64 directions) separates it from the obstacle, and one of
+    length 1.01 depth + 1e-6 (720 directions) does. Apart, the clearance is shapely's
+    distance."""
+    import shapely
+    import shapely.affinity
+    rng = np.random.default_rng(seed)
+    shapes = [Shape("box", (2.0, 4.0, 1.0, 3.0)),
+              Shape("polygon", ((2.0, 1.0), (5.0, 1.5), (3.5, 4.0))),
+              Shape("polygon", ((2.0, 1.0), (5.0, 1.0), (5.0, 2.0), (3.0, 2.0), (3.0, 4.0),
+                                (2.0, 4.0))),
+              Shape("circle", (3.0, 2.0, 1.0))]
+    t = np.zeros(8)
+    occ = check.Occupancy.of_cells("a", t, t, np.arange(8), rng.uniform(1.5, 4.5, (8, 2)),
+                                   rng.normal(scale=0.3, size=(8, 2, 3)), 0.0)
+    def directions(n):
+        a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        return np.column_stack([np.cos(a), np.sin(a)])
+    overlaps = 0
+    for shape in shapes:
+        clear = check._obstacle_clearance(occ, occ.polygons(), Region("o", shape, obstacle=True))
+        for k, P in enumerate(occ.polygons()):
+            if _apart(P, shape):
+                exact = shapely.distance(P, shape.polygon) if shape.kind != "circle" else \
+                    shapely.distance(P, shapely.Point(shape.data[:2])) - shape.data[2]
+                assert clear[k] == pytest.approx(exact, abs=1e-9)
+                continue
+            depth = -clear[k]
+            overlaps += depth > 0.05
+            short = max(depth - 1e-3, 0.0)
+            assert not any(_apart(shapely.affinity.translate(P, *(short * u)), shape)
+                           for u in directions(64))
+            long = 1.01 * depth + 1e-6
+            assert any(_apart(shapely.affinity.translate(P, *(long * u)), shape)
+                       for u in directions(720))
+    assert overlaps >= 8

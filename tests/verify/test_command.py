@@ -20,6 +20,15 @@ from stlplan.verify.tubes import UncertaintySpec, agent_model, verify_plan
 SPEC = Path(__file__).resolve().parents[2] / "specs" / "verify" / "disturbed_reach.stl"
 
 
+def _exit(argv: list[str]) -> int:
+    """The exit code of ``stlplan ARGV`` run in-process (argparse's usage errors exit
+    by SystemExit; every other error returns its code)."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code)
+
+
 @pytest.fixture(scope="module")
 def planned(tmp_path_factory):
     mission = load_mission(SPEC)
@@ -100,7 +109,7 @@ def test_tubes_and_verdict_agree_with_the_python_api(planned):
 ])
 def test_bad_options_exit_2(planned, extra, message, capsys):
     _, _, path = planned
-    assert main(["verify", str(path), "--spec", str(SPEC), *extra]) == 2
+    assert _exit(["verify", str(path), "--spec", str(SPEC), *extra]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
 
@@ -122,7 +131,7 @@ def test_bad_files_exit_2(planned, tmp_path, capsys):
     code, err = verify(path, "--spec", SPEC, "--gain", gain)
     assert code == 2 and "must be 2 x 4" in err
     code, err = verify(path, "--spec", SPEC.parent / "fixed_wing.stl")
-    assert code == 2 and "not in mission" in err
+    assert code == 2 and "is a plan of mission 'disturbed_reach'" in err
     assert Plan.from_json(path.read_text()).mission == p.mission
 
 
@@ -132,7 +141,7 @@ def test_a_user_gain_is_used(planned, tmp_path, capsys):
     gain.write_text(json.dumps({"r": [[0.5, 0, 1.0, 0], [0, 0.5, 0, 1.0]]}))
     assert main(["verify", str(path), "--spec", str(SPEC), "--gain", str(gain),
                  "--disturbance", "0.02"]) == 0
-    assert re.search(r"gain \|K\| 1 \(linear\)$", capsys.readouterr().out, re.M)
+    assert re.search(r"gain \|K\| 1 \(linear;", capsys.readouterr().out, re.M)
 
 
 @pytest.mark.parametrize("name", ["two_quadrotors", "fixed_wing"])

@@ -58,9 +58,9 @@ def case():
         x.append(linearize.unicycle_step(x[-1], u[k], dt))
     unc = Uncertainty(np.array([0.05, 0.05, 0.03]), np.array([0.05, 0.05]),
                       np.array([0.01, 0.01, 0.005]))
-    tube, xn, un, K = linearize.unicycle_tube(np.array(x), u, dt, unc)
-    X = linearize.simulate_unicycle(xn, un, K, dt, unc, 3000, np.random.default_rng(2))
-    return tube, X
+    ut = linearize.unicycle_tube(np.array(x), u, dt, unc)
+    X = linearize.simulate_unicycle(ut.loop, unc, 3000, np.random.default_rng(2))
+    return ut.tube, X
 
 
 def test_tube_holds_the_nonlinear_runs(case):
@@ -82,8 +82,9 @@ def test_shrunk_tube_fails(case):
 
 
 def test_remainder_bound_dominates_the_true_linearisation_error():
-    """Sampled points: the Taylor error of the exact step map never exceeds the bound,
-    and reaches a fair share of it (the bound is not vacuous)."""
+    """Sampled points (vertices and interior of the deviation box): the Taylor error of
+    the exact step map never exceeds the bound, for any heading or for the heading
+    and turn rate given, and reaches a fair share of it (the bound is not vacuous)."""
     rng = np.random.default_rng(6)
     h = 0.5
     worst = 0.0
@@ -91,24 +92,64 @@ def test_remainder_bound_dominates_the_true_linearisation_error():
         x = np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi)])
         u = np.array([rng.uniform(0.2, 2.0), rng.uniform(-1.0, 1.0)])
         dth, dom, dv = rng.uniform(0.01, 0.5, 3)
-        bound = linearize.remainder_bound(u[0], dth, dom, dv, h)
+        bound = linearize.remainder_bound(u[0], dth, dom, dv, h,
+                                          *((x[2], u[1]) if rng.random() < 0.5 else ()))
         A, B = linearize.unicycle_jacobians(x[None], u[None], h)
-        s = rng.choice([-1.0, 1.0], (64, 3)) * np.array([dth, dom, dv])
+        s = np.vstack([rng.choice([-1.0, 1.0], (32, 3)), rng.uniform(-1, 1, (32, 3))]) \
+            * np.array([dth, dom, dv])
         dx = np.column_stack([np.zeros((64, 2)), s[:, 0]])
         du = np.column_stack([s[:, 2], s[:, 1]])
         err = (linearize.unicycle_step(x + dx, u + du, h) - linearize.unicycle_step(x, u, h)
                - dx @ A[0].T - du @ B[0].T)
         assert np.all(np.abs(err[:, :2]) <= bound + 1e-12)
         assert np.all(np.abs(err[:, 2]) <= 1e-12)
-        worst = max(worst, float(np.abs(err[:, :2]).max() / bound))
+        worst = max(worst, float((np.abs(err[:, :2]) / bound).max()))
     assert worst > 0.3
 
 
 def test_verify_a_unicycle_plan(tmp_path, capsys):
+    """car_reach (0 <= v <= 1.5): the closed-loop nominal stays within the input bounds
+    (before, it commanded v = -0.166), saturated runs stay in the tube, and the output
+    says once, per agent, what the occupancy covers (issue 13)."""
     from stlplan.cli import main
+    from stlplan.mission.loader import load_mission
+    from stlplan.results import Plan
+    from stlplan.verify.tubes import UncertaintySpec, verify_plan
     spec = Path(__file__).resolve().parents[2] / "specs" / "car_reach.stl"
     plan = tmp_path / "car.json"
     assert main(["plan", str(spec), "-o", str(plan)]) == 0
+    capsys.readouterr()
     assert main(["verify", str(plan), "--spec", str(spec), "--x0-box", "0.02",
                  "--disturbance", "0.05", "--plot", str(tmp_path / "car.png")]) == 0
-    assert "nonlinear" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "nonlinear" in out and "samples and between them" in out
+    assert "samples only" not in out
+    assert main(["verify", str(plan), "--spec", str(spec), "--samples-only"]) == 0
+    assert "at the samples only" in capsys.readouterr().out
+    mission = load_mission(spec)
+    v = verify_plan(mission, Plan.read(str(plan)), UncertaintySpec(0.02, 0.05, 0.0))
+    loop = v.tubes[0].loop
+    assert loop.inputs[:, 0].min() >= 0.0 and loop.inputs[:, 0].max() <= 1.5
+    assert np.abs(loop.inputs[:, 1]).max() <= 1.0
+    X = linearize.simulate_unicycle(loop, v.tubes[0].uncertainty, 2000,
+                                    np.random.default_rng(3))
+    L = np.vstack([np.eye(3), -np.eye(3)])
+    assert np.all(np.einsum("krn,dn->krd", X, L).max(axis=1)
+                  <= v.tubes[0].tube.support(L) + 1e-9)
+
+
+def test_saturation_chord_encloses_the_clip():
+    """clip(z, lo, hi) = alpha z + beta + gamma xi on [a, b], checked on a fine grid
+    of z for random intervals and bounds (inside, straddling one bound, both)."""
+    from stlplan.verify.reach import saturation_chord
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        lo, hi = np.sort(rng.uniform(-2, 2, 2))
+        a, b = np.sort(rng.uniform(-3, 3, 2))
+        alpha, beta, gamma = (float(v[0]) for v in saturation_chord(
+            np.array([a]), np.array([b]), np.array([lo]), np.array([hi])))
+        z = np.linspace(a, b, 401)
+        err = np.clip(z, lo, hi) - (alpha * z + beta)
+        assert np.all(np.abs(err) <= gamma + 1e-12)
+        if lo <= a and b <= hi:
+            assert (alpha, beta, gamma) == (1.0, 0.0, 0.0)

@@ -1,0 +1,299 @@
+"""The solver adapters (stlplan.milp.solvers): the model SCIP reads (our own MPS text,
+no HiGHS on that path), and the mapping of each solver's ending to one Status
+(issue 13), each from a real solve that ends that way."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.optimize import Bounds, LinearConstraint, milp
+
+from stlplan.milp.model import MilpModel
+from stlplan.milp.solvers import (SolveOptions, Status, _highs_callbacks, _highs_model,
+                                  highs_status, mps_text, scip_model, scip_status, solve)
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _model(c, lb, ub, integer, A, lo, hi, q=None, sos1=()) -> MilpModel:
+    n = len(c)
+    return MilpModel(np.asarray(c, float), np.asarray(lb, float), np.asarray(ub, float),
+                     np.asarray(integer, bool), sp.csc_matrix(np.asarray(A, float)),
+                     np.asarray(lo, float), np.asarray(hi, float),
+                     np.zeros(n) if q is None else np.asarray(q, float), tuple(sos1))
+
+
+def _random_model(rng: np.random.Generator) -> MilpModel:
+    """A small MILP with every kind of bound (binary, integer with negative bounds,
+    fixed, free, one-sided) and every kind of row (=, <=, >=, ranged, empty)."""
+    n, m = int(rng.integers(2, 8)), int(rng.integers(1, 6))
+    kind = rng.choice(["bin", "int", "cont"], n)
+    lb = np.where(kind == "bin", 0.0, rng.integers(-4, 2, n).astype(float))
+    ub = np.where(kind == "bin", 1.0, lb + rng.integers(0, 5, n))
+    free = (kind == "cont") & (rng.random(n) < 0.3)
+    lb[free & (rng.random(n) < 0.5)] = -np.inf
+    ub[free & (rng.random(n) < 0.5)] = np.inf
+    A = np.round(rng.normal(0, 2, (m, n)), 3) * (rng.random((m, n)) < 0.6)
+    mid = A @ np.where(np.isfinite(lb), lb, 0.0) + rng.normal(0, 2, m)
+    rows = rng.choice(["eq", "le", "ge", "range"], m)
+    lo = np.where(rows == "le", -np.inf, mid - np.where(rows == "range", 2.0, 0.0))
+    hi = np.where(rows == "ge", np.inf, np.where(rows == "range", mid + 2.0, mid))
+    lo[rows == "eq"] = hi[rows == "eq"] = np.round(mid[rows == "eq"])
+    c = np.round(rng.normal(0, 1, n), 3)
+    # a free column with a cost could make the problem unbounded: bound it by its cost
+    c[np.isneginf(lb) & (c > 0)] = 0.0
+    c[np.isposinf(ub) & (c < 0)] = 0.0
+    return _model(c, lb, ub, kind != "cont", A, lo, hi)
+
+
+def _oracle(model: MilpModel) -> float | None:
+    """The optimum by scipy's milp, fed the arrays directly (no file in between);
+    None when infeasible."""
+    res = milp(model.c, integrality=model.integer.astype(int),
+               bounds=Bounds(model.lb, model.ub),
+               constraints=[LinearConstraint(model.A.toarray(), model.row_lo, model.row_hi)])
+    return float(res.fun) if res.status == 0 else None if res.status == 2 else np.nan
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_scip_reads_the_model_we_write(seed):
+    """Differential test: SCIP on our MPS text and HiGHS on its in-memory model agree
+    with scipy's milp on the arrays, optimum or infeasibility, and SCIP's solution
+    satisfies the arrays."""
+    model = _random_model(np.random.default_rng(seed))
+    want = _oracle(model)
+    assert want is None or np.isfinite(want), "the oracle must decide each test model"
+    for solver in ("scip", "highs"):
+        res = solve(model, solver, SolveOptions())
+        if want is None:
+            assert res.status is Status.INFEASIBLE, (solver, res)
+            continue
+        assert res.status is Status.OPTIMAL, (solver, res)
+        assert res.objective == pytest.approx(want, abs=1e-6)
+        x = res.x
+        assert model.c @ x == pytest.approx(want, abs=1e-6)
+        assert np.all(x >= model.lb - 1e-6) and np.all(x <= model.ub + 1e-6)
+        Ax = model.A @ x
+        assert np.all(Ax >= model.row_lo - 1e-6) and np.all(Ax <= model.row_hi + 1e-6)
+
+
+def test_mps_numbers_read_back_exactly():
+    """Coefficients, bounds and sides reach SCIP as the same doubles (a rounded
+    coefficient would move a big-M row): written as the shortest decimal that reads
+    back exactly."""
+    vals = np.array([0.1, 1 / 3, 2.0 ** -10 + 1e-7, 123456789.123456789, -7.3e-3])
+    model = _model(vals, -np.abs(vals), np.abs(vals) * 10, [False] * 5, np.diag(vals),
+                   -vals / 7, np.full(5, np.inf))
+    m, cols = scip_model(model)
+    assert [v.getUbOriginal() for v in cols] == (np.abs(vals) * 10).tolist()
+    assert [v.getLbOriginal() for v in cols] == (-np.abs(vals)).tolist()
+    assert [v.getObj() for v in cols] == vals.tolist()
+    conss = sorted(m.getConss(), key=lambda c: int(c.name[1:]))
+    assert [m.getLhs(c) for c in conss] == (-vals / 7).tolist()
+    assert [list(m.getValsLinear(c).values()) for c in conss] == [[v] for v in vals.tolist()]
+
+
+@pytest.mark.parametrize("integer", [False, True])
+def test_every_sign_of_bounds_reads_back(integer):
+    """Each (lb, ub) sign pattern, fixed and one-sided included, reaches SCIP as
+    written (MPS readers reinterpret some orders of bound lines), and an empty domain
+    is infeasible."""
+    cases = [(-1, -1), (-2, -1), (-2, 3), (1, 4), (-np.inf, -1), (-np.inf, 3), (2, np.inf),
+             (0, 5), (-np.inf, np.inf), (0, 0), (0, 1)]
+    lb, ub = np.array(cases, float).T
+    n = len(cases)
+    model = _model(np.zeros(n), lb, ub, [integer] * n, np.ones((1, n)), [-1e6], [1e6])
+    m, cols = scip_model(model)
+    got = [(v.getLbOriginal(), v.getUbOriginal()) for v in cols]
+    assert got == [(max(a, -1e20), min(b, 1e20)) for a, b in cases]
+    empty = _model([0.0], [0.0], [-1.0], [integer], [[1.0]], [-5], [5])
+    assert solve(empty, "scip", SolveOptions()).status is Status.INFEASIBLE
+    assert solve(empty, "highs", SolveOptions()).status is Status.INFEASIBLE
+
+
+def test_quadratic_objective_reaches_scip():
+    """min x^2 - 4 x + y over x in [-10, 10], binary y: x = 2, y = 0, objective -4
+    (QUADOBJ carries H = 2 q, and SCIP's epigraph column is not one of ours)."""
+    model = _model([-4.0, 1.0], [-10, 0], [10, 1], [False, True], [[1.0, 1.0]], [-100],
+                   [100], q=[1.0, 0.0])
+    res = solve(model, "scip", SolveOptions())
+    assert res.status is Status.OPTIMAL
+    assert res.x == pytest.approx([2.0, 0.0], abs=1e-3)     # 1 or 4 if H were q or 4 q
+    assert res.objective == pytest.approx(-4.0, abs=1e-6)
+
+
+def test_sos1_sets_reach_scip():
+    """max a + b over [0, 1]^2 is 2; with {a, b} an SOS1 set only one may be nonzero: 1."""
+    model = _model([-1.0, -1.0], [0, 0], [1, 1], [False, False], [[1.0, 1.0]], [-5], [5],
+                   sos1=(np.array([0, 1]),))
+    m, cols = scip_model(model)
+    assert [c.getConshdlrName() for c in m.getConss()].count("SOS1") == 1
+    res = solve(model, "scip", SolveOptions())
+    assert res.status is Status.OPTIMAL and res.objective == pytest.approx(-1.0)
+    assert np.count_nonzero(res.x > 1e-9) == 1
+    from dataclasses import replace
+    assert solve(replace(model, sos1=()), "scip", SolveOptions()).objective == pytest.approx(-2)
+
+
+def _market_split(seed: int, slack: bool) -> MilpModel:
+    """Cornuejols and Dawande's market split: 4 equality rows over 30 binaries, hard
+    to decide by branch and bound. With ``slack``, each row may miss its target at a
+    cost (x = 0 is a plan, far from the optimum; the cost offset 1 keeps the gap
+    finite)."""
+    rng = np.random.default_rng(seed)
+    a = rng.integers(0, 100, (4, 30)).astype(float)
+    b = np.floor(a.sum(axis=1) / 2)
+    if not slack:
+        return _model(np.zeros(30), np.zeros(30), np.ones(30), [True] * 30, a, b, b)
+    n = 30 + 8 + 1
+    A = np.hstack([a, np.eye(4), -np.eye(4), np.zeros((4, 1))])
+    c = np.concatenate([np.zeros(30), np.ones(8), [1.0]])
+    return _model(c, np.concatenate([np.zeros(38), [1.0]]),
+                  np.concatenate([np.ones(30), np.full(8, np.inf), [1.0]]),
+                  [True] * 30 + [False] * 9, A, b, b)
+
+
+def test_infeasible_maps_to_infeasible_for_both_solvers():
+    # x + y = 3 with x, y binary
+    model = _model([1.0, 1.0], [0, 0], [1, 1], [True, True], [[1.0, 1.0]], [3], [3])
+    for solver in ("scip", "highs"):
+        res = solve(model, solver, SolveOptions())
+        assert res.status is Status.INFEASIBLE and res.x is None
+
+
+@pytest.mark.parametrize("solver", ["scip", "highs"])
+def test_gap_limit_is_feasible_not_optimal(solver):
+    """A gap limit stops the solver at an incumbent it has not proved optimal: SCIP
+    says gaplimit, HiGHS says optimal; both are FEASIBLE, with their gap."""
+    res = solve(_market_split(1, slack=True), solver, SolveOptions(gap=1e6, time_limit=60))
+    assert res.status is Status.FEASIBLE, res
+    assert res.x is not None and res.gap is not None and res.gap > 1e-4
+
+
+@pytest.mark.parametrize("solver", ["scip", "highs"])
+def test_time_limit_without_plan_is_time_limit(solver):
+    res = solve(_market_split(2, slack=False), solver, SolveOptions(time_limit=0.05))
+    assert res.x is None and res.status is Status.TIME_LIMIT, res
+
+
+@pytest.mark.parametrize("solver", ["scip", "highs"])
+def test_time_limit_with_plan_is_feasible(solver):
+    """With slack x = 0 is found at once; a short limit keeps it as a feasible plan."""
+    res = solve(_market_split(3, slack=True), solver, SolveOptions(time_limit=0.5))
+    assert res.x is not None and res.status is Status.FEASIBLE, res
+
+
+def test_scip_limits_map_to_feasible_or_time_limit():
+    """SCIP's node limit: FEASIBLE with the incumbent, TIME_LIMIT (no plan) without."""
+    for slack, want in ((True, Status.FEASIBLE), (False, Status.TIME_LIMIT)):
+        m, _ = scip_model(_market_split(4, slack))
+        m.setParam("limits/nodes", 1)
+        m.setHeuristics(3 if not slack else 0)       # OFF without slack: no lucky plan
+        m.optimize()
+        assert m.getStatus() == "nodelimit"
+        assert scip_status(m.getStatus(), m.getNSols() > 0) is want
+
+
+def test_scip_user_interrupt_maps_to_interrupted():
+    from pyscipopt import SCIP_EVENTTYPE, Eventhdlr
+
+    class StopAtFirstNode(Eventhdlr):
+        def eventinit(self):
+            self.model.catchEvent(SCIP_EVENTTYPE.NODESOLVED, self)
+
+        def eventexec(self, event):
+            self.model.interruptSolve()
+    m, _ = scip_model(_market_split(5, slack=True))
+    m.includeEventhdlr(StopAtFirstNode(), "stop", "stops at the first node")
+    m.optimize()
+    assert m.getStatus() == "userinterrupt"
+    assert scip_status(m.getStatus(), m.getNSols() > 0) is Status.INTERRUPTED
+
+
+def test_highs_solution_node_and_iteration_limits():
+    """HiGHS's other limits (a node limit is "solution limit" in HiGHS's words; an
+    iteration limit binds an LP, not the LPs inside a MIP): FEASIBLE with a plan,
+    TIME_LIMIT without."""
+    from dataclasses import replace
+
+    import highspy
+    S = highspy.HighsModelStatus
+    mip = _market_split(6, slack=True)
+    lp = replace(mip, integer=np.zeros(mip.num_vars, bool))
+    for model, option, value, expected in ((mip, "mip_max_improving_sols", 1, S.kSolutionLimit),
+                                           (mip, "mip_max_nodes", 1, S.kSolutionLimit),
+                                           (lp, "simplex_iteration_limit", 1, S.kIterationLimit)):
+        h = _highs_model(model)
+        h.setOptionValue("time_limit", 20.0)
+        h.setOptionValue(option, value)
+        h.run()
+        ms = h.getModelStatus()
+        has_x = h.getInfo().primal_solution_status == 2
+        assert ms == expected, (option, ms)
+        want = Status.FEASIBLE if has_x else Status.TIME_LIMIT
+        assert highs_status(ms, has_x) is want
+    assert highs_status(S.kInterrupt, True) is Status.INTERRUPTED
+    assert highs_status(S.kUnboundedOrInfeasible, False) is Status.ERROR
+    assert highs_status(S.kOptimal, True, stopped_at_gap=True) is Status.FEASIBLE
+
+
+def test_highs_keeps_the_incumbent_it_reports():
+    """The incumbent the callbacks keep (returned after Ctrl-C when HiGHS does not stop
+    in time) is a real solution: its cost is the objective HiGHS reported for it."""
+    from stlplan.milp.solvers import StopOnSigint
+    model = _market_split(7, slack=True)
+    h = _highs_model(model)
+    h.setOptionValue("time_limit", 1.0)
+    best = _highs_callbacks(h, None, StopOnSigint())
+    h.run()
+    assert best, "HiGHS reported no incumbent"
+    assert model.c @ best["x"] == pytest.approx(best["objective"], abs=1e-6)
+    Ax = model.A @ best["x"]
+    assert np.allclose(Ax, model.row_lo, atol=1e-6)
+
+
+@pytest.mark.parametrize("solver", ["scip", "highs"])
+def test_real_sigint_during_solve_keeps_incumbent(solver):
+    """A real SIGINT to this process during a hard solve: the adapter returns
+    INTERRUPTED within a second or two, with the incumbent, and Python's own Ctrl-C
+    handling is back afterwards."""
+    import time
+    model = _market_split(8, slack=True)
+    timer = threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    t0 = time.perf_counter()
+    try:
+        res = solve(model, solver, SolveOptions(time_limit=60))
+    finally:
+        timer.cancel()
+    elapsed = time.perf_counter() - t0
+    assert res.status is Status.INTERRUPTED, res
+    assert elapsed < 1.5 + 4.0, elapsed
+    assert res.x is not None and model.c @ res.x == pytest.approx(res.objective, abs=1e-6)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_scip_path_needs_no_highspy(tmp_path, monkeypatch):
+    """With highspy unimportable, the SCIP path plans a mission and writes its model,
+    and `doctor` says SCIP works and HiGHS is absent, not required (issue 14: the SCIP
+    path used to write its model through HiGHS)."""
+    from stlplan.backends import plan
+    from stlplan.doctor import run_checks
+    from stlplan.mission.loader import load_mission
+    monkeypatch.setitem(sys.modules, "highspy", None)        # `import highspy` fails
+    with pytest.raises(ImportError):
+        import highspy  # noqa: F401
+    mps = tmp_path / "m.mps"
+    p = plan(load_mission(ROOT / "specs/reach_avoid.stl"), "milp", solver="scip",
+             write_model=str(mps))
+    assert p.status is Status.OPTIMAL and p.satisfied
+    assert mps.read_text().startswith("NAME")
+    checks = {c.name.split()[0]: (c.ok, required) for c, required in run_checks()}
+    assert checks["pyscipopt"] == (True, True) and checks["highspy"] == (False, False)
