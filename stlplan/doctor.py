@@ -46,7 +46,8 @@ def _solver_check(solver: str) -> Callable[[], str]:
             raise RuntimeError(f"the 1-variable MILP came back {res.status} with x = "
                                f"{None if res.x is None else res.x.tolist()}, expected "
                                "optimal with x = 2")
-        return f"stlplan's {'SCIP' if solver == 'scip' else 'HiGHS'} adapter solved a 1-variable MILP"
+        name = "SCIP" if solver == "scip" else "HiGHS"
+        return f"stlplan's {name} adapter solved a 1-variable MILP"
     return check
 
 

@@ -11,7 +11,6 @@ to see exactly what a user sees (no traceback, no numpy warning)."""
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import math
 import os

@@ -5,8 +5,9 @@ stdout.
 
 The SIGINT is sent by the process to itself at a chosen moment (a few lines run
 before `stlplan.cli.main`: once the live progress line shows an incumbent, or a
-moment after a solve starts), so each test hits the moment it means to test. The HiGHS adapter's own stop on a
-real SIGINT is in tests/milp/test_solvers.py; its CLI variant here is slow (opt-in)."""
+moment after a solve starts), so each test hits the moment it means to test. The HiGHS
+adapter's own stop on a real SIGINT is in tests/milp/test_solvers.py; its CLI variant
+here is slow (opt-in)."""
 
 from __future__ import annotations
 

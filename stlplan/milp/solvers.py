@@ -77,10 +77,11 @@ class StopOnSigint:
     ``KeyboardInterrupt``; the adapters' solver callbacks read it and ask the solver to
     stop, so the solve returns with its best solution instead of losing it.
 
-    Python runs a signal handler only in the main thread, between two bytecodes: during
-    a solver call that is the next time the solver calls back into Python (SCIP's event
-    handler, HiGHS's interrupt callbacks), a few milliseconds apart. Off the main
-    thread (where no handler can be installed) it does nothing.
+    Python runs a signal handler only in the main thread, between two bytecodes. SCIP
+    solves in the main thread, so the handler runs at SCIP's next call into Python
+    (its event handler: each presolve round, LP and node); HiGHS solves in a worker
+    thread while the main thread waits (``_run_abandonable``), so it runs at once. Off
+    the main thread (where no handler can be installed) it does nothing.
     """
 
     def __init__(self) -> None:
@@ -91,7 +92,10 @@ class StopOnSigint:
         self.requested = True
 
     def __enter__(self) -> StopOnSigint:
-        if threading.current_thread() is threading.main_thread():
+        # a process that ignores SIGINT (started in the background by a shell script,
+        # nohup) keeps ignoring it
+        if (threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN):
             self._saved = signal.signal(signal.SIGINT, self._handler)
         return self
 

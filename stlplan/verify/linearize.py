@@ -225,20 +225,20 @@ def unicycle_intersample(ut: UnicycleTube, substeps: int = 4,
                          order: float = DEFAULT_ORDER) -> tuple[np.ndarray, np.ndarray]:
     """Enclosures of the positions between samples. The state at t_k + tau is the
     tau-step map of the held input, so its set is ``_error_step`` with h = tau from
-    E_k (tau = j h / S, j = 1..S-1). Over a piece [tau_j, tau_j+1] of length l the
-    position is within l^2 / 8 max|p''| = l^2 |v| |omega| / 8 (per coordinate) of the
-    chord between its ends (linear interpolation error, |p''| = |v omega|), and the
+    E_k (tau = j h / S, j = 1..S-1). Over a piece [tau_j, tau_j+1] of length
+    l = dt / S (``piece``) the position is within l^2 / 8 max|p''| = l^2 |v| |omega| / 8
+    (per coordinate) of the chord between its ends (linear interpolation error, |p''| = |v omega|), and the
     chord lies in the convex hull of the two sets. Returns centres (N, S, 2) and
     generators (N, S, 2, p): piece j of step k covers [t_k + j l, t_k + (j+1) l]."""
     loop, tube = ut.loop, ut.tube
     N = len(loop.inputs)
-    l = loop.dt / substeps
+    piece = loop.dt / substeps
     cs, gs = [], []
     for k in range(N):
         E = Zonotope(tube.centers[k] - loop.states[k], tube.generators[k])
         ends = [tube.set(k).project((0, 1))]
         for j in range(1, substeps):
-            tau = j * l
+            tau = j * piece
             Ej = _error_step(loop.states[k], loop.inputs[k], ut.k_eff[k], E,
                              ut.w_centers[k], ut.w_generators[k], ut.du_max[k], tau)
             ends.append(Ej.translate(unicycle_step(loop.states[k], loop.inputs[k], tau))
@@ -246,7 +246,7 @@ def unicycle_intersample(ut: UnicycleTube, substeps: int = 4,
         ends.append(tube.set(k + 1).project((0, 1)))
         vmax = abs(loop.inputs[k, 0]) + ut.du_max[k, 0]
         wmax = abs(loop.inputs[k, 1]) + ut.du_max[k, 1]
-        sag = l * l * vmax * wmax / 8.0
+        sag = piece * piece * vmax * wmax / 8.0
         for j in range(substeps):
             hull = ends[j].convex_hull(ends[j + 1]) + Zonotope.box(np.zeros(2), [sag, sag])
             cs.append(hull.center)

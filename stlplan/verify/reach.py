@@ -269,7 +269,8 @@ def saturated_tracking_tube(x_ref: np.ndarray, u_ref: np.ndarray, model: Discret
         wgs.append(wg)
     tube = Tube(np.arange(N + 1) * model.dt, np.array([z.center for z in sets]) + x_ref,
                 stack_generators([z.generators for z in sets], n), state_names, False, model.dt)
-    return tube, np.array(kes).reshape(N, m, n), np.array(wcs).reshape(N, m), stack_generators(wgs, m)
+    return (tube, np.array(kes).reshape(N, m, n), np.array(wcs).reshape(N, m),
+            stack_generators(wgs, m))
 
 
 def saturated_input(K: np.ndarray, E: Zonotope, unc: Uncertainty, room_lo: np.ndarray,

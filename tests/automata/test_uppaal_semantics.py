@@ -117,7 +117,7 @@ class _Parser:
         return ("name", tok)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def parse_expr(text: str) -> Tree:
     p = _Parser(text)
     tree = p.expr()

@@ -437,7 +437,7 @@ def test_deviation_gain_is_the_worst_case_tracking_error():
         s = T - k * h - h / 2
         w = -np.sign(np.exp(-sigma * s) * np.sin(omega * s))
 
-        def f(z):
+        def f(z, w=w):
             return np.array([z[1], -gains.kd * z[1] - gains.kp * z[0] - w])
         k1 = f(x)
         k2 = f(x + h / 2 * k1)

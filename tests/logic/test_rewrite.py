@@ -168,7 +168,7 @@ def test_robustified_position_predicate_holds_for_every_trajectory_within_eps(
         eps, coefs, rhs, op, seed):
     """The promise on random data: where the robust predicate holds, it still holds
     after moving each agent's (x, y) by at most eps (the worst case included)."""
-    terms = tuple((c, Var(ax, ag)) for ag, (cx, cy) in zip("ab", coefs)
+    terms = tuple((c, Var(ax, ag)) for ag, (cx, cy) in zip("ab", coefs, strict=False)
                   for c, ax in ((cx, "x"), (cy, "y")))
     rob = robustify(LinPred(terms, op, rhs), eps)
     rng = np.random.default_rng(seed)
@@ -178,7 +178,7 @@ def test_robustified_position_predicate_holds_for_every_trajectory_within_eps(
         lhs = sum(c * pos[v.agent, v.name] for c, v in terms)
         if sign * (lhs - rob.rhs) < 0:
             continue
-        for ag, (cx, cy) in zip("ab", coefs):      # the worst displacement of norm eps
+        for ag, (cx, cy) in zip("ab", coefs, strict=False):   # the worst displacement (norm eps)
             n = np.hypot(cx, cy)
             if n > 0:
                 pos[ag, "x"] -= sign * eps * cx / n

@@ -17,7 +17,7 @@ from scipy.optimize import Bounds, LinearConstraint, milp
 
 from stlplan.milp.model import MilpModel
 from stlplan.milp.solvers import (SolveOptions, Status, _highs_callbacks, _highs_model,
-                                  highs_status, mps_text, scip_model, scip_status, solve)
+                                  highs_status, scip_model, scip_status, solve)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -152,7 +152,6 @@ def _market_split(seed: int, slack: bool) -> MilpModel:
     b = np.floor(a.sum(axis=1) / 2)
     if not slack:
         return _model(np.zeros(30), np.zeros(30), np.ones(30), [True] * 30, a, b, b)
-    n = 30 + 8 + 1
     A = np.hstack([a, np.eye(4), -np.eye(4), np.zeros((4, 1))])
     c = np.concatenate([np.zeros(30), np.ones(8), [1.0]])
     return _model(c, np.concatenate([np.zeros(38), [1.0]]),
@@ -297,3 +296,20 @@ def test_scip_path_needs_no_highspy(tmp_path, monkeypatch):
     assert mps.read_text().startswith("NAME")
     checks = {c.name.split()[0]: (c.ok, required) for c, required in run_checks()}
     assert checks["pyscipopt"] == (True, True) and checks["highspy"] == (False, False)
+
+
+def test_sigint_stays_ignored_where_it_was():
+    """A process started with SIGINT ignored (a shell script's background job) keeps
+    ignoring it during a solve: the SIGINT neither stops the solve nor raises after it."""
+    import time
+
+    from stlplan.milp.solvers import StopOnSigint
+    saved = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with StopOnSigint() as stop:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.2)
+        assert not stop.requested
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, saved)

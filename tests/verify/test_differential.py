@@ -138,14 +138,14 @@ def _simulate(mission, plan, v, rng) -> dict[str, np.ndarray]:
         if t.loop is None:                    # linear: track the plan itself
             A, B, _ = agent_model(mission.agent(t.agent), DT)[0]
             flows = [_linear_flow(A, B, DT * j / FINE) for j in range(1, FINE + 1)]
-            xr, ur, gain = tr.states, tr.inputs, lambda k: t.gain
+            xr, ur, gain = tr.states, tr.inputs, lambda k, t=t: t.gain
         else:                                 # unicycle: its own undisturbed nominal
             xr, ur = np.empty_like(tr.states), np.empty_like(tr.inputs)
             xr[0] = tr.states[0]
             for k in range(N):
                 ur[k] = np.clip(tr.inputs[k] - t.gain[k] @ (xr[k] - tr.states[k]), lo, hi)
                 xr[k + 1] = _unicycle_exact(xr[k], ur[k], DT)
-            gain = lambda k: t.gain[k]        # noqa: E731
+            gain = lambda k, t=t: t.gain[k]   # noqa: E731
         X = [x]
         for k in range(N):
             noise = _vertices(rng, unc.noise, (RUNS,))

@@ -176,14 +176,15 @@ def test_bad_counts_are_exit_2(planned, capsys):
 
 
 def test_ctrl_c_stops_verify_quickly_with_130(planned):
-    """SIGINT while the tubes are computed (a slow run: 1500 pieces per step) ends the
+    """SIGINT while the tubes are computed (a slow run: 4000 pieces per step, ~9 s on an
+    idle machine, the signal 3 s in, after the imports) ends the
     command within a few seconds. Exit 130; a Python killed by the re-raised SIGINT
     reports -2 to its parent, which a shell shows as 130 too."""
     _, _, path, _ = planned
     p = subprocess.Popen([sys.executable, "-m", "stlplan", "verify", str(path), "--spec",
-                          str(SPEC), "--disturbance", "0.02", "--substeps", "1500"],
+                          str(SPEC), "--disturbance", "0.02", "--substeps", "4000"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)
+    time.sleep(3.0)
     assert p.poll() is None, "the run ended before it could be interrupted"
     t0 = time.monotonic()
     p.send_signal(signal.SIGINT)
