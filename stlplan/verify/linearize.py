@@ -227,9 +227,10 @@ def unicycle_intersample(ut: UnicycleTube, substeps: int = 4,
     tau-step map of the held input, so its set is ``_error_step`` with h = tau from
     E_k (tau = j h / S, j = 1..S-1). Over a piece [tau_j, tau_j+1] of length
     l = dt / S (``piece``) the position is within l^2 / 8 max|p''| = l^2 |v| |omega| / 8
-    (per coordinate) of the chord between its ends (linear interpolation error, |p''| = |v omega|), and the
-    chord lies in the convex hull of the two sets. Returns centres (N, S, 2) and
-    generators (N, S, 2, p): piece j of step k covers [t_k + j l, t_k + (j+1) l]."""
+    (per coordinate) of the chord between its ends (linear interpolation error,
+    |p''| = |v omega|), and the chord lies in the convex hull of the two sets. Returns
+    centres (N, S, 2) and generators (N, S, 2, p): piece j of step k covers
+    [t_k + j l, t_k + (j+1) l]."""
     loop, tube = ut.loop, ut.tube
     N = len(loop.inputs)
     piece = loop.dt / substeps
