@@ -311,6 +311,11 @@ class Execution:
     the ORIGINAL formula (simulation rate); ``online_robustness`` the online monitor's
     final value (monitor rate). ``max_deviation`` (metres): the largest distance of an
     agent's position from its reference; ``tube`` the tube radius it is judged by.
+    ``interrupted``: the simulation was stopped by Ctrl-C (issue 14) and the
+    trajectories end where it stopped. A partial execution is not judged: its
+    ``robustness`` is None and ``satisfied`` None (the online bounds ``lower``/``upper``
+    say what is still possible), ``within_tube`` is None unless it already left the
+    tube; its JSON says ``"status": "interrupted"`` (``"complete"`` otherwise).
     """
 
     mission: str
@@ -333,9 +338,18 @@ class Execution:
     noise: float = 0.0
     seed: int = 0
     notes: tuple[str, ...] = ()
+    interrupted: bool = False
 
     @property
-    def satisfied(self) -> bool:
+    def status(self) -> str:
+        """``interrupted`` (Ctrl-C stopped the simulation) or ``complete``."""
+        return Status.INTERRUPTED.value if self.interrupted else "complete"
+
+    @property
+    def satisfied(self) -> bool | None:
+        """Robustness > 0; None for an interrupted (partial, not judged) execution."""
+        if self.interrupted:
+            return None
         return self.robustness is not None and self.robustness > 0
 
     @property
@@ -355,7 +369,12 @@ class Execution:
 
     @property
     def within_tube(self) -> bool | None:
-        return None if self.tube is None else self.max_deviation <= self.tube
+        """Whether the deviation stayed within ``tube``; None without a tube, or for an
+        interrupted execution still inside it (the rest was not simulated)."""
+        if self.tube is None:
+            return None
+        inside = self.max_deviation <= self.tube
+        return None if inside and self.interrupted else inside
 
     def trace(self) -> Trace:
         """The executed trajectory as a monitorable trace (``trajectories_trace``)."""
@@ -368,7 +387,7 @@ class Execution:
         body = {
             "schema": EXECUTION_SCHEMA, "mission": self.mission, "plant": self.plant,
             "controller": self.controller, "trigger": self.trigger, "rate": self.rate,
-            "robustness": self.robustness, "satisfied": self.satisfied,
+            "status": self.status, "robustness": self.robustness, "satisfied": self.satisfied,
             "online_robustness": self.online_robustness,
             "samples": self.samples, "updates_total": self.n_updates,
             "min_inter_event": self.min_inter_event,

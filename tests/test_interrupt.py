@@ -117,20 +117,173 @@ def test_ctrl_c_while_run_plans_ends_run(tmp_path):
     assert "updates" not in out.stdout and "nothing tracked" in out.stderr
 
 
-def test_ctrl_c_while_tracking_ends_track(tmp_path):
-    """`track` at a high simulation rate: Ctrl-C stops the simulation at once, 130."""
-    plan = tmp_path / "p.json"
-    made = subprocess.run([sys.executable, "-m", "stlplan", "plan", "specs/reach_avoid.stl",
-                           "--quiet", "-o", plan], cwd=ROOT, capture_output=True, text=True)
-    assert made.returncode == 0, made.stderr
-    proc = subprocess.Popen([sys.executable, "-m", "stlplan", "track", plan, "--rate", "20000",
-                             "--spec", "specs/reach_avoid.stl"], cwd=ROOT,
+#: sends SIGINT to this process as the simulation's STEP-th RK4 step (1-based) starts
+AT_STEP = """
+import os, signal, sys, time
+import stlplan.cli as cli
+from stlplan.control import track
+step, calls = track.rk4_step, [0]
+def counted(*args, **kwargs):
+    calls[0] += 1
+    if calls[0] == STEP:
+        print(f"SIGINT-AT {time.time()!r}", file=sys.stderr, flush=True)
+        os.kill(os.getpid(), signal.SIGINT)
+    return step(*args, **kwargs)
+track.rk4_step = counted
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+#: sends SIGINT to this process as solve number NTH starts (its Ctrl-C handler in
+#: place), and writes how many solves were started to stderr at exit
+AT_SOLVE = """
+import atexit, os, signal, sys, time
+import stlplan.cli as cli
+from stlplan.milp import solvers
+enter, count = solvers.StopOnSigint.__enter__, [0]
+def counted(self):
+    out = enter(self)
+    count[0] += 1
+    if count[0] == NTH:
+        print(f"SIGINT-AT {time.time()!r}", file=sys.stderr, flush=True)
+        os.kill(os.getpid(), signal.SIGINT)
+    return out
+solvers.StopOnSigint.__enter__ = counted
+atexit.register(lambda: print(f"SOLVES {count[0]}", file=sys.stderr, flush=True))
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+#: the prompt of a command that writes only its JSON after the Ctrl-C (no figure)
+PROMPT_JSON = 3.0
+
+
+def _planned(spec: str, tmp_path_factory):
+    """(plan file, mission, plan) of ``spec`` (planned in this process, default solver)."""
+    from stlplan.backends import plan as make_plan
+    from stlplan.mission.loader import load_mission
+    mission = load_mission(ROOT / spec)
+    p = make_plan(mission)
+    assert p.satisfied, p.status
+    path = tmp_path_factory.mktemp("plan") / "plan.json"
+    path.write_text(p.to_json())
+    return path, mission, p
+
+
+@pytest.fixture(scope="module")
+def reach_avoid(tmp_path_factory):
+    return _planned("specs/reach_avoid.stl", tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def disturbed_reach(tmp_path_factory):
+    return _planned("specs/verify/disturbed_reach.stl", tmp_path_factory)
+
+
+def test_ctrl_c_while_tracking_keeps_the_execution_so_far(reach_avoid, tmp_path):
+    """`track` at a high simulation rate, a Ctrl-C from outside: the simulation stops
+    at once, -o holds the partial execution with status interrupted (not judged), 130."""
+    plan, ex = reach_avoid[0], tmp_path / "ex.json"
+    rate = 20000
+    proc = subprocess.Popen([sys.executable, "-m", "stlplan", "track", plan, "--rate", str(rate),
+                             "--spec", "specs/reach_avoid.stl", "-o", ex], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(2.5)
     assert proc.poll() is None, "tracking ended before the SIGINT; raise --rate"
     sent = time.time()
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
-    assert time.time() - sent < PROMPT
+    assert time.time() - sent < PROMPT_JSON
     assert proc.returncode == 130, stdout + stderr
     assert "Traceback" not in stderr and "interrupted (Ctrl-C)" in stderr
+    assert len(stderr.strip().splitlines()) == 1, stderr
+    body = json.loads(ex.read_text())
+    times = body["agents"]["r"]["times"]
+    horizon = json.loads(plan.read_text())["agents"]["r"]["times"][-1]
+    assert body["status"] == "interrupted" and 1 < len(times) < horizon * rate + 1
+    assert body["robustness"] is None and body["satisfied"] is None
+    assert "not judged" in stdout and "satisfied" not in stdout and "VIOLATED" not in stdout
+
+
+def test_interrupted_execution_is_a_prefix_of_the_full_one(disturbed_reach, tmp_path):
+    """Ctrl-C as step 401 of 1000 starts: the execution written is the first 400 steps
+    of the uninterrupted run (the test's own, in this process), its online bounds are
+    those of the full run so far and contain the full run's final value, and nothing is
+    judged: no robustness, no verdict, no "inside the tube" (issue 14)."""
+    from stlplan.control.track import track
+    plan, mission, p = disturbed_reach
+    out = tmp_path / "ex.json"
+    args = ("--spec", "specs/verify/disturbed_reach.stl", "--tube", "0.3", "--disturbance",
+            "0.02", "--seed", "4")
+    run, took = _run(AT_STEP.replace("STEP", "401"), "track", plan, *args, "-o", out)
+    assert run.returncode == 130, run.stdout + run.stderr
+    assert took < PROMPT_JSON, took
+    _quiet_and_clean(run)
+    assert run.stderr.splitlines()[-1] == (f"stlplan track: interrupted (Ctrl-C) at t = 4; "
+                                           f"the execution so far is kept in {out}")
+    assert "verdict    not judged: interrupted (Ctrl-C) at t = 4" in run.stdout
+    assert "inside so far" in run.stdout
+    body = json.loads(out.read_text())
+    full = track(p, mission=mission, tube=0.3, disturbance=0.02, seed=4)
+    assert not full.interrupted and full.satisfied and full.within_tube
+    part = body["agents"]["r"]
+    assert len(part["times"]) == 401 < len(full.trajectories[0].times)
+    for j, name in enumerate(full.trajectories[0].state_names):
+        assert part["states"][name] == full.trajectories[0].states[:401, j].tolist()
+    assert body["status"] == "interrupted"
+    assert body["robustness"] is None and body["satisfied"] is None
+    assert body["online_robustness"] is None and body["within_tube"] is None
+    k = len(body["online"]["times"])
+    assert body["online"]["times"] == full.monitor_times[:k].tolist() and k == 9  # t <= 4
+    lo, hi = float(body["online"]["lower"][-1]), float(body["online"]["upper"][-1])  # or "inf"
+    assert (lo, hi) == (full.lower[k - 1], full.upper[k - 1])
+    assert lo <= full.online_robustness <= hi
+    assert any("not judged" in n for n in body["notes"])
+
+
+@pytest.mark.slow
+def test_ctrl_c_while_run_tracks_writes_execution_and_figure(tmp_path):
+    """`run`: a Ctrl-C during the simulation (after planning) still writes -o and --plot,
+    and exits 130 with one line on stderr."""
+    out, png = tmp_path / "ex.json", tmp_path / "ex.png"
+    run, took = _run(AT_STEP.replace("STEP", "300"), "run", "specs/verify/disturbed_reach.stl",
+                     "-o", out, "--plot", png)
+    assert run.returncode == 130, run.stdout + run.stderr
+    assert took < PROMPT, took
+    _quiet_and_clean(run)
+    assert "plan       milp: optimal" in run.stdout
+    assert [line for line in run.stderr.splitlines() if not line.startswith("SIGINT-AT")] == [
+        f"stlplan run: interrupted (Ctrl-C) at t = 2.99; the execution so far is kept in {out}"]
+    body = json.loads(out.read_text())
+    assert body["status"] == "interrupted" and len(body["agents"]["r"]["times"]) == 300
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_ctrl_c_during_a_replan_ends_the_tracking(reach_avoid, tmp_path):
+    """An alarm at t = 0 replans at t = 1 (tests/control/test_track.py); a Ctrl-C during
+    that replan's solve stops the tracking there instead of following the interrupted
+    plan: the execution ends at t = 1, status interrupted, 130."""
+    plan, out = reach_avoid[0], tmp_path / "ex.json"
+    run, took = _run(AT_SOLVE.replace("NTH", "1"), "track", plan, "--spec",
+                     "specs/reach_avoid.stl", "--alarm", "10", "--replan", "-o", out)
+    assert run.returncode == 130, run.stdout + run.stderr
+    assert took < PROMPT_JSON, took
+    _quiet_and_clean(run)
+    body = json.loads(out.read_text())
+    assert body["status"] == "interrupted" and body["agents"]["r"]["times"][-1] == 1.0
+    assert {"time": 1.0, "agent": "*", "what": "replan interrupted (Ctrl-C)"} in body["events"]
+    assert "replan at t=1 interrupted (Ctrl-C) during its solve" in body["notes"]
+    assert "SOLVES 1" in run.stderr
+
+
+def test_ctrl_c_during_the_diagnosis_stops_it(tmp_path):
+    """specs/conflict.stl is infeasible (proved by the first solve); its diagnosis runs
+    four more. A Ctrl-C in the first of them ends the diagnosis: no other solve, a note
+    says so, and the proved infeasibility is still reported (exit 1)."""
+    out = tmp_path / "p.json"
+    run, took = _run(AT_SOLVE.replace("NTH", "2"), "plan", "specs/conflict.stl", "-o", out)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert took < PROMPT, took
+    _quiet_and_clean(run)
+    assert "status     infeasible" in run.stdout
+    assert "diagnosis interrupted (Ctrl-C): no further solve was run" in run.stderr
+    assert "SOLVES 2" in run.stderr
+    assert "would not help" not in run.stderr

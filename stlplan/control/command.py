@@ -4,7 +4,9 @@ Cheap to import: numpy, shapely and the solvers are imported inside the commands
 Exit codes: 0 the executed trajectory satisfies the original formula (and stays in
 its tube when one is given), 1 it does not, 2 bad input, 3 the plan could not be
 made (solver gave up) or the execution could not be monitored, 130 interrupted
-(Ctrl-C; during ``run``'s planning the plan is kept and nothing is tracked).
+(Ctrl-C; during ``run``'s planning the plan is kept and nothing is tracked; during the
+simulation the execution so far is reported and written by ``-o``/``--plot`` with
+status "interrupted", not judged: no verdict, the online monitor's bounds instead).
 """
 
 from __future__ import annotations
@@ -144,9 +146,14 @@ def _report(mission, plan, ex, args, inputs) -> int:
            + (f"; smallest inter-event time {ex.min_inter_event:.3g} s"
               if ex.min_inter_event is not None else ""),
            f"deviation  {ex.max_deviation:.4g} m from the plan"
-           + (f" (tube {ex.tube:g}: {'inside' if ex.within_tube else 'OUTSIDE'})"
-              if ex.tube is not None else "")]
-    if ex.robustness is not None:
+           + (f" (tube {ex.tube:g}: {_tube_word(ex)})" if ex.tube is not None else "")]
+    if ex.interrupted:
+        out.append(f"verdict    not judged: interrupted (Ctrl-C) at t = "
+                   f"{ex.trajectories[0].times[-1]:g}")
+        if len(ex.monitor_times):
+            out.append(f"online     bounds [{ex.lower[-1]:.4g}, {ex.upper[-1]:.4g}] after the "
+                       f"sample at t = {ex.monitor_times[-1]:g} (plan rate)")
+    elif ex.robustness is not None:
         out.append(f"robustness {ex.robustness:.6g} of the executed trajectory against the "
                    "original formula (monitor, simulation rate)")
         if ex.online_robustness is not None:
@@ -164,9 +171,22 @@ def _report(mission, plan, ex, args, inputs) -> int:
             raise StlplanError("--plot needs the mission (--spec) to draw the regions")
         from stlplan.control.figure import execution_figure
         write_atomic(args.plot, execution_figure(mission, plan, ex), inputs)
+    if ex.interrupted:
+        from stlplan.status import EXIT_INTERRUPTED
+        print(f"stlplan {args.command}: interrupted (Ctrl-C) at t = "
+              f"{ex.trajectories[0].times[-1]:g}; the execution so far is kept"
+              + (f" in {args.output}" if args.output else ""), file=sys.stderr)
+        return EXIT_INTERRUPTED
     if ex.robustness is None:
         return 3
     return 0 if ex.satisfied and ex.within_tube is not False else 1
+
+
+def _tube_word(ex) -> str:
+    """inside / OUTSIDE the tube, or "inside so far" for an interrupted execution."""
+    if ex.within_tube is None:
+        return "inside so far"
+    return "inside" if ex.within_tube else "OUTSIDE"
 
 
 def cmd_track(args) -> int:

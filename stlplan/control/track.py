@@ -15,6 +15,10 @@ worst) falls below ``alarm``, and with ``replan`` the mission is planned again f
 the current state (a fresh plan over the remaining horizon, tracked from then on).
 The executed trajectory's robustness is the offline monitor's on the whole
 simulation-rate trace, always.
+
+Ctrl-C (issue 14) during the simulation, or during a replan's solve, ends it after
+the last step completed: the execution so far is returned with ``interrupted`` set and
+is not judged (no robustness, no verdict; the online bounds say what is still possible).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from stlplan.control.simulate import Disturbance, rk4_step
 from stlplan.control.triggers import Context, Periodic, Trigger, Tube, parse_trigger
 from stlplan.errors import StlplanError
 from stlplan.results import Execution, Plan, Trajectory, trajectories_trace
+from stlplan.status import Status
 
 #: the plant used for a plan's model when none is named
 DEFAULT_PLANT = {"unicycle": "unicycle", "omni": "omni", "double_integrator": "double_integrator",
@@ -53,6 +58,8 @@ class Runs:
 
     #: (first step, reference) of every reference tracked (more than one after a replan)
     segments: tuple[tuple[int, Reference], ...] = ()
+    #: Ctrl-C stopped the simulation: the arrays end at the last step completed
+    interrupted: bool = False
 
     def deviation(self) -> np.ndarray:
         """Position distance to the reference tracked at each instant, (K+1, N, A) metres."""
@@ -84,7 +91,7 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
              duration: float | None = None, x0: np.ndarray | None = None, runs: int = 1,
              disturbance: float = 0.0, noise: float = 0.0, seed: int = 0, hold: int = 1,
              on_sample: Callable[[int, float, np.ndarray], Reference | None] | None = None,
-             sample_every: int = 0) -> Runs:
+             sample_every: int = 0, keep_on_interrupt: bool = False) -> Runs:
     """Track ``reference`` with ``law`` on ``plant`` for ``runs`` seeded runs.
 
     ``rate`` Hz; ``duration`` seconds (default: the reference's end); ``disturbance``
@@ -93,7 +100,11 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
     called every ``sample_every`` steps with the true states (N, A, n); it may return
     a new reference, tracked from then on. The input is computed at the first step and
     again on a new reference, otherwise when the trigger fires; no update comes sooner
-    than ``trigger.dwell`` after the previous one (those two included)."""
+    than ``trigger.dwell`` after the previous one (those two included).
+
+    With ``keep_on_interrupt``, Ctrl-C (KeyboardInterrupt) during the steps ends the
+    simulation with the steps completed so far (``Runs.interrupted``; issue 14); it
+    propagates when not even one step is complete, or without ``keep_on_interrupt``."""
     if not rate > 0:
         raise StlplanError(f"the simulation rate must be > 0 Hz, got {rate}")
     if disturbance < 0 or noise < 0:
@@ -121,41 +132,50 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
     ref_all = reference.sample(times)
     offset = 0
     segments = [(0, reference)]
-    for j in range(K):
-        t = times[j]
-        r = _index(ref_all, j - offset)
-        y = x + rng.uniform(-noise, noise, x.shape) if noise > 0 else x
-        e = tracking_error(y, r, plant.state_names)
-        c = Context(j, t, t_k, y, h, e, e_k, u, plant, ref_all.p[j + 1 - offset])
-        mask = (stale | trigger.fire(c)) & (t - t_k >= trigger.dwell - 1e-9)
-        if mask.any():
-            new = law(y, r)
-            u = np.where(mask[..., None], new, u)
-            e_k = np.where(mask[..., None], e, e_k)
-            t_k = np.where(mask, t, t_k)
-            stale &= ~mask
-            fired[j] = mask
-        U[j] = u
-        w = draw(j).reshape(runs, A, -1) if disturbance > 0 else None
-        x = rk4_step(plant, x, u, h, w)
-        X[j + 1] = x
-        if on_sample is not None and sample_every and (j + 1) % sample_every == 0:
-            new_ref = on_sample(j + 1, float(times[j + 1]), x)
-            if new_ref is not None and j + 1 < K:
-                reference = new_ref
-                ref_all = reference.sample(times[j + 1:])
-                offset = j + 1
-                segments.append((j + 1, reference))
-                stale[:] = True             # recompute the input on the new plan
-                if isinstance(trigger, Tube):     # bound again, from run 0's state now
-                    try:
-                        rest = times[-1] - times[j + 1]
-                        trigger = bind_tube(Tube(trigger.epsilon), reference, plant, law,
-                                            rate, rest, x[0], disturbance)
-                        notes.append(tube_note(trigger))
-                    except StlplanError as exc:
-                        notes.append(f"after the replan the tube trigger keeps its old "
-                                     f"level and dwell: {exc}")
+    done = 0                                # steps completed: X[:done + 1] is the trajectory
+    try:
+        for j in range(K):
+            t = times[j]
+            r = _index(ref_all, j - offset)
+            y = x + rng.uniform(-noise, noise, x.shape) if noise > 0 else x
+            e = tracking_error(y, r, plant.state_names)
+            c = Context(j, t, t_k, y, h, e, e_k, u, plant, ref_all.p[j + 1 - offset])
+            mask = (stale | trigger.fire(c)) & (t - t_k >= trigger.dwell - 1e-9)
+            if mask.any():
+                new = law(y, r)
+                u = np.where(mask[..., None], new, u)
+                e_k = np.where(mask[..., None], e, e_k)
+                t_k = np.where(mask, t, t_k)
+                stale &= ~mask
+                fired[j] = mask
+            U[j] = u
+            w = draw(j).reshape(runs, A, -1) if disturbance > 0 else None
+            x = rk4_step(plant, x, u, h, w)
+            X[j + 1] = x
+            done = j + 1
+            if on_sample is not None and sample_every and (j + 1) % sample_every == 0:
+                new_ref = on_sample(j + 1, float(times[j + 1]), x)
+                if new_ref is not None and j + 1 < K:
+                    reference = new_ref
+                    ref_all = reference.sample(times[j + 1:])
+                    offset = j + 1
+                    segments.append((j + 1, reference))
+                    stale[:] = True             # recompute the input on the new plan
+                    if isinstance(trigger, Tube):     # bound again, from run 0's state now
+                        try:
+                            rest = times[-1] - times[j + 1]
+                            trigger = bind_tube(Tube(trigger.epsilon), reference, plant, law,
+                                                rate, rest, x[0], disturbance)
+                            notes.append(tube_note(trigger))
+                        except StlplanError as exc:
+                            notes.append(f"after the replan the tube trigger keeps its old "
+                                         f"level and dwell: {exc}")
+    except KeyboardInterrupt:
+        if not keep_on_interrupt or done == 0:
+            raise
+        return Runs(times[:done + 1], X[:done + 1], U[:done], fired[:done], reference,
+                    tuple(notes), trigger, tuple(seg for seg in segments if seg[0] <= done),
+                    interrupted=True)
     return Runs(times, X, U, fired, reference, tuple(notes), trigger, tuple(segments))
 
 
@@ -214,7 +234,9 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
     the current state on an alarm (needs ``mission``). ``heading`` (rad): a constant
     heading reference instead of the plan's (or the path's) heading; a plant whose
     plan has no heading then starts at heading 0 and turns to it. ``epsilon``: the
-    margin a replan plans with (default: ``tube``)."""
+    margin a replan plans with (default: ``tube``). Ctrl-C during the simulation returns
+    the execution so far, ``interrupted`` and not judged; before the first step (or
+    during the tube trigger's binding) it propagates: nothing to keep."""
     if not plan.trajectories:
         raise StlplanError(f"plan of mission {plan.mission!r} has no trajectory "
                            f"(status {plan.status}); nothing to track")
@@ -244,8 +266,9 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
 
     mon = None
     names: list[str] = []
-    lows, highs, mtimes = [], [], []
-    alarms: list[tuple[float, float, float]] = []
+    #: (t, lower, upper) after each monitored sample: one append each, so that a Ctrl-C
+    #: never leaves a half-recorded sample
+    bounds: list[tuple[float, float, float]] = []
     events: list[tuple[float, str, str]] = []
     notes: list[str] = []
     alarmed = [False]
@@ -256,14 +279,8 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
 
         def feed(xs: np.ndarray, t: float) -> None:
             b = mon.update(dict(zip(names, xs.ravel().tolist(), strict=True)))
-            mtimes.append(t)
-            lows.append(b.lower)
-            highs.append(b.upper)
-            value = b.upper if alarm_bound == "upper" else b.lower
-            if alarm is not None and value < alarm and not alarmed[0]:
-                alarmed[0] = True
-                alarms.append((t, b.lower, b.upper))
-                events.append((t, "*", f"alarm: {alarm_bound} bound {value:.4g} < {alarm:g}"))
+            bounds.append((t, b.lower, b.upper))
+            alarmed[0] = alarmed[0] or _first_alarm(bounds[-1:], alarm, alarm_bound) is not None
 
         feed(x0, ref.t0)
 
@@ -271,35 +288,67 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
         if mon is not None and mon.samples < mission.steps + 1:
             feed(X[0], t)
         if replan and alarmed[0] and not any(w.startswith("replan") for _, _, w in events):
-            new = _replan(mission, agents, p, X[0], t, notes,
-                          epsilon if epsilon is not None else tube)
+            try:
+                new = _replan(mission, agents, p, X[0], t, notes,
+                              epsilon if epsilon is not None else tube)
+            except KeyboardInterrupt:
+                events.append((t, "*", "replan interrupted (Ctrl-C)"))
+                raise
             events.append((t, "*", "replan" if new is not None else "replan failed"))
             return new
         return None
 
     runs = simulate(ref, p, law, trig, rate=rate, x0=x0, runs=1, disturbance=disturbance,
                     noise=noise, seed=seed, hold=hold, on_sample=on_sample,
-                    sample_every=every if mon is not None else 0)
+                    sample_every=every if mon is not None else 0, keep_on_interrupt=True)
     trajs = tuple(Trajectory(a, runs.times, p.state_names, runs.X[:, 0, i], p.input_names,
                              runs.U[:, 0, i]) for i, a in enumerate(agents))
     updates = tuple(runs.updates(0))
+    first = _first_alarm(bounds, alarm, alarm_bound)
+    alarms = () if first is None else (first,)
+    events[:0] = [(t, "*", f"alarm: {alarm_bound} bound {hi if alarm_bound == 'upper' else lo:.4g}"
+                   f" < {alarm:g}") for t, lo, hi in alarms]      # before a replan at t
     for a, ups in zip(agents, updates, strict=True):
         events.extend((float(t), a, "update") for t in ups)
     events.sort(key=lambda e: e[0])
     rho = online = None
-    if mission is not None:
+    if mission is None:
+        notes.append("no mission given: the execution was not monitored")
+    elif runs.interrupted:
+        notes.append(_interrupted_note(float(runs.times[-1]), ref.end, bounds))
+    else:
         from stlplan.logic.robustness import robustness
-        ex = Execution(plan.mission, p.name, law.name, str(trig), rate, trajs, updates)
-        rho = robustness(mission.formula, ex.trace(), mission.regions)
+        rho = robustness(mission.formula, trajectories_trace(trajs), mission.regions)
         if mon is not None and mon.samples == mission.steps + 1:
             online = mon.finish()
-    else:
-        notes.append("no mission given: the execution was not monitored")
     dev = float(np.max(runs.deviation()[:, 0]))
+    mtimes, lows, highs = np.array(bounds, float).reshape(-1, 3).T
     return Execution(plan.mission, p.name, law.name, str(trig), rate, trajs, updates,
-                     tuple(events), tuple(alarms), np.array(mtimes), np.array(lows),
-                     np.array(highs), rho, online, dev, tube, disturbance, noise, seed,
-                     tuple(notes) + runs.notes)
+                     tuple(events), alarms, mtimes, lows, highs, rho, online, dev, tube,
+                     disturbance, noise, seed, tuple(notes) + runs.notes, runs.interrupted)
+
+
+def _first_alarm(bounds: list[tuple[float, float, float]], alarm: float | None,
+                 which: str) -> tuple[float, float, float] | None:
+    """The first (t, lower, upper) of ``bounds`` whose ``which`` bound (``lower`` or
+    ``upper``) is below ``alarm``; None without an alarm threshold or when none is."""
+    if alarm is None:
+        return None
+    k = 1 if which == "lower" else 2
+    return next((b for b in bounds if b[k] < alarm), None)
+
+
+def _interrupted_note(stop: float, end: float, bounds: list[tuple[float, float, float]]) -> str:
+    """What a Ctrl-C at time ``stop`` of a simulation to ``end`` left: the online
+    monitor's last bounds (every completion of the monitored samples has a robustness
+    within them)."""
+    note = (f"interrupted (Ctrl-C) at t = {stop:g} of {end:g}: the partial execution is "
+            "not judged")
+    if bounds:
+        t, lo, hi = bounds[-1]
+        note += (f"; the online monitor's bounds after the sample at t = {t:g}: "
+                 f"[{lo:.4g}, {hi:.4g}] (plan rate)")
+    return note
 
 
 def _default_plant(plan: Plan, mission) -> str:
@@ -337,6 +386,9 @@ def _replan(mission, agents, plant: Plant, X: np.ndarray, t: float, notes: list[
     except StlplanError as exc:
         notes.append(f"replan at t={t:g} failed: {exc}")
         return None
+    if new.status is Status.INTERRUPTED:    # Ctrl-C during its solve: stop, as anywhere else
+        notes.append(f"replan at t={t:g} interrupted (Ctrl-C) during its solve")
+        raise KeyboardInterrupt
     if not new.trajectories:
         notes.append(f"replan at t={t:g}: {new.status}")
         return None

@@ -4,8 +4,8 @@
 time (``update_many``) and returns the robustness values that have just become final:
 the value at sample t is final once sample t + h has arrived (h the formula's horizon,
 ``stlplan.logic.horizon``), as rtamt's and mstlo's online monitors give it. The values
-equal the offline ``robustness_signal`` (STRICT) bit for bit: the same atom arithmetic,
-then only min, max and negation.
+equal (``==``) the offline ``robustness_signal`` (STRICT): the same atom arithmetic, then
+only min, max and negation, which round nothing (a zero's sign may differ).
 
 How (Lemire 2006; Donze, Ferrere and Maler, "Efficient robust monitoring for STL",
 CAV 2013): the formula is compiled once into a flat program of nodes in topological
@@ -66,9 +66,11 @@ class _Node:
 class _Lin(_Node):
     __slots__ = ("base", "terms")
 
-    def __init__(self, f: ast.LinPred):
+    def __init__(self, f: ast.LinPred, negate: bool = False):
         super().__init__(0)
         sign = 1.0 if f.op in (">=", ">") else -1.0
+        if negate:          # -(b + c x) == (-b) + (-c) x exactly: rounding is symmetric
+            sign = -sign
         self.base = -sign * f.rhs
         self.terms = tuple((sign * c, str(v)) for c, v in f.terms)
 
@@ -181,7 +183,17 @@ class _Bool(_Node):
         self.is_and = is_and
 
     def step(self, n, sample, t):
-        vals = [d.push() for d in self.ins]
+        ins = self.ins
+        if len(ins) == 2:                   # the common case, without a list
+            a, b = ins[0].push(), ins[1].push()
+            if n - 1 < self.h:
+                self.v = None
+            elif self.is_and:
+                self.v = a if a <= b else b
+            else:
+                self.v = a if a >= b else b
+            return
+        vals = [d.push() for d in ins]
         if n - 1 < self.h:
             self.v = None
             return
@@ -272,18 +284,30 @@ class _Until(_Node):
             return
         if self.neg:
             p, q = -p, -q
-        f = (q, p)
-        self.back.append(f)
-        self.back_agg = _compose(self.back_agg, f)
-        if len(self.front) + len(self.back) > self.w:      # drop the oldest map
-            if not self.front:
+        # the two-stacks queue of clamp maps, compositions written out (hot path):
+        # (A1, B1) o (A2, B2) = (max(A1, min(B1, A2)), min(B1, B2))
+        back = self.back
+        back.append((q, p))
+        A, B = self.back_agg
+        m = B if B < q else q
+        self.back_agg = (A if A > m else m, B if B < p else p)
+        front = self.front
+        if len(front) + len(back) > self.w:      # drop the oldest map
+            if not front:
                 agg = _ID
-                for g in reversed(self.back):
+                for g in reversed(back):
                     agg = _compose(g, agg)
-                    self.front.append(agg)
-                self.back, self.back_agg = [], _ID
-            self.front.pop()
-        value = _compose(self.front[-1] if self.front else _ID, self.back_agg)[0]
+                    front.append(agg)
+                self.back = []
+                self.back_agg = _ID
+            front.pop()
+        A, B = self.back_agg
+        if front:
+            FA, FB = front[-1]
+            m = FB if FB < A else A
+            value = FA if FA > m else m
+        else:
+            value = A
         if self.gmin is not None:
             # G[0,a-1] p at t = k - b reads p at t .. t+a-1: the values w samples back
             self.plag.append(p)
@@ -432,6 +456,8 @@ class StreamMonitor:
                 node = _Region(f, self.regions)
             case ast.Dist():
                 node = _Dist(f)
+            case ast.Not(ast.LinPred() as c):
+                node = _Lin(c, negate=True)
             case ast.Not(c):
                 node = _Not(self._node(c))
             case ast.And(args) | ast.Or(args):

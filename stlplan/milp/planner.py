@@ -355,11 +355,33 @@ def diagnose(mission: Mission, margin: float, opts: MilpOptions) -> tuple[str, .
     minimising how many are dropped), or, when even dropping all leaves no trajectory,
     which agent cannot stay within its bounds and from when; and what each of doubling
     the horizon only, doubling the horizon and every time window, and doubling the
-    input bounds would do (a "satisfiable" verdict is a plan the monitor accepted)."""
-    sopts = SolveOptions(opts.time_limit, None, opts.threads)
+    input bounds would do (a "satisfiable" verdict is a plan the monitor accepted).
+    Ctrl-C during one of its solves ends the diagnosis with what it found so far."""
     notes = list(_vanished_regions(mission))
+    try:
+        _diagnose(mission, margin, opts, notes)
+    except _DiagnosisInterrupted:
+        notes.append("diagnosis interrupted (Ctrl-C): no further solve was run")
+    return tuple(notes)
+
+
+class _DiagnosisInterrupted(Exception):
+    """A solve of the diagnosis returned Status.INTERRUPTED: no further solve is run."""
+
+
+def _diagnosis_solve(model: MilpModel, solver: str, sopts: SolveOptions):
+    """``solve``, raising _DiagnosisInterrupted when Ctrl-C stopped it."""
+    r = solve(model, solver, sopts)
+    if r.status is Status.INTERRUPTED:
+        raise _DiagnosisInterrupted
+    return r
+
+
+def _diagnose(mission: Mission, margin: float, opts: MilpOptions, notes: list[str]) -> None:
+    """``diagnose``'s solves, appending their sentences to ``notes``."""
+    sopts = SolveOptions(opts.time_limit, None, opts.threads)
     built = build(mission, margin, opts.intersample, relax=True)
-    res = solve(built.model, opts.solver, sopts)
+    res = _diagnosis_solve(built.model, opts.solver, sopts)
     if res.x is not None and res.status is Status.OPTIMAL:
         names = [r.name for r, d in zip(mission.requirements, res.x[built.drop], strict=True)
                  if d > 0.5]
@@ -373,10 +395,9 @@ def diagnose(mission: Mission, margin: float, opts: MilpOptions) -> tuple[str, .
                          "state conflict with their conjunction")
     elif res.status is Status.INFEASIBLE:
         notes += _stuck_agents(mission, opts)
-        return tuple(notes)
+        return
     for what, changed in _larger_missions(mission):
         notes.append(f"{what} {_verdict(changed, margin, opts, sopts)}")
-    return tuple(notes)
 
 
 def _larger_missions(mission: Mission):
@@ -399,7 +420,7 @@ def _verdict(mission: Mission, margin: float, opts: MilpOptions, sopts: SolveOpt
     try:
         check_size(mission, _size_limit(mission, opts))
         built = build(mission, margin, opts.intersample)
-        r = solve(built.model, opts.solver, sopts)
+        r = _diagnosis_solve(built.model, opts.solver, sopts)
     except StlplanError as e:
         return f"was not tried ({e.message})"
     if r.x is not None:
@@ -458,7 +479,8 @@ def _alone(mission: Mission, agent: Agent, steps: int, opts: MilpOptions) -> boo
     mb = ModelBuilder()
     _agent_vars(mb, replace(mission, horizon=steps * mission.dt), agent,
                 discretise(agent, mission.dt))
-    r = solve(mb.build(), opts.solver, SolveOptions(opts.time_limit, None, opts.threads))
+    r = _diagnosis_solve(mb.build(), opts.solver,
+                         SolveOptions(opts.time_limit, None, opts.threads))
     return r.status is not Status.INFEASIBLE
 
 

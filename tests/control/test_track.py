@@ -5,6 +5,7 @@ three omni robots, the Execution JSON and the commands."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -282,3 +283,75 @@ def test_measurement_noise_is_seeded(seed):
     np.testing.assert_array_equal(a.trajectories[0].states, b.trajectories[0].states)
     assert not np.array_equal(a.trajectories[0].states, c.trajectories[0].states)
     assert a.satisfied and a.max_deviation < TUBE
+
+
+def _ctrl_c_at_step(monkeypatch, step: int) -> None:
+    """Ctrl-C (KeyboardInterrupt, as Python raises it on SIGINT) as the ``step``-th RK4
+    step of the tracking simulation (1-based) starts; the real signal is sent to a real
+    process in tests/test_interrupt.py."""
+    import stlplan.control.track as track_module
+    real, calls = track_module.rk4_step, [0]
+
+    def step_or_stop(*args, **kwargs):
+        calls[0] += 1
+        if calls[0] == step:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+    monkeypatch.setattr(track_module, "rk4_step", step_or_stop)
+
+
+def test_interrupted_track_writes_json_and_figure_exits_130(seed, tmp_path, capsys,
+                                                             monkeypatch):
+    """Issue 14: Ctrl-C during `track`'s simulation keeps the 249 steps done; -o and
+    --plot are written, the JSON says interrupted and judges nothing, exit 130."""
+    m, robust, _ = seed
+    plan_file, out, png = tmp_path / "plan.json", tmp_path / "ex.json", tmp_path / "ex.png"
+    plan_file.write_text(robust.to_json())
+    _ctrl_c_at_step(monkeypatch, 250)
+    rc = main(["track", str(plan_file), "--spec", str(SPECS / "unicycle_seed.stl"),
+               "--tube", str(TUBE), "-o", str(out), "--plot", str(png)])
+    cap = capsys.readouterr()
+    assert rc == 130, cap.out + cap.err
+    assert cap.err == (f"stlplan track: interrupted (Ctrl-C) at t = 2.49; the execution so "
+                       f"far is kept in {out}\n")
+    assert "not judged" in cap.out and "VIOLATED" not in cap.out
+    body = json.loads(out.read_text())
+    assert body["status"] == "interrupted" and len(body["agents"]["uni"]["times"]) == 250
+    assert body["robustness"] is None and body["satisfied"] is None
+    assert all(len(u) == 249 for u in body["agents"]["uni"]["inputs"].values())
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_ctrl_c_before_the_first_step_keeps_nothing(seed, tmp_path, capsys, monkeypatch):
+    """Nothing simulated, nothing to keep: the Ctrl-C ends the command (130), no file."""
+    m, robust, _ = seed
+    plan_file, out = tmp_path / "plan.json", tmp_path / "ex.json"
+    plan_file.write_text(robust.to_json())
+    _ctrl_c_at_step(monkeypatch, 1)
+    rc = main(["track", str(plan_file), "--spec", str(SPECS / "unicycle_seed.stl"),
+               "-o", str(out)])
+    assert rc == 130 and not out.exists()
+    assert capsys.readouterr().err == "stlplan track: interrupted (Ctrl-C)\n"
+
+
+def test_interrupted_execution_is_never_judged(seed, monkeypatch):
+    """A partial execution that the monitor would call satisfied on its own samples (a
+    prefix of a satisfying run) is still not judged: satisfied None, and within_tube
+    None while inside (False once outside: that part did happen)."""
+    m, robust, _ = seed
+    full = track(robust, "unicycle", "state:0.05", mission=m, tube=TUBE)
+    assert full.satisfied and full.within_tube and not full.interrupted
+    _ctrl_c_at_step(monkeypatch, 2000)
+    part = track(robust, "unicycle", "state:0.05", mission=m, tube=TUBE)
+    n = len(part.trajectories[0].times)
+    assert part.interrupted and n == 2000 < len(full.trajectories[0].times)
+    np.testing.assert_array_equal(part.trajectories[0].states, full.trajectories[0].states[:n])
+    assert part.robustness is None and part.satisfied is None and part.within_tube is None
+    assert part.status == "interrupted" and full.status == "complete"
+    k = len(part.monitor_times)
+    np.testing.assert_array_equal(part.lower, full.lower[:k])
+    np.testing.assert_array_equal(part.upper, full.upper[:k])
+    assert part.lower[-1] <= full.online_robustness <= part.upper[-1]
+    outside = replace(part, tube=part.max_deviation / 2)
+    assert outside.within_tube is False
+    assert json.loads(part.to_json())["status"] == "interrupted"

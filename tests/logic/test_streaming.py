@@ -157,7 +157,8 @@ def test_cli_online_verdict_equals_offline(tmp_path_factory, xs):
     with contextlib.redirect_stdout(out):
         code = main(["monitor", "--online", "--formula", f, str(path)])
     assert code == (0 if want > 0 else 1)
-    assert f"robustness {want:.6g}" in out.getvalue()
+    line = next(ln for ln in out.getvalue().splitlines() if ln.startswith("robustness"))
+    assert float(line.split()[1]) == pytest.approx(want, rel=1e-5, abs=1e-12)
 
 
 def test_cli_online_reads_stdin_and_stops_at_the_first_violation(monkeypatch, capsys):
