@@ -170,18 +170,19 @@ class _TemporalLeaf(_Leaf):
 
     def __init__(self, f: ast.Formula, dt: float, regions):
         super().__init__(f, dt)
-        from stlplan.logic.streaming import StreamMonitor
+        from stlplan.logic.streaming import Fold, StreamMonitor
         self.dt = dt
         self.a, self.b = f.interval.steps(dt)
         self.ops = ast.children(f)
         self.hc = max(horizon_steps(c, dt) for c in self.ops)      # operand horizon
         self.streams = [StreamMonitor(c, dt, regions) for c in self.ops]
         self.pending: list[deque[float]] = [deque() for _ in self.ops]
-        self.release = isinstance(f, ast.Release)
-        self.acc = -_INF if isinstance(f, ast.Eventually) else _INF   # F, G
-        self.g = _INF               # until: min of p over [0, a)
-        self.A, self.B = -_INF, _INF   # until: the composed clamp map from a
-        self.settled = 0            # operand samples folded in
+        self.fold = Fold(f, self.a)
+
+    @property
+    def settled(self) -> int:
+        """Operand samples folded in."""
+        return self.fold.k + 1
 
     @property
     def done(self) -> bool:
@@ -196,48 +197,11 @@ class _TemporalLeaf(_Leaf):
             if got is not None:
                 self.pending[j].append(got[1])
         while all(self.pending) and not self.done:
-            self._settle([q.popleft() for q in self.pending])
-
-    def _settle(self, vals: list[float]) -> None:
-        s = self.settled
-        self.settled += 1
-        match self.f:
-            case ast.Eventually():
-                if s >= self.a:
-                    self.acc = max(self.acc, vals[0])
-            case ast.Always():
-                if s >= self.a:
-                    self.acc = min(self.acc, vals[0])
-            case _:
-                p, q = vals
-                if self.release:
-                    p, q = -p, -q
-                if s < self.a:
-                    self.g = min(self.g, p)
-                else:
-                    self.A = max(self.A, min(self.B, q))
-                    self.B = min(self.B, p)
-
-    def _combine(self, u: float) -> float:
-        """The leaf's value given its tail value ``u`` (its value from the first
-        unsettled operand sample on)."""
-        match self.f:
-            case ast.Eventually():
-                return max(self.acc, u)
-            case ast.Always():
-                return min(self.acc, u)
-        if self.release:
-            return -min(self.g, max(self.A, min(self.B, -u)))
-        return min(self.g, max(self.A, min(self.B, u)))
-
-    def _identity(self) -> float:
-        """The tail value with no operand sample left: the identity of F and U (-inf),
-        of G and R (+inf)."""
-        return _INF if isinstance(self.f, (ast.Always, ast.Release)) else -_INF
+            self.fold.push([q.popleft() for q in self.pending])
 
     def bounds(self, buf, regions):
         if self.done:
-            v = self._combine(self._identity())
+            v = self.fold.value(self.fold.identity)
             return v, v
         n = buf.n
         start = self.settled - 1     # the last settled sample: the tail overlaps it, which
@@ -247,17 +211,17 @@ class _TemporalLeaf(_Leaf):
             if isinstance(self.f, (ast.Eventually, ast.Always)):
                 # unbounded F can still reach +inf past the end, G -inf: only the
                 # settled part is sure
-                return ((self.acc, _INF) if isinstance(self.f, ast.Eventually)
-                        else (-_INF, self.acc))
+                acc = self.fold.acc
+                return (acc, _INF) if isinstance(self.f, ast.Eventually) else (-_INF, acc)
             tail = replace(self.f, interval=ast.Interval())
         else:
             tail = replace(self.f, interval=ast.Interval(0.0, (min(self.b, n) - start) * self.dt))
         lo, hi = _prefix_bounds(tail, buf.window(start, n), regions)
-        a, b = self._combine(lo), self._combine(hi)     # monotone in the tail value
+        a, b = self.fold.value(lo), self.fold.value(hi)     # monotone in the tail value
         return min(a, b), max(a, b)
 
     def final(self, buf, regions):
-        return self._combine(self._identity())
+        return self.fold.value(self.fold.identity)
 
     @property
     def window(self) -> int:

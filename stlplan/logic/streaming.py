@@ -319,25 +319,30 @@ class _Until(_Node):
         self.v = -value if self.neg else value
 
 
-class _Unbounded:
-    """A top-level ``F``/``G``/``U``/``R`` on [a, inf) over a compiled operand: an
-    accumulator over the operand values that fit in the trace (docs/design.md,
-    "Unbounded operators")."""
+class Fold:
+    """The accumulator of a top-level ``F``/``G``/``U``/``R`` from step ``a`` on, fed its
+    operand values in time order (``push``): a running max (F), min (G), or for until
+    the min of p over [0, a) and the composition of the clamp maps
+    u -> max(q_s, min(p_s, u)) of the recurrence U(s) = max(q_s, min(p_s, U(s+1)))
+    from a on (release through ``p R q = !(!p U !q)``). ``value(u)`` is the operator's
+    value at t = 0 when its value from the first operand sample not pushed is ``u``;
+    ``value(identity)`` when there is none left. Shared by the streaming monitor and
+    ``OnlineMonitor``."""
 
-    def __init__(self, f: ast.Formula, kids: Sequence[_Node], a: int):
-        self.f, self.a, self.kids = f, a, kids
-        hmax = max(k.h for k in kids)
-        self.ins = tuple(_Delay(k, hmax - k.h) for k in kids)
+    def __init__(self, f: ast.Formula, a: int):
+        self.f, self.a = f, a
         self.neg = isinstance(f, ast.Release)
-        self.k = -1
+        self.k = -1                      # index of the last value pushed
         self.acc = -_INF if isinstance(f, ast.Eventually) else _INF
         self.g = _INF                    # until: min of p over [0, a)
         self.map = _ID                   # until: composed clamp map from a on
 
-    def step(self) -> None:
-        vals = [d.push() for d in self.ins]
-        if vals[0] is None or any(v is None for v in vals):
-            return
+    @property
+    def identity(self) -> float:
+        """The tail value with no operand sample left: -inf for F and U, +inf for G, R."""
+        return _INF if isinstance(self.f, (ast.Always, ast.Release)) else -_INF
+
+    def push(self, vals: Sequence[float]) -> None:
         self.k = k = self.k + 1
         match self.f:
             case ast.Eventually():
@@ -355,11 +360,36 @@ class _Unbounded:
                 else:
                     self.map = _compose(self.map, (q, p))
 
+    def value(self, u: float) -> float:
+        match self.f:
+            case ast.Eventually():
+                return max(self.acc, u)
+            case ast.Always():
+                return min(self.acc, u)
+        A, B = self.map
+        if self.neg:
+            return -min(self.g, max(A, min(B, -u)))
+        return min(self.g, max(A, min(B, u)))
+
+
+class _Unbounded:
+    """A top-level ``F``/``G``/``U``/``R`` on [a, inf) over compiled operands: a ``Fold``
+    over the operand values that fit in the trace (docs/design.md, "Unbounded
+    operators")."""
+
+    def __init__(self, f: ast.Formula, kids: Sequence[_Node], a: int):
+        hmax = max(k.h for k in kids)
+        self.ins = tuple(_Delay(k, hmax - k.h) for k in kids)
+        self.fold = Fold(f, a)
+
+    def step(self) -> None:
+        vals = [d.push() for d in self.ins]
+        if any(v is None for v in vals):
+            return
+        self.fold.push(vals)
+
     def final(self) -> float:
-        if isinstance(self.f, (ast.Eventually, ast.Always)):
-            return self.acc
-        value = min(self.g, self.map[0])
-        return -value if self.neg else value
+        return self.fold.value(self.fold.identity)
 
 
 class _First:
