@@ -86,6 +86,11 @@ def _plan_robust(mission: Mission, epsilon: float, backend: str | None, **kw) ->
     if not p.trajectories:
         return p
     rho = robustness(mission.formula, p.trace(), mission.regions)
+    if p.robustness is not None and p.robustness < robustness(robust.formula, p.trace(),
+                                                              robust.regions):
+        # the backend judged the plan below its monitor value (an input bound the
+        # automata refinement breaks): keep that judgement, never report it satisfied
+        rho = min(rho, p.robustness)
     return replace(p, robustness=rho, notes=p.notes + (
         f"planned for the {epsilon:g}-robust formula (robustness {p.robustness:.6g}); the "
         "robustness reported is against the original formula",

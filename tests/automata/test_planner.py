@@ -391,6 +391,22 @@ def test_an_input_bound_the_refinement_cannot_keep_is_not_satisfied(tmp_path, ca
     assert not r.satisfied and any("would need 2 time units" in n for n in r.notes)
 
 
+def test_an_epsilon_plan_keeps_the_input_bound_verdict(tmp_path):
+    """--epsilon re-judges the plan against the original formula; a broken input bound
+    must still make it not satisfied (the monitor alone would call it satisfied)."""
+    text = _mission("F[0,8] A", 4, (3, 3), (3, 0), 8).replace(
+        "  start (0.5, 0.5)\n", "  start (0.5, 0.5)\n  input |v| <= 0.6\n").replace(
+        "region A = box(3, 4, 3, 4)", "region A = box(2, 4, 2, 4)")  # a cell inside A - eps
+    spec = tmp_path / "v.stl"
+    spec.write_text(text)
+    m = load_mission(spec)
+    assert not stlplan.plan(m, backend="automata", neighbours=8, cell=0.5).satisfied
+    p = stlplan.plan(m, backend="automata", neighbours=8, cell=0.5, epsilon=0.05)
+    assert p.trajectories
+    assert robustness(m.formula, p.trace(), m.regions) > 0       # the samples alone pass
+    assert not p.satisfied
+
+
 def _write(tmp_path, text: str) -> Path:
     spec = tmp_path / "w.stl"
     spec.write_text(text)
