@@ -9,27 +9,26 @@ The Python API mirrors the ``stlplan`` command:
 """
 
 from stlplan.errors import SpecError, SpecSyntaxError, StlplanError, TraceError
-from stlplan.logic import (Dialect, Policy, Result, Trace, Verdict, evaluate, horizon_steps,
-                           horizon_time, nnf, parse_formula, robustify, robustness,
-                           robustness_signal, to_text)
 
 __version__ = "0.1.0"
 
-__all__ = ["Dialect", "Policy", "Result", "SpecError", "SpecSyntaxError", "StlplanError", "Trace",
-           "TraceError", "Verdict", "evaluate", "horizon_steps", "horizon_time", "nnf",
-           "parse_formula", "robustify", "robustness", "robustness_signal", "to_text",
-           "load_mission", "plan", "track"]
+#: names imported on first use (PEP 562), so that ``import stlplan`` (and the ``stlplan``
+#: command's start, where a Ctrl-C must not meet half-done imports) stays cheap
+_LAZY = {**dict.fromkeys(("Dialect", "Policy", "Result", "Trace", "Verdict", "evaluate",
+                          "horizon_steps", "horizon_time", "nnf", "parse_formula",
+                          "robustify", "robustness", "robustness_signal", "to_text"),
+                         "stlplan.logic"),
+         "load_mission": "stlplan.mission.loader", "plan": "stlplan.backends",
+         "track": "stlplan.control.track", "Status": "stlplan.status"}
+
+__all__ = ["SpecError", "SpecSyntaxError", "StlplanError", "TraceError", *_LAZY]
 
 
 def __getattr__(name: str):
-    # The mission loader and the planners pull in shapely and the solvers: import them
-    # only when asked for.
-    if name == "load_mission":
-        from stlplan.mission.loader import load_mission as value
-    elif name == "plan":
-        from stlplan.backends import plan as value
-    elif name == "track":
-        from stlplan.control.track import track as value
-    else:
-        raise AttributeError(name)
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'stlplan' has no attribute {name!r}")
+    import importlib
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
     return value

@@ -477,6 +477,15 @@ def _warning_line(command: str):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The ``stlplan`` command; returns its exit code."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:         # Ctrl-C while the parser and commands load
+        print("stlplan: interrupted (Ctrl-C)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: Sequence[str] | None) -> int:
     from stlplan.errors import StlplanError
     try:
         args = build_parser().parse_args(argv)

@@ -124,9 +124,11 @@ class AgentTube:
 
 @dataclass(frozen=True, eq=False)
 class Verification:
+    """The safety report and each agent's tube (each says whether it encloses the
+    motion between samples: ``AgentTube.between``)."""
+
     report: check.SafetyReport
     tubes: tuple[AgentTube, ...]
-    intersample: bool
 
 
 def agent_model(agent: Agent, dt: float):
@@ -308,4 +310,4 @@ def verify_plan(mission: Mission, plan: Plan, uncertainty: UncertaintySpec = Unc
                                 order, scheme, intersample, substeps))
     report = check.check_occupancies([t.occupancy for t in tubes], mission.obstacles,
                                      plan.trajectories[0].times, separation)
-    return Verification(report, tuple(tubes), intersample)
+    return Verification(report, tuple(tubes))
