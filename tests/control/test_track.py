@@ -25,6 +25,7 @@ from stlplan.logic.robustness import robustness
 from stlplan.logic.trace import Trace
 from stlplan.mission.loader import load_mission
 from stlplan.results import Plan
+from tests.control.test_triggers import parabola
 
 SPECS = Path(__file__).resolve().parents[2] / "specs"
 TUBE = 0.25
@@ -97,15 +98,6 @@ def test_state_trigger_has_no_zeno_behaviour(seed):
     assert ex.min_inter_event > 3 / ex.rate
 
 
-def _plan_positions(plan: Plan, t: np.ndarray) -> np.ndarray:
-    """The test's own reference (T, 2): the plan's parabolas p_k + v_k s + a_k s^2 / 2."""
-    tr = plan.trajectories[0]
-    dt = tr.times[1] - tr.times[0]
-    k = np.minimum((t // dt).astype(int), len(tr.inputs) - 1)
-    s = (t - k * dt)[:, None]
-    return tr.states[k, :2] + tr.states[k, 2:] * s + 0.5 * tr.inputs[k] * s ** 2
-
-
 def _check_verdicts(m, plan: Plan, rng: np.random.Generator, robust: bool) -> bool:
     """One random disturbed run of ``plan`` with the tube trigger: its verdicts against
     the offline monitor and the test's own deviation; the reported smallest
@@ -116,7 +108,7 @@ def _check_verdicts(m, plan: Plan, rng: np.random.Generator, robust: bool) -> bo
     rho = robustness(m.formula, ex.trace(), m.regions)
     assert ex.robustness == rho and ex.satisfied is bool(rho > 0)
     tr = ex.trajectories[0]
-    own = np.linalg.norm(tr.states[:, :2] - _plan_positions(plan, tr.times), axis=1).max()
+    own = np.linalg.norm(tr.states[:, :2] - parabola(plan, tr.times), axis=1).max()
     assert ex.max_deviation == pytest.approx(own, abs=1e-9)
     assert ex.within_tube is bool(own <= TUBE)
     body = json.loads(ex.to_json())
