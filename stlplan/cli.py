@@ -37,6 +37,8 @@ class Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     ap = Parser(prog="stlplan", description="Plans that provably satisfy "
                                  "timed temporal logic missions (STL, MTL, MITL).")
+    from stlplan import __version__
+    ap.add_argument("--version", action="version", version=f"stlplan {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("check", help="parse and validate a mission file, print its summary")

@@ -360,6 +360,12 @@ def test_help(stlplan_cli):
         assert re.search(rf"^    {command} ", r.stdout, re.M), command
 
 
+def test_version(stlplan_cli):
+    import stlplan
+    r = stlplan_cli("--version")
+    assert r.returncode == 0 and r.stdout.strip() == f"stlplan {stlplan.__version__}"
+
+
 def test_no_command_is_a_usage_error(stlplan_cli):
     r = stlplan_cli()
     assert r.returncode == 2 and "usage: stlplan" in r.stderr

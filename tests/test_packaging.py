@@ -1,8 +1,10 @@
 """The wheel carries the grammars, so a non-editable install works outside the tree.
 (.ci/run goes further: it installs the wheel into a fresh venv and runs `stlplan check`.)"""
 
+import os
 import subprocess
 import sys
+import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -22,3 +24,17 @@ def test_wheel_ships_grammars_and_console_script(tmp_path):
     # every package of the source tree ships (stlplan.milp was once left out)
     for init in (ROOT / "stlplan").rglob("__init__.py"):
         assert init.relative_to(ROOT).as_posix() in names
+
+
+def test_runs_from_the_source_tree_without_installing(tmp_path):
+    """``python -m stlplan`` from a checkout that is not installed (issue 20): ``-S`` skips
+    the site hooks, so the editable install's finder (which maps ``stlplan.grammars``)
+    is not there; the grammars must be found in the tree's ``grammars/`` folder."""
+    repo = ROOT
+    env = {"PYTHONPATH": os.pathsep.join([str(repo), sysconfig.get_paths()["purelib"]]),
+           "PATH": os.environ.get("PATH", "")}
+    r = subprocess.run([sys.executable, "-S", "-m", "stlplan", "check",
+                        str(repo / "specs" / "task1.stl")], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "valid" in r.stdout
