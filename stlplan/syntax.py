@@ -4,6 +4,7 @@ and what was expected, and naming the common mistakes (lark's ``match_examples``
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from lark import Lark, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
@@ -72,7 +73,7 @@ def parse_or_raise(parser: Lark, text: str, file: str,
     return tree
 
 
-def _match(exc: UnexpectedInput, parse: Callable[[str], object],
+def _match(exc: UnexpectedInput, parse: Callable[[str], Any],
            mistakes: dict[str, list[str]]) -> str | None:
     try:
         return exc.match_examples(parse, mistakes, use_accepts=True)
@@ -93,7 +94,7 @@ def syntax_error(exc: UnexpectedInput, parser: Lark, text: str, file: str,
             e.endswith("COMMA") for e in exc.expected):
         label = "an interval needs two bounds, as in F[a, b]"
     elif mistakes and char in (None, "="):
-        parse: Callable[[str], object] = parser.parse
+        parse: Callable[[str], Any] = parser.parse
         label = _match(exc, parse, mistakes)
         if label is None and line > 1:
             # lark matches examples by parser state, which depends on what came before:

@@ -118,7 +118,7 @@ class Labels:
                  boundary_touches: bool = False):
         self.grid, self.regions, self.dt, self.N = grid, regions, dt, steps
         self.boundary_touches = boundary_touches
-        self.cache: dict[tuple, np.ndarray] = {}
+        self.cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         self.masks: dict[tuple, np.ndarray] = {}
         self.keys: dict[tuple, tuple] = {}
         self.by_step: dict[tuple, np.ndarray] = {}
@@ -166,9 +166,9 @@ class Labels:
                       ) -> tuple[np.ndarray, np.ndarray]:
         """(cell inside the region throughout, cell touches it at some time), cached."""
         key = self._key(region, buffer, t0, t1)
-        got = self.cache.get(key)
-        if got is not None:
-            return got
+        cached = self.cache.get(key)
+        if cached is not None:
+            return cached
         self.patterns += 1
         g = self.grid
         shape = self._shape(region, buffer)
@@ -186,9 +186,9 @@ class Labels:
             hulls = shapely.convex_hull(shapely.union(b0, b1))
             inside = shapely.contains(shape, hulls) if throughout else np.zeros(n, bool)
             touch = self._touch(shape, hulls)
-        got = (inside.reshape(g.ny, g.nx), touch.reshape(g.ny, g.nx))
-        self.cache[key] = got
-        return got
+        pair = (inside.reshape(g.ny, g.nx), touch.reshape(g.ny, g.nx))
+        self.cache[key] = pair
+        return pair
 
     def _touch(self, shape, cells: np.ndarray) -> np.ndarray:
         hit = shapely.intersects(shape, cells)

@@ -215,6 +215,7 @@ class Release:
 Atom = Union[Const, Prop, LinPred, InRegion, Dist]
 Formula = Union[Const, Prop, LinPred, InRegion, Dist, Not, And, Or, Implies, Iff, Next,
                 Eventually, Always, Until, Release]
+Temporal = Union[Eventually, Always, Until, Release]
 TEMPORAL = (Eventually, Always, Until, Release)
 ATOMS = (Const, Prop, LinPred, InRegion, Dist)
 

@@ -8,7 +8,7 @@ from dataclasses import replace
 from stlplan.errors import StlplanError
 from stlplan.logic import ast
 
-_FLIP = {"<=": ">", "<": ">=", ">=": "<", ">": "<="}
+_FLIP: dict[str, ast.Comparison] = {"<=": ">", "<": ">=", ">=": "<", ">": "<="}
 
 
 def desugar(f: ast.Formula) -> ast.Formula:
@@ -44,25 +44,25 @@ def _nnf(f: ast.Formula, negate: bool) -> ast.Formula:
         case ast.Prop() | ast.InRegion():
             return ast.Not(f, loc=f.loc) if negate else f
         case ast.And(args):
-            kind = ast.Or if negate else ast.And
-            return kind(tuple(_nnf(a, negate) for a in args), loc=f.loc)
+            junction = ast.Or if negate else ast.And
+            return junction(tuple(_nnf(a, negate) for a in args), loc=f.loc)
         case ast.Or(args):
-            kind = ast.And if negate else ast.Or
-            return kind(tuple(_nnf(a, negate) for a in args), loc=f.loc)
+            junction = ast.And if negate else ast.Or
+            return junction(tuple(_nnf(a, negate) for a in args), loc=f.loc)
         case ast.Next(c):
             return replace(f, child=_nnf(c, negate))
         case ast.Eventually(i, c):
-            kind = ast.Always if negate else ast.Eventually
-            return kind(i, _nnf(c, negate), loc=f.loc)
+            temporal = ast.Always if negate else ast.Eventually
+            return temporal(i, _nnf(c, negate), loc=f.loc)
         case ast.Always(i, c):
-            kind = ast.Eventually if negate else ast.Always
-            return kind(i, _nnf(c, negate), loc=f.loc)
+            temporal = ast.Eventually if negate else ast.Always
+            return temporal(i, _nnf(c, negate), loc=f.loc)
         case ast.Until(i, a, b):
-            kind = ast.Release if negate else ast.Until
-            return kind(i, _nnf(a, negate), _nnf(b, negate), loc=f.loc)
+            binary = ast.Release if negate else ast.Until
+            return binary(i, _nnf(a, negate), _nnf(b, negate), loc=f.loc)
         case ast.Release(i, a, b):
-            kind = ast.Until if negate else ast.Release
-            return kind(i, _nnf(a, negate), _nnf(b, negate), loc=f.loc)
+            binary = ast.Until if negate else ast.Release
+            return binary(i, _nnf(a, negate), _nnf(b, negate), loc=f.loc)
     return f
 
 

@@ -146,8 +146,8 @@ class Evaluator:
             case ast.LinPred(terms, op, rhs):
                 sign = 1.0 if op in (">=", ">") else -1.0
                 margin = np.full(n, -sign * rhs)
-                for c, v in terms:
-                    margin += (sign * c) * self.trace.column(str(v), f.loc)
+                for c, var in terms:
+                    margin += (sign * c) * self.trace.column(str(var), f.loc)
                 return self._sign(margin, op in ("<", ">"))
             case ast.InRegion(region, agent, buffer):
                 shape = self.regions.get(region)
@@ -196,7 +196,7 @@ class Evaluator:
         return self._padded(self._atom(f), flipped)
 
 
-    def operand(self, f: ast.Formula, child: ast.Formula, flipped: bool,
+    def operand(self, f: ast.Temporal, child: ast.Formula, flipped: bool,
                  fill: float) -> np.ndarray:
         """The operand's signal; for an unbounded operator, with ``fill`` (no witness)
         after the last sample at which every operand's horizon fits.

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-_IDENTITY = {np.minimum: np.inf, np.maximum: -np.inf}
+_IDENTITY: dict[np.ufunc, float] = {np.minimum: np.inf, np.maximum: -np.inf}
 
 
 def _shift(y: np.ndarray, a: int, fill: float) -> np.ndarray:
