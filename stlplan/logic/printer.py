@@ -76,6 +76,8 @@ def _text(f: ast.Formula) -> str:
             return f"in({inner})"
         case ast.Dist(a, b, op, rhs):
             return f"dist({a}, {b}) {op} {number(rhs)}"
+        case ast.Not(ast.LinPred() | ast.Dist() as c):
+            return f"!({_text(c)})"       # `!x >= 1` would read as `(!x) >= 1`
         case ast.Not(c):
             return f"!{to_text(c, 5)}"
         case ast.Next(c):

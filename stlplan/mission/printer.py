@@ -7,7 +7,7 @@ import math
 
 from stlplan.logic.printer import number, to_text
 from stlplan.mission.geometry import Region, Shape
-from stlplan.mission.model import Agent, Bound, Mission, Network
+from stlplan.mission.model import Agent, Bound, Formation, Mission, Network
 
 
 def shape_text(s: Shape) -> str:
@@ -31,11 +31,32 @@ def _bound(b: Bound) -> str:
         mag = "" if abs(c) == 1 else f"{number(abs(c))} * "
         sign = ("-" if c < 0 else "") if k == 0 else (" - " if c < 0 else " + ")
         expr += f"{sign}{mag}{name}"
+    centred = _centred(b.lo, b.hi)
+    if centred is not None:
+        c, r = centred
+        inner = expr if c == "0" else f"{expr} {'+' if c.startswith('-') else '-'} {c.lstrip('-')}"
+        return f"|{inner}| <= {r}"
     if math.isinf(b.lo):
         return f"{expr} <= {number(b.hi)}"
     if math.isinf(b.hi):
         return f"{expr} >= {number(b.lo)}"
     return f"{number(b.lo)} <= {expr} <= {number(b.hi)}"
+
+
+def _centred(lo: float, hi: float) -> tuple[str, str] | None:
+    """``(c, r)`` texts with ``c - r == lo`` and ``c + r == hi`` exactly, when that reads
+    better than the ends: ``|thrust - 9.81| <= 5`` for the bounds 4.8100000000000005
+    and 14.81 that ``|thrust - weight| <= 5`` expands to (issue 20: no float noise in
+    ``fmt``; the mission read back is still equal)."""
+    if math.isinf(lo) or math.isinf(hi) or hi <= lo:
+        return None
+    c, r = (lo + hi) / 2, (hi - lo) / 2
+    ct, rt = f"{c:.12g}", f"{r:.12g}"
+    plain = len(number(lo)) + len(number(hi))
+    if (float(ct) - float(rt) != lo or float(ct) + float(rt) != hi
+            or (c != 0 and plain <= len(ct) + len(rt) + 4)):
+        return None
+    return number(float(ct)), number(float(rt))
 
 
 def _region(r: Region) -> str:
@@ -86,6 +107,32 @@ def _network(net: Network) -> list[str]:
     return lines + ["}", f"coordinate arrival {arrival}{lead}"]
 
 
+def _formation(f: Formation) -> list[str]:
+    """The ``formation`` block (stlplan.mission.formation_block), every default written."""
+    from stlplan.mission.formation_block import SHAPES
+    pname = SHAPES[f.shape][0]
+    head = f"formation {f.shape}" + (f"({pname} = {number(f.size)})" if pname else "")
+    lines = [head + " {", "  agents " + ", ".join(f.agents)]
+    if f.leaders:
+        lines.append("  leader " + ", ".join(f.leaders))
+    if f.shape == "offsets":
+        lines += [f"  offset {a} ({number(x)}, {number(y)})" for a, (x, y) in f.offsets.items()]
+    fr = f.frame
+    if fr is not None:
+        if fr.kind == "waypoints":
+            args = [f"points = {_value(fr.points)}"]
+        else:
+            args = [f"start = ({number(fr.start[0])}, {number(fr.start[1])})",
+                    f"heading = {number(fr.heading)}"]
+        args.append(f"speed = {number(fr.speed)}")
+        if fr.kind == "circle":
+            args.append(f"rate = {number(fr.rate)}")
+        lines.append(f"  frame {fr.kind}({', '.join(args)})")
+    lines.append("  gains " + ", ".join(f"{k} = {number(v)}" for k, v in f.gains.items()))
+    lines.append(f"  lookahead {number(f.lookahead)}")
+    return lines + ["}"]
+
+
 def mission_text(m: Mission) -> str:
     out = [f"mission {m.name}", f"dialect {m.dialect.value}",
            f"time step {number(m.dt)} horizon {number(m.horizon)}", "",
@@ -109,5 +156,7 @@ def mission_text(m: Mission) -> str:
         out.append(f"{m.objective.sense} {terms}")
     if m.network is not None:
         out += _network(m.network)
+    if m.formation is not None:
+        out += _formation(m.formation)
     out += [f"option {k} = {v if isinstance(v, str) else number(v)}" for k, v in m.options.items()]
     return "\n".join(out) + "\n"
