@@ -4,6 +4,7 @@ module shares: ``pyplot``, ``png``, ``workspace_frame``."""
 from __future__ import annotations
 
 import io
+import textwrap
 
 import numpy as np
 
@@ -24,15 +25,49 @@ def png(fig, dpi: int = 110) -> bytes:
     return buf.getvalue()
 
 
+#: axis labels every figure uses (time in the mission's time units, seconds by the
+#: seeds' convention; positions in metres)
+TIME_LABEL = "time [s]"
+X_LABEL, Y_LABEL = "x [m]", "y [m]"
+
+
+def spatial_axes(ax) -> None:
+    """x and y labels in metres and equal scales: every plot of the workspace."""
+    ax.set_xlabel(X_LABEL)
+    ax.set_ylabel(Y_LABEL)
+    ax.set_aspect("equal")
+
+
+def outside_legend(ax, below: bool = False, **kw) -> None:
+    """The legend beside the axes (right; ``below`` them when a colour bar takes the
+    right), so that it never covers a curve."""
+    if not ax.get_legend_handles_labels()[0]:
+        return
+    if below:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize=7,
+                  ncol=4, **kw)
+    else:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7,
+                  borderaxespad=0.0, **kw)
+
+
+def label_box(ax, text: str, xy, colour: str = "black", **kw) -> None:
+    """A region's or time mark's label on a white box, so that paths under it
+    cannot hide it."""
+    ax.annotate(text, xy, fontsize=kw.pop("fontsize", 8), color=colour,
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                      "alpha": 0.75}, **kw)
+
+
 def workspace_frame(ax, mission) -> None:
-    """The workspace outline, the axes limited to it, equal scales."""
+    """The workspace outline, the axes limited to it, equal scales, labelled axes."""
     from matplotlib.patches import Polygon as Patch
     ws = mission.workspace.polygon
     ax.add_patch(Patch(list(ws.exterior.coords), fill=False, lw=1.5, color="black"))
     xmin, ymin, xmax, ymax = ws.bounds
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymin, ymax)
-    ax.set_aspect("equal")
+    spatial_axes(ax)
 
 
 def monitor_figure(times: np.ndarray, signals: dict[str, np.ndarray], rho: np.ndarray,
@@ -45,9 +80,8 @@ def monitor_figure(times: np.ndarray, signals: dict[str, np.ndarray], rho: np.nd
     for name, values in signals.items():
         top.plot(times, values, label=name, lw=1.2)
     top.set_ylabel("signal")
-    if len(signals) <= 12:
-        top.legend(loc="upper right", fontsize=8)
-    top.set_title(title, fontsize=9)
+    outside_legend(top, ncol=1 + len(signals) // 16)
+    top.set_title(textwrap.shorten(title, 110), fontsize=9, wrap=True)
     t = times[: len(rho)]
     finite = np.where(np.isfinite(rho), rho, np.nan)
     bottom.plot(t, finite, color="black", lw=1.4, label="robustness")
@@ -56,9 +90,9 @@ def monitor_figure(times: np.ndarray, signals: dict[str, np.ndarray], rho: np.nd
                         color="tab:green", alpha=0.25, label="satisfied")
     bottom.fill_between(t, 0, np.nan_to_num(finite, nan=0.0), where=np.nan_to_num(finite) <= 0,
                         color="tab:red", alpha=0.25, label="violated")
-    bottom.set_xlabel("time")
+    bottom.set_xlabel(TIME_LABEL)
     bottom.set_ylabel("robustness")
-    bottom.legend(loc="upper right", fontsize=8)
+    outside_legend(bottom)
     fig.tight_layout()
     return png(fig)
 
@@ -117,50 +151,85 @@ def time_figure(mission, plan) -> bytes:
         for k, (_, a, b) in enumerate(windows):
             ax.axvspan(a, b, color=colours(k), alpha=0.08, lw=0)
         ax.set_ylabel(f"{tr.agent} {kind}", fontsize=8)
-        ax.legend(loc="upper right", fontsize=7, ncol=min(len(names), 5))
+        outside_legend(ax)
     top = axes[0, 0]
     for k, (text, a, b) in enumerate(windows):
         top.annotate(f"{text}  [{a:g}, {b:g}]", xy=(0.01, 1.02 + 0.09 * k),
                      xycoords="axes fraction", fontsize=7, color=colours(k))
-    axes[-1, 0].set_xlabel("time")
+    axes[-1, 0].set_xlabel(TIME_LABEL)
     fig.tight_layout()
     return png(fig)
 
 
+def _time_marks(xy: np.ndarray, times: np.ndarray, spacing: float) -> list[int]:
+    """Indices of the samples to label with their time: the first, the last, and those
+    at least ``spacing`` metres from every mark already placed (labels never pile up
+    where the agent waits or turns)."""
+    marks: list[int] = []
+    for k in range(len(times)):
+        if not marks or np.min(np.linalg.norm(xy[marks] - xy[k], axis=1)) >= spacing:
+            marks.append(k)
+    if len(times) and marks[-1] != len(times) - 1:
+        if np.linalg.norm(xy[marks[-1]] - xy[-1]) >= spacing / 2:
+            marks.append(len(times) - 1)
+    return marks
+
+
 def plan_figure(mission, plan) -> bytes:
-    """PNG bytes: workspace, regions (blue), obstacles (grey; moving ones drawn at a few
-    of the times the agents pass, doors hatched), trajectories with time marks."""
+    """PNG bytes: workspace, regions (one colour each, labelled), obstacles (grey; a
+    moving one as time-coloured footprints at the times the agents pass, with a colour
+    bar; a door hatched and labelled with its closed intervals), each agent's start and
+    trajectory with time marks that do not overlap."""
     from matplotlib.patches import Polygon as Patch
     plt = pyplot()
 
-    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    fig, ax = plt.subplots(figsize=(7.2, 6.2))
     workspace_frame(ax, mission)
     times = plan.trajectories[0].times
+    xmin, ymin, xmax, ymax = mission.workspace.polygon.bounds
+    size = max(xmax - xmin, ymax - ymin)
+    palette = plt.get_cmap("Set2")
+    clock = plt.get_cmap("viridis")
+    norm = plt.Normalize(float(times[0]), float(times[-1]) if len(times) > 1 else 1.0)
+    moving = False
+    goals = [r for r in mission.regions.values() if not r.obstacle]
+    for k, r in enumerate(goals):
+        ax.add_patch(Patch(list(r.shape.polygon.exterior.coords), color=palette(k % 8),
+                           alpha=0.55, lw=1.0, ec="black"))
+        label_box(ax, r.name, r.shape.polygon.representative_point().coords[0],
+                  ha="center", va="center")
     for r in mission.regions.values():
         if not r.obstacle:
-            ax.add_patch(Patch(list(r.shape.polygon.exterior.coords), color="tab:blue",
-                               alpha=0.3))
-            cx, cy = r.shape.polygon.centroid.coords[0]
-            ax.annotate(r.name, (cx, cy), ha="center", va="center", fontsize=9)
             continue
-        moments = times[:: max(1, len(times) // 5)] if r.velocity else times[:1]
-        for k, t in enumerate(moments):
-            poly = r.at(float(t)) if r.velocity else r.shape.polygon
-            if poly is None:
-                continue
-            ax.add_patch(Patch(list(poly.exterior.coords), color="grey",
-                               alpha=0.6 if k == 0 else 0.25,
-                               hatch="//" if r.closed else None))
-        cx, cy = r.shape.polygon.centroid.coords[0]
-        ax.annotate(r.name, (cx, cy), ha="center", va="center", fontsize=8, color="white")
+        if r.velocity:
+            moving = True
+            for t in times[:: max(1, len(times) // 6)]:
+                poly = r.at(float(t))
+                if poly is not None:
+                    ax.add_patch(Patch(list(poly.exterior.coords), color=clock(norm(t)),
+                                       alpha=0.35, lw=0.6))
+        ax.add_patch(Patch(list(r.shape.polygon.exterior.coords), color="grey", alpha=0.7,
+                           hatch="//" if r.closed else None))
+        name = r.name + ("".join(f"\nclosed [{a:g}, {b:g}]" for a, b in r.closed)
+                         if r.closed else "") + (" (t = 0)" if r.velocity else "")
+        label_box(ax, name, r.shape.polygon.representative_point().coords[0],
+                  ha="center", va="center", fontsize=7)
     for tr in plan.trajectories:
-        x, y = tr.states[:, tr.state_names.index("x")], tr.states[:, tr.state_names.index("y")]
-        ax.plot(x, y, "-o", ms=2.5, lw=1.3, label=tr.agent)
-        step = max(1, len(tr.times) // 8)
-        for k in range(0, len(tr.times), step):
-            ax.annotate(f"{tr.times[k]:g}", (x[k], y[k]), fontsize=7, xytext=(3, 3),
-                        textcoords="offset points")
-    ax.legend(loc="upper left", fontsize=8)
-    ax.set_title(f"{mission.name}: robustness {plan.robustness:.3g} ({plan.status})", fontsize=9)
+        xy = np.column_stack([tr.states[:, tr.state_names.index("x")],
+                              tr.states[:, tr.state_names.index("y")]])
+        line, = ax.plot(xy[:, 0], xy[:, 1], "-o", ms=2.5, lw=1.3, label=tr.agent)
+        ax.plot(*xy[0], "s", ms=7, color=line.get_color(), mec="black")
+        label_box(ax, f"{tr.agent} start", xy[0], fontsize=7, xytext=(5, -10),
+                  textcoords="offset points")
+        for k in _time_marks(xy, tr.times, 0.08 * size)[1:]:
+            label_box(ax, f"{tr.times[k]:g}", xy[k], fontsize=6, xytext=(3, 3),
+                      textcoords="offset points", colour=line.get_color())
+    if moving:
+        bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=clock), ax=ax, shrink=0.7)
+        bar.set_label(f"moving obstacles at {TIME_LABEL}")
+    outside_legend(ax, below=moving)
+    rho = "none" if plan.robustness is None else f"{plan.robustness:.3g}"
+    ax.set_title(f"{mission.name}: robustness {rho}; planner status {plan.status}",
+                 fontsize=9)
     fig.tight_layout()
     return png(fig)

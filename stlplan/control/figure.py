@@ -16,7 +16,7 @@ def execution_figure(mission, plan, execution) -> bytes:
     from matplotlib.patches import Polygon as Patch
     from shapely.geometry import LineString
 
-    from stlplan.plot import png, pyplot, workspace_frame
+    from stlplan.plot import TIME_LABEL, label_box, outside_legend, png, pyplot, workspace_frame
     plt = pyplot()
 
     fig = plt.figure(figsize=(12, 6))
@@ -28,8 +28,8 @@ def execution_figure(mission, plan, execution) -> bytes:
         poly = r.shape.polygon
         colour = "grey" if r.obstacle else "tab:blue"
         ax.add_patch(Patch(list(poly.exterior.coords), color=colour, alpha=0.35))
-        cx, cy = poly.centroid.coords[0]
-        ax.annotate(r.name, (cx, cy), ha="center", va="center", fontsize=9)
+        label_box(ax, r.name, poly.representative_point().coords[0], ha="center",
+                  va="center")
     colours = plt.get_cmap("tab10")
     for i, (ptr, etr) in enumerate(zip(plan.trajectories, execution.trajectories, strict=True)):
         c = colours(i % 10)
@@ -42,7 +42,7 @@ def execution_figure(mission, plan, execution) -> bytes:
         ax.plot(px, py, "--o", ms=2, lw=1, color=c, label=f"{ptr.agent} plan")
         ax.plot(etr.states[:, 0], etr.states[:, 1], "-", lw=1.4, color=c,
                 label=f"{etr.agent} executed")
-    ax.legend(fontsize=7, loc="best")
+    outside_legend(ax, below=True)
     title = (f"{execution.mission}: {execution.plant}/{execution.controller}, "
              f"{execution.trigger}; max deviation {execution.max_deviation:.3f} m")
     if execution.tube:
@@ -50,7 +50,15 @@ def execution_figure(mission, plan, execution) -> bytes:
     ax.set_title(title, fontsize=8)
 
     for i, ups in enumerate(execution.updates):
-        tl.vlines(ups, i - 0.4, i + 0.4, color=colours(i % 10), lw=0.6)
+        # one tick per update while they are sparse; a count per time bin when ticks
+        # would merge into a solid block
+        end = max(float(execution.trajectories[i].times[-1]), 1e-9)
+        if len(ups) <= 150:
+            tl.vlines(ups, i - 0.4, i + 0.4, color=colours(i % 10), lw=0.6)
+        else:
+            counts, edges = np.histogram(ups, bins=100, range=(0.0, end))
+            tl.bar(edges[:-1], 0.8 * counts / max(counts.max(), 1), width=edges[1] - edges[0],
+                   bottom=i - 0.4, align="edge", color=colours(i % 10), lw=0)
     tl.set_yticks(range(len(execution.trajectories)),
                   [t.agent for t in execution.trajectories], fontsize=8)
     tl.set_title(f"control updates: {execution.n_updates} of {execution.samples} samples",
@@ -70,8 +78,8 @@ def execution_figure(mission, plan, execution) -> bytes:
         rb.axhline(execution.robustness, color="black", lw=0.8, ls=":",
                    label=f"executed robustness {execution.robustness:.3g}")
     rb.axhline(0.0, color="grey", lw=0.6)
-    rb.set_xlabel("time")
+    rb.set_xlabel(TIME_LABEL)
     rb.set_ylabel("robustness")
-    rb.legend(fontsize=7, loc="best")
+    outside_legend(rb)
     fig.tight_layout()
     return png(fig, dpi=100)

@@ -12,7 +12,7 @@ def tube_figure(mission, plan, verification, samples: int = 30, seed: int = 0) -
     from matplotlib.collections import PolyCollection
     from matplotlib.patches import Polygon as Patch
 
-    from stlplan.plot import png, pyplot, workspace_frame
+    from stlplan.plot import label_box, outside_legend, png, pyplot, workspace_frame
     from stlplan.verify import reach
     from stlplan.verify.tubes import agent_model, input_box
     from stlplan.verify.zonotope import polygon_vertices_batch
@@ -20,10 +20,13 @@ def tube_figure(mission, plan, verification, samples: int = 30, seed: int = 0) -
 
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     workspace_frame(ax, mission)
-    for r in mission.obstacles:
+    for r in mission.regions.values():
         poly = r.shape.polygon
-        ax.add_patch(Patch(list(poly.exterior.coords), color="grey", alpha=0.6,
+        ax.add_patch(Patch(list(poly.exterior.coords), color="grey" if r.obstacle
+                           else "tab:green", alpha=0.6 if r.obstacle else 0.25,
                            hatch="//" if r.closed else None))
+        label_box(ax, r.name, poly.representative_point().coords[0], ha="center",
+                  va="center", fontsize=7)
     rng = np.random.default_rng(seed)
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (tube, traj) in enumerate(zip(verification.tubes, plan.trajectories, strict=True)):
@@ -53,13 +56,33 @@ def tube_figure(mission, plan, verification, samples: int = 30, seed: int = 0) -
         ax.plot(xs, ys, color=col, lw=0.5, alpha=0.6)
         ax.plot(traj.states[:, ix], traj.states[:, iy], "-o", color="black", ms=2, lw=1,
                 label=f"{tube.agent} (plan)")
-    ax.legend(loc="upper left", fontsize=8)
     rep = verification.report
+    _tube_widths(fig, ax, verification, rep.first_unsafe)
+    outside_legend(ax, below=True)
     verdict = "safe" if rep.safe else f"UNSAFE from step {rep.first_unsafe}"
     ax.set_title(f"{mission.name}: reachable tubes, {verdict}, min clearance "
                  f"{rep.min_clearance:.3g} m", fontsize=9)
     fig.tight_layout()
     return png(fig, dpi=110)
+
+
+def _tube_widths(fig, ax, verification, first_unsafe: int | None) -> None:
+    """An inset with each tube's half-width against the step (tubes of centimetres
+    vanish at a workspace scale of metres), and the first unsafe step marked, in the
+    inset and on the map (a red cross at the tube's centre)."""
+    inset = ax.inset_axes((0.62, 0.04, 0.35, 0.22))
+    for tube in verification.tubes:
+        g = tube.occupancy.generators
+        half = np.abs(g).sum(axis=2).max(axis=1) if g.shape[2] else np.zeros(len(g))
+        inset.plot(np.arange(len(half)), half, lw=1)
+        if first_unsafe is not None and first_unsafe < len(half):
+            inset.axvline(first_unsafe, color="red", lw=0.8)
+            ax.plot(*tube.occupancy.centers[first_unsafe], "x", color="red", ms=9, mew=2,
+                    label=f"first unsafe step {first_unsafe}")
+    inset.set_xlabel("step", fontsize=6, labelpad=1)
+    inset.set_ylabel("half-width [m]", fontsize=6, labelpad=1)
+    inset.tick_params(labelsize=5)
+    inset.patch.set_alpha(0.85)
 
 
 def control_sets_figure(mission, vehicles, result, samples: int = 30, seed: int = 0) -> bytes:
@@ -104,12 +127,14 @@ def control_sets_figure(mission, vehicles, result, samples: int = 30, seed: int 
         ax.plot(path[:, :, 0], path[:, :, 1], color=col, lw=0.5, alpha=0.7)
         ax.plot([], [], color=col, label=f"{v.name}")
     ax.autoscale_view()
-    ax.set_aspect("auto")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
     ell = result.direction
     ax.annotate("", xy=(0.12 + 0.08 * ell[0], 0.12 + 0.08 * ell[1]), xytext=(0.12, 0.12),
                 xycoords="axes fraction", arrowprops={"arrowstyle": "->"})
     ax.text(0.13, 0.06, "l*", transform=ax.transAxes, fontsize=9)
-    ax.legend(loc="upper right", fontsize=8)
+    outside_legend(ax)
     ax.set_title(f"{mission.name}: reachable positions under the control sets; "
                  f"separation {result.separation:.4g} m (required {result.required:g})",
                  fontsize=9)
