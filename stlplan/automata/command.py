@@ -13,14 +13,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Translate a formula into a network of timed automata (one component "
         "per temporal operator, composed by product) and print its locations, clocks and "
         "edges. Exit 0 ok, 2 bad input.")
-    p.add_argument("--formula", required=True, help="the formula, over propositions")
-    p.add_argument("--dialect", choices=["STL", "MTL", "MITL"], default="MITL",
-                   help="formula dialect (default MITL)")
-    p.add_argument("--dt", type=T.TIME_STEP, default=1.0,
-                   help="time step: interval bounds become steps of dt (default 1)")
-    p.add_argument("--horizon", type=T.STEPS, default=None, metavar="STEPS",
-                   help="H in steps: traces of H + 1 samples, the deadlines of unbounded "
-                        "operators (default: the formula's horizon + 10)")
+    p.add_argument("spec", nargs="?", type=T.input_path,
+                   help="mission file: its formula, time step, horizon and dialect")
+    p.add_argument("--formula", help="the formula, over propositions (instead of a mission)")
+    p.add_argument("--dialect", choices=["STL", "MTL", "MITL"], default=None,
+                   help="dialect of --formula (default MITL)")
+    p.add_argument("--dt", type=T.TIME_STEP, default=None,
+                   help="time step: interval bounds become steps of dt (default: the "
+                        "mission's, else 1)")
+    p.add_argument("--horizon", type=T.real("a time >= 0 (time units)", 0), default=None,
+                   metavar="T",
+                   help="H in time units, a multiple of dt: traces up to time H, the "
+                        "deadlines of unbounded operators (default: the mission's horizon, "
+                        "else the formula's horizon + 10 dt)")
     p.add_argument("--uppaal", metavar="OUT.xml", type=T.output_path,
                    help="write a UPPAAL model (discrete time, no clocks) whose query "
                         "E<> ... holds iff some trace of H + 1 samples satisfies the formula")
@@ -40,30 +45,42 @@ def run(args) -> int:
     from stlplan.logic.horizon import horizon_steps
     from stlplan.logic.parser import parse_formula
 
-    if not args.dt > 0:
-        raise StlplanError(f"--dt must be positive, got {args.dt}")
-    f = parse_formula(args.formula, args.dialect)
+    if (args.spec is None) == (args.formula is None):
+        raise StlplanError("give a mission file or --formula (exactly one)")
+    if args.spec is not None:
+        from stlplan.mission.loader import load_mission
+        m = load_mission(args.spec)
+        f, dt = m.formula, args.dt or m.dt
+        horizon = args.horizon if args.horizon is not None else m.horizon
+    else:
+        dt, horizon = args.dt or 1.0, args.horizon
+        f = parse_formula(args.formula, args.dialect or "MITL")
     t0 = time.perf_counter()
-    net = translate(f, args.dt)
+    net = translate(f, dt)
     seconds = time.perf_counter() - t0
-    h = horizon_steps(f, args.dt)
-    H = args.horizon if args.horizon is not None else h + 10
-    if H < 0:
-        raise StlplanError(f"--horizon must be >= 0, got {H}")
+    h = horizon_steps(f, dt)
+    if horizon is None:
+        H = h + 10
+    else:
+        H = round(horizon / dt)
+        if abs(H * dt - horizon) > 1e-9 * max(1.0, horizon):
+            raise StlplanError(f"--horizon {horizon:g} is not a multiple of the time step "
+                               f"{dt:g}")
     if args.uppaal and H < h:
         raise StlplanError(
-            f"--horizon {H} is shorter than the formula's horizon, {h} steps: the --uppaal "
-            "model decides satisfiability on traces of H + 1 samples, which must cover it")
+            f"--horizon {H * dt:g} is shorter than the formula's horizon, {h * dt:g} "
+            f"({h} steps of {dt:g}): the --uppaal model decides satisfiability on traces "
+            "of H / dt + 1 samples, which must cover it")
     print(net.text(), end="")
     if args.stats:
         print(f"stats      components = {len(net.components)}\n"
               f"stats      locations = {net.locations}\n"
               f"stats      clocks = {net.clocks}\n"
               f"stats      edges = {net.edges}\n"
-              f"stats      horizon_steps = {H}\n"
+              f"stats      horizon = {H * dt:g} ({H} steps)\n"
               f"stats      translation_seconds = {seconds:.6f}")
     if args.uppaal:
-        write_atomic(args.uppaal, to_uppaal(net, H, args.dt))
+        write_atomic(args.uppaal, to_uppaal(net, H, dt))
     if args.dot:
         write_atomic(args.dot, to_dot(net))
     return 0

@@ -8,7 +8,8 @@ from stlplan.automata.timed import Network
 
 
 def _q(s: str) -> str:
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    """A DOT string: quotes and backslashes escaped, line breaks as DOT's ``\\n``."""
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
 
 
 def to_dot(network: Network) -> str:
@@ -20,7 +21,7 @@ def to_dot(network: Network) -> str:
         out.append(f"    {_q(comp.name + '.start')} [shape=point];")
         for loc in comp.locations:
             inv = comp.invariants.get(loc)
-            text = loc + ("\\n" + " && ".join(map(str, inv)) if inv else "")
+            text = loc + ("\n" + " && ".join(map(str, inv)) if inv else "")
             shape = "doublecircle" if loc in comp.accepting else "circle"
             out.append(f"    {_q(comp.name + '.' + loc)} [label={_q(text)}, shape={shape}];")
         out.append(f"    {_q(comp.name + '.start')} -> {_q(comp.name + '.' + comp.initial)};")

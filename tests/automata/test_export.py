@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 import xml.etree.ElementTree as ET
 
 from stlplan.automata.dot import to_dot
@@ -75,7 +76,7 @@ def test_uppaal_horizon_shorter_than_the_formula_is_refused(tmp_path, capsys):
     xml = tmp_path / "x.xml"
     assert main(["automaton", "--formula", "F[0,5] p", "--horizon", "4",
                  "--uppaal", str(xml)]) == 2
-    assert "--horizon 4 is shorter than the formula's horizon, 5 steps" in capsys.readouterr().err
+    assert "--horizon 4 is shorter than the formula's horizon, 5 (5 steps" in capsys.readouterr().err
     assert not xml.exists()
     assert main(["automaton", "--formula", "F[0,5] p", "--horizon", "5",
                  "--uppaal", str(xml)]) == 0 and xml.exists()
@@ -87,3 +88,30 @@ def test_automaton_command_bad_input_exits_2(capsys):
     assert main(["automaton", "--formula", "G F[1,2] a"]) == 2    # not translated
     err = capsys.readouterr().err
     assert "Traceback" not in err
+
+
+def test_automaton_horizon_is_in_time_units(tmp_path, capsys):
+    """--horizon is a time, like every other time option (issue 20): with dt 0.5 a
+    horizon of 2 is 4 steps; a horizon that is not a multiple of dt is refused."""
+    xml = tmp_path / "x.xml"
+    assert main(["automaton", "--formula", "F[0,2] p", "--dt", "0.5", "--horizon", "2",
+                 "--uppaal", str(xml), "--stats"]) == 0
+    assert "stats      horizon = 2 (4 steps)" in capsys.readouterr().out
+    assert main(["automaton", "--formula", "F[0,2] p", "--dt", "0.5", "--horizon", "1.2"]) == 2
+    assert "not a multiple of the time step 0.5" in capsys.readouterr().err
+
+
+def test_automaton_from_a_mission_file(capsys):
+    """The mission's formula (over its regions), time step and horizon."""
+    spec = Path(__file__).resolve().parents[2] / "specs" / "rooms.stl"
+    assert main(["automaton", str(spec), "--stats"]) == 0
+    out = capsys.readouterr().out
+    assert "in(" in out and "stats      horizon = " in out
+    assert main(["automaton", str(spec), "--formula", "F p"]) == 2
+    assert "exactly one" in capsys.readouterr().err
+
+
+def test_dot_labels_break_lines_instead_of_printing_backslash_n():
+    from stlplan.automata.dot import to_dot
+    text = to_dot(translate(parse_formula("F[1,3] p", "MITL"), 1.0))
+    assert "\\\\n" not in text and "\\n" in text
