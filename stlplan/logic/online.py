@@ -42,7 +42,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -51,6 +51,7 @@ from stlplan.logic import ast
 from stlplan.logic.horizon import horizon_steps
 from stlplan.logic.rewrite import desugar
 from stlplan.logic.robustness import Policy, RegionLike, require_samples, robustness_signal
+from stlplan.logic.streaming import Fold, StreamMonitor, reject_nan
 from stlplan.logic.trace import Trace
 
 _INF = math.inf
@@ -79,18 +80,24 @@ class _Buffer:
     def __init__(self, size: int, dt: float, keep_all: bool):
         self.times: deque[float] = deque(maxlen=None if keep_all else size)
         self.rows: deque[np.ndarray] = deque(maxlen=None if keep_all else size)
+        self.keep = keep_all or size > 0
         self.names: tuple[str, ...] | None = None
+        self.keys: frozenset[str] | None = None
         self.n = 0
         self.dt = dt
 
     def push(self, t: float, sample: Mapping[str, float]) -> None:
         if self.names is None:
-            self.names = tuple(sample)
-        elif set(sample) != set(self.names):
+            self.names, self.keys = tuple(sample), frozenset(sample)
+        elif sample.keys() != self.keys:
             raise TraceError(f"sample {self.n} has signals {sorted(sample)}, expected "
                              f"{sorted(self.names)}")
-        self.times.append(float(t))
-        self.rows.append(np.array([float(sample[k]) for k in self.names]))
+        total = sum(sample.values())          # NaN if a value is NaN (one C loop)
+        if total != total:
+            reject_nan(sample, self.n)
+        if self.keep:
+            self.times.append(float(t))
+            self.rows.append(np.array([float(sample[k]) for k in self.names]))
         self.n += 1
 
     def window(self, start: int, stop: int) -> Trace:
@@ -110,8 +117,8 @@ class _Leaf:
         self.f = f
         self.h = horizon_steps(f, dt)
 
-    def update(self, buf: _Buffer, regions) -> None:
-        ...
+    def update(self, buf: _Buffer, sample: Mapping[str, float], regions) -> None:
+        """Take the sample just pushed onto ``buf`` (also given as ``sample``)."""
 
     def bounds(self, buf: _Buffer, regions) -> tuple[float, float]:
         raise NotImplementedError
@@ -137,7 +144,7 @@ class _BoundedLeaf(_Leaf):
         super().__init__(f, dt)
         self.value: float | None = None
 
-    def update(self, buf, regions):
+    def update(self, buf, sample, regions):
         if self.value is None and buf.n == self.h + 1:
             self.value = float(robustness_signal(self.f, buf.window(0, buf.n), regions)[0])
 
@@ -170,7 +177,6 @@ class _TemporalLeaf(_Leaf):
 
     def __init__(self, f: ast.Formula, dt: float, regions):
         super().__init__(f, dt)
-        from stlplan.logic.streaming import Fold, StreamMonitor
         self.dt = dt
         self.a, self.b = f.interval.steps(dt)
         self.ops = ast.children(f)
@@ -178,6 +184,7 @@ class _TemporalLeaf(_Leaf):
         self.streams = [StreamMonitor(c, dt, regions) for c in self.ops]
         self.pending: list[deque[float]] = [deque() for _ in self.ops]
         self.fold = Fold(f, self.a)
+        self.final_value: float | None = None
 
     @property
     def settled(self) -> int:
@@ -189,50 +196,80 @@ class _TemporalLeaf(_Leaf):
         """Every operand sample the leaf reads is settled: its value is final."""
         return self.b is not None and self.settled > self.b
 
-    def update(self, buf, regions):
-        row = buf.rows[-1]
-        sample = dict(zip(buf.names, row.tolist(), strict=True))
+    def update(self, buf, sample, regions):
+        if self.final_value is not None:
+            return                   # final: later samples change nothing
         for j, stream in enumerate(self.streams):
             got = stream.update(sample)
             if got is not None:
                 self.pending[j].append(got[1])
         while all(self.pending) and not self.done:
             self.fold.push([q.popleft() for q in self.pending])
+        if self.done:
+            self.final_value = self.fold.value(self.fold.identity)
 
     def bounds(self, buf, regions):
-        if self.done:
-            v = self.fold.value(self.fold.identity)
-            return v, v
-        n = buf.n
-        start = self.settled - 1     # the last settled sample: the tail overlaps it, which
-        if start < self.a:           # min, max and clamp maps (idempotent) do not mind
-            return _prefix_bounds(self.f, buf.window(0, n), regions)   # early: the prefix
-        if self.b is None:
-            if isinstance(self.f, (ast.Eventually, ast.Always)):
-                # unbounded F can still reach +inf past the end, G -inf: only the
-                # settled part is sure
-                acc = self.fold.acc
-                return (acc, _INF) if isinstance(self.f, ast.Eventually) else (-_INF, acc)
-            tail = replace(self.f, interval=ast.Interval())
+        if self.final_value is not None:
+            return self.final_value, self.final_value
+        existential = isinstance(self.f, (ast.Eventually, ast.Until))
+        if self.hc == 0:
+            # every operand sample seen is folded in: past them only the padding, where
+            # every operand is -inf (STRONG) or +inf (WEAK), and value() is monotone
+            lo, hi = self.fold.value(-_INF), self.fold.value(_INF)
+        elif self.b is None:
+            # unbounded: the lower bound of F/U and the upper of G/R end the windows
+            # where the seen trace would (robustness.Evaluator.operand), so only the
+            # settled operand values count; the other bound runs over the operands'
+            # pending bounds and then the padding (F: +inf, G: -inf whatever they are)
+            if existential:
+                lo = self.fold.value(-_INF)
+                hi = (_INF if isinstance(self.f, ast.Eventually)
+                      else self.fold.extended(self._tail(Policy.WEAK, None)).value(_INF))
+            else:
+                lo = (-_INF if isinstance(self.f, ast.Always)
+                      else self.fold.extended(self._tail(Policy.STRONG, None)).value(-_INF))
+                hi = self.fold.value(_INF)
         else:
-            tail = replace(self.f, interval=ast.Interval(0.0, (min(self.b, n) - start) * self.dt))
-        lo, hi = _prefix_bounds(tail, buf.window(start, n), regions)
-        a, b = self.fold.value(lo), self.fold.value(hi)     # monotone in the tail value
-        return min(a, b), max(a, b)
+            n = buf.n
+            keep = min(n, self.b + 1) - self.settled       # times up to b only
+            padded = self.b >= n                           # the window reaches past n
+            end = self.fold.identity
+            if padded and isinstance(self.f, ast.Always):
+                lo = -_INF                                 # G over padding
+            else:
+                low = self._tail(Policy.STRONG, keep)
+                lo = self.fold.extended(low).value(-_INF if padded else end)
+            if padded and isinstance(self.f, ast.Eventually):
+                hi = _INF                                  # F over padding
+            else:
+                high = self._tail(Policy.WEAK, keep)
+                hi = self.fold.extended(high).value(_INF if padded else end)
+        return (lo, hi) if lo <= hi else (hi, lo)
+
+    def _tail(self, policy: Policy, keep: int | None) -> list[np.ndarray]:
+        """Each operand's lower (STRONG) or upper (WEAK) bounds at the times not yet
+        folded in (the first ``keep`` of them; None: all, up to the last sample): its
+        final values waiting for the other operand, then its pending bounds
+        (``StreamMonitor.pending``: O(h_c) numpy work)."""
+        out = []
+        for waiting, stream in zip(self.pending, self.streams, strict=True):
+            got = stream.pending_bound(policy)
+            out.append(np.concatenate([np.array(waiting, dtype=float), got])[:keep])
+        return out
 
     def final(self, buf, regions):
         return self.fold.value(self.fold.identity)
 
     @property
     def window(self) -> int:
-        return self.a + self.hc + 2     # the early phase reads the prefix from 0
+        return 0                        # the streams keep what they need
 
 
 class _FallbackLeaf(_Leaf):
     """Unbounded operators nested under temporal ones: the offline monitor on the
     whole prefix (exact; cost grows with the trace)."""
 
-    def update(self, buf, regions):
+    def update(self, buf, sample, regions):
         pass
 
     def bounds(self, buf, regions):
@@ -266,20 +303,21 @@ class OnlineMonitor:
         self.horizon = horizon_steps(formula, self.dt)
         self._leaves: dict[ast.Formula, _Leaf] = {}
         self._tree = self._split(desugar(formula))
+        self._leaf_list = list(self._leaves.values())
         keep_all = any(isinstance(v, _FallbackLeaf) for v in self._leaves.values())
         size = max((v.window for v in self._leaves.values()), default=1)
         self._buf = _Buffer(size, self.dt, keep_all)
         self.history: list[Bounds] = []
 
-    def _split(self, f: ast.Formula) -> ast.Formula:
+    def _split(self, f: ast.Formula) -> _Tree:
+        """The top boolean layer as a tree over leaf numbers (built once: no formula
+        hashing per sample)."""
         match f:
             case ast.Not(c):
-                self._split(c)
-                return f
+                return ("not", self._split(c))
             case ast.And(args) | ast.Or(args) if args:
-                for a in args:
-                    self._split(a)
-                return f
+                return ("and" if isinstance(f, ast.And) else "or",
+                        tuple(self._split(a) for a in args))
         if f not in self._leaves:
             if isinstance(f, ast.TEMPORAL) and not any(_has_unbounded(c)
                                                        for c in ast.children(f)):
@@ -289,7 +327,7 @@ class OnlineMonitor:
             else:
                 leaf = _FallbackLeaf(f, self.dt)
             self._leaves[f] = leaf
-        return f
+        return list(self._leaves).index(f)
 
     @property
     def fallback(self) -> tuple[ast.Formula, ...]:
@@ -305,9 +343,11 @@ class OnlineMonitor:
         the bounds of the robustness at t = 0."""
         buf = self._buf
         buf.push(self.t0 + buf.n * self.dt, sample)
-        for leaf in self._leaves.values():
-            leaf.update(buf, self.regions)
-        values = {f: leaf.bounds(buf, self.regions) for f, leaf in self._leaves.items()}
+        regions = self.regions
+        values = []
+        for leaf in self._leaf_list:
+            leaf.update(buf, sample, regions)
+            values.append(leaf.bounds(buf, regions))
         lo, hi = _combine(self._tree, values)
         b = Bounds(lo, hi)
         self.history.append(b)
@@ -319,8 +359,8 @@ class OnlineMonitor:
         if self._buf.n == 0:
             raise TraceError("the trace has no samples")
         require_samples(self.formula, _Length(self._buf.n, self.dt))
-        values = {f: (v, v) for f, leaf in self._leaves.items()
-                  for v in [leaf.final(self._buf, self.regions)]}
+        values = [(v, v) for leaf in self._leaf_list
+                  for v in [leaf.final(self._buf, self.regions)]]
         return _combine(self._tree, values)[0]
 
 
@@ -335,21 +375,21 @@ class _Length:
         return self.n
 
 
-def _combine(f: ast.Formula, leaves: Mapping[ast.Formula, tuple[float, float]]
-             ) -> tuple[float, float]:
-    if f in leaves:
-        return leaves[f]
-    match f:
-        case ast.Not(c):
-            lo, hi = _combine(c, leaves)
-            return -hi, -lo
-        case ast.And(args):
-            parts = [_combine(a, leaves) for a in args]
-            return min(p[0] for p in parts), min(p[1] for p in parts)
-        case ast.Or(args):
-            parts = [_combine(a, leaves) for a in args]
-            return max(p[0] for p in parts), max(p[1] for p in parts)
-    raise TypeError(f"not a boolean node: {f!r}")
+_Tree = int | tuple  # a leaf number, ("not", tree), ("and" | "or", (tree, ...))
+
+
+def _combine(tree: _Tree, leaves: list[tuple[float, float]]) -> tuple[float, float]:
+    """The bounds of the top boolean layer from the leaves' bounds (negation swaps
+    and negates them; min and max are monotone)."""
+    if isinstance(tree, int):
+        return leaves[tree]
+    op, arg = tree
+    if op == "not":
+        lo, hi = _combine(arg, leaves)
+        return -hi, -lo
+    parts = [_combine(a, leaves) for a in arg]
+    pick = min if op == "and" else max
+    return pick(p[0] for p in parts), pick(p[1] for p in parts)
 
 
 def monitor_trace(formula: ast.Formula, trace: Trace,

@@ -33,9 +33,12 @@ sample does not grow with the trace or the window (wall time is too noisy).
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -43,15 +46,21 @@ from stlplan.errors import TraceError
 from stlplan.logic import ast
 from stlplan.logic.horizon import horizon_steps
 from stlplan.logic.rewrite import desugar
-from stlplan.logic.robustness import RegionLike, require_samples, robustness_signal
+from stlplan.logic.robustness import Policy, RegionLike, require_samples, robustness_signal
 from stlplan.logic.trace import Trace
 
 _INF = math.inf
 
 
 class _Node:
-    """A compiled subformula: ``v`` is its value at sample n - 1 - h after ``step``
-    (None while n - 1 < h)."""
+    """A compiled subformula of horizon ``h`` steps. At local sample n (1-based) its
+    value is the subformula's value at sample n - 1 - h, defined once n > h.
+
+    ``code`` writes the Python statements of one step for ``_Program``: ``pre``, run
+    at every sample (feeding windows and delay lines; in the warm-up variant guarded by
+    when the inputs are defined), and ``body``, which sets ``v{i}`` (in the warm-up
+    variant run only once n > h, else ``v{i}`` is None). ``v`` holds the value only
+    where a top-layer leaf reads it (``_Program`` exports it)."""
 
     __slots__ = ("h", "v")
 
@@ -59,8 +68,19 @@ class _Node:
         self.h = h
         self.v: float | None = None
 
-    def step(self, n: int, sample: Mapping[str, float], t: float) -> None:
+    def code(self, g: _Program, i: int, warm: bool) -> tuple[list[str], list[str]]:
         raise NotImplementedError
+
+    def containers(self) -> tuple:
+        """The windows and delay lines this node holds (for ``memory``)."""
+        return ()
+
+
+def _lit(x: float) -> str:
+    """A float as Python source that evaluates to exactly ``x``."""
+    if math.isinf(x):
+        return "INF" if x > 0 else "-INF"
+    return repr(float(x))
 
 
 class _Lin(_Node):
@@ -74,16 +94,10 @@ class _Lin(_Node):
         self.base = -sign * f.rhs
         self.terms = tuple((sign * c, str(v)) for c, v in f.terms)
 
-    def step(self, n, sample, t):
-        terms = self.terms
-        if len(terms) == 1:                 # the offline evaluator's order of operations
-            c, name = terms[0]
-            self.v = self.base + c * sample[name]
-            return
-        m = self.base
-        for c, name in terms:
-            m += c * sample[name]
-        self.v = m
+    def code(self, g, i, warm):
+        # the offline evaluator's order of operations: ((base + c1 x1) + c2 x2) ...
+        terms = "".join(f" + {_lit(c)} * sample[{name!r}]" for c, name in self.terms)
+        return [], [f"v{i} = {_lit(self.base)}{terms}"]
 
 
 class _Prop(_Node):
@@ -93,22 +107,34 @@ class _Prop(_Node):
         super().__init__(0)
         self.name = name
 
-    def step(self, n, sample, t):
-        self.v = _INF if sample[self.name] != 0 else -_INF
+    def code(self, g, i, warm):
+        return [], [f"v{i} = INF if sample[{self.name!r}] != 0 else -INF"]
 
 
 class _Const(_Node):
-    __slots__ = ()
+    __slots__ = ("value",)
 
     def __init__(self, value: bool):
         super().__init__(0)
-        self.v = _INF if value else -_INF
+        self.value = _INF if value else -_INF
 
-    def step(self, n, sample, t):
-        pass
+    def code(self, g, i, warm):
+        return [], [f"v{i} = {_lit(self.value)}"]
 
 
-class _Region(_Node):
+class _Atom(_Node):
+    """An atom computed by a method (``value``), not inlined: regions and distances."""
+
+    __slots__ = ()
+
+    def value(self, sample: Mapping[str, float], t: float) -> float:
+        raise NotImplementedError
+
+    def code(self, g, i, warm):
+        return [], [f"v{i} = {g.bind(f'N{i}', self)}.value(sample, t)"]
+
+
+class _Region(_Atom):
     __slots__ = ("shape", "x", "y", "buffer")
 
     def __init__(self, f: ast.InRegion, regions: Mapping[str, RegionLike]):
@@ -121,12 +147,12 @@ class _Region(_Node):
         prefix = f"{f.agent}." if f.agent else ""
         self.x, self.y = prefix + "x", prefix + "y"
 
-    def step(self, n, sample, t):
+    def value(self, sample, t):
         xy = np.array([[sample[self.x], sample[self.y]]])
-        self.v = float(self.shape.signed_distance(xy, np.array([t]), self.buffer)[0])
+        return float(self.shape.signed_distance(xy, np.array([t]), self.buffer)[0])
 
 
-class _Dist(_Node):
+class _Dist(_Atom):
     __slots__ = ("a", "b", "rhs", "sign")
 
     def __init__(self, f: ast.Dist):
@@ -135,28 +161,10 @@ class _Dist(_Node):
         self.a, self.b = (pa + "x", pa + "y"), (pb + "x", pb + "y")
         self.rhs, self.sign = f.rhs, 1.0 if f.op in (">=", ">") else -1.0
 
-    def step(self, n, sample, t):
+    def value(self, sample, t):
         d = float(np.linalg.norm(np.array([sample[self.a[0]] - sample[self.b[0]],
                                            sample[self.a[1]] - sample[self.b[1]]])))
-        self.v = d - self.rhs if self.sign > 0 else self.rhs - d
-
-
-class _Delay:
-    """The value a child emitted ``d`` samples ago (d = 0: its current value)."""
-
-    __slots__ = ("child", "line")
-
-    def __init__(self, child: _Node, d: int):
-        self.child = child
-        self.line: deque[float] | None = deque(maxlen=d + 1) if d else None
-
-    def push(self) -> float | None:
-        v = self.child.v
-        line = self.line
-        if line is None or v is None:
-            return v
-        line.append(v)
-        return line[0] if len(line) == line.maxlen else None
+        return d - self.rhs if self.sign > 0 else self.rhs - d
 
 
 class _Not(_Node):
@@ -166,38 +174,8 @@ class _Not(_Node):
         super().__init__(c.h)
         self.c = c
 
-    def step(self, n, sample, t):
-        v = self.c.v
-        self.v = None if v is None else -v
-
-
-class _Bool(_Node):
-    """``&`` (min) or ``|`` (max) of children aligned by delay lines."""
-
-    __slots__ = ("ins", "is_and")
-
-    def __init__(self, kids: Sequence[_Node], is_and: bool):
-        h = max(k.h for k in kids)
-        super().__init__(h)
-        self.ins = tuple(_Delay(k, h - k.h) for k in kids)
-        self.is_and = is_and
-
-    def step(self, n, sample, t):
-        ins = self.ins
-        if len(ins) == 2:                   # the common case, without a list
-            a, b = ins[0].push(), ins[1].push()
-            if n - 1 < self.h:
-                self.v = None
-            elif self.is_and:
-                self.v = a if a <= b else b
-            else:
-                self.v = a if a >= b else b
-            return
-        vals = [d.push() for d in ins]
-        if n - 1 < self.h:
-            self.v = None
-            return
-        self.v = min(vals) if self.is_and else max(vals)
+    def code(self, g, i, warm):
+        return [], [f"v{i} = -{g.var(self.c)}"]
 
 
 class _Next(_Node):
@@ -207,51 +185,86 @@ class _Next(_Node):
         super().__init__(c.h + 1)
         self.c = c
 
-    def step(self, n, sample, t):
-        self.v = self.c.v if n - 1 >= self.h else None
+    def code(self, g, i, warm):
+        return [], [f"v{i} = {g.var(self.c)}"]
 
 
-class _Wedge:
-    """The max (or min) of the last ``w`` values pushed: Lemire's monotone wedge,
-    amortised O(1) per value, at most ``w`` entries."""
+def _delay(h: int, child: _Node) -> deque[float] | None:
+    """The delay line that aligns ``child`` with a parent whose inputs have horizon
+    ``h``: its first entry is the value ``h - child.h`` samples back (None: no delay)."""
+    return deque(maxlen=h - child.h + 1) if h > child.h else None
 
-    __slots__ = ("w", "is_max", "dq", "k")
 
-    def __init__(self, w: int, is_max: bool):
-        self.w, self.is_max = w, is_max
-        self.dq: deque[tuple[int, float]] = deque()
-        self.k = -1                       # index of the last value pushed
+def _read(g: _Program, line: deque | None, child: _Node, name: str, warm: bool
+          ) -> tuple[list[str], str]:
+    """Statements that push ``child``'s value into its delay ``line`` and the
+    expression of the delayed value (valid once the line is full)."""
+    c = g.var(child)
+    if line is None:
+        return [], c
+    lname = g.bind(name, line)
+    push = f"{lname}.append({c})"
+    return [f"if n > {child.h}: {push}" if warm else push], f"{lname}[0]"
 
-    def push(self, v: float) -> float:
-        self.k = k = self.k + 1
-        dq = self.dq
-        if self.is_max:
-            while dq and dq[-1][1] <= v:
-                dq.pop()
-        else:
-            while dq and dq[-1][1] >= v:
-                dq.pop()
-        dq.append((k, v))
-        if dq[0][0] <= k - self.w:
-            dq.popleft()
-        return dq[0][1]
+
+class _Bool(_Node):
+    """``&`` (min) or ``|`` (max) of children aligned by delay lines."""
+
+    __slots__ = ("kids", "lines", "is_and")
+
+    def __init__(self, kids: Sequence[_Node], is_and: bool):
+        h = max(k.h for k in kids)
+        super().__init__(h)
+        self.kids = tuple(kids)
+        self.lines = tuple(_delay(h, k) for k in kids)
+        self.is_and = is_and
+
+    def code(self, g, i, warm):
+        pre, args = [], []
+        for j, (k, line) in enumerate(zip(self.kids, self.lines, strict=True)):
+            push, expr = _read(g, line, k, f"L{i}_{j}", warm)
+            pre += push
+            args.append(expr)
+        if len(args) == 2:                  # the common case, without a call
+            op = "<=" if self.is_and else ">="
+            return pre, [f"a = {args[0]}", f"b = {args[1]}", f"v{i} = a if a {op} b else b"]
+        return pre, [f"v{i} = {'min' if self.is_and else 'max'}({', '.join(args)})"]
+
+    def containers(self):
+        return tuple(line for line in self.lines if line is not None)
+
+
+def _wedge(q: str, ix: str, x: str, w: int, is_max: bool) -> list[str]:
+    """Push ``x`` (index n) into the monotone wedge of values ``q`` and indices ``ix``
+    over the last ``w`` indices (Lemire 2006): ``q[0]`` is then their max (min)."""
+    cmp = "<=" if is_max else ">="
+    return [f"while {q} and {q}[-1] {cmp} {x}:",
+            f"    {q}.pop(); {ix}.pop()",
+            f"{q}.append({x}); {ix}.append(n)",
+            f"if {ix}[0] <= n - {w}:",
+            f"    {q}.popleft(); {ix}.popleft()"]
 
 
 class _Window(_Node):
-    """``F[a,b]`` (max) or ``G[a,b]`` (min) over the last b - a + 1 operand values."""
+    """``F[a,b]`` (max) or ``G[a,b]`` (min) over the last b - a + 1 operand values:
+    a monotone wedge, amortised O(1) per sample, at most b - a + 1 entries."""
 
-    __slots__ = ("c", "wedge")
+    __slots__ = ("c", "w", "is_max", "q", "ix")
 
     def __init__(self, c: _Node, a: int, b: int, is_max: bool):
         super().__init__(c.h + b)
-        self.c, self.wedge = c, _Wedge(b - a + 1, is_max)
+        self.c, self.w, self.is_max = c, b - a + 1, is_max
+        self.q: deque[float] = deque()
+        self.ix: deque[int] = deque()
 
-    def step(self, n, sample, t):
-        v = self.c.v
-        if v is None:
-            return
-        v = self.wedge.push(v)
-        self.v = v if n - 1 >= self.h else None
+    def code(self, g, i, warm):
+        q, ix = g.bind(f"Q{i}", self.q), g.bind(f"I{i}", self.ix)
+        push = _wedge(q, ix, g.var(self.c), self.w, self.is_max)
+        pre = [f"if n > {self.c.h}:", *("    " + s for s in push)] if warm else push
+        return pre, [f"v{i} = {q}[0]"]
+
+    def containers(self):
+        return (self.q,)
 
 
 def _compose(f: tuple[float, float], g: tuple[float, float]) -> tuple[float, float]:
@@ -262,61 +275,146 @@ def _compose(f: tuple[float, float], g: tuple[float, float]) -> tuple[float, flo
 _ID = (-_INF, _INF)
 
 
-class _Until(_Node):
-    """``p U[a,b] q`` (``negate``: ``p R[a,b] q`` from the negated operands)."""
+def _flip(bq: list[float], bp: list[float], fa: list[float], fb: list[float]) -> None:
+    """Move the back stack of clamp maps (q, p), newest last, onto the front stack as
+    suffix compositions, oldest last (the two-stacks queue's amortised step)."""
+    A, B = _ID
+    for q, p in zip(reversed(bq), reversed(bp), strict=True):
+        # (q, p) o (A, B) = (max(q, min(p, A)), min(p, B)), written out
+        m = p if p < A else A
+        A = q if q > m else m
+        B = p if p < B else B
+        fa.append(A)
+        fb.append(B)
+    bq.clear()
+    bp.clear()
 
-    __slots__ = ("p", "q", "a", "w", "neg", "front", "back", "back_agg", "plag", "gmin")
+
+class _Until(_Node):
+    """``p U[a,b] q`` (``negate``: ``p R[a,b] q`` from the negated operands).
+
+    ``min(G[0,a-1] p, (p U[0,b-a] q) at t+a)``: the windowed until is the composition
+    of the clamp maps (q_k, p_k) over the last b-a+1 samples, kept by the two-stacks
+    queue (front: suffix compositions, back: the newest maps and their composition
+    (bA, bB)); the G part is a min wedge over p delayed by b-a+1 samples."""
+
+    __slots__ = ("p", "q", "a", "w", "neg", "hp", "lp", "lq", "fa", "fb", "bq", "bp",
+                 "plag", "gq", "gix")
 
     def __init__(self, p: _Node, q: _Node, a: int, b: int, negate: bool):
         hp = max(p.h, q.h)
         super().__init__(hp + b)
-        self.p, self.q = _Delay(p, hp - p.h), _Delay(q, hp - q.h)
-        self.a, self.w, self.neg = a, b - a + 1, negate
-        self.front: list[tuple[float, float]] = []      # suffix compositions, oldest last
-        self.back: list[tuple[float, float]] = []       # newest maps, in order
-        self.back_agg = _ID
+        self.p, self.q, self.a, self.w, self.neg, self.hp = p, q, a, b - a + 1, negate, hp
+        self.lp, self.lq = _delay(hp, p), _delay(hp, q)
+        self.fa: list[float] = []
+        self.fb: list[float] = []
+        self.bq: list[float] = []
+        self.bp: list[float] = []
         self.plag: deque[float] = deque(maxlen=self.w + 1)
-        self.gmin = _Wedge(a, False) if a else None
+        self.gq: deque[float] = deque()
+        self.gix: deque[int] = deque()
 
-    def step(self, n, sample, t):
-        p, q = self.p.push(), self.q.push()
-        if p is None or q is None:
-            return
-        if self.neg:
-            p, q = -p, -q
-        # the two-stacks queue of clamp maps, compositions written out (hot path):
-        # (A1, B1) o (A2, B2) = (max(A1, min(B1, A2)), min(B1, B2))
-        back = self.back
-        back.append((q, p))
-        A, B = self.back_agg
-        m = B if B < q else q
-        self.back_agg = (A if A > m else m, B if B < p else p)
-        front = self.front
-        if len(front) + len(back) > self.w:      # drop the oldest map
-            if not front:
-                agg = _ID
-                for g in reversed(back):
-                    agg = _compose(g, agg)
-                    front.append(agg)
-                self.back = []
-                self.back_agg = _ID
-            front.pop()
-        A, B = self.back_agg
-        if front:
-            FA, FB = front[-1]
-            m = FB if FB < A else A
-            value = FA if FA > m else m
-        else:
-            value = A
-        if self.gmin is not None:
+    def code(self, g, i, warm):
+        push_p, p = _read(g, self.lp, self.p, f"LP{i}", warm)
+        push_q, q = _read(g, self.lq, self.q, f"LQ{i}", warm)
+        fa, fb = g.bind(f"FA{i}", self.fa), g.bind(f"FB{i}", self.fb)
+        bq, bp = g.bind(f"BQ{i}", self.bq), g.bind(f"BP{i}", self.bp)
+        bA, bB = g.scalar(f"bA{i}", "-INF"), g.scalar(f"bB{i}", "INF")
+        neg = "-" if self.neg else ""
+        step = []
+        if neg or not p.isidentifier():
+            step.append(f"p = {neg}{p}")
+            p = "p"
+        if neg or not q.isidentifier():
+            step.append(f"q = {neg}{q}")
+            q = "q"
+        step += [  # (bA, bB) o (q, p) = (max(bA, min(bB, q)), min(bB, p))
+                f"{bq}.append({q}); {bp}.append({p})",
+                f"m = {bB} if {bB} < {q} else {q}",
+                f"{bA} = {bA} if {bA} > m else m",
+                f"{bB} = {bB} if {bB} < {p} else {p}",
+                f"if len({fa}) + len({bq}) > {self.w}:",     # drop the oldest map
+                f"    if not {fa}:",
+                f"        FLIP({bq}, {bp}, {fa}, {fb}); {bA} = -INF; {bB} = INF",
+                f"    {fa}.pop(); {fb}.pop()",
+                f"if {fa}:",
+                f"    fa = {fa}[-1]; fb = {fb}[-1]",
+                f"    m = fb if fb < {bA} else {bA}",
+                f"    u{i} = fa if fa > m else m",
+                "else:",
+                f"    u{i} = {bA}"]
+        if self.a:
             # G[0,a-1] p at t = k - b reads p at t .. t+a-1: the values w samples back
-            self.plag.append(p)
-            if len(self.plag) == self.plag.maxlen:
-                value = min(value, self.gmin.push(self.plag[0]))
-        if n - 1 < self.h:
-            self.v = None
-            return
-        self.v = -value if self.neg else value
+            pl, gq, gix = (g.bind(f"PL{i}", self.plag), g.bind(f"GQ{i}", self.gq),
+                           g.bind(f"GI{i}", self.gix))
+            full = [f"x = {pl}[0]", *_wedge(gq, gix, "x", self.a, False),
+                    f"m = {gq}[0]",
+                    f"u{i} = m if m < u{i} else u{i}"]
+            step += [f"{pl}.append({p})"]
+            step += ([f"if len({pl}) == {self.w + 1}:", *("    " + s for s in full)]
+                     if warm else full)
+        pre = push_p + push_q + ([f"if n > {self.hp}:", *("    " + s for s in step)]
+                                 if warm else step)
+        return pre, [f"v{i} = {neg}u{i}"]
+
+    def containers(self):
+        return tuple(c for c in (self.lp, self.lq, self.fa, self.fb, self.bq, self.plag,
+                                 self.gq) if c is not None)
+
+
+class _Program:
+    """The node program as two generated Python functions ``warm(sample, n, t)`` and
+    ``fast(sample, n, t)`` (for n > every node's horizon: no None checks), each one
+    straight-line step per node in topological order with the states bound as
+    closure variables: no per-node call, attribute look-up or tuple per sample. The
+    functions return the root's value (None when there is no root or it is not yet
+    defined) and store the values of ``exports`` in their ``v``."""
+
+    def __init__(self, order: Sequence[_Node], root: _Node | None, exports: Sequence[_Node]):
+        self.index = {id(node): i for i, node in enumerate(order)}
+        self.env: dict[str, object] = {"INF": _INF, "FLIP": _flip}
+        self.scalars: dict[str, str] = {}
+        self.hot = max((node.h for node in order), default=0)
+        bodies = {}
+        for warm in (True, False):
+            lines = []
+            for i, node in enumerate(order):
+                pre, body = node.code(self, i, warm)
+                lines += pre
+                if warm and node.h > 0:
+                    lines += [f"if n > {node.h}:", *("    " + s for s in body),
+                              "else:", f"    v{i} = None"]
+                else:
+                    lines += body
+            lines += [f"{self.bind(f'E{self.var(e)}', e)}.v = {self.var(e)}" for e in exports]
+            lines.append(f"return {self.var(root) if root is not None else 'None'}")
+            bodies[warm] = lines
+        names = ", ".join(self.env)
+        nonlocal_ = [f"        nonlocal {', '.join(self.scalars)}"] if self.scalars else []
+        src = [f"def factory({names}):"]
+        src += [f"    {k} = {v}" for k, v in self.scalars.items()]
+        for name, warm in (("warm", True), ("fast", False)):
+            src.append(f"    def {name}(sample, n, t):")
+            src += nonlocal_
+            src += ["        " + s for s in bodies[warm]]
+        src.append("    return warm, fast")
+        self.source = "\n".join(src) + "\n"
+        scope: dict[str, Any] = {}
+        exec(compile(self.source, "<stlplan.streaming program>", "exec"), scope)
+        self.warm, self.fast = scope["factory"](**self.env)
+
+    def var(self, node: _Node) -> str:
+        return f"v{self.index[id(node)]}"
+
+    def bind(self, name: str, obj: object) -> str:
+        """Make ``obj`` a closure variable ``name`` of the generated functions."""
+        self.env[name] = obj
+        return name
+
+    def scalar(self, name: str, init: str) -> str:
+        """A float state variable (nonlocal) starting at the expression ``init``."""
+        self.scalars[name] = init
+        return name
 
 
 class Fold:
@@ -360,6 +458,33 @@ class Fold:
                 else:
                     self.map = _compose(self.map, (q, p))
 
+    def extended(self, cols: Sequence[np.ndarray]) -> Fold:
+        """A copy with the operand values ``cols`` (one array per operand, in time
+        order, e.g. bounds of values not yet final) pushed: vectorised for F and G."""
+        out = copy.copy(self)
+        m = len(cols[0])
+        skip = min(m, max(0, self.a - (self.k + 1)))       # values before step a
+        out.k = self.k + m
+        match self.f:
+            case ast.Eventually():
+                if m > skip:
+                    out.acc = max(self.acc, float(np.max(cols[0][skip:])))
+            case ast.Always():
+                if m > skip:
+                    out.acc = min(self.acc, float(np.min(cols[0][skip:])))
+            case _:
+                p, q = cols
+                if self.neg:
+                    p, q = -p, -q
+                if skip:
+                    out.g = min(self.g, float(np.min(p[:skip])))
+                A, B = self.map
+                for qk, pk in zip(q[skip:].tolist(), p[skip:].tolist(), strict=True):
+                    # (A, B) o (q, p) = (max(A, min(B, q)), min(B, p))
+                    A, B = max(A, min(B, qk)), min(B, pk)
+                out.map = (A, B)
+        return out
+
     def value(self, u: float) -> float:
         match self.f:
             case ast.Eventually():
@@ -378,15 +503,26 @@ class _Unbounded:
     operators")."""
 
     def __init__(self, f: ast.Formula, kids: Sequence[_Node], a: int):
-        hmax = max(k.h for k in kids)
-        self.ins = tuple(_Delay(k, hmax - k.h) for k in kids)
+        self.hmax = hmax = max(k.h for k in kids)
+        self.kids = tuple(kids)
+        self.lines = tuple(_delay(hmax, k) for k in kids)
         self.fold = Fold(f, a)
+        self.n = 0
 
     def step(self) -> None:
-        vals = [d.push() for d in self.ins]
-        if any(v is None for v in vals):
-            return
-        self.fold.push(vals)
+        self.n = n = self.n + 1
+        vals = []
+        for k, line in zip(self.kids, self.lines, strict=True):
+            if line is None:
+                vals.append(k.v)
+            elif n > k.h:
+                line.append(k.v)
+                vals.append(line[0])
+        if n > self.hmax:
+            self.fold.push(vals)
+
+    def reads(self) -> tuple[_Node, ...]:
+        return self.kids
 
     def final(self) -> float:
         return self.fold.value(self.fold.identity)
@@ -402,8 +538,22 @@ class _First:
         if self.value is None:
             self.value = self.node.v
 
+    def reads(self) -> tuple[_Node, ...]:
+        return (self.node,)
+
     def final(self) -> float:
         return self.value
+
+
+@dataclass(frozen=True)
+class Pending:
+    """The robustness still possible at the times not yet final: ``times[i]`` has a
+    value in [``lower[i]``, ``upper[i]``] whatever samples come next (the STRONG and
+    WEAK evaluation of the prefix seen, ``stlplan.logic.robustness.Policy``)."""
+
+    times: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
 
 
 class StreamMonitor:
@@ -423,7 +573,6 @@ class StreamMonitor:
         self.regions = regions or {}
         self.horizon = horizon_steps(formula, self.dt)
         self.n = 0                         #: samples seen
-        self.work = 0                      #: node steps done (the cost counter)
         self._f = desugar(formula)
         self.deferred = _nested_unbounded(self._f)
         self.streaming = not any(isinstance(g, ast.TEMPORAL) and not g.interval.bounded
@@ -434,25 +583,42 @@ class StreamMonitor:
             maxlen=None if self.deferred else self.horizon + 1)
         self._tail: tuple[np.ndarray, dict[str, np.ndarray]] | None = None
         self._names: tuple[str, ...] | None = None
-        self._keys: frozenset[str] = frozenset()
-        self._emitted = 0                  # root values returned so far
+        self._keys: frozenset[str] | None = None
         self._value0: float | None = None  # the root's value at t = 0, once final
+        self._saturated: dict[bool, bool] = {}   # saturated(self._f, dt, weak), once known
+        self._work = 0                     # node steps of the programs before this one
+        self._local = 0                    # samples fed to this program
         self._compile()
+        # update's fast path: a streaming formula fed one sample at a time
+        self._slow = not self.streaming or self.deferred
+
+    @property
+    def work(self) -> int:
+        """Node steps done so far (the cost counter: wall time is too noisy)."""
+        return self._work + self._local * self._cost
+
+    @property
+    def _emitted(self) -> int:
+        """Root values returned so far (a streaming formula: one per sample past the
+        horizon)."""
+        return max(0, self.n - self.horizon) if self.streaming else 0
 
     # ------------------------------------------------------------------ compile
     def _compile(self) -> None:
         self._memo: dict[ast.Formula, _Node] = {}
         self._order: list[_Node] = []
         self._leaves: dict[ast.Formula, _Unbounded | _First] = {}
-        self._local = 0                    # samples fed to this program
+        self._work += self._local * getattr(self, "_cost", 0)   # the program replaced
+        self._local = 0
         self._root = None
         if self.streaming and not self.deferred:
             self._root = self._node(self._f)
         elif not self.deferred:
             self._top(self._f)
-        self._steps = [node.step for node in self._order]          # bound once
+        exports = {id(n): n for leaf in self._leaves.values() for n in leaf.reads()}
+        self._program = _Program(self._order, self._root, list(exports.values()))
         self._leaf_steps = [leaf.step for leaf in self._leaves.values()]
-        self._cost = len(self._steps) + len(self._leaf_steps)
+        self._cost: int = len(self._order) + len(self._leaf_steps)
 
     def _top(self, f: ast.Formula) -> None:
         """The top boolean layer: unbounded leaves get accumulators."""
@@ -518,41 +684,52 @@ class StreamMonitor:
             raise TraceError(f"sample {self.n} has signals {sorted(sample)}, expected "
                              f"{sorted(self._names)}")
 
-    def _feed(self, sample: Mapping[str, float], t: float) -> None:
+    def _feed(self, sample: Mapping[str, float], t: float) -> float | None:
+        """One step of the program (and the top-layer leaves); the root's value."""
         self._local = n = self._local + 1
-        for step in self._steps:
-            step(n, sample, t)
+        prog = self._program
+        v = (prog.fast if n > prog.hot else prog.warm)(sample, n, t)
         for leaf in self._leaf_steps:
             leaf()
-        self.work += self._cost
+        return v
 
     def update(self, sample: Mapping[str, float]) -> tuple[float, float] | None:
         """Feed the next sample (signal name -> value); return (time, robustness) of
         the value that has just become final, or None (the first ``horizon`` samples,
         and formulas with unbounded operators, whose value is final at ``finish``)."""
-        if self._names is None or sample.keys() != self._keys:
+        if sample.keys() != self._keys:
             self._check(sample)
+        total = sum(sample.values())               # NaN if a value is NaN (one C loop)
+        if total != total:
+            reject_nan(sample, self.n)
+        if self._slow:
+            return self._update_slow(sample)
+        n = self.n                                 # _feed, inlined on the hot path
+        self.n = n + 1
+        t = self.t0 + n * self.dt
+        self._rows.append((t, sample))
+        self._local = local = self._local + 1
+        prog = self._program
+        v = (prog.fast if local > prog.hot else prog.warm)(sample, local, t)
+        if v is None:
+            return None
+        k = n - self.horizon                       # values returned before this one
+        if k == 0:
+            self._value0 = v
+        return self.t0 + k * self.dt, v
+
+    def _update_slow(self, sample: Mapping[str, float]) -> tuple[float, float] | None:
+        """``update`` after ``update_many`` (rebuild the program first) or for formulas
+        with unbounded operators (final only at ``finish``)."""
         if self._tail is not None:
             self._resync()
+            return self.update(sample)
         t = self.t0 + self.n * self.dt
         self.n += 1
         self._rows.append((t, sample))
-        if self.deferred:
-            return None
-        self._local = n = self._local + 1          # _feed, inlined on the hot path
-        for step in self._steps:
-            step(n, sample, t)
-        for leaf in self._leaf_steps:
-            leaf()
-        self.work += self._cost
-        root = self._root
-        if root is None or root.v is None:
-            return None
-        k = self._emitted
-        if k == 0:
-            self._value0 = root.v
-        self._emitted = k + 1
-        return self.t0 + k * self.dt, root.v
+        if not self.deferred:
+            self._feed(sample, t)
+        return None
 
     def update_many(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
         """Feed a chunk of samples (signal name -> array, all of one length) and return
@@ -568,12 +745,16 @@ class StreamMonitor:
         if m == 0:
             return np.zeros(0)
         self._check(dict.fromkeys(cols, 0.0))
+        for name, v in cols.items():
+            if np.isnan(v).any():
+                k = self.n + int(np.flatnonzero(np.isnan(v))[0])
+                raise TraceError(f"signal {name!r} is not a number (NaN) at sample {k}")
         if not self.streaming:
             # accumulators need every operand value in order: fed one by one
             for j in range(m):
                 self.update({k: float(v[j]) for k, v in cols.items()})
             return np.zeros(0)
-        n0 = self.n
+        n0, emitted = self.n, self._emitted
         times = self.t0 + self.dt * np.arange(n0, n0 + m)
         kept_t, kept = self._tail_arrays()
         buf_t = np.concatenate([kept_t, times])
@@ -583,13 +764,13 @@ class StreamMonitor:
         if len(buf_t) > self.horizon:
             sig = robustness_signal(self.formula, Trace(buf_t, buf, self.dt), self.regions)
             first = n0 - len(kept_t)           # global index of the buffer's first sample
-            out = sig[self._emitted - first:]
-            if self._emitted == 0 and len(out):
+            out = sig[emitted - first:]
+            if emitted == 0 and len(out):
                 self._value0 = float(out[0])
-            self._emitted += len(out)
         keep = self.horizon + 1
         self._tail = (buf_t[-keep:], {k: v[-keep:] for k, v in buf.items()})
         self._rows.clear()
+        self._slow = True
         return out
 
     def _tail_arrays(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -604,13 +785,40 @@ class StreamMonitor:
         per switch to ``update``); the replay's outputs were already returned."""
         times, cols = self._tail
         self._tail = None
-        emitted, n = self._emitted, self.n
         self._compile()
         for j, t in enumerate(times.tolist()):
             row = {k: float(v[j]) for k, v in cols.items()}
             self._rows.append((t, row))
             self._feed(row, t)
-        self._emitted, self.n = emitted, n
+        self._slow = False
+
+    def pending(self) -> Pending:
+        """The bounds of the robustness at every time not yet final (the last
+        min(samples, horizon) times), computed on request (``update`` does not pay for
+        them): the STRONG and WEAK evaluation of the prefix seen, exactly. The value at
+        time t reads samples t .. t + horizon only, so the offline evaluator runs on
+        the last horizon + 1 samples kept: O(horizon) numpy work. Formulas with
+        unbounded operators have every time pending (``OnlineMonitor`` bounds t = 0)."""
+        times = self.t0 + self.dt * np.arange(self._emitted, self.n)
+        return Pending(times, self.pending_bound(Policy.STRONG),
+                       self.pending_bound(Policy.WEAK))
+
+    def pending_bound(self, policy: Policy) -> np.ndarray:
+        """One side of ``pending``: the lower (STRONG) or upper (WEAK) bounds."""
+        if not self.streaming:
+            raise TraceError("pending bounds need a formula without unbounded operators "
+                             "(OnlineMonitor gives the bounds at t = 0 of any formula)")
+        count = self.n - self._emitted
+        if count == 0:
+            return np.zeros(0)
+        weak = policy is Policy.WEAK
+        if weak not in self._saturated:
+            self._saturated[weak] = saturated(self._f, self.dt, weak)
+        if self._saturated[weak]:                  # decided by the padding: no evaluation
+            return np.full(count, _INF if weak else -_INF)
+        kept_t, kept = self._tail_arrays()
+        trace = Trace(kept_t, kept, self.dt)
+        return robustness_signal(self.formula, trace, self.regions, policy)[-count:]
 
     def finish(self) -> float:
         """The robustness at t = 0 of the whole trace fed (STRICT, as ``robustness``);
@@ -630,13 +838,9 @@ class StreamMonitor:
         """Values held by the program's windows and delay lines (O(window) per operator)."""
         total = len(self._rows) + (0 if self._tail is None else len(self._tail[0]))
         for node in self._order:
-            for name in ("front", "back", "plag"):
-                total += len(getattr(node, name, ()) or ())
-            for name in ("wedge", "gmin"):
-                if (w := getattr(node, name, None)) is not None:
-                    total += len(w.dq)
-            for d in getattr(node, "ins", ()) or ():
-                total += len(d.line or ())
+            total += sum(len(c) for c in node.containers())
+        for leaf in self._leaves.values():
+            total += sum(len(line) for line in getattr(leaf, "lines", ()) if line is not None)
         return total
 
 
@@ -662,6 +866,47 @@ def _nested_unbounded(f: ast.Formula) -> bool:
         inner = temporal or isinstance(g, (*ast.TEMPORAL, ast.Next))
         return any(under(c, inner) for c in ast.children(g))
     return under(f, False)
+
+
+def saturated(f: ast.Formula, dt: float, weak: bool) -> bool:
+    """Whether the WEAK (``weak``) or STRONG value of the bounded, desugared formula
+    ``f`` is +inf (-inf) at every pending time t (t + horizon past the last sample),
+    whatever the samples seen: then ``pending_bound`` needs no evaluation.
+
+    On samples that are all past the end every bounded formula is +inf (WEAK) or -inf
+    (STRONG): every literal is, and the operators are monotone. So ``F[a,b] c`` (WEAK;
+    ``G`` for STRONG) is saturated when its operand is: at a pending t the window's last
+    time t+b is past the end or pending for the operand. A disjunction (WEAK;
+    conjunction for STRONG) needs one saturated operand of the full horizon (those are
+    pending whenever it is), the dual junction all operands of the full horizon
+    saturated; ``!`` swaps the policies; anything else is not saturated unless it has
+    no pending time (horizon 0)."""
+    h = horizon_steps(f, dt)
+    if h == 0:
+        return True                       # no pending time: vacuously
+    match f:
+        case ast.Not(c):
+            return saturated(c, dt, not weak)
+        case ast.Next(c):
+            return saturated(c, dt, weak)
+        case ast.Eventually(_, c) if weak:
+            return saturated(c, dt, weak)
+        case ast.Always(_, c) if not weak:
+            return saturated(c, dt, weak)
+        case ast.And(args) | ast.Or(args):
+            full = [g for g in args if horizon_steps(g, dt) == h]
+            if isinstance(f, ast.Or) == weak:
+                return any(saturated(g, dt, weak) for g in full)
+            return len(full) == len(args) and all(saturated(g, dt, weak) for g in full)
+    return False
+
+
+def reject_nan(sample: Mapping[str, float], k: int) -> None:
+    """TraceError if a value of sample ``k`` is NaN (as ``Trace`` rejects it): min and
+    max would pass it on silently and give a wrong verdict."""
+    for name, v in sample.items():
+        if v != v:
+            raise TraceError(f"signal {name!r} is not a number (NaN) at sample {k}")
 
 
 class _Length:
