@@ -149,8 +149,8 @@ class FormulaEncoder:
             self._le(s, parts[0])
             return s[:, None]
         z = self._choice(len(s), len(parts), self.disjunctions == "log")
-        for i, cols in enumerate(parts):
-            self._le(z[:, i], cols)
+        # z_i <= part i, all parts in one block (part by part, as a loop would add them)
+        self._le(z.T.ravel(), np.stack(parts).ravel())
         self._pick(s, z)
         return z
 
@@ -537,9 +537,11 @@ class FormulaEncoder:
         T = np.arange(self.N + 1)
         if inside:
             on = T[present]
-            for j in range(len(A)):        # b_j(t) - a_j . p(t) >= rho - M (1 - s)
-                self._margin_rows(s[on], np.column_stack([px[on], py[on]]), -A[j],
-                                  b_t[on, j], b_t[on, j] - hi_ap[on, j])
+            J = len(A)                     # b_j(t) - a_j . p(t) >= rho - M (1 - s), face by face
+            self._margin_rows(np.tile(s[on], J), np.tile(np.column_stack([px[on], py[on]]),
+                                                         (J, 1)),
+                              np.repeat(-A, len(on), axis=0), b_t[on].T.ravel(),
+                              (b_t[on] - hi_ap[on]).T.ravel())
             off = T[~present]
             self.mb.add_rows(s[off][:, None], 1.0, -np.inf, 0.0)
             return
@@ -554,12 +556,26 @@ class FormulaEncoder:
         # the next sample, so the straight segment between them (along which a_j.p - b_j
         # is linear, moving obstacles included) stays out of the obstacle.
         between, extra = self._between(region, agent, A)
-        seg = np.flatnonzero(on < self.N) if between else []
-        for j in range(len(A)):            # a_j . p(u) - b_j(u) >= rho - M (1 - z_j[t])
-            for k, rows in ((0, np.arange(len(on))), (1, seg)):
-                u = on[rows] + k
-                self._margin_rows(z[rows, j], np.column_stack([px[u], py[u]]), A[j],
-                                  -b_t[u, j] - extra[j], lo_ap[u, j] - b_t[u, j] - extra[j])
+        seg = np.flatnonzero(on < self.N) if between else np.arange(0)
+        blocks = [(j, rows, on[rows] + k) for j in range(len(A))
+                  for k, rows in ((0, np.arange(len(on))), (1, seg))]
+        # a_j . p(u) - b_j(u) >= rho - M (1 - z_j[t]), all faces in one block, face by face
+        u = np.concatenate([b[2] for b in blocks])
+        j = np.concatenate([np.full(len(b[1]), b[0]) for b in blocks])
+        self._margin_rows(np.concatenate([z[rows, jj] for jj, rows, _ in blocks]),
+                          np.column_stack([px[u], py[u]]), A[j], -b_t[u, j] - extra[j],
+                          lo_ap[u, j] - b_t[u, j] - extra[j])
+
+    def avoidance_pairs(self) -> int:
+        """(half-plane, sample) pairs of every ``!in(R)`` atom where R is present: the
+        binaries eager avoidance gives them (``avoidance = auto`` weighs this)."""
+        total = 0
+        for f in self.memo:
+            if isinstance(f, ast.Not) and isinstance(f.child, ast.InRegion):
+                A, _, present = self._shape_rows(self.m.regions[f.child.region],
+                                                 f.child.buffer, inside=False)
+                total += len(A) * int(present.sum())
+        return total
 
     def violations(self, x: np.ndarray, tol: float = 1e-6) -> dict[ast.Formula, np.ndarray]:
         """For lazy avoidance: each ``!in(R)`` atom the solution ``x`` relies on at some

@@ -16,7 +16,8 @@ from stlplan.logic.robustness import robustness
 from stlplan.milp.encode import AgentVars, FormulaEncoder
 from stlplan.milp.halfplanes import CIRCLE_FACES
 from stlplan.milp.model import ModelBuilder, MilpModel
-from stlplan.milp.solvers import Progress, SolveOptions, Status, solve, write_model
+from stlplan.milp.solvers import (Progress, SolveOptions, SolveResult, Status, solve,
+                                  write_model)
 from stlplan.mission.model import Agent, Mission
 from stlplan.results import Plan, SolverReport, Trajectory
 
@@ -42,6 +43,25 @@ class MilpOptions:
     progress: Progress | None = None
     seed: int | None = None
     max_model_size: float | None = None   #: nonzeros; None: option max_model_size, else default
+    #: "auto", "eager" or "lazy"; None: the mission's ``option avoidance``, else "auto"
+    avoidance: str | None = None
+    #: seconds for the whole diagnosis of an infeasible mission; None: the mission's
+    #: ``option diagnosis_time``, else DIAGNOSIS_TIME
+    diagnosis_time: float | None = None
+
+
+AVOIDANCE = ("auto", "eager", "lazy")   #: the modes of obstacle avoidance
+#: ``avoidance = auto`` goes eager from the start when the avoided regions cover at least
+#: this share of the workspace (the path must wind between them, so lazy rounds keep
+#: finding new crossings: DoorPuzzle 0.49, NarrowPassage 0.31, seed Task 2 0.13) ...
+CROWDED = 0.1
+#: ... or when eager avoidance adds at most this many binaries (half-plane, sample
+#: pairs) per binary or SOS1 member of the rest of the model (the obstacles are then a
+#: small part of the search: RandomMultitarget 0.4 at T = 50, EitherOr 1.6; Task 1,
+#: whose stays are SOS1 sets and whose obstacles bind nowhere, 3.5; task1_ordered 2.1).
+#: Measured in benchmarks/README.md ("Update 6").
+PAIRS_PER_BINARY = 2.0
+DIAGNOSIS_TIME = 30.0   #: s: default budget of the whole infeasibility diagnosis
 
 
 def discretise(agent: Agent, dt: float) -> list[tuple[float | None, Discrete]]:
@@ -187,11 +207,11 @@ def reach_intervals(models: list[tuple[float | None, Discrete]], start: np.ndarr
     n = len(start)
     lo, hi = np.empty((N + 1, n)), np.empty((N + 1, n))
     lo[0] = hi[0] = start
+    inputs = [_interval_image(d.B, ulb, uub) for _, d in models]   # the same every step
     for k in range(N):                     # one vector step per sample (N is small)
         nlo, nhi = np.full(n, np.inf), np.full(n, -np.inf)
-        for _, d in models:
+        for (_, d), (ulo, uhi) in zip(models, inputs, strict=True):
             xlo, xhi = _interval_image(d.A, lo[k], hi[k])
-            ulo, uhi = _interval_image(d.B, ulb, uub)
             nlo = np.minimum(nlo, xlo + ulo + d.c)
             nhi = np.maximum(nhi, xhi + uhi + d.c)
         lo[k + 1] = np.clip(nlo, lb, ub)
@@ -356,32 +376,73 @@ def diagnose(mission: Mission, margin: float, opts: MilpOptions) -> tuple[str, .
     which agent cannot stay within its bounds and from when; and what each of doubling
     the horizon only, doubling the horizon and every time window, and doubling the
     input bounds would do (a "satisfiable" verdict is a plan the monitor accepted).
-    Ctrl-C during one of its solves ends the diagnosis with what it found so far."""
+    Ctrl-C during one of its solves ends the diagnosis with what it found so far; so
+    does its time budget (``_diagnosis_budget``: all its solves together, not each one
+    the plan's time limit), and the last note says how long it took."""
     notes = list(_vanished_regions(mission))
+    budget = _Budget(_diagnosis_budget(mission, opts))
     try:
-        _diagnose(mission, margin, opts, notes)
+        _diagnose(mission, margin, opts, notes, budget)
     except _DiagnosisInterrupted:
         notes.append("diagnosis interrupted (Ctrl-C): no further solve was run")
+    except _DiagnosisOutOfTime:
+        notes.append(f"diagnosis stopped at its time budget of {budget.seconds:g} s "
+                     "(option diagnosis_time): the checks above are all it ran")
+    notes.append(f"diagnosis: {budget.solves} solve(s) in {budget.elapsed():.2f} s "
+                 f"(budget {budget.seconds:g} s)")
     return tuple(notes)
+
+
+def _diagnosis_budget(mission: Mission, opts: MilpOptions) -> float:
+    """Seconds for the whole diagnosis: ``opts.diagnosis_time``, else the mission's
+    ``option diagnosis_time``, else DIAGNOSIS_TIME."""
+    if opts.diagnosis_time is not None:
+        return float(opts.diagnosis_time)
+    return float(mission.options.get("diagnosis_time", DIAGNOSIS_TIME))
 
 
 class _DiagnosisInterrupted(Exception):
     """A solve of the diagnosis returned Status.INTERRUPTED: no further solve is run."""
 
 
-def _diagnosis_solve(model: MilpModel, solver: str, sopts: SolveOptions):
-    """``solve``, raising _DiagnosisInterrupted when Ctrl-C stopped it."""
-    r = solve(model, solver, sopts)
+class _DiagnosisOutOfTime(Exception):
+    """The diagnosis's time budget is spent: no further solve is run."""
+
+
+class _Budget:
+    """The diagnosis's clock: every solve gets the time left of one shared budget."""
+
+    def __init__(self, seconds: float):
+        self.seconds, self.start, self.solves = seconds, time.perf_counter(), 0
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def options(self, threads: int | None) -> SolveOptions:
+        """Options of the next solve, limited to the time left (_DiagnosisOutOfTime
+        when none is)."""
+        left = self.seconds - self.elapsed()
+        if left <= 0:
+            raise _DiagnosisOutOfTime
+        self.solves += 1
+        return SolveOptions(left, None, threads)
+
+
+def _diagnosis_solve(model: MilpModel, opts: MilpOptions, budget: _Budget):
+    """``solve`` within what is left of the budget (_DiagnosisOutOfTime when nothing
+    is), raising _DiagnosisInterrupted when Ctrl-C stopped it. A solve that the budget
+    cut short reports its undecided status; the next one is not run."""
+    r = solve(model, opts.solver, budget.options(opts.threads))
     if r.status is Status.INTERRUPTED:
         raise _DiagnosisInterrupted
     return r
 
 
-def _diagnose(mission: Mission, margin: float, opts: MilpOptions, notes: list[str]) -> None:
+def _diagnose(mission: Mission, margin: float, opts: MilpOptions, notes: list[str],
+              budget: _Budget) -> None:
     """``diagnose``'s solves, appending their sentences to ``notes``."""
-    sopts = SolveOptions(opts.time_limit, None, opts.threads)
     built = build(mission, margin, opts.intersample, relax=True)
-    res = _diagnosis_solve(built.model, opts.solver, sopts)
+    res = _diagnosis_solve(built.model, opts, budget)
     if res.x is not None and res.status is Status.OPTIMAL:
         names = [r.name for r, d in zip(mission.requirements, res.x[built.drop], strict=True)
                  if d > 0.5]
@@ -394,10 +455,10 @@ def _diagnose(mission: Mission, margin: float, opts: MilpOptions, notes: list[st
             notes.append("every requirement can hold on its own; the dynamics or the start "
                          "state conflict with their conjunction")
     elif res.status is Status.INFEASIBLE:
-        notes += _stuck_agents(mission, opts)
+        notes += _stuck_agents(mission, opts, budget)
         return
     for what, changed in _larger_missions(mission):
-        notes.append(f"{what} {_verdict(changed, margin, opts, sopts)}")
+        notes.append(f"{what} {_verdict(changed, margin, opts, budget)}")
 
 
 def _larger_missions(mission: Mission):
@@ -415,12 +476,12 @@ def _larger_missions(mission: Mission):
                                           for b in a.input_bounds)) for a in mission.agents)))
 
 
-def _verdict(mission: Mission, margin: float, opts: MilpOptions, sopts: SolveOptions) -> str:
+def _verdict(mission: Mission, margin: float, opts: MilpOptions, budget: _Budget) -> str:
     """Whether ``mission`` has a plan: solved, and a plan re-checked by the monitor."""
     try:
         check_size(mission, _size_limit(mission, opts))
         built = build(mission, margin, opts.intersample)
-        r = _diagnosis_solve(built.model, opts.solver, sopts)
+        r = _diagnosis_solve(built.model, opts, budget)
     except StlplanError as e:
         return f"was not tried ({e.message})"
     if r.x is not None:
@@ -448,18 +509,18 @@ def _vanished_regions(mission: Mission) -> list[str]:
     return notes
 
 
-def _stuck_agents(mission: Mission, opts: MilpOptions) -> list[str]:
+def _stuck_agents(mission: Mission, opts: MilpOptions, budget: _Budget) -> list[str]:
     """For a mission with no trajectory even without requirements: each agent that
     cannot stay within the workspace and its state bounds over the horizon, with the
     last time it can (bisection on the horizon of its dynamics-and-bounds model)."""
     notes = []
     for agent in mission.agents:
-        if _alone(mission, agent, mission.steps, opts):
+        if _alone(mission, agent, mission.steps, opts, budget):
             continue
         ok, bad = 0, mission.steps              # feasible with ok steps, not with bad
         while bad - ok > 1:
             mid = (ok + bad) // 2
-            ok, bad = (mid, bad) if _alone(mission, agent, mid, opts) else (ok, mid)
+            ok, bad = (mid, bad) if _alone(mission, agent, mid, opts, budget) else (ok, mid)
         note = (f"even with every requirement dropped there is no trajectory: agent "
                 f"{agent.name} cannot stay within the workspace and its state bounds past "
                 f"t = {ok * mission.dt:g} (the horizon is {mission.horizon:g}) under its "
@@ -473,14 +534,14 @@ def _stuck_agents(mission: Mission, opts: MilpOptions) -> list[str]:
                      "(undecided: numerical trouble?)"]
 
 
-def _alone(mission: Mission, agent: Agent, steps: int, opts: MilpOptions) -> bool:
+def _alone(mission: Mission, agent: Agent, steps: int, opts: MilpOptions,
+           budget: _Budget) -> bool:
     """Whether ``agent`` has a trajectory over ``steps`` samples that meets its
     dynamics, start, state and input bounds and the workspace (nothing else)."""
     mb = ModelBuilder()
     _agent_vars(mb, replace(mission, horizon=steps * mission.dt), agent,
                 discretise(agent, mission.dt))
-    r = _diagnosis_solve(mb.build(), opts.solver,
-                         SolveOptions(opts.time_limit, None, opts.threads))
+    r = _diagnosis_solve(mb.build(), opts, budget)
     return r.status is not Status.INFEASIBLE
 
 
@@ -578,33 +639,138 @@ def check_size(mission: Mission, limit: float) -> None:
 
 def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     """Plan ``mission`` with the MILP backend; the plan's robustness is the monitor's.
-    An infeasible mission's plan carries a diagnosis in ``notes``. A mission whose MILP
-    would be too large (``check_size``) is refused before it is built."""
+    An infeasible mission's plan carries a diagnosis in ``notes`` (within its own time
+    budget, ``diagnosis_time``). A mission whose MILP would be too large
+    (``check_size``) is refused before it is built. The plan's ``stats`` say what the
+    solver did and ``settings`` what it was asked (to reproduce the plan)."""
     margin = opts.margin if opts.margin is not None else float(
         mission.options.get("margin", DEFAULT_MARGIN))
     check_size(mission, _size_limit(mission, opts))
-    if str(mission.options.get("avoidance", "lazy")) == "lazy":
-        if opts.write_model:              # the whole (eager) model, for other solvers
-            write_model(build(mission, margin, opts.intersample).model, opts.write_model)
-        built, result, build_seconds, notes = _solve_lazily(mission, margin, opts)
-    else:
-        t0 = time.perf_counter()
-        built = build(mission, margin, opts.intersample)
-        build_seconds = time.perf_counter() - t0
-        if opts.write_model:
-            write_model(built.model, opts.write_model)
-        result, notes = solve(built.model, opts.solver, _solve_options(opts)), ()
+    if opts.write_model:                  # the whole (eager) model, for other solvers
+        write_model(build(mission, margin, opts.intersample).model, opts.write_model)
+    run = _solve(mission, margin, opts)
+    built, result = run.built, run.result
     model = built.model
     report = SolverReport(result.solver, result.status.value, result.objective, result.bound,
-                          result.gap, build_seconds, result.seconds, model.num_vars,
+                          result.gap, run.build_seconds, result.seconds, model.num_vars,
                           model.num_binaries, model.num_rows, len(model.sos1))
+    stats = _stats(run)
+    settings = _settings(mission, margin, opts, run)
+    notes = run.notes
     if result.status is Status.INFEASIBLE:
-        return Plan(mission.name, "milp", result.status.value, report=report,
-                    notes=notes + diagnose(mission, margin, opts))
+        t0 = time.perf_counter()
+        notes += diagnose(mission, margin, opts)
+        stats["diagnosis_seconds"] = time.perf_counter() - t0
+        return Plan(mission.name, "milp", result.status.value, report=report, notes=notes,
+                    stats=stats, settings=settings)
     if result.x is None or result.status is Status.ERROR:
-        return Plan(mission.name, "milp", result.status.value, report=report, notes=notes)
-    plan = replace(_plan_of(mission, built, result), report=report, notes=notes)
+        return Plan(mission.name, "milp", result.status.value, report=report, notes=notes,
+                    stats=stats, settings=settings)
+    plan = replace(_plan_of(mission, built, result), report=report, notes=notes, stats=stats,
+                   settings=settings)
     return replace(plan, robustness=robustness(mission.formula, plan.trace(), mission.regions))
+
+
+@dataclass(frozen=True, eq=False)
+class _Run:
+    """What ``_solve`` did: the last model and its result (seconds summed over lazy
+    rounds), the avoidance mode used and the measures ``auto`` chose it by."""
+    built: Built
+    result: SolveResult
+    build_seconds: float
+    mode: str                     #: "eager" or "lazy": what was run
+    rounds: int = 1
+    notes: tuple[str, ...] = ()
+    pairs: int = 0                #: (half-plane, sample) pairs of avoided regions
+    crowding: float = 0.0         #: share of the workspace the avoided regions cover
+    nodes: int = 0                #: summed over the rounds
+    lp_iterations: int = 0
+
+
+def avoidance_mode(mission: Mission, opts: MilpOptions) -> str:
+    """The requested avoidance mode ("auto", "eager" or "lazy"): ``opts.avoidance``, else
+    the mission's ``option avoidance``, else "auto"."""
+    mode = opts.avoidance or str(mission.options.get("avoidance", "auto"))
+    if mode not in AVOIDANCE:
+        raise StlplanError(f"avoidance must be one of {', '.join(AVOIDANCE)}, got {mode!r}")
+    return mode
+
+
+def crowding(mission: Mission, built: Built) -> float:
+    """The share of the workspace's area that the regions the formula avoids (``!in``)
+    cover, each at its place at t = 0 (0 when it avoids none)."""
+    from shapely.ops import unary_union
+    avoided = {f.child.region for f in built.encoder.memo
+               if isinstance(f, ast.Not) and isinstance(f.child, ast.InRegion)}
+    if not avoided:
+        return 0.0
+    ws = mission.workspace.polygon
+    cover = unary_union([mission.regions[r].shape.polygon for r in sorted(avoided)])
+    return float(cover.intersection(ws).area / ws.area)
+
+
+def _solve(mission: Mission, margin: float, opts: MilpOptions) -> _Run:
+    """Build and solve under the avoidance mode: eager (every row at once), lazy
+    (``_solve_lazily``), or auto: the model without avoidance rows (lazy's first
+    round) is built, then eager is chosen when the workspace is CROWDED or eager's
+    avoidance binaries are few beside the rest (PAIRS_PER_BINARY), lazy otherwise."""
+    mode = avoidance_mode(mission, opts)
+    t0 = time.perf_counter()
+    first = build(mission, margin, opts.intersample, lazy={}) if mode != "eager" else None
+    pairs, crowd = 0, 0.0
+    if first is not None:
+        chosen, pairs, crowd = auto_avoidance(mission, first)
+        mode = chosen if mode == "auto" or pairs == 0 else mode
+    if mode == "lazy" and first is not None:     # (lazy is only ever chosen with first)
+        return replace(_solve_lazily(mission, margin, opts, first, time.perf_counter() - t0),
+                       pairs=pairs, crowding=crowd)
+    # with nothing to avoid, lazy's first model is the eager one
+    built = first if first is not None and pairs == 0 else build(mission, margin,
+                                                                 opts.intersample)
+    if first is None:                      # eager asked for: its measures, for the stats
+        pairs, crowd = built.encoder.avoidance_pairs(), crowding(mission, built)
+    build_seconds = time.perf_counter() - t0
+    result = solve(built.model, opts.solver, _solve_options(opts))
+    return _Run(built, result, build_seconds, "eager", 1, (), pairs, crowd,
+                int(result.stats.get("nodes", 0)), int(result.stats.get("lp_iterations", 0)))
+
+
+def auto_avoidance(mission: Mission, first: Built) -> tuple[str, int, float]:
+    """(mode, pairs, crowding): what ``avoidance = auto`` runs for ``mission`` given its
+    model ``first`` without avoidance rows. Eager when the avoided regions cover at
+    least CROWDED of the workspace, or when eager's avoidance binaries (``pairs``, one
+    per half-plane and sample) number at most PAIRS_PER_BINARY per binary or SOS1
+    member of ``first``; lazy otherwise; eager when nothing is avoided (one model)."""
+    pairs = first.encoder.avoidance_pairs()
+    crowd = crowding(mission, first)
+    rest = first.model.num_binaries + sum(len(g) for g in first.model.sos1)
+    eager = pairs == 0 or crowd >= CROWDED or pairs <= PAIRS_PER_BINARY * rest
+    return ("eager" if eager else "lazy"), pairs, crowd
+
+
+def _stats(run: _Run) -> dict:
+    """The plan's ``stats``: the model's size, the lazy rounds, what the solver did, the
+    times per phase (s). Numbers only (a value the solver did not give is left out)."""
+    m, r = run.built.model, run.result
+    stats = {"variables": m.num_vars, "binaries": m.num_binaries, "rows": m.num_rows,
+             "sos1_sets": len(m.sos1), "avoidance_pairs": run.pairs,
+             "crowding": round(run.crowding, 4), "lazy_rounds": run.rounds if run.mode ==
+             "lazy" else 0, "nodes": run.nodes, "lp_iterations": run.lp_iterations,
+             "root_bound": r.stats.get("root_bound"), "build_seconds": run.build_seconds,
+             "presolve_seconds": r.stats.get("presolve_seconds"), "solve_seconds": r.seconds}
+    return {k: v for k, v in stats.items() if v is not None}
+
+
+def _settings(mission: Mission, margin: float, opts: MilpOptions, run: _Run) -> dict:
+    """The plan's ``settings``: what it was made with (to reproduce it)."""
+    out = {"solver": run.result.solver, "solver_version": run.result.version,
+           "avoidance": avoidance_mode(mission, opts), "avoidance_used": run.mode,
+           "intersample": "on" if opts.intersample else "off", "margin": margin,
+           "time_limit": opts.time_limit, "gap": opts.gap, "threads": opts.threads,
+           "seed": opts.seed, "max_model_size": _size_limit(mission, opts),
+           "disjunctions": str(mission.options.get("disjunctions", "binary")),
+           "diagnosis_time": _diagnosis_budget(mission, opts)}
+    return {k: v for k, v in out.items() if v is not None and v != ""}
 
 
 def _solve_options(opts: MilpOptions, time_limit: float | None = None,
@@ -617,24 +783,29 @@ def _solve_options(opts: MilpOptions, time_limit: float | None = None,
                         opts.threads, opts.verbose, progress, opts.seed)
 
 
-def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions):
-    """Lazy avoidance (constraint generation): solve with no rows for avoided regions,
-    then add them at the samples where the solution enters one (and the samples either
-    side) and solve again, until a solution needs none. That solution satisfies every
-    row of the eager model, and it is optimal for the relaxation, so it is optimal for
-    the eager model too; each round's bound is a valid bound for it. Pays where most
-    obstacles are far from the optimal path (seed Task 1: none binds)."""
+def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions, first: Built,
+                  build_seconds: float) -> _Run:
+    """Lazy avoidance (constraint generation): solve ``first`` (no rows for avoided
+    regions), then add them at the samples where the solution enters one (and the
+    samples either side) and solve again, until a solution needs none. That solution
+    satisfies every row of the eager model, and it is optimal for the relaxation, so it
+    is optimal for the eager model too; each round's bound is a valid bound for it.
+    Pays where most obstacles are far from the optimal path (seed Task 1: none binds)."""
     lazy: dict = {}
-    build_seconds = solve_seconds = 0.0
-    rounds = 0
+    solve_seconds = 0.0
+    rounds = nodes = iterations = 0
+    built = first
     while True:
         rounds += 1
-        t0 = time.perf_counter()
-        built = build(mission, margin, opts.intersample, lazy=lazy)
-        build_seconds += time.perf_counter() - t0
+        if rounds > 1:
+            t0 = time.perf_counter()
+            built = build(mission, margin, opts.intersample, lazy=lazy)
+            build_seconds += time.perf_counter() - t0
         left = None if opts.time_limit is None else max(opts.time_limit - solve_seconds, 0.0)
         result = solve(built.model, opts.solver, _solve_options(opts, left, solve_seconds))
         solve_seconds += result.seconds
+        nodes += int(result.stats.get("nodes", 0))
+        iterations += int(result.stats.get("lp_iterations", 0))
         bad = built.encoder.violations(result.x) if result.x is not None else {}
         stopped = result.status is Status.INTERRUPTED or (left is not None
                                                           and left <= result.seconds)
@@ -649,13 +820,12 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions):
         status = Status.INTERRUPTED if result.status is Status.INTERRUPTED else Status.TIME_LIMIT
         result = replace(result, status=status, x=None, objective=None, gap=None)
     result = replace(result, seconds=solve_seconds)
-    if not any(isinstance(f, ast.Not) for f in built.encoder.memo):
-        return built, result, build_seconds, ()       # no region to avoid
     encoded = sum(int(m.sum()) for m in lazy.values())
-    notes = (f"lazy avoidance: {rounds} round(s); avoided regions encoded at {encoded} "
-             f"(region, sample) pairs",)
+    notes: tuple[str, ...] = (f"lazy avoidance: {rounds} round(s); avoided regions encoded "
+                              f"at {encoded} (region, sample) pairs",)
     if result.status is Status.TIME_LIMIT:
         notes += (f"the time limit ended lazy round {rounds} before it settled; where the "
                   "path must wind between obstacles, `option avoidance = eager` finds a "
                   "plan sooner (specs/task2.stl)",)
-    return built, result, build_seconds, notes
+    return _Run(built, result, build_seconds, "lazy", rounds, notes, nodes=nodes,
+                lp_iterations=iterations)

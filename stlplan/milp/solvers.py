@@ -25,7 +25,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -43,6 +43,9 @@ class SolveResult:
     gap: float | None
     seconds: float
     solver: str
+    #: what the solver did (``SOLVE_STATS``: nodes, LP iterations, root bound, ...)
+    stats: dict = field(default_factory=dict)
+    version: str = ""           #: the solver's version, e.g. "SCIP 10.0.0 (PySCIPOpt 6.3.0)"
 
 
 #: called during the solve with (elapsed seconds, incumbent or None, bound, gap or None)
@@ -311,8 +314,11 @@ class HighsSolver:
                           and info.mip_gap > default_gap)
         status = highs_status(h.getModelStatus(), has_x, stopped_at_gap, stop.requested)
         bound = info.mip_dual_bound if model.num_binaries else info.objective_function_value
+        stats = {"nodes": int(info.mip_node_count), "lp_iterations": int(
+            info.simplex_iteration_count)}
         return SolveResult(status, x, info.objective_function_value if has_x else None,
-                           bound, info.mip_gap if model.num_binaries else 0.0, seconds, "highs")
+                           bound, info.mip_gap if model.num_binaries else 0.0, seconds, "highs",
+                           stats, f"HiGHS {h.version()}")
 
 
 #: seconds HiGHS gets to stop by itself after Ctrl-C: it honours an interrupt only at
@@ -460,7 +466,24 @@ class ScipSolver:
         status = scip_status(m.getStatus(), has_x, stop.requested)
         objective = m.getObjVal() if has_x else None
         gap = m.getGap() if has_x and m.getGap() < SCIP_INF else None
-        return SolveResult(status, x, objective, m.getDualbound(), gap, seconds, "scip")
+        return SolveResult(status, x, objective, m.getDualbound(), gap, seconds, "scip",
+                           scip_stats(m), scip_version(m))
+
+
+def scip_stats(m) -> dict:
+    """What a finished SCIP solve did: branch-and-bound nodes, LP iterations, the root
+    node's dual bound (where the search started from) and the presolving time (s)."""
+    root = m.getDualboundRoot()
+    return {"nodes": int(m.getNNodes()), "lp_iterations": int(m.getNLPIterations()),
+            "root_bound": float(root) if abs(root) < SCIP_INF else None,
+            "presolve_seconds": float(m.getPresolvingTime())}
+
+
+def scip_version(m) -> str:
+    """e.g. "SCIP 10.0.0 (PySCIPOpt 6.3.0)": what a plan records to be reproduced."""
+    import pyscipopt
+    return (f"SCIP {m.getMajorVersion()}.{m.getMinorVersion()}.{m.getTechVersion()} "
+            f"(PySCIPOpt {pyscipopt.__version__})")
 
 
 def scip_model(model: MilpModel, verbose: bool = False):
@@ -569,6 +592,5 @@ def solve(model: MilpModel, solver: str, opts: SolveOptions) -> SolveResult:
         raise StlplanError(f"solver {solver} is not installed (see `stlplan doctor`)")
     result = cls().solve(model, opts)
     if result.x is not None and not _integral(model, result.x):
-        return SolveResult(Status.ERROR, result.x, result.objective, result.bound, result.gap,
-                           result.seconds, result.solver)
+        return replace(result, status=Status.ERROR)
     return result

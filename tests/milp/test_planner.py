@@ -16,6 +16,7 @@ from shapely.geometry import LineString, Point
 import stlplan
 from stlplan.backends import plan
 from stlplan.mission.loader import load_mission
+from stlplan.results import SCHEMA
 
 SPECS = Path(__file__).resolve().parents[2] / "specs"
 
@@ -113,7 +114,7 @@ def test_cli_writes_json_csv_plot_and_model(tmp_path):
                          capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     body = json.loads(files["json"].read_text())
-    assert body["schema"] == "stlplan.plan/1" and body["satisfied"] is True
+    assert body["schema"] == SCHEMA and body["satisfied"] is True
     assert len(body["agents"]["r"]["times"]) == 16
     assert body["report"]["binaries"] > 0
     assert files["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -366,13 +367,13 @@ def test_lazy_avoidance_out_of_time_points_to_eager_avoidance():
 
 @pytest.mark.parametrize("spec", ["reach_avoid", "either_or", "reach_soon", "smooth_reach"])
 def test_lazy_avoidance_reaches_the_eager_optimum(spec):
-    """Lazy avoidance (the default) adds the rows of avoided regions only where a
-    solution enters one, and re-solves: the final plan is the eager model's optimum,
-    and it keeps every sample and segment out of the obstacles. On reach_avoid the wall
-    is in the way, so the first solution crosses it and a second round is needed."""
+    """Lazy avoidance adds the rows of avoided regions only where a solution enters
+    one, and re-solves: the final plan is the eager model's optimum, and it keeps every
+    sample and segment out of the obstacles. On reach_avoid the wall is in the way, so
+    the first solution crosses it and a second round is needed."""
     m = load_mission(SPECS / f"{spec}.stl")
     eager = replace(m, options={**m.options, "avoidance": "eager"})
-    p, q = plan(m, threads=1), plan(eager, threads=1)
+    p, q = plan(m, threads=1, avoidance="lazy"), plan(eager, threads=1)
     check_plan(m, p)
     assert p.report.objective == pytest.approx(q.report.objective, rel=1e-6, abs=1e-9)
     rounds = int(p.notes[0].split("lazy avoidance: ")[1].split(" ")[0])
@@ -469,7 +470,7 @@ def test_continuous_lti_given_discrete_matrices_is_diagnosed_as_such():
     `discrete = 1` is x' = A x + B u, which leaves the bounds within a step whatever the
     input; the diagnosis says so (not that the start violates the bounds)."""
     text = (Path(__file__).resolve().parents[2] / "benchmarks" / "specs"
-            / "reach_avoid_T15.stl").read_text()
+            / "reach_avoid_T15_raw.stl").read_text()
     from stlplan.mission.loader import loads_mission
     cont = loads_mission(text.replace(", discrete = 1)", ")"))
     p = plan(cont)

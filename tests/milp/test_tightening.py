@@ -57,7 +57,7 @@ def test_intervals_enclose_random_admissible_trajectories(spec):
 
 
 def test_first_step_of_the_double_integrator_is_exact():
-    m = load_mission(BENCH / "reach_avoid_T15.stl")
+    m = load_mission(BENCH / "reach_avoid_T15_raw.stl")
     agent = m.agents[0]
     (_, d), = discretise(agent, m.dt)
     start = np.array([agent.start[s] for s in agent.states])
@@ -73,7 +73,7 @@ def test_first_step_of_the_double_integrator_is_exact():
 def test_planned_states_lie_within_the_intervals_and_the_optimum_is_kept():
     """The stlpy reach-avoid optimum (0.5, proven by stlpy's own model) is unchanged
     with the per-sample bounds, and the plan stays within them."""
-    m = load_mission(BENCH / "reach_avoid_T15.stl")
+    m = load_mission(BENCH / "reach_avoid_T15_raw.stl")
     p = plan(m, margin=0.0, threads=1)
     assert p.status == "optimal"
     assert p.robustness == pytest.approx(0.5, abs=1e-6)
@@ -90,7 +90,7 @@ def test_eventually_of_a_disjunction_is_one_flat_disjunction():
     """F[0,15] (A | B) costs 2 binaries per sample, not 3 (one per window sample plus
     two for the inner |), and the stlpy multitarget optimum (0.278260, which stlpy's
     own model proves, benchmarks/README.md) is unchanged."""
-    m = load_mission(BENCH / "multitarget_T15.stl")
+    m = load_mission(BENCH / "multitarget_T15_raw.stl")
     p = plan(m, margin=0.0, threads=1)
     assert p.status == "optimal"
     assert p.robustness == pytest.approx(0.278260, abs=1e-6)
