@@ -6,16 +6,122 @@ takes a Mission and returns a Plan whose robustness the monitor has re-checked.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from collections.abc import Callable
+from dataclasses import dataclass, fields, replace
+from typing import TYPE_CHECKING
 
 from stlplan.errors import StlplanError
-from stlplan.logic.rewrite import promise, robustify
-from stlplan.logic.robustness import robustness
-from stlplan.milp.solvers import Progress
-from stlplan.mission.model import Mission
-from stlplan.results import Plan
 
-BACKENDS = ("milp", "automata")
+if TYPE_CHECKING:       # the registry is read by `stlplan --help`: no heavy imports here
+    from stlplan.milp.solvers import Progress
+    from stlplan.mission.model import Mission
+    from stlplan.results import Plan
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """Every option of the plan stage, as the caller gave it (None: not given, so the
+    mission's ``option`` or the backend's default applies; resolved once by the
+    backend). One field per ``stlplan plan`` flag; ``progress`` and ``verbose`` report
+    on the run and are taken by every backend."""
+
+    solver: str | None = None
+    margin: float | None = None
+    time_limit: float | None = None
+    gap: float | None = None
+    threads: int | None = None
+    verbose: bool = False
+    write_model: str | None = None
+    intersample: bool | None = None
+    epsilon: float | None = None
+    cell: float | None = None
+    neighbours: int | None = None
+    progress: Progress | None = None
+    seed: int | None = None
+    max_model_size: float | None = None
+    max_states: float | None = None
+    avoidance: str | None = None
+    diagnosis_time: float | None = None
+    degree: int | None = None
+    segments: int | None = None
+    refine: str | None = None
+
+    def given(self) -> frozenset[str]:
+        """The options the caller set (not None, not False)."""
+        return frozenset(f.name for f in fields(self)
+                         if getattr(self, f.name) not in (None, False))
+
+
+@dataclass(frozen=True)
+class Planner:
+    """A planning backend: its name, what it is, the ``PlanOptions`` fields it uses
+    (any other option given is an error, not silently dropped), and ``run(mission,
+    options) -> Plan``. The CLI's ``--backend`` choices, the mission loader's ``option
+    backend`` values and ``doctor`` all come from ``PLANNERS``."""
+
+    name: str
+    summary: str
+    options: frozenset[str]
+    run: Callable[[Mission, PlanOptions], Plan]
+
+    def plan(self, mission: Mission, options: PlanOptions) -> Plan:
+        unused = sorted(options.given() - self.options - _EVERY_BACKEND)
+        if unused:
+            flags = ", ".join("--" + n.replace("_", "-") for n in unused)
+            raise StlplanError(
+                f"{flags} {'is not an option' if len(unused) == 1 else 'are not options'} "
+                f"of the {self.name} backend (it takes: "
+                + ", ".join("--" + n.replace("_", "-") for n in sorted(self.options)) + ")")
+        return self.run(mission, options)
+
+
+#: options every backend takes: reporting, and the epsilon-robust rewrite (done here)
+_EVERY_BACKEND = frozenset({"progress", "verbose", "epsilon"})
+
+
+def _run_milp(mission: Mission, o: PlanOptions) -> Plan:
+    from stlplan.milp.planner import MilpOptions, plan_milp
+    return plan_milp(mission, MilpOptions(
+        solver=o.solver or str(mission.options.get("solver", "scip")), margin=o.margin,
+        time_limit=o.time_limit if o.time_limit is not None
+        else mission.options.get("time_limit"),
+        gap=o.gap, threads=o.threads, verbose=o.verbose, write_model=o.write_model,
+        intersample=o.intersample if o.intersample is not None
+        else mission.options.get("intersample", "on") == "on", progress=o.progress,
+        seed=o.seed, max_model_size=o.max_model_size, avoidance=o.avoidance,
+        diagnosis_time=o.diagnosis_time))
+
+
+def _run_automata(mission: Mission, o: PlanOptions) -> Plan:
+    from stlplan.automata.planner import AutomataOptions, plan_automata
+    return plan_automata(mission, AutomataOptions(
+        cell=float(o.cell if o.cell is not None else mission.options.get("cell", 1.0)),
+        neighbours=int(o.neighbours if o.neighbours is not None
+                       else mission.options.get("neighbours", 4)),
+        time_limit=o.time_limit, max_states=o.max_states))
+
+
+def _run_bernstein(mission: Mission, o: PlanOptions) -> Plan:
+    return _plan_bernstein(mission, o.degree, o.segments, o.refine, solver=o.solver,
+                           margin=o.margin, time_limit=o.time_limit, gap=o.gap,
+                           threads=o.threads, verbose=o.verbose)
+
+
+PLANNERS: dict[str, Planner] = {p.name: p for p in (
+    Planner("milp", "big-M MILP over sampled linear dynamics: integrators, quadrotor_hover, "
+            "lti, the unicycle by headings (SCIP or HiGHS)",
+            frozenset({"solver", "margin", "time_limit", "gap", "threads", "write_model",
+                       "intersample", "seed", "max_model_size", "avoidance",
+                       "diagnosis_time"}), _run_milp),
+    Planner("automata", "MITL -> timed automata, least-time path on a grid (one "
+            "unicycle / single integrator, regions)",
+            frozenset({"cell", "neighbours", "time_limit", "max_states"}), _run_automata),
+    Planner("bernstein", "piecewise Bezier curves (planar integrators, unicycles, cars, "
+            "fixed-wing), continuous-time STL by convex hulls (MILP), NLP refinement on the "
+            "nonlinear model (IPOPT)",
+            frozenset({"solver", "margin", "time_limit", "gap", "threads", "degree",
+                       "segments", "refine"}), _run_bernstein),
+)}
 
 
 def plan(mission: Mission, backend: str | None = None, *, solver: str | None = None,
@@ -25,8 +131,12 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
          epsilon: float | None = None, cell: float | None = None,
          neighbours: int | None = None, progress: Progress | None = None,
          seed: int | None = None, max_model_size: float | None = None,
-         max_states: float | None = None) -> Plan:
-    """Plan ``mission``.
+         max_states: float | None = None, avoidance: str | None = None,
+         diagnosis_time: float | None = None, degree: int | None = None,
+         segments: int | None = None, refine: str | None = None) -> Plan:
+    """Plan ``mission`` with the backend ``backend`` (a name in ``PLANNERS``; default:
+    the mission's ``option backend``, else ``milp``). The keywords are the fields of
+    ``PlanOptions``; one that the backend does not use is an error (``StlplanError``).
 
     ``solver`` is ``scip`` (default) or ``highs``; ``margin`` the robustness the plan
     must reach (default: the mission's ``option margin``, else 1e-3); ``time_limit`` in
@@ -43,32 +153,63 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
     ``max_model_size`` (matrix nonzeros; default the mission's ``option
     max_model_size``, else 1e7): a larger MILP is refused before it is built;
     ``max_states`` the same for the automata search, in (cell, sample) states
-    (default ``stlplan.automata.planner.MAX_STATES``).
+    (default ``stlplan.automata.planner.MAX_STATES``). ``avoidance`` (MILP: "auto",
+    "eager" or "lazy"; default the mission's ``option avoidance``, else auto) and
+    ``diagnosis_time`` (s for the whole diagnosis of an infeasible MILP; default the
+    mission's ``option diagnosis_time``, else 30).
+    Backend ``bernstein`` (piecewise Bezier curves, continuous-time STL): ``degree`` per
+    segment (default 5), ``segments`` (default: one per 1-2 time units), ``refine``
+    "none" or "nonlinear" (the NLP on the vehicle's model, ``stlplan.smooth.nlp``).
     """
-    if epsilon:
-        return _stamped(mission, _plan_robust(
-            mission, epsilon, backend, solver=solver, margin=margin, time_limit=time_limit,
-            gap=gap, threads=threads, verbose=verbose, write_model=write_model,
-            intersample=intersample, cell=cell, neighbours=neighbours, progress=progress,
-            seed=seed, max_model_size=max_model_size, max_states=max_states))
-    backend = backend or str(mission.options.get("backend", "milp"))
-    if backend == "milp":
-        from stlplan.milp.planner import MilpOptions, plan_milp
-        return _stamped(mission, plan_milp(mission, MilpOptions(
-            solver=solver or str(mission.options.get("solver", "scip")), margin=margin,
-            time_limit=time_limit if time_limit is not None else mission.options.get("time_limit"),
-            gap=gap, threads=threads, verbose=verbose, write_model=write_model,
-            intersample=intersample if intersample is not None
-            else mission.options.get("intersample", "on") == "on", progress=progress,
-            seed=seed, max_model_size=max_model_size)))
-    if backend == "automata":
-        from stlplan.automata.planner import AutomataOptions, plan_automata
-        return _stamped(mission, plan_automata(mission, AutomataOptions(
-            cell=float(cell if cell is not None else mission.options.get("cell", 1.0)),
-            neighbours=int(neighbours if neighbours is not None
-                           else mission.options.get("neighbours", 4)),
-            time_limit=time_limit, max_states=max_states)))
-    raise StlplanError(f"unknown backend {backend!r}; expected one of: milp, automata")
+    options = PlanOptions(
+        solver=solver, margin=margin, time_limit=time_limit, gap=gap, threads=threads,
+        verbose=verbose, write_model=write_model, intersample=intersample, epsilon=epsilon,
+        cell=cell, neighbours=neighbours, progress=progress, seed=seed,
+        max_model_size=max_model_size, max_states=max_states, avoidance=avoidance,
+        diagnosis_time=diagnosis_time, degree=degree, segments=segments, refine=refine)
+    return plan_with(mission, backend, options)
+
+
+def plan_with(mission: Mission, backend: str | None, options: PlanOptions) -> Plan:
+    """``plan`` with the options as one ``PlanOptions`` value."""
+    from stlplan.mission.formation_block import formation_signal_in
+    if (sig := formation_signal_in(mission.formula)) is not None:
+        raise StlplanError(f"mission {mission.name} requires {sig}, a signal of the executed "
+                           "formation run: no planner encodes it; run `stlplan formation "
+                           "SPEC` instead")
+    name = backend or str(mission.options.get("backend", "milp"))
+    planner = PLANNERS.get(name)
+    if planner is None:
+        raise StlplanError(f"unknown backend {name!r}; expected one of: "
+                           + ", ".join(PLANNERS))
+    if options.epsilon:
+        return _stamped(mission, _plan_robust(mission, options.epsilon, planner, options))
+    return _stamped(mission, planner.plan(mission, options))
+
+
+def _plan_bernstein(mission: Mission, degree: int | None, segments: int | None,
+                    refine: str | None, **kw) -> Plan:
+    """The bernstein backend, then (``refine = "nonlinear"``) helper B's NLP refinement
+    ``stlplan.smooth.nlp.refine(mission, plan, options)``."""
+    from stlplan.smooth.planner import DEFAULT_DEGREE, BernsteinOptions, plan_bernstein
+    refine = refine or "none"
+    if refine not in ("none", "nonlinear"):
+        raise StlplanError(f"refine must be none or nonlinear, got {refine!r}")
+    opts = BernsteinOptions(
+        degree=DEFAULT_DEGREE if degree is None else int(degree), segments=segments,
+        solver=kw["solver"] or str(mission.options.get("solver", "scip")),
+        margin=kw["margin"], time_limit=kw["time_limit"] if kw["time_limit"] is not None
+        else mission.options.get("time_limit"), gap=kw["gap"], threads=kw["threads"],
+        verbose=kw["verbose"], refine=refine)
+    p = plan_bernstein(mission, opts)
+    if refine == "none" or not p.trajectories:
+        return p
+    try:
+        from stlplan.smooth.nlp import refine as nlp_refine
+    except ImportError:
+        raise StlplanError("--refine nonlinear is not available yet (stlplan.smooth.nlp "
+                           "has no refine)") from None
+    return nlp_refine(mission, p, opts)
 
 
 def _stamped(mission: Mission, p: Plan) -> Plan:
@@ -79,10 +220,13 @@ def _stamped(mission: Mission, p: Plan) -> Plan:
     return replace(p, fingerprint=fingerprint(mission))
 
 
-def _plan_robust(mission: Mission, epsilon: float, backend: str | None, **kw) -> Plan:
+def _plan_robust(mission: Mission, epsilon: float, planner: Planner,
+                 options: PlanOptions) -> Plan:
+    from stlplan.logic.rewrite import promise, robustify
+    from stlplan.logic.robustness import robustness
     robust = replace(mission, requirements=tuple(
         replace(r, formula=robustify(r.formula, epsilon)) for r in mission.requirements))
-    p = plan(robust, backend, **kw)
+    p = planner.plan(robust, replace(options, epsilon=None))
     if not p.trajectories:
         return p
     rho = robustness(mission.formula, p.trace(), mission.regions)

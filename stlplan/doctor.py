@@ -11,6 +11,8 @@ import importlib.util
 from dataclasses import dataclass
 from collections.abc import Callable
 
+from stlplan.milp.registry import DEFAULT_SOLVER, SOLVERS
+
 
 @dataclass(frozen=True)
 class Check:
@@ -46,8 +48,7 @@ def _solver_check(solver: str) -> Callable[[], str]:
             raise RuntimeError(f"the 1-variable MILP came back {res.status} with x = "
                                f"{None if res.x is None else res.x.tolist()}, expected "
                                "optimal with x = 2")
-        name = "SCIP" if solver == "scip" else "HiGHS"
-        return f"stlplan's {name} adapter solved a 1-variable MILP"
+        return f"stlplan's {SOLVERS[solver].label} adapter solved a 1-variable MILP"
     return check
 
 
@@ -79,10 +80,14 @@ CHECKS: list[tuple[str, str, Callable[[], str], bool]] = [
     ("scipy", "scipy", _module("scipy.linalg"), True),
     ("shapely (geometry)", "shapely", _module("shapely"), True),
     ("networkx (automata backend graphs)", "networkx", _module("networkx"), True),
-    ("pyscipopt (MILP backend, default solver SCIP)", "pyscipopt", _solver_check("scip"), True),
-    ("highspy (MILP backend, solver HiGHS)", "highspy", _solver_check("highs"), False),
+    *((f"{s.distribution} (MILP solver {s.label}"
+       + (", the default)" if s.name == DEFAULT_SOLVER else ")"), s.distribution,
+       _solver_check(s.name), s.name == DEFAULT_SOLVER) for s in SOLVERS.values()),
     ("cvxpy (control-set synthesis)", "cvxpy", _cvxpy, True),
     ("matplotlib (plots)", "matplotlib", _matplotlib, True),
+    ("casadi (bernstein NLP refinement, IPOPT)", "casadi", _module("casadi"), True),
+    ("distributed (Dask: sweep, falsify)", "distributed", _module("distributed"), True),
+    ("cma (falsification, CMA-ES)", "cma", _module("cma"), True),
     ("rtamt (benchmarks only)", "rtamt", _module("rtamt"), False),
 ]
 

@@ -17,7 +17,6 @@ to call fractional binaries "optimal").
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import signal
 import sys
@@ -26,11 +25,13 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 import numpy as np
 
 from stlplan.errors import StlplanError
 from stlplan.milp.model import MilpModel
+from stlplan.milp.registry import SOLVERS
 from stlplan.status import Status
 
 
@@ -169,7 +170,7 @@ def write_model(model: MilpModel, path: str) -> None:
     if path.endswith(".mps"):
         write_atomic(path, mps_text(plain))
         return
-    if not HighsSolver.available():
+    if not SOLVERS["highs"].available():
         raise StlplanError(f"--write-model {path}: writing LP files needs highspy "
                            "(pip install highspy); a .mps file does not")
     with tempfile.TemporaryDirectory() as tmp:
@@ -269,12 +270,18 @@ def _integral(model: MilpModel, x: np.ndarray) -> bool:
         np.count_nonzero(np.abs(x[g]) > 1e-6) <= 1 for g in model.sos1)
 
 
+class MilpSolver(Protocol):
+    """A solver adapter: ``name`` (a key of ``stlplan.milp.registry.SOLVERS``, which
+    says what it needs and can do) and ``solve(model, options) -> SolveResult`` with the
+    status mapped onto ``stlplan.status.Status``."""
+
+    name: str
+
+    def solve(self, model: MilpModel, opts: SolveOptions) -> SolveResult: ...
+
+
 class HighsSolver:
     name = "highs"
-
-    @staticmethod
-    def available() -> bool:
-        return importlib.util.find_spec("highspy") is not None
 
     def solve(self, model: MilpModel, opts: SolveOptions) -> SolveResult:
         import highspy
@@ -432,10 +439,6 @@ def scip_presets(m, presets: dict[str, str]) -> None:
 class ScipSolver:
     name = "scip"
 
-    @staticmethod
-    def available() -> bool:
-        return importlib.util.find_spec("pyscipopt") is not None
-
     def solve(self, model: MilpModel, opts: SolveOptions) -> SolveResult:
         if np.any(model.lb > model.ub):        # an empty domain: infeasible, proved
             return SolveResult(Status.INFEASIBLE, None, None, None, None, 0.0, "scip")
@@ -580,16 +583,18 @@ def _scip_events(progress: Progress | None, stop: StopOnSigint):
     return ScipEvents()
 
 
-SOLVERS = {"scip": ScipSolver, "highs": HighsSolver}
+#: the adapters, by name: one per ``stlplan.milp.registry.SOLVERS`` entry
+ADAPTERS: dict[str, type[MilpSolver]] = {c.name: c for c in (ScipSolver, HighsSolver)}
 
 
 def solve(model: MilpModel, solver: str, opts: SolveOptions) -> SolveResult:
     """Solve with the named solver; a result whose binaries are fractional is an error."""
-    cls = SOLVERS.get(solver)
-    if cls is None:
+    info, cls = SOLVERS.get(solver), ADAPTERS.get(solver)
+    if info is None or cls is None:
         raise StlplanError(f"unknown solver {solver!r}; expected one of {', '.join(SOLVERS)}")
-    if not cls.available():
-        raise StlplanError(f"solver {solver} is not installed (see `stlplan doctor`)")
+    if not info.available():
+        raise StlplanError(f"solver {solver} is not installed (pip install "
+                           f"{info.distribution}; see `stlplan doctor`)")
     result = cls().solve(model, opts)
     if result.x is not None and not _integral(model, result.x):
         return replace(result, status=Status.ERROR)

@@ -313,3 +313,14 @@ def test_sigint_stays_ignored_where_it_was():
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, saved)
+
+
+def test_the_solver_registry_and_the_adapters_agree():
+    """One adapter per registry entry (issue 20); capabilities are what the adapters
+    do: SCIP keeps SOS1 and solves MIQPs, HiGHS gets SOS1 as binaries and refuses MIQPs."""
+    from stlplan.milp.registry import DEFAULT_SOLVER, SOLVERS
+    from stlplan.milp.solvers import ADAPTERS
+    assert set(SOLVERS) == set(ADAPTERS) and DEFAULT_SOLVER in SOLVERS
+    assert "sos1" in SOLVERS["scip"].capabilities and "miqp" in SOLVERS["scip"].capabilities
+    assert not SOLVERS["highs"].capabilities
+    assert all(s.available() for s in SOLVERS.values())     # both are dependencies
