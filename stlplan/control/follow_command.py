@@ -1,0 +1,286 @@
+"""``stlplan follow SPEC``: simulate a mission's path following (underactuated AUVs,
+seed 003), coordinated by its ``coordinate paths`` statement, then check the
+mission's requirements with the monitor on the executed run.
+
+The monitor reads the trace of the executed run, sampled every ``time step``: each
+agent's states (``a.x``, ``a.y``, ``a.psi``, ``a.u``, ``a.v``, ``a.r``), inputs
+(``a.tau_u``, ``a.tau_r``), ``path_error(a)`` (distance to its path, metres, by
+geometry), ``tracking_error(a)`` for ``track`` agents (|s_d(t) - s|, metres, s from
+the projection of the actual position) and, with ``coordinate paths``,
+``coordination_error`` (the spread of the normalised along-path distances).
+
+Exit 0: every requirement holds on the executed run (robustness > 0); 1: one fails;
+2: bad input; 3: the run could not be monitored (shorter than the formula's horizon);
+130: interrupted (Ctrl-C), the run so far kept and written.
+Cheap to import: numpy and the simulation load inside ``run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from stlplan import cli_types as T
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from stlplan.control.coordinated_paths import Run
+
+#: exit code of each verdict (stlplan.status)
+VERDICT_EXIT = {"satisfied": 0, "violated": 1, "unknown": 3, "interrupted": 130}
+#: metres: the path-following settling time is when the path error stays below this
+SETTLE_PATH = 0.1
+#: the coordination settling time is when the coordination error stays below this
+SETTLE_COORD = 0.005
+SCHEMA = "stlplan.follow/1"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "follow", help="path following and coordinated path following (AUVs)",
+        description="Simulate the mission's `path`/`follow`/`track` statements with the "
+        "underactuated AUV model and the backstepping path-following controller, "
+        "coordinated by `coordinate paths` (leader-follower, formation reference point, "
+        "or consensus over the `network`). The verdict is the monitor's on the executed "
+        "run. Exit 0 satisfied, 1 violated, 2 bad input, 3 could not be monitored, "
+        "130 interrupted.")
+    p.add_argument("spec", type=T.input_path, help="mission file (*.stl) with `path` "
+                   "statements and agents that `follow` or `track` them")
+    p.add_argument("-o", "--output", metavar="OUT.json", type=T.output_path,
+                   help="write the run, errors and verdict as JSON")
+    p.add_argument("--plot", metavar="OUT.png", type=T.output_path,
+                   help="paths and vehicles, path and coordination errors against time")
+    p.add_argument("--disturbance", type=T.BOUND, default=0.0, metavar="D",
+                   help="a constant water current of D m/s in a seeded direction, unknown "
+                        "to the controllers (default 0)")
+    p.add_argument("--seed", type=T.SEED, default=0,
+                   help="seed of the current's direction, and of drop-outs when the "
+                        "network gives no seed (default 0)")
+    p.add_argument("--duration", type=T.SECONDS, default=None, metavar="T",
+                   help="seconds to simulate (default: the mission horizon)")
+    p.add_argument("--trigger", type=T.POSITIVE, default=None, metavar="E",
+                   help="consensus: broadcast a path parameter only when it moved by more "
+                        "than E since the last broadcast (default: every step)")
+    p.add_argument("--delay", action="append", default=[], metavar="AGENT=T",
+                   help="consensus: AGENT's broadcasts arrive T seconds late (repeatable)")
+    p.set_defaults(run=run)
+
+
+@dataclass
+class FollowResult:
+    """A path-following run and the monitor's verdict on it."""
+
+    mission: str
+    agents: tuple[str, ...]
+    mode: str
+    run: Run
+    paths: tuple                         #: each agent's Path
+    path_error: np.ndarray               #: (K, n) metres
+    eta: np.ndarray                      #: (K, n) normalised along-path distance
+    coordination_error: np.ndarray | None   #: (K,) or None without coordination
+    tracking_error: dict = field(default_factory=dict)   #: agent -> (K,) metres
+    requirements: list = field(default_factory=list)     #: [(name, robustness)]
+    verdict: str = "unknown"
+    notes: tuple[str, ...] = ()
+
+    @property
+    def failed(self) -> list:
+        return [(n, rho) for n, rho in self.requirements if not rho > 0]
+
+    def settling(self) -> dict:
+        """Settling times (s): path error below SETTLE_PATH m per agent, coordination
+        error below SETTLE_COORD (None: not within the run)."""
+        from stlplan.control.coordinated_paths import settling_time
+        t = self.run.times
+        out: dict[str, object] = {"path": {a: settling_time(t, self.path_error[:, i], SETTLE_PATH)
+                        for i, a in enumerate(self.agents)}}
+        if self.coordination_error is not None:
+            out["coordination"] = settling_time(t, self.coordination_error, SETTLE_COORD)
+        return out
+
+    def to_json(self) -> str:
+        from stlplan.io import dumps_json
+        r = self.run
+        body = {
+            "schema": SCHEMA, "mission": self.mission, "mode": self.mode,
+            "verdict": self.verdict, "interrupted": r.interrupted, "notes": list(self.notes),
+            "requirements": [{"name": n, "robustness": rho} for n, rho in self.requirements],
+            "settling": self.settling(), "messages": r.messages,
+            "times": r.times.tolist(),
+            "paths": {a: p.describe() for a, p in zip(self.agents, self.paths, strict=True)},
+            "agents": {a: {"states": r.states[:, i].tolist(), "inputs": r.inputs[:, i].tolist(),
+                           "s": r.s[:, i].tolist(), "path_error": self.path_error[:, i].tolist(),
+                           "eta": self.eta[:, i].tolist(), "lyapunov": r.V[:, i].tolist()}
+                       for i, a in enumerate(self.agents)},
+        }
+        if self.coordination_error is not None:
+            body["coordination_error"] = self.coordination_error.tolist()
+        body["tracking_error"] = {a: e.tolist() for a, e in self.tracking_error.items()}
+        return dumps_json(body)
+
+
+def vehicles_of(mission):
+    """The mission's path followers as ``coordinated_paths.Vehicle``s (declaration
+    order); StlplanError if an agent follows no path."""
+    from stlplan.control.coordinated_paths import Vehicle
+    from stlplan.dynamics.auv import STATES, AUVParams
+    from stlplan.errors import StlplanError
+
+    f = mission.following
+    if f is None or not f.assignments:
+        raise StlplanError(f"mission {mission.name} has no path following",
+                           hint="path P = line((0, 0), (50, 0)) and, in an auv agent's "
+                                "block, follow P at 1.5")
+    out = []
+    for a in mission.agents:
+        job = f.assignments.get(a.name)
+        if job is None:
+            raise StlplanError(f"agent {a.name} follows no path: `stlplan follow` simulates "
+                               "teams in which every agent follows or tracks a path")
+        out.append(Vehicle(a.name, f.paths[job.path], tuple(a.start[k] for k in STATES),
+                           job.speed, AUVParams.of(a.params), job.track, job.s0,
+                           f.offsets.get(a.name, 0.0)))
+    return out
+
+
+def follow_mission(mission, *, duration: float | None = None, disturbance: float = 0.0,
+                   seed: int = 0, trigger: float | None = None,
+                   delays: dict[str, float] | None = None) -> FollowResult:
+    """Simulate ``mission``'s path following for ``duration`` s (default: its horizon)
+    and monitor its requirements on the executed run (the Python API of ``stlplan
+    follow``). ``disturbance``: a constant current (m/s) in a direction drawn from
+    ``seed``; ``trigger``/``delays`` shape the consensus mode's communication."""
+    from stlplan.control import coordinated_paths as cp
+    from stlplan.control.network import mission_topology
+
+    vehicles = vehicles_of(mission)
+    f = mission.following
+    names = tuple(v.name for v in vehicles)
+    duration = mission.horizon if duration is None else duration
+    steps = round(duration / mission.dt)
+    comms = None
+    if f.mode == "consensus":
+        top = mission_topology(mission, steps + 1, seed if mission.network.seed == 0 else None)
+        comms = cp.Comms(top.at, tuple((delays or {}).get(n, 0.0) for n in names), trigger)
+    run = cp.simulate(vehicles, steps * mission.dt, mission.dt,
+                      cp.Coordination(f.mode, f.leader, f.gain), comms=comms,
+                      current=cp.current_of(disturbance, len(vehicles), seed)
+                      if disturbance else None)
+    return _judge(mission, vehicles, run, f.mode)
+
+
+def _judge(mission, vehicles, run, mode: str) -> FollowResult:
+    """The derived signals of the executed run (by geometry) and the monitor's verdict."""
+    import numpy as np
+
+    from stlplan.control import coordinated_paths as cp
+    from stlplan.errors import TraceError
+    from stlplan.logic.robustness import robustness
+    from stlplan.logic.trace import Trace
+
+    paths = [v.path for v in vehicles]
+    names = tuple(v.name for v in vehicles)
+    perr = cp.path_errors(run, paths)
+    eta = cp.along_path(run, paths, [v.offset for v in vehicles])
+    cols = {}
+    tracking = {}
+    for i, v in enumerate(vehicles):
+        for j, k in enumerate(("x", "y", "psi", "u", "v", "r")):
+            cols[f"{v.name}.{k}"] = run.states[:, i, j]
+        cols[f"{v.name}.tau_u"], cols[f"{v.name}.tau_r"] = run.inputs[:, i, 0], run.inputs[:, i, 1]
+        cols[f"{v.name}.path_error"] = perr[:, i]
+        if v.track:
+            s_real = (eta[:, i] + v.offset) * v.path.length
+            tracking[v.name] = np.abs(v.s0 + v.speed * run.times - s_real)
+            cols[f"{v.name}.tracking_error"] = tracking[v.name]
+    coord = cp.coordination_error(eta) if mode != "none" else None
+    if coord is not None:
+        cols["coordination_error"] = coord
+    trace = Trace(run.times.copy(), cols, mission.dt)
+    result = FollowResult(mission.name, names, mode, run, tuple(paths), perr, eta, coord,
+                          tracking)
+    notes = []
+    try:
+        result.requirements = [(r.name, robustness(r.formula, trace, mission.regions))
+                               for r in mission.requirements]
+    except TraceError as e:
+        notes.append(f"the run cannot be monitored: {e.message}")
+    if run.diverged:
+        notes.append(f"the simulation diverged after t = {run.times[-1]:g} s (cut there)")
+    if run.interrupted:
+        result.verdict = "interrupted"
+        notes.append(f"interrupted (Ctrl-C) at t = {run.times[-1]:g} s: the run so far kept")
+    elif result.requirements:
+        result.verdict = "violated" if result.failed else "satisfied"
+    result.notes = tuple(notes)
+    return result
+
+
+def run(args) -> int:
+    from stlplan.errors import StlplanError
+    from stlplan.io import write_atomic
+    from stlplan.mission.loader import load_mission
+    from stlplan.status import EXIT_INTERRUPTED
+
+    mission = load_mission(args.spec)
+    names = [a.name for a in mission.agents]
+    delays = {}
+    for item in args.delay:
+        agent, _, value = item.partition("=")
+        if agent not in names:
+            raise StlplanError(f"--delay {item}: no agent {agent!r} (agents: {', '.join(names)})")
+        try:
+            delays[agent] = float(value)
+        except ValueError:
+            raise StlplanError(f"--delay {item}: expected AGENT=T with T seconds") from None
+        if not 0 <= delays[agent] < float("inf"):
+            raise StlplanError(f"--delay {item}: expected a finite delay T >= 0 (seconds)")
+    if args.duration is not None and round(args.duration / mission.dt) < 1:
+        raise StlplanError(f"--duration {args.duration:g}: shorter than one time step "
+                           f"({mission.dt:g} s)")
+    print(f"mission    {mission.name}  ({args.spec})")
+    try:
+        r = follow_mission(mission, duration=args.duration, disturbance=args.disturbance,
+                           seed=args.seed, trigger=args.trigger, delays=delays)
+    except KeyboardInterrupt:
+        print("verdict    interrupted (Ctrl-C) before the first sample; nothing to keep")
+        return EXIT_INTERRUPTED
+    print_result(r)
+    if args.output:
+        write_atomic(args.output, r.to_json(), (args.spec,))
+    if args.plot:
+        from stlplan.control.follow_plot import follow_figure
+        write_atomic(args.plot, follow_figure(r), (args.spec,))
+    return VERDICT_EXIT[r.verdict]
+
+
+def print_result(r: FollowResult) -> None:
+    """The result's lines, ending with the verdict and why."""
+    run = r.run
+    st = r.settling()
+    print(f"coordinate {r.mode}" + (f", {run.messages} messages" if r.mode == "consensus"
+                                    else ""))
+    for i, a in enumerate(r.agents):
+        t = st["path"][a]
+        print(f"agent      {a}: path error final {r.path_error[-1, i]:.3g} m, max "
+              f"{r.path_error[:, i].max():.3g} m, below {SETTLE_PATH:g} m from "
+              f"{'never' if t is None else f'{t:g} s'}")
+    if r.coordination_error is not None:
+        t = st["coordination"]
+        print(f"coordinate error final {r.coordination_error[-1]:.3g}, max "
+              f"{r.coordination_error.max():.3g} (normalised), below {SETTLE_COORD:g} from "
+              f"{'never' if t is None else f'{t:g} s'}")
+    for a, e in r.tracking_error.items():
+        print(f"track      {a}: along-path error final {e[-1]:.3g} m, max {e.max():.3g} m")
+    for name, rho in r.requirements:
+        print(f"require    {name}: robustness {rho:.4g} on the executed run "
+              f"({'holds' if rho > 0 else 'VIOLATED'})")
+    for note in r.notes:
+        print(f"note       {note}")
+    why = {"satisfied": "", "unknown": ": the requirements could not be evaluated",
+           "interrupted": " (Ctrl-C): the run so far is kept",
+           "violated": ": " + ", ".join(f"requirement {n} fails (robustness {rho:.4g})"
+                                        for n, rho in r.failed)}[r.verdict]
+    print(f"verdict    {r.verdict}{why}")
