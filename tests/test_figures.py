@@ -92,3 +92,11 @@ def test_monitor_figure_keeps_its_legend_outside_with_many_signals(figures):
     top, bottom = _data_axes(figures[0])
     assert len(top.get_legend().get_texts()) == 13
     assert bottom.get_xlabel() == stlplan.plot.TIME_LABEL
+
+
+def test_control_sets_figure(figures, tmp_path):
+    from stlplan.cli import main
+    out = tmp_path / "sets.png"
+    assert main(["control-sets", str(SPECS / "verify" / "fixed_wing.stl"), "--plot",
+                 str(out)]) == 0
+    _check(figures[0], maps=1)

@@ -91,7 +91,7 @@ def control_sets_figure(mission, vehicles, result, samples: int = 30, seed: int 
     functions), sampled runs with inputs on the sets' boundaries, and l*."""
     from matplotlib.collections import PolyCollection
 
-    from stlplan.plot import png, pyplot
+    from stlplan.plot import outside_legend, png, pyplot
     from stlplan.verify.ellipsoid import outer_zonotope_2d
     from stlplan.verify.synthesis import _reach_terms, position_support
     from stlplan.verify.zonotope import polygon_vertices_batch
