@@ -249,7 +249,8 @@ def unicycle_intersample(ut: UnicycleTube, substeps: int = 4,
         wmax = abs(loop.inputs[k, 1]) + ut.du_max[k, 1]
         sag = piece * piece * vmax * wmax / 8.0
         for j in range(substeps):
-            hull = ends[j].convex_hull(ends[j + 1]) + Zonotope.box(np.zeros(2), np.array([sag, sag]))
+            bow = Zonotope.box(np.zeros(2), np.array([sag, sag]))
+            hull = ends[j].convex_hull(ends[j + 1]) + bow
             cs.append(hull.center)
             gs.append(hull.generators)
     G = stack_generators(gs, 2)

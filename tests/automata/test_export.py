@@ -76,7 +76,8 @@ def test_uppaal_horizon_shorter_than_the_formula_is_refused(tmp_path, capsys):
     xml = tmp_path / "x.xml"
     assert main(["automaton", "--formula", "F[0,5] p", "--horizon", "4",
                  "--uppaal", str(xml)]) == 2
-    assert "--horizon 4 is shorter than the formula's horizon, 5 (5 steps" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--horizon 4 is shorter than the formula's horizon, 5 (5 steps" in err
     assert not xml.exists()
     assert main(["automaton", "--formula", "F[0,5] p", "--horizon", "5",
                  "--uppaal", str(xml)]) == 0 and xml.exists()
