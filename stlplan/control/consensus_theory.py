@@ -1,0 +1,259 @@
+"""What a communication graph guarantees for the consensus family of
+``stlplan.control.consensus`` and the formation scheme of ``stlplan.control.formation``
+(Ren and Beard, *Distributed Consensus in Multi-vehicle Cooperative Control*, 2008; seed 004).
+
+Conventions: ``adjacency[i, j] = 1`` when vehicle i receives vehicle j's state
+(``stlplan.control.network``), L = D - A with D the in-degrees. Rates are in 1/s
+(1/time unit).
+
+- First order, x' = -L x: consensus for every initial state iff the graph has a
+  directed spanning tree; the disagreement then decays like exp(-rho t) with
+  rho = min Re(mu) over the nonzero eigenvalues mu of L (``first_order_rate``).
+- Second order with relative damping, x'' = -L x - gamma L x': for each eigenvalue mu
+  of -L (Ren's convention) the two modes are
+  lambda = (gamma mu +- sqrt(gamma^2 mu^2 + 4 mu)) / 2 (``second_order_eigenvalues``).
+  With a spanning tree, consensus iff every nonzero mu gives Re(lambda) < 0, i.e.
+  gamma > gamma_bar, gamma_bar^2 = max Im(a)^2 / (Re(a) |a|^2) over the nonzero
+  eigenvalues a of L (Yu, Chen, Cao, Automatica 2010; derived in ``critical_gamma``);
+  gamma_bar = 0 for an undirected graph (real eigenvalues).
+- Tracking a reference xi_r known to the leaders (E = diag(leader)): the estimation law
+  with the neighbours' derivatives gives (L + E)(xi' - xi_r' + gamma (xi - xi_r)) = 0,
+  so the estimation error decays exactly at rate gamma when L + E is nonsingular, which
+  holds iff every vehicle is reached from some leader (``leaders_reach_all``).
+- Switching graphs: consensus iff the union over every interval of length T (each
+  topology held at least a dwell time) has a directed spanning tree (Ren and Beard,
+  IEEE TAC 2005); ``union_spanning_tree`` checks it on a realised schedule.
+
+``guarantee`` returns a ``ConsensusReport``: the figures and a verdict with its reason,
+used by ``stlplan formation`` (as ``stlplan coordinate`` reports its network).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from stlplan.control.network import has_spanning_tree, laplacians, spanning_tree_roots
+
+#: below this an eigenvalue counts as zero (Laplacians of 0/1 graphs of up to ~1000 nodes)
+ZERO = 1e-9
+
+
+def eig_laplacian(adjacency: np.ndarray) -> np.ndarray:
+    """The eigenvalues of L = D - A, sorted by real part (the first is 0)."""
+    mu = np.linalg.eigvals(laplacians(adjacency))
+    return mu[np.argsort(mu.real, kind="stable")]
+
+
+def nonzero(mu: np.ndarray) -> np.ndarray:
+    """The eigenvalues with |mu| > ZERO."""
+    return mu[np.abs(mu) > ZERO]
+
+
+def first_order_rate(adjacency: np.ndarray) -> float:
+    """rho: the disagreement of x' = -L x decays like exp(-rho t); the smallest real
+    part of a nonzero Laplacian eigenvalue when the graph has a spanning tree (the
+    zero eigenvalue is then simple), else 0 (no consensus)."""
+    agents = tuple(str(i) for i in range(len(adjacency)))
+    if not has_spanning_tree(adjacency, agents):
+        return 0.0
+    nz = nonzero(eig_laplacian(adjacency))
+    return float(nz.real.min()) if len(nz) else math.inf
+
+
+def second_order_eigenvalues(mu: np.ndarray | complex, gamma: float) -> np.ndarray:
+    """Ren's modes of x'' = -L x - gamma L x' for eigenvalues ``mu`` of -L:
+    lambda = (gamma mu +- sqrt(gamma^2 mu^2 + 4 mu)) / 2, shape (..., 2)."""
+    mu = np.asarray(mu, complex)
+    root = np.sqrt(gamma ** 2 * mu ** 2 + 4 * mu)
+    return np.stack([(gamma * mu + root) / 2, (gamma * mu - root) / 2], axis=-1)
+
+
+def critical_gamma(adjacency: np.ndarray) -> float:
+    """gamma_bar: x'' = -L x - gamma L x' reaches consensus iff gamma > gamma_bar (given
+    a spanning tree). A mode crosses the imaginary axis at lambda = i w when
+    a (1 + i gamma w) = w^2 for the eigenvalue a = p + i q of L, which gives
+    gamma^2 = q^2 / (p |a|^2); larger gamma is stable (lambda -> -gamma a, -1/gamma)."""
+    nz = nonzero(eig_laplacian(adjacency))
+    if not len(nz):
+        return 0.0
+    p, q = nz.real, nz.imag
+    if np.any(p <= ZERO):
+        return math.inf
+    return float(np.sqrt(np.max(q ** 2 / (p * np.abs(nz) ** 2))))
+
+
+def second_order_rate(adjacency: np.ndarray, gamma: float) -> float:
+    """The decay rate of the disagreement of x'' = -L x - gamma L x': the smallest
+    -Re(lambda) over the modes of the nonzero eigenvalues (<= 0: no consensus)."""
+    agents = tuple(str(i) for i in range(len(adjacency)))
+    if not has_spanning_tree(adjacency, agents):
+        return 0.0
+    nz = nonzero(eig_laplacian(adjacency))
+    if not len(nz):
+        return math.inf
+    return float(-second_order_eigenvalues(-nz, gamma).real.max())
+
+
+def absolute_damping_rate(adjacency: np.ndarray, alpha: float) -> float:
+    """The decay rate of the disagreement of x'' = -alpha x' - L x (absolute damping):
+    modes lambda^2 + alpha lambda + a = 0 for each nonzero eigenvalue a of L."""
+    agents = tuple(str(i) for i in range(len(adjacency)))
+    if not has_spanning_tree(adjacency, agents):
+        return 0.0
+    nz = nonzero(eig_laplacian(adjacency))
+    if not len(nz):
+        return math.inf
+    root = np.sqrt(alpha ** 2 - 4 * nz.astype(complex))
+    lam = np.concatenate([(-alpha + root) / 2, (-alpha - root) / 2])
+    return float(-lam.real.max())
+
+
+def leaders_reach_all(adjacency: np.ndarray, leaders: np.ndarray) -> bool:
+    """Whether every vehicle is reached, through the graph, from some leader (then
+    L + diag(leaders) is nonsingular and the estimates track the reference)."""
+    n = len(adjacency)
+    a = np.zeros((n + 1, n + 1))
+    a[:n, :n] = adjacency
+    a[:n, n] = np.asarray(leaders, float)        # the leaders hear the reference
+    agents = tuple(str(i) for i in range(n + 1))
+    return str(n) in spanning_tree_roots(a, agents)
+
+
+def union_spanning_tree(adjacency: np.ndarray, window: int) -> bool:
+    """Whether the union of the graphs over every ``window`` consecutive steps of a
+    realised schedule (K, n, n) has a directed spanning tree."""
+    k, n = adjacency.shape[0], adjacency.shape[1]
+    w = max(1, min(window, k))
+    csum = np.concatenate([np.zeros((1, n, n)), np.cumsum(adjacency, axis=0)])
+    agents = tuple(str(i) for i in range(n))
+    seen: dict[bytes, bool] = {}
+    for u in (csum[w:] - csum[:-w]) > 0:
+        key = u.tobytes()
+        if key not in seen:
+            seen[key] = has_spanning_tree(u, agents)
+        if not seen[key]:
+            return False
+    return True
+
+
+def union_leaders_reach_all(adjacency: np.ndarray, leaders: np.ndarray, window: int) -> bool:
+    """``leaders_reach_all`` for the union over every ``window`` consecutive steps."""
+    k, n = adjacency.shape[0], adjacency.shape[1]
+    w = max(1, min(window, k))
+    csum = np.concatenate([np.zeros((1, n, n)), np.cumsum(adjacency, axis=0)])
+    seen: dict[bytes, bool] = {}
+    for u in (csum[w:] - csum[:-w]) > 0:
+        key = u.tobytes()
+        if key not in seen:
+            seen[key] = leaders_reach_all(u.astype(float), leaders)
+        if not seen[key]:
+            return False
+    return True
+
+
+def tracking_rate(adjacency: np.ndarray, alpha: float, k: float, order: int = 1,
+                  damping: float = 2.0, leaderless: bool = False) -> float:
+    """Decay rate (1/s) of the formation-tracking errors e = r - r^d of
+    ``stlplan.control.formation`` with exact frame estimates: e' = -(alpha I + k L) e
+    (``order`` 1) or e'' = -c e' - c (alpha I + k L) e (``order`` 2, c = ``damping``),
+    modes lambda^2 + c lambda + c a = 0 for each eigenvalue a of alpha I + k L.
+    ``leaderless``: alpha = 0 and the zero eigenvalue (the common drift the team
+    agrees on) is left out, so this is the rate of the disagreement."""
+    mu = eig_laplacian(adjacency)
+    if leaderless:
+        if not has_spanning_tree(adjacency, tuple(str(i) for i in range(len(adjacency)))):
+            return 0.0
+        mu = nonzero(mu)
+        if not len(mu):
+            return math.inf
+    a = (0.0 if leaderless else alpha) + k * mu.astype(complex)
+    if order == 1:
+        return float(a.real.min())
+    root = np.sqrt(damping ** 2 - 4 * damping * a)
+    lam = np.concatenate([(-damping + root) / 2, (-damping - root) / 2])
+    return float(-lam.real.max())
+
+
+@dataclass(frozen=True)
+class ConsensusReport:
+    """What the (realised) graph guarantees for a formation: the Laplacian spectrum of
+    the graph (switching: of the mean graph over the first window), the rates (1/s),
+    gamma_bar, whether the leaders reach everyone
+    in the union over every window of ``window_s`` seconds, and the verdict."""
+
+    eigenvalues: tuple[complex, ...]
+    spanning_tree: bool
+    leaders_reach: bool
+    window_s: float
+    estimation_rate: float
+    tracking_rate: float
+    relative_rate: float
+    critical_gamma: float
+    predicted_rate: float
+    guaranteed: bool
+    reason: str
+
+    def to_dict(self) -> dict:
+        def num(v: float):
+            return None if not math.isfinite(v) else float(v)
+        return {"laplacian_eigenvalues": [[float(m.real), float(m.imag)]
+                                          for m in self.eigenvalues],
+                "spanning_tree_in_union": self.spanning_tree,
+                "leaders_reach_all_in_union": self.leaders_reach,
+                "window_s": self.window_s,
+                "estimation_rate": num(self.estimation_rate),
+                "tracking_rate": num(self.tracking_rate),
+                "relative_rate": num(self.relative_rate),
+                "critical_gamma": num(self.critical_gamma),
+                "predicted_rate": num(self.predicted_rate),
+                "guaranteed": self.guaranteed, "reason": self.reason}
+
+
+def guarantee(adjacency: np.ndarray, leaders: np.ndarray, dt: float, window_s: float,
+              alpha: float, k: float, gamma: float, order: int = 1, damping: float = 2.0,
+              leaderless: bool = False) -> ConsensusReport:
+    """The theory check of a formation over a realised schedule ``adjacency`` (K, n, n)
+    at steps of ``dt`` s. With leaders, every vehicle must be reached from a leader in
+    the union of the graphs over every window of ``window_s`` s (else some estimate of
+    the frame never converges); the formation error then decays at
+    min(gamma, ``tracking_rate``). Leaderless, the union over every window must have a
+    directed spanning tree, and the disagreement decays at ``tracking_rate``. On a
+    switching schedule the rates are those of the mean graph over the first window
+    (an estimate) and only the convergence itself is claimed."""
+    steps = max(1, round(window_s / dt))
+    tree = union_spanning_tree(adjacency, steps)
+    reach = tree if leaderless else union_leaders_reach_all(adjacency, leaders, steps)
+    switching = bool(np.any(adjacency != adjacency[0]))
+    # switching: the rates of the mean graph over the first window (averaging, exact in
+    # the limit of fast switching); otherwise of the one graph
+    adj0 = adjacency[:steps].mean(axis=0) if switching else adjacency[0]
+    track = tracking_rate(adj0, alpha, k, order, damping, leaderless)
+    est = math.inf if leaderless else (gamma if reach else 0.0)
+    rho = first_order_rate(adj0)
+    predicted = min(est, track) if reach else 0.0
+    if reach and predicted <= 0:
+        reach, why = False, (f"the tracking gains give no decay (rate {track:.3g}/s): "
+                             "raise alpha or k")
+    elif reach:
+        who = ("the union of the graphs over every {w:g} s window has a directed spanning "
+               "tree" if leaderless else "every vehicle hears a leader through the union of "
+               "the graphs over every {w:g} s window").format(w=window_s)
+        why = (f"{who}: " + ("" if leaderless else f"frame estimates converge at rate "
+                             f"{gamma:g}/s, ") + f"formation errors decay at rate "
+               f"{predicted:.4g}/s")
+        if switching:
+            why += (f" (switching topology: the rate is that of the mean graph over the "
+                    f"first {window_s:g} s, an estimate; only the convergence is guaranteed)")
+    elif leaderless:
+        why = (f"the union of the graphs over some {window_s:g} s window has no directed "
+               "spanning tree: the vehicles cannot agree on a common frame")
+    else:
+        why = (f"some vehicle is not reached from any leader in the union of the graphs "
+               f"over some {window_s:g} s window: its estimate of the frame cannot converge, "
+               "so the formation is not guaranteed")
+    return ConsensusReport(tuple(complex(m) for m in eig_laplacian(adj0)), tree, reach,
+                           window_s, est, track, alpha + k * rho, critical_gamma(adj0),
+                           predicted, reach, why)

@@ -1,0 +1,136 @@
+"""``stlplan formation SPEC``: run a mission's ``formation`` block (virtual structure with
+consensus-based frame estimation over the mission's ``network``), then check the
+mission's requirements on the executed run with the monitor.
+
+Exit 0: every requirement holds on the executed trace (robustness > 0 by
+``stlplan.logic.robustness``) and the graph guarantees the formation
+(``consensus_theory.guarantee``); 1: a requirement fails on the run, or the graph
+cannot guarantee the formation; 2: bad input; 3: the run could not be monitored (too
+short for the formula); 130: interrupted (Ctrl-C), the run so far kept and written.
+Cheap to import: numpy and the simulation load inside ``run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from stlplan import cli_types as T
+
+#: exit code of each verdict (stlplan.status)
+VERDICT_EXIT = {"satisfied": 0, "violated": 1, "not guaranteed": 1, "unknown": 3,
+                "interrupted": 130}
+#: metres: the settling time printed is when the team's error stays below this
+SETTLE_TOL = 0.01
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "formation", help="run a formation (virtual structure, consensus estimation)",
+        description="Simulate the mission's `formation` block over its `network`: each "
+        "vehicle estimates the formation frame by consensus (leaders know its motion) and "
+        "tracks its place in it. The verdict is the monitor's on the executed run plus "
+        "the graph's guarantee. Exit 0 satisfied, 1 violated or not guaranteed, 2 bad "
+        "input, 3 could not be monitored, 130 interrupted.")
+    p.add_argument("spec", type=T.input_path, help="mission file (*.stl) with a `formation` "
+                   "and a `network` block")
+    p.add_argument("-o", "--output", metavar="OUT.json", type=T.output_path,
+                   help="write the run, errors and theory as JSON")
+    p.add_argument("--plot", metavar="OUT.png", type=T.output_path,
+                   help="paths, formation shapes, errors against time, links over time")
+    p.add_argument("--disturbance", type=T.BOUND, default=0.0, metavar="D",
+                   help="bound of an additive velocity disturbance (m/s; m/s^2 on double "
+                        "integrators), redrawn every second (default 0)")
+    p.add_argument("--seed", type=T.SEED, default=0,
+                   help="seed of the disturbance, and of drop-outs when the network gives "
+                        "no seed (default 0)")
+    p.add_argument("--duration", type=T.SECONDS, default=None, metavar="T",
+                   help="seconds to simulate (default: the mission horizon)")
+    p.add_argument("--rate", type=T.RATE, default=100.0, metavar="HZ",
+                   help="control and estimation rate (default 100 Hz)")
+    p.add_argument("--trigger", type=T.POSITIVE, default=None, metavar="E",
+                   help="event-triggered broadcasting: send when the estimate or the "
+                        "tracking error moves by more than E (default: every update)")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from stlplan.control.formation import simulate_formation
+    from stlplan.errors import StlplanError
+    from stlplan.io import write_atomic
+    from stlplan.mission.loader import load_mission
+    from stlplan.status import EXIT_INTERRUPTED
+
+    mission = load_mission(args.spec)
+    if mission.formation is None:
+        raise StlplanError(f"{args.spec}: the mission has no `formation` block",
+                           hint="formation square(side = 0.6) { leader r1 "
+                                "frame line(speed = 0.1) }")
+    print(f"mission    {mission.name}  ({args.spec})")
+    try:
+        r = simulate_formation(mission, duration=args.duration, rate=args.rate,
+                               disturbance=args.disturbance, seed=args.seed,
+                               trigger=args.trigger)
+    except KeyboardInterrupt:
+        print("verdict    interrupted (Ctrl-C) before the first update; nothing to keep")
+        return EXIT_INTERRUPTED
+    print_result(mission, r)
+    if args.output:
+        every = max(1, round(mission.dt / float(r.times[1] - r.times[0])))
+        write_atomic(args.output, r.to_json(every), (args.spec,))
+    if args.plot:
+        from stlplan.control.formation_plot import formation_figure
+        write_atomic(args.plot, formation_figure(r), (args.spec,))
+    return VERDICT_EXIT[r.verdict]
+
+
+def print_result(mission, r) -> None:
+    """The result's lines, ending with the verdict and why."""
+    f = mission.formation
+    th = r.theory
+    h = float(r.times[1] - r.times[0])
+    print(f"formation  {f.shape} of {len(r.agents)} {r.model} agents; "
+          + (f"leaders {', '.join(f.leaders)}, frame {f.frame.kind}" if f.leaders
+             else "leaderless (consensus on a common frame)")
+          + f"; control at {1 / h:.4g} Hz for {r.times[-1]:g} s")
+    eig = ", ".join(f"{m.real if abs(m.real) > 1e-9 else 0.0:.3g}"
+                    + (f"{m.imag:+.3g}i" if abs(m.imag) > 1e-9 else "") for m in th.eigenvalues)
+    switches = len(r.topology.switches())
+    which = f"of the mean graph over the first {th.window_s:g} s" if switches else "at t=0"
+    print(f"network    {'directed' if r.topology.directed else 'undirected'}, "
+          f"{switches} switches; Laplacian eigenvalues {which}: {eig}")
+    est = "n/a" if f.leaders == () else f"{th.estimation_rate:.4g}"
+    print(f"theory     predicted decay rate {th.predicted_rate:.4g}/s (estimation "
+          f"{est}, tracking {th.tracking_rate:.4g}, relative "
+          f"{th.relative_rate:.4g}); second-order critical gamma {th.critical_gamma:.3g}")
+    print(f"guarantee  {'yes' if th.guaranteed else 'NO'}: {th.reason}")
+    settle = r.settling_time(SETTLE_TOL)
+    measured = "none (nothing to fit)" if r.measured_rate is None \
+        else f"{r.measured_rate:.4g}/s"
+    print(f"error      formation max {r.team_error.max():.3g} m, final {r.team_error[-1]:.3g} m"
+          f", below {SETTLE_TOL:g} m from "
+          + ("never" if settle is None else f"t = {settle:.3g} s")
+          + f"; measured decay rate {measured}")
+    if r.frame is not None:
+        print(f"estimate   frame estimation error final {r.estimation_error[-1].max():.3g} m, "
+              f"heading {r.heading_error[-1].max():.3g} rad")
+    print(f"messages   {r.messages} (periodic broadcast would send {r.messages_periodic})")
+    for name, rho in r.requirements:
+        print(f"require    {name}: robustness {rho:.4g} on the executed run "
+              f"({'holds' if rho > 0 else 'VIOLATED'})")
+    if r.robustness is not None:
+        print(f"formula    robustness {r.robustness:.4g} of the mission formula on the "
+              f"executed run (monitor, every {h:g} s over [0, {r.horizon:g}])")
+    for note in r.notes:
+        print(f"note       {note}")
+    why = {
+        "satisfied": "",
+        "violated": ": " + (", ".join(f"requirement {n} fails (robustness {rho:.4g})"
+                                      for n, rho in r.failed) or "the mission formula fails")
+                    + " on the executed run",
+        "not guaranteed": ": the network cannot guarantee the formation",
+        "unknown": ": the mission formula could not be evaluated on the run",
+        "interrupted": " (Ctrl-C): the run so far is kept",
+    }[r.verdict]
+    word = r.verdict if r.verdict in ("satisfied", "interrupted", "unknown") \
+        else r.verdict.upper()
+    print(f"verdict    {word}{why}")
