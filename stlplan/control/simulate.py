@@ -71,6 +71,59 @@ class Disturbance:
         return draw
 
 
+@dataclass(frozen=True)
+class DisturbanceSignal:
+    """An explicit disturbance w(t) (issue 19: the falsifier's search variable, replayed
+    by ``stlplan track --disturbance-file``): per run and agent, ``pieces`` equal pieces
+    over [``t0``, ``t0 + duration``] seconds, piecewise ``constant`` (``values`` of shape
+    (N, A, pieces, dim): the value on each piece) or piecewise ``linear`` ((N, A,
+    pieces + 1, dim): the values at the pieces' ends, interpolated). Units as for
+    ``Disturbance``; ``bound`` is the radius of the ball every value lies in (checked),
+    so ||w(t)|| <= bound at every t (a linear piece stays in the convex ball); with
+    ``norm`` "box" the bound is on every component instead (|w_i| <= bound, the box
+    ``stlplan verify`` takes). Like the seeded draws it is held over each integration
+    step: the value at the step's start."""
+
+    values: np.ndarray
+    t0: float
+    duration: float
+    bound: float
+    kind: str = "constant"
+    norm: str = "ball"
+
+    def __post_init__(self) -> None:
+        from stlplan.errors import StlplanError
+        v = np.asarray(self.values, float)
+        if self.kind not in ("constant", "linear") or v.ndim != 4 or not self.duration > 0:
+            raise StlplanError("a disturbance signal needs kind constant or linear, values "
+                               "(runs, agents, knots, dim) and a positive duration")
+        if v.shape[2] < (2 if self.kind == "linear" else 1):
+            raise StlplanError(f"a {self.kind} disturbance signal needs more knots")
+        if self.norm not in ("ball", "box"):
+            raise StlplanError(f"a disturbance signal's norm is ball or box, not {self.norm!r}")
+        norms = np.linalg.norm(v, axis=-1) if self.norm == "ball" else np.abs(v).max(-1,
+                                                                                  initial=0.0)
+        if not (np.isfinite(v).all() and self.bound >= 0
+                and norms.max(initial=0.0) <= self.bound * (1 + 1e-9) + 1e-12):
+            raise StlplanError(f"disturbance signal values exceed their bound {self.bound:g} "
+                               f"(largest norm {norms.max(initial=0.0):.6g})")
+        object.__setattr__(self, "values", v)
+
+    @property
+    def pieces(self) -> int:
+        return self.values.shape[2] - (self.kind == "linear")
+
+    def at(self, t: float) -> np.ndarray:
+        """w(t) of every run and agent, (N, A, dim); clamped to the end values outside
+        [t0, t0 + duration]."""
+        s = min(max((t - self.t0) / self.duration, 0.0), 1.0) * self.pieces
+        i = min(int(s), self.pieces - 1)
+        if self.kind == "constant":
+            return self.values[:, :, i]
+        a = s - i
+        return (1.0 - a) * self.values[:, :, i] + a * self.values[:, :, i + 1]
+
+
 def simulate_open_loop(plant: Plant, x0: np.ndarray, inputs: np.ndarray, h: float,
                        disturbance: Disturbance | None = None) -> np.ndarray:
     """States (K+1, ..., n) from ``x0`` (..., n) under ``inputs`` (K, ..., m), each held

@@ -32,7 +32,7 @@ import numpy as np
 from stlplan.control.controllers import make_controller
 from stlplan.control.plants import Plant, make_plant
 from stlplan.control.reference import Reference, tracking_error
-from stlplan.control.simulate import Disturbance, rk4_step
+from stlplan.control.simulate import Disturbance, DisturbanceSignal, rk4_step
 from stlplan.control.triggers import Context, Periodic, Trigger, Tube, parse_trigger
 from stlplan.errors import StlplanError
 from stlplan.results import Execution, Plan, Trajectory, trajectories_trace
@@ -91,7 +91,8 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
              duration: float | None = None, x0: np.ndarray | None = None, runs: int = 1,
              disturbance: float = 0.0, noise: float = 0.0, seed: int = 0, hold: int = 1,
              on_sample: Callable[[int, float, np.ndarray], Reference | None] | None = None,
-             sample_every: int = 0, keep_on_interrupt: bool = False) -> Runs:
+             sample_every: int = 0, keep_on_interrupt: bool = False,
+             signal: DisturbanceSignal | None = None) -> Runs:
     """Track ``reference`` with ``law`` on ``plant`` for ``runs`` seeded runs.
 
     ``rate`` Hz; ``duration`` seconds (default: the reference's end); ``disturbance``
@@ -104,7 +105,11 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
 
     With ``keep_on_interrupt``, Ctrl-C (KeyboardInterrupt) during the steps ends the
     simulation with the steps completed so far (``Runs.interrupted``; issue 14); it
-    propagates when not even one step is complete, or without ``keep_on_interrupt``."""
+    propagates when not even one step is complete, or without ``keep_on_interrupt``.
+    ``signal``: an explicit disturbance (runs, agents) instead of the seeded draws;
+    ``disturbance`` is then its bound (the tube trigger is bound with it)."""
+    if signal is not None:
+        disturbance = signal.bound
     if not rate > 0:
         raise StlplanError(f"the simulation rate must be > 0 Hz, got {rate}")
     if disturbance < 0 or noise < 0:
@@ -149,7 +154,8 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
                 stale &= ~mask
                 fired[j] = mask
             U[j] = u
-            w = draw(j).reshape(runs, A, -1) if disturbance > 0 else None
+            w = (signal.at(t) if signal is not None
+                 else draw(j).reshape(runs, A, -1) if disturbance > 0 else None)
             x = rk4_step(plant, x, u, h, w)
             X[j + 1] = x
             done = j + 1
@@ -221,7 +227,9 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
           hold: int = 1, tube: float | None = None, alarm: float | None = None,
           alarm_bound: str = "upper", replan: bool = False, monitor: bool = True,
           plant_params: Mapping[str, float] | None = None,
-          heading: float | None = None, epsilon: float | None = None) -> Execution:
+          heading: float | None = None, epsilon: float | None = None,
+          disturbance_signal: DisturbanceSignal | None = None,
+          initial_offset: np.ndarray | None = None) -> Execution:
     """Track ``plan`` on ``plant`` with an event-triggered law and monitor the result.
 
     ``plant``: a name in ``PLANTS`` or a Plant (default: the plan model's plant, see
@@ -236,7 +244,12 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
     plan has no heading then starts at heading 0 and turns to it. ``epsilon``: the
     margin a replan plans with (default: ``tube``). Ctrl-C during the simulation returns
     the execution so far, ``interrupted`` and not judged; before the first step (or
-    during the tube trigger's binding) it propagates: nothing to keep."""
+    during the tube trigger's binding) it propagates: nothing to keep.
+    ``disturbance_signal`` (one run): an explicit disturbance instead of the seeded
+    draws, ``disturbance`` then being its bound; ``initial_offset`` (agents, plant
+    states) is added to the initial state (both what ``stlplan falsify`` searches)."""
+    if disturbance_signal is not None:
+        disturbance = disturbance_signal.bound
     if not plan.trajectories:
         raise StlplanError(f"plan of mission {plan.mission!r} has no trajectory "
                            f"(status {plan.status}); nothing to track")
@@ -255,6 +268,8 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
         if "theta" in p.state_names and not any("theta" in tr.state_names
                                                 for tr in plan.trajectories):
             x0[:, p.state_names.index("theta")] = 0.0      # start at heading 0, turn to it
+    if initial_offset is not None:
+        x0 = x0 + np.asarray(initial_offset, float).reshape(x0.shape)
     agents = tuple(tr.agent for tr in plan.trajectories)
     steps_per_sample = ref.dt * rate
     if abs(steps_per_sample - round(steps_per_sample)) > 1e-6:
@@ -300,7 +315,8 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
 
     runs = simulate(ref, p, law, trig, rate=rate, x0=x0, runs=1, disturbance=disturbance,
                     noise=noise, seed=seed, hold=hold, on_sample=on_sample,
-                    sample_every=every if mon is not None else 0, keep_on_interrupt=True)
+                    sample_every=every if mon is not None else 0, keep_on_interrupt=True,
+                    signal=disturbance_signal)
     trajs = tuple(Trajectory(a, runs.times, p.state_names, runs.X[:, 0, i], p.input_names,
                              runs.U[:, 0, i]) for i, a in enumerate(agents))
     updates = tuple(runs.updates(0))

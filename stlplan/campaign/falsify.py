@@ -1,0 +1,498 @@
+"""Falsification of a tracked plan (issue 19): search the disturbances, initial states
+and parameters of ``stlplan.campaign.search_space`` for an execution that violates the
+mission's ORIGINAL formula.
+
+The closed loop is the one ``stlplan track`` runs (``stlplan.control.track``): the
+plan tracked on a plant with an event-triggered law at the simulation rate, judged by
+the offline monitor (``stlplan.logic.robustness``) on the whole simulation-rate trace.
+A batch of candidates that share the plant and controller (no parameter or gain
+searched, no sensor noise, whose seeded draws depend on the number of runs) is ONE
+vectorised simulation of N runs (``track.simulate``); otherwise each candidate is its
+own ``track``. With ``workers`` or ``scheduler`` the batch is split over the campaign
+engine (``stlplan.campaign.engine.Engine``), one work item per chunk.
+
+The objective is the robustness, plus optional weighted terms (``Objective``). The
+verdict is never the optimiser's: the best candidate is executed again through the
+very path ``stlplan track --disturbance-file`` takes (``control.command.execute``), and
+"falsified" means THAT execution's monitored robustness is negative; the file written
+(``Falsification.to_json``) replays to the same robustness, bit for bit. Not finding a
+violation within the budget proves nothing ("not falsified"; ``stlplan verify`` is what
+proves a tube safe).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from stlplan.campaign.optimisers import Trace, make_optimiser, run
+from stlplan.campaign.search_space import Candidates, Range, SearchSpace
+from stlplan.control.command import TrackOptions, execute
+from stlplan.errors import StlplanError
+
+if TYPE_CHECKING:
+    from stlplan.mission.model import Mission
+    from stlplan.results import Execution, Plan
+
+SCHEMA = "stlplan.falsification/1"
+#: the tracking options that define the closed loop: recorded, and checked on replay
+LOOP_FIELDS = ("plant", "controller", "trigger", "rate", "noise", "seed")
+#: extra objective terms: the initial state's distance from nominal (metres, state
+#: units) and the disturbance's mean size relative to its bound (0..1)
+TERMS = ("initial", "energy")
+NOT_A_PROOF = ("not falsified within the budget: this is not a proof of safety "
+               "(that is what `stlplan verify` is for)")
+
+
+@dataclass(frozen=True)
+class Objective:
+    """robustness + sum of weight * term (``TERMS``); minimised. ``weights`` empty: the
+    plain robustness. Parsed from ``robustness+0.5*initial+0.1*energy``."""
+
+    weights: tuple[tuple[str, float], ...] = ()
+
+    @classmethod
+    def parse(cls, text: str | None) -> Objective:
+        if not text or text.strip() == "robustness":
+            return cls()
+        parts = [p.strip() for p in text.replace(" ", "").split("+")]
+        if parts[0] != "robustness":
+            raise StlplanError(f"--objective {text!r}: expected robustness[+W*TERM...] "
+                               f"with TERM one of {', '.join(TERMS)}")
+        weights = []
+        for p in parts[1:]:
+            m = re.fullmatch(r"([0-9.eE+-]+)\*([a-z]+)", p)
+            w = float(m.group(1)) if m and _is_float(m.group(1)) else math.nan
+            if not m or m.group(2) not in TERMS or not (math.isfinite(w) and w >= 0):
+                raise StlplanError(f"--objective: bad term {p!r}; expected W*TERM with W a "
+                                   f"number >= 0 and TERM one of {', '.join(TERMS)}")
+            weights.append((m.group(2), w))
+        return cls(tuple(weights))
+
+    def __str__(self) -> str:
+        return "+".join(["robustness"] + [f"{w:g}*{t}" for t, w in self.weights])
+
+    def value(self, rho: np.ndarray, cands: Candidates) -> np.ndarray:
+        out = np.asarray(rho, float).copy()
+        for term, w in self.weights:
+            out += w * self.term(term, cands)
+        return out
+
+    @staticmethod
+    def term(name: str, cands: Candidates) -> np.ndarray:
+        n = len(cands)
+        if name == "initial":
+            return np.linalg.norm(cands.offsets.reshape(n, -1), axis=1)
+        s = cands.signal
+        size = np.linalg.norm(s.values, axis=-1).reshape(n, -1).mean(axis=1)
+        return size / s.bound if s.bound > 0 else size
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+@dataclass
+class TrackLoop:
+    """The closed loop of ``stlplan track``: ``plan`` of ``mission`` tracked with
+    ``options`` (their disturbance is the search's, so theirs must be 0)."""
+
+    plan: Plan
+    mission: Mission
+    options: TrackOptions = field(default_factory=TrackOptions)
+
+    def __post_init__(self) -> None:
+        from stlplan.control.controllers import make_controller
+        from stlplan.control.plants import make_plant
+        from stlplan.control.reference import Reference
+        from stlplan.control.track import _default_plant, initial_state
+        from stlplan.control.triggers import parse_trigger
+        o = self.options
+        if o.replan or o.heading is not None or o.alarm is not None:
+            raise StlplanError("falsification tracks the plan as given: no --replan, "
+                               "--heading or --alarm")
+        name = o.plant or _default_plant(self.plan, self.mission)
+        self.options = replace(o, plant=name, disturbance=0.0, tube=None)
+        self.plant = make_plant(name, **o.plant_params)
+        self.law = make_controller(self.plant, o.controller, **o.gains)
+        self.trigger = parse_trigger(o.trigger, 1.0 / o.rate)
+        self.reference = Reference.from_trajectories(self.plan.trajectories)
+        self.x0 = initial_state(self.plant, self.plan.trajectories, self.reference)
+        self.agents = tuple(tr.agent for tr in self.plan.trajectories)
+
+    def space(self, bound: float, pieces: int = 4, kind: str = "constant",
+              initial: tuple[tuple[str, float], ...] = (), params: tuple[Range, ...] = (),
+              gains: tuple[Range, ...] = ()) -> SearchSpace:
+        """The search space over this loop's agents, plant states and plan duration."""
+        ref = self.reference
+        return SearchSpace(self.agents, self.plant.state_names, len(self.plant.disturbed),
+                           bound, ref.t0, ref.end - ref.t0, pieces, kind, initial, params,
+                           gains)
+
+    def candidate_options(self, cands: Candidates, i: int) -> TrackOptions:
+        """The tracking options that execute candidate ``i`` (what found.json replays)."""
+        signal, offset = cands.one(i)
+        o = self.options
+        return replace(o, plant_params={**o.plant_params, **cands.params[i]},
+                       gains={**o.gains, **cands.gains[i]}, disturbance_signal=signal,
+                       initial_offset=offset)
+
+    def execute(self, cands: Candidates, i: int):
+        """Candidate ``i`` executed by ``stlplan track``'s own path: an Execution."""
+        return execute(self.mission, self.plan, self.candidate_options(cands, i))
+
+    def robustness(self, cands: Candidates) -> np.ndarray:
+        """The monitored robustness of every candidate's execution, (N,)."""
+        from stlplan.control.track import runs_robustness
+        from stlplan.control.triggers import Tube
+        vectorise = (cands.shared and self.options.noise == 0
+                     and not (isinstance(self.trigger, Tube) and np.any(cands.offsets)))
+        if not vectorise:
+            return np.array([_rho(self.execute(cands, i)) for i in range(len(cands))])
+        return runs_robustness(self.simulate(cands), self.agents, self.plant, self.mission)
+
+    def simulate(self, cands: Candidates):
+        """One vectorised simulation of every candidate (``track.Runs``; candidates
+        sharing the plant and controller, without sensor noise: see ``robustness``)."""
+        from stlplan.control.track import simulate
+        x0 = self.x0 if not np.any(cands.offsets) else self.x0[None] + cands.offsets
+        return simulate(self.reference, self.plant, self.law, self.trigger,
+                        rate=self.options.rate, x0=x0, runs=len(cands),
+                        seed=self.options.seed, signal=cands.signal)
+
+
+def _rho(execution) -> float:
+    return math.nan if execution.robustness is None else float(execution.robustness)
+
+
+def evaluate_chunk(item: tuple[TrackLoop, SearchSpace, np.ndarray]) -> np.ndarray:
+    """One engine work item: the robustness of a chunk of points (picklable, top level)."""
+    loop, space, Z = item
+    return loop.robustness(space.decode(Z))
+
+
+@dataclass
+class Falsification:
+    """The outcome: the optimiser's ``trace`` (objective values), the robustness of every
+    simulation in order, the best candidate (by the objective) and its execution again
+    through ``track`` (``execution``, whose robustness is the verdict's)."""
+
+    loop: TrackLoop | VerifyLoop
+    space: SearchSpace
+    optimizer: str
+    objective: Objective
+    budget: int
+    trace: Trace
+    robustness_history: list[float]
+    best: Candidates
+    execution: Execution | Replay
+
+    @property
+    def robustness(self) -> float | None:
+        return self.execution.robustness
+
+    @property
+    def falsified(self) -> bool:
+        """The best candidate's execution, monitored by ``track``, violates the formula
+        (the search ran to its end or found it: an interrupted search is not judged)."""
+        return (not self.interrupted and self.robustness is not None
+                and self.robustness < 0)
+
+    @property
+    def simulations(self) -> int:
+        return self.trace.evaluations
+
+    @property
+    def simulations_to_falsify(self) -> int | None:
+        """1-based index of the first simulation with negative robustness (None if none)."""
+        return next((i + 1 for i, r in enumerate(self.robustness_history) if r < 0), None)
+
+    @property
+    def interrupted(self) -> bool:
+        """Ctrl-C ended the search or the replay: the result so far, not judged."""
+        return self.trace.reason == "interrupted" or bool(self.execution.interrupted)
+
+    def verdict(self) -> str:
+        if self.interrupted:
+            return (f"not judged: interrupted (Ctrl-C) after {self.simulations} "
+                    "simulations")
+        if self.falsified:
+            return f"falsified after {self.simulations_to_falsify} simulations"
+        return NOT_A_PROOF
+
+    def to_json(self) -> str:
+        """found.json, schema ``stlplan.falsification/1``: the loop options, the best
+        input (disturbance knots per agent, initial offset, parameters, gains) and what
+        it gave; ``stlplan track PLAN --spec SPEC --disturbance-file`` replays it."""
+        from stlplan.io import dumps_json
+        if not isinstance(self.loop, TrackLoop):
+            raise StlplanError("only a falsification of the track loop is replayable "
+                               "(stlplan track --disturbance-file)")
+        o = self.loop.options
+        s = self.best.signal
+        c = self.best.candidate(0)
+        body = {
+            "schema": SCHEMA, "mission": self.loop.mission.name,
+            "fingerprint": _fingerprint(self.loop.mission),
+            "loop": {k: getattr(o, k) for k in LOOP_FIELDS}
+            | {"gains": dict(o.gains), "plant_params": dict(o.plant_params)},
+            "disturbance": {"kind": s.kind, "pieces": s.pieces, "t0": s.t0,
+                            "duration": s.duration, "bound": s.bound,
+                            "agents": list(self.loop.agents), "values": c.knots.tolist()},
+            "initial_offset": {"states": list(self.loop.plant.state_names),
+                               "values": c.offset.tolist()},
+            "plant_params": c.params, "gains": c.gains,
+            "robustness": self.robustness, "falsified": self.falsified,
+            "verdict": self.verdict(), "objective": str(self.objective),
+            "objective_value": self.trace.best_value, "optimizer": self.optimizer,
+            "search_space": self.space.describe(), "budget": self.budget,
+            "simulations": self.simulations,
+            "simulations_to_falsify": self.simulations_to_falsify,
+            "stopped": self.trace.reason, "seconds": self.trace.seconds,
+            "robustness_history": self.robustness_history,
+        }
+        return dumps_json(body)
+
+
+def falsify(loop: TrackLoop | VerifyLoop, space: SearchSpace, optimizer: str = "cmaes",
+            budget: int = 100, time_limit: float | None = None, seed: int = 0,
+            batch: int | None = None, objective: Objective | None = None,
+            workers: int | None = None, scheduler: str | None = None) -> Falsification:
+    """Search ``space`` for a violation of ``loop``'s mission: at most ``budget``
+    simulations and ``time_limit`` seconds, batches of ``batch`` candidates (default 8;
+    one for the sequential annealing and Nelder-Mead), stopping at the first violation
+    when the objective is the plain robustness. The best candidate is executed again
+    through ``track`` for the verdict (see the module docstring)."""
+    objective = objective or Objective()
+    if budget < 1:
+        raise StlplanError(f"--budget: expected a whole number of simulations >= 1, got {budget}")
+    opt = make_optimiser(optimizer, space.size, seed, batch or 8)
+    history: list[float] = []
+    violating: list[tuple[float, np.ndarray]] = []   # the best violating point by objective
+    with _Evaluator(loop, space, workers, scheduler) as rho_of:
+        def evaluate(Z: np.ndarray) -> np.ndarray:
+            cands = space.decode(Z)
+            rho = rho_of(Z, cands)
+            history.extend(float(r) for r in rho)
+            value = objective.value(rho, cands)
+            for i in np.flatnonzero(rho < 0):
+                if not violating or value[i] < violating[0][0]:
+                    violating[:] = [(float(value[i]), Z[i].copy())]
+            return value
+        trace = run(opt, evaluate, budget, time_limit,
+                    stop_below=0.0 if not objective.weights else None)
+    if trace.best_point is None:        # interrupted before any simulation finished
+        raise KeyboardInterrupt
+    # with extra terms the objective's best may satisfy the formula: report a violation
+    best = space.decode((violating[0][1] if violating else trace.best_point)[None])
+    return Falsification(loop, space, optimizer, objective, budget, trace, history, best,
+                         loop.execute(best, 0))
+
+
+class _Evaluator:
+    """points -> robustness, in this process or over the campaign engine (chunks of the
+    batch as work items); a context manager owning the engine."""
+
+    def __init__(self, loop: TrackLoop | VerifyLoop, space: SearchSpace, workers: int | None,
+                 scheduler: str | None) -> None:
+        self.loop, self.space, self.engine = loop, space, None
+        if workers or scheduler:
+            try:
+                from stlplan.campaign.engine import Engine
+            except ImportError as exc:
+                raise StlplanError(f"--workers/--scheduler need the campaign engine "
+                                   f"(stlplan.campaign.engine): {exc}") from None
+            self.engine = Engine(scheduler=scheduler, workers=workers)
+            self.parts = max(int(workers or 2), 1)
+
+    def __enter__(self):
+        if self.engine is not None:
+            self.engine.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.engine is not None:
+            self.engine.__exit__(*exc)
+
+    def __call__(self, Z: np.ndarray, cands: Candidates) -> np.ndarray:
+        if self.engine is None or len(Z) < 2:
+            return self.loop.robustness(cands)
+        chunks = np.array_split(Z, min(self.parts, len(Z)))
+        out: list[np.ndarray] = [np.empty(0)] * len(chunks)
+        items = [(self.loop, self.space, c) for c in chunks]
+        for res in self.engine.map(evaluate_chunk, items, batch_size=1):
+            if res.error is not None:
+                raise StlplanError(f"a falsification batch failed on the engine: {res.error}")
+            out[res.index] = np.asarray(res.value, float)
+        return np.concatenate(out)
+
+
+def robustness_figure(result: Falsification) -> bytes:
+    """PNG: the robustness of every simulation (dots) and the best so far (line) against
+    the number of simulations, with the zero line (below it: violated)."""
+    from stlplan.plot import png, pyplot
+    plt = pyplot()
+    rho = np.asarray(result.robustness_history, float)
+    n = np.arange(1, len(rho) + 1)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(n, rho, ".", color="tab:grey", alpha=0.6, label="each simulation")
+    ax.plot(n, np.minimum.accumulate(rho), color="tab:red", label="best so far")
+    ax.axhline(0.0, color="black", lw=0.8)
+    ax.set_xlabel("simulations")
+    ax.set_ylabel("robustness (original formula)")
+    ax.set_title(f"{result.loop.mission.name}: {result.optimizer}, {result.verdict()}",
+                 fontsize=9)
+    ax.legend(fontsize=8)
+    return png(fig)
+
+
+def replay_options(path: str, options: TrackOptions, plan: Plan,
+                   mission: Mission | None = None) -> TrackOptions:
+    """``options`` of ``stlplan track`` with the input recorded in ``path`` (found.json,
+    schema ``stlplan.falsification/1``): its disturbance signal, initial offset, plant
+    parameters and gains. The tracking options that define the loop (``LOOP_FIELDS``;
+    the seed only with noise) must be those the falsifier ran with, or the replay would
+    not be the execution it judged: a StlplanError names the difference."""
+    from stlplan.control.simulate import DisturbanceSignal
+    from stlplan.control.track import _default_plant
+    from stlplan.io import read_json
+    body = read_json(path, "falsification")
+    if not isinstance(body, dict) or body.get("schema") != SCHEMA:
+        raise StlplanError(f"{path}: not a falsification result (expected schema {SCHEMA!r}, "
+                           "as `stlplan falsify -o` writes)")
+    try:
+        loop, dist, off = body["loop"], body["disturbance"], body["initial_offset"]
+        if body["mission"] != plan.mission or (
+                mission is not None and body["fingerprint"] != _fingerprint(mission)):
+            raise StlplanError(f"{path}: found for mission {body['mission']!r}, not for this "
+                               "mission (name or fingerprint differs)")
+        agents = tuple(tr.agent for tr in plan.trajectories)
+        if tuple(dist["agents"]) != agents:
+            raise StlplanError(f"{path}: its agents {dist['agents']} are not the plan's "
+                               f"{list(agents)}")
+        signal = DisturbanceSignal(np.asarray(dist["values"], float)[None], float(dist["t0"]),
+                                   float(dist["duration"]), float(dist["bound"]),
+                                   str(dist["kind"]))
+        offset = np.asarray(off["values"], float)
+        given = {k: getattr(options, k) for k in LOOP_FIELDS} | {"gains": dict(options.gains)}
+        given["plant"] = given["plant"] or _default_plant(plan, mission)
+        for key, value in given.items():
+            if key == "seed" and not loop["noise"]:
+                continue
+            if loop[key] != value:
+                raise StlplanError(f"{path} was found with {key} {loop[key]!r}; this track "
+                                   f"has {value!r}: give the same tracking options to replay")
+        params = {**loop["plant_params"], **body["plant_params"]}
+        gains = {**loop["gains"], **body["gains"]}
+    except (KeyError, TypeError, ValueError) as exc:
+        raise StlplanError(f"{path}: malformed falsification result ({exc!r})") from None
+    if options.disturbance:
+        raise StlplanError("--disturbance-file replaces --disturbance: give one of them")
+    if options.heading is not None or options.replan:
+        raise StlplanError("--disturbance-file replays the loop as falsified: without "
+                           "--heading or --replan")
+    return replace(options, plant_params=params, gains=gains, disturbance_signal=signal,
+                   initial_offset=offset)
+
+
+def _fingerprint(mission) -> str:
+    from stlplan.mission.fingerprint import fingerprint
+    return fingerprint(mission)
+
+
+@dataclass(frozen=True)
+class Replay:
+    """A candidate executed again by a loop without an Execution (``VerifyLoop``)."""
+
+    robustness: float
+    interrupted: bool = False
+
+
+class VerifyLoop:
+    """The closed loop ``stlplan verify`` analyses (linear models; Python API): the
+    plan's ZOH-discretised model tracked by u = u_ref - K (x - x_ref) with verify's
+    gain K (LQR, or ``gains``), the actuator clipped at the input bounds, an input
+    disturbance held over each plan step and an initial-state error (``reach.
+    simulate_errors`` with given rather than drawn values; no sensor noise). The
+    "robustness" is the smallest signed clearance (metres) of the vehicle's disc
+    (``size``) from every obstacle at the plan's samples -- what ``verify
+    --samples-only`` bounds -- so on a tube verify proves safe it is never negative.
+    The search space's disturbance is verify's box: |d_i| <= ``bound`` (input units)."""
+
+    def __init__(self, plan: Plan, mission: Mission, gains=None) -> None:
+        from stlplan.verify.reach import closed_loop
+        from stlplan.verify.tubes import UncertaintySpec, agent_model, input_box, verify_plan
+        self.plan, self.mission = plan, mission
+        if any(r.velocity or r.closed for r in mission.obstacles):
+            raise StlplanError("VerifyLoop takes fixed obstacles only (no moving or "
+                               "time-windowed ones)")
+        v = verify_plan(mission, plan, UncertaintySpec(), gains, intersample=False)
+        self.agents = tuple(t.agent for t in v.tubes)
+        self.models, self.K, self.box = [], [], []
+        for t in v.tubes:
+            agent = mission.agent(t.agent)
+            if t.loop is not None:
+                raise StlplanError("VerifyLoop takes linear models only (not the unicycle)")
+            self.models.append(agent_model(agent, mission.dt)[1])
+            self.K.append(t.gain)
+            self.box.append(input_box(agent)[:2])
+        self.Phi = [closed_loop(m, k) for m, k in zip(self.models, self.K, strict=True)]
+        self.states = mission.agent(self.agents[0]).states
+
+    def space(self, bound: float, initial: float = 0.0) -> SearchSpace:
+        """One constant disturbance value per plan step; initial errors of +-``initial``
+        in every state."""
+        traj = self.plan.trajectories[0]
+        steps = len(traj.times) - 1
+        return SearchSpace(self.agents, self.states, self.models[0].B.shape[1], bound,
+                           float(traj.times[0]), float(traj.times[-1] - traj.times[0]),
+                           steps, "constant", tuple((s, initial) for s in self.states),
+                           norm="box")
+
+    def positions(self, cands: Candidates) -> np.ndarray:
+        """(N, agents, samples, 2) positions of every candidate's closed loop."""
+        out = []
+        for a, traj in enumerate(self.plan.trajectories):
+            model, K, (lo, hi) = self.models[a], self.K[a], self.box[a]
+            Ad, Bd = self.Phi[a] + model.B @ K, model.B
+            e = cands.offsets[:, a].copy()
+            errs = [e]
+            for k, t in enumerate(traj.times[:-1]):
+                du = -e @ K.T
+                if len(traj.inputs):
+                    du = np.clip(traj.inputs[k] + du, lo, hi) - traj.inputs[k]
+                e = e @ Ad.T + (du + cands.signal.at(float(t))[:, a]) @ Bd.T
+                errs.append(e)
+            ix, iy = traj.state_names.index("x"), traj.state_names.index("y")
+            E = np.stack(errs, axis=1)
+            out.append(np.stack([traj.states[:, ix] + E[..., ix],
+                                 traj.states[:, iy] + E[..., iy]], axis=-1))
+        return np.stack(out, axis=1)
+
+    def robustness(self, cands: Candidates) -> np.ndarray:
+        import shapely
+        P = self.positions(cands)
+        out = np.full(len(cands), np.inf)
+        for a, name in enumerate(self.agents):
+            size = self.mission.agent(name).size
+            pts = shapely.points(P[:, a, :, 0], P[:, a, :, 1])
+            for obs in self.mission.obstacles:
+                poly = obs.shape.polygon
+                d = shapely.distance(pts, poly.boundary)
+                signed = np.where(shapely.contains_xy(poly, P[:, a, :, 0], P[:, a, :, 1]),
+                                  -d, d) - size
+                out = np.minimum(out, signed.min(axis=1))
+        return out
+
+    def execute(self, cands: Candidates, i: int) -> Replay:
+        signal, offset = cands.one(i)
+        one = Candidates(signal, offset[None], ({},), ({},))
+        return Replay(float(self.robustness(one)[0]))

@@ -1,0 +1,247 @@
+"""Black-box minimisers on the unit cube [0, 1]^d, all ask/tell over batches (issue 19).
+
+- ``random``: uniform random search (a baseline; psy-taliro's ``UniformRandom``);
+- ``lhs``: Latin hypercube batches (scipy.stats.qmc; a baseline);
+- ``cmaes``: CMA-ES (Hansen, the ``cma`` package) with bound handling by its
+  ``BoundTransform``, one generation per batch, restarted from a random mean when it
+  stops (a converged search has nothing left to find);
+- ``annealing``: scipy's ``dual_annealing`` (Xiang et al. 1997; psy-taliro's
+  ``DualAnnealing``), and ``nelder-mead``: scipy's adaptive Nelder-Mead simplex,
+  restarted from a random point when it converges. Both are sequential algorithms
+  (the next point depends on the last value), so their batches hold one point; they run
+  in a helper thread that hands every point it wants evaluated to ``ask`` and waits for
+  ``tell`` (deterministic: the two strictly alternate).
+
+``run(optimiser, evaluate, budget, ...)`` drives any of them against a budget of
+evaluations and seconds, keeping the best point; a Ctrl-C ends it with the best so far.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from stlplan.errors import StlplanError
+
+OPTIMISERS = ("cmaes", "random", "lhs", "annealing", "nelder-mead")
+
+
+class Optimiser:
+    """ask() -> a batch of points (n, d) in [0, 1]^d; tell(points, values) with the
+    objective of each (smaller is better); close() releases any helper thread."""
+
+    name = "?"
+
+    def __init__(self, dim: int, seed: int = 0, batch: int = 8) -> None:
+        if dim < 1:
+            raise StlplanError("the search space is empty: nothing to falsify over")
+        self.dim, self.batch = dim, max(int(batch), 1)
+        self.rng = np.random.default_rng(seed)
+
+    def ask(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def tell(self, points: np.ndarray, values: np.ndarray) -> None:
+        """Sampling baselines learn nothing."""
+
+    def close(self) -> None:
+        """Nothing to release by default."""
+
+
+class RandomSearch(Optimiser):
+    name = "random"
+
+    def ask(self) -> np.ndarray:
+        return self.rng.random((self.batch, self.dim))
+
+
+class LatinHypercube(Optimiser):
+    name = "lhs"
+
+    def __init__(self, dim: int, seed: int = 0, batch: int = 8) -> None:
+        super().__init__(dim, seed, batch)
+        from scipy.stats import qmc
+        self._lhs = qmc.LatinHypercube(d=dim, seed=self.rng)
+
+    def ask(self) -> np.ndarray:
+        return self._lhs.random(self.batch)
+
+
+class CMAES(Optimiser):
+    """CMA-ES from the cube's centre with step 0.3 (a third of the box), population =
+    the batch size (at least 4)."""
+
+    name = "cmaes"
+
+    def __init__(self, dim: int, seed: int = 0, batch: int = 8) -> None:
+        super().__init__(dim, seed, max(batch, 4))
+        self._restart(np.full(dim, 0.5))
+
+    def _restart(self, mean: np.ndarray) -> None:
+        import cma
+        opts = {"bounds": [0.0, 1.0], "popsize": self.batch, "verbose": -9,
+                "seed": int(self.rng.integers(1, 2**31 - 1))}
+        x0 = mean if self.dim > 1 else np.append(mean, 0.5)   # cma needs dimension >= 2
+        self._es = cma.CMAEvolutionStrategy(list(x0), 0.3, opts)
+
+    def ask(self) -> np.ndarray:
+        if self._es.stop():
+            self._restart(self.rng.random(self.dim))
+        self._asked = self._es.ask()
+        return np.clip(np.array(self._asked)[:, :self.dim], 0.0, 1.0)
+
+    def tell(self, points: np.ndarray, values: np.ndarray) -> None:
+        self._es.tell(self._asked, [float(v) for v in values])
+
+
+class _Stop(Exception):
+    """Raised inside the helper thread's objective to end a sequential scipy run."""
+
+
+class Sequential(Optimiser):
+    """A scipy minimiser (sequential) as ask/tell: it runs in a helper thread whose
+    objective posts each point and waits for its value; restarted from a random point
+    whenever it returns. Batches of one point."""
+
+    def __init__(self, dim: int, seed: int = 0, batch: int = 1) -> None:
+        super().__init__(dim, seed, 1)
+        self._points: queue.Queue = queue.Queue()
+        self._values: queue.Queue = queue.Queue()
+        self._thread: threading.Thread | None = None
+
+    def minimise(self, f: Callable[[np.ndarray], float], x0: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _loop(self) -> None:
+        def f(x: np.ndarray) -> float:
+            self._points.put(np.clip(np.asarray(x, float), 0.0, 1.0))
+            v = self._values.get()
+            if v is None:
+                raise _Stop
+            return v
+        x0 = np.full(self.dim, 0.5)
+        try:
+            while True:
+                self.minimise(f, x0)
+                x0 = self.rng.random(self.dim)
+        except _Stop:
+            return
+        except BaseException as exc:           # surfaced by ask(), in the caller's thread
+            self._points.put(exc)
+
+    def ask(self) -> np.ndarray:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._loop, daemon=True,
+                                            name=f"stlplan-{self.name}")
+            self._thread.start()
+        x = self._points.get()
+        if isinstance(x, BaseException):
+            raise x
+        return x[None, :]
+
+    def tell(self, points: np.ndarray, values: np.ndarray) -> None:
+        self._values.put(float(values[0]))
+
+    def close(self) -> None:
+        if self._thread is not None and self._thread.is_alive():
+            self._values.put(None)
+            self._thread.join(timeout=5)
+
+
+class DualAnnealing(Sequential):
+    name = "annealing"
+
+    def minimise(self, f, x0) -> None:
+        from scipy.optimize import dual_annealing
+        dual_annealing(f, [(0.0, 1.0)] * self.dim, x0=x0, maxfun=10**9,
+                       seed=int(self.rng.integers(2**31 - 1)))
+
+
+class NelderMead(Sequential):
+    name = "nelder-mead"
+
+    def minimise(self, f, x0) -> None:
+        from scipy.optimize import minimize
+        step = np.where(x0 < 0.75, 0.25, -0.25)         # an initial simplex inside the cube
+        simplex = np.vstack([x0, x0 + np.diag(step)])
+        minimize(f, x0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * self.dim,
+                 options={"initial_simplex": simplex, "adaptive": True, "maxfev": 10**9,
+                          "xatol": 1e-6, "fatol": 1e-9})
+
+
+_CLASSES = {"cmaes": CMAES, "random": RandomSearch, "lhs": LatinHypercube,
+            "annealing": DualAnnealing, "nelder-mead": NelderMead}
+
+
+def make_optimiser(name: str, dim: int, seed: int = 0, batch: int = 8) -> Optimiser:
+    """The optimiser ``name`` (one of OPTIMISERS) on [0, 1]^dim."""
+    if name not in _CLASSES:
+        raise StlplanError(f"--optimizer: unknown optimiser {name!r}; expected one of "
+                           + ", ".join(OPTIMISERS))
+    return _CLASSES[name](dim, seed, batch)
+
+
+@dataclass
+class Trace:
+    """What a run saw: every value in evaluation order, the best point and value, the
+    seconds spent and why it stopped (budget, time limit, found, interrupted)."""
+
+    values: list[float] = field(default_factory=list)
+    best_point: np.ndarray | None = None
+    best_value: float = np.inf
+    seconds: float = 0.0
+    reason: str = "budget"
+
+    @property
+    def evaluations(self) -> int:
+        return len(self.values)
+
+    def best_so_far(self) -> np.ndarray:
+        """The best value after each evaluation (for the robustness-vs-simulations plot)."""
+        return np.minimum.accumulate(np.asarray(self.values, float))
+
+
+def run(optimiser: Optimiser, evaluate: Callable[[np.ndarray], np.ndarray], budget: int,
+        time_limit: float | None = None, stop_below: float | None = None,
+        on_batch: Callable[[Trace], None] | None = None) -> Trace:
+    """Minimise ``evaluate`` (points (n, d) -> values (n,)) with ``optimiser`` for at most
+    ``budget`` evaluations and ``time_limit`` seconds (checked between batches); stop
+    early once a value is below ``stop_below``. A last batch cut short by the budget is
+    evaluated but not told. Ctrl-C ends it with what was found (reason "interrupted")."""
+    trace = Trace()
+    start = time.monotonic()
+    try:
+        while trace.evaluations < budget:
+            if time_limit is not None and time.monotonic() - start >= time_limit:
+                trace.reason = "time limit"
+                break
+            asked = optimiser.ask()
+            points = asked[:budget - trace.evaluations]
+            values = np.asarray(evaluate(points), float).reshape(len(points))
+            values = np.where(np.isnan(values), np.inf, values)
+            _record(trace, points, values)
+            if len(points) == len(asked):
+                optimiser.tell(points, values)
+            if on_batch is not None:
+                on_batch(trace)
+            if stop_below is not None and trace.best_value < stop_below:
+                trace.reason = "found"
+                break
+    except KeyboardInterrupt:
+        trace.reason = "interrupted"
+    finally:
+        optimiser.close()
+        trace.seconds = time.monotonic() - start
+    return trace
+
+
+def _record(trace: Trace, points: np.ndarray, values: np.ndarray) -> None:
+    trace.values.extend(float(v) for v in values)
+    i = int(np.argmin(values))
+    if values[i] < trace.best_value:
+        trace.best_value, trace.best_point = float(values[i]), points[i].copy()

@@ -1,0 +1,225 @@
+"""The falsifier's search space (issue 19): what an adversary may choose, as a box.
+
+Every optimiser works on the unit cube [0, 1]^d; ``SearchSpace.decode`` turns points
+of it into closed-loop inputs:
+
+- a disturbance signal per agent, ``pieces`` pieces over the plan's duration,
+  piecewise constant (one value per piece) or piecewise linear (a value at each of the
+  pieces + 1 ends), every value inside the ball ||w|| <= ``bound`` (units of the
+  disturbed states' rates: m/s, or m/s^2 for the double integrator; see
+  ``stlplan.control.simulate``). Each value's coordinates come from the cube
+  [-1, 1]^dim mapped onto the ball radially, w = bound z ||z||_inf / ||z||_2 (a
+  bijection that keeps the cube's boundary on the sphere, where worst cases live);
+  with ``norm`` "box" every component is bounded instead, |w_i| <= ``bound`` (the
+  box of ``stlplan verify --disturbance``);
+- an offset of the initial state per agent, in a box of given half-widths (state
+  units: metres, radians, m/s);
+- plant parameters (e.g. the omni robot's wheel radius ``R``, metres) and controller
+  gains (e.g. ``k1``) within given ranges.
+
+Candidates that differ only in the disturbance and the initial state share one plant
+and controller, so a batch of them is one vectorised simulation (``Candidates.shared``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stlplan.control.simulate import DisturbanceSignal
+from stlplan.errors import StlplanError
+
+KINDS = ("constant", "linear")
+
+
+@dataclass(frozen=True)
+class Range:
+    """A named real range [lo, hi] (a plant parameter or a controller gain)."""
+
+    name: str
+    lo: float
+    hi: float
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.lo) and np.isfinite(self.hi) and self.lo <= self.hi):
+            raise StlplanError(f"range {self.name}={self.lo}:{self.hi}: expected LO:HI "
+                               "with finite LO <= HI")
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One closed-loop input: agents' disturbance knots (A, knots, dim), initial-state
+    offset (A, n), plant parameters and gains (name -> value)."""
+
+    knots: np.ndarray
+    offset: np.ndarray
+    params: dict
+    gains: dict
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """A batch of N decoded points: ``signal`` (N runs), ``offsets`` (N, A, n), and per
+    candidate the plant parameters and gains."""
+
+    signal: DisturbanceSignal
+    offsets: np.ndarray
+    params: tuple[dict, ...]
+    gains: tuple[dict, ...]
+
+    def __len__(self) -> int:
+        return len(self.offsets)
+
+    @property
+    def shared(self) -> bool:
+        """True when every candidate has the same plant and controller (no parameter
+        or gain searched): the batch can be one vectorised simulation."""
+        return not any(self.params) and not any(self.gains)
+
+    def candidate(self, i: int) -> Candidate:
+        return Candidate(self.signal.values[i], self.offsets[i], self.params[i], self.gains[i])
+
+    def one(self, i: int) -> tuple[DisturbanceSignal, np.ndarray]:
+        """Candidate ``i``'s own signal (one run) and offset (A, n)."""
+        s = self.signal
+        return (DisturbanceSignal(s.values[i:i + 1], s.t0, s.duration, s.bound, s.kind, s.norm),
+                self.offsets[i])
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """The box an adversary searches (see the module docstring). ``agents`` and
+    ``state_names`` name the rows and columns of the initial-state offset; ``dim`` is
+    the number of disturbed components per agent; [t0, t0 + duration] seconds the
+    signal's span; ``initial`` the half-widths by state name (every agent)."""
+
+    agents: tuple[str, ...]
+    state_names: tuple[str, ...]
+    dim: int
+    bound: float
+    t0: float
+    duration: float
+    pieces: int = 4
+    kind: str = "constant"
+    initial: tuple[tuple[str, float], ...] = ()
+    params: tuple[Range, ...] = ()
+    gains: tuple[Range, ...] = ()
+    norm: str = "ball"
+
+    def __post_init__(self) -> None:
+        if self.norm not in ("ball", "box"):
+            raise StlplanError(f"disturbance set {self.norm!r}: expected ball or box")
+        if self.kind not in KINDS:
+            raise StlplanError(f"disturbance signal kind {self.kind!r}: expected one of "
+                               + ", ".join(KINDS))
+        if self.pieces < 1:
+            raise StlplanError(f"--pieces: expected a whole number >= 1, got {self.pieces}")
+        if not (self.bound >= 0 and np.isfinite(self.bound)):
+            raise StlplanError(f"--disturbance: expected a bound >= 0, got {self.bound}")
+        for name, hw in self.initial:
+            if name not in self.state_names:
+                raise StlplanError(f"--initial-box: unknown state {name!r}; the plant's "
+                                   f"states are {', '.join(self.state_names)}")
+            if not (hw >= 0 and np.isfinite(hw)):
+                raise StlplanError(f"--initial-box: half-width of {name} must be a finite "
+                                   f"number >= 0, got {hw}")
+
+    @property
+    def knots(self) -> int:
+        """Disturbance values per agent: one per piece, or one per piece end."""
+        return self.pieces + (self.kind == "linear")
+
+    @property
+    def size(self) -> int:
+        """d, the dimension of the search cube."""
+        return (len(self.agents) * (self.knots * self.dim + len(self.initial))
+                + len(self.params) + len(self.gains))
+
+    def decode(self, Z: np.ndarray) -> Candidates:
+        """Points ``Z`` (N, d) of [0, 1]^d (clipped into it) as closed-loop inputs."""
+        Z = np.clip(np.atleast_2d(np.asarray(Z, float)), 0.0, 1.0)
+        if Z.shape[1] != self.size:
+            raise ValueError(f"points of dimension {Z.shape[1]}, the space has {self.size}")
+        N, A = len(Z), len(self.agents)
+        k = A * self.knots * self.dim
+        cube = 2.0 * Z[:, :k].reshape(N, A, self.knots, self.dim) - 1.0
+        knots = self.bound * (cube_to_ball(cube) if self.norm == "ball" else cube)
+        offsets = np.zeros((N, A, len(self.state_names)))
+        m = A * len(self.initial)
+        if self.initial:
+            hw = np.array([h for _, h in self.initial])
+            cols = [self.state_names.index(s) for s, _ in self.initial]
+            offsets[:, :, cols] = (2.0 * Z[:, k:k + m].reshape(N, A, -1) - 1.0) * hw
+        rest = Z[:, k + m:]
+        split = len(self.params)
+        params = tuple(_values(self.params, row[:split]) for row in rest)
+        gains = tuple(_values(self.gains, row[split:]) for row in rest)
+        signal = DisturbanceSignal(knots, self.t0, self.duration, self.bound, self.kind,
+                                   self.norm)
+        return Candidates(signal, offsets, params, gains)
+
+    def describe(self) -> str:
+        """One line: what is searched."""
+        size = "||w||" if self.norm == "ball" else "|w_i|"
+        parts = [f"{self.kind} disturbance, {self.pieces} piece(s), {size} <= {self.bound:g}"]
+        if self.initial:
+            parts.append("initial state +- " + ", ".join(f"{s} {h:g}" for s, h in self.initial))
+        parts += [f"{r.name} in [{r.lo:g}, {r.hi:g}]" for r in self.params + self.gains]
+        return f"{'; '.join(parts)} ({self.size} dimensions)"
+
+
+def _values(ranges: tuple[Range, ...], z: np.ndarray) -> dict:
+    """Unit-interval coordinates ``z`` mapped into ``ranges``, by name."""
+    return {r.name: float(r.lo + u * (r.hi - r.lo)) for r, u in zip(ranges, z, strict=True)}
+
+
+def cube_to_ball(z: np.ndarray) -> np.ndarray:
+    """The radial bijection of the cube [-1, 1]^dim onto the unit ball (last axis):
+    z ||z||_inf / ||z||_2 (0 at 0). The cube's faces go to the sphere."""
+    two = np.linalg.norm(z, axis=-1, keepdims=True)
+    inf = np.max(np.abs(z), axis=-1, keepdims=True)
+    return np.where(two > 0, z * inf / np.where(two > 0, two, 1.0), 0.0)
+
+
+def parse_ranges(text: str | None, option: str) -> tuple[Range, ...]:
+    """``NAME=LO:HI,...`` (``--param``, ``--gain-range``) as ranges; a message naming
+    ``option`` otherwise."""
+    out = []
+    for part in (text or "").split(","):
+        if not part.strip():
+            continue
+        name, eq, rng = part.partition("=")
+        lo, colon, hi = rng.partition(":")
+        try:
+            out.append(Range(name.strip(), float(lo), float(hi)))
+        except (ValueError, StlplanError):
+            colon = ""
+        if not (eq and colon and name.strip()):
+            raise StlplanError(f"{option}: bad range {part.strip()!r}; expected NAME=LO:HI "
+                               "with finite LO <= HI")
+    return tuple(out)
+
+
+def parse_half_widths(text: str | None) -> tuple[tuple[str, float], ...]:
+    """``--initial-box``: ``NAME=HW,...`` half-widths by state name, or one number HW
+    for the position (x and y)."""
+    if not text:
+        return ()
+    try:
+        hw = float(text)
+    except ValueError:
+        hw = None
+    if hw is not None:
+        return (("x", hw), ("y", hw))
+    out = []
+    for part in text.split(","):
+        name, eq, value = part.partition("=")
+        try:
+            out.append((name.strip(), float(value)))
+        except ValueError:
+            eq = ""
+        if not (eq and name.strip()):
+            raise StlplanError(f"--initial-box: bad half-width {part.strip()!r}; expected "
+                               "HW or NAME=HW,... (state names)")
+    return tuple(out)
