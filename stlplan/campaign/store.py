@@ -1,0 +1,113 @@
+"""A campaign's results on disk (issue 19, "Nothing lost"): one JSON line per finished
+job in ``DIR/results.jsonl``, appended as each result arrives.
+
+- Atomic rows: each row is one ``write`` of one complete line to a file opened with
+  ``O_APPEND``, then ``fsync``; a process killed mid-write leaves at most a truncated
+  last line, which ``read_rows`` skips (and the next append starts on a fresh line).
+- Keys: a job's key is the sha256 of the canonical JSON of what determines its
+  result: mission text, parameter values, command and options (seed included) and
+  the stlplan version (``job_key``). A rerun of the same campaign skips every key with
+  a successful row; a failed row (``"error"`` set) is retried by the next run and
+  superseded by its newer row.
+- Strict JSON (RFC 8259) through ``stlplan.io.strict``: infinities as "inf"/"-inf".
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+from stlplan.errors import StlplanError
+
+ROW_SCHEMA = "stlplan.campaign.row/1"
+RESULTS = "results.jsonl"
+
+
+def job_key(job: Mapping[str, Any]) -> str:
+    """``sha256:<hex>`` of ``job`` (a JSON-able dict holding the mission text, parameters,
+    command, options and seed) together with the stlplan version: the same job under
+    another version runs again.
+
+    >>> job_key({"a": 1, "b": [2]}) == job_key({"b": [2], "a": 1})
+    True
+    """
+    from stlplan import __version__
+    body = json.dumps({"job": job, "stlplan": __version__}, sort_keys=True,
+                      separators=(",", ":"), allow_nan=False)
+    return "sha256:" + hashlib.sha256(body.encode("utf-8")).hexdigest()
+
+
+class Store:
+    """The rows of one campaign folder; ``append`` is safe to call as results arrive."""
+
+    def __init__(self, folder: str | Path) -> None:
+        self.folder = Path(folder)
+        self.path = self.folder / RESULTS
+
+    def create(self) -> None:
+        """Make the folder (and its parents); a file in the way is a StlplanError."""
+        if self.folder.exists() and not self.folder.is_dir():
+            raise StlplanError(f"--out {self.folder}: exists and is not a folder")
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise StlplanError(f"--out {self.folder}: cannot create the campaign folder: "
+                               f"{exc.strerror or exc}") from None
+
+    def append(self, row: Mapping[str, Any]) -> None:
+        """Write ``row`` (with the row schema) as one line: one write, then fsync."""
+        from stlplan.io import strict
+        line = json.dumps({"schema": ROW_SCHEMA, **strict(dict(row))}, allow_nan=False,
+                          sort_keys=True, separators=(",", ":"))
+        data = ("\n" if self._needs_newline() else "") + line + "\n"
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        try:
+            os.write(fd, data.encode("utf-8"))
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+    def _needs_newline(self) -> bool:
+        """True when the file ends in a truncated line (a process died mid-write)."""
+        try:
+            with open(self.path, "rb") as fh:
+                fh.seek(-1, os.SEEK_END)
+                return fh.read(1) != b"\n"
+        except OSError:                 # missing or empty
+            return False
+
+    def rows(self) -> Iterator[dict[str, Any]]:
+        """Every complete row, oldest first (a truncated line is skipped)."""
+        return read_rows(self.path)
+
+    def latest(self) -> dict[str, dict[str, Any]]:
+        """The newest row of each job key."""
+        return {row["key"]: row for row in self.rows() if "key" in row}
+
+    def done(self) -> set[str]:
+        """The keys of jobs that finished without error (a rerun skips them)."""
+        return {key for key, row in self.latest().items() if row.get("error") is None}
+
+
+def read_rows(path: str | Path) -> Iterator[dict[str, Any]]:
+    """The rows of a results file; lines that are not complete JSON objects of the row
+    schema (a write cut short by a kill) are skipped. A missing file has no rows."""
+    try:
+        fh = open(path, encoding="utf-8")
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise StlplanError(f"cannot read campaign results {path}: {exc.strerror or exc}") \
+            from None
+    with fh:
+        for line in fh:
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(row, dict) and row.get("schema") == ROW_SCHEMA:
+                yield row

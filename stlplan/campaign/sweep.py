@@ -1,0 +1,302 @@
+"""Running a campaign (issue 19, "Sweeps and Monte Carlo"): the job function that runs
+one job through stlplan's Python API (not a subprocess) and returns one plain row, and
+``run_campaign``, which runs every job not yet done on the engine and appends each row
+to the campaign folder as it arrives.
+
+A row holds what the command would print: the plan's ``status`` (stlplan.status),
+``verdict`` (always from an independent check: the monitor on the plan's samples for
+``plan``, on the executed trajectory for ``run``/``track``, the tube checker for
+``verify``, the coordination result's own monitor for ``coordinate``), ``robustness``
+(of that same check), solve/build times, model sizes, updates, deviation, clearance,
+arrival spread, and the job's ``seconds``.
+
+``run`` and ``verify`` plan first; a worker process keeps the plans it made
+(``_PLANS``, keyed by mission text, parameters and planner options), so a Monte Carlo
+of 1000 seeds plans once per worker, not 1000 times. The plan's times in a row are
+those of the solve that made it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import sys
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from stlplan.campaign.campaign_file import Campaign, parse_options
+from stlplan.campaign.store import Store, job_key
+from stlplan.errors import StlplanError
+
+#: verdicts that count as a success in the report's success rate
+SUCCESS = ("satisfied", "safe", "coordinated")
+_PLANS: dict[str, Any] = {}
+_PLAN_OPTIONS = ("backend", "solver", "margin", "time_limit", "gap", "threads", "intersample",
+                 "epsilon", "cell", "neighbours", "max_model_size", "max_states")
+
+
+def _mission(job: Mapping[str, Any]):
+    from stlplan.mission.loader import _mission_name, loads_mission
+    return loads_mission(job["text"], job["mission"], _mission_name(Path(job["mission"]).stem),
+                         overrides=job["params"])
+
+
+def _plan(mission, job: Mapping[str, Any], kwargs: dict[str, Any]):
+    """The plan of ``mission`` with planner ``kwargs``, made once per worker process."""
+    from stlplan.backends import plan
+    key = hashlib.sha256(json.dumps([job["text"], job["params"], kwargs], sort_keys=True,
+                                    default=str).encode()).hexdigest()
+    if key not in _PLANS:
+        _PLANS[key] = plan(mission, kwargs.pop("backend", None), **kwargs)
+    return _PLANS[key]
+
+
+def _plan_kwargs(args, names=_PLAN_OPTIONS) -> dict[str, Any]:
+    return {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
+
+
+def plan_fields(p) -> dict[str, Any]:
+    """A plan's row fields: status, monitor robustness on its samples, sizes, times."""
+    r = p.report
+    out: dict[str, Any] = {"status": str(p.status), "plan_robustness": p.robustness,
+                           "milp_robustness": p.milp_robustness}
+    if r is not None:
+        out.update(build_seconds=r.build_seconds, solve_seconds=r.solve_seconds,
+                   variables=r.variables, binaries=r.binaries, constraints=r.rows,
+                   objective=r.objective, gap=r.gap)
+    return out
+
+
+def _verdict(ok: bool | None, yes: str = "satisfied", no: str = "violated") -> str | None:
+    return None if ok is None else (yes if ok else no)
+
+
+def _job_plan(mission, args) -> dict[str, Any]:
+    from stlplan.backends import plan
+    kw = _plan_kwargs(args)
+    p = plan(mission, kw.pop("backend", None), seed=args.seed, **kw)
+    return {**plan_fields(p), "robustness": p.robustness,
+            "verdict": _verdict(p.satisfied if p.trajectories else None)}
+
+
+def _execution_fields(ex) -> dict[str, Any]:
+    return {"robustness": ex.robustness, "verdict": _verdict(ex.satisfied),
+            "updates": ex.n_updates, "samples": ex.samples, "max_deviation": ex.max_deviation,
+            "within_tube": ex.within_tube}
+
+
+def _job_run(mission, args, job) -> dict[str, Any]:
+    from stlplan.control.command import _options, execute
+    if mission.network is not None:
+        return _job_coordinate(mission, args, job)
+    tube = args.tube if args.tube is not None else args.epsilon
+    p = _plan(mission, job, _plan_kwargs(args, ("backend", "solver", "epsilon", "time_limit")))
+    row = plan_fields(p)
+    if not p.trajectories:
+        return {**row, "verdict": None, "robustness": None}
+    return {**row, **_execution_fields(execute(mission, p, _options(args, tube)))}
+
+
+def _job_track(mission, args, job) -> dict[str, Any]:
+    from stlplan.control.command import _options, execute
+    from stlplan.mission.fingerprint import check_plan_matches
+    from stlplan.results import Plan
+    p = Plan.read(args.plan)
+    check_plan_matches(mission, p, args.plan, job["mission"])
+    options = _options(args, args.tube)
+    if args.disturbance_file:
+        from stlplan.campaign.falsify import replay_options
+        options = replay_options(args.disturbance_file, options, p, mission)
+    return {**plan_fields(p), **_execution_fields(execute(mission, p, options))}
+
+
+def _job_verify(mission, args, job) -> dict[str, Any]:
+    from stlplan.verify.command import _gains
+    from stlplan.verify.tubes import UncertaintySpec, parse_halfwidths, verify_plan
+    p = _plan(mission, job, {})
+    row = plan_fields(p)
+    if not p.trajectories:
+        return {**row, "verdict": None, "robustness": None}
+    unc = UncertaintySpec(parse_halfwidths(args.x0_box, "--x0-box"),
+                          parse_halfwidths(args.disturbance, "--disturbance"),
+                          parse_halfwidths(args.noise, "--noise"))
+    v = verify_plan(mission, p, unc, _gains(args.gain), args.order, args.scheme,
+                    not args.samples_only, args.substeps, args.separation,
+                    ("<planned>", job["mission"]))
+    r = v.report
+    return {**row, "verdict": _verdict(r.safe, "safe", "unsafe"),
+            "robustness": r.min_clearance, "min_clearance": r.min_clearance,
+            "first_unsafe": r.first_unsafe}
+
+
+def _job_coordinate(mission, args, job) -> dict[str, Any]:
+    import numpy as np
+
+    from stlplan.control.coordination import coordinate
+    from stlplan.control.coordination_command import plan_with_margin
+    from stlplan.results import Plan
+    key = "coord:" + hashlib.sha256(json.dumps(
+        [job["text"], job["params"], args.backend, args.epsilon, args.disturbance],
+        sort_keys=True).encode()).hexdigest()
+    if key not in _PLANS and not getattr(args, "plan", None):
+        with contextlib.redirect_stdout(io.StringIO()):      # it prints the margin used
+            _PLANS[key] = plan_with_margin(mission, args.backend, args.epsilon,
+                                           args.disturbance)
+    p = Plan.read(args.plan) if getattr(args, "plan", None) else _PLANS[key]
+    row = plan_fields(p)
+    if not p.trajectories:
+        return {**row, "verdict": None, "robustness": None}
+    if getattr(args, "delay", None):
+        raise StlplanError("a campaign's coordinate jobs take no delay option (start "
+                           "delays: run `stlplan coordinate --delay` itself)")
+    trigger = getattr(args, "trigger", None)         # run's trigger is a tracking rule
+    r = coordinate(mission, p, seed=args.seed, disturbance=args.disturbance,
+                   trigger=trigger if isinstance(trigger, float) else None,
+                   gamma0=np.zeros(len(mission.agents)))
+    return {**row, "verdict": r.verdict, "robustness": r.robustness,
+            "spread": r.arrival_spread, "messages": r.messages, "guaranteed": r.guaranteed}
+
+
+_COMMANDS: dict[str, Callable] = {"plan": lambda m, a, j: _job_plan(m, a), "run": _job_run,
+                                  "track": _job_track, "verify": _job_verify,
+                                  "coordinate": _job_coordinate}
+
+
+def run_job(job: Mapping[str, Any]) -> dict[str, Any]:
+    """Run one job (a dict from ``Campaign.jobs``) in this process: its result fields.
+    Top level and picklable: this is what the engine ships to the workers."""
+    mission = _mission(job)
+    args = parse_options(job["command"], job["options"], job["mission"])
+    return _COMMANDS[job["command"]](mission, args, job)
+
+
+def job_row(job: Mapping[str, Any], key: str) -> dict[str, Any]:
+    """The fields of a row that say which job it is (the mission's text is in the key)."""
+    return {"key": key, "mission": job["mission"], "command": job["command"],
+            "params": dict(job["params"]), "options": dict(job["options"]),
+            "seed": job["options"].get("seed")}
+
+
+def _file_hashes(options: Mapping[str, Any]) -> dict[str, str | None]:
+    """sha256 of each input file an option names (a changed plan is a new job)."""
+    from stlplan.campaign.campaign_file import FILE_OPTIONS
+    out: dict[str, str | None] = {}
+    for name in FILE_OPTIONS:
+        if isinstance(options.get(name), str):
+            try:
+                out[name] = hashlib.sha256(Path(options[name]).read_bytes()).hexdigest()
+            except OSError:
+                out[name] = None          # the job itself reports the missing file
+    return out
+
+
+def plan_jobs(camp: Campaign, store: Store) -> tuple[list[dict], list[str], int]:
+    """(jobs to run, their keys, jobs already done): the campaign's distinct jobs minus
+    those with a successful row in ``store``."""
+    done = store.done()
+    jobs, keys, seen, skipped = [], [], set(), 0
+    for job in camp.jobs():
+        files = _file_hashes(job["options"])
+        key = job_key({**{k: job[k] for k in ("text", "params", "command", "options")},
+                       **({"files": files} if files else {})})
+        if key in seen:
+            continue
+        seen.add(key)
+        if key in done:
+            skipped += 1
+            continue
+        jobs.append(job)
+        keys.append(key)
+    return jobs, keys, skipped
+
+
+class _Progress:
+    """done / running / failed and an ETA on stderr (tqdm), or nothing (quiet)."""
+
+    def __init__(self, total: int, workers: int, quiet: bool) -> None:
+        self.total, self.workers, self.done, self.failed = total, workers, 0, 0
+        self.bar: Any = None
+        if not quiet and total:
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, file=sys.stderr, unit="job", dynamic_ncols=True,
+                            smoothing=0.1)
+            self._postfix()
+
+    def _postfix(self) -> None:
+        running = min(self.workers, self.total - self.done - self.failed)
+        self.bar.set_postfix_str(f"done {self.done}, running {running}, failed {self.failed}")
+
+    def update(self, ok: bool) -> None:
+        self.done += ok
+        self.failed += not ok
+        if self.bar is not None:
+            self._postfix()
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_campaign(camp: Campaign, out: str | Path, *, scheduler: str | None = None,
+                 workers: int | None = None, cluster: str | None = None,
+                 quiet: bool = True) -> dict[str, int]:
+    """Run every job of ``camp`` not yet done in folder ``out``; each row is appended as
+    it arrives. Returns counts {"jobs", "skipped", "ran", "failed"}. A KeyboardInterrupt
+    propagates after the finished rows are written (the caller exits 130)."""
+    from stlplan.campaign.engine import Engine
+    store = Store(out)
+    store.create()
+    jobs, keys, skipped = plan_jobs(camp, store)
+    counts = {"jobs": len(jobs) + skipped, "skipped": skipped, "ran": 0, "failed": 0}
+    if not jobs:
+        return counts
+    engine = Engine(scheduler=scheduler, workers=workers or camp.workers, cluster=cluster)
+    with engine:
+        progress = _Progress(len(jobs), engine.workers, quiet)     # once the workers are up
+        try:
+            for res in engine.map(run_job, jobs, timeout=camp.timeout, retries=camp.retries):
+                row = {**job_row(jobs[res.index], keys[res.index]), **(res.value or {}),
+                       "error": res.error, "attempts": res.attempts, "seconds": res.seconds}
+                store.append(row)
+                counts["ran"] += 1
+                counts["failed"] += res.error is not None
+                progress.update(res.error is None)
+        finally:
+            progress.close()
+    return counts
+
+
+def run_command(args) -> int:
+    """``stlplan sweep``: see stlplan.campaign.command."""
+    from stlplan.campaign.campaign_file import load_campaign
+    from stlplan.campaign.report import render
+    from stlplan.status import EXIT_INTERRUPTED, EXIT_NO, EXIT_OK
+    if args.campaign is None:
+        if not (args.report and args.out):
+            raise StlplanError("sweep needs CAMPAIGN.toml, or --report DIR with --out "
+                               "CAMPAIGN_FOLDER to re-render a campaign's summary")
+        print(render(Store(args.out), args.report))
+        return EXIT_OK
+    camp = load_campaign(args.campaign)
+    out = Path(args.out) if args.out else camp.out
+    t0 = time.perf_counter()
+    try:
+        counts = run_campaign(camp, out, scheduler=args.scheduler, workers=args.workers,
+                              cluster=args.cluster, quiet=args.quiet)
+    except KeyboardInterrupt:
+        rows = len(Store(out).done())
+        print(f"stlplan sweep: interrupted (Ctrl-C); {rows} finished job(s) kept in "
+              f"{out / 'results.jsonl'}; run the same command again to finish the rest",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(f"campaign   {camp.name}  ({args.campaign}): {counts['jobs']} job(s), "
+          f"{counts['skipped']} already done, {counts['ran']} run, {counts['failed']} "
+          f"failed, in {time.perf_counter() - t0:.1f} s")
+    print(f"results    {out / 'results.jsonl'}")
+    print(render(Store(out), args.report, camp.swept))
+    return EXIT_NO if counts["failed"] else EXIT_OK
