@@ -21,6 +21,13 @@ def _num(v: float) -> str:
     return "inf" if v == math.inf else "-inf" if v == -math.inf else f"{v:.6g}"
 
 
+def _percent(gap: float | None) -> str:
+    """A relative optimality gap as the progress line and the summary both print it."""
+    if gap is None:
+        return "-"
+    return "inf" if gap == math.inf else f"{100 * gap:.2f}%"
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dialect", choices=["STL", "MTL", "MITL"], default=None,
                    help="formula dialect (default: the mission's, else STL)")
@@ -35,14 +42,18 @@ class Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from stlplan.backends import PLANNERS
+    from stlplan.milp.registry import DEFAULT_SOLVER, SOLVERS
     ap = Parser(prog="stlplan", description="Plans that provably satisfy "
                                  "timed temporal logic missions (STL, MTL, MITL).")
     from stlplan import __version__
     ap.add_argument("--version", action="version", version=f"stlplan {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
+    from stlplan.mission.overrides import add_set_argument
     p = sub.add_parser("check", help="parse and validate a mission file, print its summary")
     p.add_argument("spec", type=T.input_path, help="mission file (*.stl)")
+    add_set_argument(p)
     p.set_defaults(run=cmd_check)
 
     p = sub.add_parser("fmt", help="print the canonical form of a mission or formula")
@@ -52,6 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", type=T.output_path,
                    help="write to this file (atomically) instead of stdout")
     _common(p)
+    add_set_argument(p)
     p.set_defaults(run=cmd_fmt)
 
     p = sub.add_parser("monitor", help="robustness and verdict of a trace (CSV)",
@@ -75,6 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stop-on-violation", action="store_true",
                    help="with --online: stop at the first sample whose robustness is final "
                         "and not positive (exit 1)")
+    p.add_argument("-o", "--output", metavar="REPORT.json", type=T.output_path,
+                   help="write the verdict, robustness and bounds as JSON")
     p.add_argument("--signal", metavar="OUT.csv", type=T.output_path,
                    help="write the robustness signal")
     p.add_argument("--plot", metavar="OUT.png", type=T.output_path,
@@ -87,9 +101,21 @@ def build_parser() -> argparse.ArgumentParser:
                        "within the horizon (proved infeasible), 3 solver gave up (the best "
                        "plan found, if any, is still written), 2 bad input.")
     p.add_argument("spec", type=T.input_path, help="mission file (*.stl)")
-    p.add_argument("--backend", choices=["milp", "automata"], default=None,
+    add_set_argument(p)
+    p.add_argument("--backend", choices=list(PLANNERS), default=None,
                    help="planner (default: the mission's option backend, else milp)")
-    p.add_argument("--solver", choices=["scip", "highs"], default=None, help="MILP solver")
+    p.add_argument("--degree", type=T.integer("a Bezier degree: a whole number in 2..40",
+                                              2, 40), default=None,
+                   help="bernstein backend: degree of each Bezier segment (default 5)")
+    p.add_argument("--segments", type=T.COUNT, default=None,
+                   help="bernstein backend: Bezier segments per agent (default: one per "
+                        "1-2 time units)")
+    p.add_argument("--refine", choices=["none", "nonlinear"], default=None,
+                   help="bernstein backend: refine the plan on the vehicle's nonlinear "
+                        "model (NLP, IPOPT)")
+    p.add_argument("--solver", choices=list(SOLVERS), default=None,
+                   help=f"MILP solver (default: the mission's option solver, else "
+                        f"{DEFAULT_SOLVER})")
     p.add_argument("--margin", type=T.MARGIN, default=None,
                    help="robustness the plan must reach (default 1e-3)")
     p.add_argument("--time-limit", type=T.SECONDS, default=None, help="seconds")
@@ -102,6 +128,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "building it (default: option max_model_size, else 1e7)")
     p.add_argument("--write-model", metavar="FILE.mps|.lp", type=T.model_path,
                    help="save the MILP")
+    p.add_argument("--avoidance", choices=["auto", "eager", "lazy"], default=None,
+                   help="MILP obstacle rows: all at once (eager), only where a solution "
+                        "enters an obstacle, re-solving (lazy), or chosen by the mission's "
+                        "crowding and size (auto; default: option avoidance, else auto)")
+    p.add_argument("--diagnosis-time", type=T.SECONDS, default=None, metavar="SECONDS",
+                   help="time for the whole diagnosis of an infeasible MILP "
+                        "(default: option diagnosis_time, else 30)")
     p.add_argument("--no-intersample", dest="intersample", action="store_false", default=None,
                    help="constrain obstacle avoidance at the samples only, not between them")
     p.add_argument("--epsilon", type=T.LENGTH, default=None, metavar="EPS",
@@ -124,6 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="draw the workspace and trajectories")
     p.add_argument("--plot-time", metavar="TIME.png", type=T.output_path,
                    help="draw each signal against time, the formula's windows shaded")
+    p.add_argument("--plot-control-points", metavar="CTRL.png", type=T.output_path,
+                   help="bernstein backend: draw the curves, their control polygons and "
+                        "the certified clearances")
     p.add_argument("--verbose", action="store_true", help="show the solver's log")
     p.add_argument("--quiet", action="store_true",
                    help="no progress line (elapsed, incumbent, bound, gap) during the solve")
@@ -143,7 +179,11 @@ COMMAND_MODULES: tuple[str, ...] = (
     "stlplan.automata.command",
     "stlplan.verify.command",
     "stlplan.control.coordination_command",
+    "stlplan.control.formation_command",
+    "stlplan.control.follow_command",
     "stlplan.control.command",
+    "stlplan.campaign.falsify_command",
+    "stlplan.campaign.command",
 )
 
 
@@ -152,9 +192,10 @@ def cmd_check(args) -> int:
     from stlplan.logic.printer import to_text
     from stlplan.logic.rewrite import nnf
     from stlplan.mission.loader import load_mission
+    from stlplan.mission.overrides import overrides
     from stlplan.mission.printer import shape_text
 
-    m = load_mission(args.spec)
+    m = load_mission(args.spec, overrides(args))
     out = [f"mission    {m.name}  ({args.spec}): valid",
            f"dialect    {m.dialect.value}",
            f"time       step {_num(m.dt)}, horizon {_num(m.horizon)} ({m.steps} steps)",
@@ -170,7 +211,7 @@ def cmd_check(args) -> int:
         out.append(f"{kind:10} {r.name} = {shape_text(r.shape)}  (area {_num(r.shape.polygon.area)}"
                    f"{extra})")
     for a in m.agents:
-        start = ", ".join(f"{k}={_num(v)}" for k, v in a.start.items() if v or k in ("x", "y"))
+        start = ", ".join(f"{k}={_num(v)}" for k, v in a.start.items())
         out.append(f"agent      {a.name}: {a.model}, {len(a.states)} states, inputs "
                    f"{', '.join(a.inputs)}; start {start}; {len(a.input_bounds)} input and "
                    f"{len(a.state_bounds)} state bounds")
@@ -183,7 +224,8 @@ def cmd_check(args) -> int:
                f"({m.steps} steps)")
     from stlplan.logic.horizon_cut import horizon_warnings
     out += [f"warning    {w}" for w in horizon_warnings(m)]
-    terms = " + ".join(f"{_num(w)}*{t}" for w, t in m.objective.terms) or "none (feasibility)"
+    terms = " + ".join(t if w == 1 else f"{_num(w)}*{t}" for w, t in m.objective.terms) \
+        or "none (feasibility)"
     out.append(f"objective  minimize {terms}")
     if m.options:
         out.append("options    " + ", ".join(f"{k}={v}" for k, v in m.options.items()))
@@ -214,8 +256,9 @@ def cmd_fmt(args) -> int:
     from dataclasses import replace
 
     from stlplan.mission.loader import load_mission
+    from stlplan.mission.overrides import overrides
     from stlplan.mission.printer import mission_text
-    m = load_mission(args.spec)
+    m = load_mission(args.spec, overrides(args))
     if args.nnf:
         m = replace(m, requirements=tuple(replace(r, formula=nnf(r.formula))
                                           for r in m.requirements))
@@ -280,6 +323,14 @@ def cmd_monitor(args) -> int:
               f"{_num(args.tolerance)}: the verdict is on the boundary and a small change "
               "of the trace could flip it", file=sys.stderr)
     inputs = tuple(p for p in (trace_path, spec) if p)
+    if args.output:
+        from stlplan.io import dumps_json, write_atomic
+        write_atomic(args.output, dumps_json({
+            "schema": "stlplan.monitor/1", "formula": to_text(formula),
+            "trace": str(trace_path), "samples": len(trace), "dt": trace.dt,
+            "policy": policy.value, "robustness": result.robustness, "lower": result.lower,
+            "upper": result.upper, "verdict": result.verdict.value,
+            "boundary": result.boundary}), inputs)
     if args.signal or args.plot:
         rho = robustness_signal(formula, trace, regions, policy)
     if args.signal:
@@ -301,7 +352,7 @@ def _monitor_online(args, formula, regions, trace_path: str) -> int:
     from stlplan.errors import StlplanError
     from stlplan.logic.online_command import monitor_stream
     from stlplan.logic.printer import to_text
-    for flag in ("explain", "signal", "plot"):
+    for flag in ("explain", "signal", "plot", "output"):
         if getattr(args, flag):
             raise StlplanError(f"--{flag} is not available with --online")
     if args.policy != "strict":
@@ -341,7 +392,7 @@ class ProgressLine:
     def __call__(self, elapsed: float, incumbent, bound, gap) -> None:
         text = (f"solving  {elapsed:7.1f} s  incumbent "
                 f"{'-' if incumbent is None else f'{incumbent:.6g}'}  bound {_num(bound)}  gap "
-                f"{'-' if gap is None else f'{100 * gap:.2f}%'}")
+                f"{_percent(gap)}")
         if self.tty:
             self.stream.write("\r" + text.ljust(78)[:78])
             self.shown = True
@@ -356,12 +407,22 @@ class ProgressLine:
             self.stream.flush()
 
 
+#: who certified a plan's milp_robustness, by backend
+_CERTIFIER = {"milp": "MILP", "bernstein": "Bezier MILP, in continuous time,",
+              "bernstein+nlp": "refined Bezier plan, in continuous time,"}
+
+
 def cmd_plan(args) -> int:
     from stlplan.backends import plan
     from stlplan.io import write_atomic
     from stlplan.mission.loader import load_mission
+    from stlplan.mission.overrides import overrides
 
-    m = load_mission(args.spec)
+    m = load_mission(args.spec, overrides(args))
+    if args.plot_control_points and (args.backend or m.options.get("backend")) != "bernstein":
+        from stlplan.errors import StlplanError
+        raise StlplanError("--plot-control-points draws Bezier control points: it needs "
+                           "--backend bernstein")
     progress = None if args.quiet or args.verbose else ProgressLine()
     try:
         p = plan(m, args.backend, solver=args.solver, margin=args.margin,
@@ -369,7 +430,9 @@ def cmd_plan(args) -> int:
                  verbose=args.verbose, write_model=args.write_model,
                  intersample=args.intersample, epsilon=args.epsilon, cell=args.cell,
                  neighbours=args.neighbours, progress=progress, seed=args.seed,
-                 max_model_size=args.max_model_size, max_states=args.max_states)
+                 max_model_size=args.max_model_size, max_states=args.max_states,
+                 degree=args.degree, segments=args.segments, refine=args.refine,
+                 avoidance=args.avoidance, diagnosis_time=args.diagnosis_time)
     finally:
         if progress:
             progress.close()
@@ -386,14 +449,15 @@ def cmd_plan(args) -> int:
                 for k, v in p.stats.items()]
     if r and r.objective is not None:
         out.append(f"objective  {_num(r.objective)} (bound {_num(r.bound)}, gap "
-                   f"{_num(r.gap) if r.gap is not None else '-'})")
+                   f"{_percent(r.gap)})")
     if p.trajectories:
         certified = "" if p.milp_robustness is None else (
-            f" (the {'MILP' if p.backend == 'milp' else 'cell path'} certified "
+            f" (the {_CERTIFIER.get(p.backend, 'cell path')} certified "
             f"{_num(p.milp_robustness)})")
         out.append(f"robustness {_num(p.robustness)} by the monitor on the plan's samples"
                    + certified)
         out.append(f"verdict    {'satisfied' if p.satisfied else 'VIOLATED'}")
+        out.append(f"guarantee  {p.guarantee}")
         from stlplan.logic.horizon_cut import horizon_warnings
         out += [f"warning    {w}" for w in horizon_warnings(m, p)]
     print("\n".join(out))
@@ -409,6 +473,16 @@ def cmd_plan(args) -> int:
         if args.plot_time:
             from stlplan.plot import time_figure
             write_atomic(args.plot_time, time_figure(m, p), inputs)
+        if args.plot_control_points:
+            from stlplan.smooth.figure import control_figure
+            write_atomic(args.plot_control_points, control_figure(m, p), inputs)
+    if p.status is Status.INFEASIBLE and p.backend == "bernstein":
+        print("stlplan plan: no piecewise Bezier plan of this segmentation is certified in "
+              "continuous time (the encoding is conservative: this does not prove that no "
+              "trajectory satisfies the formula)", file=sys.stderr)
+        for note in p.notes:
+            print(f"  {note}", file=sys.stderr)
+        return EXIT_NO
     if p.status is Status.INFEASIBLE:
         print(f"stlplan plan: no trajectory within the horizon ({_num(m.horizon)} time units, "
               f"{m.steps} steps) satisfies the formula", file=sys.stderr)
@@ -418,7 +492,7 @@ def cmd_plan(args) -> int:
     for note in p.notes:
         print(f"note       {note}")
     if p.status is not Status.OPTIMAL:
-        gap = f", gap {_num(r.gap)}" if r and r.gap is not None and p.trajectories else ""
+        gap = f", gap {_percent(r.gap)}" if r and r.gap is not None and p.trajectories else ""
         why = ("interrupted (Ctrl-C" if p.status is Status.INTERRUPTED
                else f"the solver stopped ({p.status}")
         print(f"stlplan plan: {why}{gap})"
@@ -436,8 +510,9 @@ def cmd_doctor(args) -> int:
         mark = "ok " if check.ok else ("MISSING" if required else "absent ")
         print(f"{mark:8} {check.name}: {check.detail}")
         bad |= required and not check.ok
-    print("backends: milp (integrators, quadrotor_hover, lti, unicycle by headings); "
-          "automata (MITL over regions, one unicycle / single_integrator)")
+    from stlplan.backends import PLANNERS
+    for p in PLANNERS.values():
+        print(f"backend  {p.name}: {p.summary}")
     return EXIT_NO if bad else EXIT_OK
 
 

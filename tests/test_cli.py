@@ -69,9 +69,10 @@ def test_check_prints_the_summary(stlplan_cli):
                  "obstacle   door = box(5, 6, 0, 1)  (area 1, present during [0, 4], [10, 12])"]:
         assert line + "\n" in out
     assert re.search(r"^agent      quad: quadrotor_hover, 10 states, inputs thrust, M1, M2; "
-                     r"start x=0.5, y=0.5; 3 input and 0 state bounds$", out, re.M)
+                     r"start x=0.5, y=0.5, z=0, phi=0, theta=0, u=0, v=0, w=0, p=0, q=0; "
+                     r"3 input and 0 state bounds$", out, re.M)    # every state (issue 18)
     assert "horizon    formula 2 (4 steps) <= mission 20 (40 steps)\n" in out
-    assert "objective  minimize 1*effort\n" in out
+    assert "objective  minimize effort\n" in out
 
 
 def test_check_prints_the_formula_in_negation_normal_form(stlplan_cli, tmp_path):
@@ -104,7 +105,8 @@ def test_fmt_spec_reloads_to_an_equal_mission(stlplan_cli):
     ("a & b U c", "a & b U c"),
     ("a and (b until c)", "a & b U c"),
     ("(a & b) U c", "(a & b) U c"),
-    ("always [0,2] (x>=1 -> eventually[0, 1] not y < 0.5)", "G[0, 2] (x >= 1 -> F[0, 1] !y < 0.5)"),
+    ("always [0,2] (x>=1 -> eventually[0, 1] not y < 0.5)",
+     "G[0, 2] (x >= 1 -> F[0, 1] !(y < 0.5))"),
     ("a -> b -> c", "a -> b -> c"),
     ("(a -> b) -> c", "(a -> b) -> c"),
 ])
@@ -195,6 +197,18 @@ def test_monitor_signal_file(stlplan_cli, trace, tmp_path):
     # min of x - 0.5 over each pair of samples whose window fits: 3 of the 4 samples
     want = [(0.0, 0.6), (0.5, 0.6), (1.0, -0.5)]
     assert got == [(t, pytest.approx(v, abs=1e-12)) for t, v in want]
+
+
+def test_monitor_json_report(stlplan_cli, trace, tmp_path):
+    import json
+    out = tmp_path / "report.json"
+    r = stlplan_cli("monitor", "--formula", "G[0,5] x >= -1", "--policy", "weak", trace,
+                    "-o", out)
+    assert r.returncode == 3, r.stderr
+    report = json.loads(out.read_text())
+    assert report["schema"] == "stlplan.monitor/1" and report["verdict"] == "unknown"
+    assert report["robustness"] == 1 and report["lower"] == "-inf" and report["upper"] == 1
+    assert report["samples"] == 4 and report["policy"] == "weak"
 
 
 def test_monitor_plot_is_a_png(stlplan_cli, trace, tmp_path):

@@ -15,6 +15,8 @@ import argparse
 import sys
 
 from stlplan import cli_types as T
+from stlplan.backends import PLANNERS
+from stlplan.milp.registry import SOLVERS
 from dataclasses import dataclass, field
 
 
@@ -37,6 +39,9 @@ class TrackOptions:
     replan: bool = False
     heading: float | None = None
     epsilon: float | None = None       # the margin a replan plans with
+    plant_params: dict = field(default_factory=dict)
+    disturbance_signal: object = None  # a DisturbanceSignal instead of the seeded draws
+    initial_offset: object = None      # (agents, states) added to the initial state
 
 
 def execute(mission, plan, options: TrackOptions):
@@ -46,7 +51,10 @@ def execute(mission, plan, options: TrackOptions):
                  controller=options.controller, gains=options.gains, rate=options.rate,
                  disturbance=options.disturbance, noise=options.noise, seed=options.seed,
                  tube=options.tube, alarm=options.alarm, alarm_bound=options.alarm_bound,
-                 replan=options.replan, heading=options.heading, epsilon=options.epsilon)
+                 replan=options.replan, heading=options.heading, epsilon=options.epsilon,
+                 plant_params=options.plant_params,
+                 disturbance_signal=options.disturbance_signal,
+                 initial_offset=options.initial_offset)
 
 
 def _gains(text: str | None) -> dict:
@@ -99,6 +107,7 @@ def _tracking_args(p: argparse.ArgumentParser) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from stlplan.mission.overrides import add_set_argument
     p = sub.add_parser("track", help="track a plan on a nonlinear plant, event-triggered",
                        description="Simulate a plant tracking PLAN.json with an event-"
                        "triggered controller; monitor the execution against the mission's "
@@ -108,6 +117,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--spec", type=T.input_path,
                    help="mission file (default: specs/<mission>.stl of the plan is "
                    "not guessed; give it to monitor the execution)")
+    add_set_argument(p)
+    p.add_argument("--disturbance-file", metavar="found.json", type=T.input_path,
+                   help="replay the input `stlplan falsify -o` found (its disturbance "
+                   "signal, initial offset, parameters) instead of seeded disturbances")
     _tracking_args(p)
     p.set_defaults(run=cmd_track)
 
@@ -118,8 +131,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "original formula (coordinated, for a team), 1 it does not or no plan "
                        "exists, 3 the solver gave up.")
     p.add_argument("spec", metavar="SPEC", type=T.input_path)
-    p.add_argument("--backend", choices=["milp", "automata"], default=None)
-    p.add_argument("--solver", choices=["scip", "highs"], default=None)
+    add_set_argument(p)
+    p.add_argument("--backend", choices=list(PLANNERS), default=None)
+    p.add_argument("--solver", choices=list(SOLVERS), default=None)
     p.add_argument("--epsilon", type=T.LENGTH, default=None, metavar="EPS",
                    help="plan for the EPS-robust formula (also the default --tube)")
     p.add_argument("--time-limit", type=T.SECONDS, default=None, help="planner seconds")
@@ -201,9 +215,14 @@ def cmd_track(args) -> int:
     if args.spec:
         from stlplan.mission.fingerprint import check_plan_matches
         from stlplan.mission.loader import load_mission
-        mission = load_mission(args.spec)
+        from stlplan.mission.overrides import overrides
+        mission = load_mission(args.spec, overrides(args))
         inputs.append(args.spec)
         check_plan_matches(mission, plan, args.plan, args.spec)
+    if args.disturbance_file:
+        from stlplan.campaign.falsify import replay_options
+        options = replay_options(args.disturbance_file, options, plan, mission)
+        inputs.append(args.disturbance_file)
     ex = execute(mission, plan, options)
     return _report(mission, plan, ex, args, tuple(inputs))
 
@@ -212,9 +231,10 @@ def cmd_run(args) -> int:
     from stlplan.backends import plan as make_plan
     from stlplan.io import write_atomic
     from stlplan.mission.loader import load_mission
+    from stlplan.mission.overrides import overrides
     tube = args.tube if args.tube is not None else args.epsilon
     options = _options(args, tube)          # every option checked before planning
-    mission = load_mission(args.spec)
+    mission = load_mission(args.spec, overrides(args))
     if mission.network is not None:        # plan with the margin coordination needs
         from stlplan.control.coordination_command import plan_with_margin
         p = plan_with_margin(mission, args.backend, args.epsilon, args.disturbance,
@@ -222,7 +242,8 @@ def cmd_run(args) -> int:
     else:
         p = make_plan(mission, args.backend, solver=args.solver, epsilon=args.epsilon,
                       time_limit=args.time_limit)
-        print(f"plan       {p.backend}: {p.status}, robustness {p.robustness} (original formula)")
+        rho = "none" if p.robustness is None else f"{p.robustness:.6g}"
+        print(f"plan       {p.backend}: {p.status}, robustness {rho} (original formula)")
     if args.plan_output and p.trajectories:
         write_atomic(args.plan_output, p.to_json(), (args.spec,))
     if not p.trajectories:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 
 from stlplan import cli_types as T
+from stlplan.backends import PLANNERS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,10 +31,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "1 not guaranteed / separation violated / infeasible, 2 bad input, 3 planner "
         "gave up.")
     p.add_argument("spec", type=T.input_path, help="mission file (*.stl) with a `network` block")
+    from stlplan.mission.overrides import add_set_argument
+    add_set_argument(p)
     p.add_argument("--plan", metavar="PLAN.json", type=T.input_path,
                    help="coordinate this plan (from "
                    "`stlplan plan -o`) instead of planning")
-    p.add_argument("--backend", choices=["milp", "automata"], default=None)
+    p.add_argument("--backend", choices=list(PLANNERS), default=None)
     p.add_argument("--epsilon", type=T.LENGTH, default=None, metavar="EPS",
                    help="plan for the EPS-robust formula, so that tracking errors below EPS "
                         "metres keep the original formula's spatial margins")
@@ -58,9 +61,10 @@ def run(args) -> int:
 
     from stlplan.errors import StlplanError
     from stlplan.mission.loader import load_mission
+    from stlplan.mission.overrides import overrides
     from stlplan.results import Plan
 
-    mission = load_mission(args.spec)
+    mission = load_mission(args.spec, overrides(args))
     if mission.network is None:
         raise StlplanError(f"{args.spec}: the mission has no `network` block",
                            hint="network undirected { edges a - b, b - c }")

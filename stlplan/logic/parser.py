@@ -72,6 +72,10 @@ class FormulaBuilder(Transformer):
             return ast.Var(self._name(first, meta), None, k)
         return ast.Var(self._name(second, meta), self._name(first, meta), k)
 
+    def agent_signal(self, meta, name, agent):
+        """``name(agent)``: the agent's derived signal, the same as ``agent.name``."""
+        return ast.Var(self._name(name, meta), self._name(agent, meta))
+
     def scaled(self, meta, number, var):
         return [(finite(number, self._loc(meta)), var)]
 

@@ -8,16 +8,22 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import replace
+from collections.abc import Mapping
 from pathlib import Path
 
 from shapely.validation import explain_validity
 
+from stlplan.backends import PLANNERS
+from stlplan.milp.registry import SOLVERS
 from stlplan.dynamics.models import resolve_model
 from stlplan.errors import SpecError
 from stlplan.logic import ast
 from stlplan.logic.dialect import Dialect, check_dialect
 from stlplan.logic.horizon import horizon_steps
 from stlplan.logic.parser import KEYWORDS
+from stlplan.mission.formation_block import SIGNALS as FORMATION_SIGNALS
+from stlplan.mission.formation_block import load_formation
+from stlplan.mission.path_block import check_signals, load_following, path_signals
 from stlplan.mission.geometry import Region, Shape
 from stlplan.mission.model import (OBJECTIVE_TERMS, Agent, Bound, Coordination, Mission,
                                    Network, Objective, Requirement)
@@ -25,22 +31,28 @@ from stlplan.mission.parser import Stmt, parse_mission_text
 from stlplan.source import Loc
 
 MISSION_SUFFIX = ".stl"
-OPTIONS = {"backend": ("milp", "automata"), "solver": ("scip", "highs"), "cell": float,
+OPTIONS = {"backend": tuple(PLANNERS), "solver": tuple(SOLVERS), "cell": float,
            "time_limit": float, "neighbours": (4.0, 8.0), "margin": float,
            "intersample": ("on", "off"), "effort": ("l1", "quadratic"),
            "disjunctions": ("binary", "log", "log-obstacles"), "tube": float,
-           "avoidance": ("eager", "lazy"),
+           "avoidance": ("auto", "eager", "lazy"),
+           # seconds for the whole diagnosis of an infeasible MILP (planner.diagnose)
+           "diagnosis_time": float,
            # stop: every agent ends at rest (stlplan.milp.planner.terminal_stop)
            "terminal": ("free", "stop"),
            # the largest MILP built, in nonzeros (stlplan.milp.planner.check_size)
            "max_model_size": float}
-_SINGLE = ("mission", "dialect", "time", "workspace", "objective", "network", "coordinate")
+_SINGLE = ("mission", "dialect", "time", "workspace", "objective", "network", "coordinate",
+           "coordinate_paths",
+           "formation")
 
 
-def load_mission(path: str | Path) -> Mission:
-    """Read and validate a mission file (``*.stl``).
+def load_mission(path: str | Path, overrides: Mapping[str, float] | None = None) -> Mission:
+    """Read and validate a mission file (``*.stl``), its ``param`` declarations set
+    from ``overrides`` (name -> value; ``--set NAME=VALUE``) where given.
 
-    Raises ``SpecSyntaxError`` or ``SpecError`` with file:line:col on bad input.
+    Raises ``SpecSyntaxError`` or ``SpecError`` with file:line:col on bad input, and
+    ``StlplanError`` naming the declared parameters for an unknown override.
     """
     path = Path(path)
     try:
@@ -49,12 +61,16 @@ def load_mission(path: str | Path) -> Mission:
         raise SpecError(f"no such mission file: {path}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise SpecError(f"cannot read mission file {path}: {exc}") from None
-    return loads_mission(text, str(path), default_name=_mission_name(path.stem))
+    return loads_mission(text, str(path), default_name=_mission_name(path.stem),
+                         overrides=overrides)
 
 
-def loads_mission(text: str, file: str = "<mission>", default_name: str = "mission") -> Mission:
-    """Validate a mission given as text (``file`` is the name shown in messages)."""
-    return _Assembler(parse_mission_text(text, file), file, text, default_name).mission()
+def loads_mission(text: str, file: str = "<mission>", default_name: str = "mission",
+                  overrides: Mapping[str, float] | None = None) -> Mission:
+    """Validate a mission given as text (``file`` is the name shown in messages);
+    ``overrides`` as in ``load_mission``."""
+    return _Assembler(parse_mission_text(text, file, overrides), file, text,
+                      default_name).mission()
 
 
 def _mission_name(stem: str) -> str:
@@ -62,6 +78,12 @@ def _mission_name(stem: str) -> str:
     name = re.sub(r"\W", "_", stem, flags=re.ASCII) or "mission"
     name = name if not name[0].isdigit() else f"m{name}"
     return f"{name}_" if name in KEYWORDS else name
+
+
+def _workspace_hint(workspace: Shape) -> str:
+    """The workspace's extent in the order ``box()`` takes it (xmin, xmax, ymin, ymax)."""
+    xmin, ymin, xmax, ymax = workspace.bounds()
+    return f"the workspace spans x in [{xmin:g}, {xmax:g}], y in [{ymin:g}, {ymax:g}]"
 
 
 def _shape(raw: tuple) -> Shape:
@@ -133,7 +155,13 @@ class _Assembler:
         if not agents:
             raise SpecError("the mission declares no agent", self.eof,
                             hint="agent NAME : MODEL { start (x, y) }")
-        reqs = self._requirements(regions, agents, dialect, dt, horizon)
+        formation = (load_formation(seen["formation"], agents, "network" in seen)
+                     if "formation" in seen else None)
+        following = load_following(self.stmts, agents, self._declare, "network" in seen)
+        reqs = self._requirements(regions, agents, dialect, dt, horizon,
+                                  formation_signals(formation) | path_signals(following))
+        for r in reqs:
+            check_signals(r.formula, following)
         objective = self._objective(seen.get("objective"))
         network = self._network(seen.get("network"), seen.get("coordinate"), agents, dt,
                                 horizon)
@@ -141,7 +169,8 @@ class _Assembler:
                        dialect=dialect, dt=dt, horizon=horizon, workspace=workspace,
                        regions=regions, agents=tuple(agents), requirements=tuple(reqs),
                        objective=objective, options=self._options(), source=self.file,
-                       network=network)
+                       network=network, formation=formation, following=following,
+                       params={s.args[0]: s.args[1] for s in self.stmts if s.kind == "param"})
 
     def _time(self, s: Stmt) -> tuple[float, float]:
         dt, horizon = s.args
@@ -165,10 +194,13 @@ class _Assembler:
                 continue
             self._declare(name, nloc, s.kind)
             shape = _shape(raw)
-            if not room.covers(shape.polygon):
-                raise SpecError(f"{s.kind} {name} lies (partly) outside the workspace", raw[2],
-                                hint="workspace bounds: " + ", ".join(
-                                    f"{v:g}" for v in workspace.bounds()))
+            # A region is a set and may reach beyond the workspace (the workspace is
+            # where the agent may be; stlpy's DoorPuzzle walls do); `in(A)`'s robustness
+            # uses the whole region. Only a static one that misses the workspace
+            # entirely is refused: nothing could ever be inside it.
+            if motion is None and not room.intersects(shape.polygon):
+                raise SpecError(f"{s.kind} {name} lies entirely outside the workspace",
+                                raw[2], hint=_workspace_hint(workspace))
             if motion is not None and not all(math.isfinite(v) for v in motion):
                 raise SpecError("an obstacle's velocity must be finite (metres per time unit)",
                                 s.loc)
@@ -230,7 +262,8 @@ class _Assembler:
             full_start = {k: float(start.get(k, 0.0)) for k in sig.states}
             if not room.covers(Shape("box", (full_start["x"], full_start["x"] + 1e-12,
                                              full_start["y"], full_start["y"] + 1e-12)).polygon):
-                raise SpecError(f"agent {name} starts outside the workspace", nloc)
+                raise SpecError(f"agent {name} starts outside the workspace", nloc,
+                                hint=_workspace_hint(workspace))
             agents.append(Agent(name, model, full, sig, full_start, tuple(bounds["input"]),
                                 tuple(bounds["state"]), size, loc=nloc))
         return agents
@@ -267,7 +300,8 @@ class _Assembler:
             raise SpecError(f"empty bound: {lo:g} > {hi:g}", loc)
         return Bound(tuple((c, n) for n, c in terms.items()), lo, hi, loc=loc)
 
-    def _requirements(self, regions, agents, dialect, dt, horizon) -> list[Requirement]:
+    def _requirements(self, regions, agents, dialect, dt, horizon,
+                      signals: frozenset[str] = frozenset()) -> list[Requirement]:
         reqs = []
         labels: dict[str, Loc | None] = {}
         by_name = {a.name: a for a in agents}
@@ -279,7 +313,7 @@ class _Assembler:
             if name in labels:
                 raise SpecError(f"duplicate requirement name {name!r}", lloc)
             labels[name] = lloc
-            resolved = _resolve(formula, regions, by_name)
+            resolved = _resolve(formula, regions, by_name, signals)
             check_dialect(resolved, dialect)
             h = horizon_steps(resolved, dt)
             if h * dt > horizon + 1e-9:
@@ -439,7 +473,10 @@ def resolve_formula(mission: Mission, formula: ast.Formula) -> ast.Formula:
     """``formula`` read in the context of ``mission``: agents made explicit, region
     names checked, and the mission's dialect enforced (used for ``--formula`` with
     ``--spec``)."""
-    resolved = _resolve(formula, dict(mission.regions), {a.name: a for a in mission.agents})
+    resolved = _resolve(formula, dict(mission.regions), {a.name: a for a in mission.agents},
+                        formation_signals(mission.formation)
+                        | path_signals(mission.following))
+    check_signals(resolved, mission.following)
     check_dialect(resolved, mission.dialect)
     return resolved
 
@@ -455,7 +492,13 @@ def _agent_of(name: str | None, agents: dict[str, Agent], loc: Loc | None, what:
     return name
 
 
-def _resolve(f: ast.Formula, regions: dict[str, Region], agents: dict[str, Agent]) -> ast.Formula:
+def formation_signals(formation) -> frozenset[str]:
+    """The signals a ``formation`` block adds (none without one)."""
+    return frozenset(FORMATION_SIGNALS) if formation is not None else frozenset()
+
+
+def _resolve(f: ast.Formula, regions: dict[str, Region], agents: dict[str, Agent],
+             signals: frozenset[str] = frozenset()) -> ast.Formula:
     """Make every agent explicit and turn region propositions into ``in(agent, R)``."""
     match f:
         case ast.Prop(name):
@@ -478,6 +521,15 @@ def _resolve(f: ast.Formula, regions: dict[str, Region], agents: dict[str, Agent
         case ast.LinPred(terms):
             out = []
             for c, v in terms:
+                if v.name in FORMATION_SIGNALS and v.name not in signals:
+                    raise SpecError(f"the signal {v.name} is defined by a `formation` block, "
+                                    "and the mission has none", f.loc,
+                                    hint="formation square(side = 0.6) { ... }")
+                if v.name in signals and v.index is None:   # team signal or agent.signal
+                    if v.agent is not None:
+                        _agent_of(v.agent, agents, f.loc, f"signal {v}")
+                    out.append((c, v))
+                    continue
                 agent = agents[_agent_of(v.agent, agents, f.loc, f"signal {v}")]
                 if v.index is not None:
                     raise SpecError(f"name the state instead of indexing it: {agent.name}.<state>"
@@ -488,4 +540,4 @@ def _resolve(f: ast.Formula, regions: dict[str, Region], agents: dict[str, Agent
                                     f"{', '.join(agent.inputs)}", f.loc)
                 out.append((c, ast.Var(v.name, agent.name)))
             return replace(f, terms=tuple(out))
-    return ast.map_children(f, lambda c: _resolve(c, regions, agents))
+    return ast.map_children(f, lambda c: _resolve(c, regions, agents, signals))

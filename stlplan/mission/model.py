@@ -116,6 +116,77 @@ class Network:
 
 
 @dataclass(frozen=True)
+class FormationFrame:
+    """The desired motion xi_d(t) = [x, y, theta] of a formation's frame (metres,
+    radians, seconds): ``circle`` moves like a unicycle from ``start`` with heading
+    ``heading``, speed ``speed`` and turn rate ``rate`` (negative: clockwise), i.e. on
+    a circle of radius speed/|rate|; ``line`` is the same with rate 0; ``waypoints``
+    runs through ``points`` at ``speed``, heading along each segment, and stops at the
+    last one."""
+
+    kind: str
+    start: tuple[float, float] = (0.0, 0.0)
+    heading: float = 0.0
+    speed: float = 0.0
+    rate: float = 0.0
+    points: tuple[tuple[float, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class Formation:
+    """The ``formation`` block: a virtual structure (stlplan.control.formation).
+
+    ``offsets[a]`` is agent a's place r_aF in the frame (metres); ``leaders`` know the
+    desired frame motion ``frame`` (the others estimate it by consensus over the
+    ``network``); without leaders the team only agrees on a common frame position
+    (leaderless consensus, e.g. rendezvous with the shape ``point``). ``gains``:
+    alpha (tracking, 1/s), k (coupling, 1/s), gamma (estimation, 1/s), damping (double
+    integrators, 1/s). ``lookahead`` d (metres) is the point ahead of a unicycle that is
+    steered (feedback linearisation)."""
+
+    shape: str
+    agents: tuple[str, ...]
+    offsets: Mapping[str, tuple[float, float]]
+    leaders: tuple[str, ...]
+    frame: FormationFrame | None
+    gains: Mapping[str, float]
+    lookahead: float = 0.15
+    size: float = 0.0               #: the named shape's parameter (side, spacing, radius)
+    loc: Loc | None = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class PathAssignment:
+    """An agent's ``follow PATH at V`` (path following at V m/s) or ``track PATH at V
+    from S0`` (path tracking of the temporal assignment s_d(t) = S0 + V t, metres)."""
+
+    path: str
+    speed: float
+    track: bool = False
+    s0: float = 0.0
+    loc: Loc | None = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class PathFollowing:
+    """Paths (``path`` statements: ``stlplan.control.paths.Path`` objects, by name), who
+    follows which (``assignments``, by agent), and the ``coordinate paths`` statement:
+    ``mode`` is "none", "leader", "reference" (centralised formation reference point)
+    or "consensus" (decentralised, over the ``network``); ``offsets`` are the
+    normalised along-path offsets o_i (0 when not given); ``gain`` the consensus gain
+    k_tau (1/s). See stlplan.control.coordinated_paths."""
+
+    paths: Mapping[str, object]
+    assignments: Mapping[str, PathAssignment]
+    mode: str = "none"
+    leader: str | None = None
+    offsets: Mapping[str, float] = field(default_factory=dict)
+    gain: float = 0.5
+    texts: Mapping[str, str] = field(default_factory=dict)   #: each path's canonical text
+    loc: Loc | None = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
 class Mission:
     """A whole mission file, validated. Times in time units, lengths in metres."""
 
@@ -131,6 +202,10 @@ class Mission:
     options: Mapping[str, str | float] = field(default_factory=dict)
     source: str | None = None
     network: Network | None = None
+    formation: Formation | None = None
+    following: PathFollowing | None = None    #: paths and path following (AUVs)
+    #: the values of the mission's ``param`` declarations (defaults or overrides)
+    params: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def steps(self) -> int:

@@ -10,11 +10,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from lark import Token, Transformer, v_args
+from collections.abc import Mapping
+
+from lark import Token, Transformer, Tree, v_args
 from lark.visitors import merge_transformers
 
 from stlplan.grammars_loader import parser
 from stlplan.logic.parser import FormulaBuilder, finite, transform
+from stlplan.errors import SpecError, StlplanError
 from stlplan.source import Loc, loc_of
 from stlplan.syntax import parse_or_raise
 
@@ -39,9 +42,10 @@ class Stmt:
 
 @v_args(meta=True, inline=True)
 class MissionBuilder(Transformer):
-    def __init__(self, file: str, text: str):
+    def __init__(self, file: str, text: str, params: Mapping[str, float] | None = None):
         super().__init__()
         self.file, self.text = file, text
+        self.param_values = dict(params or {})
 
     def _stmt(self, kind: str, meta, *args) -> Stmt:
         return Stmt(kind, args, loc_of(meta, self.file, self.text))
@@ -58,6 +62,19 @@ class MissionBuilder(Transformer):
 
     def infinity(self, meta):
         return math.inf
+
+    def param_ref(self, meta, name):
+        if str(name) not in self.param_values:
+            raise SpecError(f"no parameter {str(name)!r}; {_declared(self.param_values)}",
+                            self._tok_loc(name), hint=f"declare it: param {name} = VALUE")
+        return self.param_values[str(name)]
+
+    def neg_param_ref(self, meta, name):
+        return -self.param_ref(meta, name)
+
+    def param_decl(self, meta, name, value):
+        return self._stmt("param", meta, str(name), self.param_values[str(name)],
+                          self._tok_loc(name))
 
     def word(self, meta, tok):
         return str(tok)
@@ -236,12 +253,125 @@ class MissionBuilder(Transformer):
     def coordinate(self, meta, arrival, leader):
         return self._stmt("coordinate", meta, arrival, leader)
 
+    # paths and path following (their meaning is checked by mission.path_block)
+    def _path(self, meta, kind, *data):
+        return (kind, data, loc_of(meta, self.file, self.text))
+
+    def path_line(self, meta, a, b):
+        return self._path(meta, "line", a, b)
+
+    def path_arc(self, meta, centre, r, a0, a1):
+        return self._path(meta, "arc", centre, r, a0, a1)
+
+    def path_circle(self, meta, centre, r, orientation):
+        return self._path(meta, "circle", centre, r, str(orientation or "counterclockwise"))
+
+    def path_waypoints(self, meta, *items):
+        return self._path(meta, "waypoints", items[:-1], items[-1])
+
+    def path_bezier(self, meta, *points):
+        return self._path(meta, "bezier", points)
+
+    def path_decl(self, meta, name, shape):
+        return self._stmt("path", meta, str(name), shape, self._tok_loc(name))
+
+    def follow_path(self, meta, name, speed):
+        return self._stmt("follow", meta, str(name), speed, None, self._tok_loc(name))
+
+    def track_path(self, meta, name, speed, s0):
+        return self._stmt("track", meta, str(name), speed, s0, self._tok_loc(name))
+
+    def path_offsets(self, meta, *assignments):
+        return assignments
+
+    def paths_leader(self, meta, name):
+        return ("leader", str(name), self._tok_loc(name))
+
+    def paths_reference(self, meta):
+        return ("reference", None, None)
+
+    def paths_consensus(self, meta, gain):
+        return ("consensus", gain, loc_of(meta, self.file, self.text))
+
+    def coordinate_paths(self, meta, offsets, mode):
+        return self._stmt("coordinate_paths", meta, offsets or (), mode)
+
+    # formation (its meaning is checked by loader._Assembler._formation)
+    def _names(self, names) -> tuple:
+        return tuple((str(n), self._tok_loc(n)) for n in names)
+
+    def form_agents(self, meta, *names):
+        return self._stmt("agents", meta, self._names(names))
+
+    def form_leaders(self, meta, *names):
+        return self._stmt("leaders", meta, self._names(names))
+
+    def form_offset(self, meta, name, point):
+        return self._stmt("offset", meta, str(name), point, self._tok_loc(name))
+
+    def frame_arg(self, meta, name, value):
+        return (str(name), value, self._tok_loc(name))
+
+    def form_frame(self, meta, kind, *args):
+        return self._stmt("frame", meta, str(kind), tuple(a for a in args if a is not None),
+                          self._tok_loc(kind))
+
+    def form_gains(self, meta, *gains):
+        return self._stmt("gains", meta, gains)
+
+    def form_lookahead(self, meta, d):
+        return self._stmt("lookahead", meta, d)
+
+    def formation(self, meta, shape, params, *items):
+        return self._stmt("formation", meta, str(shape), params or (), items,
+                          self._tok_loc(shape))
+
     def start(self, meta, *statements):
         return list(statements)
 
 
-def parse_mission_text(text: str, file: str) -> list[Stmt]:
-    """The statements of a mission file, in order; ``SpecSyntaxError`` on bad text."""
+def parse_mission_text(text: str, file: str,
+                       overrides: Mapping[str, float] | None = None) -> list[Stmt]:
+    """The statements of a mission file, in order, every ``$NAME`` replaced by the value
+    of ``param NAME``: its default, or ``overrides[NAME]``. ``SpecSyntaxError`` on bad
+    text, ``SpecError`` for an undeclared or twice-declared parameter, and
+    ``StlplanError`` for an override the mission does not declare."""
     tree = parse_or_raise(parser("mission", "start"), text, file, MISSION_MISTAKES)
-    builder = merge_transformers(MissionBuilder(file, text), formula=FormulaBuilder(file, text))
+    params = _param_values(tree, file, text, overrides or {})
+    builder = merge_transformers(MissionBuilder(file, text, params),
+                                 formula=FormulaBuilder(file, text))
     return transform(builder, tree)
+
+
+def _declared(params: Mapping[str, float]) -> str:
+    return ("the mission declares: " + ", ".join(sorted(params))) if params else \
+        "the mission declares no parameters (param NAME = VALUE)"
+
+
+def _param_values(tree: Tree, file: str, text: str,
+                  overrides: Mapping[str, float]) -> dict[str, float]:
+    """The ``param`` declarations of a parse tree (their defaults are plain numbers, so
+    they are read before anything uses them), with ``overrides`` applied."""
+    out: dict[str, float] = {}
+    lines: dict[str, int] = {}
+    for node in tree.children:
+        if not (isinstance(node, Tree) and node.data == "param_decl"):
+            continue
+        name, default = node.children
+        loc = loc_of(name, file, text)
+        if str(name) in out:
+            raise SpecError(f"parameter {str(name)!r} is declared twice (first at line "
+                            f"{lines[str(name)]})", loc)
+        kind = default.data
+        if kind in ("param_ref", "neg_param_ref"):
+            raise SpecError(f"the default of parameter {str(name)!r} must be a number, not "
+                            "another parameter", loc)
+        value = math.inf if kind == "infinity" else finite(default.children[0], loc)
+        out[str(name)], lines[str(name)] = (-value if kind == "negative" else value), loc.line
+    for name, value in overrides.items():
+        if name not in out:
+            raise StlplanError(f"{file}: cannot set parameter {name!r}: {_declared(out)}")
+        if not math.isfinite(float(value)):
+            raise StlplanError(f"parameter {name}={value}: expected a finite number")
+        out[name] = float(value)
+    return out

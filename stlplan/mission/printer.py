@@ -4,6 +4,7 @@ fixed order, with names made explicit. It loads back to an equal Mission."""
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 from stlplan.logic.printer import number, to_text
 from stlplan.mission.geometry import Region, Shape
@@ -25,17 +26,15 @@ def _value(v) -> str:
     return number(float(v))
 
 
-def _bound(b: Bound) -> str:
+def _bound(b: Bound, constants: Mapping[str, float] | None = None) -> str:
     expr = ""
     for k, (c, name) in enumerate(b.terms):
         mag = "" if abs(c) == 1 else f"{number(abs(c))} * "
         sign = ("-" if c < 0 else "") if k == 0 else (" - " if c < 0 else " + ")
         expr += f"{sign}{mag}{name}"
-    centred = _centred(b.lo, b.hi)
-    if centred is not None:
-        c, r = centred
-        inner = expr if c == "0" else f"{expr} {'+' if c.startswith('-') else '-'} {c.lstrip('-')}"
-        return f"|{inner}| <= {r}"
+    centre = _centre(b.lo, b.hi, constants or {})
+    if centre is not None:
+        return f"|{expr}{centre}| <= {number((b.hi - b.lo) / 2)}"
     if math.isinf(b.lo):
         return f"{expr} <= {number(b.hi)}"
     if math.isinf(b.hi):
@@ -43,20 +42,20 @@ def _bound(b: Bound) -> str:
     return f"{number(b.lo)} <= {expr} <= {number(b.hi)}"
 
 
-def _centred(lo: float, hi: float) -> tuple[str, str] | None:
-    """``(c, r)`` texts with ``c - r == lo`` and ``c + r == hi`` exactly, when that reads
-    better than the ends: ``|thrust - 9.81| <= 5`` for the bounds 4.8100000000000005
-    and 14.81 that ``|thrust - weight| <= 5`` expands to (issue 20: no float noise in
-    ``fmt``; the mission read back is still equal)."""
+def _centre(lo: float, hi: float, constants: Mapping[str, float]) -> str | None:
+    """How a bound symmetric about its centre c reads back exactly, as the loader
+    expands it: ``""`` for c = 0 (``|M1| <= 0.5``) and `` - weight`` when c is the
+    model's constant ``weight`` (``|thrust - weight| <= 5``, not the float noise of
+    ``4.8100000000000005 <= thrust <= 14.81``); None otherwise."""
     if math.isinf(lo) or math.isinf(hi) or hi <= lo:
         return None
     c, r = (lo + hi) / 2, (hi - lo) / 2
-    ct, rt = f"{c:.12g}", f"{r:.12g}"
-    plain = len(number(lo)) + len(number(hi))
-    if (float(ct) - float(rt) != lo or float(ct) + float(rt) != hi
-            or (c != 0 and plain <= len(ct) + len(rt) + 4)):
-        return None
-    return number(float(ct)), number(float(rt))
+    if c == 0 and -r == lo and r == hi:
+        return ""
+    for name, v in constants.items():
+        if v == c and -r + v == lo and r + v == hi:
+            return f" - {name}"
+    return None
 
 
 def _region(r: Region) -> str:
@@ -74,15 +73,19 @@ def _agent(a: Agent) -> list[str]:
     nonzero = {k: v for k, v in a.start.items() if v != 0 or k in ("x", "y")}
     lines.append("  start " + ", ".join(f"{k} = {number(v)}" for k, v in nonzero.items()))
     if a.input_bounds:
-        lines.append("  input " + ", ".join(_bound(b) for b in a.input_bounds))
+        lines.append("  input " + ", ".join(_bound(b, a.signature.constants)
+                                             for b in a.input_bounds))
     if a.state_bounds:
-        lines.append("  state " + ", ".join(_bound(b) for b in a.state_bounds))
+        lines.append("  state " + ", ".join(_bound(b, a.signature.constants)
+                                             for b in a.state_bounds))
     if a.size:
         lines.append(f"  size {number(a.size)}")
     return lines + ["}"]
 
 
-def _network(net: Network) -> list[str]:
+def _network(net: Network, arrival: bool = True) -> list[str]:
+    """The ``network`` block, and the ``coordinate arrival`` statement unless
+    ``arrival`` is False (the mission coordinates paths instead)."""
     op = " -> " if net.directed else " - "
 
     def edges(es) -> str:
@@ -102,9 +105,11 @@ def _network(net: Network) -> list[str]:
     if net.window is not None:
         lines.append(f"  window {number(net.window)}")
     c = net.coordination
-    arrival = "simultaneous" if c.arrival == "simultaneous" else f"every {number(c.interval)}"
+    if not arrival:
+        return lines + ["}"]
+    when = "simultaneous" if c.arrival == "simultaneous" else f"every {number(c.interval)}"
     lead = "" if c.leader is None else f" leader {c.leader} pace {number(c.pace)}"
-    return lines + ["}", f"coordinate arrival {arrival}{lead}"]
+    return lines + ["}", f"coordinate arrival {when}{lead}"]
 
 
 def _formation(f: Formation) -> list[str]:
@@ -138,9 +143,17 @@ def mission_text(m: Mission) -> str:
            f"time step {number(m.dt)} horizon {number(m.horizon)}", "",
            f"workspace {shape_text(m.workspace)}"]
     out += [_region(r) for r in m.regions.values()]
+    f = m.following
+    if f is not None:
+        out += [f"path {name} = {text}" for name, text in f.texts.items()]
     out.append("")
     for a in m.agents:
-        out += _agent(a)
+        job = f.assignments.get(a.name) if f is not None else None
+        lines = _agent(a)
+        if job is not None:     # `follow` / `track` (stlplan.mission.path_block)
+            lines.insert(-1, f"  {'track' if job.track else 'follow'} {job.path} at "
+                         f"{number(job.speed)}" + (f" from {number(job.s0)}" if job.track else ""))
+        out += lines
     out.append("")
     out += [f"require {r.name}: {to_text(r.formula)}" for r in m.requirements]
     if m.objective.terms:
@@ -155,8 +168,13 @@ def mission_text(m: Mission) -> str:
                 terms += (" - " if w < 0 else " + ") + mag + t
         out.append(f"{m.objective.sense} {terms}")
     if m.network is not None:
-        out += _network(m.network)
+        out += _network(m.network, arrival=f is None or f.mode == "none")
     if m.formation is not None:
         out += _formation(m.formation)
+    if f is not None and f.mode != "none":
+        offsets = ", ".join(f"{a} = {number(o)}" for a, o in f.offsets.items())
+        mode = {"leader": f"leader {f.leader}", "reference": "reference",
+                "consensus": f"consensus gain {number(f.gain)}"}[f.mode]
+        out.append("coordinate paths " + (f"offsets {offsets} " if offsets else "") + mode)
     out += [f"option {k} = {v if isinstance(v, str) else number(v)}" for k, v in m.options.items()]
     return "\n".join(out) + "\n"

@@ -24,12 +24,14 @@ DESCRIPTION = (
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from stlplan.mission.overrides import add_set_argument
     p = sub.add_parser("verify", help="reachable tubes around a plan: safe under uncertainty?",
                        description=DESCRIPTION)
     p.add_argument("plan", metavar="PLAN.json", type=T.input_path,
                    help="a plan written by `stlplan plan -o`")
     p.add_argument("--spec", required=True, metavar="SPEC.stl", type=T.input_path,
                    help="the mission the plan is for (obstacles, agents' models and sizes)")
+    add_set_argument(p)
     p.add_argument("--x0-box", metavar="HW", help="initial-state error half-widths (state units)")
     p.add_argument("--disturbance", metavar="HW",
                    help="input disturbance half-widths (input units, held over each step)")
@@ -50,6 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="metres demanded between agents beyond their sizes (default 0: "
                         "no collision)")
     p.add_argument("--steps", action="store_true", help="print every step's clearance")
+    p.add_argument("-o", "--output", metavar="REPORT.json", type=T.output_path,
+                   help="write the verdict, clearances and tube widths as JSON")
     p.add_argument("--plot", metavar="OUT.png", type=T.output_path,
                    help="draw the tubes and sampled trajectories")
     p.add_argument("--samples", type=T.SAMPLES, default=30,
@@ -69,7 +73,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "separation requirement (e.g. specs/verify/two_quadrotors.stl)")
     p.add_argument("--relax", action="store_true",
                    help="the seeds' relaxation: ||Q||_2 times the sum of norms (conservative)")
-    p.add_argument("--solver", choices=["CLARABEL", "SCS"], default="CLARABEL")
+    p.add_argument("--solver", type=str.lower, choices=["clarabel", "scs"], default="clarabel",
+                   help="conic solver (cvxpy), lower case like every --solver "
+                        "(default clarabel)")
     p.add_argument("--direction", metavar="LX,LY", help="separation direction l* "
                    "(default: between the vehicles, or across their relative motion)")
     p.add_argument("--separation", type=T.LENGTH, default=None,
@@ -84,9 +90,10 @@ def run_control_sets(args) -> int:
 
     from stlplan.errors import StlplanError
     from stlplan.mission.loader import load_mission
+    from stlplan.mission.overrides import overrides
     from stlplan.verify.synthesis import synthesize_pair, vehicles_from_mission
 
-    mission = load_mission(args.spec)
+    mission = load_mission(args.spec, overrides(args))
     vehicles, d, steps = vehicles_from_mission(mission)
     if len(vehicles) != 2:
         raise StlplanError(f"control-sets needs exactly two agents, {mission.name} has "
@@ -103,10 +110,10 @@ def run_control_sets(args) -> int:
                 or np.linalg.norm(direction) == 0:
             raise StlplanError("--direction: two finite numbers, not both zero")
     v1, v2 = vehicles
-    r = synthesize_pair(v1, v2, d, steps, direction, args.relax, args.solver)
+    r = synthesize_pair(v1, v2, d, steps, direction, args.relax, args.solver.upper())
     times = ", ".join(f"{k * mission.dt:g}" for k in steps)
     out = [f"mission    {mission.name}: {v1.name} and {v2.name}, {d:g} m apart at t = {times}",
-           f"direction  l* = ({r.direction[0]:.4g}, {r.direction[1]:.4g}); "
+           f"direction  l* = ({r.direction[0] + 0.0:.4g}, {r.direction[1] + 0.0:.4g}); "
            + ("relaxed (||Q||_2)" if args.relax else "exact sum of norms")
            + f"; {args.solver}, {r.seconds:.3f} s",
            f"status     {r.status}"]
@@ -119,7 +126,7 @@ def run_control_sets(args) -> int:
         centre = ", ".join(f"{n}={c:.4g}" for n, c in zip(inputs, U.center, strict=True))
         out.append(f"set        {v.name}: centre ({centre}); semi-axes "
                    f"{', '.join(f'{a:.4g}' for a in axes)}; log det {U.volume_log():.4g}")
-    if r.separation is not None:
+    if r.separation is not None and r.report is not None:   # verify_pair sets both
         out.append(f"separation {r.separation:.6g} m along l* (checker); in the plane the "
                    f"sets' signed distance is {r.report.min_clearance + d:.6g} m at the "
                    "closest (negative: overlapping)")
@@ -161,6 +168,7 @@ def _gains(path: str | None):
 def run(args) -> int:
     from stlplan.errors import StlplanError
     from stlplan.mission.loader import load_mission
+    from stlplan.mission.overrides import overrides
     from stlplan.results import Plan
     from stlplan.verify.tubes import UncertaintySpec, parse_halfwidths, verify_plan
 
@@ -170,7 +178,7 @@ def run(args) -> int:
         raise StlplanError(f"--separation must be >= 0 metres, got {args.separation:g}")
     if args.substeps < 1:
         raise StlplanError(f"--substeps must be >= 1, got {args.substeps}")
-    mission = load_mission(args.spec)
+    mission = load_mission(args.spec, overrides(args))
     plan = Plan.read(args.plan)
     unc = UncertaintySpec(parse_halfwidths(args.x0_box, "--x0-box"),
                           parse_halfwidths(args.disturbance, "--disturbance"),
@@ -182,10 +190,12 @@ def run(args) -> int:
     out = [f"plan       {args.plan}  (mission {mission.name}, {len(v.tubes)} agent(s), "
            f"{len(r.times)} samples)",
            f"tubes      zonotope order {args.order:g}"]
+    widths = []
     for t in v.tubes:
         hw = t.tube.interval_hull()
         ix, iy = t.tube.state_names.index("x"), t.tube.state_names.index("y")
         width = float(max((hw[1][:, ix] - hw[0][:, ix]).max(), (hw[1][:, iy] - hw[0][:, iy]).max()))
+        widths.append(width)
         kind = ("nonlinear: linearised along the closed-loop nominal, Lagrange remainder "
                 "added" if t.loop is not None else "linear")
         if t.saturated:
@@ -207,6 +217,17 @@ def run(args) -> int:
                    f"{c.agent} to {c.other}, clearance {c.clearance:.4g} m; "
                    f"{len(r.conflicts)} unsafe step(s)")
     print("\n".join(out))
+    if args.output:
+        from stlplan.io import dumps_json, write_atomic
+        write_atomic(args.output, dumps_json({
+            "schema": "stlplan.verify/1", "plan": str(args.plan), "mission": mission.name,
+            "verdict": "safe" if r.safe else "unsafe", "first_unsafe": r.first_unsafe,
+            "min_clearance": r.min_clearance, "nearest": r.nearest,
+            "times": r.times.tolist(), "clearance": r.clearance.tolist(),
+            "conflicts": [{"step": c.step, "time": c.time, "agent": c.agent,
+                           "other": c.other, "clearance": c.clearance} for c in r.conflicts],
+            "widths": {t.agent: w for t, w in zip(v.tubes, widths, strict=True)}}),
+            (args.plan, args.spec))
     if args.plot:
         from stlplan.io import write_atomic
         from stlplan.verify.figure import tube_figure

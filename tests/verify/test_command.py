@@ -54,12 +54,18 @@ def test_safe_under_the_stated_disturbance(stlplan_cli, planned, tmp_path):
 
 
 
-def test_unsafe_under_a_larger_disturbance(planned, capsys):
+def test_unsafe_under_a_larger_disturbance(planned, capsys, tmp_path):
     _, _, path = planned
+    report = tmp_path / "report.json"
     assert main(["verify", str(path), "--spec", str(SPEC), "--x0-box", "0.02",
-                 "--disturbance", "0.3", "--steps"]) == 1
+                 "--disturbance", "0.3", "--steps", "-o", str(report)]) == 1
     out = capsys.readouterr().out
     assert "UNSAFE: first at step" in out and "obstacle wall" in out
+    body = json.loads(report.read_text())
+    assert body["schema"] == "stlplan.verify/1" and body["verdict"] == "unsafe"
+    assert f"UNSAFE: first at step {body['first_unsafe']} " in out
+    assert min(body["clearance"]) == pytest.approx(body["min_clearance"])
+    assert body["conflicts"][0]["other"] == "obstacle wall"
 
 
 def _runs_clearance(mission, p, v, runs=4000):
