@@ -383,3 +383,12 @@ def test_version(stlplan_cli):
 def test_no_command_is_a_usage_error(stlplan_cli):
     r = stlplan_cli()
     assert r.returncode == 2 and "usage: stlplan" in r.stderr
+
+
+@pytest.mark.parametrize("command, spec", [("formation", "formation_square.stl"),
+                                           ("follow", "follow_parallel.stl"),
+                                           ("automaton", "rooms.stl")])
+def test_set_reaches_every_command_that_loads_a_mission(stlplan_cli, command, spec):
+    """--set NAME=VALUE is one flag with one meaning on every mission command (issue 20)."""
+    r = stlplan_cli(command, REPO / "specs" / spec, "--set", "nope=1")
+    assert r.returncode == 2 and "cannot set parameter 'nope'" in r.stderr, r.stderr

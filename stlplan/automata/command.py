@@ -31,6 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "E<> ... holds iff some trace of H + 1 samples satisfies the formula")
     p.add_argument("--dot", metavar="OUT.dot", type=T.output_path, help="write Graphviz DOT")
     p.add_argument("--stats", action="store_true", help="print sizes and translation time")
+    from stlplan.mission.overrides import add_set_argument
+    add_set_argument(p)
     p.set_defaults(run=run)
 
 
@@ -49,7 +51,8 @@ def run(args) -> int:
         raise StlplanError("give a mission file or --formula (exactly one)")
     if args.spec is not None:
         from stlplan.mission.loader import load_mission
-        m = load_mission(args.spec)
+        from stlplan.mission.overrides import overrides
+        m = load_mission(args.spec, overrides(args))
         f, dt = m.formula, args.dt or m.dt
         horizon = args.horizon if args.horizon is not None else m.horizon
     else:

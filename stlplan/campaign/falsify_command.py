@@ -73,6 +73,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="write the most violating input found (replayable by track)")
     p.add_argument("--plot", metavar="curve.png", type=T.output_path,
                    help="robustness against the number of simulations")
+    from stlplan.mission.overrides import add_set_argument
+    add_set_argument(p)
     p.set_defaults(run=run)
 
 
@@ -96,7 +98,8 @@ def run(args) -> int:
     initial = parse_half_widths(args.initial_box)
     params = parse_ranges(args.param, "--param")
     gains = parse_ranges(args.gain_range, "--gain-range")
-    mission = load_mission(args.spec)
+    from stlplan.mission.overrides import overrides
+    mission = load_mission(args.spec, overrides(args))
     plan = Plan.read(args.plan)
     check_plan_matches(mission, plan, args.plan, args.spec)
     loop = TrackLoop(plan, mission, options(args))

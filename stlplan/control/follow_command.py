@@ -65,6 +65,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "than E since the last broadcast (default: every step)")
     p.add_argument("--delay", action="append", default=[], metavar="AGENT=T",
                    help="consensus: AGENT's broadcasts arrive T seconds late (repeatable)")
+    from stlplan.mission.overrides import add_set_argument
+    add_set_argument(p)
     p.set_defaults(run=run)
 
 
@@ -224,7 +226,8 @@ def run(args) -> int:
     from stlplan.mission.loader import load_mission
     from stlplan.status import EXIT_INTERRUPTED
 
-    mission = load_mission(args.spec)
+    from stlplan.mission.overrides import overrides
+    mission = load_mission(args.spec, overrides(args))
     names = [a.name for a in mission.agents]
     delays = {}
     for item in args.delay:

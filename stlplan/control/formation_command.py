@@ -50,6 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trigger", type=T.POSITIVE, default=None, metavar="E",
                    help="event-triggered broadcasting: send when the estimate or the "
                         "tracking error moves by more than E (default: every update)")
+    from stlplan.mission.overrides import add_set_argument
+    add_set_argument(p)
     p.set_defaults(run=run)
 
 
@@ -60,7 +62,8 @@ def run(args) -> int:
     from stlplan.mission.loader import load_mission
     from stlplan.status import EXIT_INTERRUPTED
 
-    mission = load_mission(args.spec)
+    from stlplan.mission.overrides import overrides
+    mission = load_mission(args.spec, overrides(args))
     if mission.formation is None:
         raise StlplanError(f"{args.spec}: the mission has no `formation` block",
                            hint="formation square(side = 0.6) { leader r1 "
