@@ -136,6 +136,10 @@ BASES = {
     "verify": ["verify", "plan.json", "--spec", SPEC], "control-sets": ["control-sets", PAIR],
     "coordinate": ["coordinate", TEAM], "track": ["track", "plan.json", "--spec", SPEC],
     "run": ["run", SPEC],
+    "formation": ["formation", REPO / "specs" / "formation_square.stl"],
+    "follow": ["follow", REPO / "specs" / "follow_parallel.stl"],
+    "falsify": ["falsify", SPEC, "--plan", "plan.json", "--disturbance", "0.05"],
+    "sweep": ["sweep", REPO / "specs" / "campaigns" / "unicycle_sweep.toml"],
 }
 
 
