@@ -192,6 +192,18 @@ def _plan_bernstein(mission: Mission, degree: int | None, segments: int | None,
     """The bernstein backend, then (``refine = "nonlinear"``) helper B's NLP refinement
     ``stlplan.smooth.nlp.refine(mission, plan, options)``."""
     from stlplan.smooth.planner import DEFAULT_DEGREE, BernsteinOptions, plan_bernstein
+    from stlplan.smooth.teams import TeamOptions, plan_team, wants_team
+    if wants_team(mission):
+        # separation between vehicles or coordinated arrival: the Bezier MILP encodes
+        # neither; the team NLP does (jointly, or one vehicle at a time when large)
+        if refine not in (None, "nonlinear") or segments is not None:
+            raise StlplanError("a team mission (separation or coordinated arrival) is "
+                               "planned by the team NLP: one Bezier curve per vehicle, "
+                               "refined on its model; --segments and --refine none do "
+                               "not apply")
+        return plan_team(mission, TeamOptions(
+            degree=10 if degree is None else int(degree),
+            time_limit=kw["time_limit"] if kw["time_limit"] is not None else 60.0))
     refine = refine or "none"
     if refine not in ("none", "nonlinear"):
         raise StlplanError(f"refine must be none or nonlinear, got {refine!r}")

@@ -5,7 +5,8 @@
 A plan holds each agent's sampled trajectory (times in time units, states,
 inputs), the solver's report, and the robustness that the *monitor* computed on
 the plan's own samples (never the solver's claim). ``to_json`` writes schema
-``stlplan.plan/1``.
+``stlplan.plan/2`` (/1 plus the guarantee and, for the bernstein backend, each agent's
+Bezier control points and the segment durations); ``from_json`` reads /1 and /2.
 """
 
 from __future__ import annotations
@@ -14,13 +15,19 @@ import dataclasses
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import NoReturn
 
 import numpy as np
 
 from stlplan.logic.trace import Trace
 from stlplan.status import Status
 
-SCHEMA = "stlplan.plan/1"
+SCHEMA = "stlplan.plan/2"
+#: the plan schemas ``from_json`` reads (older ones lack the guarantee and coefficients)
+READABLE_SCHEMAS = ("stlplan.plan/1", SCHEMA)
+#: what a plan's verdict holds for: at its samples only, between samples for obstacle
+#: avoidance (the MILP's inter-sample rows), or at every instant (bernstein backend)
+GUARANTEES = ("sampled", "inter-sample", "continuous-time certified")
 
 
 @dataclass(frozen=True)
@@ -64,9 +71,45 @@ class Plan:
     stats: Mapping[str, float] = field(default_factory=dict)
     #: the mission's fingerprint (stlplan.mission.fingerprint); None in older files
     fingerprint: str | None = None
+    #: per agent, Bezier control points (K, N+1, d) of K segments (bernstein backend)
+    coefficients: Mapping[str, np.ndarray] = field(default_factory=dict)
+    #: the K segments' durations (time units), from t = 0
+    durations: tuple[float, ...] = ()
+    guarantee: str = "sampled"      #: one of GUARANTEES
+    #: what the plan was made with (solver and its version, time limit, seed, margin,
+    #: avoidance, ...: numbers and strings), so that it can be reproduced
+    settings: Mapping[str, float | str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "status", Status.of(self.status))
+
+    def evaluate(self, t) -> dict[str, np.ndarray]:
+        """Each agent's position at times ``t`` (array, time units within the plan), from
+        the Bezier coefficients (any t, not only samples), else linearly between samples:
+        {agent: (len(t), d)}."""
+        from stlplan.smooth.bernstein import evaluate
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if not self.coefficients:
+            out = {}
+            for tr in self.trajectories:
+                cols = [tr.state_names.index(n) for n in ("x", "y", "z") if n in tr.state_names]
+                out[tr.agent] = np.column_stack([np.interp(t, tr.times, tr.states[:, j])
+                                                 for j in cols])
+            return out
+        edges = np.concatenate([[0.0], np.cumsum(self.durations)])
+        k = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, len(self.durations) - 1)
+        out = {}
+        for agent, ctrl in self.coefficients.items():
+            vals = np.empty((len(t), ctrl.shape[2]))
+            for seg in np.unique(k):
+                sel = k == seg
+                vals[sel] = evaluate(ctrl[seg], t[sel], edges[seg], edges[seg + 1])
+            out[agent] = vals
+        return out
+
+    def at(self, t: float) -> dict[str, np.ndarray]:
+        """Each agent's position at the single time ``t``: {agent: (d,)}."""
+        return {a: v[0] for a, v in self.evaluate([t]).items()}
 
     @property
     def satisfied(self) -> bool:
@@ -83,14 +126,17 @@ class Plan:
         return trajectories_trace(self.trajectories)
 
     def to_json(self) -> str:
-        """Strict JSON, schema ``stlplan.plan/1`` (infinities as ``stlplan.io.strict``)."""
+        """Strict JSON, schema ``stlplan.plan/2`` (infinities as ``stlplan.io.strict``)."""
         from stlplan.io import dumps_json
         body = {
             "schema": SCHEMA, "mission": self.mission, "backend": self.backend,
             "status": self.status.value, "robustness": self.robustness,
             "satisfied": self.satisfied, "milp_robustness": self.milp_robustness,
             "notes": list(self.notes), "stats": dict(self.stats),
-            "fingerprint": self.fingerprint,
+            "settings": dict(self.settings),
+            "fingerprint": self.fingerprint, "guarantee": self.guarantee,
+            "durations": list(self.durations),
+            "coefficients": {a: c.tolist() for a, c in self.coefficients.items()},
             "report": None if self.report is None else dict(self.report.__dict__),
             "agents": {tr.agent: {
                 "times": tr.times.tolist(),
@@ -137,7 +183,7 @@ class _PlanReader:
     def __init__(self, source: str):
         self.source = source
 
-    def fail(self, where: str, expected: str, got) -> None:
+    def fail(self, where: str, expected: str, got) -> NoReturn:
         from stlplan.errors import StlplanError
         raise StlplanError(f"{self.source}: malformed plan: {where}: expected {expected}, "
                            f"got {_show(got)}")
@@ -251,9 +297,10 @@ class _PlanReader:
 
     def plan(self, body) -> Plan:
         from stlplan.errors import StlplanError
-        if not isinstance(body, dict) or body.get("schema") != SCHEMA:
+        if not isinstance(body, dict) or body.get("schema") not in READABLE_SCHEMAS:
             got = body.get("schema") if isinstance(body, dict) else None
-            raise StlplanError(f"{self.source}: not a stlplan plan (expected schema {SCHEMA!r}"
+            raise StlplanError(f"{self.source}: not a stlplan plan (expected schema "
+                               + " or ".join(repr(v) for v in READABLE_SCHEMAS)
                                + (f", got {_show(got)})" if got is not None else ")"))
         text = {k: self.field(body, k, str, "a string") for k in ("mission", "backend", "status")}
         try:
@@ -269,16 +316,44 @@ class _PlanReader:
             if not isinstance(note, str):
                 self.fail(f"notes[{k}]", "a string", note)
         stats = self.field(body, "stats", dict, "an object", default={})
-        for k, v in stats.items():
-            if not isinstance(v, (int, float, str)) or v is True or v is False:
-                self.fail(f"stats.{k}", "a number or a string", v)
+        settings = self.field(body, "settings", dict, "an object", default={})
+        for what, values in (("stats", stats), ("settings", settings)):
+            for k, v in values.items():
+                if not isinstance(v, (int, float, str)) or v is True or v is False:
+                    self.fail(f"{what}.{k}", "a number or a string", v)
         fingerprint = self.field(body, "fingerprint", (str, type(None)), "a string or null",
                                  default=None)
         return Plan(text["mission"], text["backend"], status, tuple(trajs),
                     self.report(body.get("report")),
                     self.number(body.get("robustness"), "robustness"),
                     self.number(body.get("milp_robustness"), "milp_robustness"),
-                    tuple(notes), dict(stats), fingerprint)
+                    tuple(notes), dict(stats), fingerprint, *self.smooth(body),
+                    settings=dict(settings))
+
+    def smooth(self, body: dict) -> tuple[dict, tuple[float, ...], str]:
+        """(coefficients, durations, guarantee) of a /2 plan; a /1 plan has none and the
+        "sampled" guarantee. Coefficients: per agent a (K, N+1, d) nested list of finite
+        numbers, K = len(durations), durations > 0."""
+        guarantee = self.field(body, "guarantee", str, "a string", default="sampled")
+        if guarantee not in GUARANTEES:
+            self.fail("guarantee", "one of " + ", ".join(GUARANTEES), guarantee)
+        durations = self.field(body, "durations", list, "a list of durations", default=[])
+        dur = tuple(float(d) for d in self.samples(durations, "durations", None))
+        if any(d <= 0 for d in dur):
+            self.fail("durations", "positive durations", durations)
+        coeffs = {}
+        for agent, c in self.field(body, "coefficients", dict, "an object",
+                                   default={}).items():
+            where = f"coefficients.{agent}"
+            try:
+                arr = np.asarray(c, dtype=float)
+            except (TypeError, ValueError):
+                self.fail(where, "a (segments, degree+1, dim) array of numbers", c)
+            if arr.ndim != 3 or arr.shape[0] != len(dur) or arr.shape[1] < 1 \
+                    or not (np.abs(arr) <= SAMPLE_LIMIT).all():
+                self.fail(where, f"a ({len(dur)}, degree+1, dim) array of finite numbers", c)
+            coeffs[agent] = arr
+        return coeffs, dur, guarantee
 
 
 def trajectories_trace(trajectories: tuple[Trajectory, ...]) -> Trace:

@@ -14,6 +14,9 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
+from stlplan.dynamics.auv import INPUTS as AUV_INPUTS
+from stlplan.dynamics.auv import REMUS as AUV_DEFAULTS
+from stlplan.dynamics.auv import STATES as AUV_STATES
 from stlplan.errors import SpecError
 
 ParamValue = float | tuple  # a number, or a matrix as nested tuples
@@ -147,6 +150,15 @@ MODELS: dict[str, ModelSpec] = {m.name: m for m in [
               "(Lindemann et al. 2018)", {"R": 0.02, "L": 0.2},
               lambda p: Signature(("x", "y", "theta"), ("w1", "w2", "w3"), {}),
               positive=("R", "L")),
+    ModelSpec("fixed_wing", "fixed-wing UAV at constant airspeed `speed` with turn rate "
+              "|omega| <= `max_turn_rate` (Cichella, Kaminer et al.); planned by the "
+              "smooth backend (stlplan.smooth.vehicles)", {"speed": 1.0, "max_turn_rate": 0.5},
+              lambda p: Signature(("x", "y", "theta"), ("omega",), {}),
+              positive=("speed", "max_turn_rate")),
+    ModelSpec("auv", "underactuated AUV with side-slip (seed 003; Prestero's REMUS "
+              "defaults, stlplan.dynamics.auv): simulated by `stlplan follow`, not planned",
+              dict(AUV_DEFAULTS),
+              lambda p: Signature(AUV_STATES, AUV_INPUTS, {}), positive=("m_u", "m_v", "m_r")),
     ModelSpec("lti", "x' = A x + B u with user matrices (x[k+1] = A x[k] + B u[k] with "
               "discrete = 1); states x, y, s2, ..., inputs u0, ...",
               {"A": None, "B": None, "discrete": 0}, _lti, _lti_matrices, flags=("discrete",)),

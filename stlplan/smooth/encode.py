@@ -1,0 +1,536 @@
+"""Continuous-time STL for piecewise Bezier plans, as rows of the sparse MILP
+(``stlplan.milp.model``): issue 16, item 2.
+
+Each agent's position p(t) (the flat output) is K Bezier segments of degree N, each of
+duration T = horizon / K; segment k covers [kT, (k+1)T] and has control points
+P[k, 0..N] (variables, within the workspace box, so the curve is too). Joints are C^1
+(position and velocity: P[k,N] = P[k+1,0], P[k,N] - P[k,N-1] = P[k+1,1] - P[k+1,0]).
+Derivatives are Bernstein polynomials with control points given by the hodograph
+matrices (``bernstein.derivative_matrix``), so velocity and acceleration bounds are
+bounds on variables H_r = D_r P, and hold in continuous time (convex hull property;
+Cichella, Kaminer et al., IEEE TAC 2021).
+
+The formula (negation normal form) gets two kinds of activations per subformula phi,
+both in [0, 1], meaning "phi holds with margin rho":
+
+* ``pt[j]``, j = 0..K: at the joint time jT (a single instant: exact position P[j,0]);
+* ``seg[k]``, k = 0..K-1: at every instant of segment k (closed).
+
+An atom's margin is affine in the position, hence a Bezier polynomial on each segment
+whose control points are the margins of the control points; requiring them all to be
+>= rho certifies the margin on the whole segment. ``!in(O)`` on segment k: one binary
+per (segment, face), all control points beyond that face (memoised: shared by every
+occurrence). Temporal operators map their windows onto joints and segments
+conservatively (``_temporal``): G[a,b] at time t needs its operand throughout every
+segment overlapping [t+a, t+b]; F[a,b] needs one witness: a joint inside the window, or
+(when there is none) a segment overlapping it; ``F G[0,d]`` (a stay) thus needs a run of
+segments. p U[a,b] q (at joints only) takes a witness joint m, q at m and p throughout
+the segments from t to m (a window with no joint: not usable). Every activation is
+only an upper bound of what it relies on, so by induction the continuous-time
+robustness of the formula at t = 0 is at least rho: the MILP's rho is a certified lower
+bound (polyhedral margins never exceed signed distances, docs/design.md "Robustness").
+
+Not encoded (StlplanError naming the operator): ``dist``, ``X``, release, until
+inside a ``G``/``F``/segment, predicates on velocities, inputs or heading.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from stlplan.errors import StlplanError
+from stlplan.logic import ast
+from stlplan.logic.horizon import horizon_steps
+from stlplan.milp.halfplanes import halfplanes
+from stlplan.milp.model import ModelBuilder
+from stlplan.mission.model import Agent, Mission
+
+#: relative tolerance when mapping window ends onto the joint grid
+GRID_EPS = 1e-9
+#: faces of the polygon inscribed in a speed disc |v| <= vmax
+SPEED_FACES = 8
+#: the models whose position the encoding plans as a Bezier curve, and the derivative
+#: order of each of their state / input names (x, y: 0; velocity: 1; acceleration: 2)
+FLAT_MODELS: dict[str, dict[str, int]] = {
+    "single_integrator": {"x": 0, "y": 0, "vx": 1, "vy": 1},
+    "double_integrator": {"x": 0, "y": 0, "vx": 1, "vy": 1, "ax": 2, "ay": 2},
+    "unicycle": {"x": 0, "y": 0},
+}
+
+
+def _derivative_coefs(N: int, T: float, r: int) -> np.ndarray:
+    """Coefficients w (r+1,) of the r-th hodograph: H_r[i] = sum_j w_j P[i+j]
+    (w_j = N!/(N-r)! / T^r (-1)^(r-j) C(r, j), repeated ``derivative_matrix``)."""
+    scale = math.perm(N, r) / T**r
+    return np.array([scale * (-1) ** (r - j) * math.comb(r, j) for j in range(r + 1)])
+
+
+@dataclass(frozen=True, eq=False)
+class BezierVars:
+    """One agent's variables: control points P (K, N+1, 2) and hodographs H[r]
+    (K, N+1-r, 2) for r = 1, 2 (where the degree allows); lo, hi (K, N+1, 2): the
+    bounds of each control point (``_reach``)."""
+    agent: Agent
+    P: np.ndarray
+    H: dict[int, np.ndarray]
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+class BezierEncoder:
+    """The continuous-time MILP of one mission over piecewise Bezier positions."""
+
+    def __init__(self, mission: Mission, mb: ModelBuilder, degree: int, segments: int,
+                 margin: float, pinned: bool):
+        if degree < 2:
+            raise StlplanError(f"--degree must be at least 2 (C^1 joints), got {degree}")
+        if segments < 1:
+            raise StlplanError(f"--segments must be at least 1, got {segments}")
+        self.m, self.mb = mission, mb
+        self.N, self.K = degree, segments
+        self.T = mission.horizon / segments
+        self.joints = np.arange(segments + 1) * self.T
+        xmin, ymin, xmax, ymax = mission.workspace.bounds()
+        self.box = (np.array([xmin, ymin]), np.array([xmax, ymax]))
+        self.diameter = float(np.hypot(xmax - xmin, ymax - ymin))
+        self.rho_ub = margin if pinned else self.diameter
+        self.rho = mb.add_vars(1, lb=margin, ub=self.rho_ub)[0]
+        self.notes: list[str] = []
+        self.agents = {a.name: self._agent(a) for a in mission.agents}
+        self.memo: dict[tuple[ast.Formula, str], np.ndarray] = {}
+
+    # -- agents: control points, continuity, start, derivative bounds
+    def _agent(self, agent: Agent) -> BezierVars:
+        orders = FLAT_MODELS.get(agent.model)
+        if orders is None or agent.params.get("dim", 2) != 2:
+            raise StlplanError(
+                f"the bernstein backend plans planar single/double integrators and "
+                f"unicycles/cars (flat output: position); agent {agent.name} has model "
+                f"{agent.model}", agent.loc)
+        K, N, mb = self.K, self.N, self.mb
+        lo, hi = self._reach(agent, orders)
+        P = mb.add_vars((K, N + 1, 2), lb=lo.ravel(), ub=hi.ravel())
+        H = {r: self._hodograph(P, r) for r in (1, 2) if r <= N}
+        eq = lambda a, b: mb.add_rows(np.column_stack([a.ravel(), b.ravel()]), [1.0, -1.0], 0, 0)  # noqa: E731
+        eq(P[:-1, N], P[1:, 0])                                 # C^0
+        eq(H[1][:-1, N - 1], H[1][1:, 0])                       # C^1
+        start = np.array([agent.start["x"], agent.start["y"]])
+        mb.add_rows(P[0, 0][:, None], 1.0, start, start)
+        if agent.model == "double_integrator":
+            v0 = np.array([agent.start.get("vx", 0.0), agent.start.get("vy", 0.0)])
+            mb.add_rows(H[1][0, 0][:, None], 1.0, v0, v0)
+        if agent.model == "unicycle":
+            self._unicycle(agent, P, H[1])
+        self._bounds(agent, orders, H)
+        return BezierVars(agent, P, H, lo, hi)
+
+    def _axis_box(self, agent: Agent, orders: dict[str, int], r: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-axis bounds of the r-th derivative from the mission's one-term bounds
+        (a unicycle's |v| <= vmax bounds each axis of its velocity by vmax); infinite
+        where none is given."""
+        lo, hi = np.full(2, -np.inf), np.full(2, np.inf)
+        for b in agent.state_bounds + agent.input_bounds:
+            if len(b.terms) != 1 or b.terms[0][0] == 0:
+                continue
+            c, name = b.terms[0]
+            blo, bhi = sorted((b.lo / c, b.hi / c))
+            if agent.model == "unicycle" and name == "v" and r == 1:
+                vmax = max(abs(blo), abs(bhi))
+                lo, hi = np.maximum(lo, -vmax), np.minimum(hi, vmax)
+            elif orders.get(name) == r:
+                j = "xy".index(name[-1])
+                lo[j], hi[j] = max(lo[j], blo), min(hi[j], bhi)
+        return lo, hi
+
+    def _reach(self, agent: Agent, orders: dict[str, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds (K, N+1, 2) of every control point, valid for every plan that meets
+        the start and the derivative bounds: consecutive control points differ by T/N
+        times a velocity control point (P[k,i+1] - P[k,i] = T/N H1[k,i]), and those by
+        T/(N-1) times an acceleration control point, so interval propagation along the
+        chains from the start (clipped to the workspace and the velocity box) bounds
+        them; early segments get small boxes, hence small big-Ms."""
+        K, N, T = self.K, self.N, self.T
+        wlo, whi = self.box
+        v_lo, v_hi = self._axis_box(agent, orders, 1)
+        a_lo, a_hi = self._axis_box(agent, orders, 2)
+        n1 = K * (N - 1) + 1                              # distinct velocity points
+        hlo, hhi = np.tile(v_lo, (n1, 1)), np.tile(v_hi, (n1, 1))
+        if agent.model == "double_integrator":
+            v0 = np.array([agent.start.get("vx", 0.0), agent.start.get("vy", 0.0)])
+            hlo[0], hhi[0] = v0, v0
+            step = T / (N - 1)
+            with np.errstate(invalid="ignore"):
+                for g in range(1, n1):
+                    hlo[g] = np.maximum(v_lo, hlo[g - 1] + step * a_lo)
+                    hhi[g] = np.minimum(v_hi, hhi[g - 1] + step * a_hi)
+        k, i = np.divmod(np.arange(K * N), N)
+        g1 = k * (N - 1) + i                              # the velocity point of each step
+        plo, phi = np.empty((K * N + 1, 2)), np.empty((K * N + 1, 2))
+        plo[0] = phi[0] = [agent.start["x"], agent.start["y"]]
+        for g in range(K * N):
+            plo[g + 1] = np.maximum(wlo, plo[g] + T / N * hlo[g1[g]])
+            phi[g + 1] = np.minimum(whi, phi[g] + T / N * hhi[g1[g]])
+        idx = np.arange(K)[:, None] * N + np.arange(N + 1)[None, :]
+        return plo[idx], phi[idx]
+
+    def _hodograph(self, P: np.ndarray, r: int) -> np.ndarray:
+        """Variables H_r (K, N+1-r, 2) tied to P by H_r[k, i] = sum_j w_j P[k, i+j]."""
+        K, N = self.K, self.N
+        H = self.mb.add_vars((K, N + 1 - r, 2))
+        w = _derivative_coefs(N, self.T, r)
+        i = np.arange(N + 1 - r)
+        cols = P[:, i[:, None] + np.arange(r + 1)[None, :], :]         # (K, N+1-r, r+1, 2)
+        cols = np.moveaxis(cols, 2, -1).reshape(-1, r + 1)
+        self.mb.add_rows(np.column_stack([H.ravel(), cols]),
+                         np.concatenate([[-1.0], w]), 0.0, 0.0)
+        return H
+
+    def _unicycle(self, agent: Agent, P: np.ndarray, V: np.ndarray) -> None:
+        """Start heading theta0: the first velocity control point points along it
+        (V[0,0] = lambda (cos, sin) theta0, lambda >= 0: two linear rows)."""
+        th = float(agent.start.get("theta", 0.0))
+        c, s = math.cos(th), math.sin(th)
+        self.mb.add_rows(V[0, 0][None, :], [[-s, c]], 0.0, 0.0)
+        self.mb.add_rows(V[0, 0][None, :], [[c, s]], 0.0, np.inf)
+        self.notes.append(
+            f"agent {agent.name} ({agent.model}): its position is planned as a Bezier curve "
+            "(flat output) with the speed bound; heading and turn-rate limits are met only "
+            "after the nonlinear refinement (--refine nonlinear)")
+
+    def _bounds(self, agent: Agent, orders: dict[str, int], H: dict[int, np.ndarray]) -> None:
+        """The mission's state and input bounds on derivative names (vx, ax, ...) as
+        bounds on every hodograph control point (so they hold for all t); a unicycle's
+        |v| <= vmax as the inscribed polygon of the speed disc."""
+        for b in agent.state_bounds + agent.input_bounds:
+            names = [n for _, n in b.terms]
+            if agent.model == "unicycle" and names == ["v"]:
+                self._speed(b, H[1])
+                continue
+            if agent.model == "unicycle" and names == ["omega"]:
+                continue       # the refinement's business (see the note of _unicycle)
+            r = {orders.get(n) for n in names}
+            if None in r or len(r) != 1 or 0 in r:
+                raise StlplanError(
+                    f"the bernstein backend cannot encode the bound on {' + '.join(names)} "
+                    f"of agent {agent.name} ({agent.model}); it encodes bounds on one "
+                    "derivative order at a time (vx, vy or ax, ay)", b.loc)
+            (order,) = r
+            if order not in H:
+                raise StlplanError(f"degree {self.N} has no derivative of order {order}",
+                                   b.loc)
+            Hr = H[order]
+            axis = {"x": 0, "y": 1}
+            cols = np.column_stack([Hr[..., axis[n[-1]]].ravel() for n in names])
+            self.mb.add_rows(cols, [c for c, _ in b.terms], b.lo, b.hi)
+
+    def _speed(self, b, V: np.ndarray) -> None:
+        vmax = max(abs(b.lo), abs(b.hi)) / abs(b.terms[0][0])
+        if not math.isfinite(vmax):
+            return
+        ang = 2 * np.pi * np.arange(SPEED_FACES) / SPEED_FACES
+        u = np.column_stack([np.cos(ang), np.sin(ang)])
+        pts = V.reshape(-1, 2)
+        for ux, uy in u:             # u . v <= vmax cos(pi/M): inside the inscribed polygon
+            self.mb.add_rows(pts, [ux, uy], -np.inf, vmax * math.cos(math.pi / SPEED_FACES))
+
+    # -- the formula
+    def root(self, f: ast.Formula) -> int:
+        """Require ``f`` at t = 0; the index of rho. rho is first bounded by f's own
+        robustness bound (``upper_bound``): every big-M shrinks with it, and the solver
+        can prove optimality where the bound is attained."""
+        self.rho_ub = min(self.rho_ub, self.upper_bound(f))
+        self.mb.add_rows(np.array([[self.rho]]), 1.0, -np.inf, self.rho_ub)
+        s = self.at(f, "pt")
+        self.mb.add_rows(np.array([[s[0]]]), 1.0, 1.0, 1.0)
+        return self.rho
+
+    def upper_bound(self, f: ast.Formula) -> float:
+        """An upper bound of f's polyhedral robustness anywhere in the workspace: an
+        ``in(A)`` margin is at most half of A's narrower side (plus its buffer); ``!in``
+        and linear predicates at most the workspace's diameter; min over ``&``, max over
+        ``|``; temporal operators keep their operand's."""
+        match f:
+            case ast.InRegion(name, _, buffer):
+                b = self.m.regions[name].shape.bounds()
+                return max(0.0, 0.5 * min(b[2] - b[0], b[3] - b[1]) + buffer)
+            case ast.And(args):
+                return min(self.upper_bound(a) for a in args)
+            case ast.Or(args):
+                return max(self.upper_bound(a) for a in args)
+            case ast.Always(_, c) | ast.Eventually(_, c):
+                return self.upper_bound(c)
+            case ast.Until(_, _, q):
+                return self.upper_bound(q)
+        return self.diameter
+
+    def at(self, f: ast.Formula, kind: str) -> np.ndarray:
+        """Activations of ``f``: kind "pt" (K+1 joints) or "seg" (K segments)."""
+        key = (f, kind)
+        if key not in self.memo:
+            n = self.K + 1 if kind == "pt" else self.K
+            s = self.mb.add_vars(n, lb=0.0, ub=1.0)
+            self.memo[key] = s
+            self._encode(f, kind, s)
+        return self.memo[key]
+
+    def _le(self, s: np.ndarray, cols: np.ndarray) -> None:
+        if len(s):
+            self.mb.add_rows(np.column_stack([s, cols]), [1.0, -1.0], -np.inf, 0.0)
+
+    def _zero(self, s: np.ndarray) -> None:
+        if len(s):
+            self.mb.add_rows(np.asarray(s)[:, None], 1.0, -np.inf, 0.0)
+
+    def _or(self, s: int, options: list[int]) -> None:
+        """s <= OR of the activations ``options`` (binaries; s = 0 with none)."""
+        if not options:
+            self._zero(np.array([s]))
+            return
+        if len(options) == 1:
+            self._le(np.array([s]), np.array(options))
+            return
+        z = self.mb.add_vars(len(options), binary=True)
+        self._le(z, np.array(options))
+        self.mb.add_rows(np.concatenate([[s], z])[None, :],
+                         np.concatenate([[1.0], -np.ones(len(z))]), -np.inf, 0.0)
+
+    def _encode(self, f: ast.Formula, kind: str, s: np.ndarray) -> None:
+        match f:
+            case ast.Const(True):
+                return
+            case ast.Const(False):
+                self._zero(s)
+            case ast.InRegion() | ast.Not(ast.InRegion()) | ast.LinPred():
+                self._atom(f, kind, s)
+            case ast.And(args):
+                for a in args:
+                    self._le(s, self.at(a, kind))
+            case ast.Or(args):
+                kids = [self.at(a, kind) for a in args]
+                for i in range(len(s)):
+                    self._or(s[i], [int(k[i]) for k in kids])
+            case ast.Always(i, c) | ast.Eventually(i, c):
+                self._temporal(f, i, c, kind, s)
+            case ast.Until(i, p, q) if kind == "pt":
+                self._until(f, i, p, q, s)
+            case _:
+                raise StlplanError(
+                    f"the bernstein backend does not encode {type(f).__name__} here"
+                    + (" (until inside another temporal operator or a disjunction is not "
+                       "encoded)" if isinstance(f, ast.Until) else ""),
+                    getattr(f, "loc", None),
+                    hint="plan this mission with --backend milp")
+
+    # -- time windows on the joint / segment grid
+    def _end(self, c: ast.Formula) -> float:
+        """The last time the operand ``c`` may be used at (unbounded operators: the
+        horizon minus c's own horizon, as the monitor reads them)."""
+        return self.m.horizon - horizon_steps(c, self.m.dt) * self.m.dt
+
+    def _window(self, i: ast.Interval, c: ast.Formula, t0: float) -> tuple[float, float]:
+        if not i.bounded:
+            return t0 + i.lo, self._end(c)
+        return t0 + i.lo, t0 + i.hi
+
+    def _joints_in(self, lo: float, hi: float) -> np.ndarray:
+        eps = GRID_EPS * max(1.0, self.m.horizon)
+        j = np.arange(self.K + 1)
+        return j[(self.joints >= lo - eps) & (self.joints <= hi + eps)]
+
+    def _segments_over(self, lo: float, hi: float, touching: bool) -> tuple[np.ndarray, bool]:
+        """Segments meeting [lo, hi]: with positive-length overlap (``touching`` False;
+        a point interval: the segments containing it), or any common point. Second:
+        whether [lo, hi] reaches beyond the plan (t > horizon)."""
+        eps = GRID_EPS * max(1.0, self.m.horizon)
+        k = np.arange(self.K)
+        a, b = k * self.T, (k + 1) * self.T
+        if touching or hi - lo <= eps:
+            hit = (b >= lo - eps) & (a <= hi + eps)
+        else:
+            hit = (b > lo + eps) & (a < hi - eps)
+        return k[hit], hi > self.m.horizon + eps
+
+    def _temporal(self, f, i: ast.Interval, c: ast.Formula, kind: str, s: np.ndarray) -> None:
+        always = isinstance(f, ast.Always)
+        for idx in range(len(s)):
+            if kind == "pt":
+                lo, hi = self._window(i, c, self.joints[idx])
+            else:                      # every t in [kT, (k+1)T]
+                lo, _ = self._window(i, c, self.joints[idx])
+                _, hi = self._window(i, c, self.joints[idx + 1])
+            if always:
+                self._always(s[idx], lo, hi, c)
+            elif kind == "pt":
+                self._eventually_pt(s[idx], lo, hi, c)
+            else:
+                self._eventually_seg(s[idx], i, c, idx)
+
+    def _always(self, s: int, lo: float, hi: float, c: ast.Formula) -> None:
+        """c at every t in [lo, hi]: throughout each segment meeting it (a single
+        instant on a joint: that joint)."""
+        if hi < lo:
+            return                         # empty window: G holds (vacuous)
+        joints = self._joints_in(lo, hi)
+        if hi - lo <= GRID_EPS * max(1.0, self.m.horizon) and len(joints):
+            self._le(np.array([s]), self.at(c, "pt")[joints[:1]])
+            return
+        segs, beyond = self._segments_over(lo, hi, touching=False)
+        if beyond:
+            self._zero(np.array([s]))
+            return
+        sc = self.at(c, "seg")
+        self._le(np.full(len(segs), s), sc[segs])
+
+    def _eventually_pt(self, s: int, lo: float, hi: float, c: ast.Formula) -> None:
+        """c at some t in [lo, hi] (within the plan): a joint inside, else a segment
+        meeting the window."""
+        hi = min(hi, self.m.horizon)
+        if hi < lo:
+            self._zero(np.array([s]))
+            return
+        joints = self._joints_in(lo, hi)
+        if len(joints):
+            sc = self.at(c, "pt")
+            self._or(s, [int(sc[j]) for j in joints])
+            return
+        segs, _ = self._segments_over(lo, hi, touching=True)
+        sc = self.at(c, "seg")
+        self._or(s, [int(sc[k]) for k in segs])
+
+    def _eventually_seg(self, s: int, i: ast.Interval, c: ast.Formula, k: int) -> None:
+        """c at some time of [t+a, t+b] for EVERY t in segment k: one witness that meets
+        all those windows: segment m with k + a/T <= m <= k + b/T, or joint j with
+        k + 1 + a/T <= j <= k + b/T (b: the unbounded end, relative)."""
+        T, eps = self.T, GRID_EPS * max(1.0, self.m.horizon)
+        a = i.lo
+        b = i.hi if i.bounded else self._end(c) - (k + 1) * T
+        m = np.arange(self.K)
+        segs = m[(m * T >= k * T + a - eps) & (m * T <= k * T + b + eps)]
+        j = np.arange(self.K + 1)
+        joints = j[(j * T >= (k + 1) * T + a - eps) & (j * T <= k * T + b + eps)]
+        options = [int(x) for x in self.at(c, "seg")[segs]] if len(segs) else []
+        if len(joints):
+            options += [int(x) for x in self.at(c, "pt")[joints]]
+        self._or(s, options)
+
+    def _until(self, f, i: ast.Interval, p: ast.Formula, q: ast.Formula, s: np.ndarray) -> None:
+        """p U[a,b] q at joint j: a witness joint w in [t+a, t+b] with q at w and p
+        throughout segments j .. w-1 (the half-open [t, w) within them)."""
+        for j in range(len(s)):
+            lo, hi = self._window(i, q, self.joints[j])
+            if not i.bounded:
+                hi = min(hi, self._end(p))
+            witnesses = self._joints_in(lo, min(hi, self.m.horizon))
+            options = []                    # no joint in the window: s = 0 (conservative)
+            for w in witnesses:
+                o = self.mb.add_vars(1, lb=0.0, ub=1.0)
+                self._le(o, self.at(q, "pt")[[w]])
+                if w > j:
+                    self._le(np.full(w - j, o[0]), self.at(p, "seg")[j:w])
+                options.append(int(o[0]))
+            self._or(int(s[j]), options)
+
+    # -- atoms
+    def _points(self, agent: str, kind: str) -> tuple[np.ndarray, ...]:
+        """Control points, their times and bounds: "seg" (K, N+1, 2), (K, N+1) (the
+        times of the linear function t elevated to degree N: kT + i T / N), and the
+        bounds (K, N+1, 2) each; "pt" the joints, (K+1, 1, ...)."""
+        v = self.agents[agent]
+        if kind == "seg":
+            tt = self.joints[:-1, None] + np.arange(self.N + 1)[None, :] * self.T / self.N
+            return v.P, tt, v.lo, v.hi
+        ends = lambda a: np.concatenate([a[:, 0], a[-1:, -1]])[:, None, :]  # noqa: E731
+        return ends(v.P), self.joints[:, None], ends(v.lo), ends(v.hi)
+
+    def _atom(self, f: ast.Formula, kind: str, s: np.ndarray) -> None:
+        match f:
+            case ast.LinPred(terms, op, rhs):
+                self._linpred(terms, op, rhs, kind, s, f)
+            case ast.InRegion(name, agent, buffer):
+                self._region(name, agent, buffer, True, kind, s)
+            case ast.Not(ast.InRegion(name, agent, buffer)):
+                self._region(name, agent, buffer, False, kind, s)
+
+    def _margin_rows(self, s: np.ndarray, cols: np.ndarray, coefs: np.ndarray,
+                     const: np.ndarray, lo: np.ndarray) -> None:
+        """coefs . x[cols] + const >= rho - M (1 - s), M = rho's bound - lo (lo: the least
+        value of the left side over the workspace), one row per entry of s."""
+        M = np.maximum(self.rho_ub - lo, 0.0)
+        k = len(s)
+        if k == 0:
+            return
+        self.mb.add_rows(np.column_stack([cols, np.full(k, self.rho), s]),
+                         np.column_stack([np.broadcast_to(coefs, (k, coefs.shape[-1])),
+                                          -np.ones(k), -M]), -M - const, np.inf)
+
+    @staticmethod
+    def _least(a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """min of a . p over the boxes lo <= p <= hi (a (2,), boxes (..., 2))."""
+        return np.where(a > 0, a * lo, a * hi).sum(axis=-1)
+
+    def _linpred(self, terms, op: str, rhs: float, kind: str, s: np.ndarray, f) -> None:
+        sign = 1.0 if op in (">=", ">") else -1.0
+        agents = {v.agent for _, v in terms}
+        if len(agents) != 1 or any(v.name not in ("x", "y") for _, v in terms):
+            raise StlplanError("the bernstein backend encodes linear predicates on one "
+                               "agent's position (x, y) only", getattr(f, "loc", None))
+        a = np.zeros(2)
+        for c, v in terms:
+            a["xy".index(v.name)] += sign * c
+        pts, _, lo, hi = self._points(next(iter(agents)), kind)
+        self._rows_all(s, pts, a, np.full(pts.shape[:2], -sign * rhs), lo, hi)
+
+    def _rows_all(self, s: np.ndarray, pts: np.ndarray, a: np.ndarray, const: np.ndarray,
+                  lo: np.ndarray, hi: np.ndarray) -> None:
+        """a . pts[k, i] + const[k, i] >= rho - M (1 - s[k]) for every control point i
+        (M from the point's bounds lo, hi)."""
+        n = pts.shape[1]
+        ss = np.repeat(s, n)
+        c = const.ravel()
+        self._margin_rows(ss, pts.reshape(-1, 2), a, c,
+                          self._least(a, lo.reshape(-1, 2), hi.reshape(-1, 2)) + c)
+
+    def _region(self, name: str, agent: str | None, buffer: float, inside: bool, kind: str,
+                s: np.ndarray) -> None:
+        if agent is None:       # stlplan.mission.loader names the agent of every in(R)
+            raise ValueError(f"in({name}) names no agent: the formula is not a loaded "
+                             "mission's (stlplan.mission.loader resolves the agents)")
+        region = self.m.regions[name]
+        A, B = halfplanes(region.shape, buffer, outer=not inside)
+        pts, tt, lo, hi = self._points(agent, kind)
+        v = np.zeros(2) if region.velocity is None else np.asarray(region.velocity, float)
+        # b_j(t) = b_j + a_j . v t: affine in t, so exact on the control points' times
+        b_t = B[None, None, :] + (A @ v)[None, None, :] * tt[..., None]      # (n, N+1, J)
+        present = self._present(region, kind, inside)
+        if inside:
+            self._zero(s[~present])
+            on = np.flatnonzero(present)
+            for j in range(len(A)):           # b_j(t) - a_j . p >= rho
+                self._rows_all(s[on], pts[on], -A[j], b_t[on, :, j], lo[on], hi[on])
+            return
+        on = np.flatnonzero(present)
+        if not len(on):
+            return
+        z = self.mb.add_vars((len(on), len(A)), binary=True)
+        self.mb.add_rows(np.column_stack([s[on], z]),
+                         np.concatenate([[1.0], -np.ones(len(A))]), -np.inf, 0.0)
+        for j in range(len(A)):               # a_j . p - b_j(t) >= rho, on one face
+            self._rows_all(z[:, j], pts[on], A[j], -b_t[on, :, j], lo[on], hi[on])
+
+    def _present(self, region, kind: str, inside: bool) -> np.ndarray:
+        """Per joint / segment: for ``in`` whether the region exists throughout; for an
+        avoided one whether it exists at some instant (conservative both ways)."""
+        if region.closed is None:
+            return np.ones(self.K + 1 if kind == "pt" else self.K, bool)
+        if kind == "pt":
+            return region.present(self.joints)
+        lo, hi = self.joints[:-1], self.joints[1:]
+        if inside:
+            return np.array([any(t0 <= a and b <= t1 for t0, t1 in region.closed)
+                             for a, b in zip(lo, hi, strict=True)])
+        return np.array([any(t0 <= b and a <= t1 for t0, t1 in region.closed)
+                         for a, b in zip(lo, hi, strict=True)])

@@ -1,0 +1,574 @@
+"""Nonlinear refinement of a plan by NLP: ``refine(mission, plan, RefineOptions) -> Plan``
+(issue 16, item 3).
+
+The Bernstein transcription of the seeds' optimal control problem (Cichella, Kaminer et
+al., "Optimal multi-vehicle motion planning using Bernstein approximants", IEEE TAC
+2021) on the vehicle's TRUE nonlinear model (``stlplan.smooth.vehicles``), solved by
+casadi's Opti with IPOPT:
+
+* every state and input is K Bezier segments of degree N and duration T = horizon / K
+  (control points X[k] (N+1, n), U[k] (N+1, m)); joints are C^0 in every state and
+  input and C^1 in position (so the position curve is one that the Bezier MILP of
+  ``stlplan.smooth.encode`` could have produced, and its certifier applies);
+* dynamics at the N+1 equidistant nodes of each segment: x_N'(t_j) = f(x_N(t_j),
+  u_N(t_j)) (through the hodograph matrix), exactly or, with ``residual_exponent``
+  delta, within N^-delta (the seed's relaxation);
+* the mission's input and state bounds (and the model's own, e.g. a fixed wing's turn
+  rate) on the control points, hence for all t (convex hull property);
+* the discrete structure of the reference plan, on the position control points: for
+  each segment and each region of the formula, "inside" when the reference is inside
+  throughout the segment, "beyond face j" when one face separates the reference from
+  the region throughout it (obstacles always get their best face), and the same at the
+  joints; each with a common margin rho in [0, margin] that the cost maximises. Facts
+  on whole segments hold for all t by the convex hull property, so the structure the
+  reference had (which window each requirement used, which side of each obstacle) is
+  kept in continuous time;
+* ``dist(a, b) >= d`` requirements: the squared distance of two agents' curves is a
+  Bezier polynomial of degree 2N whose coefficients are quadratic in the control points
+  (product of Bernstein polynomials); all of them >= d^2 keeps the agents apart for all
+  t (``separation_rows``);
+* cost: effort (the upper bound T/(N+1) sum |U_k,j|^2 of int |u|^2, by Jensen) times the
+  mission's effort weight, smoothness (squared differences of input control points),
+  minus the margin.
+
+The result is checked independently of the NLP: (1) the monitor on dense samples of
+the curves (the plan's robustness); (2) the Bezier MILP certifier (helper A's encoder
+with the position control points fixed: a certified lower bound of the curve's
+continuous-time robustness); (3) scipy's ``solve_ivp`` integrates the nonlinear model
+from the start state under the plan's input curves: the deviation from the planned
+curve and the monitor's verdict on the simulated trajectory are reported, and the
+vehicle's own guarantee is certified robustness minus deviation (robustness of region
+predicates is 1-Lipschitz in position).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from stlplan.errors import StlplanError
+from stlplan.logic import ast
+from stlplan.logic.robustness import robustness
+from stlplan.milp.halfplanes import halfplanes
+from stlplan.mission.model import Agent, Mission
+from stlplan.results import Plan, SolverReport, Trajectory
+from stlplan.smooth import bernstein as bz
+from stlplan.smooth.vehicles import Vehicle, agent_vehicle
+from stlplan.status import Status
+
+CONTINUOUS, SAMPLED = "continuous-time certified", "sampled"
+REF_SAMPLES = 20            #: reference samples per segment when reading its structure
+AGREE_TOL = 1e-6            #: dense monitor >= certified bound - AGREE_TOL, or a bug
+
+
+@dataclass(frozen=True)
+class RefineOptions:
+    """How ``refine`` transcribes and solves.
+
+    ``degree``/``segments``: None takes the reference plan's (a Bezier plan's K and N;
+    a sampled plan: one segment per sample step, degree 5). ``margin`` (metres): the
+    robustness margin sought on every structural constraint (maximised up to it, with
+    weight ``margin_weight`` against the effort).
+    ``residual_exponent`` delta: dynamics residual within N^-delta at the nodes (None:
+    equality). ``time_limit`` (s) for IPOPT; ``certify`` runs the MILP certifier
+    (``solver`` scip or highs)."""
+
+    degree: int | None = None
+    segments: int | None = None
+    margin: float = 0.1
+    margin_weight: float = 1000.0
+    effort_weight: float = 1.0
+    smooth_weight: float = 1e-2
+    residual_exponent: float | None = None
+    time_limit: float | None = 60.0
+    certify: bool = True
+    solver: str = "scip"
+    max_iter: int = 3000
+
+
+def as_refine_options(options: Any) -> RefineOptions:
+    """``options`` as RefineOptions (the bernstein backend passes its BernsteinOptions:
+    its degree is the reference's anyway, its time limit and solver carry over)."""
+    if options is None:
+        return RefineOptions()
+    if isinstance(options, RefineOptions):
+        return options
+    limit = getattr(options, "time_limit", None)
+    return RefineOptions(time_limit=float(limit) if limit is not None else 60.0,
+                         solver=getattr(options, "solver", "scip") or "scip")
+
+
+# ------------------------------------------------------------------ transcription
+
+@dataclass
+class AgentVars:
+    """One agent's casadi variables: X[k] (N+1, n), U[k] (N+1, m) per segment."""
+
+    agent: Agent
+    vehicle: Vehicle
+    X: list
+    U: list
+
+    def position(self, k: int):
+        return self.X[k][:, 0:2]
+
+
+class Transcription:
+    """The Bernstein transcription of a team's OCP in one casadi Opti (fixed duration
+    T per segment, K segments of degree N)."""
+
+    def __init__(self, mission: Mission, K: int, N: int, options: RefineOptions):
+        import casadi
+        if N < 2:
+            raise StlplanError(f"refine: degree must be at least 2 (C^1 joints), got {N}")
+        self.ca, self.m, self.K, self.N, self.opt = casadi, mission, K, N, options
+        self.T = mission.horizon / K
+        self.opti = casadi.Opti()
+        nodes = np.linspace(0.0, 1.0, N + 1)
+        self.B = bz.basis(N, nodes)
+        #: derivative values at the nodes per unit of 1/T (the hodograph of duration 1)
+        self.dB1 = bz.basis(N - 1, nodes) @ bz.derivative_matrix(N, 1.0)
+        self.rho = self.opti.variable()
+        self.opti.subject_to(self.opti.bounded(0.0, self.rho, options.margin))
+        self.cost = -options.margin_weight * self.rho
+        self.agents: dict[str, AgentVars] = {}
+        self.counts = {"dynamics": 0, "bounds": 0, "structure": 0, "separation": 0}
+
+    def add_agent(self, agent: Agent, T: Any = None) -> AgentVars:
+        """Agent ``agent``'s curves, segments of duration ``T`` (None: horizon / K; a
+        casadi expression for a free arrival time: the dynamics are then imposed as
+        x_N'(t_j) T = f T, which stays polynomial in T)."""
+        veh = agent_vehicle(agent)
+        T = self.T if T is None else T
+        ca, opti, K, N = self.ca, self.opti, self.K, self.N
+        n, m = len(veh.states), len(veh.inputs)
+        X = [opti.variable(N + 1, n) for _ in range(K)]
+        U = [opti.variable(N + 1, m) for _ in range(K)]
+        start = np.array([float(agent.start.get(s, 0.0)) for s in veh.states])
+        opti.subject_to(X[0][0, :].T == start)
+        for k in range(K - 1):
+            opti.subject_to(X[k][N, :] == X[k + 1][0, :])
+            opti.subject_to(U[k][N, :] == U[k + 1][0, :])
+            opti.subject_to(X[k][N, 0:2] - X[k][N - 1, 0:2] == X[k + 1][1, 0:2] - X[k + 1][0, 0:2])
+        tol = None if self.opt.residual_exponent is None else N ** -self.opt.residual_exponent
+        for k in range(K):
+            xv, uv, dx = ca.mtimes(self.B, X[k]), ca.mtimes(self.B, U[k]), ca.mtimes(self.dB1, X[k])
+            f = ca.horzcat(*veh.rhs([xv[:, i] for i in range(n)], [uv[:, i] for i in range(m)],
+                                    veh.params, ca))
+            res = dx / T - f if isinstance(T, float) else dx - T * f
+            opti.subject_to(res == 0 if tol is None else opti.bounded(-tol, res, tol))
+            self.counts["dynamics"] += (N + 1) * n
+        self._bounds(agent, veh, X, U)
+        xmin, ymin, xmax, ymax = self.m.workspace.bounds()
+        for k in range(K):
+            opti.subject_to(opti.bounded(xmin, X[k][:, 0], xmax))
+            opti.subject_to(opti.bounded(ymin, X[k][:, 1], ymax))
+        w_eff = self.opt.effort_weight * max(self.m.objective.weight("effort"), 1e-3)
+        for k in range(K):
+            self.cost += w_eff * T / (N + 1) * ca.sumsqr(U[k])
+            self.cost += self.opt.smooth_weight * ca.sumsqr(U[k][1:, :] - U[k][:-1, :])
+        av = AgentVars(agent, veh, X, U)
+        self.agents[agent.name] = av
+        return av
+
+    def _bounds(self, agent: Agent, veh: Vehicle, X: list, U: list) -> None:
+        """Mission bounds (linear in states/inputs) and the model's own, on every control
+        point: they then hold for all t."""
+        opti = self.opti
+
+        def column(k: int, name: str):
+            if name in veh.states:
+                return X[k][:, veh.states.index(name)]
+            if name in veh.inputs:
+                return U[k][:, veh.inputs.index(name)]
+            raise StlplanError(f"refine: agent {agent.name} bounds {name!r}, which its "
+                               f"model {agent.model} does not have")
+
+        rows = [(b.terms, b.lo, b.hi) for b in agent.state_bounds + agent.input_bounds]
+        rows += [(((1.0, name),), lo, hi) for name, (lo, hi) in veh.builtin_bounds.items()]
+        for terms, lo, hi in rows:
+            for k in range(self.K):
+                expr = sum(c * column(k, name) for c, name in terms)
+                if math.isfinite(lo):
+                    opti.subject_to(expr >= lo)
+                if math.isfinite(hi):
+                    opti.subject_to(expr <= hi)
+                self.counts["bounds"] += self.N + 1
+
+    # -- structure: faces on control points
+    def inside(self, pts, a: np.ndarray, b: np.ndarray) -> None:
+        """All rows of ``pts`` (casadi (r, 2)) inside {a p <= b} with margin rho."""
+        for aj, bj in zip(a, b, strict=True):
+            self.opti.subject_to(bj - self.ca.mtimes(pts, aj) >= self.rho)
+            self.counts["structure"] += pts.shape[0]
+
+    def beyond(self, pts, a: np.ndarray, b: float) -> None:
+        """All rows of ``pts`` beyond the face {a p >= b} with margin rho."""
+        self.opti.subject_to(self.ca.mtimes(pts, a) - b >= self.rho)
+        self.counts["structure"] += pts.shape[0]
+
+    def separate(self, a: AgentVars, b: AgentVars | np.ndarray, d: float) -> None:
+        """``dist >= d`` for all t between agent a and agent b (or fixed curves b
+        (K, N+1, 2)): every Bernstein coefficient of |p_a - p_b|^2 >= d^2."""
+        for k in range(self.K):
+            other = b.position(k) if isinstance(b, AgentVars) else b[k]
+            for row in separation_rows(self.ca, a.position(k) - other, self.N):
+                self.opti.subject_to(row >= d * d)
+            self.counts["separation"] += 2 * self.N + 1
+
+    def solve(self, initial: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[bool, str, float]:
+        """IPOPT from ``initial`` {agent: (X (K, N+1, n), U (K, N+1, m))}; (success,
+        IPOPT's return status, seconds)."""
+        for name, (X0, U0) in initial.items():
+            av = self.agents[name]
+            for k in range(self.K):
+                self.opti.set_initial(av.X[k], X0[k])
+                self.opti.set_initial(av.U[k], U0[k])
+        self.opti.set_initial(self.rho, 0.0)
+        self.opti.minimize(self.cost)
+        ipopt = {"print_level": 0, "sb": "yes", "max_iter": self.opt.max_iter, "tol": 1e-7}
+        if self.opt.time_limit is not None:
+            ipopt["max_cpu_time"] = float(self.opt.time_limit)
+        self.opti.solver("ipopt", {"print_time": False, "expand": True}, ipopt)
+        t0 = time.perf_counter()
+        try:
+            self.sol = self.opti.solve_limited()
+        except RuntimeError:          # casadi raises on IPOPT's hard failures
+            self.sol = None
+        stats = self.opti.stats()
+        self.iterations = int(stats.get("iter_count", 0))
+        return self.sol is not None and bool(stats.get("success")), \
+            str(stats.get("return_status")), \
+            time.perf_counter() - t0
+
+    def values(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """The solved control points of agent ``name``: X (K, N+1, n), U (K, N+1, m)."""
+        av = self.agents[name]
+        X = np.stack([np.asarray(self.sol.value(x)).reshape(self.N + 1, -1) for x in av.X])
+        U = np.stack([np.asarray(self.sol.value(u)).reshape(self.N + 1, -1) for u in av.U])
+        return X, U
+
+
+def separation_rows(lib, diff, N: int) -> list:
+    """Bernstein coefficients (degree 2N) of |q(t)|^2 for a curve q with control points
+    ``diff`` ((N+1, 2), casadi or numpy): (q.q)_k = sum_{i+j=k} C(N,i) C(N,j) / C(2N,k)
+    q_i . q_j (product of Bernstein polynomials; Farouki 2012, eq. (9))."""
+    rows = []
+    for k in range(2 * N + 1):
+        acc = 0
+        for i in range(max(0, k - N), min(N, k) + 1):
+            w = math.comb(N, i) * math.comb(N, k - i) / math.comb(2 * N, k)
+            acc = acc + w * lib.dot(diff[i, :], diff[k - i, :])
+        rows.append(acc)
+    return rows
+
+
+# ------------------------------------------------------------------ the reference
+
+def _region_atoms(f: ast.Formula) -> set[tuple[str, str, bool]]:
+    """(agent, region, positive) of every ``in`` atom of ``f`` in negation normal form
+    (positive False: it occurs as ``!in``)."""
+    from stlplan.logic.rewrite import nnf
+    g = nnf(f)
+    neg = {id(h.child) for h in ast.walk(g) if isinstance(h, ast.Not)}
+    return {(h.agent, h.region, id(h) not in neg) for h in ast.walk(g)
+            if isinstance(h, ast.InRegion)}
+
+
+def _distance_atoms(f: ast.Formula) -> list[tuple[str, str, float]]:
+    """(a, b, d) of every ``dist(a, b) >= d`` (or >) atom of ``f``."""
+    return [(g.a, g.b, float(g.rhs)) for g in ast.walk(f)
+            if isinstance(g, ast.Dist) and g.op in (">=", ">")]
+
+
+def _reference(plan: Plan, agent: str, t: np.ndarray) -> np.ndarray:
+    """The reference plan's position of ``agent`` at times ``t`` (Bezier where it has
+    coefficients, else linear between samples): (len(t), 2)."""
+    return plan.evaluate(t)[agent][:, :2]
+
+
+def add_structure(tr: Transcription, mission: Mission, plan: Plan) -> dict[str, int]:
+    """The reference plan's discrete structure as constraints on the position control
+    points (module docstring); returns counts of the facts kept."""
+    K, T = tr.K, tr.T
+    atoms = _region_atoms(mission.formula)
+    counts = {"inside": 0, "beyond": 0, "free": 0}
+    for name, av in tr.agents.items():
+        regions = {r for a, r, _ in atoms if a == name} | {o.name for o in mission.obstacles}
+        for rname in sorted(regions):
+            reg = mission.regions[rname]
+            # only the polarity the formula uses: an "outside" fact next to an "inside"
+            # one would pin their shared joint on the boundary (margin 0)
+            pos = any(a == name and r == rname and p for a, r, p in atoms)
+            neg = reg.obstacle or any(a == name and r == rname and not p for a, r, p in atoms)
+            if reg.velocity is not None or reg.closed is not None:
+                raise StlplanError(f"refine: region {rname} moves or has doors; the "
+                                   "nonlinear refinement keeps static regions only")
+            a_in, b_in = halfplanes(reg.shape)
+            a_out, b_out = halfplanes(reg.shape, buffer=av.agent.size, outer=True)
+            for k in range(K):
+                ref = _reference(plan, name, np.linspace(k * T, (k + 1) * T, REF_SAMPLES + 1))
+                pts = av.position(k)
+                margin_in = np.min(b_in[None, :] - ref @ a_in.T)
+                face_margin = np.min(ref @ a_out.T - b_out[None, :], axis=0)
+                j = int(np.argmax(face_margin))
+                if margin_in > 0 and pos:
+                    tr.inside(pts, a_in, b_in)
+                    counts["inside"] += 1
+                elif neg and (face_margin[j] > 0 or reg.obstacle):
+                    tr.beyond(pts, a_out[j], b_out[j])
+                    counts["beyond"] += 1
+                else:
+                    counts["free"] += 1
+            for k in range(K + 1):                      # joints: single instants
+                ref = _reference(plan, name, np.array([k * T]))
+                pt = av.X[min(k, K - 1)][0 if k < K else tr.N, 0:2]
+                if pos and np.min(b_in - a_in @ ref[0]) > 0:
+                    tr.inside(pt, a_in, b_in)
+    return counts
+
+
+def _fit(values: np.ndarray, N: int) -> np.ndarray:
+    """Least-squares control points (N+1, c) of samples ``values`` (S+1, c) taken at
+    equidistant times over one segment."""
+    B = bz.basis(N, np.linspace(0.0, 1.0, len(values)))
+    return np.linalg.lstsq(B, values, rcond=None)[0]
+
+
+def initial_guess(plan: Plan, av: AgentVars, K: int, N: int, T: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Control points fitted to the reference: its columns by name where it has them,
+    else heading from its velocity and (unicycle, fixed wing) v, omega from it."""
+    S = 4 * (N + 1)
+    t = np.linspace(0.0, K * T, K * S + 1)
+    pos = _reference(plan, av.agent.name, t)
+    vel = np.gradient(pos, t, axis=0)
+    heading = np.unwrap(np.arctan2(vel[:, 1], vel[:, 0]))
+    th0 = float(av.agent.start.get("theta", heading[0]))
+    heading = heading - 2 * np.pi * np.round((heading[0] - th0) / (2 * np.pi))
+    ref_tr = next((tr for tr in plan.trajectories if tr.agent == av.agent.name), None)
+    derived = {"x": pos[:, 0], "y": pos[:, 1], "theta": heading,
+               "v": np.hypot(vel[:, 0], vel[:, 1]), "omega": np.gradient(heading, t),
+               "vx": vel[:, 0], "vy": vel[:, 1]}
+
+    def col(name: str, held: bool) -> np.ndarray:
+        if name in ("x", "y"):
+            return derived[name]
+        if ref_tr is not None:
+            names = ref_tr.state_names if not held else ref_tr.input_names
+            data = ref_tr.states if not held else ref_tr.inputs
+            if name in names and len(data):
+                tt = ref_tr.times if not held else ref_tr.times[:len(data)]
+                return np.interp(t, tt, data[:, names.index(name)])
+        if name == "thrust":
+            return np.full(len(t), av.vehicle.params.get("mass", 1.0) * av.vehicle.params.get("g", 9.81))
+        return derived.get(name, np.zeros(len(t)))
+
+    xs = np.column_stack([col(s, False) for s in av.vehicle.states])
+    us = np.column_stack([col(u, True) for u in av.vehicle.inputs])
+    X0 = np.stack([_fit(xs[k * S:(k + 1) * S + 1], N) for k in range(K)])
+    U0 = np.stack([_fit(us[k * S:(k + 1) * S + 1], N) for k in range(K)])
+    return X0, U0
+
+
+# ------------------------------------------------------------------ checks
+
+def dense_trajectories(mission: Mission, curves: dict[str, tuple[np.ndarray, np.ndarray]],
+                       T: float, S: int) -> tuple[Trajectory, ...]:
+    """Dense samples (S per segment and the end) of every agent's state and input curves."""
+    out = []
+    for agent in mission.agents:
+        X, U = curves[agent.name]
+        K = X.shape[0]
+        times = np.arange(K * S + 1) * (T / S)
+        xs, us = _sample(X, S), _sample(U, S)
+        out.append(Trajectory(agent.name, times, agent.states, xs, agent.inputs, us[:-1]))
+    return tuple(out)
+
+
+def dense_per_segment(mission: Mission, T: float) -> int:
+    """Dense samples per segment of duration T: at least the smooth planner's
+    MIN_SAMPLES, and a whole number per mission step when T is a multiple of dt (so
+    every time bound of the formula falls on a sample; else a grid of T/MIN_SAMPLES)."""
+    from stlplan.smooth.planner import MIN_SAMPLES
+    per_dt = T / mission.dt
+    if abs(per_dt - round(per_dt)) < 1e-9 and round(per_dt) >= 1:
+        s = round(per_dt)
+        return s * math.ceil(MIN_SAMPLES / s)
+    return MIN_SAMPLES
+
+
+def _sample(C: np.ndarray, S: int) -> np.ndarray:
+    """Piecewise curve with control points C (K, N+1, c) at S samples per segment
+    (joints once) and the end: (K S + 1, c)."""
+    K, n1, _ = C.shape
+    B = bz.basis(n1 - 1, np.arange(S) / S)
+    body = np.einsum("sj,kjc->ksc", B, C).reshape(K * S, -1)
+    return np.vstack([body, C[-1, -1][None, :]])
+
+
+def simulate(vehicle: Vehicle, start: np.ndarray, U: np.ndarray, T: float,
+             times: np.ndarray) -> np.ndarray:
+    """The nonlinear model integrated by scipy's ``solve_ivp`` (RK45, rtol 1e-9) from
+    ``start`` under the input curves U (K, N+1, m) of segments of duration T, at
+    ``times``: states (len(times), n). Independent of the NLP's node equations."""
+    from scipy.integrate import solve_ivp
+    K = U.shape[0]
+
+    def u_at(t: float) -> np.ndarray:
+        k = min(int(t // T), K - 1)
+        return bz.evaluate(U[k], [t], k * T, (k + 1) * T)[0]
+
+    sol = solve_ivp(lambda t, x: vehicle.f(x, u_at(t)), (times[0], times[-1]), start,
+                    t_eval=times, rtol=1e-9, atol=1e-9, max_step=T / 4)
+    if not sol.success:
+        raise StlplanError(f"refine: the simulation of {vehicle.model} failed: {sol.message}")
+    return sol.y.T
+
+
+def certify(mission: Mission, coefficients: dict[str, np.ndarray], K: int, N: int,
+            solver: str = "scip", time_limit: float | None = 30.0) -> tuple[float | None, str]:
+    """A certified lower bound of the continuous-time robustness of the position curves
+    (K, N+1, 2) per agent, by the Bezier MILP encoding (``stlplan.smooth.encode``) with
+    every control point fixed: (rho, "") or (None, why not). The agents are planned there
+    as planar points (only their positions are fixed; bounds are not re-encoded)."""
+    from stlplan.dynamics.models import resolve_model
+    from stlplan.logic.rewrite import nnf
+    from stlplan.milp.model import ModelBuilder
+    from stlplan.milp.solvers import SolveOptions, solve
+    from stlplan.milp.solvers import Status as MStatus
+    from stlplan.smooth.encode import BezierEncoder
+
+    params, sig = resolve_model("single_integrator", {"dim": 2})
+    points = tuple(replace(a, model="single_integrator", params=params, signature=sig,
+                           input_bounds=(), state_bounds=()) for a in mission.agents)
+    flat = replace(mission, agents=points)
+    mb = ModelBuilder()
+    try:
+        enc = BezierEncoder(flat, mb, N, K, 0.0, pinned=False)
+        rho = enc.root(nnf(flat.formula))
+    except StlplanError as exc:
+        return None, f"not certified: {exc.message}"
+    for name, v in enc.agents.items():
+        vals = coefficients[name].ravel()
+        mb.add_rows(v.P.ravel()[:, None], 1.0, vals, vals)
+    mb.add_cost(np.array([rho]), -1.0)
+    result = solve(mb.build(), solver, SolveOptions(time_limit=time_limit))
+    if result.x is None or result.status not in (MStatus.OPTIMAL, MStatus.FEASIBLE):
+        return None, f"not certified: the certifier MILP ended {result.status.value}"
+    return float(result.x[rho]), ""
+
+
+# ------------------------------------------------------------------ refine
+
+def _segmentation(mission: Mission, plan: Plan, opt: RefineOptions) -> tuple[int, int]:
+    if opt.segments is not None:
+        K = int(opt.segments)
+    elif plan.durations:
+        K = len(plan.durations)
+    else:
+        K = mission.steps
+    if opt.degree is not None:
+        N = int(opt.degree)
+    elif plan.coefficients:
+        N = next(iter(plan.coefficients.values())).shape[1] - 1
+    else:
+        N = 5
+    if K < 1:
+        raise StlplanError(f"refine: segments must be at least 1, got {K}")
+    return K, N
+
+
+def refine(mission: Mission, plan: Plan, options: Any = None) -> Plan:
+    """The plan's discrete structure re-solved on every agent's nonlinear model (module
+    docstring); a Plan of backend ``<plan.backend>+nlp`` with dense samples, position
+    coefficients, the dense monitor's robustness, the certified bound and the
+    simulation's deviation."""
+    opt = as_refine_options(options)
+    if not plan.trajectories:
+        raise StlplanError("refine: the reference plan has no trajectories")
+    K0, N = _segmentation(mission, plan, opt)
+    tries = (K0,) if opt.segments is not None else (K0, 2 * K0)
+    for K in tries:       # a failed local solve is retried once on halved segments
+        t0 = time.perf_counter()
+        tr = Transcription(mission, K, N, opt)
+        for agent in mission.agents:
+            tr.add_agent(agent)
+        structure = add_structure(tr, mission, plan)
+        for a, b, d in _distance_atoms(mission.formula):
+            tr.separate(tr.agents[a], tr.agents[b], d)
+        initial = {name: initial_guess(plan, av, K, N, tr.T) for name, av in tr.agents.items()}
+        build = time.perf_counter() - t0
+        ok, status, seconds = tr.solve(initial)
+        if ok:
+            break
+    stats = {"segments": K, "degree": N, **{f"rows_{k}": v for k, v in tr.counts.items()},
+             **{f"structure_{k}": v for k, v in structure.items()}}
+    report = SolverReport("ipopt", status, None, None, None, build, seconds,
+                          int(tr.opti.nx), 0, int(tr.opti.ng))
+    notes = (f"nonlinear refinement (casadi/IPOPT) of the {plan.backend} plan: {K} Bezier "
+             f"segments of degree {N}, {tr.T:g} time units each"
+             + (f" (IPOPT failed on {K0} segments)" if K != K0 else ""),)
+    if not ok:
+        return Plan(mission.name, f"{plan.backend}+nlp", Status.ERROR, report=report,
+                    notes=notes + (f"IPOPT ended {status}: no refined plan (a local "
+                                   "solver's failure proves nothing about feasibility)",),
+                    stats=stats)
+    curves = {name: tr.values(name) for name in tr.agents}
+    return check_refined(mission, plan.backend, curves, K, N, tr.T, opt, report, notes, stats,
+                         float(tr.sol.value(tr.rho)))
+
+
+def check_refined(mission: Mission, source: str, curves: dict[str, tuple[np.ndarray, np.ndarray]],
+                  K: int, N: int, T: float, opt: RefineOptions, report: SolverReport,
+                  notes: Sequence[str], stats: dict, margin: float) -> Plan:
+    """The refined plan with its three independent checks (module docstring)."""
+    S = dense_per_segment(mission, T)
+    trajs = dense_trajectories(mission, curves, T, S)
+    plan = Plan(mission.name, f"{source}+nlp", Status.OPTIMAL, trajs, report=report,
+                notes=tuple(notes), stats=stats,
+                coefficients={n: X[:, :, :2] for n, (X, _) in curves.items()},
+                durations=(T,) * K)
+    dense = robustness(mission.formula, plan.trace(), mission.regions)
+    certified, why = (certify(mission, plan.coefficients, K, N, opt.solver)
+                      if opt.certify else (None, "not certified (certify off)"))
+    if certified is not None and dense < certified - AGREE_TOL:
+        raise RuntimeError(f"refine: dense monitor {dense:.9g} below the certified bound "
+                           f"{certified:.9g}: a bug in the certifier")
+    sim_trajs, deviation, residual = [], 0.0, 0.0
+    for tj in trajs:
+        av_agent = mission.agent(tj.agent)
+        veh = agent_vehicle(av_agent)
+        X, U = curves[tj.agent]
+        xs = simulate(veh, tj.states[0], U, T, tj.times)
+        deviation = max(deviation, float(np.max(np.hypot(*(xs[:, :2] - tj.states[:, :2]).T))))
+        dX = _sample(np.einsum("ij,kjc->kic", bz.derivative_matrix(N, T), X), S)
+        f = np.stack([veh.f(x, u) for x, u in zip(tj.states, np.vstack([tj.inputs, tj.inputs[-1:]]),
+                                                   strict=True)])
+        residual = max(residual, float(np.max(np.abs(dX - f))))
+        sim_trajs.append(replace(tj, states=xs))
+    simulated = robustness(mission.formula, Plan(mission.name, "sim", Status.OPTIMAL,
+                                                 tuple(sim_trajs)).trace(), mission.regions)
+    vehicle_bound = None if certified is None else certified - deviation
+    stats = dict(stats) | {"dense_samples_per_segment": S, "nlp_margin": margin,
+                           "simulated_robustness": simulated, "sim_max_deviation": deviation,
+                           "dynamics_residual_dense": residual}
+    guarantee = CONTINUOUS if certified is not None and certified > 0 else SAMPLED
+    extra = [f"IPOPT {report.status} in {report.solve_seconds:.2f} s (a local optimum of "
+             "the NLP with the reference's discrete structure fixed)",
+             f"simulation of the nonlinear model under the plan's inputs (solve_ivp): "
+             f"deviation <= {deviation:.3g} m, robustness {simulated:.4g}; dynamics "
+             f"residual on dense samples {residual:.3g}"]
+    if certified is not None:
+        extra.append(f"certified continuous-time robustness of the curves >= {certified:.4g}"
+                     + (f"; of the simulated vehicle >= {vehicle_bound:.4g}"
+                        f" (certified minus deviation)" if vehicle_bound > 0 else ""))
+    else:
+        extra.append(why)
+    return replace(plan, robustness=dense, milp_robustness=certified, stats=stats,
+                   notes=plan.notes + tuple(extra), guarantee=guarantee)

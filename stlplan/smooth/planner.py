@@ -1,0 +1,294 @@
+"""The Bezier MILP planner: ``plan_bernstein(mission, BernsteinOptions) -> Plan``.
+
+Builds the continuous-time encoding (``stlplan.smooth.encode``), solves it with the
+MILP solver adapters, and checks the plan twice, independently of the solver:
+
+1. the monitor (``stlplan.logic.robustness``) on dense samples of the curves (at least
+   ``MIN_SAMPLES`` per segment, joints included) must be at least the certified bound
+   rho (else the encoding has a bug: ``EncodingBug``, never a verdict);
+2. for every obstacle, the certified minimum distance of each agent's curve
+   (``distance.curve_polygon_distance``, hulls and subdivision) over the segments where
+   the obstacle exists: the plan's "certified clearance".
+
+The guarantee is "continuous-time certified" when rho > 0 (the MILP's robustness is a
+lower bound of the continuous-time robustness), else "sampled".
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from stlplan.errors import StlplanError
+from stlplan.logic import ast
+from stlplan.logic.rewrite import nnf
+from stlplan.logic.robustness import robustness
+from stlplan.milp.model import ModelBuilder
+from stlplan.milp.solvers import SolveOptions, Status, solve
+from stlplan.mission.model import Mission
+from stlplan.results import Plan, SolverReport, Trajectory
+from stlplan.smooth.bernstein import basis, derivative_matrix
+from stlplan.smooth.distance import curve_polygon_distance
+from stlplan.smooth.encode import BezierEncoder
+
+DEFAULT_DEGREE = 5      #: Bezier degree per segment (C^1 joints need >= 2; 5 leaves 2 free
+                        #: interior control points per axis after position and velocity)
+DEFAULT_MARGIN = 1e-3   #: certified robustness the plan must reach
+MIN_SAMPLES = 20        #: dense monitor samples per segment (issue 16, item 5)
+AGREE_TOL = 1e-6        #: dense monitor >= certified bound - AGREE_TOL, or a bug
+CONTINUOUS = "continuous-time certified"
+SAMPLED = "sampled"
+
+
+class EncodingBug(RuntimeError):
+    """The dense monitor found the plan below the certified bound: a bug in the
+    encoding (never reported as a verdict)."""
+
+
+@dataclass(frozen=True)
+class BernsteinOptions:
+    degree: int = DEFAULT_DEGREE
+    segments: int | None = None          #: None: ``default_segments``
+    solver: str = "scip"
+    margin: float | None = None
+    time_limit: float | None = None
+    gap: float | None = None
+    threads: int | None = None
+    verbose: bool = False
+    refine: str = "none"                 #: "none" | "nonlinear" (helper B's NLP)
+
+
+def default_segments(mission: Mission) -> int:
+    """K segments of T = horizon / K in [1, 2] time units: the K that puts the most time
+    bounds of the formula on joints (b K / horizon whole: a window that starts and ends
+    on joints maps onto segments without loss), then the fewest segments (the MILP's
+    binaries grow with K)."""
+    bounds = []
+    for f in ast.walk(mission.formula):
+        i = getattr(f, "interval", None)
+        if i is not None:
+            bounds += [v for v in (i.lo, i.hi) if math.isfinite(v) and v > 0]
+    H = mission.horizon
+
+    def score(K: int) -> tuple[int, int]:
+        aligned = sum(abs(b * K / H - round(b * K / H)) < 1e-9 for b in bounds)
+        return aligned, -K
+
+    # never empty: [H/2, H] holds an integer when H >= 2, and the range is {1} below
+    return max(range(max(1, math.ceil(H / 2 - 1e-9)), max(1, math.floor(H + 1e-9)) + 1),
+               key=score)
+
+
+def _samples_per_segment(mission: Mission, K: int) -> int:
+    """At least MIN_SAMPLES, and so many that the sampling period divides dt (every
+    time bound, a multiple of dt, falls on a sample, and so does every joint): with
+    g = gcd(K, steps), S0 = steps / g samples per segment give the period dt g / K."""
+    s0 = mission.steps // math.gcd(K, mission.steps)
+    return s0 * math.ceil(MIN_SAMPLES / s0)
+
+
+def plan_bernstein(mission: Mission, opts: BernsteinOptions = BernsteinOptions()) -> Plan:
+    """Plan ``mission`` with piecewise Bezier curves (continuous-time STL, MILP). With
+    the default segmentation, a mission with no certified plan for it is tried once
+    more with twice the segments (the encoding is conservative: shorter segments are
+    less so); an explicit ``segments`` is tried alone."""
+    if mission.objective.weight("time"):
+        raise StlplanError("the bernstein backend does not encode `minimize time` yet; "
+                           "use --backend milp")
+    margin = opts.margin if opts.margin is not None else float(
+        mission.options.get("margin", DEFAULT_MARGIN))
+    if opts.segments is not None:
+        return _plan_with(mission, opts, opts.segments, margin)
+    K = default_segments(mission)
+    first = _plan_with(mission, opts, K, margin)
+    if first.status is not Status.INFEASIBLE:
+        return first
+    second = _plan_with(mission, opts, 2 * K, margin)
+    return replace(second, notes=first.notes[-1:] + second.notes)
+
+
+def _plan_with(mission: Mission, opts: BernsteinOptions, K: int, margin: float) -> Plan:
+    """The plan of ``mission`` with K segments (``plan_bernstein``)."""
+    t0 = time.perf_counter()
+    mb = ModelBuilder()
+    w_rob = mission.objective.weight("robustness")
+    enc = BezierEncoder(mission, mb, opts.degree, K, margin, pinned=not w_rob)
+    rho = enc.root(nnf(mission.formula))
+    if w_rob:
+        mb.add_cost(np.array([rho]), w_rob)
+    if mission.objective.weight("effort"):
+        _effort(mb, mission, enc, mission.objective.weight("effort"))
+    model = mb.build()
+    build_seconds = time.perf_counter() - t0
+    result = solve(model, opts.solver, SolveOptions(opts.time_limit, opts.gap, opts.threads,
+                                                    opts.verbose))
+    report = SolverReport(result.solver, result.status.value, result.objective, result.bound,
+                          result.gap, build_seconds, result.seconds, model.num_vars,
+                          model.num_binaries, model.num_rows)
+    notes = tuple(enc.notes) + (f"{K} Bezier segments of degree {opts.degree}, "
+                                f"{enc.T:g} time units each, C^1 joints",)
+    stats = {"segments": K, "degree": opts.degree}
+    if result.x is None or result.status is Status.ERROR:
+        if result.status is Status.INFEASIBLE:
+            notes += ("infeasible in continuous time for this segmentation: no piecewise "
+                      f"Bezier plan of {K} segments of degree {opts.degree} certifies the "
+                      "formula (more segments or a higher degree may)",)
+        return Plan(mission.name, "bernstein", result.status, report=report,
+                    notes=notes, stats=stats, guarantee=SAMPLED)
+    coeffs = {name: result.x[v.P] for name, v in enc.agents.items()}
+    certified = float(result.x[rho])
+    plan = Plan(mission.name, "bernstein", result.status,
+                _trajectories(mission, coeffs, enc.T), report=report,
+                milp_robustness=certified, notes=notes, stats=stats,
+                coefficients=coeffs, durations=(enc.T,) * K,
+                guarantee=CONTINUOUS if certified > 0 else SAMPLED)
+    return check(mission, plan)
+
+
+def check(mission: Mission, plan: Plan) -> Plan:
+    """The plan with the dense monitor's robustness and its certified clearances; raises
+    EncodingBug when the monitor is below the certified bound."""
+    dense = robustness(mission.formula, plan.trace(), mission.regions)
+    certified = plan.milp_robustness
+    if certified is not None and dense < certified - AGREE_TOL:
+        raise EncodingBug(f"bernstein backend: the dense monitor gives robustness {dense:.9g} "
+                          f"below the certified bound {certified:.9g} (mission "
+                          f"{mission.name}): a bug in the encoding")
+    broken = bound_violations(mission, plan)
+    if broken:
+        worst = max(v for _, v, _ in broken)
+        dense = min(dense, -worst)
+        plan = replace(plan, guarantee=SAMPLED, notes=plan.notes + tuple(
+            f"agent {a}: the bound {b} is exceeded by {v:.4g} at t = {t:g} on the dense "
+            "samples: the plan is not feasible for this vehicle (robustness set to minus "
+            "the excess; --refine nonlinear solves on the vehicle's model)"
+            for a, v, (b, t) in broken))
+    clear = clearances(mission, plan)
+    notes = plan.notes + tuple(
+        f"certified clearance of agent {a} from obstacle {o}: >= {round_down(d)} m"
+        for (a, o), d in clear.items())
+    stats = dict(plan.stats) | {"dense_samples_per_segment": _samples_per_segment(
+        mission, len(plan.durations)) if plan.durations else 0} | {
+        f"clearance.{a}.{o}": d for (a, o), d in clear.items()}
+    return replace(plan, robustness=dense, notes=notes, stats=stats)
+
+
+def bound_violations(mission: Mission, plan: Plan, tol: float = 1e-6
+                     ) -> list[tuple[str, float, tuple[str, float]]]:
+    """Each agent's state and input bounds evaluated on the plan's dense samples (an
+    independent check of the hodograph rows, and the only check of the bounds the
+    encoding leaves to the refinement, such as a car's turn rate): (agent, excess,
+    (the bound's text, the time of the worst excess)) for each bound exceeded by more
+    than ``tol``."""
+    out = []
+    for tr in plan.trajectories:
+        agent = mission.agent(tr.agent)
+        cols = {n: tr.states[:-1, j] for j, n in enumerate(tr.state_names)}
+        cols |= {n: tr.inputs[:, j] for j, n in enumerate(tr.input_names)}
+        for b in agent.state_bounds + agent.input_bounds:
+            value = sum(c * cols[n] for c, n in b.terms)
+            excess = np.maximum(b.lo - value, value - b.hi)
+            k = int(np.argmax(excess))
+            if excess[k] > tol:
+                text = " + ".join(f"{c:g} {n}" for c, n in b.terms)
+                out.append((tr.agent, float(excess[k]),
+                            (f"{b.lo:g} <= {text} <= {b.hi:g}", float(tr.times[k]))))
+    return out
+
+
+def round_down(x: float, digits: int = 4) -> str:
+    """``x`` rounded DOWN to ``digits`` significant digits (a printed lower bound must
+    stay a lower bound)."""
+    if x <= 0 or not math.isfinite(x):
+        return f"{x:g}"
+    scale = 10 ** (digits - 1 - math.floor(math.log10(x)))
+    return f"{math.floor(x * scale) / scale:g}"
+
+
+def clearances(mission: Mission, plan: Plan, tol: float = 1e-3) -> dict[tuple[str, str], float]:
+    """Per (agent, obstacle): a certified lower bound (metres) of the distance of the
+    agent's curve to the obstacle over every segment during which the obstacle exists
+    (moving obstacles: relative motion, exact as it is affine in t)."""
+    out = {}
+    edges = np.concatenate([[0.0], np.cumsum(plan.durations)])
+    for name, ctrl in plan.coefficients.items():
+        for obs in mission.obstacles:
+            lows = []
+            for k, P in enumerate(ctrl):
+                a, b = edges[k], edges[k + 1]
+                if obs.closed is not None and not any(t0 <= b and a <= t1
+                                                      for t0, t1 in obs.closed):
+                    continue
+                rel = P
+                if obs.velocity is not None:      # the curve relative to the moving shape
+                    n = len(P) - 1
+                    tt = a + np.arange(n + 1) * (b - a) / n
+                    rel = P - tt[:, None] * np.asarray(obs.velocity)[None, :]
+                verts = np.asarray(obs.shape.polygon.exterior.coords)[:-1]
+                lows.append(curve_polygon_distance(rel, verts, tol, a, b).lower)
+            if lows:
+                out[(name, obs.name)] = float(min(lows))
+    return out
+
+
+def _effort(mb: ModelBuilder, mission: Mission, enc: BezierEncoder, weight: float) -> None:
+    """Effort: integral of |u| (``option effort = l1``) or u^2 (``quadratic``) over the
+    plan, u the input's hodograph (velocity for a single integrator or a unicycle,
+    acceleration for a double integrator), replaced by the upper bound
+    sum_i |c_i| T / (M+1) (resp. c_i^2): by convexity (Jensen, the basis is a partition
+    of unity) |sum c_i b_i| <= sum |c_i| b_i, and int b_i = T / (M+1)."""
+    quadratic = mission.options.get("effort", "l1") == "quadratic"
+    for v in enc.agents.values():
+        r = 2 if v.agent.model == "double_integrator" else 1
+        H = v.H[r]
+        w = weight * enc.T / H.shape[1]
+        if quadratic:
+            mb.add_quad_cost(H, w)
+            continue
+        S = mb.add_vars(H.shape, lb=0.0)
+        pairs = np.column_stack([S.ravel(), H.ravel()])
+        for sign in (1.0, -1.0):                     # S >= +-H
+            mb.add_rows(pairs, [1.0, -sign], 0.0, np.inf)
+        mb.add_cost(S, w)
+
+
+def _trajectories(mission: Mission, coeffs: dict[str, np.ndarray], T: float
+                  ) -> tuple[Trajectory, ...]:
+    """Dense samples (``_samples_per_segment`` per segment, on one grid) of each agent's
+    states and inputs, from the curves and their hodographs."""
+    K = next(iter(coeffs.values())).shape[0]
+    S = _samples_per_segment(mission, K)
+    times = np.arange(K * S + 1) * (T / S)
+    out = []
+    for agent in mission.agents:
+        P = coeffs[agent.name]
+        pos, vel, acc = (_sample(P, T, S, r) for r in (0, 1, 2))
+        cols = {"x": pos[:, 0], "y": pos[:, 1], "vx": vel[:, 0], "vy": vel[:, 1],
+                "ax": acc[:, 0], "ay": acc[:, 1]}
+        if agent.model == "unicycle":
+            speed = np.hypot(vel[:, 0], vel[:, 1])
+            cols["theta"] = np.unwrap(np.arctan2(vel[:, 1], vel[:, 0]))
+            cols["v"] = speed
+            cross = vel[:, 0] * acc[:, 1] - vel[:, 1] * acc[:, 0]
+            cols["omega"] = np.divide(cross, speed**2, out=np.zeros_like(speed),
+                                      where=speed > 1e-9)
+        states = np.column_stack([cols[n] for n in agent.states])
+        inputs = np.column_stack([cols[n][:-1] for n in agent.inputs])
+        out.append(Trajectory(agent.name, times, agent.states, states, agent.inputs, inputs))
+    return tuple(out)
+
+
+def _sample(P: np.ndarray, T: float, S: int, r: int) -> np.ndarray:
+    """The r-th derivative of the piecewise curve P (K, N+1, d) at S samples per
+    segment plus the final time, ((K S + 1), d)."""
+    K, n1, d = P.shape
+    N = n1 - 1
+    C = P
+    for j in range(r):
+        C = np.einsum("ij,kjd->kid", derivative_matrix(N - j, T), C)
+    B = basis(N - r, np.arange(S + 1) / S)                  # (S+1, N-r+1)
+    vals = np.einsum("si,kid->ksd", B, C)                   # (K, S+1, d)
+    return np.concatenate([vals[:, :-1].reshape(-1, d), vals[-1, -1:]])
