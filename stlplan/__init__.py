@@ -19,7 +19,16 @@ _LAZY = {**dict.fromkeys(("Dialect", "Policy", "Result", "Trace", "Verdict", "ev
                           "robustify", "robustness", "robustness_signal", "to_text"),
                          "stlplan.logic"),
          "load_mission": "stlplan.mission.loader", "plan": "stlplan.backends",
-         "track": "stlplan.control.track", "Status": "stlplan.status"}
+         "track": "stlplan.control.track", "Status": "stlplan.status",
+         **dict.fromkeys(("simulate_formation", "FormationResult"), "stlplan.control.formation"),
+         **dict.fromkeys(("follow_mission", "FollowResult"), "stlplan.control.follow_command"),
+         **dict.fromkeys(("plan_bernstein", "BernsteinOptions"), "stlplan.smooth.planner"),
+         **dict.fromkeys(("refine", "RefineOptions"), "stlplan.smooth.nlp"),
+         **dict.fromkeys(("plan_team", "TeamOptions"), "stlplan.smooth.teams"),
+         **dict.fromkeys(("Engine", "JobResult"), "stlplan.campaign.engine"),
+         **dict.fromkeys(("falsify", "TrackLoop", "VerifyLoop"), "stlplan.campaign.falsify"),
+         **dict.fromkeys(("load_campaign", "loads_campaign"), "stlplan.campaign.campaign_file"),
+         "run_campaign": "stlplan.campaign.sweep"}
 
 __all__ = ["SpecError", "SpecSyntaxError", "StlplanError", "TraceError", *_LAZY]
 
