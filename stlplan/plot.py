@@ -135,22 +135,24 @@ def time_figure(mission, plan) -> bytes:
                 windows.append(w)
     windows = windows[:8]
     colours = plt.get_cmap("tab10")
-    panels = [(tr, kind) for tr in plan.trajectories for kind in ("states", "inputs")
-              if getattr(tr, kind).shape[1]]
+    panels = [(tr, kind, cols) for tr in plan.trajectories for kind in ("states", "inputs")
+              for cols in (_panel_groups(tr.inputs) if kind == "inputs"
+                           else [list(range(tr.states.shape[1]))]) if cols]
     fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
-                             figsize=(8, 1.9 * len(panels) + 0.8))
-    for ax, (tr, kind) in zip(axes[:, 0], panels, strict=True):
+                             figsize=(8, 1.6 * len(panels) + 0.8))
+    for ax, (tr, kind, cols) in zip(axes[:, 0], panels, strict=True):
         names = tr.state_names if kind == "states" else tr.input_names
         values = getattr(tr, kind)
         t = tr.times if kind == "states" else tr.times[:-1]
-        for j, name in enumerate(names):
+        for j in cols:
+            name = names[j]
             if kind == "states":
                 ax.plot(t, values[:, j], lw=1.2, label=name)
             else:
                 ax.step(t, values[:, j], where="post", lw=1.2, label=name)
         for k, (_, a, b) in enumerate(windows):
             ax.axvspan(a, b, color=colours(k), alpha=0.08, lw=0)
-        ax.set_ylabel(f"{tr.agent} {kind}", fontsize=8)
+        ax.set_ylabel(f"{tr.agent} {names[cols[0]] if len(cols) == 1 else kind}", fontsize=8)
         outside_legend(ax)
     top = axes[0, 0]
     for k, (text, a, b) in enumerate(windows):
@@ -159,6 +161,20 @@ def time_figure(mission, plan) -> bytes:
     axes[-1, 0].set_xlabel(TIME_LABEL)
     fig.tight_layout()
     return png(fig)
+
+
+def _panel_groups(values: np.ndarray) -> list[list[int]]:
+    """The columns of ``values`` drawn together: all in one panel, unless one signal's
+    own span would be under a tenth of the panel's (thrust near 9.81 flattens moments
+    of +-0.5): then one panel per signal."""
+    n = values.shape[1] if values.ndim == 2 else 0
+    if n <= 1:
+        return [list(range(n))]
+    span = np.ptp(values, axis=0)
+    whole = float(np.ptp(values))
+    if whole > 0 and np.any((span < 0.1 * whole) & (span > 0)):
+        return [[j] for j in range(n)]
+    return [list(range(n))]
 
 
 def _time_marks(xy: np.ndarray, times: np.ndarray, spacing: float) -> list[int]:
