@@ -97,16 +97,23 @@ def monitor_figure(times: np.ndarray, signals: dict[str, np.ndarray], rho: np.nd
     return png(fig)
 
 
-def formula_windows(f, horizon: float, offset: tuple[float, float] = (0.0, 0.0)
-                    ) -> list[tuple[str, float, float]]:
+def formula_windows(f, horizon: float, offset: tuple[float, float] = (0.0, 0.0),
+                    taken=None) -> list[tuple[str, float, float]]:
     """The absolute time windows (time units) in which the formula's temporal operators
     look, evaluated at t = 0: ``G[0,10] F[0,2] A`` gives G's [0, 10] and F's [0, 12]
-    (the inner window slides over the outer one). Unbounded ends stop at ``horizon``."""
+    (the inner window slides over the outer one). Unbounded ends stop at ``horizon``.
+    ``taken(g, lo, hi) -> float``, when given, is the best robustness of a subformula
+    on the plan at the times [lo, hi] it is read at: of a disjunction, only the branch
+    the plan satisfies best is shown (either_or's other branch says nothing about the
+    plan)."""
     from stlplan.logic import ast
     from stlplan.logic.printer import to_text
 
     out = []
     lo, hi = offset
+    if taken is not None and isinstance(f, ast.Or) and f.args:
+        best = max(f.args, key=lambda g: taken(g, lo, hi))
+        return formula_windows(best, horizon, offset, taken)
     if isinstance(f, ast.Eventually | ast.Always | ast.Until | ast.Release):
         a = f.interval.lo
         b = horizon if f.interval.hi is None or not np.isfinite(f.interval.hi) else f.interval.hi
@@ -117,7 +124,7 @@ def formula_windows(f, horizon: float, offset: tuple[float, float] = (0.0, 0.0)
             return (out + formula_windows(f.lhs, horizon, (offset[0], hi))
                     + formula_windows(f.rhs, horizon, (lo, hi)))
     for c in ast.children(f):
-        out += formula_windows(c, horizon, (lo, hi))
+        out += formula_windows(c, horizon, (lo, hi), taken)
     return out
 
 
@@ -127,9 +134,17 @@ def time_figure(mission, plan) -> bytes:
     (``formula_windows``) shaded and named, except those that span the whole horizon."""
     plt = pyplot()
 
+    from stlplan.logic.robustness import Policy, robustness_signal
+    trace = plan.trace()
+
+    def taken(g, lo: float, hi: float) -> float:
+        sig = robustness_signal(g, trace, mission.regions, Policy.WEAK)
+        a, b = int(round(lo / mission.dt)), int(round(hi / mission.dt))
+        return float(np.max(sig[a: b + 1])) if a < len(sig) else -np.inf
+
     windows, spans = [], set()
     for r in mission.requirements:           # a window spanning the horizon says nothing
-        for w in formula_windows(r.formula, mission.horizon):
+        for w in formula_windows(r.formula, mission.horizon, taken=taken):
             if w[1:] not in spans and w[1:] != (0.0, mission.horizon):
                 spans.add(w[1:])
                 windows.append(w)

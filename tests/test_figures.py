@@ -100,3 +100,16 @@ def test_control_sets_figure(figures, tmp_path):
     assert main(["control-sets", str(SPECS / "verify" / "fixed_wing.stl"), "--plot",
                  str(out)]) == 0
     _check(figures[0], maps=1)
+
+
+def test_time_windows_show_only_the_branch_the_plan_takes():
+    """--plot-time shades the windows of the disjunct the plan satisfies best, not the
+    branch it did not take (either_or, issue 20)."""
+    from stlplan.logic.parser import parse_formula
+    from stlplan.logic.printer import to_text
+    f = parse_formula("F[0,4] (G[0,1] p | G[0,2] q)", "STL")
+    every = stlplan.plot.formula_windows(f, 10.0)
+    assert [(a, b) for _, a, b in every] == [(0, 4), (0, 5), (0, 6)]
+    best = stlplan.plot.formula_windows(
+        f, 10.0, taken=lambda g, lo, hi: 1.0 if "q" in to_text(g) else -1.0)
+    assert [(text, a, b) for text, a, b in best] == [(every[0][0], 0, 4), ("G[0, 2] q", 0, 6)]
