@@ -59,11 +59,6 @@ class Topology:
         k = min(max(int(np.floor(t / self.dt + 1e-9)), 0), self.steps - 1)
         return self.adjacency[k]
 
-    def graph_at(self, t: float) -> nx.DiGraph:
-        """The topology at time ``t`` as a networkx DiGraph with an edge j -> i when
-        i receives j (the direction information flows)."""
-        return to_graph(self.at(t), self.agents)
-
     def switches(self) -> np.ndarray:
         """Times (time units) at which the realised topology changes."""
         diff = np.any(self.adjacency[1:] != self.adjacency[:-1], axis=(1, 2))
