@@ -4,7 +4,7 @@ and what was expected, and naming the common mistakes (lark's ``match_examples``
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 from lark import Lark, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
@@ -89,7 +89,10 @@ def syntax_error(exc: UnexpectedInput, parser: Lark, text: str, file: str,
         line, column = len(lines), len(lines[-1]) + 1
     loc = Loc(line, column, file=file, text=text)
     label = None
-    char = text[exc.pos_in_stream] if isinstance(exc, UnexpectedCharacters) else None
+    # lark's UnexpectedCharacters sets pos_in_stream to the lexer position (an int); the
+    # base class declares it as ``= None``, so mypy would infer None
+    char = (text[cast(int, exc.pos_in_stream)] if isinstance(exc, UnexpectedCharacters)
+            else None)
     if isinstance(exc, UnexpectedToken) and exc.token == "]" and any(
             e.endswith("COMMA") for e in exc.expected):
         label = "an interval needs two bounds, as in F[a, b]"

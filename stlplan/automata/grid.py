@@ -180,6 +180,8 @@ class Labels:
             inside = shapely.contains(shape, g.boxes) if throughout else np.zeros(n, bool)
             touch = self._touch(shape, g.boxes)
         else:
+            if region.velocity is None:   # _make_key gives a 6-tuple to moving regions only
+                raise AssertionError(f"a moving key for the static region {region.name}")
             vx, vy = region.velocity
             b0 = shapely.transform(g.boxes, lambda c: c - np.array([vx * t0, vy * t0]))
             b1 = shapely.transform(g.boxes, lambda c: c - np.array([vx * t1, vy * t1]))
@@ -197,8 +199,8 @@ class Labels:
     def _sample_window(self, k: int) -> tuple[float, float]:
         return max(k - 1, 0) * self.dt, min(k + 1, self.N) * self.dt
 
-    def literal(self, lit: Lit, k: int) -> np.ndarray:
-        """Where ``lit`` holds at sample k (a boolean (ny, nx) array)."""
+    def _region_of(self, lit: Lit) -> tuple[Region, float]:
+        """The region and buffer of a region-membership literal (StlplanError else)."""
         atom = lit.atom
         if not isinstance(atom, ast.InRegion):
             raise StlplanError(f"the automata backend labels region membership only, not "
@@ -206,8 +208,13 @@ class Labels:
         region = self.regions.get(atom.region)
         if region is None:
             raise StlplanError(f"region {atom.region!r} is not defined")
+        return region, atom.buffer
+
+    def literal(self, lit: Lit, k: int) -> np.ndarray:
+        """Where ``lit`` holds at sample k (a boolean (ny, nx) array)."""
+        region, buffer = self._region_of(lit)
         t0, t1 = self._sample_window(k)
-        inside, touch = self._inside_touch(region, atom.buffer, t0, t1)
+        inside, touch = self._inside_touch(region, buffer, t0, t1)
         return inside if lit.positive else ~touch
 
     def mask(self, label: frozenset[Lit], k: int) -> np.ndarray:
@@ -215,9 +222,8 @@ class Labels:
         got = self.by_step.get((label, k))
         if got is not None:
             return got
-        keys = tuple(sorted((self._key(self.regions[lit.atom.region], lit.atom.buffer,
-                                       *self._sample_window(k)), lit.positive)
-                            for lit in label))
+        keys = tuple(sorted((self._key(*self._region_of(lit), *self._sample_window(k)),
+                             lit.positive) for lit in label))
         got = self.masks.get(keys)
         if got is None:
             got = self.grid.valid.copy()

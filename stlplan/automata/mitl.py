@@ -84,8 +84,8 @@ class _Builder:
                 return _dedupe([t for a in args for t in self.terms(a, multi)])
             case ast.And(args):
                 out: list[Term] = [(frozenset(), frozenset())]
-                for a in args:
-                    out = [(l1 | l2, c1 | c2) for l1, c1 in out for l2, c2 in self.terms(a, multi)
+                for g in args:
+                    out = [(l1 | l2, c1 | c2) for l1, c1 in out for l2, c2 in self.terms(g, multi)
                            if not _contradicts(l1 | l2)]
                 return _dedupe(out)
             case ast.Next(c):

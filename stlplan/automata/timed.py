@@ -24,9 +24,11 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Hashable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Literal
+
+from stlplan.logic import ast
 
 ClockOp = Literal["<", "<=", "==", ">=", ">"]
 GLOBAL = "t"     #: the global clock: the step index, never reset
@@ -64,12 +66,16 @@ class ClockConstraint:
 Guard = tuple[ClockConstraint, ...]
 
 
+#: what a literal is of: a proposition or a region membership
+LitAtom = ast.Prop | ast.InRegion
+
+
 @dataclass(frozen=True)
 class Lit:
     """A propositional literal: ``atom`` (a proposition or region membership) or its
     negation. Labels are conjunctions of literals."""
 
-    atom: Hashable
+    atom: LitAtom
     positive: bool = True
 
     def __str__(self) -> str:

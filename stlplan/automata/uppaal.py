@@ -43,7 +43,8 @@ import re
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 
-from stlplan.automata.timed import GLOBAL, ClockConstraint, Edge, Lit, Network, TimedAutomaton
+from stlplan.automata.timed import (GLOBAL, ClockConstraint, Edge, Lit, LitAtom, Network,
+                                    TimedAutomaton)
 
 DOCTYPE = ("<!DOCTYPE nta PUBLIC '-//Uppaal Team//DTD Flat System 1.1//EN' "
            "'http://www.it.uu.se/research/group/darts/uppaal/flat-1_2.dtd'>")
@@ -65,12 +66,12 @@ def _ident(text: str) -> str:
     return f"_{s}" if s[0].isdigit() else f"{s}_" if s in RESERVED else s
 
 
-def _prop_names(network: Network) -> dict[object, str]:
+def _prop_names(network: Network) -> dict[LitAtom, str]:
     """One ``bool`` per atom used by an edge label: ``p_<atom>`` (``in(robot, A)`` ->
     ``p_in_robot_A``), numbered when two atoms would print alike."""
     atoms = sorted({lit.atom for c in network.components for e in c.edges for lit in e.label},
                    key=lambda a: str(Lit(a)))
-    out: dict[object, str] = {}
+    out: dict[LitAtom, str] = {}
     for a in atoms:
         name = "p_" + re.sub(r"\W+", "_", str(Lit(a))).strip("_")
         while name in out.values():
@@ -128,7 +129,7 @@ def _env(nta: ET.Element, props: list[str], n: int) -> None:
     edge(locs[0], locs[0], [f"{TURN} == {n + 1}"], [f"{GLOBAL} = {GLOBAL} + 1", f"{TURN} = 0"])
 
 
-def _component(nta: ET.Element, comp: TimedAutomaton, turn: int, props: dict[object, str],
+def _component(nta: ET.Element, comp: TimedAutomaton, turn: int, props: dict[LitAtom, str],
                locname: dict[str, str]) -> None:
     tpl = ET.SubElement(nta, "template")
     ET.SubElement(tpl, "name").text = comp.name

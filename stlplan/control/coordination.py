@@ -51,7 +51,7 @@ from stlplan.errors import StlplanError
 from stlplan.logic import ast
 from stlplan.logic.robustness import robustness
 from stlplan.logic.trace import Trace
-from stlplan.mission.model import Mission
+from stlplan.mission.model import Mission, Network
 from stlplan.results import Plan, Trajectory
 
 SCHEMA = "stlplan.coordination/1"
@@ -291,6 +291,8 @@ def goal_regions(mission: Mission) -> dict[str, str]:
                 visit(child, under_f, not negated)
                 return
             case ast.InRegion(region, agent):
+                if agent is None:   # stlplan.mission.loader names the agent of every in(R)
+                    raise ValueError(f"in({region}) names no agent: not a loaded mission")
                 if under_f and not negated and not mission.regions[region].obstacle:
                     goals.setdefault(agent, region)
                 return
@@ -336,11 +338,18 @@ def planned_arrivals(mission: Mission, paths: Paths, tol: float) -> np.ndarray:
     return np.array(out, float)
 
 
+def _network(mission: Mission) -> Network:
+    """The mission's ``network`` block (StlplanError without one)."""
+    if mission.network is None:
+        raise StlplanError(f"mission {mission.name} has no `network` block to coordinate over")
+    return mission.network
+
+
 def target_arrivals(mission: Mission, planned: np.ndarray) -> np.ndarray:
     """Virtual arrival times A_i: the latest planned arrival for everyone (simultaneous),
     or A_0 + k I with A_0 the smallest start that asks no agent to be faster than its
     plan (intervals, agents in declaration order)."""
-    c = mission.network.coordination
+    c = _network(mission).coordination
     if c.arrival == "intervals":
         offs = c.interval * np.arange(len(planned))
         return float(np.max(planned - offs)) + offs
@@ -432,8 +441,7 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     virtual times (default 0); ``pace`` r(t) for the leader (default the mission's
     constant pace); ``settle`` time units simulated after the last target arrival.
     """
-    if mission.network is None:
-        raise StlplanError(f"mission {mission.name} has no `network` block to coordinate over")
+    net = _network(mission)
     names = tuple(a.name for a in mission.agents)
     by_agent = {tr.agent: tr for tr in plan.trajectories}
     if set(by_agent) != set(names):
@@ -443,7 +451,7 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     plant = _plant(mission)
     paths = plan_paths(plan)
     n = len(names)
-    coord = mission.network.coordination
+    coord = net.coordination
     leader = names.index(coord.leader) if coord.leader else None
     r = pace or (lambda t: coord.pace)
     planned = planned_arrivals(mission, paths, arrive_tol)
@@ -457,7 +465,6 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     h = mission.dt / sub
     steps = math.ceil(t_end / mission.dt) * sub
     net_steps = steps // sub
-    net = mission.network
     top = realise(net, names, mission.dt, net_steps,
                   seed=None if net.dropout == 0 or net.seed else seed)
     window = default_window(net, mission.dt)
@@ -472,7 +479,7 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     gam = np.zeros(n) if gamma0 is None else np.asarray(gamma0, float).copy()
     if gam.shape != (n,) or not np.all(np.isfinite(gam)):
         raise StlplanError(f"gamma0 needs one finite virtual time per agent ({n}), got "
-                           f"{np.shape(gamma0)}")
+                           f"{gam.shape}")
     if not (disturbance >= 0 and math.isfinite(disturbance)):
         raise StlplanError(f"the disturbance bound must be finite and >= 0, got {disturbance}")
     rate = np.ones(n)             # nominal pace; a leader starts at its own
@@ -568,9 +575,9 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     error = G.max(axis=1) - G.min(axis=1)
     # arrivals: first time within tol of the path's end
     arrivals = tuple(
-        None if (k := arrival_index(mission, a, X[:, i, :2], paths.pos[i, -1], arrive_tol,
-                                    grow=arrive_tol)) is None
-        else float(times[k]) for i, a in enumerate(names))
+        None if (ka := arrival_index(mission, a, X[:, i, :2], paths.pos[i, -1], arrive_tol,
+                                     grow=arrive_tol)) is None
+        else float(times[ka]) for i, a in enumerate(names))
     offsets = (targets - targets.min()) / max(r(0.0), 1e-6)
     if all(a is not None for a in arrivals):
         rel = np.array(arrivals) - offsets

@@ -63,6 +63,7 @@ triggers watch the deviation from the moving reference themselves.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -167,7 +168,7 @@ class Tube:
                     twin_deviation)
 
     def fire(self, c: Context) -> np.ndarray:
-        if self.level is None:
+        if self.level is None or self.delta is None:
             raise AssertionError("Tube.fire before bind")     # simulate() binds it
         ahead = np.linalg.norm(rk4_step(c.plant, c.x, c.u, c.h)[..., :2] - c.p_next, axis=-1)
         return (ahead + self.step_margin > self.level) | StateDeviation(self.delta).fire(c)
@@ -188,7 +189,8 @@ def parse_trigger(text: str, h: float | None = None) -> Trigger:
             raise StlplanError("the continuous trigger needs the simulation step")
         return Periodic(h)
     kind, _, value = text.partition(":")
-    kinds = {"periodic": Periodic, "state": StateDeviation, "tube": Tube}
+    kinds: dict[str, Callable[[float], Trigger]] = {
+        "periodic": Periodic, "state": StateDeviation, "tube": Tube}
     if kind not in kinds or not value:
         raise StlplanError(f"bad trigger {text!r}; expected periodic:T, state:DELTA, "
                            "tube:EPS or continuous")

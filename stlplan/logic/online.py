@@ -105,6 +105,8 @@ class _Buffer:
         first = self.n - len(self.rows)
         if start < first:
             raise AssertionError("window before the ring buffer")   # a monitor bug
+        if self.names is None:
+            raise AssertionError("window of a buffer never pushed")   # a monitor bug
         i, j = start - first, stop - first
         rows = np.array([self.rows[k] for k in range(i, j)])
         times = np.array([self.times[k] for k in range(i, j)])
@@ -175,7 +177,7 @@ class _TemporalLeaf(_Leaf):
     idempotent, so a longer window changes nothing. Cost per sample: O(h_c) numpy
     work for the bounds, independent of the window and of the trace."""
 
-    def __init__(self, f: ast.Formula, dt: float, regions):
+    def __init__(self, f: ast.Temporal, dt: float, regions):
         super().__init__(f, dt)
         self.dt = dt
         self.a, self.b = f.interval.steps(dt)
@@ -358,7 +360,8 @@ class OnlineMonitor:
         if the trace is shorter than the formula's horizon."""
         if self._buf.n == 0:
             raise TraceError("the trace has no samples")
-        require_samples(self.formula, _Length(self._buf.n, self.dt))
+        # require_samples reads only len() and dt, which _Length has (no Trace built)
+        require_samples(self.formula, _Length(self._buf.n, self.dt))  # type: ignore[arg-type]
         values = [(v, v) for leaf in self._leaf_list
                   for v in [leaf.final(self._buf, self.regions)]]
         return _combine(self._tree, values)[0]

@@ -48,7 +48,7 @@ def monitor_stream(formula: ast.Formula, lines: Iterable[str], source: str,
                          f"({' or '.join(TIME_COLUMNS)})")
     names = [(j, h) for j, h in enumerate(header) if j != tcol]
     mon: StreamMonitor | None = None
-    t0 = dt = None
+    t0: float | None = None
     first: dict[str, float] = {}
     signal: list[tuple[float, float]] = []
     violation = None
@@ -65,7 +65,7 @@ def monitor_stream(formula: ast.Formula, lines: Iterable[str], source: str,
         if t0 is None:                      # the step is known at the second sample
             t0, first = t, sample
             continue
-        if dt is None:
+        if mon is None:
             dt = t - t0
             if not dt > 0:
                 raise TraceError(f"{source}:{line}: time stamps must increase (t = {t:g} "
@@ -73,6 +73,7 @@ def monitor_stream(formula: ast.Formula, lines: Iterable[str], source: str,
             mon = StreamMonitor(formula, dt, regions, t0)
             fed = [first, sample]
         else:
+            dt = mon.dt
             if abs(t - (t0 + (n - 1) * dt)) > 1e-6 * dt * n + 1e-12:
                 raise TraceError(f"{source}:{line}: the trace is not uniformly sampled at "
                                  f"t = {t:g} (expected {t0 + (n - 1) * dt:g}: a constant step "

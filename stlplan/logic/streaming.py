@@ -511,12 +511,15 @@ class _Unbounded:
 
     def step(self) -> None:
         self.n = n = self.n + 1
-        vals = []
+        vals: list[float] = []
         for k, line in zip(self.kids, self.lines, strict=True):
+            if n <= k.h:        # not defined yet (and without a line k.h == hmax)
+                continue
+            v = _value(k)
             if line is None:
-                vals.append(k.v)
-            elif n > k.h:
-                line.append(k.v)
+                vals.append(v)
+            else:
+                line.append(v)
                 vals.append(line[0])
         if n > self.hmax:
             self.fold.push(vals)
@@ -532,7 +535,8 @@ class _First:
     """A bounded leaf of the top layer: its value at t = 0."""
 
     def __init__(self, node: _Node):
-        self.node, self.value = node, None
+        self.node = node
+        self.value: float | None = None
 
     def step(self) -> None:
         if self.value is None:
@@ -542,6 +546,8 @@ class _First:
         return (self.node,)
 
     def final(self) -> float:
+        if self.value is None:
+            raise AssertionError("final value read before it was defined")   # a monitor bug
         return self.value
 
 
@@ -664,10 +670,10 @@ class StreamMonitor:
             case ast.Next(c):
                 node = _Next(self._node(c))
             case ast.Eventually(i, c) | ast.Always(i, c):
-                a, b = i.steps(self.dt)
+                a, b = _bounded_steps(i, self.dt)
                 node = _Window(self._node(c), a, b, isinstance(f, ast.Eventually))
             case ast.Until(i, p, q) | ast.Release(i, p, q):
-                a, b = i.steps(self.dt)
+                a, b = _bounded_steps(i, self.dt)
                 node = _Until(self._node(p), self._node(q), a, b, isinstance(f, ast.Release))
             case _:
                 raise TypeError(f"cannot compile {f!r}")
@@ -722,7 +728,7 @@ class StreamMonitor:
         """``update`` after ``update_many`` (rebuild the program first) or for formulas
         with unbounded operators (final only at ``finish``)."""
         if self._tail is not None:
-            self._resync()
+            self._resync(self._tail)
             return self.update(sample)
         t = self.t0 + self.n * self.dt
         self.n += 1
@@ -780,10 +786,11 @@ class StreamMonitor:
         times = np.array([t for t, _ in self._rows])
         return times, {k: np.array([s[k] for _, s in self._rows]) for k in self._names or ()}
 
-    def _resync(self) -> None:
-        """Rebuild the node states from the kept samples after ``update_many`` (once
-        per switch to ``update``); the replay's outputs were already returned."""
-        times, cols = self._tail
+    def _resync(self, tail: tuple[np.ndarray, dict[str, np.ndarray]]) -> None:
+        """Rebuild the node states from the kept samples ``tail`` (``self._tail``) after
+        ``update_many`` (once per switch to ``update``); the replay's outputs were
+        already returned."""
+        times, cols = tail
         self._tail = None
         self._compile()
         for j, t in enumerate(times.tolist()):
@@ -825,12 +832,15 @@ class StreamMonitor:
         TraceError if the trace is shorter than the formula's horizon."""
         if self.n == 0:
             raise TraceError("the trace has no samples")
-        require_samples(self.formula, _Length(self.n, self.dt))
+        # require_samples reads only len() and dt, which _Length has (no Trace built)
+        require_samples(self.formula, _Length(self.n, self.dt))  # type: ignore[arg-type]
         if self.deferred:
             times, cols = self._tail_arrays()
             return float(robustness_signal(self.formula, Trace(times, cols, self.dt),
                                            self.regions)[0])
         if self.streaming:
+            if self._value0 is None:      # set by the sample that completed the horizon
+                raise AssertionError("no value at t = 0 past the horizon")   # a monitor bug
             return self._value0
         return _combine(self._f, {f: leaf.final() for f, leaf in self._leaves.items()})
 
@@ -855,6 +865,22 @@ def _combine(f: ast.Formula, leaves: Mapping[ast.Formula, float]) -> float:
         case ast.Or(args):
             return max((_combine(g, leaves) for g in args), default=-_INF)
     raise TypeError(f"not a top-level node: {f!r}")    # pragma: no cover
+
+
+def _value(node: _Node) -> float:
+    """``node.v`` where it is defined by construction (past the node's horizon)."""
+    if node.v is None:
+        raise AssertionError("a node's value read before it was defined")  # a monitor bug
+    return node.v
+
+
+def _bounded_steps(i: ast.Interval, dt: float) -> tuple[int, int]:
+    """(a, b) in samples of an interval compiled into a node: bounded, since unbounded
+    operators are top-layer accumulators (``_Unbounded``) or the formula is deferred."""
+    a, b = i.steps(dt)
+    if b is None:
+        raise AssertionError(f"unbounded interval {i} compiled as a window")  # a monitor bug
+    return a, b
 
 
 def _nested_unbounded(f: ast.Formula) -> bool:

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 import scipy.sparse as sp
 
 
@@ -83,16 +84,17 @@ class ModelBuilder:
         self._n += count
         return idx
 
-    def add_rows(self, cols: np.ndarray, vals: np.ndarray, lo, hi) -> None:
+    def add_rows(self, cols: ArrayLike, vals: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> None:
         """Rows ``lo[i] <= sum_k vals[i, k] * x[cols[i, k]] <= hi[i]``, one per row of the
-        (rows, k) arrays ``cols``/``vals`` (vals broadcast against cols)."""
-        cols = np.atleast_2d(np.asarray(cols))
-        vals = np.broadcast_to(np.asarray(vals, float), cols.shape)
-        r = cols.shape[0]
+        (rows, k) arrays ``cols``/``vals`` (vals broadcast against cols; lo/hi against
+        the rows)."""
+        col = np.atleast_2d(np.asarray(cols))
+        val = np.broadcast_to(np.asarray(vals, float), col.shape)
+        r = col.shape[0]
         if r == 0:
             return
-        rows = np.repeat(np.arange(self._m, self._m + r), cols.shape[1])
-        self._rows.append((rows, cols.ravel(), vals.ravel()))
+        rows = np.repeat(np.arange(self._m, self._m + r), col.shape[1])
+        self._rows.append((rows, col.ravel(), val.ravel()))
         self._lo.append(np.broadcast_to(np.asarray(lo, float), (r,)).copy())
         self._hi.append(np.broadcast_to(np.asarray(hi, float), (r,)).copy())
         self._m += r

@@ -119,11 +119,11 @@ def control_sets_figure(mission, vehicles, result, samples: int = 30, seed: int 
         dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
         us = U.center + dirs @ U.shape_root.T
         x = np.tile(v.x0, (samples, 1))
-        path = [x[:, list(v.position)]]
+        positions = [x[:, list(v.position)]]
         for j in range(last):
             x = x @ v.model.A.T + us[:, j] @ v.model.B.T + v.model.c
-            path.append(x[:, list(v.position)])
-        path = np.array(path)
+            positions.append(x[:, list(v.position)])
+        path = np.array(positions)                                  # (last + 1, samples, 2)
         ax.plot(path[:, :, 0], path[:, :, 1], color=col, lw=0.5, alpha=0.7)
         ax.plot([], [], color=col, label=f"{v.name}")
     ax.autoscale_view()

@@ -223,8 +223,9 @@ def synthesize_pair(v1: Vehicle, v2: Vehicle, separation: float, steps: tuple[in
     sets = {}
     for v in originals:
         R, c = v.admissible.shape_root, v.admissible.center
-        q, Q = np.asarray(vars_[v.name][0].value, float), _symmetric(vars_[v.name][1].value)
-        sets[v.name] = Ellipsoid(c + R @ q, R @ Q)
+        q_opt = np.asarray(vars_[v.name][0].value, float)
+        Q_opt = _symmetric(vars_[v.name][1].value)
+        sets[v.name] = Ellipsoid(c + R @ q_opt, R @ Q_opt)
     return verify_pair(*originals, sets, separation, tuple(steps), ell, solver, secs)
 
 

@@ -165,15 +165,15 @@ def agent_tube(agent: Agent, traj: Trajectory, dt: float, unc: reach.Uncertainty
     lo, hi, others = input_box(agent)
     uc, ug = _commanded_inputs(traj, K, unc, tube)
     _check_bounds(agent, traj, others, uc, ug)
-    inputs = None
+    inputs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     if len(traj.inputs) and _saturates(lo, hi, uc, ug):
         if others:
             raise StlplanError(f"agent {agent.name}: the tracking controller saturates its "
                                "inputs, and verify models saturation only for agents whose "
                                "input bounds are all on single inputs", others[0].loc)
-        tube, *rest = reach.saturated_tracking_tube(traj.states, traj.inputs, model, K, unc,
-                                                    lo, hi, order, agent.states)
-        inputs = tuple(rest)
+        tube, gains, w_centers, w_generators = reach.saturated_tracking_tube(
+            traj.states, traj.inputs, model, K, unc, lo, hi, order, agent.states)
+        inputs = (gains, w_centers, w_generators)
     ix, iy = agent.states.index("x"), agent.states.index("y")
     xy = tube.project((ix, iy))
     occ = check.sample_occupancy(agent.name, traj.times, xy.centers, xy.generators, agent.size)
