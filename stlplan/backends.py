@@ -79,12 +79,25 @@ class Planner:
 _EVERY_BACKEND = frozenset({"progress", "verbose", "epsilon"})
 
 
+def _solver(given: str | None, mission: Mission) -> str:
+    """The caller's solver, else the mission's ``option solver``, else the default."""
+    from stlplan.milp.registry import DEFAULT_SOLVER
+    return given or str(mission.options.get("solver", DEFAULT_SOLVER))
+
+
+def _time_limit(given: float | None, mission: Mission) -> float | None:
+    """The caller's time limit (s), else the mission's ``option time_limit``, else none."""
+    if given is not None:
+        return given
+    value = mission.options.get("time_limit")
+    return None if value is None else float(value)
+
+
 def _run_milp(mission: Mission, o: PlanOptions) -> Plan:
     from stlplan.milp.planner import MilpOptions, plan_milp
     return plan_milp(mission, MilpOptions(
-        solver=o.solver or str(mission.options.get("solver", "scip")), margin=o.margin,
-        time_limit=o.time_limit if o.time_limit is not None
-        else mission.options.get("time_limit"),
+        solver=_solver(o.solver, mission), margin=o.margin,
+        time_limit=_time_limit(o.time_limit, mission),
         gap=o.gap, threads=o.threads, verbose=o.verbose, write_model=o.write_model,
         intersample=o.intersample if o.intersample is not None
         else mission.options.get("intersample", "on") == "on", progress=o.progress,
@@ -98,7 +111,7 @@ def _run_automata(mission: Mission, o: PlanOptions) -> Plan:
         cell=float(o.cell if o.cell is not None else mission.options.get("cell", 1.0)),
         neighbours=int(o.neighbours if o.neighbours is not None
                        else mission.options.get("neighbours", 4)),
-        time_limit=o.time_limit, max_states=o.max_states))
+        time_limit=_time_limit(o.time_limit, mission), max_states=o.max_states))
 
 
 def _run_bernstein(mission: Mission, o: PlanOptions) -> Plan:
@@ -203,15 +216,14 @@ def _plan_bernstein(mission: Mission, degree: int | None, segments: int | None,
                                "not apply")
         return plan_team(mission, TeamOptions(
             degree=10 if degree is None else int(degree),
-            time_limit=kw["time_limit"] if kw["time_limit"] is not None else 60.0))
+            time_limit=_time_limit(kw["time_limit"], mission) or 60.0))
     refine = refine or "none"
     if refine not in ("none", "nonlinear"):
         raise StlplanError(f"refine must be none or nonlinear, got {refine!r}")
     opts = BernsteinOptions(
         degree=DEFAULT_DEGREE if degree is None else int(degree), segments=segments,
-        solver=kw["solver"] or str(mission.options.get("solver", "scip")),
-        margin=kw["margin"], time_limit=kw["time_limit"] if kw["time_limit"] is not None
-        else mission.options.get("time_limit"), gap=kw["gap"], threads=kw["threads"],
+        solver=_solver(kw["solver"], mission), margin=kw["margin"],
+        time_limit=_time_limit(kw["time_limit"], mission), gap=kw["gap"], threads=kw["threads"],
         verbose=kw["verbose"], refine=refine)
     p = plan_bernstein(mission, opts)
     if refine == "none" or not p.trajectories:
