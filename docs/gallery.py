@@ -39,6 +39,7 @@ def _commands(tmp: Path) -> list[tuple[str, list[str]]]:
         ("follow", ["follow", s / "follow_shrunk_circle.stl", "--plot", OUT / "follow.png"]),
         ("unicycle", ["plan", s / "unicycle_seed.stl", "--quiet", "-o", coop]),
         ("falsify", ["falsify", s / "unicycle_seed.stl", "--plan", coop, "--budget", "60",
+                     "--disturbance", "0.05",
                      "--plot", OUT / "falsify.png"]),
     ]
 
@@ -50,7 +51,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for name, argv in _commands(Path(tmp)):
             cmd = [sys.executable, "-m", "stlplan", *map(str, argv)]
-            print("$ stlplan", " ".join(str(a).replace(str(ROOT) + "/", "") for a in argv),
+            print("$ stlplan", " ".join(str(a).replace(str(ROOT) + "/", "").replace(tmp, "TMP")
+                                        for a in argv),
                   flush=True)
             r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
             if r.returncode not in (0, 1):       # 1: a violated verdict still draws

@@ -59,6 +59,21 @@ def label_box(ax, text: str, xy, colour: str = "black", **kw) -> None:
                       "alpha": 0.75}, **kw)
 
 
+def link_raster(ax, up: np.ndarray, duration: float, labels: list[str]) -> None:
+    """Which links are up over time: one row per link (grey: up, white: down), rows
+    kept apart by white lines so that links always up do not merge into one block, and
+    a key."""
+    from matplotlib.patches import Patch
+    ax.imshow(up, aspect="auto", cmap="Greys", vmin=0, vmax=1.6, interpolation="none",
+              extent=(0, duration, len(labels) - 0.5, -0.5))
+    for row in range(len(labels) - 1):
+        ax.axhline(row + 0.5, color="white", lw=2)
+    ax.set_yticks(range(len(labels)), labels, fontsize=7)
+    ax.legend(handles=[Patch(color=pyplot().get_cmap("Greys")(1 / 1.6), label="up"),
+                       Patch(fc="white", ec="0.5", label="down")],
+              loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+
+
 def workspace_frame(ax, mission) -> None:
     """The workspace outline, the axes limited to it, equal scales, labelled axes."""
     from matplotlib.patches import Polygon as Patch

@@ -13,9 +13,8 @@ def coordination_figure(result: CoordinationResult) -> bytes:
     up over time (one row per link, after drop-outs); the executed x-y paths."""
     import numpy as np
 
-    from matplotlib.patches import Patch
-
-    from stlplan.plot import TIME_LABEL, X_LABEL, Y_LABEL, outside_legend, png, pyplot
+    from stlplan.plot import (TIME_LABEL, X_LABEL, Y_LABEL, link_raster, outside_legend, png,
+                              pyplot)
     plt = pyplot()
 
     top = result.topology
@@ -44,17 +43,9 @@ def coordination_figure(result: CoordinationResult) -> bytes:
     op = "->" if top.directed else "-"
     if pairs:
         up = np.array([top.adjacency[:, i, j] for i, j in pairs])
-        ax[1, 0].imshow(up, aspect="auto", cmap="Greys", vmin=0, vmax=1.6,
-                        interpolation="none",
-                        extent=(0, top.steps * top.dt, len(pairs) - 0.5, -0.5))
-        for row in range(len(pairs) - 1):       # rows apart, so they never merge
-            ax[1, 0].axhline(row + 0.5, color="white", lw=2)
-        ax[1, 0].legend(handles=[Patch(color=plt.get_cmap("Greys")(1 / 1.6), label="up"),
-                                 Patch(fc="white", ec="0.5", label="down")],
-                        loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
-        ax[1, 0].set_yticks(range(len(pairs)),
-                            [f"{top.agents[j]} {op} {top.agents[i]}" if top.directed
-                             else f"{top.agents[i]} - {top.agents[j]}" for i, j in pairs])
+        link_raster(ax[1, 0], up, top.steps * top.dt,
+                    [f"{top.agents[j]} {op} {top.agents[i]}" if top.directed
+                     else f"{top.agents[i]} - {top.agents[j]}" for i, j in pairs])
     ax[1, 0].set(xlabel=TIME_LABEL, title=f"links up (mu = {result.network.mu:.3g} over T = "
                                       f"{result.network.window:g})")
     for tr in result.executed:

@@ -18,7 +18,7 @@ def formation_figure(result: FormationResult) -> bytes:
     (position, metres). Bottom right: one row per link, dark where it is up."""
     import numpy as np
 
-    from stlplan.plot import png, pyplot
+    from stlplan.plot import link_raster, png, pyplot
     plt = pyplot()
 
     r = result
@@ -77,14 +77,11 @@ def formation_figure(result: FormationResult) -> bytes:
              and (top.directed or i < j) and top.scheduled[:, i, j].any()]
     if pairs:
         up = np.array([top.adjacency[:, i, j] for i, j in pairs])
-        links.imshow(up, aspect="auto", cmap="Greys", vmin=0, vmax=1, interpolation="none",
-                     extent=(0, top.steps * top.dt, len(pairs) - 0.5, -0.5))
-        links.set_yticks(range(len(pairs)),
-                         [f"{top.agents[j]} -> {top.agents[i]}" if top.directed
-                          else f"{top.agents[i]} - {top.agents[j]}" for i, j in pairs],
-                         fontsize=7)
+        link_raster(links, up, top.steps * top.dt,
+                    [f"{top.agents[j]} -> {top.agents[i]}" if top.directed
+                     else f"{top.agents[i]} - {top.agents[j]}" for i, j in pairs])
     links.set(xlabel="time (s)", ylabel="link (sender -> receiver)",
-              title="links up over time (dark: up)")
+              title="links up over time")
     fig.suptitle(f"{r.mission}: verdict {r.verdict}, final error {r.team_error[-1]:.3g} m, "
                  f"{r.messages} messages")
     fig.tight_layout()
