@@ -209,7 +209,8 @@ def slsqp(opti, x0: np.ndarray) -> tuple[np.ndarray, float, float, str]:
     import casadi
     from scipy.optimize import minimize
     x, g = opti.x, opti.g
-    lbg, ubg = np.asarray(casadi.evalf(opti.lbg)).ravel(), np.asarray(casadi.evalf(opti.ubg)).ravel()
+    lbg = np.asarray(casadi.evalf(opti.lbg)).ravel()
+    ubg = np.asarray(casadi.evalf(opti.ubg)).ravel()
     p = opti.p
     F = casadi.Function("f", [x, p], [opti.f, casadi.gradient(opti.f, x)])
     G = casadi.Function("g", [x, p], [g, casadi.jacobian(g, x)])
@@ -237,7 +238,8 @@ def slsqp(opti, x0: np.ndarray) -> tuple[np.ndarray, float, float, str]:
     secs = time.perf_counter() - t0
     gval = gv(res.x)[0]
     viol = float(max(np.max(np.abs(gval[eq] - lbg[eq]), initial=0.0),
-                     np.max(lbg[lo] - gval[lo], initial=0.0), np.max(gval[hi] - ubg[hi], initial=0.0)))
+                     np.max(lbg[lo] - gval[lo], initial=0.0),
+                     np.max(gval[hi] - ubg[hi], initial=0.0)))
     return res.x, secs, viol, f"SLSQP: {res.message}, {res.nit} iterations"
 
 
@@ -249,7 +251,8 @@ def section_lgl(n: int = 3, N: int = 10) -> None:
     m = swap_team(n, radius=4.0, horizon=20, turn=1.0)
     pairs = _distance_atoms(m.formula)
     print(f"\n== {n} unicycles swapping, degree/order N = {N}: Bernstein vs LGL, IPOPT vs SLSQP")
-    print(f"{'method':<24} {'sep rows':>8} {'s':>7} {'worst dense violation (m)':>26} {'NLP viol.':>9}")
+    print(f"{'method':<24} {'sep rows':>8} {'s':>7} {'worst dense violation (m)':>26} "
+          f"{'NLP viol.':>9}")
     tf, Xn, rows, secs, tau = lgl_team(m, N)
     dense = np.linspace(-1, 1, 20000)
     pos = {k: BarycentricInterpolator(tau, x[:, 0:2])(dense) for k, x in Xn.items()}

@@ -1,7 +1,8 @@
 """``--set NAME=VALUE``: the command-line way into a mission's ``param`` declarations
 (issue 19), shared by every command that loads a mission (plan, check, fmt, run, track,
-verify, control-sets, coordinate, formation, follow, falsify, automaton). The values reach ``load_mission(path, overrides)``,
-which rejects a name the mission does not declare, naming the ones it does.
+verify, control-sets, coordinate, formation, follow, falsify, automaton). The values
+reach ``load_mission(path, overrides)``, which rejects a name the mission does not
+declare, naming the ones it does.
 
 >>> parse_assignment("horizon=30")
 ('horizon', 30.0)

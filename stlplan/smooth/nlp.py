@@ -366,7 +366,8 @@ def initial_guess(plan: Plan, av: AgentVars, K: int, N: int, T: float
                 tt = ref_tr.times if not held else ref_tr.times[:len(data)]
                 return np.interp(t, tt, data[:, names.index(name)])
         if name == "thrust":
-            return np.full(len(t), av.vehicle.params.get("mass", 1.0) * av.vehicle.params.get("g", 9.81))
+            p = av.vehicle.params
+            return np.full(len(t), p.get("mass", 1.0) * p.get("g", 9.81))
         return derived.get(name, np.zeros(len(t)))
 
     xs = np.column_stack([col(s, False) for s in av.vehicle.states])

@@ -351,19 +351,24 @@ def _check_team(mission: Mission, curves, tfs, pairs, opts: TeamOptions, mode: s
         tf = tfs[tj.agent]
         flying = tj.times <= tf
         xs = simulate(agent_vehicle(mission.agent(tj.agent)), X[0, 0], U, tf, tj.times[flying])
-        deviation = max(deviation, float(np.max(np.hypot(*(xs[:, :2] - tj.states[flying, :2]).T))))
+        gap = xs[:, :2] - tj.states[flying, :2]
+        deviation = max(deviation, float(np.max(np.hypot(gap[:, 0], gap[:, 1]))))
     sep = {}
-    for (a, b), d in pairs.items():
+    for (a, b) in pairs:
         sep[(a, b)] = min(curve_curve_distance(coeffs[a][k], coeffs[b][k], opts.tol,
                                                edges[k], edges[k + 1]).lower for k in range(K))
     worst = min((sep[p] - d for p, d in pairs.items()), default=math.inf)
-    notes = [f"team of {len(curves)} planned {mode} ({'one NLP' if mode == 'joint' else 'one NLP per vehicle, each against the curves already planned'}), "
+    how = "one NLP" if mode == "joint" else \
+        "one NLP per vehicle, each against the curves already planned"
+    sep_rows = ("Bernstein coefficients of the squared distance (all t)"
+                if arrival == "simultaneous" else f"{opts.separation_samples} sampled instants")
+    notes = [f"team of {len(curves)} planned {mode} ({how}), "
              f"arrival {arrival}" + (f" every {interval:g}" if arrival == "intervals" else "")
              + ": arrival times " + ", ".join(f"{n} {t:.3f}" for n, t in tfs.items()),
              "after its arrival a vehicle's samples hold its arrival state",
              f"simulation of the nonlinear models under the plan's inputs (solve_ivp): "
              f"deviation <= {deviation:.3g} m",
-             f"separation rows: {'Bernstein coefficients of the squared distance (all t)' if arrival == 'simultaneous' else f'{opts.separation_samples} sampled instants'}"]
+             f"separation rows: {sep_rows}"]
     notes += [f"certified distance {a}-{b} >= {v:.4g} m (required {pairs[(a, b)]:g})"
               for (a, b), v in sep.items()]
     plan = Plan(mission.name, "bernstein-team", Status.OPTIMAL, tuple(trajs), report=report,

@@ -29,8 +29,9 @@ def test_errors_decrease_with_degree_and_solutions_are_feasible():
     assert errs[2] < 0.12
     for r in results:
         # every solution is a true trajectory: simulate its own input, compare endpoints
-        u = lambda s: float(bz.evaluate(r.u_ctrl, [s], 0.0, 2.0)[0])  # noqa: E731
-        sim = solve_ivp(lambda s, y: y + u(s), (0, 2), [4.0], rtol=1e-10, atol=1e-10)
+        def rhs(s, y, ctrl=r.u_ctrl):
+            return y + float(bz.evaluate(ctrl, [s], 0.0, 2.0)[0])
+        sim = solve_ivp(rhs, (0, 2), [4.0], rtol=1e-10, atol=1e-10)
         assert abs(sim.y[0, -1] - ocp.YF) < 1e-5
         assert r.u_ctrl.min() >= -1e-7 and r.u_ctrl.max() <= 2 + 1e-7
         assert r.cost >= ocp.optimal_cost() - 1e-6     # no transcription beats the optimum

@@ -52,7 +52,8 @@ def test_fixed_wing_dynamics_by_own_integration(mission, joint):
         fly = tr.times[:-1] < tf - 1e-9
         t, w = tr.times[:-1][fly], tr.inputs[fly, 0]
         assert np.all(np.abs(w) <= 0.5 + 1e-6)                         # turn-rate limit
-        rhs = lambda s, x: [1.5 * np.cos(x[2]), 1.5 * np.sin(x[2]), np.interp(s, t, w)]  # noqa: E731
+        def rhs(s, x, t=t, w=w):
+            return [1.5 * np.cos(x[2]), 1.5 * np.sin(x[2]), np.interp(s, t, w)]
         sol = solve_ivp(rhs, (0, t[-1]), tr.states[0], t_eval=t, rtol=1e-10, atol=1e-10)
         assert np.max(np.abs(sol.y.T[:, :2] - tr.states[:-1][fly, :2])) < 0.05
 

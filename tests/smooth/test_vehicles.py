@@ -49,8 +49,10 @@ def test_quadrotor_linearises_to_the_hover_matrices():
     A, B, _, _ = MODELS["quadrotor_hover"].matrices(params)
     x0, u0 = np.zeros(10), np.array([params["mass"] * params["g"], 0.0, 0.0])
     h = 1e-6
-    J_x = np.column_stack([(v.f(x0 + h * e, u0) - v.f(x0 - h * e, u0)) / (2 * h) for e in np.eye(10)])
-    J_u = np.column_stack([(v.f(x0, u0 + h * e) - v.f(x0, u0 - h * e)) / (2 * h) for e in np.eye(3)])
+    J_x = np.column_stack([(v.f(x0 + h * e, u0) - v.f(x0 - h * e, u0)) / (2 * h)
+                           for e in np.eye(10)])
+    J_u = np.column_stack([(v.f(x0, u0 + h * e) - v.f(x0, u0 - h * e)) / (2 * h)
+                           for e in np.eye(3)])
     np.testing.assert_allclose(J_x, A, atol=1e-6)
     np.testing.assert_allclose(J_u, B, atol=1e-6)
     np.testing.assert_allclose(v.f(x0, u0), 0.0, atol=1e-12)       # hover is an equilibrium
