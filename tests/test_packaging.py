@@ -38,3 +38,15 @@ def test_runs_from_the_source_tree_without_installing(tmp_path):
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert "valid" in r.stdout
+
+
+def test_api_names_are_the_functions_whatever_was_imported_first():
+    """``stlplan.robustness`` is the function even when the submodule of the same name
+    (``stlplan.logic.robustness``) was imported first (a lazy ``stlplan.logic`` once
+    handed out the module instead)."""
+    code = ("import stlplan.logic.robustness, stlplan, stlplan.logic; "
+            "assert callable(stlplan.robustness), stlplan.robustness; "
+            "assert callable(stlplan.logic.robustness), stlplan.logic.robustness")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr

@@ -1,37 +1,17 @@
-"""Formulas: AST, parser, printer, rewrites, horizon, offline and online semantics.
+"""Formulas: AST, parser, printer, rewrites, horizon, offline and online semantics."""
 
-The names below are imported on first use (PEP 562), so that loading one module of
-the package (the parser, say) does not load the monitors and numpy with it."""
+from stlplan.logic.ast import Formula, Interval, Var
+from stlplan.logic.dialect import Dialect
+from stlplan.logic.horizon import horizon_steps, horizon_time
+from stlplan.logic.online import Bounds, OnlineMonitor, monitor_trace
+from stlplan.logic.parser import parse_formula
+from stlplan.logic.printer import to_text
+from stlplan.logic.rewrite import nnf, robustify
+from stlplan.logic.robustness import (Policy, Result, Verdict, evaluate, robustness,
+                                      robustness_signal)
+from stlplan.logic.trace import Trace
 
-from __future__ import annotations
-
-import importlib
-from typing import Any
-
-_LAZY = {
-    **dict.fromkeys(("Formula", "Interval", "Var"), "stlplan.logic.ast"),
-    "Dialect": "stlplan.logic.dialect",
-    **dict.fromkeys(("horizon_steps", "horizon_time"), "stlplan.logic.horizon"),
-    **dict.fromkeys(("Bounds", "OnlineMonitor", "monitor_trace"), "stlplan.logic.online"),
-    "parse_formula": "stlplan.logic.parser",
-    "to_text": "stlplan.logic.printer",
-    **dict.fromkeys(("nnf", "robustify"), "stlplan.logic.rewrite"),
-    **dict.fromkeys(("Policy", "Result", "Verdict", "evaluate", "robustness",
-                     "robustness_signal"), "stlplan.logic.robustness"),
-    "Trace": "stlplan.logic.trace",
-}
-
-__all__ = sorted(_LAZY)
-
-
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'stlplan.logic' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__all__ = ["Bounds", "Dialect", "Formula", "Interval", "OnlineMonitor", "Policy", "Result",
+           "Trace", "Var", "Verdict", "monitor_trace",
+           "evaluate", "horizon_steps", "horizon_time", "nnf", "parse_formula", "robustify",
+           "robustness", "robustness_signal", "to_text"]
