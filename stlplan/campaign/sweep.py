@@ -24,10 +24,12 @@ import io
 import json
 import sys
 import time
+from dataclasses import fields
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+from stlplan.backends import PlanOptions
 from stlplan.campaign.campaign_file import Campaign, parse_options
 from stlplan.campaign.store import Store, job_key
 from stlplan.errors import StlplanError
@@ -35,8 +37,10 @@ from stlplan.errors import StlplanError
 #: verdicts that count as a success in the report's success rate
 SUCCESS = ("satisfied", "safe", "coordinated")
 _PLANS: dict[str, Any] = {}
-_PLAN_OPTIONS = ("backend", "solver", "margin", "time_limit", "gap", "threads", "intersample",
-                 "epsilon", "cell", "neighbours", "max_model_size", "max_states")
+#: the plan options a job passes on: every ``PlanOptions`` field but the run's reporting,
+#: files and the seed (passed by the job itself)
+_PLAN_OPTIONS = ("backend", *(f.name for f in fields(PlanOptions)
+                              if f.name not in ("progress", "verbose", "write_model", "seed")))
 
 
 def _mission(job: Mapping[str, Any]):
