@@ -89,6 +89,7 @@ def _job_plan(mission, args) -> dict[str, Any]:
 
 def _execution_fields(ex) -> dict[str, Any]:
     return {"robustness": ex.robustness, "verdict": _verdict(ex.satisfied),
+            "interrupted": ex.interrupted,
             "updates": ex.n_updates, "samples": ex.samples, "max_deviation": ex.max_deviation,
             "within_tube": ex.within_tube}
 
@@ -175,7 +176,13 @@ def run_job(job: Mapping[str, Any]) -> dict[str, Any]:
     Top level and picklable: this is what the engine ships to the workers."""
     mission = _mission(job)
     args = parse_options(job["command"], job["options"], job["mission"])
-    return _COMMANDS[job["command"]](mission, args, job)
+    row = _COMMANDS[job["command"]](mission, args, job)
+    if row.get("status") == "interrupted" or row.get("interrupted"):
+        # Ctrl-C reached this process during the job: the solver or the simulation
+        # kept its best so far, but the job did not finish: stop the campaign, do not
+        # record it (a rerun does it again)
+        raise KeyboardInterrupt
+    return row
 
 
 def job_row(job: Mapping[str, Any], key: str) -> dict[str, Any]:

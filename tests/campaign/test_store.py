@@ -29,14 +29,17 @@ CAMPAIGN = """\
 [campaign]
 missions = ["reach.stl"]
 command = "plan"
-seeds = [0, 1, 2, 3, 4, 5]
+seeds = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
 
 [options]
 solver = "highs"
 
 [grid.params]
-gx = [2, 3]
+gx = [2, 2.5, 3, 3.5]
 """
+#: enough jobs that neither interruption can come after the last one, even on an idle
+#: machine where one job takes a few tens of milliseconds
+JOBS = 40
 
 
 def test_rows_round_trip_and_a_truncated_line_is_skipped(tmp_path):
@@ -91,7 +94,7 @@ def test_killed_campaign_resumes_and_runs_every_job_exactly_once(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     first = len(store.done())
-    assert 2 <= first < 12
+    assert 2 <= first < JOBS
     proc = _sweep(tmp_path)
     _wait_rows(store, first + 1, proc)
     os.kill(proc.pid, signal.SIGKILL)                         # no cleanup at all
@@ -100,13 +103,13 @@ def test_killed_campaign_resumes_and_runs_every_job_exactly_once(tmp_path):
     proc = _sweep(tmp_path)
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
-    assert f"{second} already done, {12 - second} run" in out
+    assert f"{second} already done, {JOBS - second} run" in out
     rows = list(store.rows())
     keys = [r["key"] for r in rows]
-    assert len(keys) == len(set(keys)) == 12                  # each job exactly once
+    assert len(keys) == len(set(keys)) == JOBS                # each job exactly once
     assert all(r["error"] is None and r["verdict"] == "satisfied" for r in rows)
     assert {(r["params"]["gx"], r["seed"]) for r in rows} == {
-        (g, s) for g in (2, 3) for s in range(6)}
+        (g, s) for g in (2, 2.5, 3, 3.5) for s in range(10)}
 
 
 @pytest.mark.slow
