@@ -612,14 +612,22 @@ def _monitor(mission: Mission, fine: tuple[Trajectory, ...], notes: list[str]
     trajectories ``fine`` over [0, horizon] (the mission's semantics: unbounded
     operators reach the horizon, as in the plan); a requirement that cannot be
     evaluated (a run interrupted before its horizon) is left out, with a note."""
-    trace = _until(fine, mission.horizon)
+    return requirement_robustness(mission, _until(fine, mission.horizon), notes)
+
+
+def requirement_robustness(mission: Mission, trace: Trace, notes: list[str],
+                           on: str = "the execution"
+                           ) -> tuple[tuple[tuple[str, float], ...], float | None]:
+    """The monitor on an executed ``trace``: each requirement's robustness and the whole
+    formula's (None when it cannot be evaluated); a requirement that cannot be evaluated
+    (a run too short for it) is left out, with a note appended to ``notes``. Shared by
+    ``coordinate`` and ``stlplan formation``."""
     out = []
     for r in mission.requirements:
         try:
             out.append((r.name, robustness(r.formula, trace, mission.regions)))
         except StlplanError as exc:
-            notes.append(f"requirement {r.name} was not evaluated on the execution: "
-                         f"{exc.message}")
+            notes.append(f"requirement {r.name} was not evaluated on {on}: {exc.message}")
     try:
         rho = robustness(mission.formula, trace, mission.regions)
     except StlplanError:

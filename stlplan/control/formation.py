@@ -56,7 +56,6 @@ from stlplan.control.consensus_theory import ConsensusReport, guarantee
 from stlplan.control.network import Topology, default_window, realise
 from stlplan.control.simulate import Disturbance
 from stlplan.errors import StlplanError
-from stlplan.logic.robustness import robustness
 from stlplan.logic.trace import Trace
 from stlplan.mission.model import Formation, FormationFrame, Mission, Network
 
@@ -489,16 +488,8 @@ def _monitored(mission: Mission, r: FormationResult) -> FormationResult:
     """``r`` with each requirement's robustness and the formula's on its trace over
     [0, horizon]; a requirement the run is too short for is left out, with a note."""
     from dataclasses import replace
-    trace = r.trace(mission.horizon)
-    notes, out = list(r.notes), []
-    for req in mission.requirements:
-        try:
-            out.append((req.name, robustness(req.formula, trace, mission.regions)))
-        except StlplanError as exc:
-            notes.append(f"requirement {req.name} was not evaluated on the run: "
-                         f"{exc.message}")
-    try:
-        rho = robustness(mission.formula, trace, mission.regions)
-    except StlplanError:
-        rho = None
-    return replace(r, requirements=tuple(out), robustness=rho, notes=tuple(notes))
+
+    from stlplan.control.coordination import requirement_robustness
+    notes = list(r.notes)
+    out, rho = requirement_robustness(mission, r.trace(mission.horizon), notes, "the run")
+    return replace(r, requirements=out, robustness=rho, notes=tuple(notes))
