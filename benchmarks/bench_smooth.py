@@ -32,6 +32,12 @@ the horizon, and the shortest horizon with a certified plan is reported. "Infeas
 means no certified piecewise Bezier plan for that segmentation: the encoding is
 conservative, so it is not a proof that the mission has no trajectory.
 
+A seventh row, ``integrator_team`` (not in the six's total): the team mission
+``specs/smooth_integrator_team.stl`` (three double integrators, regions in order,
+pairwise ``dist >= 0.5`` at every instant, velocity predicates), which the bernstein
+backend routes to the Bezier MILP, with its certified pairwise separations, beside the
+sampled MILP on the same mission.
+
 Exit code 1 when a plan is neither certified nor resolved by a longer horizon, or the
 total exceeds TARGET_TOTAL; 2 for bad options or a missing package.
 """
@@ -234,6 +240,28 @@ def run_one(s: Scenario, args) -> Row:
                shortest, rho_star, rho_seconds, proof, natural, natural_seconds)
 
 
+TEAM_SPEC = Path(__file__).resolve().parents[1] / "specs" / "smooth_integrator_team.stl"
+TEAM = "integrator_team"     #: the extra row: three double integrators, dist and speed
+
+
+def run_team(args) -> tuple[Row, dict[str, float]]:
+    """specs/smooth_integrator_team.stl planned by the bernstein backend (routed to the
+    Bezier MILP: an integrator team), beside the sampled MILP on the same mission; and
+    the plan's certified pairwise separations (metres)."""
+    text = TEAM_SPEC.read_text()
+    p, seconds = _bezier(text, TEAM, args)
+    natural = natural_seconds = None
+    if not args.no_peer:
+        natural, natural_seconds = _sampled(loads_mission(text, TEAM_SPEC.name), args)
+    m = loads_mission(text, TEAM_SPEC.name)
+    seps = {k.split(".", 1)[1]: v for k, v in p.stats.items() if k.startswith("separation.")}
+    return Row(TEAM, int(m.horizon), p.status.value,
+               p.milp_robustness if p.trajectories else None,
+               p.robustness if p.trajectories else None, seconds,
+               p.report.binaries if p.report else 0, int(p.stats.get("segments", 0)),
+               None, None, None, False, natural, natural_seconds), seps
+
+
 def _fmt(v, spec=".4f") -> str:
     return "-" if v is None else format(v, spec)
 
@@ -254,16 +282,17 @@ def main(argv=None) -> int:
         print("bench_smooth: needs stlpy (pip install 'stlplan[bench]')", file=sys.stderr)
         return 2
     by_name = {s.name: s for s in SCENARIOS}
-    names = list(by_name) if args.scenarios == "all" else args.scenarios.split(",")
-    bad = [n for n in names if n not in by_name]
+    names = [*by_name, TEAM] if args.scenarios == "all" else args.scenarios.split(",")
+    bad = [n for n in names if n not in by_name and n != TEAM]
     if bad:
         print(f"bench_smooth: unknown scenario(s) {', '.join(bad)}", file=sys.stderr)
         return 2
-    rows = [run_one(by_name[n], args) for n in names]
+    rows = [run_one(by_name[n], args) for n in names if n != TEAM]
+    team, seps = run_team(args) if TEAM in names else (None, {})
     print(f"{'scenario':16} {'T':>3} {'K':>3} {'status':10} {'certified':>9} {'dense':>8} "
           f"{'bezier s':>8} {'bin':>5} {'shortest T':>10} {'rho* (stlpy)':>12} {'milp s':>7} "
           f"{'rho (natural)':>13} {'milp s':>7}")
-    for r in rows:
+    for r in rows + ([team] if team else []):
         print(f"{r.name:16} {r.horizon:3d} {r.segments:3d} {r.status:10} {_fmt(r.certified):>9} "
               f"{_fmt(r.dense):>8} {r.seconds:8.2f} {r.binaries:5d} "
               f"{_fmt(r.shortest, 'd'):>10} {_fmt(r.rho_star):>12} "
@@ -280,10 +309,18 @@ def main(argv=None) -> int:
     if peer:
         print(f"sampled MILP on the same natural-form missions, same run: {peer:.2f} s "
               f"(bernstein / sampled = {total / peer:.2f})")
+    if team:
+        ok = team.certified is not None and team.certified > 0
+        print(f"{TEAM} (specs/{TEAM_SPEC.name}, not in the total): "
+              f"{'continuous-time certified' if ok else 'NOT certified'}; "
+              "certified separations " + ", ".join(f"{k} >= {v:.3f} m" for k, v in seps.items())
+              + " (required 0.5 m)")
     print(f"total bernstein time {total:.2f} s (target < {TARGET_TOTAL:g} s with SCIP); "
           f"certified {sum(bool(r.certified and r.certified > 0) for r in rows)}/{len(rows)}"
           + (f"; unresolved: {', '.join(unresolved)}" if unresolved else ""))
-    return 1 if unresolved or (len(rows) == len(SCENARIOS) and total > TARGET_TOTAL) else 0
+    team_bad = team is not None and not (team.certified is not None and team.certified > 0)
+    return 1 if unresolved or team_bad or (len(rows) == len(SCENARIOS)
+                                           and total > TARGET_TOTAL) else 0
 
 
 if __name__ == "__main__":

@@ -16,22 +16,47 @@ both in [0, 1], meaning "phi holds with margin rho":
 * ``pt[j]``, j = 0..K: at the joint time jT (a single instant: exact position P[j,0]);
 * ``seg[k]``, k = 0..K-1: at every instant of segment k (closed).
 
-An atom's margin is affine in the position, hence a Bezier polynomial on each segment
-whose control points are the margins of the control points; requiring them all to be
->= rho certifies the margin on the whole segment. ``!in(O)`` on segment k: one binary
+A region atom's margin is affine in the position, hence a Bezier polynomial on each
+segment whose control points are the margins of the control points; requiring them all
+to be >= rho certifies the margin on the whole segment. ``!in(O)`` on segment k: one binary
 per (segment, face), all control points beyond that face (memoised: shared by every
 occurrence). Temporal operators map their windows onto joints and segments
 conservatively (``_temporal``): G[a,b] at time t needs its operand throughout every
 segment overlapping [t+a, t+b]; F[a,b] needs one witness: a joint inside the window, or
 (when there is none) a segment overlapping it; ``F G[0,d]`` (a stay) thus needs a run of
-segments. p U[a,b] q (at joints only) takes a witness joint m, q at m and p throughout
-the segments from t to m (a window with no joint: not usable). Every activation is
-only an upper bound of what it relies on, so by induction the continuous-time
-robustness of the formula at t = 0 is at least rho: the MILP's rho is a certified lower
-bound (polyhedral margins never exceed signed distances, docs/design.md "Robustness").
+segments.
 
-Not encoded (StlplanError naming the operator): ``dist``, ``X``, release, until
-inside a ``G``/``F``/segment, predicates on velocities, inputs or heading.
+Atoms (every agent on the same segment grid, so each atom is a Bezier polynomial per
+segment whose control points are affine in the variables):
+
+* linear predicates ``sum c_i x_i op c`` over any agents' positions (x, y),
+  velocities (vx, vy) and accelerations (ax, ay) of integrators: each term is the
+  r-th hodograph's axis, elevated (``bernstein.elevation_matrix``) to the common
+  degree N - r_min; every control point of the sum >= rho. At a joint the exact
+  value, both one-sided ones where the term may jump (r >= 2); at the final joint an
+  input (the trace holds the last input from inside the last segment) by all the
+  last segment's control points (``_slots``);
+* ``dist(a, b) >= d`` (robustness |p_a - p_b| - d, as the monitor): the difference
+  curve has control points P_a - P_b; all of them beyond one face of the octagon
+  circumscribing the disc of radius d + rho (u_j . D >= d + rho; one binary per
+  activation and face, memoised with the atom) keep the whole curve at distance
+  >= d + rho. ``dist(a, b) <= d``: every control point of the difference inside the
+  16-gon inscribed in the disc of radius d - rho (rows only).
+
+Operators: p U[a,b] q takes a witness joint m in the window of EVERY instant of the
+activation (joint j: [t+a, t+b]; segment k: [(k+1)T + a, kT + b]), q at m and p
+throughout the segments from the activation to m (a window with no such joint: not
+usable). p R[a,b] q (the dual, as the monitor defines it: every t' in the window has
+q, or p at some t'' in [t, t')): q throughout the union of the windows, or a witness
+joint w at or after every instant with p at w and q on [t0 + a, min(end, wT)].
+``X c`` is c one mission step dt later (``G[dt,dt] c``; ``next_as_shift`` gives the
+planner's dense monitor the same reading). Every activation is only an upper bound of
+what it relies on, so by induction the continuous-time robustness of the formula at
+t = 0 is at least rho: the MILP's rho is a certified lower bound (polyhedral margins
+never exceed signed distances, docs/design.md "Robustness").
+
+Not encoded (StlplanError naming it): predicates on a unicycle's speed, heading or
+turn rate (not linear in the control points), 3-D models.
 """
 
 from __future__ import annotations
@@ -47,11 +72,21 @@ from stlplan.logic.horizon import horizon_steps
 from stlplan.milp.halfplanes import halfplanes
 from stlplan.milp.model import ModelBuilder
 from stlplan.mission.model import Agent, Mission
+from stlplan.smooth.bernstein import elevation_matrix
 
 #: relative tolerance when mapping window ends onto the joint grid
 GRID_EPS = 1e-9
 #: faces of the polygon inscribed in a speed disc |v| <= vmax
 SPEED_FACES = 8
+#: faces of the polygon circumscribing the disc of ``dist(a, b) >= d`` (one binary each
+#: per activation: the octagon's corners ask at most 1/cos(pi/8) = 1.082 d)
+DIST_FACES = 8
+#: faces of the polygon inscribed in the disc of ``dist(a, b) <= d`` (rows only)
+DIST_FACES_INSIDE = 16
+#: the models whose planned Bezier curve IS a trajectory of the vehicle (every state and
+#: input is a derivative of the position): their plans need no refinement, and their
+#: teams are planned here (``teams.wants_team``)
+EXACT_MODELS = ("single_integrator", "double_integrator")
 #: the models whose position the encoding plans as a Bezier curve, and the derivative
 #: order of each of their state / input names (x, y: 0; velocity: 1; acceleration: 2)
 FLAT_MODELS: dict[str, dict[str, int]] = {
@@ -68,16 +103,46 @@ def _derivative_coefs(N: int, T: float, r: int) -> np.ndarray:
     return np.array([scale * (-1) ** (r - j) * math.comb(r, j) for j in range(r + 1)])
 
 
+def _weights(sel: tuple, n: int, held: bool) -> np.ndarray:
+    """Weights (n+1,) over a degree-n curve's control points of one slot selector:
+    ("first",) / ("last",) its end values; ("elev", i, deg) the i-th control point of
+    the curve elevated to degree deg; ("held", i, deg) that for an input (``held``),
+    else the last value."""
+    if sel[0] == "elev" or (sel[0] == "held" and held):
+        return elevation_matrix(n, sel[2])[sel[1]]
+    return np.eye(n + 1)[0 if sel[0] == "first" else -1]
+
+
+def _shift(c: ast.Formula, dt: float) -> ast.Formula:
+    """``X c`` as the bernstein backend reads it: c one mission step dt later."""
+    return ast.Always(ast.Interval(dt, dt), c, loc=getattr(c, "loc", None))
+
+
+def next_as_shift(f: ast.Formula, dt: float) -> ast.Formula:
+    """``f`` with every ``X c`` replaced by ``G[dt,dt] c``: the meaning of X on the
+    mission's time grid (sample k at k dt), made explicit for dense traces (on which
+    the monitor's X would step one dense sample instead)."""
+    f = ast.map_children(f, lambda c: next_as_shift(c, dt))
+    return _shift(f.child, dt) if isinstance(f, ast.Next) else f
+
+
 @dataclass(frozen=True, eq=False)
 class BezierVars:
     """One agent's variables: control points P (K, N+1, 2) and hodographs H[r]
     (K, N+1-r, 2) for r = 1, 2 (where the degree allows); lo, hi (K, N+1, 2): the
-    bounds of each control point (``_reach``)."""
+    bounds of each control point (``_reach``); ``box[r]`` = (lo, hi) of the r-th
+    derivative's control points (r = 0: lo, hi), valid for every feasible plan (the
+    big-Ms of predicates on derivatives)."""
     agent: Agent
     P: np.ndarray
     H: dict[int, np.ndarray]
     lo: np.ndarray
     hi: np.ndarray
+    box: dict[int, tuple[np.ndarray, np.ndarray]]
+
+    def curve(self, r: int) -> np.ndarray:
+        """Control points of the r-th derivative (r = 0: the position), (K, N+1-r, 2)."""
+        return self.P if r == 0 else self.H[r]
 
 
 class BezierEncoder:
@@ -125,7 +190,22 @@ class BezierEncoder:
         if agent.model == "unicycle":
             self._unicycle(agent, P, H[1])
         self._bounds(agent, orders, H)
-        return BezierVars(agent, P, H, lo, hi)
+        box = {0: (lo, hi)} | {r: self._hodograph_box(agent, orders, r, lo, hi) for r in H}
+        return BezierVars(agent, P, H, lo, hi, box)
+
+    def _hodograph_box(self, agent: Agent, orders: dict[str, int], r: int, lo: np.ndarray,
+                       hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of H_r's control points: interval arithmetic on H_r[i] = sum_j w_j
+        P[i+j] over the position boxes, met with the mission's axis bounds (rows of
+        ``_bounds``, so every feasible plan meets them)."""
+        w = _derivative_coefs(self.N, self.T, r)
+        n = self.N + 1 - r
+        win = lambda a: np.stack([a[:, j:j + n] for j in range(r + 1)], axis=-1)  # noqa: E731
+        wl, wh = win(lo), win(hi)                                 # (K, n, 2, r+1)
+        hlo = np.where(w > 0, w * wl, w * wh).sum(axis=-1)
+        hhi = np.where(w > 0, w * wh, w * wl).sum(axis=-1)
+        alo, ahi = self._axis_box(agent, orders, r)
+        return np.maximum(hlo, alo), np.minimum(hhi, ahi)
 
     def _axis_box(self, agent: Agent, orders: dict[str, int], r: int
                   ) -> tuple[np.ndarray, np.ndarray]:
@@ -261,10 +341,14 @@ class BezierEncoder:
                 return min(self.upper_bound(a) for a in args)
             case ast.Or(args):
                 return max(self.upper_bound(a) for a in args)
-            case ast.Always(_, c) | ast.Eventually(_, c):
+            case ast.Always(_, c) | ast.Eventually(_, c) | ast.Next(c):
                 return self.upper_bound(c)
             case ast.Until(_, _, q):
                 return self.upper_bound(q)
+            case ast.Release(_, p, q):
+                return max(self.upper_bound(p), self.upper_bound(q))
+            case ast.Dist(_, _, op, d):
+                return self.diameter - d if op in (">=", ">") else d
         return self.diameter
 
     def at(self, f: ast.Formula, kind: str) -> np.ndarray:
@@ -304,7 +388,7 @@ class BezierEncoder:
                 return
             case ast.Const(False):
                 self._zero(s)
-            case ast.InRegion() | ast.Not(ast.InRegion()) | ast.LinPred():
+            case ast.InRegion() | ast.Not(ast.InRegion()) | ast.LinPred() | ast.Dist():
                 self._atom(f, kind, s)
             case ast.And(args):
                 for a in args:
@@ -313,23 +397,24 @@ class BezierEncoder:
                 kids = [self.at(a, kind) for a in args]
                 for i in range(len(s)):
                     self._or(s[i], [int(k[i]) for k in kids])
+            case ast.Next(c):           # X c: c one mission step dt later (next_as_shift)
+                self._le(s, self.at(_shift(c, self.m.dt), kind))
             case ast.Always(i, c) | ast.Eventually(i, c):
                 self._temporal(f, i, c, kind, s)
-            case ast.Until(i, p, q) if kind == "pt":
-                self._until(f, i, p, q, s)
+            case ast.Until(i, p, q):
+                self._until(f, i, p, q, kind, s)
+            case ast.Release(i, p, q):
+                self._release(f, i, p, q, kind, s)
             case _:
                 raise StlplanError(
-                    f"the bernstein backend does not encode {type(f).__name__} here"
-                    + (" (until inside another temporal operator or a disjunction is not "
-                       "encoded)" if isinstance(f, ast.Until) else ""),
-                    getattr(f, "loc", None),
-                    hint="plan this mission with --backend milp")
+                    f"the bernstein backend does not encode {type(f).__name__}",
+                    getattr(f, "loc", None), hint="plan this mission with --backend milp")
 
     # -- time windows on the joint / segment grid
-    def _end(self, c: ast.Formula) -> float:
-        """The last time the operand ``c`` may be used at (unbounded operators: the
-        horizon minus c's own horizon, as the monitor reads them)."""
-        return self.m.horizon - horizon_steps(c, self.m.dt) * self.m.dt
+    def _end(self, *operands: ast.Formula) -> float:
+        """The last time the operands may be used at (unbounded operators: the horizon
+        minus the longest operand horizon, as the monitor reads them)."""
+        return self.m.horizon - max(horizon_steps(c, self.m.dt) for c in operands) * self.m.dt
 
     def _window(self, i: ast.Interval, c: ast.Formula, t0: float) -> tuple[float, float]:
         if not i.bounded:
@@ -417,22 +502,51 @@ class BezierEncoder:
             options += [int(x) for x in self.at(c, "pt")[joints]]
         self._or(s, options)
 
-    def _until(self, f, i: ast.Interval, p: ast.Formula, q: ast.Formula, s: np.ndarray) -> None:
-        """p U[a,b] q at joint j: a witness joint w in [t+a, t+b] with q at w and p
-        throughout segments j .. w-1 (the half-open [t, w) within them)."""
-        for j in range(len(s)):
-            lo, hi = self._window(i, q, self.joints[j])
-            if not i.bounded:
-                hi = min(hi, self._end(p))
-            witnesses = self._joints_in(lo, min(hi, self.m.horizon))
-            options = []                    # no joint in the window: s = 0 (conservative)
-            for w in witnesses:
+    def _span(self, i: ast.Interval, p: ast.Formula, q: ast.Formula, kind: str, e: int
+              ) -> tuple[float, float, float]:
+        """Activation e of ``p U q`` / ``p R q`` covers the instants [t0, t1] (a joint:
+        t0 = t1); the union of their windows ends at ``end`` (unbounded: the monitor's
+        last usable time)."""
+        t0 = self.joints[e]
+        t1 = self.joints[e + 1] if kind == "seg" else t0
+        return t0, t1, t1 + i.hi if i.bounded else self._end(p, q)
+
+    def _until(self, f, i: ast.Interval, p: ast.Formula, q: ast.Formula, kind: str,
+               s: np.ndarray) -> None:
+        """p U[a,b] q (monitor: a witness t' in [t+a, t+b] with q at t' and p on
+        [t, t')): one witness joint w for every instant t of the activation, with q at
+        w and p throughout segments e .. w-1 (which hold [t, wT) for every such t); a
+        window with no such joint is not usable (s = 0: conservative)."""
+        for e in range(len(s)):
+            t0, t1, end = self._span(i, p, q, kind, e)
+            hi = min(t0 + i.hi if i.bounded else end, self.m.horizon)
+            options = []
+            for w in self._joints_in(t1 + i.lo, hi):    # in the window of every instant
                 o = self.mb.add_vars(1, lb=0.0, ub=1.0)
                 self._le(o, self.at(q, "pt")[[w]])
-                if w > j:
-                    self._le(np.full(w - j, o[0]), self.at(p, "seg")[j:w])
+                if w > e:
+                    self._le(np.full(w - e, o[0]), self.at(p, "seg")[e:w])
                 options.append(int(o[0]))
-            self._or(int(s[j]), options)
+            self._or(int(s[e]), options)
+
+    def _release(self, f, i: ast.Interval, p: ast.Formula, q: ast.Formula, kind: str,
+                 s: np.ndarray) -> None:
+        """p R[a,b] q = !(!p U[a,b] !q) (monitor: for every t' in [t+a, t+b], q at t'
+        or p at some t'' in [t, t')). Options: q throughout the union of the windows
+        (G), or a joint w at or after every instant t of the activation with p at w and
+        q on [t0 + a, min(hi, wT)] (instants t' > wT are released by p at wT >= t)."""
+        for e in range(len(s)):
+            t0, t1, hi = self._span(i, p, q, kind, e)
+            lo = t0 + i.lo
+            g = self.mb.add_vars(1, lb=0.0, ub=1.0)
+            self._always(int(g[0]), lo, hi, q)
+            options = [int(g[0])]
+            for w in self._joints_in(t1, min(hi, self.m.horizon)):
+                o = self.mb.add_vars(1, lb=0.0, ub=1.0)
+                self._le(o, self.at(p, "pt")[[w]])
+                self._always(int(o[0]), lo, min(hi, self.joints[w]), q)
+                options.append(int(o[0]))
+            self._or(int(s[e]), options)
 
     # -- atoms
     def _points(self, agent: str, kind: str) -> tuple[np.ndarray, ...]:
@@ -450,6 +564,8 @@ class BezierEncoder:
         match f:
             case ast.LinPred(terms, op, rhs):
                 self._linpred(terms, op, rhs, kind, s, f)
+            case ast.Dist(a, b, op, d):
+                self._dist(a, b, op, d, kind, s)
             case ast.InRegion(name, agent, buffer):
                 self._region(name, agent, buffer, True, kind, s)
             case ast.Not(ast.InRegion(name, agent, buffer)):
@@ -469,30 +585,106 @@ class BezierEncoder:
 
     @staticmethod
     def _least(a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """min of a . p over the boxes lo <= p <= hi (a (2,), boxes (..., 2))."""
+        """min of a . p over the boxes lo <= p <= hi (a broadcast against the boxes)."""
         return np.where(a > 0, a * lo, a * hi).sum(axis=-1)
 
-    def _linpred(self, terms, op: str, rhs: float, kind: str, s: np.ndarray, f) -> None:
-        sign = 1.0 if op in (">=", ">") else -1.0
-        agents = {v.agent for _, v in terms}
-        if len(agents) != 1 or any(v.name not in ("x", "y") for _, v in terms):
-            raise StlplanError("the bernstein backend encodes linear predicates on one "
-                               "agent's position (x, y) only", getattr(f, "loc", None))
-        a = np.zeros(2)
-        for c, v in terms:
-            a["xy".index(v.name)] += sign * c
-        pts, _, lo, hi = self._points(next(iter(agents)), kind)
-        self._rows_all(s, pts, a, np.full(pts.shape[:2], -sign * rhs), lo, hi)
+    def _rows_all(self, s: np.ndarray, parts: list[tuple[np.ndarray, np.ndarray,
+                                                            np.ndarray, np.ndarray]],
+                  const: np.ndarray) -> None:
+        """sum over parts (pts, a, lo, hi) of a . pts[k, i] + const[k, i] >= rho -
+        M (1 - s[k]) for every control point i (pts (n, m, 2) of one agent each, all of
+        the same shape; M from the points' bounds lo, hi)."""
+        n = parts[0][0].shape[1]
+        c = np.broadcast_to(const, parts[0][0].shape[:2]).ravel()
+        cols = np.column_stack([pts.reshape(-1, 2) for pts, _, _, _ in parts])
+        coefs = np.concatenate([a for _, a, _, _ in parts])
+        least = sum(self._least(a, lo.reshape(-1, 2), hi.reshape(-1, 2))
+                    for _, a, lo, hi in parts)
+        self._margin_rows(np.repeat(s, n), cols, coefs, c, least + c)
 
-    def _rows_all(self, s: np.ndarray, pts: np.ndarray, a: np.ndarray, const: np.ndarray,
-                  lo: np.ndarray, hi: np.ndarray) -> None:
-        """a . pts[k, i] + const[k, i] >= rho - M (1 - s[k]) for every control point i
-        (M from the point's bounds lo, hi)."""
-        n = pts.shape[1]
-        ss = np.repeat(s, n)
-        c = const.ravel()
-        self._margin_rows(ss, pts.reshape(-1, 2), a, c,
-                          self._least(a, lo.reshape(-1, 2), hi.reshape(-1, 2)) + c)
+    def _dist(self, a: str, b: str, op: str, d: float, kind: str, s: np.ndarray) -> None:
+        """dist(a, b) >= d (robustness |p_a - p_b| - d): the difference curve p_a - p_b
+        is a Bezier curve with control points P_a - P_b (same segment grid); when all of
+        them satisfy u_j . D >= d + rho for one unit normal u_j of the polygon
+        circumscribing the disc (one binary per activation and face), so does the whole
+        curve, and |D(t)| >= u_j . D(t) >= d + rho. dist(a, b) <= d (robustness d - |D|):
+        every control point in the polygon inscribed in the disc of radius d - rho,
+        u_j . D <= (d - rho) cos(pi/M) for every face: then |D(t)| <= d - rho."""
+        pa, _, la, ha = self._points(a, kind)
+        pb, _, lb, hb = self._points(b, kind)
+        apart = op in (">=", ">")
+        faces = DIST_FACES if apart else DIST_FACES_INSIDE
+        ang = 2 * np.pi * np.arange(faces) / faces
+        u = np.column_stack([np.cos(ang), np.sin(ang)])
+        if not apart:               # d - u . D / cos(pi/M) >= rho, every face
+            for uj in u / math.cos(math.pi / faces):
+                self._rows_all(s, [(pa, -uj, la, ha), (pb, uj, lb, hb)], np.array(d))
+            return
+        z = self.mb.add_vars((len(s), faces), binary=True)
+        self.mb.add_rows(np.column_stack([s, z]),
+                         np.concatenate([[1.0], -np.ones(faces)]), -np.inf, 0.0)
+        for j, uj in enumerate(u):  # u_j . (P_a - P_b) - d >= rho on face j
+            self._rows_all(z[:, j], [(pa, uj, la, ha), (pb, -uj, lb, hb)], np.array(-d))
+
+    def _linpred(self, terms, op: str, rhs: float, kind: str, s: np.ndarray, f) -> None:
+        """sum c_i x_i op rhs over any agents' positions, velocities and accelerations:
+        each term is a Bezier polynomial per segment (its agent's r-th hodograph, one
+        axis), all agents on one segment grid; elevated to a common degree their
+        weighted sum is the margin's Bezier polynomial, and all its control points
+        >= rho certify the segment (``_slots`` for the joints)."""
+        sign = 1.0 if op in (">=", ">") else -1.0
+        resolved = [(sign * c, *self._signal(v, f)) for c, v in terms]
+        slots = self._slots(kind, resolved)
+        act = np.array([s[e] for e, _, _ in slots], dtype=int)
+        cols, coefs = [], []
+        least = np.zeros(len(slots))
+        for c, v, r, axis, held in resolved:
+            X = v.curve(r)[..., axis]                                # (K, N+1-r)
+            lo, hi = (b[..., axis] for b in v.box[r])
+            ks = np.array([k for _, k, _ in slots])
+            w = c * np.array([_weights(sel, X.shape[1] - 1, held) for _, _, sel in slots])
+            cols.append(X[ks])
+            coefs.append(w)
+            least = least + self._least(w, lo[ks], hi[ks])
+        const = np.full(len(slots), -sign * rhs)
+        self._margin_rows(act, np.hstack(cols), np.hstack(coefs), const, least + const)
+
+    def _signal(self, v: ast.Var, f) -> tuple[BezierVars, int, int, bool]:
+        """A predicate's variable: its agent's variables, derivative order, axis, and
+        whether it is an input (held at the final sample by the plan's trace)."""
+        name = v.agent if v.agent is not None or len(self.agents) != 1 else \
+            next(iter(self.agents))
+        bv = self.agents.get(name) if name is not None else None
+        r = FLAT_MODELS.get(bv.agent.model, {}).get(v.name) if bv is not None else None
+        if bv is None or r is None or v.index is not None:
+            model = bv.agent.model if bv is not None else "?"
+            raise StlplanError(
+                f"the bernstein backend encodes predicates on the positions (x, y), "
+                f"velocities (vx, vy) and accelerations (ax, ay) of integrators, which are "
+                f"linear in the Bezier control points; {v} of {model} agent {name} is not",
+                getattr(f, "loc", None), hint="plan this mission with --backend milp")
+        return bv, r, "xy".index(v.name[-1]), v.name in bv.agent.inputs
+
+    def _slots(self, kind: str, resolved: list) -> list[tuple[int, int, tuple]]:
+        """The control points a linear predicate is required on: (activation, segment,
+        selector) (``_weights``). Segment k: the N - r_min + 1 elevated control points.
+        Joint j: the value at the start of segment j, and where a term may jump there
+        (r >= 2: C^1 joints) also the end of segment j-1; the final joint: the end of
+        the last segment, and for input terms (held there by the trace from inside
+        the last segment) all of its elevated control points."""
+        K, N = self.K, self.N
+        orders = [r for _, _, r, _, _ in resolved]
+        if kind == "seg":
+            deg = N - min(orders)
+            return [(k, k, ("elev", i, deg)) for k in range(K) for i in range(deg + 1)]
+        jumps = max(orders) >= 2
+        out = [(j, j, ("first",)) for j in range(K)]
+        out += [(j, j - 1, ("last",)) for j in range(1, K) if jumps]
+        held = [r for _, _, r, _, h in resolved if h]
+        if not held:
+            return out + [(K, K - 1, ("last",))]
+        deg = N - min(held)
+        return out + [(K, K - 1, ("held", i, deg)) for i in range(deg + 1)]
 
     def _region(self, name: str, agent: str | None, buffer: float, inside: bool, kind: str,
                 s: np.ndarray) -> None:
@@ -510,7 +702,7 @@ class BezierEncoder:
             self._zero(s[~present])
             on = np.flatnonzero(present)
             for j in range(len(A)):           # b_j(t) - a_j . p >= rho
-                self._rows_all(s[on], pts[on], -A[j], b_t[on, :, j], lo[on], hi[on])
+                self._rows_all(s[on], [(pts[on], -A[j], lo[on], hi[on])], b_t[on, :, j])
             return
         on = np.flatnonzero(present)
         if not len(on):
@@ -519,7 +711,7 @@ class BezierEncoder:
         self.mb.add_rows(np.column_stack([s[on], z]),
                          np.concatenate([[1.0], -np.ones(len(A))]), -np.inf, 0.0)
         for j in range(len(A)):               # a_j . p - b_j(t) >= rho, on one face
-            self._rows_all(z[:, j], pts[on], A[j], -b_t[on, :, j], lo[on], hi[on])
+            self._rows_all(z[:, j], [(pts[on], A[j], lo[on], hi[on])], -b_t[on, :, j])
 
     def _present(self, region, kind: str, inside: bool) -> np.ndarray:
         """Per joint / segment: for ``in`` whether the region exists throughout; for an

@@ -8,10 +8,14 @@ MILP solver adapters, and checks the plan twice, independently of the solver:
    rho (else the encoding has a bug: ``EncodingBug``, never a verdict);
 2. for every obstacle, the certified minimum distance of each agent's curve
    (``distance.curve_polygon_distance``, hulls and subdivision) over the segments where
-   the obstacle exists: the plan's "certified clearance".
+   the obstacle exists: the plan's "certified clearance"; for every pair of agents in
+   a ``dist`` atom, the certified minimum distance between their curves over the whole
+   plan (``distance.curve_curve_distance``): the "certified separation".
 
 The guarantee is "continuous-time certified" when rho > 0 (the MILP's robustness is a
-lower bound of the continuous-time robustness), else "sampled".
+lower bound of the continuous-time robustness), else "sampled". ``X c`` means c one
+mission step dt later (``encode.next_as_shift``), on the dense samples as in the
+encoding.
 """
 
 from __future__ import annotations
@@ -31,8 +35,8 @@ from stlplan.milp.solvers import SolveOptions, Status, solve
 from stlplan.mission.model import Mission
 from stlplan.results import Plan, SolverReport, Trajectory
 from stlplan.smooth.bernstein import basis, derivative_matrix
-from stlplan.smooth.distance import curve_polygon_distance
-from stlplan.smooth.encode import BezierEncoder
+from stlplan.smooth.distance import curve_curve_distance, curve_polygon_distance
+from stlplan.smooth.encode import BezierEncoder, next_as_shift
 
 DEFAULT_DEGREE = 5      #: Bezier degree per segment (C^1 joints need >= 2; 5 leaves 2 free
                         #: interior control points per axis after position and velocity)
@@ -151,7 +155,8 @@ def _plan_with(mission: Mission, opts: BernsteinOptions, K: int, margin: float) 
 def check(mission: Mission, plan: Plan) -> Plan:
     """The plan with the dense monitor's robustness and its certified clearances; raises
     EncodingBug when the monitor is below the certified bound."""
-    dense = robustness(mission.formula, plan.trace(), mission.regions)
+    dense = robustness(next_as_shift(mission.formula, mission.dt), plan.trace(),
+                       mission.regions)
     certified = plan.milp_robustness
     if certified is not None and dense < certified - AGREE_TOL:
         raise EncodingBug(f"bernstein backend: the dense monitor gives robustness {dense:.9g} "
@@ -167,12 +172,16 @@ def check(mission: Mission, plan: Plan) -> Plan:
             "the excess; --refine nonlinear solves on the vehicle's model)"
             for a, v, (b, t) in broken))
     clear = clearances(mission, plan)
+    apart = separations(mission, plan)
     notes = plan.notes + tuple(
         f"certified clearance of agent {a} from obstacle {o}: >= {round_down(d)} m"
-        for (a, o), d in clear.items())
+        for (a, o), d in clear.items()) + tuple(
+        f"certified separation of agents {a} and {b} over the whole plan: "
+        f">= {round_down(d)} m" for (a, b), d in apart.items())
     stats = dict(plan.stats) | {"dense_samples_per_segment": _samples_per_segment(
         mission, len(plan.durations)) if plan.durations else 0} | {
-        f"clearance.{a}.{o}": d for (a, o), d in clear.items()}
+        f"clearance.{a}.{o}": d for (a, o), d in clear.items()} | {
+        f"separation.{a}.{b}": d for (a, b), d in apart.items()}
     return replace(plan, robustness=dense, notes=notes, stats=stats)
 
 
@@ -232,6 +241,21 @@ def clearances(mission: Mission, plan: Plan, tol: float = 1e-3) -> dict[tuple[st
             if lows:
                 out[(name, obs.name)] = float(min(lows))
     return out
+
+
+def separations(mission: Mission, plan: Plan, tol: float = 1e-3
+                ) -> dict[tuple[str, str], float]:
+    """Per pair of agents named together in a ``dist`` atom: a certified lower bound
+    (metres) of min over the whole plan of |p_a(t) - p_b(t)| (``curve_curve_distance``
+    segment by segment: hulls of the difference curve and subdivision)."""
+    pairs = {tuple(sorted((f.a, f.b))) for f in ast.walk(mission.formula)
+             if isinstance(f, ast.Dist)}
+    edges = np.concatenate([[0.0], np.cumsum(plan.durations)])
+    return {(a, b): float(min(
+        curve_curve_distance(Pa, Pb, tol, edges[k], edges[k + 1]).lower
+        for k, (Pa, Pb) in enumerate(zip(plan.coefficients[a], plan.coefficients[b],
+                                         strict=True))))
+        for a, b in sorted(pairs)}
 
 
 def _effort(mb: ModelBuilder, mission: Mission, enc: BezierEncoder, weight: float) -> None:

@@ -136,3 +136,58 @@ def test_segments_that_do_not_divide_the_horizon_are_sampled_on_a_grid_of_dt():
     period = p.trajectories[0].times[1]
     assert abs(1 / period - round(1 / period)) < 1e-9 and p.stats["dense_samples_per_segment"] >= 20
     assert p.robustness >= p.milp_robustness > 0
+
+
+TEAM_SPEC = REPO / "specs" / "smooth_integrator_team.stl"
+
+
+def test_integrator_team_spec_is_planned_by_the_milp_and_certified():
+    """Three double integrators, regions in order, pairwise dist >= 0.5 and velocity
+    predicates: routed to the Bezier MILP (not the team NLP), certified in continuous
+    time; the certified separations are at least 0.5 and at most the distance of the
+    dense difference polylines from the origin (shapely); the speed predicate holds on
+    the hodograph densely."""
+    import shapely
+    from stlplan.smooth.bernstein import derivative_matrix
+    m = load_mission(TEAM_SPEC)
+    p = stlplan.plan(m, backend="bernstein")
+    assert p.backend == "bernstein" and p.guarantee == "continuous-time certified"
+    assert p.robustness >= p.milp_robustness - 1e-9 and p.milp_robustness > 0 and p.satisfied
+    T = p.durations[0]
+    tau = np.linspace(0, 1, 1000)
+    pos = {a: np.concatenate([evaluate(c, tau) for c in C]) for a, C in p.coefficients.items()}
+    for a, b in (("r1", "r2"), ("r1", "r3"), ("r2", "r3")):
+        sep = p.stats[f"separation.{a}.{b}"]
+        measured = shapely.distance(shapely.LineString(pos[a] - pos[b]), shapely.Point(0, 0))
+        assert 0.5 + p.milp_robustness - 2e-3 <= sep <= measured + 1e-6
+    vx = np.concatenate([evaluate(derivative_matrix(5, T) @ c, tau)[:, 0]
+                         for c in p.coefficients["r2"]])
+    assert vx.max() <= 1.2 - p.milp_robustness + 1e-7
+
+
+ROUTE = """mission route
+dialect STL
+time step 1 horizon 6
+workspace box(0, 10, 0, 10)
+region A = box(6, 8, 6, 8)
+agent a : double_integrator {{
+  start x = 1, y = 1, vx = 0, vy = 0
+}}
+agent b : {model} {{
+  start x = 9, y = 1{extra}
+}}
+require q: F in(a, A) & G dist(a, b) >= 1
+"""
+
+
+@pytest.mark.parametrize("model,extra,team", [
+    ("single_integrator", "", False),           # integrators: the MILP encodes dist
+    ("double_integrator", ", vx = 0, vy = 0", False),
+    ("unicycle", ", theta = 0", True),            # separation on the true model: NLP
+])
+def test_bernstein_routes_integrator_teams_to_the_milp_and_others_to_the_team_nlp(
+        model, extra, team):
+    from stlplan.smooth.teams import wants_team
+    m = loads_mission(ROUTE.format(model=model, extra=extra), "route.stl")
+    assert wants_team(m) is team
+    assert wants_team(load_mission(REPO / "specs" / "smooth_uav_team.stl"))   # coordinated
