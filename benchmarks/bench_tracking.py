@@ -30,7 +30,8 @@ from stlplan.backends import plan as make_plan  # noqa: E402
 from stlplan.control.controllers import make_controller  # noqa: E402
 from stlplan.control.plants import make_plant  # noqa: E402
 from stlplan.control.reference import Reference  # noqa: E402
-from stlplan.control.track import initial_state, runs_robustness, simulate, track  # noqa: E402
+from stlplan.control.track import (SimulateOptions, initial_state,  # noqa: E402
+                                   runs_robustness, simulate, track)
 from stlplan.control.triggers import parse_trigger  # noqa: E402
 from stlplan.mission.loader import load_mission  # noqa: E402
 
@@ -52,8 +53,9 @@ def main(argv=None) -> int:
         x0 = initial_state(plant, p.trajectories, ref)
         for trig in ("continuous", "periodic:0.1", "state:0.05", "tube:0.25"):
             t = time.perf_counter()
-            runs = simulate(ref, plant, law, parse_trigger(trig, 0.01), x0=x0, runs=args.runs,
-                            disturbance=args.disturbance, seed=11)
+            runs = simulate(ref, plant, law, parse_trigger(trig, 0.01),
+                            SimulateOptions(runs=args.runs, disturbance=args.disturbance,
+                                            seed=11), x0=x0)
             sim = time.perf_counter() - t
             rho = runs_robustness(runs, ("uni",), plant, m)
             dev = runs.deviation().max()
@@ -63,7 +65,7 @@ def main(argv=None) -> int:
     m3 = load_mission(ROOT / "specs/omni_three.stl")
     p3 = make_plan(m3, solver="highs", epsilon=0.1)
     for trig in ("tube:0.1", "state:0.05"):
-        ex = track(p3, "omni", trig, mission=m3, heading=np.pi / 4, tube=0.1,
+        ex = track(p3, plant="omni", trigger=trig, mission=m3, heading=np.pi / 4, tube=0.1,
                    disturbance=0.01, seed=5)
         print(f"omni_three {trig:10s}: {ex.n_updates} updates of {ex.samples} samples "
               f"({100 * ex.n_updates / ex.samples:.2f} %; seed 185 of 7725 = 2.39 %), "

@@ -42,8 +42,7 @@ class Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from stlplan.backends import PLANNERS
-    from stlplan.milp.registry import DEFAULT_SOLVER, SOLVERS
+    from stlplan.cli_args import Refused, add_plan_options
     ap = Parser(prog="stlplan", description="Plans that provably satisfy "
                                  "timed temporal logic missions (STL, MTL, MITL).")
     from stlplan import __version__
@@ -70,10 +69,10 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Robustness at t = 0 and the verdict of a formula on a "
                        "trace. Exit 0 satisfied, 1 violated, 3 unknown, 2 bad input.")
     p.add_argument("paths", nargs="+", metavar="PATH", type=T.input_path,
-                   help="TRACE.csv with --formula, else SPEC.stl TRACE.csv")
+                   help="SPEC.stl TRACE.csv; with --formula, [SPEC.stl] TRACE.csv (the "
+                        "mission supplying regions and agents)")
     p.add_argument("--formula", help="the formula (else the mission's requirements)")
-    p.add_argument("--spec", type=T.input_path,
-                   help="mission file supplying regions and agents for --formula")
+    p.add_argument("--spec", type=T.input_path, help=argparse.SUPPRESS)   # old spelling
     p.add_argument("--policy", choices=["strict", "weak", "strong"], default="strict",
                    help="end of trace: strict (error if too short), weak (optimistic bound), "
                         "strong (pessimistic bound); weak/strong also print both bounds")
@@ -102,51 +101,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "plan found, if any, is still written), 2 bad input.")
     p.add_argument("spec", type=T.input_path, help="mission file (*.stl)")
     add_set_argument(p)
-    p.add_argument("--backend", choices=list(PLANNERS), default=None,
-                   help="planner (default: the mission's option backend, else milp)")
-    p.add_argument("--degree", type=T.integer("a Bezier degree: a whole number in 2..40",
-                                              2, 40), default=None,
-                   help="bernstein backend: degree of each Bezier segment (default 5)")
-    p.add_argument("--segments", type=T.COUNT, default=None,
-                   help="bernstein backend: Bezier segments per agent (default: one per "
-                        "1-2 time units)")
-    p.add_argument("--refine", choices=["none", "nonlinear"], default=None,
-                   help="bernstein backend: refine the plan on the vehicle's nonlinear "
-                        "model (NLP, IPOPT)")
-    p.add_argument("--solver", choices=list(SOLVERS), default=None,
-                   help=f"MILP solver (default: the mission's option solver, else "
-                        f"{DEFAULT_SOLVER})")
-    p.add_argument("--margin", type=T.MARGIN, default=None,
-                   help="robustness the plan must reach (default 1e-3)")
-    p.add_argument("--time-limit", type=T.SECONDS, default=None, help="seconds")
-    p.add_argument("--gap", type=T.GAP, default=None, help="relative optimality gap to stop at")
-    p.add_argument("--threads", type=T.THREADS, default=None)
-    p.add_argument("--seed", type=T.SEED, default=None,
-                   help="the MILP solver's random seed (run times vary with it, optima do not)")
-    p.add_argument("--max-model-size", type=T.POSITIVE, default=None, metavar="NONZEROS",
-                   help="the largest MILP to build, in matrix nonzeros, estimated before "
-                        "building it (default: option max_model_size, else 1e7)")
-    p.add_argument("--write-model", metavar="FILE.mps|.lp", type=T.model_path,
-                   help="save the MILP")
-    p.add_argument("--avoidance", choices=["auto", "eager", "lazy"], default=None,
-                   help="MILP obstacle rows: all at once (eager), only where a solution "
-                        "enters an obstacle, re-solving (lazy), or chosen by the mission's "
-                        "crowding and size (auto; default: option avoidance, else auto)")
-    p.add_argument("--diagnosis-time", type=T.SECONDS, default=None, metavar="SECONDS",
-                   help="time for the whole diagnosis of an infeasible MILP "
-                        "(default: option diagnosis_time, else 30)")
-    p.add_argument("--no-intersample", dest="intersample", action="store_false", default=None,
-                   help="constrain obstacle avoidance at the samples only, not between them")
-    p.add_argument("--epsilon", type=T.LENGTH, default=None, metavar="EPS",
-                   help="plan for the EPS-robust formula (regions shrunk, obstacles grown by "
-                        "EPS metres): any trajectory within EPS of the plan satisfies it")
-    p.add_argument("--cell", type=T.POSITIVE_LENGTH, default=None,
-                   help="automata backend: grid cell size in metres (default 1)")
-    p.add_argument("--max-states", type=T.POSITIVE, default=None, metavar="STATES",
-                   help="automata backend: the largest search, in (cell, sample) states, "
-                        "estimated before it starts (default 5e7)")
-    p.add_argument("--neighbours", type=int, choices=[4, 8], default=None,
-                   help="automata backend: moves to 4 or 8 neighbouring cells (default 4)")
+    add_plan_options(p)
+    p.add_argument("--seed", action=Refused, why="plan has no random disturbances: the "
+                   "MILP solver's seed is --solver-seed (--seed is the disturbance seed of "
+                   "track, run, coordinate, ...)")
     p.add_argument("--stats", action="store_true",
                    help="print the backend's sizes and times")
     p.add_argument("-o", "--output", metavar="PLAN.json", type=T.output_path,
@@ -160,9 +118,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot-control-points", metavar="CTRL.png", type=T.output_path,
                    help="bernstein backend: draw the curves, their control polygons and "
                         "the certified clearances")
-    p.add_argument("--verbose", action="store_true", help="show the solver's log")
-    p.add_argument("--quiet", action="store_true",
-                   help="no progress line (elapsed, incumbent, bound, gap) during the solve")
     p.set_defaults(run=cmd_plan)
 
     p = sub.add_parser("doctor", help="which solvers and backends are usable here")
@@ -273,13 +228,13 @@ def cmd_monitor(args) -> int:
     from stlplan.logic.robustness import Policy, Verdict, evaluate, robustness_signal
     from stlplan.logic.trace import Trace
 
-    if args.formula is not None:
-        if len(args.paths) != 1:
-            raise StlplanError("with --formula, give exactly one TRACE.csv")
-        trace_path, spec = args.paths[0], args.spec
+    if args.formula is not None:          # [SPEC] TRACE, or the old TRACE --spec SPEC
+        if len(args.paths) not in (1, 2) or (len(args.paths) == 2 and args.spec):
+            raise StlplanError("with --formula, give [SPEC.stl] TRACE.csv")
+        trace_path, spec = args.paths[-1], args.paths[0] if len(args.paths) == 2 else args.spec
     else:
         if len(args.paths) != 2 or args.spec:
-            raise StlplanError("give --formula F TRACE.csv, or SPEC.stl TRACE.csv")
+            raise StlplanError("give SPEC.stl TRACE.csv, or --formula F [SPEC.stl] TRACE.csv")
         spec, trace_path = args.paths
     mission = None
     if spec:
@@ -409,11 +364,13 @@ class ProgressLine:
 
 #: who certified a plan's milp_robustness, by backend
 _CERTIFIER = {"milp": "MILP", "bernstein": "Bezier MILP, in continuous time,",
-              "bernstein+nlp": "refined Bezier plan, in continuous time,"}
+              "bernstein+nlp": "refined Bezier plan, in continuous time,",
+              "bernstein-team": "team's curves, in continuous time,"}
 
 
 def cmd_plan(args) -> int:
-    from stlplan.backends import plan
+    from stlplan.backends import plan_with
+    from stlplan.cli_args import plan_options
     from stlplan.io import write_atomic
     from stlplan.mission.loader import load_mission
     from stlplan.mission.overrides import overrides
@@ -425,14 +382,7 @@ def cmd_plan(args) -> int:
                            "--backend bernstein")
     progress = None if args.quiet or args.verbose else ProgressLine()
     try:
-        p = plan(m, args.backend, solver=args.solver, margin=args.margin,
-                 time_limit=args.time_limit, gap=args.gap, threads=args.threads,
-                 verbose=args.verbose, write_model=args.write_model,
-                 intersample=args.intersample, epsilon=args.epsilon, cell=args.cell,
-                 neighbours=args.neighbours, progress=progress, seed=args.seed,
-                 max_model_size=args.max_model_size, max_states=args.max_states,
-                 degree=args.degree, segments=args.segments, refine=args.refine,
-                 avoidance=args.avoidance, diagnosis_time=args.diagnosis_time)
+        p = plan_with(m, args.backend, plan_options(args, progress))
     finally:
         if progress:
             progress.close()

@@ -7,6 +7,10 @@ expected) before any file is read, any solve or any simulation starts (issue 14)
 >>> SECONDS("nan")
 Traceback (most recent call last):
 argparse.ArgumentTypeError: expected a positive number of seconds (at most 1e20), got 'nan'
+>>> trigger("0.1"), broadcast_trigger("state:0.1"), broadcast_trigger("continuous")
+('state:0.1', 0.1, None)
+>>> bounds("0.05"), bounds("x=0.05, r.y=0")
+(0.05, (('x', 0.05), ('r.y', 0.0)))
 """
 
 from __future__ import annotations
@@ -114,13 +118,120 @@ def model_path(text: str) -> OutputPath:
     return path
 
 
-def trigger(text: str) -> str:
-    """A ``--trigger`` of ``track``/``run``: ``periodic:T``, ``state:DELTA``, ``tube:EPS``
-    or ``continuous``, checked by the trigger parser itself."""
-    from stlplan.control.triggers import parse_trigger
+#: the trigger kinds and what each one's number is (``--trigger``, every command)
+TRIGGER_KINDS = {"state": "state:DELTA (update when the error moved by DELTA since the "
+                          "last update; a bare number DELTA means state:DELTA)",
+                 "tube": "tube:EPS (keep the execution within EPS metres of the plan)",
+                 "periodic": "periodic:T (every T seconds)",
+                 "continuous": "continuous (every step)"}
+
+
+def trigger_help(kinds: tuple[str, ...], default: str) -> str:
+    """The one help text of ``--trigger``, for a command that takes ``kinds``."""
+    return ("when to update/broadcast: " + "; ".join(TRIGGER_KINDS[k] for k in kinds)
+            + f" (default {default})")
+
+
+def trigger_spec(kinds: tuple[str, ...] = tuple(TRIGGER_KINDS)) -> Callable[[str], str]:
+    """The ``--trigger`` type of every command: ``state:DELTA`` (or a bare number DELTA),
+    ``tube:EPS``, ``periodic:T`` or ``continuous``, of which a command takes ``kinds``;
+    returns the canonical text (a bare number becomes ``state:NUMBER``), checked by the
+    trigger parser itself (``stlplan.control.triggers.parse_trigger``)."""
+    def parse(text: str) -> str:
+        from stlplan.control.triggers import parse_trigger
+        from stlplan.errors import StlplanError
+        spec = text.strip()
+        try:
+            float(spec)
+            spec = "state:" + spec
+        except ValueError:
+            pass
+        kind = spec.partition(":")[0]
+        try:
+            parse_trigger(spec, 1.0)
+        except StlplanError as exc:
+            raise argparse.ArgumentTypeError(exc.message) from None
+        if kind not in kinds:
+            raise argparse.ArgumentTypeError(
+                "expected " + " or ".join(k if k == "continuous" else k + ":NUMBER"
+                                           for k in kinds) + f", got {text!r} (this command "
+                f"has no {kind} trigger)")
+        return spec
+    parse.__name__ = "trigger"
+    return parse
+
+
+#: ``--trigger`` of track, run, falsify: every kind
+trigger = trigger_spec()
+_BROADCAST = trigger_spec(("state", "continuous"))
+
+
+def broadcast_trigger(text: str) -> float | None:
+    """``--trigger`` of coordinate, formation, follow (the syntax of ``trigger_spec``):
+    their broadcasts are event-triggered on a state threshold, ``state:E`` or E, which
+    returns E; ``continuous`` (a broadcast every step) returns None."""
+    spec = _BROADCAST(text)
+    return None if spec == "continuous" else float(spec.partition(":")[2])
+
+
+broadcast_trigger.__name__ = "trigger"
+
+
+def bounds(text: str) -> float | tuple[tuple[str, float], ...]:
+    """``--disturbance``, ``--noise``, ``--x0-box`` of every command: a number >= 0 (the
+    same bound on every disturbed input/state) or ``NAME=BOUND,...`` per name (a state
+    or input name, or ``AGENT.NAME`` for one agent), names checked against the mission
+    by the command (``per_name``). A number returns a float, names a tuple of (name,
+    bound) pairs in the order given."""
+    if "=" not in text:
+        return _BOUND(text)
+    out: list[tuple[str, float]] = []
+    for part in text.split(","):
+        name, _, value = part.partition("=")
+        name = name.strip()
+        if not name or not all(w.isidentifier() for w in name.split(".")) \
+                or name in dict(out):
+            raise argparse.ArgumentTypeError(
+                f"expected a bound >= 0, or NAME=BOUND,... with distinct names, got {text!r}")
+        try:
+            out.append((name, _BOUND(value.strip())))
+        except argparse.ArgumentTypeError:
+            raise argparse.ArgumentTypeError(
+                f"expected a bound >= 0, or NAME=BOUND,..., got {text!r} (the bound of "
+                f"{name} is {value.strip()!r})") from None
+    return tuple(out)
+
+
+_BOUND = real("a bound >= 0, or NAME=BOUND,...", 0)
+bounds.__name__ = _BOUND.__name__
+
+
+def per_name(value: float | tuple[tuple[str, float], ...] | dict[str, float],
+             agents: dict[str, tuple[str, ...]], flag: str, kind: str):
+    """The bounds ``value`` (``bounds``) as one row per agent: a numpy array (agents,
+    names) over ``agents`` = {agent: the names the bound applies to, e.g. its disturbed
+    states}. A name that is none of them (or an unknown AGENT) is a StlplanError naming
+    ``flag`` and the valid names: it would otherwise silently mean a zero bound."""
+    import numpy as np
+
     from stlplan.errors import StlplanError
-    try:
-        parse_trigger(text, 1.0)
-    except StlplanError as exc:
-        raise argparse.ArgumentTypeError(exc.message) from None
-    return text
+    width = max((len(n) for n in agents.values()), default=0)
+    if isinstance(value, (int, float)):
+        return np.full((len(agents), width), float(value))
+    out = np.zeros((len(agents), width))
+    for key, bound in dict(value).items():
+        who, _, name = key.rpartition(".")
+        rows = [i for i, a in enumerate(agents) if not who or a == who]
+        if not rows:
+            raise StlplanError(f"{flag}: {key!r}: no agent {who!r} (agents: "
+                               f"{', '.join(agents)})")
+        valid = sorted({n for i in rows for n in agents[list(agents)[i]]})
+        if name not in valid:
+            raise StlplanError(f"{flag}: {key!r}: {name!r} is not one of the {kind} of "
+                               f"{who or 'the agents'}; valid: {', '.join(valid)} (for one "
+                               "agent: AGENT.NAME)")
+        for i in rows:
+            names = agents[list(agents)[i]]
+            if name in names:
+                out[i, names.index(name)] = bound
+    return out

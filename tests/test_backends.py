@@ -35,12 +35,12 @@ def test_each_backend_names_only_real_options():
 def test_an_option_the_backend_does_not_use_is_an_error(tmp_path, capsys):
     """The issue's case: automata with MILP options exited 0 and wrote nothing."""
     m = load_mission(SPECS / "rooms.stl")
-    with pytest.raises(StlplanError, match="--gap, --seed, --solver are not options of the "
+    with pytest.raises(StlplanError, match="--gap, --solver, --solver-seed are not options of the "
                                            "automata backend"):
-        plan(m, "automata", solver="highs", gap=0.5, seed=3)
+        plan(m, "automata", solver="highs", gap=0.5, solver_seed=3)
     model = tmp_path / "m.mps"
     assert main(["plan", str(SPECS / "rooms.stl"), "--backend", "automata", "--solver",
-                 "highs", "--gap", "0.5", "--seed", "3", "--write-model", str(model)]) == 2
+                 "highs", "--gap", "0.5", "--solver-seed", "3", "--write-model", str(model)]) == 2
     assert "--write-model" in capsys.readouterr().err
     assert not model.exists()
     with pytest.raises(StlplanError, match="--cell is not an option of the milp backend"):

@@ -392,3 +392,186 @@ def test_set_reaches_every_command_that_loads_a_mission(stlplan_cli, command, sp
     """--set NAME=VALUE is one flag with one meaning on every mission command (issue 20)."""
     r = stlplan_cli(command, REPO / "specs" / spec, "--set", "nope=1")
     assert r.returncode == 2 and "cannot set parameter 'nope'" in r.stderr, r.stderr
+
+
+# ------------------------------------------------------- one vocabulary (issue 20)
+
+from stlplan import cli_types  # noqa: E402
+from stlplan.cli import build_parser, main  # noqa: E402
+from stlplan.cli_args import mission_and_plan  # noqa: E402
+
+SPEC = REPO / "specs" / "reach_avoid.stl"
+TEAM = REPO / "specs" / "coop_simultaneous.stl"
+
+
+def _parsers():
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    return sub.choices
+
+
+def _action(command: str, flag: str):
+    return next((a for a in _parsers()[command]._actions if flag in a.option_strings
+                 and a.help != "==SUPPRESS=="), None)
+
+
+def _with(flag: str) -> list[str]:
+    """The commands that take ``flag`` (visibly)."""
+    return [c for c in _parsers() if _action(c, flag) is not None]
+
+
+#: a valid line of each command, without the flag under test
+LINES = {"track": ["track", SPEC, "--plan", "p.json"], "run": ["run", SPEC],
+         "falsify": ["falsify", SPEC, "--plan", "p.json", "--disturbance", "0.1"],
+         "coordinate": ["coordinate", TEAM], "formation": ["formation", TEAM],
+         "follow": ["follow", TEAM], "verify": ["verify", SPEC, "--plan", "p.json"],
+         "plan": ["plan", SPEC], "control-sets": ["control-sets", SPEC]}
+
+
+def _parse(argv):
+    return build_parser().parse_args([str(a) for a in argv])
+
+
+def test_seed_is_the_seed_of_random_disturbances_in_every_command_that_takes_it():
+    """One meaning: the same type, default and help opening everywhere; the MILP
+    solver's seed is --solver-seed, in plan and run alike."""
+    commands = _with("--seed")
+    assert {"track", "run", "coordinate", "formation", "follow", "falsify"} <= set(commands)
+    assert "plan" not in commands
+    for c in commands:
+        a = _action(c, "--seed")
+        assert (a.type, a.default) == (cli_types.SEED, 0), c
+        assert a.help.startswith("seed of the random "), (c, a.help)
+    for c in ("plan", "run"):
+        a = _action(c, "--solver-seed")
+        assert a.type is cli_types.SEED and "MILP solver" in a.help
+        assert _parse(LINES[c] + ["--solver-seed", "7"]).solver_seed == 7
+
+
+def test_plan_seed_is_refused_naming_solver_seed(capsys):
+    assert main(["plan", str(SPEC), "--seed", "3"]) == 2
+    err = capsys.readouterr().err
+    assert "--seed" in err and "--solver-seed" in err
+
+
+def test_the_solver_seed_reaches_the_planner_options():
+    from stlplan.cli_args import plan_options
+    for c in ("plan", "run"):
+        assert plan_options(_parse(LINES[c] + ["--solver-seed", "5"])).solver_seed == 5
+
+
+@pytest.mark.parametrize("command", ["track", "run", "falsify", "coordinate", "formation",
+                                     "follow"])
+def test_trigger_has_one_syntax_and_one_help(command):
+    """A bare number is state:NUMBER everywhere; the help text is the one of
+    cli_types.trigger_help; a broadcast trigger's value is its threshold."""
+    a = _action(command, "--trigger")
+    assert a is not None and a.help.startswith("when to update/broadcast: state:DELTA")
+    bare, spelled = (_parse(LINES[command] + ["--trigger", t]).trigger
+                     for t in ("0.25", "state:0.25"))
+    assert bare == spelled
+    assert bare in ("state:0.25", 0.25)
+
+
+@pytest.mark.parametrize("command, text, what", [
+    ("track", "state:-1", "delta > 0"), ("run", "foo", "'foo'"),
+    ("coordinate", "periodic:1", "no periodic trigger"), ("formation", "tube:0.1", "no tube"),
+    ("follow", "0", "delta > 0"), ("falsify", "state:nan", "finite")])
+def test_bad_triggers_exit_2_naming_the_flag(command, text, what, capsys):
+    with pytest.raises(SystemExit) as exc:
+        _parse(LINES[command] + ["--trigger", text])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--trigger" in err and what in err, err
+
+
+def test_coordinate_continuous_trigger_broadcasts_every_step():
+    assert _parse(LINES["coordinate"] + ["--trigger", "continuous"]).trigger is None
+
+
+@pytest.mark.parametrize("command, flag", [(c, f) for f in ("--disturbance", "--noise")
+                                          for c in ("track", "run", "verify")]
+                         + [("falsify", "--noise"), ("verify", "--x0-box")])
+def test_bounds_take_a_number_or_names_in_every_command(command, flag, capsys):
+    a = _action(command, flag)
+    assert a.type is cli_types.bounds, (command, flag)
+    assert _parse(LINES[command] + [flag, "0.05"]).__dict__[a.dest] == 0.05
+    assert _parse(LINES[command] + [flag, "x=0.05,r.y=0"]).__dict__[a.dest] == (
+        ("x", 0.05), ("r.y", 0.0))
+    for bad in ("-1", "x=nan", "x=1,x=2", "x"):
+        with pytest.raises(SystemExit):
+            _parse(LINES[command] + [flag, bad])
+        assert flag in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["track", "verify"])
+def test_mission_then_plan_and_the_old_order_mean_the_same(command, capsys):
+    new = _parse([command, SPEC, "--plan", "p.json"])
+    old = _parse([command, "p.json", "--spec", SPEC])
+    mission_and_plan(new)
+    assert capsys.readouterr().err == ""
+    mission_and_plan(old)
+    assert "is now" in capsys.readouterr().err          # one deprecation line
+    assert (new.spec, new.plan) == (old.spec, old.plan) == (str(SPEC), "p.json")
+
+
+@pytest.mark.parametrize("argv, what", [
+    (["verify", "--plan", "p.json"], "needs the mission"),
+    (["verify", SPEC], "needs the plan"),
+    (["track", SPEC, "--spec", SPEC, "--plan", "p.json"], "given twice")])
+def test_a_missing_or_doubled_mission_or_plan_exits_2(argv, what, capsys):
+    assert main([str(a) for a in argv]) == 2
+    assert what in capsys.readouterr().err
+
+
+def test_track_without_a_mission_is_still_allowed():
+    args = _parse(["track", "--plan", "p.json"])
+    mission_and_plan(args)
+    assert (args.spec, args.plan) == (None, "p.json")
+
+
+def test_run_takes_every_plan_option():
+    """Every plan option (one per PlanOptions field) is a run option, defined once."""
+    from dataclasses import fields
+
+    from stlplan.backends import PlanOptions
+
+    def dests(command):
+        return {a.dest for a in _parsers()[command]._actions}
+    wanted = {f.name for f in fields(PlanOptions)} - {"progress"}
+    assert wanted <= dests("plan") and wanted <= dests("run")
+    for flag in ("--gap", "--threads", "--avoidance", "--cell", "--margin"):
+        a, b = _action("plan", flag), _action("run", flag)
+        assert (a.type, a.choices, a.help) == (b.type, b.choices, b.help), flag
+
+
+def test_run_refuses_an_option_its_backend_does_not_use(capsys):
+    assert main(["run", str(REPO / "specs" / "rooms.stl"), "--backend", "automata",
+                 "--gap", "0.5", "--quiet"]) == 2
+    assert "--gap is not an option of the automata backend" in capsys.readouterr().err
+
+
+def test_control_sets_distance_and_its_old_name(capsys):
+    new = _parse(["control-sets", SPEC, "--distance", "2"])
+    assert capsys.readouterr().err == ""
+    old = _parse(["control-sets", SPEC, "--separation", "2"])
+    assert "--separation is now --distance" in capsys.readouterr().err
+    assert new.distance == old.distance == 2.0
+    assert _action("control-sets", "--separation") is None       # hidden
+    assert "beyond their sizes" in _action("verify", "--separation").help
+
+
+def test_monitor_takes_the_mission_first_with_a_formula(stlplan_cli, tmp_path):
+    trace = write_csv(tmp_path / "t.csv", {"time": [0, 1, 2], "r.x": [0, 1, 2],
+                                           "r.y": [0, 1, 2]})
+    new = stlplan_cli("monitor", "--formula", "F in(r, goal)", SPEC, trace)
+    old = stlplan_cli("monitor", "--formula", "F in(r, goal)", "--spec", SPEC, trace)
+    assert new.returncode == old.returncode and new.stdout == old.stdout
+
+
+def test_a_campaign_plan_job_seed_is_the_solver_seed():
+    """A campaign's seeds reach a plan job as its --solver-seed (plan has no --seed)."""
+    from stlplan.campaign.campaign_file import parse_options
+    assert parse_options("plan", {"seed": 3}, SPEC).solver_seed == 3
+    assert parse_options("run", {"seed": 3}, SPEC).seed == 3
+    args = parse_options("track", {"plan": "p.json", "seed": 2}, SPEC)
+    assert (args.spec, args.plan, args.seed) == (str(SPEC), "p.json", 2)

@@ -127,14 +127,14 @@ ORACLES = {
     cli_types.GAP: NONNEG, cli_types.THRESHOLD: ANY, cli_types.POSITIVE: POSITIVE,
     cli_types.ANGLE: ANY, cli_types.ORDER: finite(1), cli_types.COUNT: whole(1),
     cli_types.STEPS: whole(0), cli_types.SAMPLES: whole(0), cli_types.THREADS: whole(1, 64),
-    cli_types.SEED: whole(0),
+    cli_types.SEED: whole(0), cli_types.bounds: NONNEG,
 }
 #: each command's line without the option: valid, so only the option can stop it
 BASES = {
     "plan": ["plan", SPEC], "monitor": ["monitor", SPEC, "trace.csv"],
     "automaton": ["automaton", "--formula", "F[0,2] a"],
-    "verify": ["verify", "plan.json", "--spec", SPEC], "control-sets": ["control-sets", PAIR],
-    "coordinate": ["coordinate", TEAM], "track": ["track", "plan.json", "--spec", SPEC],
+    "verify": ["verify", SPEC, "--plan", "plan.json"], "control-sets": ["control-sets", PAIR],
+    "coordinate": ["coordinate", TEAM], "track": ["track", SPEC, "--plan", "plan.json"],
     "run": ["run", SPEC],
     "formation": ["formation", REPO / "specs" / "formation_square.stl"],
     "follow": ["follow", REPO / "specs" / "follow_parallel.stl"],
@@ -173,9 +173,9 @@ def test_every_numeric_option_has_a_validated_type_and_is_fuzzed():
             and o.__name__.startswith(("a ", "an "))} == {o.__name__ for o in ORACLES}
     fuzzed = {(b[0], o) for b, o, _ in OPTIONS}
     for option in [("plan", "--time-limit"), ("plan", "--threads"), ("plan", "--gap"),
-                   ("plan", "--seed"), ("plan", "--margin"), ("plan", "--epsilon"),
+                   ("plan", "--solver-seed"), ("plan", "--margin"), ("plan", "--epsilon"),
                    ("run", "--rate"), ("track", "--rate"), ("coordinate", "--epsilon"),
-                   ("control-sets", "--separation"), ("verify", "--samples"),
+                   ("control-sets", "--distance"), ("verify", "--samples"),
                    ("track", "--tube"), ("track", "--noise"), ("track", "--heading"),
                    ("monitor", "--tolerance")]:
         assert option in fuzzed, option
@@ -221,8 +221,11 @@ def test_numeric_options_are_refused_before_any_work(base, option, oracle, work,
     (["run", SPEC, "--trigger", "foo"], ["--trigger", "'foo'"]),
     (["run", SPEC, "--trigger", "state:nan"], ["--trigger", "finite"]),
     (["run", SPEC, "--gains", "k1=nan"], ["k1=nan", "NAME=NUMBER"]),
-    (["track", "plan.json", "--spec", SPEC, "--gains", "k1"], ["k1", "NAME=NUMBER"]),
+    (["track", SPEC, "--plan", "plan.json", "--gains", "k1"], ["k1", "NAME=NUMBER"]),
     (["coordinate", TEAM, "--delay", "v1=nan"], ["--delay", "finite"]),
+    (["run", SPEC, "--disturbance", "theta=0.1"], ["--disturbance", "'theta'", "vx, vy"]),
+    (["run", SPEC, "--noise", "q.x=0.1"], ["--noise", "no agent 'q'"]),
+    (["run", SPEC, "--seed", "1", "--trigger", "periodic:-1"], ["--trigger", "period > 0"]),
 ])
 def test_text_options_are_validated_before_planning(argv, names, work, capsys):
     assert_refused(argv, capsys, work, *names)
@@ -235,10 +238,10 @@ OUTPUTS = [
     (["fmt", SPEC], ["-o"]),
     (["monitor", SPEC, "trace.csv"], ["--signal", "--plot"]),
     (["automaton", "--formula", "F[0,2] a"], ["--uppaal", "--dot"]),
-    (["verify", "plan.json", "--spec", SPEC], ["--plot"]),
+    (["verify", SPEC, "--plan", "plan.json"], ["--plot"]),
     (["control-sets", PAIR], ["--plot"]),
     (["coordinate", TEAM], ["-o", "--plot"]),
-    (["track", "plan.json", "--spec", SPEC], ["-o", "--plot"]),
+    (["track", SPEC, "--plan", "plan.json"], ["-o", "--plot"]),
     (["run", SPEC], ["-o", "--plot", "--plan-output"]),
 ]
 CASES = [(base, opt) for base, opts in OUTPUTS for opt in opts]
@@ -427,8 +430,8 @@ def test_malformed_plans_are_refused_by_track_and_verify(what, plan_text, work, 
     body = json.loads(plan_text)
     mutate(body)
     (work / "bad.json").write_text(json.dumps(body))
-    for command in (["track", "bad.json", "--spec", SPEC, "-o", "ex.json"],
-                    ["verify", "bad.json", "--spec", SPEC, "--plot", "v.png"]):
+    for command in (["track", SPEC, "--plan", "bad.json", "-o", "ex.json"],
+                    ["verify", SPEC, "--plan", "bad.json", "--plot", "v.png"]):
         assert_refused(command, capsys, work, "bad.json", field)
 
 
@@ -455,8 +458,8 @@ def test_absurd_magnitudes_are_refused_before_they_overflow(value, shown, plan_t
     body = json.loads(plan_text)
     body["agents"]["r"]["states"]["x"][3] = value
     (work / "big.json").write_text(json.dumps(body))
-    for command in (["track", "big.json", "--spec", SPEC],
-                    ["verify", "big.json", "--spec", SPEC]):
+    for command in (["track", SPEC, "--plan", "big.json"],
+                    ["verify", SPEC, "--plan", "big.json"]):
         assert_refused(command, capsys, work, "big.json: malformed plan: agents.r.states.x[3]: "
                        f"expected a finite number of magnitude at most 1e9, got {shown}")
     body = json.loads(plan_text)
@@ -474,19 +477,19 @@ def test_absurd_magnitudes_are_refused_before_they_overflow(value, shown, plan_t
 ])
 def test_unreadable_plan_files(text, what, work, capsys):
     (work / "bad.json").write_text(text)
-    for command in (["track", "bad.json"], ["verify", "bad.json", "--spec", SPEC],
+    for command in (["track", "--plan", "bad.json"], ["verify", SPEC, "--plan", "bad.json"],
                     ["coordinate", TEAM, "--plan", "bad.json"]):
         assert_refused(command, capsys, work, "bad.json", what)
 
 
 def test_binary_and_missing_files(work, capsys):
     (work / "bin.json").write_bytes(bytes(range(256)))
-    assert_refused(["track", "bin.json"], capsys, work, "bin.json", "not UTF-8")
-    assert_refused(["verify", "plan.json", "--spec", SPEC, "--gain", "bin.json"], capsys,
+    assert_refused(["track", "--plan", "bin.json"], capsys, work, "bin.json", "not UTF-8")
+    assert_refused(["verify", SPEC, "--plan", "plan.json", "--gain", "bin.json"], capsys,
                    work, "bin.json", "gain")
-    assert_refused(["verify", "nope.json", "--spec", SPEC], capsys, work, "nope.json")
+    assert_refused(["verify", SPEC, "--plan", "nope.json"], capsys, work, "nope.json")
     assert_refused(["monitor", SPEC, "bin.json"], capsys, work, "bin.json", "not UTF-8")
-    assert_refused(["track", "."], capsys, work, "directory")
+    assert_refused(["track", "--plan", "."], capsys, work, "directory")
 
 
 # ----------------------------------------------------------------- traces
@@ -558,7 +561,7 @@ def test_read_json_names_the_file(tmp_path):
     f = tmp_path / "g.json"
     f.write_text('{"K": Infinity}')
     with pytest.raises(StlplanError, match="g.json: not JSON: Infinity"):
-        read_json(f, "gain")
+        read_json(f, "stlplan.gain/1")
 
 
 # ----------------------------------------------------------------- models
@@ -573,7 +576,7 @@ def test_an_unknown_agent_is_a_user_error():
 
 def test_subprocess_shows_no_traceback_and_no_warning(stlplan_cli, work):
     before = snapshot(work)
-    for argv in (["track", "plan.json", "--spec", SPEC, "--rate", "nan"],
+    for argv in (["track", SPEC, "--plan", "plan.json", "--rate", "nan"],
                  ["plan", SPEC, "-o", "nodir/p.json"],
                  ["monitor", "--formula", "r.x >= 0", "trace.csv", "--tolerance", "-1"]):
         r = stlplan_cli(*argv, cwd=work)

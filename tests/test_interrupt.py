@@ -183,8 +183,8 @@ def test_ctrl_c_while_tracking_keeps_the_execution_so_far(reach_avoid, tmp_path)
     at once, -o holds the partial execution with status interrupted (not judged), 130."""
     plan, ex = reach_avoid[0], tmp_path / "ex.json"
     rate = 20000
-    proc = subprocess.Popen([sys.executable, "-m", "stlplan", "track", plan, "--rate", str(rate),
-                             "--spec", "specs/reach_avoid.stl", "-o", ex], cwd=ROOT,
+    proc = subprocess.Popen([sys.executable, "-m", "stlplan", "track", "specs/reach_avoid.stl",
+                             "--plan", plan, "--rate", str(rate), "-o", ex], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(2.5)
     assert proc.poll() is None, "tracking ended before the SIGINT; raise --rate"
@@ -211,9 +211,9 @@ def test_interrupted_execution_is_a_prefix_of_the_full_one(disturbed_reach, tmp_
     from stlplan.control.track import track
     plan, mission, p = disturbed_reach
     out = tmp_path / "ex.json"
-    args = ("--spec", "specs/verify/disturbed_reach.stl", "--tube", "0.3", "--disturbance",
-            "0.02", "--seed", "4")
-    run, took = _run(AT_STEP.replace("STEP", "401"), "track", plan, *args, "-o", out)
+    args = ("--plan", plan, "--tube", "0.3", "--disturbance", "0.02", "--seed", "4")
+    run, took = _run(AT_STEP.replace("STEP", "401"), "track", "specs/verify/disturbed_reach.stl",
+                     *args, "-o", out)
     assert run.returncode == 130, run.stdout + run.stderr
     assert took < PROMPT_JSON, took
     _quiet_and_clean(run)
@@ -262,8 +262,8 @@ def test_ctrl_c_during_a_replan_ends_the_tracking(reach_avoid, tmp_path):
     that replan's solve stops the tracking there instead of following the interrupted
     plan: the execution ends at t = 1, status interrupted, 130."""
     plan, out = reach_avoid[0], tmp_path / "ex.json"
-    run, took = _run(AT_SOLVE.replace("NTH", "1"), "track", plan, "--spec",
-                     "specs/reach_avoid.stl", "--alarm", "10", "--replan", "-o", out)
+    run, took = _run(AT_SOLVE.replace("NTH", "1"), "track", "specs/reach_avoid.stl", "--plan",
+                     plan, "--alarm", "10", "--replan", "-o", out)
     assert run.returncode == 130, run.stdout + run.stderr
     assert took < PROMPT_JSON, took
     _quiet_and_clean(run)

@@ -1,4 +1,4 @@
-"""``stlplan track PLAN.json`` and ``stlplan run SPEC``: refine a plan on a plant.
+"""``stlplan track SPEC --plan PLAN.json`` and ``stlplan run SPEC``: refine a plan on a plant.
 
 Cheap to import: numpy, shapely and the solvers are imported inside the commands.
 Exit codes: 0 the executed trajectory satisfies the original formula (and stays in
@@ -15,46 +15,23 @@ import argparse
 import sys
 
 from stlplan import cli_types as T
-from stlplan.backends import PLANNERS
-from stlplan.milp.registry import SOLVERS
-from dataclasses import dataclass, field
+from stlplan.cli_args import (add_bounds, add_mission_and_plan, add_plan_options, add_seed,
+                              add_trigger, mission_and_plan, plan_options)
 
 
-@dataclass(frozen=True)
-class TrackOptions:
-    """Everything ``track`` takes besides the plan and the mission (see
-    ``stlplan.control.track.track``)."""
-
-    plant: str | None = None
-    controller: str | None = None
-    gains: dict = field(default_factory=dict)
-    trigger: str = "state:0.05"
-    rate: float = 100.0
-    disturbance: float = 0.0
-    noise: float = 0.0
-    seed: int = 0
-    tube: float | None = None
-    alarm: float | None = None
-    alarm_bound: str = "upper"
-    replan: bool = False
-    heading: float | None = None
-    epsilon: float | None = None       # the margin a replan plans with
-    plant_params: dict = field(default_factory=dict)
-    disturbance_signal: object = None  # a DisturbanceSignal instead of the seeded draws
-    initial_offset: object = None      # (agents, states) added to the initial state
+def __getattr__(name: str):
+    """``TrackOptions`` lives with ``track`` (numpy): imported when asked for, so that
+    ``stlplan --help`` stays cheap."""
+    if name == "TrackOptions":
+        from stlplan.control.track import TrackOptions
+        return TrackOptions
+    raise AttributeError(name)
 
 
-def execute(mission, plan, options: TrackOptions):
-    """The tracking step of ``run``: (mission, plan, options) -> Execution."""
+def execute(mission, plan, options):
+    """The tracking step of ``run``/``track``: (mission, plan, TrackOptions) -> Execution."""
     from stlplan.control.track import track
-    return track(plan, options.plant, options.trigger, mission=mission,
-                 controller=options.controller, gains=options.gains, rate=options.rate,
-                 disturbance=options.disturbance, noise=options.noise, seed=options.seed,
-                 tube=options.tube, alarm=options.alarm, alarm_bound=options.alarm_bound,
-                 replan=options.replan, heading=options.heading, epsilon=options.epsilon,
-                 plant_params=options.plant_params,
-                 disturbance_signal=options.disturbance_signal,
-                 initial_offset=options.initial_offset)
+    return track(plan, options, mission=mission)
 
 
 def _gains(text: str | None) -> dict:
@@ -75,20 +52,27 @@ def _gains(text: str | None) -> dict:
     return out
 
 
-def _tracking_args(p: argparse.ArgumentParser) -> None:
+def add_loop_args(p: argparse.ArgumentParser,
+                  seeded: str = "disturbance and measurement noise") -> None:
+    """The closed loop's flags (plant, law, trigger, rate, noise, seed): track, run and
+    falsify take them alike (a falsification replays through track); ``seeded`` says
+    what ``--seed`` seeds."""
     p.add_argument("--plant", choices=["unicycle", "omni", "double_integrator"], default=None,
                    help="plant to track on (default: from the plan's model)")
     p.add_argument("--controller", choices=["lyapunov", "fl", "omni", "pd"], default=None,
                    help="tracking law (default: lyapunov for the unicycle, omni, pd)")
     p.add_argument("--gains", metavar="K=V,...", help="controller gains, e.g. k1=2,k2=4,k3=4")
-    p.add_argument("--trigger", default="state:0.05", type=T.trigger,
-                   help="state:DELTA (default state:0.05), tube:EPS, periodic:T or continuous")
+    add_trigger(p)
     p.add_argument("--rate", type=T.RATE, default=100.0, help="simulation rate, Hz (default 100)")
-    p.add_argument("--disturbance", type=T.BOUND, default=0.0, metavar="W",
-                   help="bound on the additive disturbance (m/s; m/s^2 for the double "
-                        "integrator), seeded")
-    p.add_argument("--noise", type=T.BOUND, default=0.0, help="measurement noise bound (m, rad)")
-    p.add_argument("--seed", type=T.SEED, default=0)
+    add_bounds(p, "--noise", "measurement noise bound per state (m, rad), seeded")
+    add_seed(p, seeded)
+
+
+def _tracking_args(p: argparse.ArgumentParser) -> None:
+    add_loop_args(p)
+    add_bounds(p, "--disturbance", "bound on the additive disturbance on the plant's "
+               "disturbed states (m/s; m/s^2 for the double integrator; a number bounds "
+               "||w||), seeded")
     p.add_argument("--tube", type=T.LENGTH, default=None, metavar="R",
                    help="tube radius (m) the deviation must stay in (run: default --epsilon)")
     p.add_argument("--alarm", type=T.THRESHOLD, default=None, metavar="THRESH",
@@ -109,14 +93,13 @@ def _tracking_args(p: argparse.ArgumentParser) -> None:
 def register(sub: argparse._SubParsersAction) -> None:
     from stlplan.mission.overrides import add_set_argument
     p = sub.add_parser("track", help="track a plan on a nonlinear plant, event-triggered",
-                       description="Simulate a plant tracking PLAN.json with an event-"
+                       description="Simulate a plant tracking the plan with an event-"
                        "triggered controller; monitor the execution against the mission's "
-                       "ORIGINAL formula. Exit 0 satisfied (and within --tube), 1 not, 2 bad "
-                       "input.")
-    p.add_argument("plan", metavar="PLAN.json", type=T.input_path)
-    p.add_argument("--spec", type=T.input_path,
-                   help="mission file (default: specs/<mission>.stl of the plan is "
-                   "not guessed; give it to monitor the execution)")
+                       "ORIGINAL formula (`stlplan track SPEC --plan PLAN.json`; without "
+                       "SPEC nothing is monitored). Exit 0 satisfied (and within --tube), "
+                       "1 not, 2 bad input.")
+    add_mission_and_plan(p, mission="optional", plan="required",
+                         plan_help="the plan to track (from `stlplan plan -o`)")
     add_set_argument(p)
     p.add_argument("--disturbance-file", metavar="found.json", type=T.input_path,
                    help="replay the input `stlplan falsify -o` found (its disturbance "
@@ -125,29 +108,28 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=cmd_track)
 
     p = sub.add_parser("run", help="plan a mission, then track the plan on a plant",
-                       description="Plan SPEC (as `stlplan plan`), then track the plan (as "
-                       "`stlplan track`); a mission with a `network` block is coordinated "
-                       "instead (as `stlplan coordinate`). Exit 0 the execution satisfies the "
-                       "original formula (coordinated, for a team), 1 it does not or no plan "
-                       "exists, 3 the solver gave up.")
+                       description="Plan SPEC (as `stlplan plan`, with every plan option), "
+                       "then track the plan (as `stlplan track`); a mission with a `network` "
+                       "block is coordinated instead (as `stlplan coordinate`). Exit 0 the "
+                       "execution satisfies the original formula (coordinated, for a team), "
+                       "1 it does not or no plan exists, 3 the solver gave up.")
     p.add_argument("spec", metavar="SPEC", type=T.input_path)
     add_set_argument(p)
-    p.add_argument("--backend", choices=list(PLANNERS), default=None)
-    p.add_argument("--solver", choices=list(SOLVERS), default=None)
-    p.add_argument("--epsilon", type=T.LENGTH, default=None, metavar="EPS",
-                   help="plan for the EPS-robust formula (also the default --tube)")
-    p.add_argument("--time-limit", type=T.SECONDS, default=None, help="planner seconds")
+    add_plan_options(p)
     p.add_argument("--plan-output", metavar="PLAN.json", type=T.output_path,
                    help="also write the plan")
     _tracking_args(p)
     p.set_defaults(run=cmd_run)
 
 
-def _options(args, tube) -> TrackOptions:
-    return TrackOptions(args.plant, args.controller, _gains(args.gains), args.trigger,
-                        args.rate, args.disturbance, args.noise, args.seed, tube, args.alarm,
-                        args.alarm_bound, args.replan, args.heading,
-                        getattr(args, "epsilon", None))
+def _options(args, tube):
+    """The TrackOptions of parsed arguments (``tube``: the radius to judge by)."""
+    from stlplan.control.track import TrackOptions
+    return TrackOptions(plant=args.plant, controller=args.controller, gains=_gains(args.gains),
+                        trigger=args.trigger, rate=args.rate, disturbance=args.disturbance,
+                        noise=args.noise, seed=args.seed, tube=tube, alarm=args.alarm,
+                        alarm_bound=args.alarm_bound, replan=args.replan, heading=args.heading,
+                        epsilon=getattr(args, "epsilon", None))
 
 
 def _report(mission, plan, ex, args, inputs) -> int:
@@ -206,8 +188,9 @@ def _tube_word(ex) -> str:
 def cmd_track(args) -> int:
     from stlplan.errors import StlplanError
     from stlplan.results import Plan
+    mission_and_plan(args)
     if args.plot and not args.spec:
-        raise StlplanError("--plot needs the mission (--spec) to draw the regions")
+        raise StlplanError("--plot needs the mission (SPEC) to draw the regions")
     options = _options(args, args.tube)
     plan = Plan.read(args.plan)
     mission = None
@@ -228,36 +211,57 @@ def cmd_track(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from stlplan.backends import plan as make_plan
     from stlplan.io import write_atomic
     from stlplan.mission.loader import load_mission
     from stlplan.mission.overrides import overrides
     tube = args.tube if args.tube is not None else args.epsilon
     options = _options(args, tube)          # every option checked before planning
     mission = load_mission(args.spec, overrides(args))
-    if mission.network is not None:        # plan with the margin coordination needs
-        from stlplan.control.coordination_command import plan_with_margin
-        p = plan_with_margin(mission, args.backend, args.epsilon, args.disturbance,
-                             solver=args.solver, time_limit=args.time_limit)
-    else:
-        p = make_plan(mission, args.backend, solver=args.solver, epsilon=args.epsilon,
-                      time_limit=args.time_limit)
+    from stlplan.control.track import check_bound_names
+    check_bound_names(options, mission)     # per-name bounds: before planning
+    p = _plan_for_run(mission, args)
+    if mission.network is None:
         rho = "none" if p.robustness is None else f"{p.robustness:.6g}"
         print(f"plan       {p.backend}: {p.status}, robustness {rho} (original formula)")
     if args.plan_output and p.trajectories:
         write_atomic(args.plan_output, p.to_json(), (args.spec,))
+    if p.status == "interrupted":    # Ctrl-C while planning: the plan is kept, not tracked
+        from stlplan.status import EXIT_INTERRUPTED
+        print("stlplan run: interrupted (Ctrl-C) while planning; nothing tracked"
+              + ("" if p.trajectories else " (no plan found yet)"), file=sys.stderr)
+        return EXIT_INTERRUPTED
     if not p.trajectories:
         print(f"stlplan run: no plan to track ({p.status})", file=sys.stderr)
         from stlplan.status import Status, exit_code
         return exit_code(Status.of(p.status))
-    if p.status == "interrupted":    # Ctrl-C while planning: the plan is kept, not tracked
-        from stlplan.status import EXIT_INTERRUPTED
-        print("stlplan run: interrupted (Ctrl-C) while planning; nothing tracked",
-              file=sys.stderr)
-        return EXIT_INTERRUPTED
     if mission.network is not None:        # a team over a network: coordinate (issue 6)
         from stlplan.control.coordination_command import report
         return report(mission, p, (args.spec,), seed=args.seed, disturbance=args.disturbance,
                       output=args.output, plot=args.plot)
     ex = execute(mission, p, options)
     return _report(mission, p, ex, args, (args.spec,))
+
+
+def _plan_for_run(mission, args):
+    """``run``'s plan, with every plan option given (as ``stlplan plan``); a mission with
+    a network is planned with the margin coordination needs (``plan_with_margin``)."""
+    from dataclasses import fields
+
+    from stlplan.backends import plan_with
+    from stlplan.cli import ProgressLine
+    progress = None if args.quiet or args.verbose else ProgressLine()
+    options = plan_options(args, progress)
+    try:
+        if mission.network is None:
+            return plan_with(mission, args.backend, options)
+        from stlplan.control.coordination_command import plan_with_margin
+        from stlplan.errors import StlplanError
+        if not isinstance(args.disturbance, float):
+            raise StlplanError("--disturbance of a team coordinated over a network is one "
+                               "bound (a number): the coordination margin is planned for it")
+        given = {f.name: getattr(options, f.name) for f in fields(options)
+                 if f.name != "epsilon"}
+        return plan_with_margin(mission, args.backend, args.epsilon, args.disturbance, **given)
+    finally:
+        if progress:
+            progress.close()

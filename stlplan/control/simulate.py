@@ -47,11 +47,15 @@ def rk4_step(plant: Plant, x: np.ndarray, u: np.ndarray, h: float,
 @dataclass(frozen=True)
 class Disturbance:
     """Bounded additive disturbance: each step, per run, w uniform in the ball
-    ||w|| <= ``bound``; ``hold`` steps share one draw (a slowly varying gust). Seeded."""
+    ||w|| <= ``bound``; ``hold`` steps share one draw (a slowly varying gust). Seeded.
+    ``axes`` (agents, dim), each entry <= ``bound``: per-agent half-axes instead, w in
+    the ellipsoid sum (w_i / axes_i)^2 <= 1 (the ball's draw scaled by axes / bound;
+    rows of the sampler cycle over the agents, run by run)."""
 
     bound: float = 0.0
     seed: int = 0
     hold: int = 1
+    axes: np.ndarray | None = None
 
     def sampler(self, runs: int, dim: int):
         """A function step -> w of shape (runs, dim) (zeros when bound is 0)."""
@@ -67,6 +71,10 @@ class Disturbance:
                 d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
                 r = self.bound * rng.random((runs, 1)) ** (1.0 / dim)
                 state["w"] = d * r
+                if self.axes is not None:
+                    axes = np.asarray(self.axes, float)
+                    state["w"] = state["w"] * np.tile(axes / self.bound,
+                                                      (runs // len(axes), 1))
             return state["w"]
         return draw
 

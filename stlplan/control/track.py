@@ -4,7 +4,7 @@ The loop (at the simulation rate, default 100 Hz, RK4, ``stlplan.control.simulat
 at every step the state is measured (with seeded noise), the trigger decides per
 agent whether the tracking law recomputes its input (else the last input is held),
 and the plant moves one RK4 step under a seeded bounded disturbance. Runs are
-vectorised: ``simulate(..., runs=N)`` integrates N independent disturbed runs at
+vectorised: ``simulate(..., SimulateOptions(runs=N))`` integrates N independent runs at
 once (state arrays (N, agents, n)), which is what the epsilon tests use.
 
 At every plan sample instant (period dt of the plan) the online monitor
@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -41,6 +41,164 @@ from stlplan.status import Status
 #: the plant used for a plan's model when none is named
 DEFAULT_PLANT = {"unicycle": "unicycle", "omni": "omni", "double_integrator": "double_integrator",
                  "single_integrator": "omni"}
+
+
+#: a bound as ``cli_types.bounds`` gives it: one number for every entry, or per name
+Bounds = float | Mapping[str, float]
+
+
+def _bounds(value, name: str) -> Bounds:
+    """``value`` checked: a finite number >= 0, or {name: finite number >= 0}."""
+    items = value.items() if isinstance(value, Mapping) else (
+        value if isinstance(value, tuple) else None)
+    if items is None:
+        return _number(value, name, lo=0.0)
+    return {str(k): _number(v, f"{name} {k}", lo=0.0) for k, v in items}
+
+
+def _number(value, name: str, lo: float | None = None, strict: bool = False) -> float:
+    """``value`` as a finite float (>= ``lo``, or > with ``strict``), else StlplanError
+    naming the option ``name``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = math.nan
+    if not math.isfinite(v) or (lo is not None and (v <= lo if strict else v < lo)):
+        want = ("a finite number" if lo is None
+                else f"a finite number {'>' if strict else '>='} {lo:g}")
+        raise StlplanError(f"track option {name}: expected {want}, got {value!r}")
+    return v
+
+
+def _bound_max(value: Bounds) -> float:
+    """The largest entry of a bound (the radius of a ball holding the whole box or
+    ellipsoid): what the tube trigger is bound with."""
+    return max(value.values(), default=0.0) if isinstance(value, Mapping) else float(value)
+
+
+@dataclass(frozen=True)
+class SimulateOptions:
+    """The options of one closed-loop simulation (``simulate``), validated once.
+
+    ``rate`` Hz; ``duration`` seconds (None: the reference's end); ``runs`` independent
+    seeded runs; ``disturbance``: the bound on ||w|| (a number: the ball of that
+    radius; an array (agents, dim): per-agent half-axes of an ellipsoid, see
+    ``Disturbance``), ``hold`` steps per draw; ``noise``: the bound of the uniform
+    measurement noise per state (a number, or an array (agents, states)); ``seed``
+    seeds both; ``keep_on_interrupt``: Ctrl-C ends the simulation with the steps done."""
+
+    rate: float = 100.0
+    duration: float | None = None
+    runs: int = 1
+    disturbance: float | np.ndarray = 0.0
+    noise: float | np.ndarray = 0.0
+    seed: int = 0
+    hold: int = 1
+    keep_on_interrupt: bool = False
+
+    def __post_init__(self) -> None:
+        _number(self.rate, "rate", 0.0, strict=True)
+        if self.duration is not None:
+            _number(self.duration, "duration", 0.0)
+        for name in ("runs", "hold"):
+            if not isinstance(getattr(self, name), (int, np.integer)) or getattr(self, name) < 1:
+                raise StlplanError(f"simulate option {name}: expected a whole number >= 1, "
+                                   f"got {getattr(self, name)!r}")
+        if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise StlplanError(f"simulate option seed: expected a whole number >= 0, got "
+                               f"{self.seed!r}")
+        for name in ("disturbance", "noise"):
+            v = np.asarray(getattr(self, name), float)
+            if not (np.all(np.isfinite(v)) and np.all(v >= 0)):
+                raise StlplanError(f"simulate option {name}: bounds must be finite and >= 0")
+
+
+@dataclass(frozen=True)
+class TrackOptions:
+    """Every option of the tracking stage (``track``; ``stlplan track``/``run``), as the
+    caller gave it, validated once here (StlplanError naming the option). Precedence,
+    resolved once by ``resolved``: the caller's value, else the mission's (``option
+    tube``; the plant of the agent's model), else the default. None: not given.
+
+    ``plant`` a name in ``PLANTS`` or a Plant (default: the plan model's plant, see
+    DEFAULT_PLANT, else unicycle), built with ``plant_params``; ``controller`` and
+    ``gains`` the tracking law (default: the plant's first law); ``trigger``
+    ``state:DELTA``, ``periodic:T``, ``tube:EPS``, ``continuous`` or a Trigger;
+    ``rate`` Hz; ``disturbance`` the bound of the seeded disturbance on the plant's
+    disturbed states (m/s; m/s^2 for the double integrator): a number (||w|| <= it) or
+    per state name, ``AGENT.NAME`` for one agent (the ellipsoid of those half-axes);
+    ``noise`` the measurement noise bound per state (m, rad), a number or per name;
+    ``seed`` seeds both; ``hold`` steps per disturbance draw; ``tube`` (m) the radius
+    the deviation is judged by; ``alarm`` a threshold on the online bound
+    ``alarm_bound`` (upper or lower); ``replan`` plans again from the current state on
+    an alarm, with the margin ``epsilon`` (default: ``tube``); ``monitor`` runs the
+    online monitor; ``heading`` (rad) a constant heading reference; ``disturbance_signal``
+    (one run) an explicit disturbance instead of the seeded draws, ``disturbance``
+    then being its bound; ``initial_offset`` (agents, plant states) added to the
+    initial state (what ``stlplan falsify`` searches)."""
+
+    plant: str | Plant | None = None
+    controller: str | None = None
+    gains: Mapping[str, float] = field(default_factory=dict)
+    trigger: str | Trigger = "state:0.05"
+    rate: float = 100.0
+    disturbance: Bounds = 0.0
+    noise: Bounds = 0.0
+    seed: int = 0
+    hold: int = 1
+    tube: float | None = None
+    alarm: float | None = None
+    alarm_bound: str = "upper"
+    replan: bool = False
+    monitor: bool = True
+    heading: float | None = None
+    epsilon: float | None = None
+    plant_params: Mapping[str, float] = field(default_factory=dict)
+    disturbance_signal: DisturbanceSignal | None = None
+    initial_offset: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "gains", {str(k): _number(v, f"gains {k}") for k, v in
+                             dict(self.gains or {}).items()})
+        set_(self, "plant_params", {str(k): _number(v, f"plant_params {k}") for k, v in
+                                    dict(self.plant_params or {}).items()})
+        set_(self, "disturbance", _bounds(self.disturbance, "disturbance"))
+        set_(self, "noise", _bounds(self.noise, "noise"))
+        SimulateOptions(rate=self.rate, seed=self.seed, hold=self.hold)
+        for name in ("tube", "epsilon"):
+            if getattr(self, name) is not None:
+                _number(getattr(self, name), name, 0.0)
+        for name in ("alarm", "heading"):
+            if getattr(self, name) is not None:
+                _number(getattr(self, name), name)
+        if self.alarm_bound not in ("upper", "lower"):
+            raise StlplanError(f"track option alarm_bound: expected upper or lower, got "
+                               f"{self.alarm_bound!r}")
+        if isinstance(self.trigger, str):
+            parse_trigger(self.trigger, 1.0 / self.rate)
+
+    def with_(self, **changes) -> TrackOptions:
+        """These options with ``changes``; an unknown option name is a StlplanError
+        naming it and the known ones (not silently dropped)."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            what = "an option" if len(unknown) == 1 else "options"
+            raise StlplanError(f"{', '.join(unknown)}: not {what} of track; its options: "
+                               f"{', '.join(sorted(known))}")
+        return replace(self, **changes)
+
+    def resolved(self, plan: Plan, mission=None) -> TrackOptions:
+        """The options with every "not given" settled, once: the caller's value, else
+        the mission's, else the default (``plant``: the mission agent's model, else the
+        plan's states; ``tube``: the mission's ``option tube``; ``epsilon``: ``tube``)."""
+        plant = self.plant if self.plant is not None else _default_plant(plan, mission)
+        tube = self.tube
+        if tube is None and mission is not None and "tube" in mission.options:
+            tube = _number(mission.options["tube"], "tube (the mission's option)", 0.0)
+        return replace(self, plant=plant, tube=tube,
+                       epsilon=self.epsilon if self.epsilon is not None else tube)
 
 
 @dataclass(frozen=True)
@@ -87,35 +245,33 @@ def initial_state(plant: Plant, trajs: tuple[Trajectory, ...], ref: Reference) -
     return x0
 
 
-def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate: float = 100.0,
-             duration: float | None = None, x0: np.ndarray | None = None, runs: int = 1,
-             disturbance: float = 0.0, noise: float = 0.0, seed: int = 0, hold: int = 1,
+def simulate(reference: Reference, plant: Plant, law, trigger: Trigger,
+             options: SimulateOptions = SimulateOptions(), *, x0: np.ndarray | None = None,
              on_sample: Callable[[int, float, np.ndarray], Reference | None] | None = None,
-             sample_every: int = 0, keep_on_interrupt: bool = False,
-             signal: DisturbanceSignal | None = None) -> Runs:
-    """Track ``reference`` with ``law`` on ``plant`` for ``runs`` seeded runs.
+             sample_every: int = 0, signal: DisturbanceSignal | None = None) -> Runs:
+    """Track ``reference`` with ``law`` on ``plant`` for ``options.runs`` seeded runs
+    from ``x0`` (agents, n) (``SimulateOptions``: rate, duration, disturbance, noise,
+    seed, hold).
 
-    ``rate`` Hz; ``duration`` seconds (default: the reference's end); ``disturbance``
-    the bound on ||w|| (see ``Disturbance``; ``hold`` steps per draw); ``noise`` the
-    bound of the uniform measurement noise per state. ``on_sample(j, t, X_j)`` is
-    called every ``sample_every`` steps with the true states (N, A, n); it may return
-    a new reference, tracked from then on. The input is computed at the first step and
-    again on a new reference, otherwise when the trigger fires; no update comes sooner
-    than ``trigger.dwell`` after the previous one (those two included).
+    ``on_sample(j, t, X_j)`` is called every ``sample_every`` steps with the true states
+    (N, A, n); it may return a new reference, tracked from then on. The input is
+    computed at the first step and again on a new reference, otherwise when the
+    trigger fires; no update comes sooner than ``trigger.dwell`` after the previous one
+    (those two included).
 
-    With ``keep_on_interrupt``, Ctrl-C (KeyboardInterrupt) during the steps ends the
-    simulation with the steps completed so far (``Runs.interrupted``; issue 14); it
-    propagates when not even one step is complete, or without ``keep_on_interrupt``.
+    With ``options.keep_on_interrupt``, Ctrl-C (KeyboardInterrupt) during the steps ends
+    the simulation with the steps completed so far (``Runs.interrupted``; issue 14); it
+    propagates when not even one step is complete, or without it.
     ``signal``: an explicit disturbance (runs, agents) instead of the seeded draws;
-    ``disturbance`` is then its bound (the tube trigger is bound with it)."""
-    if signal is not None:
-        disturbance = signal.bound
-    if not rate > 0:
-        raise StlplanError(f"the simulation rate must be > 0 Hz, got {rate}")
-    if disturbance < 0 or noise < 0:
-        raise StlplanError("disturbance and noise bounds must be >= 0")
+    its bound is then the disturbance bound (the tube trigger is bound with it)."""
+    o = options
+    rate, runs, noise, seed = o.rate, o.runs, o.noise, o.seed
+    disturbance = (signal.bound if signal is not None
+                   else float(np.max(o.disturbance, initial=0.0)))
+    axes = None if signal is not None or np.ndim(o.disturbance) == 0 \
+        or np.all(np.asarray(o.disturbance) == disturbance) else np.asarray(o.disturbance)
     h = 1.0 / rate
-    duration = reference.end - reference.t0 if duration is None else duration
+    duration = reference.end - reference.t0 if o.duration is None else o.duration
     notes: list[str] = []
     if isinstance(trigger, Tube) and trigger.level is None:
         trigger = bind_tube(trigger, reference, plant, law, rate, duration, x0, disturbance)
@@ -124,7 +280,7 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
     times = reference.t0 + h * np.arange(K + 1)
     A = reference.agents
     x = np.broadcast_to(x0, (runs, A, plant.n)).astype(float).copy()
-    draw = Disturbance(disturbance, seed, hold).sampler(runs * A, len(plant.disturbed))
+    draw = Disturbance(disturbance, seed, o.hold, axes).sampler(runs * A, len(plant.disturbed))
     rng = np.random.default_rng(seed + 1)
     X = np.empty((K + 1, runs, A, plant.n))
     U = np.empty((K, runs, A, plant.m))
@@ -142,7 +298,7 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
         for j in range(K):
             t = times[j]
             r = _index(ref_all, j - offset)
-            y = x + rng.uniform(-noise, noise, x.shape) if noise > 0 else x
+            y = x + rng.uniform(-noise, noise, x.shape) if np.any(noise) else x
             e = tracking_error(y, r, plant.state_names)
             c = Context(j, t, t_k, y, h, e, e_k, u, plant, ref_all.p[j + 1 - offset])
             mask = (stale | trigger.fire(c)) & (t - t_k >= trigger.dwell - 1e-9)
@@ -177,7 +333,7 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger, *, rate:
                             notes.append(f"after the replan the tube trigger keeps its old "
                                          f"level and dwell: {exc}")
     except KeyboardInterrupt:
-        if not keep_on_interrupt or done == 0:
+        if not o.keep_on_interrupt or done == 0:
             raise
         return Runs(times[:done + 1], X[:done + 1], U[:done], fired[:done], reference,
                     tuple(notes), trigger, tuple(seg for seg in segments if seg[0] <= done),
@@ -190,8 +346,8 @@ def continuous_deviation(reference: Reference, plant: Plant, law, rate: float,
     """d_c (m): the largest position deviation from ``reference`` of the continuous-
     feedback closed loop (an update every step) on the nominal plant (no disturbance,
     no noise) from ``x0`` over ``duration`` seconds."""
-    twin = simulate(reference, plant, law, Periodic(1.0 / rate), rate=rate, duration=duration,
-                    x0=x0, runs=1)
+    twin = simulate(reference, plant, law, Periodic(1.0 / rate),
+                    SimulateOptions(rate=rate, duration=duration), x0=x0)
     return float(twin.deviation().max())
 
 
@@ -221,63 +377,40 @@ def _index(r, j: int):
     return RefPoint(r.p[j], r.v[j], r.a[j], r.theta[j], r.omega[j])
 
 
-def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger = "state:0.05",
-          *, mission=None, controller: str | None = None, gains: Mapping[str, float] | None = None,
-          rate: float = 100.0, disturbance: float = 0.0, noise: float = 0.0, seed: int = 0,
-          hold: int = 1, tube: float | None = None, alarm: float | None = None,
-          alarm_bound: str = "upper", replan: bool = False, monitor: bool = True,
-          plant_params: Mapping[str, float] | None = None,
-          heading: float | None = None, epsilon: float | None = None,
-          disturbance_signal: DisturbanceSignal | None = None,
-          initial_offset: np.ndarray | None = None) -> Execution:
-    """Track ``plan`` on ``plant`` with an event-triggered law and monitor the result.
-
-    ``plant``: a name in ``PLANTS`` or a Plant (default: the plan model's plant, see
-    DEFAULT_PLANT, else unicycle). ``trigger``: ``state:DELTA``, ``periodic:T``,
-    ``tube:EPS``, ``continuous`` or a Trigger. ``mission`` (a Mission) supplies the
-    formula and regions to monitor against; without it the execution is not
-    monitored (robustness None). ``tube`` (metres) is the radius the deviation is
-    judged by (default: the mission's ``option tube``, else none). ``alarm``: threshold
-    on the online bound ``alarm_bound`` (upper or lower); ``replan`` plans again from
-    the current state on an alarm (needs ``mission``). ``heading`` (rad): a constant
-    heading reference instead of the plan's (or the path's) heading; a plant whose
-    plan has no heading then starts at heading 0 and turns to it. ``epsilon``: the
-    margin a replan plans with (default: ``tube``). Ctrl-C during the simulation returns
-    the execution so far, ``interrupted`` and not judged; before the first step (or
-    during the tube trigger's binding) it propagates: nothing to keep.
-    ``disturbance_signal`` (one run): an explicit disturbance instead of the seeded
-    draws, ``disturbance`` then being its bound; ``initial_offset`` (agents, plant
-    states) is added to the initial state (both what ``stlplan falsify`` searches)."""
-    if disturbance_signal is not None:
-        disturbance = disturbance_signal.bound
+def track(plan: Plan, options: TrackOptions | None = None, *, mission=None,
+          **changes) -> Execution:
+    """Track ``plan`` with ``options`` (``TrackOptions``; keywords ``changes`` replace
+    its fields: ``track(plan, mission=m, plant="omni", tube=0.1)``) on a plant with an
+    event-triggered law and monitor the result. ``mission`` (a Mission) supplies the
+    formula and regions to monitor against, and its options (``TrackOptions.resolved``);
+    without it the execution is not monitored (robustness None). Ctrl-C during the
+    simulation returns the execution so far, ``interrupted`` and not judged; before the
+    first step (or during the tube trigger's binding) it propagates: nothing to keep."""
+    o = (options or TrackOptions()).with_(**changes).resolved(plan, mission)
     if not plan.trajectories:
         raise StlplanError(f"plan of mission {plan.mission!r} has no trajectory "
                            f"(status {plan.status}); nothing to track")
-    if alarm_bound not in ("upper", "lower"):
-        raise StlplanError(f"alarm bound must be upper or lower, got {alarm_bound!r}")
-    if replan and mission is None:
+    if o.replan and mission is None:
         raise StlplanError("replanning needs the mission (give the spec)")
-    p = plant if isinstance(plant, Plant) else make_plant(
-        plant or _default_plant(plan, mission), **dict(plant_params or {}))
-    law = make_controller(p, controller, **dict(gains or {}))
-    trig = parse_trigger(trigger, 1.0 / rate) if isinstance(trigger, str) else trigger
+    p = o.plant if isinstance(o.plant, Plant) else make_plant(o.plant, **o.plant_params)
+    law = make_controller(p, o.controller, **o.gains)
+    trig = parse_trigger(o.trigger, 1.0 / o.rate) if isinstance(o.trigger, str) else o.trigger
     ref = Reference.from_trajectories(plan.trajectories)
     x0 = initial_state(p, plan.trajectories, ref)
-    if heading is not None:
-        ref = ref.with_heading(heading)
+    if o.heading is not None:
+        ref = ref.with_heading(o.heading)
         if "theta" in p.state_names and not any("theta" in tr.state_names
                                                 for tr in plan.trajectories):
             x0[:, p.state_names.index("theta")] = 0.0      # start at heading 0, turn to it
-    if initial_offset is not None:
-        x0 = x0 + np.asarray(initial_offset, float).reshape(x0.shape)
+    if o.initial_offset is not None:
+        x0 = x0 + np.asarray(o.initial_offset, float).reshape(x0.shape)
     agents = tuple(tr.agent for tr in plan.trajectories)
+    rate, tube, alarm, alarm_bound = o.rate, o.tube, o.alarm, o.alarm_bound
     steps_per_sample = ref.dt * rate
     if abs(steps_per_sample - round(steps_per_sample)) > 1e-6:
         raise StlplanError(f"the plan's time step {ref.dt:g} is not a whole number of "
                            f"simulation steps at {rate:g} Hz")
     every = int(round(steps_per_sample))
-    if tube is None and mission is not None and "tube" in mission.options:
-        tube = float(mission.options["tube"])
 
     mon = None
     names: list[str] = []
@@ -287,7 +420,7 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
     events: list[tuple[float, str, str]] = []
     notes: list[str] = []
     alarmed = [False]
-    if mission is not None and monitor:
+    if mission is not None and o.monitor:
         from stlplan.logic.online import OnlineMonitor
         mon = OnlineMonitor(mission.formula, ref.dt, mission.regions, ref.t0)
         names = [f"{a}.{s}" for a in agents for s in p.state_names]
@@ -302,10 +435,9 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
     def on_sample(j: int, t: float, X: np.ndarray) -> Reference | None:
         if mon is not None and mon.samples < mission.steps + 1:
             feed(X[0], t)
-        if replan and alarmed[0] and not any(w.startswith("replan") for _, _, w in events):
+        if o.replan and alarmed[0] and not any(w.startswith("replan") for _, _, w in events):
             try:
-                new = _replan(mission, agents, p, X[0], t, notes,
-                              epsilon if epsilon is not None else tube)
+                new = _replan(mission, agents, p, X[0], t, notes, o.epsilon)
             except KeyboardInterrupt:
                 events.append((t, "*", "replan interrupted (Ctrl-C)"))
                 raise
@@ -313,10 +445,11 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
             return new
         return None
 
-    runs = simulate(ref, p, law, trig, rate=rate, x0=x0, runs=1, disturbance=disturbance,
-                    noise=noise, seed=seed, hold=hold, on_sample=on_sample,
-                    sample_every=every if mon is not None else 0, keep_on_interrupt=True,
-                    signal=disturbance_signal)
+    sim = SimulateOptions(rate=rate, seed=o.seed, hold=o.hold, keep_on_interrupt=True,
+                          disturbance=_per_agent(o.disturbance, agents, p, "disturbance"),
+                          noise=_per_agent(o.noise, agents, p, "noise"))
+    runs = simulate(ref, p, law, trig, sim, x0=x0, on_sample=on_sample,
+                    sample_every=every if mon is not None else 0, signal=o.disturbance_signal)
     trajs = tuple(Trajectory(a, runs.times, p.state_names, runs.X[:, 0, i], p.input_names,
                              runs.U[:, 0, i]) for i, a in enumerate(agents))
     updates = tuple(runs.updates(0))
@@ -341,7 +474,44 @@ def track(plan: Plan, plant: str | Plant | None = None, trigger: str | Trigger =
     mtimes, lows, highs = np.array(bounds, float).reshape(-1, 3).T
     return Execution(plan.mission, p.name, law.name, str(trig), rate, trajs, updates,
                      tuple(events), alarms, mtimes, lows, highs, rho, online, dev, tube,
-                     disturbance, noise, seed, tuple(notes) + runs.notes, runs.interrupted)
+                     o.disturbance_signal.bound if o.disturbance_signal is not None
+                     else _bound_max(o.disturbance), _bound_max(o.noise), o.seed,
+                     tuple(notes) + _bound_notes(o) + runs.notes, runs.interrupted)
+
+
+def _per_agent(value: Bounds, agents: tuple[str, ...], plant: Plant, which: str):
+    """A disturbance bound (on the plant's disturbed states) or a noise bound (on its
+    states) as SimulateOptions takes it: the number, or (agents, names) per name, the
+    names checked against the plant's (``cli_types.per_name``)."""
+    if not isinstance(value, Mapping):
+        return float(value)
+    from stlplan.cli_types import per_name
+    names = (tuple(plant.state_names[i] for i in plant.disturbed) if which == "disturbance"
+             else tuple(plant.state_names))
+    kind = "disturbed states" if which == "disturbance" else "states"
+    return per_name(value, {a: names for a in agents}, f"--{which}",
+                    f"{kind} of the {plant.name} plant")
+
+
+def check_bound_names(o: TrackOptions, mission) -> None:
+    """The per-name ``disturbance`` and ``noise`` of ``o`` checked against the plant the
+    mission's agents will be tracked on, before any planning (``stlplan run``); a
+    StlplanError names the option and the valid names. Nothing to check while the
+    plant is known only from the plan."""
+    name = o.plant if o.plant is not None else DEFAULT_PLANT.get(mission.agents[0].model)
+    if name is None or isinstance(name, Plant):
+        return
+    plant = make_plant(name, **o.plant_params)
+    agents = tuple(a.name for a in mission.agents)
+    _per_agent(o.disturbance, agents, plant, "disturbance")
+    _per_agent(o.noise, agents, plant, "noise")
+
+
+def _bound_notes(o: TrackOptions) -> tuple[str, ...]:
+    """A note for each bound given per name (the execution records the largest)."""
+    return tuple(f"{which} per name: " + ", ".join(f"{k}={v:g}" for k, v in value.items())
+                 for which, value in (("disturbance", o.disturbance), ("noise", o.noise))
+                 if isinstance(value, Mapping))
 
 
 def _first_alarm(bounds: list[tuple[float, float, float]], alarm: float | None,

@@ -1,4 +1,4 @@
-"""``stlplan verify PLAN.json --spec SPEC.stl``: is the plan safe when followed by a
+"""``stlplan verify SPEC.stl --plan PLAN.json``: is the plan safe when followed by a
 tracking controller under uncertainty? Exit 0 safe, 1 unsafe, 2 bad input.
 
 Cheap to import: numpy, shapely and scipy are imported inside ``run``.
@@ -27,15 +27,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     from stlplan.mission.overrides import add_set_argument
     p = sub.add_parser("verify", help="reachable tubes around a plan: safe under uncertainty?",
                        description=DESCRIPTION)
-    p.add_argument("plan", metavar="PLAN.json", type=T.input_path,
-                   help="a plan written by `stlplan plan -o`")
-    p.add_argument("--spec", required=True, metavar="SPEC.stl", type=T.input_path,
-                   help="the mission the plan is for (obstacles, agents' models and sizes)")
+    from stlplan.cli_args import add_bounds, add_mission_and_plan
+    add_mission_and_plan(p, plan_help="the plan to verify (written by `stlplan plan -o`); "
+                         "SPEC is the mission it is for (obstacles, agents' models, sizes)")
     add_set_argument(p)
-    p.add_argument("--x0-box", metavar="HW", help="initial-state error half-widths (state units)")
-    p.add_argument("--disturbance", metavar="HW",
-                   help="input disturbance half-widths (input units, held over each step)")
-    p.add_argument("--noise", metavar="HW", help="sensor noise half-widths (state units)")
+    add_bounds(p, "--x0-box", "initial-state error half-widths (state units)")
+    add_bounds(p, "--disturbance", "input disturbance half-widths (input units, held over "
+               "each step)")
+    add_bounds(p, "--noise", "sensor noise half-widths (state units)")
     p.add_argument("--gain", metavar="GAIN.json", type=T.input_path,
                    help="tracking gains K (u = u_ref - K (x - x_ref)): one matrix for every "
                         "agent, or {\"agent\": matrix, ...}")
@@ -78,8 +77,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(default clarabel)")
     p.add_argument("--direction", metavar="LX,LY", help="separation direction l* "
                    "(default: between the vehicles, or across their relative motion)")
-    p.add_argument("--separation", type=T.LENGTH, default=None,
-                   help="override the requirement's distance (metres)")
+    p.add_argument("--distance", type=T.LENGTH, default=None, metavar="D",
+                   help="override the requirement's distance d of G[a,b] dist(p, q) >= d "
+                        "(metres between the vehicles' positions)")
+    from stlplan.cli_args import Renamed
+    p.add_argument("--separation", dest="distance", action=Renamed, new="--distance",
+                   type=T.real("a length >= 0 in metres", 0))
     p.add_argument("--plot", metavar="OUT.png", type=T.output_path,
                    help="draw the reachable positions under the sets, with sampled runs")
     p.set_defaults(run=run_control_sets)
@@ -98,8 +101,8 @@ def run_control_sets(args) -> int:
     if len(vehicles) != 2:
         raise StlplanError(f"control-sets needs exactly two agents, {mission.name} has "
                            f"{len(vehicles)}")
-    if args.separation is not None:
-        d = args.separation
+    if args.distance is not None:
+        d = args.distance
     direction = None
     if args.direction:
         try:
@@ -149,7 +152,7 @@ def _gains(path: str | None):
 
     from stlplan.errors import StlplanError
     from stlplan.io import read_json
-    body = read_json(path, "gain")
+    body = read_json(path, "stlplan.gain/1")
 
     def matrix(v, who: str) -> np.ndarray:
         try:
@@ -165,13 +168,26 @@ def _gains(path: str | None):
     return matrix(body, "every agent")
 
 
+def uncertainty(args):
+    """The ``UncertaintySpec`` of ``--x0-box``, ``--disturbance``, ``--noise`` (each a
+    number or NAME=B,... pairs, ``cli_types.bounds``; the names are checked against the
+    mission by ``verify_plan``)."""
+    from stlplan.verify.tubes import UncertaintySpec
+
+    def spec(value):
+        return dict(value) if isinstance(value, tuple) else float(value)
+    return UncertaintySpec(spec(args.x0_box), spec(args.disturbance), spec(args.noise))
+
+
 def run(args) -> int:
     from stlplan.errors import StlplanError
     from stlplan.mission.loader import load_mission
     from stlplan.mission.overrides import overrides
     from stlplan.results import Plan
-    from stlplan.verify.tubes import UncertaintySpec, parse_halfwidths, verify_plan
+    from stlplan.cli_args import mission_and_plan
+    from stlplan.verify.tubes import verify_plan
 
+    mission_and_plan(args)
     if args.order < 1:
         raise StlplanError(f"--order must be >= 1, got {args.order:g}")
     if not 0 <= args.separation < float("inf"):
@@ -180,9 +196,7 @@ def run(args) -> int:
         raise StlplanError(f"--substeps must be >= 1, got {args.substeps}")
     mission = load_mission(args.spec, overrides(args))
     plan = Plan.read(args.plan)
-    unc = UncertaintySpec(parse_halfwidths(args.x0_box, "--x0-box"),
-                          parse_halfwidths(args.disturbance, "--disturbance"),
-                          parse_halfwidths(args.noise, "--noise"))
+    unc = uncertainty(args)
     v = verify_plan(mission, plan, unc, _gains(args.gain), args.order, args.scheme,
                     not args.samples_only, args.substeps, args.separation,
                     (args.plan, args.spec))

@@ -5,6 +5,8 @@ three omni robots, the Execution JSON and the commands."""
 from __future__ import annotations
 
 import json
+import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,7 +19,8 @@ from stlplan.cli import main
 from stlplan.control.controllers import make_controller
 from stlplan.control.plants import make_plant
 from stlplan.control.reference import Reference
-from stlplan.control.track import initial_state, runs_robustness, simulate, track
+from stlplan.control.track import (SimulateOptions, TrackOptions, initial_state,
+                                   runs_robustness, simulate, track)
 from stlplan.control.triggers import parse_trigger
 from stlplan.errors import StlplanError
 from stlplan.logic.parser import parse_formula
@@ -71,8 +74,8 @@ def test_epsilon_margin_makes_every_disturbed_run_satisfy(seed):
     for name, p in (("margin", robust), ("plain", plain)):
         ref = Reference.from_trajectories(p.trajectories)
         runs = simulate(ref, plant, law, parse_trigger(f"tube:{TUBE}"),
-                        x0=initial_state(plant, p.trajectories, ref), runs=24,
-                        disturbance=0.05, seed=11)
+                        SimulateOptions(runs=24, disturbance=0.05, seed=11),
+                        x0=initial_state(plant, p.trajectories, ref))
         rho = runs_robustness(runs, ("uni",), plant, m)
         results[name] = (rho, runs.deviation().max(axis=(0, 2)), runs.fired.sum() / 24)
     rho, dev, updates = results["margin"]
@@ -86,7 +89,8 @@ def test_epsilon_margin_makes_every_disturbed_run_satisfy(seed):
 def test_state_trigger_has_no_zeno_behaviour(seed):
     m, robust, _ = seed
     delta = 0.05
-    ex = track(robust, "unicycle", f"state:{delta}", mission=m, disturbance=0.05, seed=2)
+    ex = track(robust, plant="unicycle", trigger=f"state:{delta}", mission=m,
+               disturbance=0.05, seed=2)
     tr = ex.trajectories[0]
     r = Reference.from_trajectories(robust.trajectories).sample(tr.times)
     x_r = np.column_stack([r.p[:, 0], r.theta[:, 0]])
@@ -103,7 +107,7 @@ def _check_verdicts(m, plan: Plan, rng: np.random.Generator, robust: bool) -> bo
     the offline monitor and the test's own deviation; the reported smallest
     inter-event time against the updates; for a ``robust`` (TUBE-robust) plan, inside
     the tube means satisfied. Returns whether the run stayed in the tube."""
-    ex = track(plan, "unicycle", f"tube:{TUBE}", mission=m, tube=TUBE,
+    ex = track(plan, plant="unicycle", trigger=f"tube:{TUBE}", mission=m, tube=TUBE,
                disturbance=float(rng.uniform(0.0, 0.3)), seed=int(rng.integers(10 ** 6)))
     rho = robustness(m.formula, ex.trace(), m.regions)
     assert ex.robustness == rho and ex.satisfied is bool(rho > 0)
@@ -144,7 +148,7 @@ def test_tube_verdicts_agree_with_the_monitor_on_many_random_runs(seed):
 
 def test_alarm_on_the_online_bound(seed):
     m, robust, _ = seed
-    ex = track(robust, "unicycle", "state:0.05", mission=m, alarm=1.0)
+    ex = track(robust, plant="unicycle", trigger="state:0.05", mission=m, alarm=1.0)
     assert len(ex.alarms) == 1
     t, lo, hi = ex.alarms[0]
     assert hi < 1.0 and t > 0
@@ -157,7 +161,7 @@ def test_three_omni_robots_few_updates_and_heading():
     m = load_mission(SPECS / "omni_three.stl")
     p = make_plan(m, solver="highs", epsilon=0.1)
     assert p.satisfied
-    ex = track(p, "omni", "tube:0.1", mission=m, heading=np.pi / 4, tube=0.1,
+    ex = track(p, plant="omni", trigger="tube:0.1", mission=m, heading=np.pi / 4, tube=0.1,
                disturbance=0.01, seed=5)
     assert ex.satisfied and ex.within_tube
     assert ex.n_updates < ex.samples / 50          # the seed: 185 of 7725
@@ -170,7 +174,7 @@ def test_three_omni_robots_few_updates_and_heading():
 
 def test_execution_json(seed, tmp_path):
     m, robust, _ = seed
-    ex = track(robust, "unicycle", "state:0.05", mission=m, tube=TUBE)
+    ex = track(robust, plant="unicycle", trigger="state:0.05", mission=m, tube=TUBE)
     body = json.loads(ex.to_json())
     assert body["schema"] == "stlplan.execution/1"
     assert body["updates_total"] == ex.n_updates and body["samples"] == ex.samples
@@ -186,7 +190,7 @@ def test_track_command(seed, tmp_path, capsys):
     plan_file.write_text(robust.to_json())
     out = tmp_path / "exec.json"
     png = tmp_path / "exec.png"
-    rc = main(["track", str(plan_file), "--spec", str(SPECS / "unicycle_seed.stl"),
+    rc = main(["track", str(SPECS / "unicycle_seed.stl"), "--plan", str(plan_file),
                "--plant", "unicycle", "--trigger", "tube:0.25", "--disturbance", "0.02",
                "--seed", "3", "--tube", "0.25", "-o", str(out), "--plot", str(png)])
     text = capsys.readouterr().out
@@ -211,7 +215,7 @@ def test_track_bad_input_exit_2(seed, tmp_path, capsys, args, message):
     m, robust, _ = seed
     plan_file = tmp_path / "plan.json"
     plan_file.write_text(robust.to_json())
-    rc = main(["track", str(plan_file), "--spec", str(SPECS / "unicycle_seed.stl"), *args])
+    rc = main(["track", str(SPECS / "unicycle_seed.stl"), "--plan", str(plan_file), *args])
     assert rc == 2
     assert message in capsys.readouterr().err
 
@@ -225,7 +229,7 @@ def test_track_not_a_plan(tmp_path, capsys):
 
 def test_empty_plan_is_refused():
     with pytest.raises(StlplanError, match="nothing to track"):
-        track(Plan("m", "milp", "infeasible"), "unicycle")
+        track(Plan("m", "milp", "infeasible"), plant="unicycle")
 
 
 @pytest.mark.slow
@@ -241,7 +245,7 @@ def test_run_command(tmp_path, capsys):
 
 def test_replan_on_alarm_is_tried_once_and_recorded(seed):
     m, _, plain = seed
-    ex = track(plain, "unicycle", "state:0.05", mission=m, alarm=0.2, replan=True,
+    ex = track(plain, plant="unicycle", trigger="state:0.05", mission=m, alarm=0.2, replan=True,
                disturbance=0.05, seed=1)
     assert len(ex.alarms) == 1
     tries = [w for _, a, w in ex.events if a == "*" and w.startswith("replan")]
@@ -255,7 +259,7 @@ def test_replan_with_the_tube_trigger_follows_the_new_plan():
     m = load_mission(SPECS / "reach_avoid.stl")
     p = make_plan(m, solver="highs", epsilon=0.2)
     # G !wall caps the upper bound at the distance to the wall (2.24 m): alarm at t = 0
-    ex = track(p, "double_integrator", "tube:0.2", mission=m, alarm=10.0, replan=True,
+    ex = track(p, plant="double_integrator", trigger="tube:0.2", mission=m, alarm=10.0, replan=True,
                tube=0.2, seed=1)
     assert ex.alarms[0][0] == 0.0
     assert [(t, w) for t, a, w in ex.events if a == "*" and w.startswith("replan")] == \
@@ -269,9 +273,9 @@ def test_replan_with_the_tube_trigger_follows_the_new_plan():
 
 def test_measurement_noise_is_seeded(seed):
     m, robust, _ = seed
-    a = track(robust, "unicycle", "state:0.05", mission=m, noise=0.01, seed=9)
-    b = track(robust, "unicycle", "state:0.05", mission=m, noise=0.01, seed=9)
-    c = track(robust, "unicycle", "state:0.05", mission=m, noise=0.01, seed=10)
+    a = track(robust, plant="unicycle", trigger="state:0.05", mission=m, noise=0.01, seed=9)
+    b = track(robust, plant="unicycle", trigger="state:0.05", mission=m, noise=0.01, seed=9)
+    c = track(robust, plant="unicycle", trigger="state:0.05", mission=m, noise=0.01, seed=10)
     np.testing.assert_array_equal(a.trajectories[0].states, b.trajectories[0].states)
     assert not np.array_equal(a.trajectories[0].states, c.trajectories[0].states)
     assert a.satisfied and a.max_deviation < TUBE
@@ -300,7 +304,7 @@ def test_interrupted_track_writes_json_and_figure_exits_130(seed, tmp_path, caps
     plan_file, out, png = tmp_path / "plan.json", tmp_path / "ex.json", tmp_path / "ex.png"
     plan_file.write_text(robust.to_json())
     _ctrl_c_at_step(monkeypatch, 250)
-    rc = main(["track", str(plan_file), "--spec", str(SPECS / "unicycle_seed.stl"),
+    rc = main(["track", str(SPECS / "unicycle_seed.stl"), "--plan", str(plan_file),
                "--tube", str(TUBE), "-o", str(out), "--plot", str(png)])
     cap = capsys.readouterr()
     assert rc == 130, cap.out + cap.err
@@ -320,7 +324,7 @@ def test_ctrl_c_before_the_first_step_keeps_nothing(seed, tmp_path, capsys, monk
     plan_file, out = tmp_path / "plan.json", tmp_path / "ex.json"
     plan_file.write_text(robust.to_json())
     _ctrl_c_at_step(monkeypatch, 1)
-    rc = main(["track", str(plan_file), "--spec", str(SPECS / "unicycle_seed.stl"),
+    rc = main(["track", str(SPECS / "unicycle_seed.stl"), "--plan", str(plan_file),
                "-o", str(out)])
     assert rc == 130 and not out.exists()
     assert capsys.readouterr().err == "stlplan track: interrupted (Ctrl-C)\n"
@@ -331,10 +335,10 @@ def test_interrupted_execution_is_never_judged(seed, monkeypatch):
     prefix of a satisfying run) is still not judged: satisfied None, and within_tube
     None while inside (False once outside: that part did happen)."""
     m, robust, _ = seed
-    full = track(robust, "unicycle", "state:0.05", mission=m, tube=TUBE)
+    full = track(robust, plant="unicycle", trigger="state:0.05", mission=m, tube=TUBE)
     assert full.satisfied and full.within_tube and not full.interrupted
     _ctrl_c_at_step(monkeypatch, 2000)
-    part = track(robust, "unicycle", "state:0.05", mission=m, tube=TUBE)
+    part = track(robust, plant="unicycle", trigger="state:0.05", mission=m, tube=TUBE)
     n = len(part.trajectories[0].times)
     assert part.interrupted and n == 2000 < len(full.trajectories[0].times)
     np.testing.assert_array_equal(part.trajectories[0].states, full.trajectories[0].states[:n])
@@ -347,3 +351,99 @@ def test_interrupted_execution_is_never_judged(seed, monkeypatch):
     outside = replace(part, tube=part.max_deviation / 2)
     assert outside.within_tube is False
     assert json.loads(part.to_json())["status"] == "interrupted"
+
+
+# ------------------------------------------------ options as data (issue 20, part 2)
+
+REACH = (SPECS / "reach_avoid.stl").read_text()
+
+
+@pytest.fixture(scope="module")
+def reach():
+    """reach_avoid with and without ``option tube = 0.4``, and a plan of it."""
+    from stlplan.mission.loader import loads_mission
+    plain = loads_mission(REACH, "reach_avoid.stl")
+    tubed = loads_mission(REACH + "option tube = 0.4\n", "reach_avoid.stl")
+    return plain, tubed, make_plan(plain, solver="highs")
+
+
+def test_track_options_precedence_caller_then_mission_then_default(reach):
+    """One rule, resolved once: the caller's value, else the mission's option, else
+    the default; the replan margin follows the tube unless given."""
+    plain, tubed, p = reach
+    assert TrackOptions().resolved(p, plain).tube is None                 # default
+    assert TrackOptions().resolved(p, tubed).tube == 0.4                  # mission
+    assert TrackOptions(tube=0.1).resolved(p, tubed).tube == 0.1          # caller
+    assert TrackOptions().resolved(p, tubed).epsilon == 0.4
+    assert TrackOptions(epsilon=0.2).resolved(p, tubed).epsilon == 0.2
+    assert TrackOptions().resolved(p, plain).plant == "double_integrator"  # the model's
+    assert TrackOptions(plant="omni").resolved(p, plain).plant == "omni"
+    # and track() uses exactly that: the execution is judged by the mission's tube
+    ex = track(p, mission=tubed, rate=10)
+    assert ex.tube == 0.4 and ex.plant == "double_integrator"
+    assert track(p, mission=tubed, rate=10, tube=0.1).tube == 0.1
+
+
+def test_track_keywords_are_the_options(reach):
+    plain, _, p = reach
+    a = track(p, TrackOptions(rate=10, noise=0.01, seed=3), mission=plain)
+    b = track(p, mission=plain, rate=10, noise=0.01, seed=3)
+    assert np.array_equal(a.trajectories[0].states, b.trajectories[0].states)
+
+
+@pytest.mark.parametrize("changes, name", [
+    ({"rate": -1.0}, "rate"), ({"rate": math.nan}, "rate"), ({"tube": -0.1}, "tube"),
+    ({"seed": -1}, "seed"), ({"hold": 0}, "hold"), ({"alarm_bound": "middle"}, "alarm_bound"),
+    ({"noise": {"x": math.inf}}, "noise x"), ({"disturbance": -1}, "disturbance"),
+    ({"gains": {"k1": "a"}}, "gains k1"), ({"trigger": "state:0"}, "delta > 0")])
+def test_a_bad_track_option_is_refused_naming_it(changes, name):
+    with pytest.raises(StlplanError, match=re.escape(name)):
+        TrackOptions(**changes)
+
+
+def test_an_unknown_track_option_is_refused(reach):
+    plain, _, p = reach
+    with pytest.raises(StlplanError, match="disturbence: not an option of track"):
+        track(p, mission=plain, disturbence=0.1)
+
+
+def test_simulate_options_are_validated_once():
+    for bad in ({"runs": 0}, {"rate": 0.0}, {"disturbance": np.array([[0.1, -1]])},
+                {"duration": -1.0}):
+        with pytest.raises(StlplanError, match=next(iter(bad))):
+            SimulateOptions(**bad)
+
+
+def test_noise_per_name_equal_to_a_number_is_that_number(reach):
+    """Per-name bounds mean the same as a number when they are all that number (the
+    double integrator's states x, y, vx, vy), draw for draw."""
+    plain, _, p = reach
+    a = track(p, mission=plain, rate=10, noise=0.02, disturbance=0.05, seed=1)
+    b = track(p, mission=plain, rate=10, noise={"x": 0.02, "y": 0.02, "vx": 0.02,
+                                                "vy": 0.02},
+              disturbance={"vx": 0.05, "vy": 0.05}, seed=1)
+    assert np.array_equal(a.trajectories[0].states, b.trajectories[0].states)
+
+
+def test_a_disturbance_per_name_stays_in_its_ellipsoid():
+    """The seeded draws with half-axes (0.3, 0) per agent: w_y = 0 and |w_x| <= 0.3,
+    and the whole ellipsoid is used (a draw near its edge)."""
+    from stlplan.control.simulate import Disturbance
+    axes = np.array([[0.3, 0.0], [0.1, 0.2]])
+    draw = Disturbance(0.3, 4, 1, axes).sampler(2 * 3, 2)    # 3 runs of 2 agents
+    w = np.stack([draw(k) for k in range(400)]).reshape(400, 3, 2, 2)
+    assert np.all(w[:, :, 0, 1] == 0) and np.abs(w[:, :, 0, 0]).max() <= 0.3
+    scaled = np.linalg.norm(w[:, :, 1] / axes[1], axis=-1)
+    assert scaled.max() <= 1 + 1e-12 and scaled.max() > 0.95
+
+
+def test_an_unknown_disturbance_name_is_refused_with_the_valid_ones(reach, capsys,
+                                                                   tmp_path):
+    plain, _, p = reach
+    with pytest.raises(StlplanError, match="--disturbance: 'theta'.*valid: vx, vy"):
+        track(p, mission=plain, rate=10, disturbance={"theta": 0.1})
+    plan_file = tmp_path / "p.json"
+    plan_file.write_text(p.to_json())
+    assert main(["track", str(SPECS / "reach_avoid.stl"), "--plan", str(plan_file),
+                 "--rate", "10", "--noise", "r.z=0.1"]) == 2
+    assert "--noise: 'r.z'" in capsys.readouterr().err

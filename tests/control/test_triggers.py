@@ -11,7 +11,7 @@ from stlplan.control.controllers import make_controller
 from stlplan.control.plants import make_plant
 from stlplan.control.reference import Reference, tracking_error
 from stlplan.control.simulate import rk4_step
-from stlplan.control.track import bind_tube, initial_state, simulate, track
+from stlplan.control.track import SimulateOptions, bind_tube, initial_state, simulate, track
 from stlplan.control.triggers import Context, StateDeviation, Tube, parse_trigger
 from stlplan.errors import StlplanError
 from stlplan.results import Plan, Trajectory
@@ -89,11 +89,11 @@ def test_state_trigger_follows_a_reference_that_leaves_a_robot_at_rest():
     zero input of t = 0 until the next plan sample (0.28 m here, 23 updates). Now it
     does as well as a periodic trigger with as many updates (periodic:0.5: 6, 0.106 m)."""
     plan = di_plan(np.array([[0.4, 0.4], [0.0, 0.0], [-0.4, -0.4]]))
-    ex = track(plan, "omni", "state:0.05")
+    ex = track(plan, plant="omni", trigger="state:0.05")
     ref = parabola(plan, ex.trajectories[0].times)
     own = np.linalg.norm(ex.trajectories[0].states[:, :2] - ref, axis=1).max()
     assert own == pytest.approx(ex.max_deviation, abs=1e-9)
-    periodic = track(plan, "omni", "periodic:0.5")
+    periodic = track(plan, plant="omni", trigger="periodic:0.5")
     assert ex.n_updates <= periodic.n_updates
     assert ex.max_deviation <= 1.05 * periodic.max_deviation
 
@@ -102,7 +102,7 @@ def test_state_trigger_is_quiet_while_the_error_does_not_change():
     """A straight line at constant speed, started on it: the held input is exact, so one
     update (the first) is all it takes; the old heartbeat updated at every plan sample."""
     plan = di_plan(np.zeros((6, 2)), v0=(0.3, 0.1))
-    ex = track(plan, "omni", "state:0.05", disturbance=0.0)
+    ex = track(plan, plant="omni", trigger="state:0.05", disturbance=0.0)
     assert ex.n_updates == 1 and ex.max_deviation < 1e-9
 
 
@@ -151,7 +151,8 @@ def test_tube_trigger_never_updates_sooner_than_its_dwell(seed):
     law = make_controller(plant, "lyapunov")
     ref = Reference.from_trajectories(plan.trajectories)
     x0 = initial_state(plant, plan.trajectories, ref)
-    runs = simulate(ref, plant, law, Tube(eps), x0=x0, runs=4, disturbance=w, seed=seed)
+    runs = simulate(ref, plant, law, Tube(eps), SimulateOptions(runs=4, disturbance=w, seed=seed),
+                    x0=x0)
     tau = runs.trigger.dwell
     assert tau > 0
     g = gaps(runs.fired)
@@ -166,7 +167,7 @@ def test_tube_is_not_refused_for_a_disturbance_that_continuous_feedback_rejects(
     stays inside. The refusal now needs d_c + s_1 >= epsilon; this run is judged by its
     own deviation."""
     plan = turning_plan(np.random.default_rng(8))
-    ex = track(plan, "unicycle", "tube:0.25", disturbance=0.2, tube=0.25, seed=2)
+    ex = track(plan, plant="unicycle", trigger="tube:0.25", disturbance=0.2, tube=0.25, seed=2)
     ref = parabola(plan, ex.trajectories[0].times)
     own = np.linalg.norm(ex.trajectories[0].states[:, :2] - ref, axis=1).max()
     assert ex.within_tube is bool(own <= 0.25)

@@ -108,9 +108,9 @@ def test_tubes_and_verdict_agree_with_the_python_api(planned):
 
 
 @pytest.mark.parametrize("extra, message", [
-    (["--disturbance", "lots"], "not a number"),
+    (["--disturbance", "lots"], "--disturbance: expected a bound >= 0"),
     (["--noise", "x=-1"], ">= 0"),
-    (["--x0-box", "x"], "not a number"),
+    (["--x0-box", "x"], "--x0-box: expected a bound >= 0"),
     (["--order", "0"], "--order"),
 ])
 def test_bad_options_exit_2(planned, extra, message, capsys):
