@@ -23,6 +23,10 @@ Conventions: ``adjacency[i, j] = 1`` when vehicle i receives vehicle j's state
 - Switching graphs: consensus iff the union over every interval of length T (each
   topology held at least a dwell time) has a directed spanning tree (Ren and Beard,
   IEEE TAC 2005); ``union_spanning_tree`` checks it on a realised schedule.
+- A uniform communication delay tau on a fixed undirected graph, x' = -k L x(t - tau):
+  consensus iff tau < pi / (2 k lambda_max(L)) (Olfati-Saber and Murray, IEEE TAC 49(9),
+  2004, Theorem 10; ``delay_bound``). No bound is claimed for other cases (leaders,
+  second order, directed or switching graphs): there a delay voids the guarantee.
 
 ``guarantee`` returns a ``ConsensusReport``: the figures and a verdict with its reason,
 used by ``stlplan formation`` (as ``stlplan coordinate`` reports its network).
@@ -111,6 +115,15 @@ def absolute_damping_rate(adjacency: np.ndarray, alpha: float) -> float:
     return float(-lam.real.max())
 
 
+def delay_bound(adjacency: np.ndarray, k: float = 1.0) -> float:
+    """pi / (2 k lambda_max(L)) (s): x' = -k L x(t - tau) on the undirected graph
+    ``adjacency`` reaches consensus iff tau is below it (Olfati-Saber and Murray 2004,
+    Theorem 10: the characteristic roots s = -k mu e^{-s tau} of each eigenvalue mu of
+    L stay in the left half-plane iff k mu tau < pi / 2). inf without edges."""
+    lam = float(np.linalg.eigvalsh(laplacians(adjacency))[-1])
+    return math.inf if lam <= ZERO else math.pi / (2 * k * lam)
+
+
 def leaders_reach_all(adjacency: np.ndarray, leaders: np.ndarray) -> bool:
     """Whether every vehicle is reached, through the graph, from some leader (then
     L + diag(leaders) is nonsingular and the estimates track the reference)."""
@@ -195,6 +208,8 @@ class ConsensusReport:
     predicted_rate: float
     guaranteed: bool
     reason: str
+    delay: float = 0.0
+    delay_bound: float | None = None      #: pi / (2 k lambda_max) where it applies
 
     def to_dict(self) -> dict:
         def num(v: float):
@@ -209,12 +224,14 @@ class ConsensusReport:
                 "relative_rate": num(self.relative_rate),
                 "critical_gamma": num(self.critical_gamma),
                 "predicted_rate": num(self.predicted_rate),
+                "delay_s": self.delay,
+                "delay_bound_s": None if self.delay_bound is None else num(self.delay_bound),
                 "guaranteed": self.guaranteed, "reason": self.reason}
 
 
 def guarantee(adjacency: np.ndarray, leaders: np.ndarray, dt: float, window_s: float,
               alpha: float, k: float, gamma: float, order: int = 1, damping: float = 2.0,
-              leaderless: bool = False) -> ConsensusReport:
+              leaderless: bool = False, delay: float = 0.0) -> ConsensusReport:
     """The theory check of a formation over a realised schedule ``adjacency`` (K, n, n)
     at steps of ``dt`` s. With leaders, every vehicle must be reached from a leader in
     the union of the graphs over every window of ``window_s`` s (else some estimate of
@@ -222,7 +239,10 @@ def guarantee(adjacency: np.ndarray, leaders: np.ndarray, dt: float, window_s: f
     min(gamma, ``tracking_rate``). Leaderless, the union over every window must have a
     directed spanning tree, and the disagreement decays at ``tracking_rate``. On a
     switching schedule the rates are those of the mean graph over the first window
-    (an estimate) and only the convergence itself is claimed."""
+    (an estimate) and only the convergence itself is claimed. With a communication
+    ``delay`` (s), leaderless first-order consensus on a fixed undirected graph is
+    guaranteed iff the delay is below ``delay_bound``; every other case with a delay is
+    not guaranteed (no bound is known here)."""
     steps = max(1, round(window_s / dt))
     tree = union_spanning_tree(adjacency, steps)
     reach = tree if leaderless else union_leaders_reach_all(adjacency, leaders, steps)
@@ -254,6 +274,24 @@ def guarantee(adjacency: np.ndarray, leaders: np.ndarray, dt: float, window_s: f
         why = (f"some vehicle is not reached from any leader in the union of the graphs "
                f"over some {window_s:g} s window: its estimate of the frame cannot converge, "
                "so the formation is not guaranteed")
+    bound: float | None = None
+    if delay > 0:
+        covered = (leaderless and order == 1 and not switching
+                   and np.array_equal(adj0, adj0.T))
+        limit = delay_bound(adj0, k) if covered else math.inf
+        bound = limit if covered else None
+        if not covered:
+            reach, why = False, (f"a communication delay of {delay:g} s: no delay bound is "
+                                 "known for this case (Olfati-Saber and Murray's covers "
+                                 "leaderless first-order consensus on a fixed undirected "
+                                 "graph), so the delay-free guarantee does not carry over")
+        elif delay >= limit:
+            reach, why = False, (f"the delay {delay:g} s is not below pi / (2 k lambda_max) "
+                                 f"= {limit:.4g} s (Olfati-Saber and Murray 2004): the "
+                                 "consensus diverges")
+        elif reach:
+            why += (f"; the delay {delay:g} s is below pi / (2 k lambda_max) = {limit:.4g} s "
+                    "(Olfati-Saber and Murray 2004), the rate above ignores it")
     return ConsensusReport(tuple(complex(m) for m in eig_laplacian(adj0)), tree, reach,
                            window_s, est, track, alpha + k * rho, critical_gamma(adj0),
-                           predicted, reach, why)
+                           predicted if reach else 0.0, reach, why, delay, bound)

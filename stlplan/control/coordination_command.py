@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 
 from stlplan import cli_types as T
-from stlplan.backends import PLANNERS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,17 +35,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plan", metavar="PLAN.json", type=T.input_path,
                    help="coordinate this plan (from "
                    "`stlplan plan -o`) instead of planning")
-    p.add_argument("--backend", choices=list(PLANNERS), default=None)
-    p.add_argument("--epsilon", type=T.LENGTH, default=None, metavar="EPS",
-                   help="plan for the EPS-robust formula, so that tracking errors below EPS "
-                        "metres keep the original formula's spatial margins")
-    p.add_argument("--seed", type=T.SEED, default=0, help="seed of the disturbance and "
-                   "of drop-outs when the network gives no seed (default 0)")
+    from stlplan.cli_args import add_plan_options
+    add_plan_options(p, only=("backend", "epsilon"))
+    from stlplan.cli_args import add_seed, add_trigger
+    add_seed(p, "disturbance, and of drop-outs when the network gives no seed")
     p.add_argument("--disturbance", type=T.BOUND, default=0.0, metavar="D",
                    help="bound of the additive disturbance (m/s^2 on double integrators)")
-    p.add_argument("--trigger", type=T.POSITIVE, default=None, metavar="E",
-                   help="broadcast gamma only when it leaves the neighbours' prediction "
-                        "by more than E (default: every step)")
+    add_trigger(p, ("state", "continuous"), None)   # state:E: gamma left the prediction by E
     p.add_argument("--delay", action="append", default=[], metavar="AGENT=T",
                    help="start AGENT's virtual time T time units late (repeatable)")
     p.add_argument("-o", "--output", metavar="OUT.json", type=T.output_path,
@@ -186,26 +181,18 @@ def _print(r) -> None:
           f"path-following max {r.path_error.max():.3g} m")
     print(f"messages   {r.messages} (periodic broadcast would send {r.messages_periodic})")
     h = float(r.times[1] - r.times[0])
-    for name, rho in r.requirements:
-        print(f"require    {name}: robustness {rho:.4g} on the executed trajectories "
-              f"({'holds' if rho > 0 else 'VIOLATED'})")
-    if r.robustness is not None:
-        print(f"formula    robustness {r.robustness:.4g} of the mission formula on the "
-              f"executed trajectories (monitor, every {h:g} over [0, {r.horizon:g}])")
-    for note in r.notes:
-        print(f"note       {note}")
+    from stlplan.control.report_lines import failures, monitor_lines, verdict_line
+    on = "the executed trajectories"
+    print("\n".join(monitor_lines(r.requirements, r.notes, on, r.robustness, f"{h:g}",
+                                   r.horizon)))
     why = {
         "coordinated": "",
-        "violated": ": " + (", ".join(f"requirement {n} fails (robustness {rho:.4g})"
-                                      for n, rho in r.failed) or "the mission formula fails")
-                    + " on the executed trajectories",
+        "violated": failures(r.failed, on),
         "not coordinated": (": the network cannot guarantee coordination" if not r.guaranteed
                             else ": " + ", ".join(a for a, t in zip(r.agents, r.arrival_times,
                                                                    strict=True) if t is None)
                             + " never arrived"),
         "unknown": ": the mission formula could not be evaluated on the execution",
         "interrupted": " (Ctrl-C): the result so far is kept",
-    }[r.verdict]
-    word = r.verdict if r.verdict in ("coordinated", "interrupted", "unknown") \
-        else r.verdict.upper()
-    print(f"verdict    {word}{why}")
+    }
+    print(verdict_line(r.verdict, why, ("coordinated", "interrupted", "unknown")))

@@ -55,14 +55,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--disturbance", type=T.BOUND, default=0.0, metavar="D",
                    help="a constant water current of D m/s in a seeded direction, unknown "
                         "to the controllers (default 0)")
-    p.add_argument("--seed", type=T.SEED, default=0,
-                   help="seed of the current's direction, and of drop-outs when the "
-                        "network gives no seed (default 0)")
+    from stlplan.cli_args import add_seed, add_trigger
+    add_seed(p, "current's direction, and of drop-outs when the network gives no seed")
     p.add_argument("--duration", type=T.SECONDS, default=None, metavar="T",
                    help="seconds to simulate (default: the mission horizon)")
-    p.add_argument("--trigger", type=T.POSITIVE, default=None, metavar="E",
-                   help="consensus: broadcast a path parameter only when it moved by more "
-                        "than E since the last broadcast (default: every step)")
+    add_trigger(p, ("state", "continuous"), None)   # state:E: the path parameter moved by E
     p.add_argument("--delay", action="append", default=[], metavar="AGENT=T",
                    help="consensus: AGENT's broadcasts arrive T seconds late (repeatable)")
     from stlplan.mission.overrides import add_set_argument
@@ -165,7 +162,8 @@ def follow_mission(mission, *, duration: float | None = None, disturbance: float
     comms = None
     if f.mode == "consensus":
         top = mission_topology(mission, steps + 1, seed if mission.network.seed == 0 else None)
-        comms = cp.Comms(top.at, tuple((delays or {}).get(n, 0.0) for n in names), trigger)
+        comms = cp.Comms(top.at, tuple((delays or {}).get(n, mission.network.delay)
+                                       for n in names), trigger)
     run = cp.simulate(vehicles, steps * mission.dt, mission.dt,
                       cp.Coordination(f.mode, f.leader, f.gain), comms=comms,
                       current=cp.current_of(disturbance, len(vehicles), seed)
@@ -277,13 +275,10 @@ def print_result(r: FollowResult) -> None:
               f"{'never' if t is None else f'{t:g} s'}")
     for a, e in r.tracking_error.items():
         print(f"track      {a}: along-path error final {e[-1]:.3g} m, max {e.max():.3g} m")
-    for name, rho in r.requirements:
-        print(f"require    {name}: robustness {rho:.4g} on the executed run "
-              f"({'holds' if rho > 0 else 'VIOLATED'})")
-    for note in r.notes:
-        print(f"note       {note}")
+    from stlplan.control.report_lines import failures, monitor_lines, verdict_line
+    on = "the executed run"
+    print("\n".join(monitor_lines(r.requirements, r.notes, on)))
     why = {"satisfied": "", "unknown": ": the requirements could not be evaluated",
            "interrupted": " (Ctrl-C): the run so far is kept",
-           "violated": ": " + ", ".join(f"requirement {n} fails (robustness {rho:.4g})"
-                                        for n, rho in r.failed)}[r.verdict]
-    print(f"verdict    {r.verdict}{why}")
+           "violated": failures(r.failed, on)}
+    print(verdict_line(r.verdict, why, tuple(why)))

@@ -55,21 +55,27 @@ from stlplan.control.consensus import track_step
 from stlplan.control.consensus_theory import ConsensusReport, guarantee
 from stlplan.control.network import Topology, default_window, realise
 from stlplan.control.simulate import Disturbance
+from stlplan.dynamics import rigid_body
 from stlplan.errors import StlplanError
 from stlplan.logic.trace import Trace
 from stlplan.mission.model import Formation, FormationFrame, Mission, Network
+from stlplan.results import Plan
 
 SCHEMA = "stlplan.formation/1"
 #: what the plant's states are called in the trace, per model
 STATES = {"single_integrator": ("x", "y"), "double_integrator": ("x", "y", "vx", "vy"),
-          "unicycle": ("x", "y", "theta")}
+          "unicycle": ("x", "y", "theta"), "rigid_body": rigid_body.STATES}
 INPUTS = {"single_integrator": ("vx", "vy"), "double_integrator": ("ax", "ay"),
-          "unicycle": ("v", "omega")}
+          "unicycle": ("v", "omega"), "rigid_body": rigid_body.INPUTS}
 
 
-def frame_motion(frame: FormationFrame, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """xi_d(t) and xi_d'(t), each (len(t), 3): [x, y, theta] in metres and radians."""
+def frame_motion(frame: FormationFrame, t: np.ndarray, plan: Plan | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """xi_d(t) and xi_d'(t), each (len(t), 3): [x, y, theta] in metres and radians;
+    ``plan`` is the plan a ``plan`` frame follows."""
     t = np.asarray(t, float)
+    if frame.kind == "plan":
+        return planned_frame(plan, frame.agent, t)
     x0, y0 = frame.start
     v, w, th0 = frame.speed, frame.rate, frame.heading
     if frame.kind == "waypoints":
@@ -83,6 +89,52 @@ def frame_motion(frame: FormationFrame, t: np.ndarray) -> tuple[np.ndarray, np.n
     xi = np.column_stack([x, y, th])
     dxi = np.column_stack([v * np.cos(th), v * np.sin(th), np.full_like(t, w)])
     return xi, dxi
+
+
+def planned_frame(plan: Plan | None, agent: str, t: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The frame along ``agent``'s planned trajectory (either planner: ``Plan.evaluate``
+    gives its position at any time, held after the plan's end) at the update times ``t``
+    (uniform): heading along the velocity (held while the frame stands still; before it
+    first moves, the heading it first moves in), and the derivatives as forward
+    differences over the updates, so the leaders' Euler-integrated estimates follow the
+    planned points exactly."""
+    if plan is None:
+        raise StlplanError(f"the formation's frame follows a plan (`frame plan(agent = "
+                           f"{agent})`): give it with --frame-plan PLAN.json")
+    names = [tr.agent for tr in plan.trajectories]
+    if agent not in names:
+        raise StlplanError(f"the frame follows agent {agent!r}, which the plan of mission "
+                           f"{plan.mission} does not have (agents: {', '.join(names)})")
+    end = float(plan.trajectories[names.index(agent)].times[-1])
+    pos = plan.evaluate(np.minimum(t, end))[agent]
+    if pos.shape[1] != 2:
+        raise StlplanError(f"the frame follows a planar trajectory; agent {agent} of the "
+                           f"plan moves in {pos.shape[1]} dimensions")
+    step = np.diff(t)[:, None] if len(t) > 1 else np.ones((0, 1))
+    vel = np.vstack([np.diff(pos, axis=0) / step, np.zeros((1, 2))])
+    moving = np.hypot(vel[:, 0], vel[:, 1]) > 1e-9
+    angle = np.arctan2(vel[:, 1], vel[:, 0])
+    if moving.any():
+        last = np.maximum.accumulate(np.where(moving, np.arange(len(t)), -1))
+        theta = np.unwrap(angle[np.where(last < 0, int(np.argmax(moving)), last)])
+    else:
+        theta = np.zeros(len(t))
+    rate = np.append(np.diff(theta) / step[:, 0], 0.0)
+    return np.column_stack([pos, theta]), np.column_stack([vel, rate])
+
+
+def frame_clearance(mission: Mission, frame: np.ndarray) -> float | None:
+    """The smallest distance (metres, shapely) of the desired frame path ``frame`` (K,
+    3) from the mission's obstacles (their shapes; None without obstacles): what the
+    formation's radius plus allowance must not exceed for every vehicle to keep clear."""
+    from shapely.geometry import LineString, Point
+    obstacles = mission.obstacles
+    if not obstacles:
+        return None
+    xy = np.unique(np.round(frame[:, :2], 9), axis=0)
+    path = Point(xy[0]) if len(xy) == 1 else LineString(frame[:, :2])
+    return float(min(o.shape.polygon.distance(path) for o in obstacles))
 
 
 def _waypoints(frame: FormationFrame, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -153,6 +205,10 @@ class FormationResult:
     horizon: float
     notes: tuple[str, ...] = field(default=())
     interrupted: bool = False
+    #: the desired frame path's distance from the obstacles (m; None: no obstacles or
+    #: no frame) and the formation's radius max |r_iF| plus the frame's allowance
+    clearance: float | None = None
+    radius: float = 0.0
 
     @property
     def team_error(self) -> np.ndarray:
@@ -236,6 +292,7 @@ class FormationResult:
             "theory": self.theory.to_dict(),
             "requirements": {n: num(r) for n, r in self.requirements},
             "robustness": num(self.robustness), "monitored_until": self.horizon,
+            "frame_clearance": num(self.clearance), "formation_radius": self.radius,
             "notes": list(self.notes),
             "status": "interrupted" if self.interrupted else "complete",
             "verdict": self.verdict,
@@ -272,10 +329,12 @@ def decay_rate(times: np.ndarray, err: np.ndarray, lo: float = 1e-7) -> float | 
 
 def simulate_formation(mission: Mission, *, duration: float | None = None,
                        rate: float = 100.0, disturbance: float = 0.0, seed: int = 0,
-                       trigger: float | None = None) -> FormationResult:
+                       trigger: float | None = None, frame_plan: Plan | None = None
+                       ) -> FormationResult:
     """Run the mission's formation for ``duration`` s (default: the horizon) with the
     control at ``rate`` Hz (rounded so that an update falls on every mission step),
-    then monitor the mission's requirements on the executed trace."""
+    then monitor the mission's requirements on the executed trace. ``frame_plan``: the
+    plan a ``frame plan(agent = NAME)`` follows."""
     form = mission.formation
     if form is None:
         raise StlplanError(f"mission {mission.name} has no `formation` block")
@@ -300,12 +359,92 @@ def simulate_formation(mission: Mission, *, duration: float | None = None,
     # the graph changes (switches, drop-outs) at the mission's steps; held in between
     top = realise(mission.network, names, mission.dt, math.ceil(steps / sub),
                   seed=None if mission.network.dropout == 0 or mission.network.seed else seed)
-    return _run(mission, form, model, names, h, sub, steps, top, disturbance, seed, trigger)
+    if form.shape == "attitude":
+        if trigger is not None or mission.network.delay:
+            raise StlplanError("attitude consensus is simulated with periodic, undelayed "
+                               "messages: drop --trigger and the network's `delay`")
+        return _run_attitude(mission, form, names, h, sub, steps, top, disturbance, seed)
+    return _run(mission, form, model, names, h, sub, steps, top, disturbance, seed, trigger,
+                frame_plan)
+
+
+def _run_attitude(mission: Mission, form: Formation, names: tuple[str, ...], h: float,
+                  sub: int, steps: int, top: Topology, disturbance: float,
+                  seed: int) -> FormationResult:
+    """Rigid-body attitude consensus (``stlplan.dynamics.rigid_body``): Ren's torque law
+    over the realised graph, RK4 with the torque held over each update, q normalised.
+    ``formation_error(a)`` is the largest angle (rad) between a's attitude and another
+    body's, by ``pair_angles`` on the executed run; ``formation_error`` the largest over
+    the team. An optional seeded disturbance torque (N m) is added."""
+    from stlplan.control.consensus_theory import absolute_damping_rate
+    n = len(names)
+    start = np.array([[a.start.get(s, 0.0) for s in rigid_body.STATES] for a in mission.agents])
+    if np.any(np.linalg.norm(start[:, 2:6], axis=1) < 1e-9):
+        raise StlplanError("every rigid body needs a start attitude q0..q3 that is not all 0",
+                           hint="start q0 = 1, q1 = 0, q2 = 0, q3 = 0")
+    q, w = rigid_body.normalise(start[:, 2:6]), start[:, 6:9].copy()
+    inertia = np.array([[float(a.params[k]) for k in ("Jx", "Jy", "Jz")]  # type: ignore[arg-type]
+                        for a in mission.agents])
+    k_gain, damp = form.gains["k"], form.gains["damping"]
+    draw = Disturbance(disturbance, seed, hold=max(1, round(1.0 / h))).sampler(n, 3)
+    Q, W = np.empty((steps + 1, n, 4)), np.empty((steps + 1, n, 3))
+    U = np.zeros((steps + 1, n, 3))
+    done = -1
+    try:
+        for k in range(steps + 1):
+            Q[k], W[k] = q, w
+            done = k
+            if k == steps:
+                break
+            tau = rigid_body.consensus_torque(q, w, top.adjacency[k // sub], k_gain, damp)
+            U[k] = tau
+            q, w = rigid_body.rk4_step(q, w, tau + draw(k) if disturbance else tau, inertia, h)
+    except KeyboardInterrupt:
+        if done < 1:
+            raise
+    K = done + 1
+    Q, W, U = Q[:K], W[:K], U[:K]
+    if K > 1:
+        U[-1] = U[-2]
+    times = np.arange(K) * h
+    err = rigid_body.pair_angles(Q).max(axis=2)
+    place = np.broadcast_to(start[None, :, :2], (K, n, 2))
+    states = np.concatenate([place, Q, W], axis=2)
+    window = default_window(_network(mission), mission.dt)
+    theory = guarantee(top.adjacency, np.zeros(n), mission.dt,
+                       min(window, top.steps * mission.dt), 0.0, k_gain, 1.0,
+                       leaderless=True)
+    # the linearisation about alignment, per axis: J_a theta'' = -(k/2) L theta - K_d theta'
+    adj0 = top.adjacency[0]
+    local = min(absolute_damping_rate(adj0 * k_gain / (2 * j), damp / j)
+                for j in inertia.max(axis=0))
+    symmetric = all(np.array_equal(a, a.T) for a in top.adjacency)
+    guaranteed = theory.guaranteed and symmetric
+    reason = (f"{theory.reason.split(':')[0]}: the attitudes align (Ren 2010: undirected, "
+              f"connected in the union); locally the misalignment decays at rate "
+              f"{local:.4g}/s (linearised about alignment)" if guaranteed else
+              "the graph is directed: Ren's alignment proof needs an undirected graph"
+              if theory.guaranteed else theory.reason)
+    from dataclasses import replace
+    theory = replace(theory, guaranteed=guaranteed, reason=reason, estimation_rate=math.inf,
+                     tracking_rate=local, predicted_rate=local if guaranteed else 0.0)
+    notes = [] if K == steps + 1 else [f"interrupted (Ctrl-C) at t = {times[-1]:g} of "
+                                       f"{steps * h:g} s"]
+    if disturbance:
+        notes.append(f"with a disturbance torque of {disturbance:g} N m the attitudes align "
+                     "to a neighbourhood, not exactly")
+    zeros = np.zeros((K, n))
+    result = FormationResult(
+        mission.name, names, "rigid_body", np.zeros((n, 2)), times, np.array(place), states,
+        U, np.zeros((K, n, 3)), None, err, zeros, zeros, n * (K - 1), n * steps, top, theory,
+        decay_rate(times, err.max(axis=1)), (), None, min(mission.horizon, float(times[-1])),
+        tuple(notes), K < steps + 1)
+    return _monitored(mission, result)
 
 
 def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], h: float,
          sub: int, steps: int, top: Topology, disturbance: float, seed: int,
-         trigger: float | None) -> FormationResult:
+         trigger: float | None, frame_plan: Plan | None) -> FormationResult:
     """The two-level scheme, vectorised over vehicles. Planar vectors are complex
     numbers (x + i y): a rotation by theta is a product with exp(i theta). A message is
     the row [xi_p, xi_theta, xi_p', xi_theta', e] (complex; the angles real)."""
@@ -321,7 +460,7 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
         ref = np.zeros((steps + 1, 2), complex)
         dref = ref
     else:
-        r3, dr3 = frame_motion(form.frame, times)
+        r3, dr3 = frame_motion(form.frame, times, frame_plan)
         ref = np.column_stack([r3[:, 0] + 1j * r3[:, 1], r3[:, 2]])
         dref = np.column_stack([dr3[:, 0] + 1j * dr3[:, 1], dr3[:, 2]])
     lo, hi = _limits(mission, model)
@@ -331,11 +470,19 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
     z = start[:, 0] + 1j * start[:, 1]
     th = start[:, 2].copy() if model == "unicycle" else np.zeros(n)
     vz = start[:, 2] + 1j * start[:, 3] if model == "double_integrator" else np.zeros(n, complex)
-    xi = np.zeros((n, 2), complex)
+    # Y stacks the estimates xi (rows :n) and their derivatives xi' (rows n:), columns
+    # [position (complex), heading (real part)]
+    Y = np.zeros((2 * n, 2), complex)
     if not leaderless:
-        own = np.column_stack([z, th])
-        xi = np.where(lead[:, None] > 0, ref[0], own)
-    dxi = np.zeros((n, 2), complex)
+        Y[:n] = np.where(lead[:, None] > 0, ref[0], np.column_stack([z, th]))
+    xi, dxi = Y[:n], Y[n:]                       # views
+    refs = np.stack([dref, ref], axis=1)         # (steps+1, 2, 2): xi_d', xi_d per update
+    lag = round(_network(mission).delay / h)     # the delay in control updates
+    if lag and trigger is not None:
+        raise StlplanError("event-triggered broadcasting with a communication delay is not "
+                           "simulated: drop --trigger or the network's `delay`")
+    ring = np.empty((lag + 1, 2 * n, 2), complex)      # Y of the last updates (delays)
+    ring_e = np.empty((lag + 1, n), complex)           # e of the last updates
     msg = np.zeros((n, 5), complex)
     held = np.zeros((n, n, 5), complex)      # what receiver i holds of sender j
     held_t = np.zeros((n, n))
@@ -343,34 +490,66 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
     messages = 0
     draw = Disturbance(disturbance, seed, hold=max(1, round(1.0 / h))).sampler(n, 2)
     rd_dot_prev = None
+    unicycle, double = model == "unicycle", model == "double_integrator"
+    laws: dict[bytes, tuple[np.ndarray, ...]] = {}
 
     Z = np.empty((steps + 1, n), complex)        # controlled points
-    TH = np.empty((steps + 1, n))
-    VZ = np.empty((steps + 1, n), complex)
-    U = np.zeros((steps + 1, n, 2))
+    TH = np.zeros((steps + 1, n))
+    VZ = np.zeros((steps + 1, n), complex)
+    UC = np.zeros((steps + 1, n), complex)      # inputs as complex numbers u0 + i u1
     XI = np.empty((steps + 1, n, 2), complex)
     done = -1
     try:
         for k in range(steps + 1):
-            t = k * h
-            ph = np.exp(1j * th)
-            pt = z + d * ph if model == "unicycle" else z
-            Z[k], TH[k], VZ[k], XI[k] = pt, th, vz, xi
+            if unicycle:
+                ph = np.exp(1j * th)
+                pt = z + d * ph
+                TH[k] = th
+            else:
+                pt = z
+            Z[k], XI[k] = pt, xi
+            if double:
+                VZ[k] = vz
             done = k
             if k == steps:
                 break
             if k % sub == 0:            # the graph of this mission step
                 net_k = k // sub
                 adj = top.adjacency[net_k]
-                adjc, deg = adj.astype(complex), adj.sum(axis=1)
+                deg = adj.sum(axis=1)
                 before = top.adjacency[net_k - 1] if net_k else np.zeros_like(adj)
+                if trigger is None:     # the graph's matrices, built once per graph
+                    key = adj.tobytes()
+                    if key not in laws:
+                        p_now, p_del, c_ref = _estimation_matrices(adj, lead, gamma,
+                                                                   leaderless)
+                        lap = k_gain * (np.diag(deg) - adj)
+                        if not lag:     # one product per level and update: Y <- M Y + b
+                            p_now, lap = p_now + p_del, lap + alpha * np.eye(n)
+                            p_now = np.vstack([np.eye(n, 2 * n) + h * p_now, p_now])
+                            c_ref = np.vstack([h * c_ref, c_ref])
+                        laws[key] = p_now, p_del, c_ref, lap
+                    p_now, p_del, c_ref, lap = laws[key]
+                    ahead = c_ref @ refs[k:k + sub]       # C [xi_d'; xi_d], this mission step
             rot_rf = np.exp(1j * xi[:, 1].real) * rf
             e = pt - xi[:, 0] - rot_rf
-            msg[:, 0:2], msg[:, 2:4], msg[:, 4] = xi, dxi, e
             if trigger is None:          # every message arrives where a link is up
-                messages += n
-                sums = adjc @ msg
+                if lag:                  # ... lag updates late: the couplings use states
+                    if k == 0:           # that old (before t = 0: the initial ones)
+                        ring[:], ring_e[:] = Y, e
+                    ring[k % (lag + 1)], ring_e[k % (lag + 1)] = Y, e
+                    old = (k + 1) % (lag + 1)
+                    new = p_now @ Y + p_del @ ring[old] + ahead[k % sub]
+                    coupling = alpha * e + lap @ ring_e[old]
+                else:                    # Y = [xi + h xi'; xi'] with the new xi'
+                    Y = p_now @ Y
+                    Y += ahead[k % sub]
+                    xi, dxi = Y[:n], Y[n:]
+                    new = dxi
+                    coupling = lap @ e
             else:
+                t = k * h
+                msg[:, 0:2], msg[:, 2:4], msg[:, 4] = xi, dxi, e
                 if k == 0:
                     send = np.ones(n, bool)
                 else:
@@ -389,49 +568,56 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
                 heard = held.copy()
                 heard[:, :, 0:2] += held[:, :, 2:4] * (t - held_t)[:, :, None]
                 sums = np.einsum("ij,ijc->ic", adj, heard)
-            if not leaderless:
-                dxi = track_step(deg, lead, xi, sums[:, 0:2], sums[:, 2:4], ref[k], dref[k],
-                                 gamma, dxi)
-            rd_dot = dxi[:, 0] + 1j * dxi[:, 1].real * rot_rf
-            u = rd_dot - alpha * e - k_gain * (deg * e - sums[:, 4])
-            w = draw(k)
-            wz = w[:, 0] + 1j * w[:, 1] if disturbance else 0.0
+                new = dxi if leaderless else track_step(
+                    deg, lead, xi, sums[:, 0:2], sums[:, 2:4], ref[k], dref[k], gamma, dxi)
+                coupling = alpha * e + k_gain * (deg * e - sums[:, 4])
+            rd_dot = new[:, 0] + 1j * new[:, 1].real * rot_rf
+            u = rd_dot - coupling
+            wz = 0.0
+            if disturbance:
+                w = draw(k)
+                wz = w[:, 0] + 1j * w[:, 1]
             if model == "single_integrator":
                 if bounded:
                     u = np.clip(u.real, lo[:, 0], hi[:, 0]) + 1j * np.clip(u.imag, lo[:, 1],
                                                                           hi[:, 1])
-                z = z + h * (u + wz)
-                U[k, :, 0], U[k, :, 1] = u.real, u.imag
-            elif model == "double_integrator":
+                z = z + h * (u + wz) if disturbance else z + h * u
+                UC[k] = u
+            elif double:
                 rdd = 0.0 if rd_dot_prev is None else (rd_dot - rd_dot_prev) / h
                 a = rdd + damp * (u - vz)
                 if bounded:
                     a = np.clip(a.real, lo[:, 0], hi[:, 0]) + 1j * np.clip(a.imag, lo[:, 1],
                                                                           hi[:, 1])
-                U[k, :, 0], U[k, :, 1] = a.real, a.imag
+                UC[k] = a
                 a = a + wz
                 z = z + h * vz + 0.5 * h * h * a
                 vz = vz + h * a
+                rd_dot_prev = rd_dot
             else:                       # unicycle: [v, omega] = M(th)^-1 u
                 local = u * np.conj(ph)
                 v, om = local.real, local.imag / d
                 if bounded:
                     v, om = np.clip(v, lo[:, 0], hi[:, 0]), np.clip(om, lo[:, 1], hi[:, 1])
-                U[k, :, 0], U[k, :, 1] = v, om
+                UC[k] = v + 1j * om
                 a = om * h              # exact arc: z += v h e^{i th} (e^{i a} - 1) / (i a)
                 small = np.abs(a) < 1e-6
                 arc = np.where(small, 1 + 0.5j * a,
                                (np.exp(1j * a) - 1) / (1j * np.where(small, 1.0, a)))
                 z = z + v * h * ph * arc + h * wz
                 th = th + a
-            rd_dot_prev = rd_dot
-            xi = xi + h * dxi
+            if new is not dxi:           # (the periodic undelayed step updated Y already)
+                dxi[:] = new
+                xi += h * new
     except KeyboardInterrupt:      # Ctrl-C: keep what was simulated, marked interrupted
         if done < 1:
             raise
+    if trigger is None:
+        messages = n * done
     interrupted = done < steps
     K = done + 1
-    times, Z, TH, VZ, U, XI = times[:K], Z[:K], TH[:K], VZ[:K], U[:K], XI[:K]
+    times, Z, TH, VZ, XI = times[:K], Z[:K], TH[:K], VZ[:K], XI[:K]
+    U = np.stack([UC[:K].real, UC[:K].imag], axis=2)
     if K > 1:
         U[-1] = U[-2]
     centre = Z - d * np.exp(1j * TH) if model == "unicycle" else Z
@@ -458,8 +644,12 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
     theory = guarantee(top.adjacency, lead, mission.dt, min(window, top.steps * mission.dt),
                        alpha, k_gain, gamma,
                        order=2 if model == "double_integrator" else 1, damping=damp,
-                       leaderless=leaderless)
+                       leaderless=leaderless, delay=lag * h)
     notes = []
+    delay = _network(mission).delay
+    if abs(lag * h - delay) > 1e-9:
+        notes.append(f"the delay {delay:g} s is simulated as {lag} control updates "
+                     f"({lag * h:g} s)")
     if interrupted:
         notes.append(f"interrupted (Ctrl-C) at t = {times[-1]:g} of {steps * h:g} s")
     if disturbance:
@@ -469,12 +659,44 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
         notes.append(f"event-triggered broadcast (threshold {trigger:g}): {messages} "
                      f"messages instead of {n * steps}")
     offsets = np.column_stack([rf.real, rf.imag])
+    radius = float(np.abs(rf).max()) + (form.frame.allowance if form.frame else 0.0)
+    clearance = None if frame is None else frame_clearance(mission, frame)
+    if clearance is not None and clearance < radius:
+        notes.append(f"the frame path passes {clearance:.3g} m from an obstacle, less than "
+                     f"the formation's radius plus allowance {radius:.3g} m: plan it with the "
+                     f"obstacles grown by {radius:.3g} m so that every vehicle keeps clear")
     result = FormationResult(
         mission.name, names, model, offsets, times, points, states, U, estimates, frame,
         err, est, head, messages, n * steps, top, theory,
         decay_rate(times, err.max(axis=1)), (), None,
-        min(mission.horizon, float(times[-1])), tuple(notes), interrupted)
+        min(mission.horizon, float(times[-1])), tuple(notes), interrupted, clearance, radius)
     return _monitored(mission, result)
+
+
+def _estimation_matrices(adj: np.ndarray, lead: np.ndarray, gamma: float, leaderless: bool
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``consensus.track_step`` on one graph in matrix form, for messages that all
+    arrive: xi' = P_now Y + P_del Y_del + C [xi_d'; xi_d] with Y = [xi; xi'] now and
+    Y_del the same ``delay`` ago (the neighbours' states and the own state they are
+    compared with: Olfati-Saber and Murray's delayed coupling; without a delay Y_del =
+    Y). The law is linear, so the matrices are its responses to unit inputs: one
+    product per update instead of a dozen elementwise operations. Leaderless, xi stays 0
+    (all zero)."""
+    n = len(adj)
+    if leaderless:
+        return np.zeros((n, 2 * n)), np.zeros((n, 2 * n)), np.zeros((n, 2))
+    deg = adj.sum(axis=1)
+    eye, nil, z1, col = np.eye(n), np.zeros((n, n)), np.zeros(1), np.zeros((n, 1))
+
+    def law(xi, sum_xi, sum_dxi, own, ref=z1, dref=z1):
+        return track_step(deg, lead, xi, sum_xi, sum_dxi, ref, dref, gamma, own)
+    # the coupling deg xi_i - sum_j a_ij xi_j on delayed states: sum_xi = A xi_del +
+    # D (xi_now - xi_del), so xi_now enters with D and xi_del with A - D
+    p_now = np.hstack([law(eye, np.diag(deg), nil, nil), law(nil, nil, nil, eye)])
+    p_del = np.hstack([law(nil, adj - np.diag(deg), nil, nil), law(nil, nil, adj, nil)])
+    c_ref = np.column_stack([law(col, col, col, col, dref=np.ones(1))[:, 0],
+                             law(col, col, col, col, ref=np.ones(1))[:, 0]])
+    return p_now, p_del, c_ref
 
 
 def _network(mission: Mission) -> Network:

@@ -40,16 +40,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--disturbance", type=T.BOUND, default=0.0, metavar="D",
                    help="bound of an additive velocity disturbance (m/s; m/s^2 on double "
                         "integrators), redrawn every second (default 0)")
-    p.add_argument("--seed", type=T.SEED, default=0,
-                   help="seed of the disturbance, and of drop-outs when the network gives "
-                        "no seed (default 0)")
+    from stlplan.cli_args import add_seed, add_trigger
+    add_seed(p, "disturbance, and of drop-outs when the network gives no seed")
     p.add_argument("--duration", type=T.SECONDS, default=None, metavar="T",
                    help="seconds to simulate (default: the mission horizon)")
     p.add_argument("--rate", type=T.RATE, default=100.0, metavar="HZ",
                    help="control and estimation rate (default 100 Hz)")
-    p.add_argument("--trigger", type=T.POSITIVE, default=None, metavar="E",
-                   help="event-triggered broadcasting: send when the estimate or the "
-                        "tracking error moves by more than E (default: every update)")
+    p.add_argument("--frame-plan", type=T.input_path, default=None, metavar="PLAN.json",
+                   help="the plan (stlplan.plan/2, either planner) whose agent a "
+                        "`frame plan(agent = NAME)` follows")
+    add_trigger(p, ("state", "continuous"), None)   # state:E: estimate/error moved by E
     from stlplan.mission.overrides import add_set_argument
     add_set_argument(p)
     p.set_defaults(run=run)
@@ -68,21 +68,30 @@ def run(args) -> int:
         raise StlplanError(f"{args.spec}: the mission has no `formation` block",
                            hint="formation square(side = 0.6) { leader r1 "
                                 "frame line(speed = 0.1) }")
+    frame = mission.formation.frame
+    plan = None
+    if args.frame_plan is not None:
+        if frame is None or frame.kind != "plan":
+            raise StlplanError(f"--frame-plan {args.frame_plan}: the formation's frame is not "
+                               "`frame plan(agent = NAME)`", hint="frame plan(agent = frame)")
+        from stlplan.results import Plan
+        plan = Plan.read(args.frame_plan)
+    inputs = (args.spec,) + (() if plan is None else (args.frame_plan,))
     print(f"mission    {mission.name}  ({args.spec})")
     try:
         r = simulate_formation(mission, duration=args.duration, rate=args.rate,
                                disturbance=args.disturbance, seed=args.seed,
-                               trigger=args.trigger)
+                               trigger=args.trigger, frame_plan=plan)
     except KeyboardInterrupt:
         print("verdict    interrupted (Ctrl-C) before the first update; nothing to keep")
         return EXIT_INTERRUPTED
     print_result(mission, r)
     if args.output:
         every = max(1, round(mission.dt / float(r.times[1] - r.times[0])))
-        write_atomic(args.output, r.to_json(every), (args.spec,))
+        write_atomic(args.output, r.to_json(every), inputs)
     if args.plot:
         from stlplan.control.formation_plot import formation_figure
-        write_atomic(args.plot, formation_figure(r), (args.spec,))
+        write_atomic(args.plot, formation_figure(r), inputs)
     return VERDICT_EXIT[r.verdict]
 
 
@@ -93,6 +102,7 @@ def print_result(mission, r) -> None:
     h = float(r.times[1] - r.times[0])
     print(f"formation  {f.shape} of {len(r.agents)} {r.model} agents; "
           + (f"leaders {', '.join(f.leaders)}, frame {f.frame.kind}" if f.leaders
+             else "leaderless (consensus on a common attitude)" if f.shape == "attitude"
              else "leaderless (consensus on a common frame)")
           + f"; control at {1 / h:.4g} Hz for {r.times[-1]:g} s")
     eig = ", ".join(f"{m.real if abs(m.real) > 1e-9 else 0.0:.3g}"
@@ -105,35 +115,37 @@ def print_result(mission, r) -> None:
     print(f"theory     predicted decay rate {th.predicted_rate:.4g}/s (estimation "
           f"{est}, tracking {th.tracking_rate:.4g}, relative "
           f"{th.relative_rate:.4g}); second-order critical gamma {th.critical_gamma:.3g}")
+    if th.delay:
+        bound = "none known for this case" if th.delay_bound is None else (
+            f"pi / (2 k lambda_max) = {th.delay_bound:.4g} s (Olfati-Saber and Murray 2004): "
+            + ("below, converges" if th.delay < th.delay_bound else "NOT below, diverges"))
+        print(f"delay      {th.delay:g} s on every message; bound {bound}")
     print(f"guarantee  {'yes' if th.guaranteed else 'NO'}: {th.reason}")
     settle = r.settling_time(SETTLE_TOL)
     measured = "none (nothing to fit)" if r.measured_rate is None \
         else f"{r.measured_rate:.4g}/s"
-    print(f"error      formation max {r.team_error.max():.3g} m, final {r.team_error[-1]:.3g} m"
-          f", below {SETTLE_TOL:g} m from "
+    unit = "rad" if r.model == "rigid_body" else "m"    # attitude: the largest angle
+    print(f"error      formation max {r.team_error.max():.3g} {unit}, final "
+          f"{r.team_error[-1]:.3g} {unit}, below {SETTLE_TOL:g} {unit} from "
           + ("never" if settle is None else f"t = {settle:.3g} s")
           + f"; measured decay rate {measured}")
+    if r.clearance is not None:
+        print(f"clearance  the desired frame path keeps {r.clearance:.3g} m from the obstacles;"
+              f" the formation's radius plus allowance is {r.radius:.3g} m"
+              + ("" if r.clearance >= r.radius else " (TOO CLOSE: see the note)"))
     if r.frame is not None:
         print(f"estimate   frame estimation error final {r.estimation_error[-1].max():.3g} m, "
               f"heading {r.heading_error[-1].max():.3g} rad")
     print(f"messages   {r.messages} (periodic broadcast would send {r.messages_periodic})")
-    for name, rho in r.requirements:
-        print(f"require    {name}: robustness {rho:.4g} on the executed run "
-              f"({'holds' if rho > 0 else 'VIOLATED'})")
-    if r.robustness is not None:
-        print(f"formula    robustness {r.robustness:.4g} of the mission formula on the "
-              f"executed run (monitor, every {h:g} s over [0, {r.horizon:g}])")
-    for note in r.notes:
-        print(f"note       {note}")
+    from stlplan.control.report_lines import failures, monitor_lines, verdict_line
+    on = "the executed run"
+    print("\n".join(monitor_lines(r.requirements, r.notes, on, r.robustness, f"{h:g} s",
+                                   r.horizon)))
     why = {
         "satisfied": "",
-        "violated": ": " + (", ".join(f"requirement {n} fails (robustness {rho:.4g})"
-                                      for n, rho in r.failed) or "the mission formula fails")
-                    + " on the executed run",
+        "violated": failures(r.failed, on),
         "not guaranteed": ": the network cannot guarantee the formation",
         "unknown": ": the mission formula could not be evaluated on the run",
         "interrupted": " (Ctrl-C): the run so far is kept",
-    }[r.verdict]
-    word = r.verdict if r.verdict in ("satisfied", "interrupted", "unknown") \
-        else r.verdict.upper()
-    print(f"verdict    {word}{why}")
+    }
+    print(verdict_line(r.verdict, why, ("satisfied", "interrupted", "unknown")))

@@ -17,6 +17,9 @@ import numpy as np
 from stlplan.dynamics.auv import INPUTS as AUV_INPUTS
 from stlplan.dynamics.auv import REMUS as AUV_DEFAULTS
 from stlplan.dynamics.auv import STATES as AUV_STATES
+from stlplan.dynamics.rigid_body import DEFAULTS as RIGID_DEFAULTS
+from stlplan.dynamics.rigid_body import INPUTS as RIGID_INPUTS
+from stlplan.dynamics.rigid_body import STATES as RIGID_STATES
 from stlplan.errors import SpecError
 
 ParamValue = float | tuple  # a number, or a matrix as nested tuples
@@ -52,6 +55,14 @@ class ModelSpec:
     flags: tuple[str, ...] = ()              # parameters that must be 0 or 1 (no / yes)
 
 
+def _scalar(p: Mapping[str, ParamValue], key: str) -> float:
+    """Parameter ``key`` of ``p``, a number (``resolve_model`` checked that the model's
+    scalar parameters are numbers, not matrices)."""
+    v = p[key]
+    assert not isinstance(v, tuple), f"parameter {key} is a matrix"
+    return float(v)
+
+
 def _dim(p: Mapping[str, ParamValue]) -> int:
     d = p["dim"]
     if d not in (2, 3):
@@ -78,12 +89,12 @@ def _quadrotor(p: Mapping[str, ParamValue]) -> Matrices:
     x, y, z, phi (roll), theta (pitch), u, v, w (velocities), p, q (roll and pitch
     rates); inputs total thrust F (newtons), moments M1, M2. u' = g theta,
     v' = -g phi, w' = F/m - g (affine: hover needs F = m g), p' = M1/Ix, q' = M2/Iy."""
-    g, m = float(p["g"]), float(p["mass"])
+    g, m = _scalar(p, "g"), _scalar(p, "mass")
     A = np.zeros((10, 10))
     A[0, 5] = A[1, 6] = A[2, 7] = A[3, 8] = A[4, 9] = 1.0
     A[5, 4], A[6, 3] = g, -g
     B = np.zeros((10, 3))
-    B[7, 0], B[8, 1], B[9, 2] = 1.0 / m, 1.0 / float(p["Ix"]), 1.0 / float(p["Iy"])
+    B[7, 0], B[8, 1], B[9, 2] = 1.0 / m, 1.0 / _scalar(p, "Ix"), 1.0 / _scalar(p, "Iy")
     c = np.zeros(10)
     c[7] = -g
     return A, B, c, False
@@ -95,7 +106,7 @@ def _unicycle(p: Mapping[str, ParamValue]) -> list:
     through 0) at the forward speed v_h = ``speed`` (Zhou, Maity, Baras 2015, the car
     model): x' = cos(th) v - v_h sin(th) (theta - th), y' = sin(th) v + v_h cos(th)
     (theta - th). The MILP picks one linearisation per step by a binary."""
-    H, v = int(p["headings"]), float(p["speed"])
+    H, v = int(_scalar(p, "headings")), _scalar(p, "speed")
     out = []
     for k in range(-H, H):
         th = 2 * np.pi * k / H
@@ -139,7 +150,7 @@ MODELS: dict[str, ModelSpec] = {m.name: m for m in [
               "inputs thrust, M1, M2", {"mass": 1.0, "Ix": 0.01, "Iy": 0.01, "g": 9.81},
               lambda p: Signature(("x", "y", "z", "phi", "theta", "u", "v", "w", "p", "q"),
                                   ("thrust", "M1", "M2"),
-                                  {"weight": float(p["mass"]) * float(p["g"])}),
+                                  {"weight": _scalar(p, "mass") * _scalar(p, "g")}),
               _quadrotor, positive=("mass", "Ix", "Iy", "g")),
     ModelSpec("unicycle", "unicycle / car; the MILP linearises it about `headings` discrete "
               "headings at forward speed `speed`", {"headings": 8, "speed": 1.0},
@@ -159,6 +170,11 @@ MODELS: dict[str, ModelSpec] = {m.name: m for m in [
               "defaults, stlplan.dynamics.auv): simulated by `stlplan follow`, not planned",
               dict(AUV_DEFAULTS),
               lambda p: Signature(AUV_STATES, AUV_INPUTS, {}), positive=("m_u", "m_v", "m_r")),
+    ModelSpec("rigid_body", "rigid body rotating in place (unit quaternion q0..q3, body "
+              "rate wx, wy, wz, principal inertia Jx, Jy, Jz; stlplan.dynamics.rigid_body): "
+              "attitude consensus by `stlplan formation` (`formation attitude`), not planned",
+              dict(RIGID_DEFAULTS), lambda p: Signature(RIGID_STATES, RIGID_INPUTS, {}),
+              positive=("Jx", "Jy", "Jz")),
     ModelSpec("lti", "x' = A x + B u with user matrices (x[k+1] = A x[k] + B u[k] with "
               "discrete = 1); states x, y, s2, ..., inputs u0, ...",
               {"A": None, "B": None, "discrete": 0}, _lti, _lti_matrices, flags=("discrete",)),
@@ -191,5 +207,5 @@ def resolve_model(name: str, params: Mapping[str, ParamValue]) -> tuple[dict, Si
     missing = [k for k, v in spec.defaults.items() if v is None and k not in params]
     if missing:
         raise SpecError(f"model {name} needs parameter(s) {', '.join(missing)}")
-    full = {**spec.defaults, **params}
+    full = {k: v for k, v in {**spec.defaults, **params}.items() if v is not None}
     return full, spec.signature(full)

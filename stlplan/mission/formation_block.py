@@ -9,6 +9,9 @@
       frame circle(start = (x, y), heading = TH, speed = V, rate = W)
           | line(start = (x, y), heading = TH, speed = V)
           | waypoints(points = [[x, y], ...], speed = V)
+          | plan(agent = NAME, allowance = A)   NAME's trajectory in the plan given by
+                                `stlplan formation --frame-plan PLAN.json`; A (metres,
+                                default 0.1) the tracking allowance of the clearance check
       gains alpha = A, k = K, gamma = G, damping = C
       lookahead D               metres ahead of a unicycle's axle that is steered
     }
@@ -18,7 +21,10 @@ Shapes (frame coordinates, x forward, y to the left; agents in ``agents`` order)
 side / sqrt(2); ``triangle(side)`` three corners of an equilateral triangle, the first
 ahead; ``line(spacing)`` abreast along y, the first on the left; ``circle(radius)``
 evenly around; ``point`` everyone at the origin (rendezvous); ``offsets`` one
-``offset`` line per agent. Every mistake is a ``SpecError`` at its file:line:col.
+``offset`` line per agent; ``attitude`` rigid-body attitude consensus (agents of the
+model ``rigid_body``, leaderless: Ren's torque law with gains k and damping,
+``stlplan.dynamics.rigid_body``; ``formation_error`` is then the largest angle, rad,
+between two attitudes). Every mistake is a ``SpecError`` at its file:line:col.
 """
 
 from __future__ import annotations
@@ -33,13 +39,16 @@ from stlplan.source import Loc
 #: shape -> (its parameter or None, the number of agents it needs or None: any)
 SHAPES: dict[str, tuple[str | None, int | None]] = {
     "square": ("side", 4), "triangle": ("side", 3), "line": ("spacing", None),
-    "circle": ("radius", None), "point": (None, None), "offsets": (None, None)}
+    "circle": ("radius", None), "point": (None, None), "offsets": (None, None),
+    "attitude": (None, None)}
 #: gain -> default (1/s): tracking alpha, coupling k, estimation gamma, damping
 GAINS: dict[str, float] = {"alpha": 1.0, "k": 1.0, "gamma": 1.0, "damping": 2.0}
 #: frame kind -> its arguments (required ones first in the message)
 FRAME_ARGS: dict[str, tuple[str, ...]] = {
     "circle": ("start", "heading", "speed", "rate"), "line": ("start", "heading", "speed"),
-    "waypoints": ("points", "speed")}
+    "waypoints": ("points", "speed"), "plan": ("agent", "allowance")}
+#: metres: the default tracking allowance of a planned frame (``plan(allowance = A)``)
+ALLOWANCE = 0.1
 MODELS = ("single_integrator", "double_integrator", "unicycle")
 #: the signals a formation adds to the formula language: team-wide and per agent
 SIGNALS = ("formation_error",)
@@ -88,6 +97,10 @@ def _frame(kind: str, args: tuple, kloc: Loc | None, loc: Loc | None) -> Formati
             if not (isinstance(value, tuple) and len(value) == 2
                     and all(math.isfinite(c) for c in value)):
                 raise SpecError("start is a planar point (x, y)", nloc)
+        elif name == "agent":
+            if not isinstance(value, str):
+                raise SpecError("agent is the name of the plan's agent whose trajectory the "
+                                "frame follows, e.g. agent = frame", nloc)
         elif name == "points":
             if not (isinstance(value, tuple) and len(value) >= 2 and all(
                     isinstance(p, tuple) and len(p) == 2 and all(
@@ -100,6 +113,12 @@ def _frame(kind: str, args: tuple, kloc: Loc | None, loc: Loc | None) -> Formati
         elif not (isinstance(value, float) and math.isfinite(value)):
             raise SpecError(f"frame argument {name} is a finite number, got {value!r}", nloc)
         got[name] = value
+    if kind == "plan":
+        if "agent" not in got:
+            raise SpecError("frame plan needs agent = NAME (the plan's agent the frame "
+                            "follows)", loc, hint="frame plan(agent = frame, allowance = 0.1)")
+        return FormationFrame(kind, agent=got["agent"], allowance=_positive(
+            got.get("allowance", ALLOWANCE), "the allowance (metres)", loc, zero=True))
     if "speed" not in got:
         raise SpecError(f"frame {kind} needs speed = V (m/s)", loc)
     _positive(got["speed"], "the frame's speed", loc, zero=kind != "waypoints")
@@ -201,9 +220,20 @@ def load_formation(stmt, agents: list[Agent], has_network: bool) -> Formation:
                             f"{', '.join(missing)}", stmt.loc)
     else:
         offsets = dict(zip(order, shape_offsets(shape, value, len(order)), strict=True))
+    if shape == "attitude":
+        for a in agents:
+            if a.model != "rigid_body":
+                raise SpecError(f"formation attitude aligns rigid bodies; {a.name} is "
+                                f"{a.model}", a.loc,
+                                hint=f"agent {a.name} : rigid_body {{ start q0 = 1 }}")
+        if leaders or frame is not None:
+            raise SpecError("attitude consensus is leaderless and has no frame: drop "
+                            "`leader` and `frame`", (once.get("leaders") or once["frame"]).loc)
+        return Formation(shape, tuple(order), {n: (0.0, 0.0) for n in order}, (), None,
+                         gains, lookahead, value, loc=stmt.loc)
     if leaders and frame is None:
-        raise SpecError("leaders follow the frame's desired motion: add "
-                        "`frame circle(...)`, `frame line(...)` or `frame waypoints(...)`",
+        raise SpecError("leaders follow the frame's desired motion: add `frame circle(...)`, "
+                        "`frame line(...)`, `frame waypoints(...)` or `frame plan(...)`",
                         once["leaders"].loc)
     if frame is not None and not leaders:
         raise SpecError("the frame's motion is known only to leaders: add `leader NAME`",

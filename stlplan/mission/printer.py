@@ -104,6 +104,8 @@ def _network(net: Network, arrival: bool = True) -> list[str]:
         lines.append(f"  dropout {number(net.dropout)} seed {net.seed}")
     if net.window is not None:
         lines.append(f"  window {number(net.window)}")
+    if net.delay:
+        lines.append(f"  delay {number(net.delay)}")
     c = net.coordination
     if not arrival:
         return lines + ["}"]
@@ -124,12 +126,15 @@ def _formation(f: Formation) -> list[str]:
         lines += [f"  offset {a} ({number(x)}, {number(y)})" for a, (x, y) in f.offsets.items()]
     fr = f.frame
     if fr is not None:
-        if fr.kind == "waypoints":
+        if fr.kind == "plan":
+            args = [f"agent = {fr.agent}", f"allowance = {number(fr.allowance)}"]
+        elif fr.kind == "waypoints":
             args = [f"points = {_value(fr.points)}"]
         else:
             args = [f"start = ({number(fr.start[0])}, {number(fr.start[1])})",
                     f"heading = {number(fr.heading)}"]
-        args.append(f"speed = {number(fr.speed)}")
+        if fr.kind != "plan":
+            args.append(f"speed = {number(fr.speed)}")
         if fr.kind == "circle":
             args.append(f"rate = {number(fr.rate)}")
         lines.append(f"  frame {fr.kind}({', '.join(args)})")

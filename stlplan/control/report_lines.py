@@ -1,0 +1,36 @@
+"""The result lines that ``stlplan formation``, ``stlplan follow`` and ``stlplan
+coordinate`` print alike: each requirement's robustness on the executed run, the whole
+formula's, the notes, and the verdict with its reason (one place, so the commands say
+the same thing the same way)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+
+
+def monitor_lines(requirements: Iterable[tuple[str, float]], notes: Iterable[str],
+                  on: str, robustness: float | None = None, every: str = "",
+                  horizon: float | None = None) -> list[str]:
+    """``require`` lines (robustness on ``on``, e.g. "the executed run"), the
+    ``formula`` line when ``robustness`` is given (sampled ``every``, e.g. "0.01 s",
+    over [0, ``horizon``]) and the ``note`` lines."""
+    lines = [f"require    {name}: robustness {rho:.4g} on {on} "
+             f"({'holds' if rho > 0 else 'VIOLATED'})" for name, rho in requirements]
+    if robustness is not None:
+        lines.append(f"formula    robustness {robustness:.4g} of the mission formula on "
+                     f"{on} (monitor, every {every} over [0, {horizon:g}])")
+    return lines + [f"note       {note}" for note in notes]
+
+
+def failures(failed: Iterable[tuple[str, float]], on: str) -> str:
+    """": requirement a fails (robustness -0.1), ... on ``on``" (the formula itself when
+    no single requirement is named)."""
+    named = ", ".join(f"requirement {n} fails (robustness {rho:.4g})" for n, rho in failed)
+    return f": {named or 'the mission formula fails'} on {on}"
+
+
+def verdict_line(verdict: str, why: Mapping[str, str], quiet: Iterable[str]) -> str:
+    """The ``verdict`` line: the verdict (upper case unless it is one of ``quiet``) and
+    its reason ``why[verdict]``."""
+    word = verdict if verdict in tuple(quiet) else verdict.upper()
+    return f"verdict    {word}{why[verdict]}"

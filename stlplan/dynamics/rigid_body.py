@@ -1,0 +1,94 @@
+"""Rigid-body attitude dynamics with unit quaternions, and the attitude-consensus torque
+law of Ren (W. Ren, "Distributed cooperative attitude synchronization and tracking for
+multiple rigid bodies", IEEE Trans. Control Systems Technology 18(2), 2010; Ren and
+Beard, *Distributed Consensus in Multi-vehicle Cooperative Control*, 2008; seed 004's
+slides), vectorised over the bodies.
+
+Conventions: a quaternion is [q0, q1, q2, q3] = [scalar, vector] (Hamilton product),
+q the body-to-inertial rotation; w the body rate (rad/s) in body axes; J = diag(Jx, Jy,
+Jz) (kg m^2); tau the body torque (N m). The dynamics are
+
+    q' = 1/2 q (x) [0, w],        J w' = tau - w x (J w).
+
+The consensus law (leaderless, absolute damping):
+
+    tau_i = -k sum_j a_ij vec(q_j^* (x) q_i) - K_d w_i,
+
+vec(q_j^* q_i) the vector part of i's attitude relative to j (about sin(angle/2) times
+the axis), a_ij = 1 when i receives j. On a connected undirected graph every pair of
+attitudes aligns (q_i -> +-q_j) and the rates go to zero (Ren 2010, with the Lyapunov
+function sum_i w_i^T J w_i / 2 + k/2 sum_ij a_ij ||q_j^* q_i - [+-1, 0, 0, 0]||^2).
+Linearised about alignment (theta = 2 vec(q), small angles), each axis is
+J_a theta'' = -(k/2) L theta - K_d theta': second-order consensus with absolute
+damping (``stlplan.control.consensus_theory.absolute_damping_rate``), the local rate.
+
+The simulation holds each update's torque over the step, integrates by RK4 and
+normalises q after every step (the quaternion stays on the unit sphere).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: the model's states: a fixed planar place (x, y; the bodies only rotate), q, w
+STATES = ("x", "y", "q0", "q1", "q2", "q3", "wx", "wy", "wz")
+INPUTS = ("tx", "ty", "tz")
+#: an example inertia (kg m^2)
+DEFAULTS = {"Jx": 1.0, "Jy": 0.63, "Jz": 0.85}
+
+
+def multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """The Hamilton product p (x) q of quaternion arrays (..., 4)."""
+    p0, pv = p[..., :1], p[..., 1:]
+    q0, qv = q[..., :1], q[..., 1:]
+    return np.concatenate([p0 * q0 - np.sum(pv * qv, axis=-1, keepdims=True),
+                           p0 * qv + q0 * pv + np.cross(pv, qv)], axis=-1)
+
+
+def conjugate(q: np.ndarray) -> np.ndarray:
+    """q^* = [q0, -q_vec] (the inverse of a unit quaternion)."""
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def normalise(q: np.ndarray) -> np.ndarray:
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def derivative(q: np.ndarray, w: np.ndarray, tau: np.ndarray, inertia: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """q' and w' for bodies q (n, 4), w (n, 3) under torques tau (n, 3); ``inertia``
+    (n, 3) the principal moments."""
+    dq = 0.5 * multiply(q, np.concatenate([np.zeros(w.shape[:-1] + (1,)), w], axis=-1))
+    dw = (tau - np.cross(w, inertia * w)) / inertia
+    return dq, dw
+
+
+def rk4_step(q: np.ndarray, w: np.ndarray, tau: np.ndarray, inertia: np.ndarray,
+             h: float) -> tuple[np.ndarray, np.ndarray]:
+    """One RK4 step of ``h`` s with the torque held, q normalised after it."""
+    k1 = derivative(q, w, tau, inertia)
+    k2 = derivative(q + 0.5 * h * k1[0], w + 0.5 * h * k1[1], tau, inertia)
+    k3 = derivative(q + 0.5 * h * k2[0], w + 0.5 * h * k2[1], tau, inertia)
+    k4 = derivative(q + h * k3[0], w + h * k3[1], tau, inertia)
+    q = q + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+    w = w + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    return normalise(q), w
+
+
+def relative(q: np.ndarray) -> np.ndarray:
+    """(n, n, 4): entry [i, j] = q_j^* (x) q_i, i's attitude relative to j."""
+    return multiply(conjugate(q)[None, :, :], q[:, None, :])
+
+
+def consensus_torque(q: np.ndarray, w: np.ndarray, adjacency: np.ndarray, k: float,
+                     damping: float) -> np.ndarray:
+    """Ren's tau_i = -k sum_j a_ij vec(q_j^* q_i) - K_d w_i, (n, 3)."""
+    return -k * np.einsum("ij,ijc->ic", adjacency, relative(q)[:, :, 1:]) - damping * w
+
+
+def pair_angles(q: np.ndarray) -> np.ndarray:
+    """(..., n, n): the rotation angle (rad, in [0, pi]) between every two attitudes of
+    q (..., n, 4): 2 atan2(|vec(q_j^* q_i)|, |scalar(q_j^* q_i)|) (q and -q are the
+    same attitude; atan2 keeps small angles exact, unlike arccos of the dot product)."""
+    rel = multiply(conjugate(q)[..., None, :, :], q[..., :, None, :])
+    return 2 * np.arctan2(np.linalg.norm(rel[..., 1:], axis=-1), np.abs(rel[..., 0]))
