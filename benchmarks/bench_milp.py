@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import math
 import os
 import sys
@@ -705,30 +706,44 @@ def _scenarios(text: str) -> list[Scenario]:
     return [by_name[n] for n in text.split(",")]
 
 
+def _cpu_timed(call: Callable[[], Any]) -> tuple[Any, float]:
+    """(call(), the CPU seconds this process spent in it): on a loaded machine wall times
+    grow with the other processes' share of the cores, CPU time of the one-thread solve
+    much less (it still suffers from shared caches)."""
+    t0 = time.process_time()
+    out = call()
+    return out, time.process_time() - t0
+
+
 def stlplan_only(scenarios: Sequence[Scenario], horizons: Sequence[int | str], solver: str,
                  time_limit: float, seeds: int, write_specs: Path | None,
                  options: Sequence[str] = (), forms: Sequence[str] = FORMS) -> int:
     """stlplan's solve times alone, for each form of ``forms``: each mission planned with
     solver seeds 0 .. seeds-1 (run times of branch and bound vary a lot with the seed;
-    the median is the figure to compare). Every plan must be optimal with one
-    robustness across the seeds and forms, and the monitor's robustness must not be
-    below the MILP's; exit 1 otherwise."""
+    the median is the figure to compare), with the CPU time of each plan call beside.
+    Every plan must be optimal with one robustness across the seeds and forms, and the
+    monitor's robustness must not be below the MILP's; exit 1 otherwise."""
     print(f"| scenario | T | form | binaries | rows | build s | avoidance (rounds) "
-          f"| {solver} solve s, seeds 0..{seeds - 1} | median s | status | robustness |")
-    print("|---|---:|---|---:|---:|---:|---|---|---:|---|---|")
+          f"| {solver} solve s, seeds 0..{seeds - 1} | median s | CPU s, median | status "
+          f"| robustness |")
+    print("|---|---:|---|---:|---:|---:|---|---|---:|---:|---|---|")
     totals = dict.fromkeys(forms, 0.0)
     worst = dict.fromkeys(forms, 0.0)
     builds = dict.fromkeys(forms, 0.0)
+    cpus = dict.fromkeys(forms, 0.0)
     bad = False
     for sc in scenarios:
         for T in dict.fromkeys(sc.horizon if h == "stlpy" else h for h in horizons):
             _, ms = missions(sc, T, options, write_specs)
             optima = []
             for form in forms:
-                plans = [stlplan_plan(ms[form], solver=solver, margin=0.0,
-                                      time_limit=time_limit, threads=1, seed=seed)
-                         for seed in range(seeds)]
+                runs = [_cpu_timed(functools.partial(
+                    stlplan_plan, ms[form], solver=solver, margin=0.0, time_limit=time_limit,
+                    threads=1, solver_seed=seed)) for seed in range(seeds)]
+                plans = [p for p, _ in runs]
                 times = [p.report.solve_seconds for p in plans]
+                cpu = float(np.median([c for _, c in runs]))
+                cpus[form] += cpu
                 statuses = {p.status for p in plans}
                 rhos = [p.milp_robustness for p in plans if p.milp_robustness is not None]
                 optima += rhos
@@ -744,13 +759,15 @@ def stlplan_only(scenarios: Sequence[Scenario], horizons: Sequence[int | str], s
                 rounds = f" ({st['lazy_rounds']})" if used == "lazy" else ""
                 print(f"| {sc.name} | {T} | {form} | {r.binaries:,} | {r.rows:,} | {build:.4f} "
                       f"| {used}{rounds} | {' / '.join(_s(t) for t in times)} | {_s(median)} | "
-                      f"{' / '.join(sorted(statuses))} | {_rho(rhos[0] if rhos else None)} |",
+                      f"{_s(cpu)} | {' / '.join(sorted(statuses))} | "
+                      f"{_rho(rhos[0] if rhos else None)} |",
                       flush=True)
             bad |= bool(optima) and max(optima) - min(optima) > TOLERANCE
     print()
     for form in forms:
         print(f"{form}: total of the medians {totals[form]:.2f} s, slowest median "
-              f"{worst[form]:.2f} s, slowest build (median) {builds[form]:.4f} s")
+              f"{worst[form]:.2f} s, slowest build (median) {builds[form]:.4f} s; CPU s of "
+              f"the whole plan call, total of the medians {cpus[form]:.2f}")
     if bad:
         print("NOT every plan optimal with the same robustness")
     return 1 if bad else 0

@@ -566,6 +566,22 @@ class FormulaEncoder:
                           np.column_stack([px[u], py[u]]), A[j], -b_t[u, j] - extra[j],
                           lo_ap[u, j] - b_t[u, j] - extra[j])
 
+    def extend(self, more: dict[ast.Formula, np.ndarray]) -> None:
+        """Lazy avoidance's next round, in place: the rows of each ``!in(R)`` atom at the
+        samples of its mask in ``more`` that are not encoded yet, appended to the model
+        builder (every column and row so far keeps its index, so a solver can add the
+        new ones to the model it holds). The same rows a rebuild with the union of the
+        masks makes, in another order."""
+        assert self.lazy is not None, "extend is for lazy avoidance"
+        for f, mask in more.items():
+            done = self.lazy.get(f, np.zeros(self.N + 1, bool))
+            if not (mask & ~done).any():
+                continue
+            self.lazy[f] = mask & ~done            # _region encodes the mask's samples
+            self._region(self.m.regions[f.child.region], f.child.agent, f.child.buffer,
+                         False, self.memo[f], f)
+            self.lazy[f] = done | mask
+
     def avoidance_pairs(self) -> int:
         """(half-plane, sample) pairs of every ``!in(R)`` atom where R is present: the
         binaries eager avoidance gives them (``avoidance = auto`` weighs this)."""

@@ -16,8 +16,9 @@ from stlplan.logic.robustness import robustness
 from stlplan.milp.encode import AgentVars, FormulaEncoder
 from stlplan.milp.halfplanes import CIRCLE_FACES
 from stlplan.milp.model import ModelBuilder, MilpModel
-from stlplan.milp.solvers import (Progress, SolveOptions, SolveResult, Status, solve,
-                                  write_model)
+from stlplan.milp.registry import SOLVERS
+from stlplan.milp.solvers import (Progress, ScipSession, SolveOptions, SolveResult, Status,
+                                  solve, write_model)
 from stlplan.mission.model import Agent, Mission
 from stlplan.results import Plan, SolverReport, Trajectory
 
@@ -642,7 +643,8 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     An infeasible mission's plan carries a diagnosis in ``notes`` (within its own time
     budget, ``diagnosis_time``). A mission whose MILP would be too large
     (``check_size``) is refused before it is built. The plan's ``stats`` say what the
-    solver did and ``settings`` what it was asked (to reproduce the plan)."""
+    solver did, ``settings`` what it was asked (to reproduce the plan), and ``guarantee``
+    whether avoidance also holds between samples (``plan_guarantee``)."""
     margin = opts.margin if opts.margin is not None else float(
         mission.options.get("margin", DEFAULT_MARGIN))
     check_size(mission, _size_limit(mission, opts))
@@ -668,7 +670,113 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
                     stats=stats, settings=settings)
     plan = replace(_plan_of(mission, built, result), report=report, notes=notes, stats=stats,
                    settings=settings)
+    guarantee, why = plan_guarantee(mission, built.encoder, result.x, plan)
+    plan = replace(plan, guarantee=guarantee, notes=plan.notes + why)
     return replace(plan, robustness=robustness(mission.formula, plan.trace(), mission.regions))
+
+
+#: models whose continuous path between two samples the inter-sample rows bound: a
+#: straight segment (single integrator, velocity held) or a parabola within
+#: ``path_bulge`` of its chord (double integrator, acceleration held)
+BOUNDED_PATH = ("single_integrator", "double_integrator")
+INTER_SAMPLE, SAMPLED = "inter-sample", "sampled"    #: of stlplan.results.GUARANTEES
+
+
+def plan_guarantee(mission: Mission, encoder: FormulaEncoder, x: np.ndarray, plan: Plan
+                   ) -> tuple[str, tuple[str, ...]]:
+    """(guarantee, notes) of the plan made of solution ``x``. INTER_SAMPLE when every
+    avoidance atom of the encoded formula (each ``!in(O)`` and ``dist(a, b) >= d``) has
+    inter-sample rows that hold along the continuous path: the side chosen at a sample
+    also holds at the next one, beyond the agent's bulge, so the atom holds on the whole
+    path from each sample it is relied on at to the next (``FormulaEncoder._region`` /
+    ``_dist``). That needs the rows (``intersample``, and O declared an ``obstacle``: a
+    ``region`` gets none), a path the bulge bounds (``BOUNDED_PATH``), and doors that
+    open and close at sample times only (one that appears between two samples is not
+    seen); and the claim is then re-checked on the path itself (``_path_violations``),
+    a failure noted. SAMPLED otherwise, and when the formula avoids nothing (the other
+    atoms, ``in(A)`` among them, are checked at the samples only)."""
+    avoid = [f for f in encoder.memo if (isinstance(f, ast.Not) and isinstance(
+        f.child, ast.InRegion)) or (isinstance(f, ast.Dist) and f.op in (">=", ">"))]
+    if not encoder.intersample or not avoid:
+        return SAMPLED, ()
+
+    def bounded(agent: str) -> bool:
+        return mission.agent(agent).model in BOUNDED_PATH
+
+    def on_samples(times: tuple[tuple[float, float], ...] | None) -> bool:
+        k = np.asarray(times if times is not None else (), dtype=float) / mission.dt
+        return bool(np.all(np.abs(k - np.round(k)) <= 1e-9 * np.maximum(1.0, np.abs(k))))
+    for f in avoid:
+        if isinstance(f, ast.Dist):
+            ok = bounded(f.a) and bounded(f.b)
+        else:
+            region = mission.regions[f.child.region]
+            ok = region.obstacle and bounded(f.child.agent) and on_samples(region.closed)
+        if not ok:
+            return SAMPLED, ()
+    bad = _path_violations(mission, encoder, x, plan, avoid)
+    if bad:
+        return SAMPLED, (f"inter-sample check: the continuous path breaks {bad}; the plan "
+                         "holds at its samples only (please report this)",)
+    return INTER_SAMPLE, ()
+
+
+PATH_POINTS = 16    #: points per step at which ``_path_violations`` checks the path
+PATH_TOL = 1e-5     #: metres: the solvers' feasibility tolerance (relative to rows of ~10 m)
+
+
+def continuous_path(mission: Mission, plan: Plan, points: int = PATH_POINTS
+                    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(times (N * points + 1,), {agent: (x, y) at those times}): each agent's path
+    between its samples, simulated from each sample with that step's input held over
+    ``points`` sub-steps (the exact zero-order hold of its continuous model, by
+    ``zoh``, independent of the encoding's bulge)."""
+    h = mission.dt / points
+    times = np.arange(mission.steps * points + 1) * h
+    out = {}
+    for a, tr in zip(mission.agents, plan.trajectories, strict=True):
+        A, B, c, discrete = MODELS[a.model].matrices(a.params)
+        d = zoh(A, B, c, h)
+        xs = [tr.states[0]]
+        for k in range(mission.steps):
+            x = tr.states[k]
+            for _ in range(points):
+                x = d.A @ x + d.B @ tr.inputs[k] + d.c
+                xs.append(x)
+        xs = np.array(xs)
+        out[a.name] = xs[:, [a.states.index("x"), a.states.index("y")]]
+    return times, out
+
+
+def _path_violations(mission: Mission, encoder: FormulaEncoder, x: np.ndarray, plan: Plan,
+                     avoid: list) -> str:
+    """The first avoidance atom (as text) that the continuous path (``continuous_path``)
+    breaks on a step [t, t + 1] from a sample t that the solution relies on it at
+    (activation > 0) and, for an obstacle, where it is present at t (the rows' samples:
+    one absent at t is absent between t and t + 1 too, as doors switch at samples),
+    else ""."""
+    times, path = continuous_path(mission, plan)
+    samples = np.arange(mission.steps) * mission.dt
+    rely = np.zeros(len(times), bool)
+    for f in avoid:
+        used = x[encoder.memo[f]][:-1] > 1e-6
+        if isinstance(f, ast.Not):
+            used &= mission.regions[f.child.region].present(samples)
+        on = np.flatnonzero(used)                                  # steps [t, t + 1]
+        rely[:] = False
+        for k in range(PATH_POINTS + 1):
+            rely[on * PATH_POINTS + k] = True
+        if isinstance(f, ast.Dist):
+            gap = np.hypot(*(path[f.a][rely] - path[f.b][rely]).T)
+            broken = np.any(gap < f.rhs - PATH_TOL)
+        else:
+            region = mission.regions[f.child.region]
+            inside = region.signed_distance(path[f.child.agent][rely], times[rely],
+                                            f.child.buffer)
+            broken = np.any(inside > PATH_TOL)
+        if broken:
+            return str(f)
+    return ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -724,15 +832,28 @@ def _solve(mission: Mission, margin: float, opts: MilpOptions) -> _Run:
     if mode == "lazy" and first is not None:     # (lazy is only ever chosen with first)
         return replace(_solve_lazily(mission, margin, opts, first, time.perf_counter() - t0),
                        pairs=pairs, crowding=crowd)
-    # with nothing to avoid, lazy's first model is the eager one
-    built = first if first is not None and pairs == 0 else build(mission, margin,
-                                                                 opts.intersample)
+    # lazy's first model made eager in place: every avoided region at every sample
+    # (with nothing to avoid it is the eager one already); eager asked for: built so
+    built = build(mission, margin, opts.intersample) if first is None else _all_avoided(first)
     if first is None:                      # eager asked for: its measures, for the stats
         pairs, crowd = built.encoder.avoidance_pairs(), crowding(mission, built)
     build_seconds = time.perf_counter() - t0
     result = solve(built.model, opts.solver, _solve_options(opts))
     return _Run(built, result, build_seconds, "eager", 1, (), pairs, crowd,
                 int(result.stats.get("nodes", 0)), int(result.stats.get("lp_iterations", 0)))
+
+
+def _all_avoided(first: Built) -> Built:
+    """``first`` (lazy's first model) with each avoided region encoded at every sample:
+    the eager model's rows, appended (``FormulaEncoder.extend``) instead of a second
+    build of the whole mission."""
+    enc = first.encoder
+    full = {f: np.ones(enc.N + 1, bool) for f in enc.memo
+            if isinstance(f, ast.Not) and isinstance(f.child, ast.InRegion)}
+    if not full:
+        return first
+    enc.extend(full)
+    return replace(first, model=enc.mb.build())
 
 
 def auto_avoidance(mission: Mission, first: Built) -> tuple[str, int, float]:
@@ -790,19 +911,25 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions, first: Bui
     samples either side) and solve again, until a solution needs none. That solution
     satisfies every row of the eager model, and it is optimal for the relaxation, so it
     is optimal for the eager model too; each round's bound is a valid bound for it.
-    Pays where most obstacles are far from the optimal path (seed Task 1: none binds)."""
-    lazy: dict = {}
+    Pays where most obstacles are far from the optimal path (seed Task 1: none binds).
+    With SCIP the rounds extend one model in place (``FormulaEncoder.extend``,
+    ``ScipSession``); other solvers get the model rebuilt each round."""
+    session = ScipSession() if opts.solver == "scip" and SOLVERS["scip"].available() else None
     solve_seconds = 0.0
     rounds = nodes = iterations = 0
-    built = first
+    built, grow = first, {}
     while True:
         rounds += 1
         if rounds > 1:
             t0 = time.perf_counter()
-            built = build(mission, margin, opts.intersample, lazy=lazy)
+            built = _next_round(mission, margin, opts, built, grow, session is not None)
             build_seconds += time.perf_counter() - t0
         left = None if opts.time_limit is None else max(opts.time_limit - solve_seconds, 0.0)
-        result = solve(built.model, opts.solver, _solve_options(opts, left, solve_seconds))
+        o = _solve_options(opts, left, solve_seconds)
+        if session is None:
+            result = solve(built.model, opts.solver, o)
+        else:
+            result = (session.solve if rounds == 1 else session.extend)(built.model, o)
         solve_seconds += result.seconds
         nodes += int(result.stats.get("nodes", 0))
         iterations += int(result.stats.get("lp_iterations", 0))
@@ -811,16 +938,16 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions, first: Bui
                                                           and left <= result.seconds)
         if not bad or stopped:
             break
+        grow = {}
         for f, mask in bad.items():
-            grow = mask.copy()
-            grow[1:] |= mask[:-1]
-            grow[:-1] |= mask[1:]
-            lazy[f] = lazy.get(f, np.zeros_like(mask)) | grow
+            grow[f] = mask.copy()
+            grow[f][1:] |= mask[:-1]
+            grow[f][:-1] |= mask[1:]
     if bad:              # out of time or Ctrl-C, with a solution that enters one: no plan
         status = Status.INTERRUPTED if result.status is Status.INTERRUPTED else Status.TIME_LIMIT
         result = replace(result, status=status, x=None, objective=None, gap=None)
     result = replace(result, seconds=solve_seconds)
-    encoded = sum(int(m.sum()) for m in lazy.values())
+    encoded = sum(int(m.sum()) for m in (built.encoder.lazy or {}).values())
     notes: tuple[str, ...] = (f"lazy avoidance: {rounds} round(s); avoided regions encoded "
                               f"at {encoded} (region, sample) pairs",)
     if result.status is Status.TIME_LIMIT:
@@ -829,3 +956,17 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions, first: Bui
                   "plan sooner (specs/task2.stl)",)
     return _Run(built, result, build_seconds, "lazy", rounds, notes, nodes=nodes,
                 lp_iterations=iterations)
+
+
+def _next_round(mission: Mission, margin: float, opts: MilpOptions, built: Built,
+                grow: dict, in_place: bool) -> Built:
+    """The model of lazy avoidance's next round: ``built``'s with each avoided region
+    also encoded at the samples of ``grow``; ``in_place``: appended to ``built``'s own
+    model (its columns and rows keep their indices), else built anew."""
+    if in_place:
+        built.encoder.extend(grow)
+        return replace(built, model=built.encoder.mb.build())
+    masks = dict(built.encoder.lazy or {})
+    for f, mask in grow.items():
+        masks[f] = masks.get(f, np.zeros_like(mask)) | mask
+    return build(mission, margin, opts.intersample, lazy=masks)

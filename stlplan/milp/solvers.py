@@ -443,34 +443,103 @@ class ScipSolver:
         if np.any(model.lb > model.ub):        # an empty domain: infeasible, proved
             return SolveResult(Status.INFEASIBLE, None, None, None, None, 0.0, "scip")
         m, cols = scip_model(model, opts.verbose)
-        scip_presets(m, SCIP_PRESETS)
-        # SCIP's own Ctrl-C handler prints "pressed CTRL-C" on stdout and exits the
-        # process at the fifth press; StopOnSigint takes over instead
-        m.setParam("misc/catchctrlc", False)
-        if opts.time_limit:
-            m.setParam("limits/time", float(opts.time_limit))
-        if opts.gap is not None:
-            m.setParam("limits/gap", float(opts.gap))
-        if opts.threads:
-            m.setParam("parallel/maxnthreads", int(opts.threads))
-        if opts.seed is not None:
-            m.setParam("randomization/randomseedshift", int(opts.seed))
-        with StopOnSigint() as stop, _stdout_to_stderr(opts.verbose):
-            m.includeEventhdlr(_scip_events(opts.progress, stop), "stlplan-events",
-                               "stops on Ctrl-C; reports time, incumbent, bound and gap")
-            t0 = time.perf_counter()
-            m.optimize()
-            seconds = time.perf_counter() - t0
-        has_x = m.getNSols() > 0
-        x = None
-        if has_x:
-            sol = m.getBestSol()
-            x = np.array([m.getSolVal(sol, v) for v in cols])
-        status = scip_status(m.getStatus(), has_x, stop.requested)
-        objective = m.getObjVal() if has_x else None
-        gap = m.getGap() if has_x and m.getGap() < SCIP_INF else None
-        return SolveResult(status, x, objective, m.getDualbound(), gap, seconds, "scip",
-                           scip_stats(m), scip_version(m))
+        return _scip_run(m, cols, _scip_setup(m), opts)
+
+
+class _Watch:
+    """What SCIP's event handler reads during the current solve (``_scip_events``): the
+    Ctrl-C flag and the progress reporter, replaced at each solve of one model."""
+
+    def __init__(self) -> None:
+        self.stop: StopOnSigint | None = None
+        self.report: _Throttle | None = None
+
+
+def _scip_setup(m) -> _Watch:
+    """stlplan's settings on a new ``pyscipopt.Model`` and its event handler."""
+    scip_presets(m, SCIP_PRESETS)
+    # SCIP's own Ctrl-C handler prints "pressed CTRL-C" on stdout and exits the
+    # process at the fifth press; StopOnSigint takes over instead
+    m.setParam("misc/catchctrlc", False)
+    watch = _Watch()
+    m.includeEventhdlr(_scip_events(watch), "stlplan-events",
+                       "stops on Ctrl-C; reports time, incumbent, bound and gap")
+    return watch
+
+
+def _scip_run(m, cols: list, watch: _Watch, opts: SolveOptions) -> SolveResult:
+    """Solve the set-up model ``m`` under ``opts`` (its limits replace earlier ones)."""
+    m.setParam("limits/time", SCIP_INF if opts.time_limit is None else float(opts.time_limit))
+    m.setParam("limits/gap", float(opts.gap) if opts.gap is not None else 0.0)
+    if opts.threads:
+        m.setParam("parallel/maxnthreads", int(opts.threads))
+    if opts.seed is not None:
+        m.setParam("randomization/randomseedshift", int(opts.seed))
+    with StopOnSigint() as stop, _stdout_to_stderr(opts.verbose):
+        watch.stop, watch.report = stop, _Throttle(opts.progress) if opts.progress else None
+        t0 = time.perf_counter()
+        m.optimize()
+        seconds = time.perf_counter() - t0
+    has_x = m.getNSols() > 0
+    x = None
+    if has_x:
+        sol = m.getBestSol()
+        x = np.array([m.getSolVal(sol, v) for v in cols])
+    status = scip_status(m.getStatus(), has_x, stop.requested)
+    objective = m.getObjVal() if has_x else None
+    gap = m.getGap() if has_x and m.getGap() < SCIP_INF else None
+    return SolveResult(status, x, objective, m.getDualbound(), gap, seconds, "scip",
+                       scip_stats(m), scip_version(m))
+
+
+class ScipSession:
+    """One SCIP model kept across the rounds of lazy avoidance: ``solve`` solves the
+    first model; ``extend`` takes a later model that only appends columns and rows to
+    the one solved last (every earlier index kept: ``FormulaEncoder.extend``), adds
+    them to SCIP's original problem (``freeTransform`` first) and solves again. No
+    rebuild and no MPS round trip per round; SCIP presolves again either way (what a
+    round costs: benchmarks/README.md, "Update 7")."""
+
+    def __init__(self) -> None:
+        self.m = None
+        self.cols: list = []
+        self.rows = self.sos = 0
+        self.watch = _Watch()
+
+    def solve(self, model: MilpModel, opts: SolveOptions) -> SolveResult:
+        """The first model (``extend`` for each later one)."""
+        if np.any(model.lb > model.ub):        # as ScipSolver: nothing to extend after it
+            return ScipSolver().solve(model, opts)
+        self.m, self.cols = scip_model(model, opts.verbose)
+        self.watch, self.rows, self.sos = _scip_setup(self.m), model.num_rows, len(model.sos1)
+        return _checked(model, _scip_run(self.m, self.cols, self.watch, opts))
+
+    def extend(self, model: MilpModel, opts: SolveOptions) -> SolveResult:
+        """Add ``model``'s columns and rows beyond the last model's, then solve."""
+        from pyscipopt import quicksum
+        from pyscipopt.scip import ExprCons
+        m, n = self.m, len(self.cols)
+        if (model.num_vars < n or model.num_rows < self.rows or np.any(model.q[n:])
+                or len(model.sos1) != self.sos or model.priority is not None
+                and np.any(model.priority[n:])):
+            raise ValueError("ScipSession.extend: the model does not extend the last one")
+        m.freeTransform()
+        for j in range(n, model.num_vars):
+            lb, ub = model.lb[j], model.ub[j]
+            kind = ("B" if lb == 0 and ub == 1 else "I") if model.integer[j] else "C"
+            self.cols.append(m.addVar(f"c{j}", kind, None if np.isneginf(lb) else lb,
+                                      None if np.isposinf(ub) else ub, float(model.c[j])))
+        A = model.A.tocsr()[self.rows:]
+        for i in range(A.shape[0]):
+            lo, hi = model.row_lo[self.rows + i], model.row_hi[self.rows + i]
+            a, b = A.indptr[i], A.indptr[i + 1]
+            expr = quicksum(v * self.cols[k] for k, v in zip(A.indices[a:b].tolist(),
+                                                                A.data[a:b].tolist(),
+                                                                strict=True))
+            m.addCons(ExprCons(expr, lhs=None if np.isneginf(lo) else lo,
+                               rhs=None if np.isposinf(hi) else hi), f"r{self.rows + i}")
+        self.rows = model.num_rows
+        return _checked(model, _scip_run(m, self.cols, self.watch, opts))
 
 
 def scip_stats(m) -> dict:
@@ -554,17 +623,17 @@ class _stdout_to_stderr:
             self.saved = None
 
 
-def _scip_events(progress: Progress | None, stop: StopOnSigint):
+def _scip_events(watch: _Watch):
     """SCIP's event handler: on each solved LP and node, and each new incumbent, stop
-    the solve once Ctrl-C was pressed (``Model.interruptSolve``) and report progress.
-    These callbacks are also where Python gets to run the SIGINT handler."""
+    the solve once Ctrl-C was pressed (``Model.interruptSolve``) and report progress
+    (both as ``watch`` says for the solve under way). These callbacks are also where
+    Python gets to run the SIGINT handler."""
     from pyscipopt import SCIP_EVENTTYPE, Eventhdlr
     events = (SCIP_EVENTTYPE.NODESOLVED | SCIP_EVENTTYPE.BESTSOLFOUND
               | SCIP_EVENTTYPE.LPSOLVED | SCIP_EVENTTYPE.PRESOLVEROUND)
 
     def finite(v: float) -> float | None:
         return v if abs(v) < SCIP_INF else None
-    report = _Throttle(progress) if progress else None
 
     class ScipEvents(Eventhdlr):
         def eventinit(self):
@@ -575,11 +644,11 @@ def _scip_events(progress: Progress | None, stop: StopOnSigint):
 
         def eventexec(self, event):
             m = self.model
-            if stop.requested:
+            if watch.stop is not None and watch.stop.requested:
                 m.interruptSolve()
-            elif report:
-                report(m.getSolvingTime(), finite(m.getPrimalbound()), m.getDualbound(),
-                       finite(m.getGap()))
+            elif watch.report:
+                watch.report(m.getSolvingTime(), finite(m.getPrimalbound()),
+                             m.getDualbound(), finite(m.getGap()))
     return ScipEvents()
 
 
@@ -595,7 +664,12 @@ def solve(model: MilpModel, solver: str, opts: SolveOptions) -> SolveResult:
     if not info.available():
         raise StlplanError(f"solver {solver} is not installed (pip install "
                            f"{info.distribution}; see `stlplan doctor`)")
-    result = cls().solve(model, opts)
+    return _checked(model, cls().solve(model, opts))
+
+
+def _checked(model: MilpModel, result: SolveResult) -> SolveResult:
+    """``result``, an error when its solution has a fractional binary or breaks an SOS1
+    set (``_integral``)."""
     if result.x is not None and not _integral(model, result.x):
         return replace(result, status=Status.ERROR)
     return result

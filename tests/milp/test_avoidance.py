@@ -168,7 +168,8 @@ def test_stats_and_settings_on_the_command_line_and_in_the_plan_file(tmp_path):
     spec = SPECS / "reach_avoid.stl"
     out = tmp_path / "plan.json"
     r = subprocess.run([sys.executable, "-m", "stlplan", "plan", str(spec), "--stats",
-                        "--threads", "1", "--seed", "2", "--time-limit", "60", "-o", str(out)],
+                        "--threads", "1", "--solver-seed", "2", "--time-limit", "60",
+                        "-o", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     shown = {line.split()[1]: line.split("= ")[1] for line in r.stdout.splitlines()
@@ -210,3 +211,27 @@ def test_lti_discrete_takes_zero_or_one_only(value):
     with pytest.raises(StlplanError, match="'discrete' of lti must be 0 \\(no\\) or 1 \\(yes\\)"):
         loads_mission(text)
     assert loads_mission(text.replace(f"discrete = {value}", "discrete = 1")).agents[0]
+
+
+@pytest.mark.parametrize("text", [_doors(True), _random_mission(1)[0],
+                                  (SPECS / "reach_avoid.stl").read_text()])
+def test_lazy_first_model_made_eager_in_place_is_the_eager_model(text):
+    """``auto`` going eager appends the avoidance rows to the model it built first
+    (``_all_avoided``) instead of building again: the same columns and rows (sizes,
+    kinds, sorted bounds and coefficients) as the eager build, and the same optimum."""
+    import numpy as np
+
+    from stlplan.milp.planner import _all_avoided
+    from stlplan.milp.solvers import SolveOptions, solve
+    m = loads_mission(text)
+    a = _all_avoided(build(m, MARGIN, lazy={})).model
+    b = build(m, MARGIN).model
+    assert (a.num_vars, a.num_rows, a.num_binaries, a.A.nnz) == (
+        b.num_vars, b.num_rows, b.num_binaries, b.A.nnz)
+    for x, y in ((a.row_lo, b.row_lo), (a.row_hi, b.row_hi), (a.lb, b.lb), (a.ub, b.ub),
+                 (a.A.data, b.A.data), (a.c, b.c)):
+        assert np.array_equal(np.sort(x), np.sort(y))
+    ra, rb = (solve(mm, "scip", SolveOptions(threads=1)) for mm in (a, b))
+    assert ra.status == rb.status
+    if ra.objective is not None:
+        assert ra.objective == pytest.approx(rb.objective, abs=1e-7)

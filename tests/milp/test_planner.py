@@ -349,7 +349,7 @@ def test_seed_task2_quadrotor_gets_a_satisfying_plan_at_the_time_limit():
     the monitor, the obstacles, the input bounds and the continuous dynamics accept,
     and the report says honestly that the gap is open."""
     m = load_mission(SPECS / "task2.stl")
-    p = plan(m, threads=1, time_limit=90, seed=0)
+    p = plan(m, threads=1, time_limit=90, solver_seed=0)
     check_plan(m, p, status=("optimal", "feasible"))
     assert p.status == "optimal" or p.report.gap > 0
     tr = p.trajectories[0]

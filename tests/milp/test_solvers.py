@@ -324,3 +324,49 @@ def test_the_solver_registry_and_the_adapters_agree():
     assert "sos1" in SOLVERS["scip"].capabilities and "miqp" in SOLVERS["scip"].capabilities
     assert not SOLVERS["highs"].capabilities
     assert all(s.available() for s in SOLVERS.values())     # both are dependencies
+
+
+def _prefix(model: MilpModel, n: int, m: int) -> MilpModel:
+    """The model of ``model``'s first n columns and first m rows."""
+    return MilpModel(model.c[:n], model.lb[:n], model.ub[:n], model.integer[:n],
+                     sp.csc_matrix(model.A.toarray()[:m, :n]), model.row_lo[:m],
+                     model.row_hi[:m], model.q[:n])
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_a_scip_session_extended_in_place_solves_the_extended_model(seed):
+    """Differential test of lazy avoidance's in-place rounds: a model grown twice by
+    columns and rows (the earlier rows never reach the later columns) and solved by one
+    ``ScipSession`` agrees with scipy's milp on each stage, optimum or infeasibility."""
+    from stlplan.milp.solvers import ScipSession
+    rng = np.random.default_rng(1000 + seed)
+    full = _random_model(rng)
+    n, m = full.num_vars, full.num_rows
+    n1, m1 = int(rng.integers(1, n)), int(rng.integers(0, m))
+    n2, m2 = int(rng.integers(n1, n + 1)), int(rng.integers(m1, m + 1))
+    A = full.A.toarray()
+    A[:m1, n1:] = 0.0                 # rows of an earlier stage use its columns only
+    A[m1:m2, n2:] = 0.0
+    full = MilpModel(full.c, full.lb, full.ub, full.integer, sp.csc_matrix(A), full.row_lo,
+                     full.row_hi, full.q)
+    session = ScipSession()
+    for k, stage in enumerate((_prefix(full, n1, m1), _prefix(full, n2, m2), full)):
+        want = _oracle(stage)
+        res = (session.solve if k == 0 else session.extend)(stage, SolveOptions(threads=1))
+        if want is None:
+            assert res.status is Status.INFEASIBLE, (k, res)
+            continue
+        assert res.status is Status.OPTIMAL, (k, res)
+        assert res.objective == pytest.approx(want, abs=1e-6), k
+        assert len(res.x) == stage.num_vars
+        Ax = stage.A @ res.x
+        assert np.all(Ax >= stage.row_lo - 1e-6) and np.all(Ax <= stage.row_hi + 1e-6)
+
+
+def test_a_scip_session_refuses_a_model_that_does_not_extend_its_own():
+    from stlplan.milp.solvers import ScipSession
+    model = _random_model(np.random.default_rng(3))
+    session = ScipSession()
+    session.solve(model, SolveOptions(threads=1))
+    with pytest.raises(ValueError, match="does not extend"):
+        session.extend(_prefix(model, model.num_vars - 1, model.num_rows), SolveOptions())
