@@ -1,6 +1,8 @@
 """Reading and writing files: outputs checked before any work, written atomically with
-the umask's permissions, never over an input; JSON read with one error vocabulary and
-written strictly (RFC 8259: no NaN or Infinity literals).
+the umask's permissions, never over an input; JSON written strictly (RFC 8259: no NaN or
+Infinity literals) by ``dumps_json`` and read by ``read_json``, which validates the
+document against its JSON Schema file (``stlplan/schemas/``, docs/design.md "JSON
+schemas") and names the file and the JSON path of the first problem.
 
 Infinities in JSON (docs/design.md, "JSON"): a number that is +inf or -inf is written
 as the string ``"inf"`` or ``"-inf"``; NaN (no value) is written as ``null``.
@@ -9,12 +11,18 @@ as the string ``"inf"`` or ``"-inf"``; NaN (no value) is written as ``null``.
 
 from __future__ import annotations
 
-import json
+import functools
 import math
 import os
-import tempfile
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:                          # jsonschema is imported when a file is read
+    from jsonschema import ValidationError
+
+# json, tempfile and jsonschema are imported where they are used: ``stlplan check`` and
+# ``--help`` import this module (check_writable) and must start fast (issue 20)
 
 from stlplan.errors import StlplanError
 
@@ -59,6 +67,7 @@ def check_writable(path: str | Path, inputs: tuple[str | Path, ...] = (),
 
 
 def _check_writable(path: Path, inputs: tuple[str | Path, ...], head: str) -> None:
+    import tempfile
     for src in inputs:
         if _same_file(src, path):
             raise StlplanError(f"{head}refusing to overwrite the input file {src}")
@@ -101,6 +110,7 @@ def write_atomic(path: str | Path, data: str | bytes, inputs: tuple[str | Path, 
     would give it (the umask, or the replaced file's mode). Refuses to write over any of
     ``inputs``; any failure is a StlplanError naming the path and leaves no temporary
     file behind."""
+    import tempfile
     path = Path(path)
     check_writable(path, inputs)
     binary = isinstance(data, bytes)
@@ -149,12 +159,14 @@ def strict(value: Any) -> Any:
 
 def dumps_json(body: Any) -> str:
     """Strict JSON text (RFC 8259) of ``body``, infinities encoded by ``strict``."""
+    import json
     return json.dumps(strict(body), indent=1, allow_nan=False) + "\n"
 
 
 def json_number(v: Any, where: str) -> float | None:
     """A number read back from stlplan's JSON: a number, ``"inf"``/``"-inf"``, or null
     (None). Anything else is a StlplanError naming ``where``."""
+    import json
     if v is None:
         return None
     if v == JSON_INF:
@@ -175,10 +187,64 @@ def _reject_constant(name: str) -> float:
                      f"\"{JSON_INF}\" and \"{JSON_NEG_INF}\", no value as null")
 
 
-def read_json(path: str | Path, what: str) -> Any:
-    """The JSON value in the file ``path`` (a ``what``: "plan", "gain", ...). A missing,
-    unreadable, binary, non-JSON (NaN/Infinity literals included) or absurdly nested file
-    raises StlplanError naming it."""
+#: the JSON Schema files (draft 2020-12), one per document kind and version: schema
+#: ``stlplan.NAME/V`` is the file ``NAME-V.json`` (``common.json``: shared definitions)
+SCHEMA_DIR = Path(__file__).resolve().with_name("schemas")
+
+
+def schema_file(name: str) -> Path:
+    """The JSON Schema file of schema ``name``, e.g. ``stlplan.plan/2`` -> ``plan-2.json``.
+
+    >>> schema_file("stlplan.campaign.row/1").name
+    'campaign.row-1.json'
+    """
+    family, _, version = name.removeprefix("stlplan.").partition("/")
+    return SCHEMA_DIR / f"{family}-{version}.json"
+
+
+@functools.cache
+def load_schema(name: str) -> dict[str, Any]:
+    """The JSON Schema (a dict) of schema ``name``; an unknown name is a bug (KeyError)."""
+    import json
+    path = schema_file(name)
+    if not path.is_file():
+        raise KeyError(f"no schema file {path} for {name!r}")
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+@functools.cache
+def _validator(name: str) -> Any:
+    """A jsonschema validator of schema ``name``, its ``urn:stlplan:...`` references
+    resolved among the package's schema files (never fetched from the network)."""
+    import json
+
+    from jsonschema import Draft202012Validator
+    from referencing import Registry, Resource
+    files = [json.loads(f.read_text(encoding="utf-8")) for f in sorted(SCHEMA_DIR.glob("*.json"))]
+    registry: Registry = Registry().with_resources(
+        (body["$id"], Resource.from_contents(body)) for body in files)
+    return Draft202012Validator(load_schema(name), registry=registry)
+
+
+def show_json(v: Any) -> str:
+    """A JSON value as a file spells it, cut to 40 characters."""
+    import json
+    text = json.dumps(v)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _names(schema: str | Sequence[str]) -> tuple[str, ...]:
+    return (schema,) if isinstance(schema, str) else tuple(schema)
+
+
+def read_json(path: str | Path, schema: str | Sequence[str]) -> Any:
+    """The JSON document in the file ``path``, validated against ``schema`` (a schema
+    name such as ``stlplan.plan/2``, or several accepted versions, newest last).
+
+    A missing, unreadable, binary, non-JSON (NaN/Infinity literals included), absurdly
+    nested or invalid document raises StlplanError naming the file and, for an invalid
+    one, the JSON path of the first problem (``validate``)."""
+    what = load_schema(_names(schema)[-1])["title"]
     try:
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -189,16 +255,81 @@ def read_json(path: str | Path, what: str) -> Any:
         raise StlplanError(f"{path}: not a {what} file: not UTF-8 text (binary?)") from None
     except OSError as exc:
         raise StlplanError(f"cannot read {what} file {path}: {exc.strerror or exc}") from None
-    return loads_json(text, str(path), what)
+    return loads_json(text, str(path), schema)
 
 
-def loads_json(text: str, source: str, what: str) -> Any:
-    """``read_json`` on ``text`` already read from ``source``."""
+def loads_json(text: str, source: str, schema: str | Sequence[str]) -> Any:
+    """``read_json`` on ``text`` already read from ``source`` (a file name, for messages)."""
+    import json
+    what = load_schema(_names(schema)[-1])["title"]
     try:
-        return json.loads(text, parse_constant=_reject_constant)
+        body = json.loads(text, parse_constant=_reject_constant)
     except json.JSONDecodeError as exc:
         raise StlplanError(f"{source}:{exc.lineno}:{exc.colno}: not JSON: {exc.msg}") from None
     except ValueError as exc:
         raise StlplanError(f"{source}: not JSON: {exc}") from None
     except RecursionError:
         raise StlplanError(f"{source}: not a {what} file: JSON nested too deeply") from None
+    validate(body, schema, source)
+    return body
+
+
+def validate(body: Any, schema: str | Sequence[str], source: str) -> str:
+    """Check the parsed document ``body`` against ``schema`` (one name or the accepted
+    versions); returns the schema name it was checked against. A document of a versioned
+    kind names its schema in its ``"schema"`` field, which must be one of the accepted
+    names. Raises StlplanError ``SOURCE: malformed WHAT: PATH: expected ..., got ...``
+    for the first problem (the shallowest; within ``anyOf`` the deepest branch)."""
+    names = _names(schema)
+    what = load_schema(names[-1])["title"]
+    name = names[-1]
+    if "schema" in load_schema(name).get("properties", {}):
+        got = body.get("schema") if isinstance(body, dict) else None
+        if got not in names:
+            said = f", got {show_json(got)}" if isinstance(body, dict) and "schema" in body \
+                else ""
+            raise StlplanError(f"{source}: not a stlplan {what}: schema: expected "
+                               + " or ".join(repr(n) for n in names) + said)
+        name = got
+    try:
+        errors = list(_validator(name).iter_errors(body))
+    except RecursionError:
+        raise StlplanError(f"{source}: not a {what} file: JSON nested too deeply") from None
+    if errors:
+        first = min(errors, key=lambda e: len(e.absolute_path))
+        raise StlplanError(f"{source}: malformed {what}: {_describe(first)}")
+    return name
+
+
+def json_path(parts: Sequence[str | int]) -> str:
+    """A location in a document as stlplan's messages spell it: ``agents.r.times[3]``.
+
+    >>> json_path(["agents", "r", "times", 3])
+    'agents.r.times[3]'
+    """
+    out = ""
+    for p in parts:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out
+
+
+def _describe(error: ValidationError) -> str:
+    """``PATH: expected DESCRIPTION, got VALUE`` for one validation error (the schema's
+    ``description`` of the failing part); for an ``anyOf`` whose branches fail deeper
+    than it, the deepest branch's error (a bad field inside an optional object)."""
+    deeper = [e for e in error.context or () if len(e.absolute_path) > len(error.absolute_path)]
+    if deeper:
+        return _describe(max(deeper, key=lambda e: len(e.absolute_path)))
+    where = list(error.absolute_path)
+    if error.validator == "required":
+        missing = next(k for k in error.validator_value if k not in error.instance)
+        return f"{json_path([*where, missing])}: missing"
+    if error.validator == "additionalProperties" and error.validator_value is False:
+        known = error.schema.get("properties", {})
+        extra = next(k for k in error.instance if k not in known)
+        return f"{json_path([*where, extra])}: no such field (fields: {', '.join(known)})"
+    description = error.schema.get("description") if isinstance(error.schema, dict) else None
+    head = json_path(where) or "the document"
+    if description:
+        return f"{head}: expected {description}, got {show_json(error.instance)}"
+    return f"{head}: {error.message[:200]}"

@@ -12,10 +12,9 @@ Bezier control points and the segment durations); ``from_json`` reads /1 and /2.
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -44,6 +43,10 @@ class Trajectory:
 
 @dataclass(frozen=True)
 class SolverReport:
+    """What the solver said (its own claims, not checked here): the status name it
+    reported, objective and best bound (None when it has none), relative gap, build and
+    solve times in seconds, and the model's size."""
+
     solver: str
     status: str
     objective: float | None
@@ -59,6 +62,9 @@ class SolverReport:
 
 @dataclass(frozen=True)
 class Plan:
+    """What every backend returns (module docstring): the trajectories, the solver's
+    report, and the robustness the monitor computed on the plan's own samples."""
+
     mission: str
     backend: str
     status: Status               #: one vocabulary for every backend (stlplan.status)
@@ -113,6 +119,7 @@ class Plan:
 
     @property
     def satisfied(self) -> bool:
+        """The monitor's robustness on the plan's samples is > 0."""
         return self.robustness is not None and self.robustness > 0
 
     @property
@@ -151,209 +158,122 @@ class Plan:
         """The plan in the file ``path``, validated (``from_json``); a missing, unreadable
         or malformed file raises StlplanError naming it and the field."""
         from stlplan.io import read_json
-        return _PlanReader(str(path)).plan(read_json(path, "plan"))
+        return _PlanReader(str(path)).plan(read_json(path, READABLE_SCHEMAS))
 
     @classmethod
     def from_json(cls, text: str, source: str = "<plan>") -> Plan:
-        """Read what ``to_json`` wrote, validated against schema ``stlplan.plan/1``:
-        required fields and their types, finite samples, equal lengths, one uniform
-        strictly increasing time grid shared by all agents. A malformed text raises
-        StlplanError naming ``source`` and the field, e.g.
+        """Read what ``to_json`` wrote (schema ``stlplan.plan/1`` or ``/2``), validated
+        against its schema file (``stlplan/schemas/plan-2.json``: required fields and
+        their types, finite samples) and then by ``_PlanReader`` (equal lengths, one
+        uniform strictly increasing time grid shared by all agents). A malformed text
+        raises StlplanError naming ``source`` and the field, e.g.
         ``p.json: malformed plan: agents.r.states.x[3]: expected a finite number of
         magnitude at most 1e9, got 1e+300``."""
         from stlplan.io import loads_json
-        return _PlanReader(source).plan(loads_json(text, source, "plan"))
-
-
-def _show(v) -> str:
-    """A JSON value as the file spells it, cut short."""
-    text = json.dumps(v)
-    return text if len(text) <= 40 else text[:37] + "..."
+        return _PlanReader(source).plan(loads_json(text, source, READABLE_SCHEMAS))
 
 
 #: the largest magnitude of a plan's sample (time units, metres, ...): far beyond any
-#: workspace, far below where squares and products of samples overflow
+#: workspace, far below where squares and products of samples overflow (the schema
+#: files' ``sample``, stlplan/schemas/common.json, spell the same bound)
 SAMPLE_LIMIT = 1e9
 
 
 class _PlanReader:
-    """The one validating reader of plan files (schema ``stlplan.plan/1``): each check
-    names the file and the field that fails it."""
+    """A Plan from a document that passed its schema (``stlplan.io.validate``: fields,
+    types, finite samples), checking what the schema cannot say: the status name, one
+    uniform strictly increasing time grid shared by all agents, N+1 states and N inputs
+    per column, coefficients of K = len(durations) segments. Each check names the file
+    and the field that fails it."""
 
     def __init__(self, source: str):
         self.source = source
 
     def fail(self, where: str, expected: str, got) -> NoReturn:
         from stlplan.errors import StlplanError
+        from stlplan.io import show_json
         raise StlplanError(f"{self.source}: malformed plan: {where}: expected {expected}, "
-                           f"got {_show(got)}")
+                           f"got {show_json(got)}")
 
-    def field(self, body: dict, key: str, kind: type | tuple, expected: str, where: str = "",
-              default=KeyError):
-        if key not in body:
-            if default is KeyError:
+    def columns(self, body: dict, where: str, n: int) -> dict[str, np.ndarray]:
+        """Each named sample list of ``body``, which must hold ``n`` samples."""
+        for k, v in body.items():
+            if len(v) != n:
                 from stlplan.errors import StlplanError
-                raise StlplanError(f"{self.source}: malformed plan: {where}{key}: missing "
-                                   f"(expected {expected})")
-            return default
-        v = body[key]
-        if not isinstance(v, kind) or (isinstance(v, bool) and bool not in
-                                       (kind if isinstance(kind, tuple) else (kind,))):
-            self.fail(where + key, expected, v)
-        return v
+                raise StlplanError(f"{self.source}: malformed plan: {where}.{k}: expected "
+                                   f"{n} samples, got {len(v)}")
+        return {k: np.asarray(v, dtype=float).reshape(n) for k, v in body.items()}
 
-    def number(self, v, where: str) -> float | None:
-        """A number, "inf"/"-inf" or null (``stlplan.io.json_number``)."""
-        from stlplan.errors import StlplanError
-        from stlplan.io import json_number
-        try:
-            return json_number(v, where)
-        except StlplanError:
-            self.fail(where, 'a number, "inf", "-inf" or null', v)
-
-    def samples(self, v, where: str, n: int | None) -> np.ndarray:
-        """A list of finite numbers of magnitude at most SAMPLE_LIMIT (of length ``n``
-        unless None)."""
-        if not isinstance(v, list):
-            self.fail(where, "a list of numbers", v)
-        for k, x in enumerate(v):
-            if isinstance(x, bool) or not isinstance(x, (int, float)) \
-                    or not abs(x) <= SAMPLE_LIMIT:
-                self.fail(f"{where}[{k}]", f"a finite number of magnitude at most "
-                          f"{SAMPLE_LIMIT:.0e}".replace("e+0", "e"), x)
-        if n is not None and len(v) != n:
-            from stlplan.errors import StlplanError
-            raise StlplanError(f"{self.source}: malformed plan: {where}: expected {n} "
-                               f"samples, got {len(v)}")
-        return np.asarray(v, dtype=float).reshape(len(v))
-
-    def columns(self, body, where: str, n: int) -> dict[str, np.ndarray]:
-        if not isinstance(body, dict):
-            self.fail(where, "an object of named sample lists", body)
-        return {k: self.samples(v, f"{where}.{k}", n) for k, v in body.items()}
-
-    def times(self, v, where: str) -> np.ndarray:
+    def times(self, v: list, where: str) -> np.ndarray:
         from stlplan.logic.trace import first_irregular
-        t = self.samples(v, where, None)
-        if len(t) == 0:
-            self.fail(where, "at least one sample", v)
+        t = np.asarray(v, dtype=float).reshape(len(v))
         bad = first_irregular(t)
         if bad is not None:
             self.fail(f"{where}[{bad}]", "uniformly spaced, strictly increasing time stamps",
                       float(t[bad]))
         return t
 
-    def trajectory(self, agent: str, a, grid: np.ndarray | None) -> Trajectory:
+    def trajectory(self, agent: str, a: dict, grid: np.ndarray | None) -> Trajectory:
         where = f"agents.{agent}"
-        if not isinstance(a, dict):
-            self.fail(where, "an object with times, states, inputs", a)
-        times = self.times(self.field(a, "times", list, "a list of time stamps", where + "."),
-                           where + ".times")
+        times = self.times(a["times"], where + ".times")
         if grid is not None and not np.array_equal(times, grid):
             self.fail(where + ".times", "the same time stamps as the first agent's",
                       times.tolist())
         n = len(times)
-        states = self.columns(self.field(a, "states", dict, "an object", where + "."),
-                              where + ".states", n)
-        inputs = self.columns(self.field(a, "inputs", dict, "an object", where + "."),
-                              where + ".inputs", max(n - 1, 0))
+        states = self.columns(a["states"], where + ".states", n)
+        inputs = self.columns(a["inputs"], where + ".inputs", n - 1)
         return Trajectory(
             agent, times, tuple(states),
             np.column_stack(list(states.values())) if states else np.zeros((n, 0)),
             tuple(inputs),
-            np.column_stack(list(inputs.values())) if inputs else np.zeros((max(n - 1, 0), 0)))
+            np.column_stack(list(inputs.values())) if inputs else np.zeros((n - 1, 0)))
 
-    def report(self, rep) -> SolverReport | None:
-        """The solver report: each field of ``SolverReport`` by its declared type (str;
-        int: a count >= 0; float: a number, "inf", "-inf" or null, seconds >= 0); fields
-        with a default may be missing (older files), unknown fields are refused."""
+    @staticmethod
+    def report(rep: dict | None) -> SolverReport | None:
+        """The solver report, its numbers ("inf", "-inf" or null allowed) as floats."""
         if rep is None:
             return None
-        if not isinstance(rep, dict):
-            self.fail("report", "an object or null", rep)
-        fields = {f.name: f for f in dataclasses.fields(SolverReport)}
-        for key in rep:
-            if key not in fields:
-                self.fail(f"report.{key}", "no such field (fields: " + ", ".join(fields)
-                          + ")", rep[key])
-        args = {}
-        for name, f in fields.items():
-            has_default = f.default is not dataclasses.MISSING
-            if has_default and name not in rep:
-                continue
-            if f.type == "str":
-                args[name] = self.field(rep, name, str, "a string", "report.")
-            elif f.type == "int":
-                args[name] = self.field(rep, name, int, "a whole number >= 0", "report.")
-                if args[name] < 0:
-                    self.fail(f"report.{name}", "a whole number >= 0", args[name])
-            else:
-                args[name] = self.number(self.field(rep, name, (int, float, str, type(None)),
-                                                    "a number", "report."), f"report.{name}")
-                seconds = args[name]
-                if name.endswith("_seconds") and (seconds is None or not seconds >= 0):
-                    self.fail(f"report.{name}", "a number of seconds >= 0", rep[name])
-        return SolverReport(**args)
+        from stlplan.io import json_number
+        numbers = {f.name for f in dataclasses.fields(SolverReport) if f.type == "float | None"
+                   or f.type == "float"}
+        fields: dict[str, Any] = {k: json_number(v, f"report.{k}") if k in numbers else v
+                                  for k, v in rep.items()}
+        return SolverReport(**fields)
 
-    def plan(self, body) -> Plan:
+    def plan(self, body: dict) -> Plan:
         from stlplan.errors import StlplanError
-        if not isinstance(body, dict) or body.get("schema") not in READABLE_SCHEMAS:
-            got = body.get("schema") if isinstance(body, dict) else None
-            raise StlplanError(f"{self.source}: not a stlplan plan (expected schema "
-                               + " or ".join(repr(v) for v in READABLE_SCHEMAS)
-                               + (f", got {_show(got)})" if got is not None else ")"))
-        text = {k: self.field(body, k, str, "a string") for k in ("mission", "backend", "status")}
+        from stlplan.io import json_number
         try:
-            status = Status.of(text["status"])
+            status = Status.of(body["status"])
         except StlplanError as exc:
             raise StlplanError(f"{self.source}: malformed plan: status: {exc.message}") from None
-        agents = self.field(body, "agents", dict, "an object of agents' trajectories")
         trajs: list[Trajectory] = []
-        for name, a in agents.items():
+        for name, a in body["agents"].items():
             trajs.append(self.trajectory(name, a, trajs[0].times if trajs else None))
-        notes = self.field(body, "notes", list, "a list of strings", default=[])
-        for k, note in enumerate(notes):
-            if not isinstance(note, str):
-                self.fail(f"notes[{k}]", "a string", note)
-        stats = self.field(body, "stats", dict, "an object", default={})
-        settings = self.field(body, "settings", dict, "an object", default={})
-        for what, values in (("stats", stats), ("settings", settings)):
-            for k, v in values.items():
-                if not isinstance(v, (int, float, str)) or v is True or v is False:
-                    self.fail(f"{what}.{k}", "a number or a string", v)
-        fingerprint = self.field(body, "fingerprint", (str, type(None)), "a string or null",
-                                 default=None)
-        return Plan(text["mission"], text["backend"], status, tuple(trajs),
+        return Plan(body["mission"], body["backend"], status, tuple(trajs),
                     self.report(body.get("report")),
-                    self.number(body.get("robustness"), "robustness"),
-                    self.number(body.get("milp_robustness"), "milp_robustness"),
-                    tuple(notes), dict(stats), fingerprint, *self.smooth(body),
-                    settings=dict(settings))
+                    json_number(body.get("robustness"), "robustness"),
+                    json_number(body.get("milp_robustness"), "milp_robustness"),
+                    tuple(body.get("notes", ())), dict(body.get("stats", {})),
+                    body.get("fingerprint"), *self.smooth(body),
+                    settings=dict(body.get("settings", {})))
 
     def smooth(self, body: dict) -> tuple[dict, tuple[float, ...], str]:
         """(coefficients, durations, guarantee) of a /2 plan; a /1 plan has none and the
-        "sampled" guarantee. Coefficients: per agent a (K, N+1, d) nested list of finite
-        numbers, K = len(durations), durations > 0."""
-        guarantee = self.field(body, "guarantee", str, "a string", default="sampled")
-        if guarantee not in GUARANTEES:
-            self.fail("guarantee", "one of " + ", ".join(GUARANTEES), guarantee)
-        durations = self.field(body, "durations", list, "a list of durations", default=[])
-        dur = tuple(float(d) for d in self.samples(durations, "durations", None))
-        if any(d <= 0 for d in dur):
-            self.fail("durations", "positive durations", durations)
+        "sampled" guarantee. Coefficients: per agent a (K, N+1, d) array, K =
+        len(durations)."""
+        dur = tuple(float(d) for d in body.get("durations", ()))
         coeffs = {}
-        for agent, c in self.field(body, "coefficients", dict, "an object",
-                                   default={}).items():
-            where = f"coefficients.{agent}"
+        for agent, c in body.get("coefficients", {}).items():
             try:
                 arr = np.asarray(c, dtype=float)
-            except (TypeError, ValueError):
-                self.fail(where, "a (segments, degree+1, dim) array of numbers", c)
-            if arr.ndim != 3 or arr.shape[0] != len(dur) or arr.shape[1] < 1 \
-                    or not (np.abs(arr) <= SAMPLE_LIMIT).all():
-                self.fail(where, f"a ({len(dur)}, degree+1, dim) array of finite numbers", c)
+            except ValueError:                      # ragged lists
+                arr = np.zeros(0)
+            if arr.ndim != 3 or arr.shape[0] != len(dur):
+                self.fail(f"coefficients.{agent}",
+                          f"a ({len(dur)}, degree+1, dim) array of numbers", c)
             coeffs[agent] = arr
-        return coeffs, dur, guarantee
+        return coeffs, dur, body.get("guarantee", "sampled")
 
 
 def trajectories_trace(trajectories: tuple[Trajectory, ...]) -> Trace:
@@ -434,6 +354,7 @@ class Execution:
 
     @property
     def n_updates(self) -> int:
+        """Controller updates summed over agents."""
         return sum(len(u) for u in self.updates)
 
     @property

@@ -19,6 +19,9 @@ def test_wheel_ships_grammars_and_console_script(tmp_path):
     assert "stlplan/grammars/formula.lark" in names
     assert "stlplan/grammars/mission.lark" in names
     assert "stlplan/py.typed" in names
+    # the JSON Schema files the readers validate against (stlplan.io.read_json)
+    for schema in (ROOT / "stlplan" / "schemas").glob("*.json"):
+        assert f"stlplan/schemas/{schema.name}" in names
     entry = next(n for n in names if n.endswith("entry_points.txt"))
     assert "stlplan = stlplan.cli:main" in zipfile.ZipFile(wheel).read(entry).decode()
     # every package of the source tree ships (stlplan.milp was once left out)
@@ -50,3 +53,28 @@ def test_api_names_are_the_functions_whatever_was_imported_first():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 0, r.stderr
+
+
+#: what ``stlplan --help`` and ``stlplan check`` must not import (issue 20: start-up
+#: time; benchmarks/bench_startup.py measures it)
+HEAVY = ("scipy", "networkx", "pyscipopt", "highspy", "casadi", "dask", "distributed",
+         "cvxpy", "matplotlib", "jsonschema")
+
+
+def test_help_and_check_do_not_import_solvers_or_heavy_libraries():
+    """Run each command in a fresh interpreter and list the heavy modules it loaded
+    (``sys.modules`` after the command returned)."""
+    probe = ("import sys, runpy, io, contextlib\n"
+             "sys.argv = ['stlplan', *sys.argv[1:]]\n"
+             "try:\n"
+             "    with contextlib.redirect_stdout(io.StringIO()):\n"
+             "        runpy.run_module('stlplan', run_name='__main__')\n"
+             "except SystemExit as exc:\n"
+             "    assert exc.code == 0, exc.code\n"
+             f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))\n")
+    for argv in (["--help"], ["check", str(ROOT / "specs" / "task1.stl")],
+                 ["check", str(ROOT / "specs" / "formation_line.stl")]):
+        r = subprocess.run([sys.executable, "-c", probe, *argv], cwd=ROOT,
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.strip() == "[]", (argv, r.stdout)

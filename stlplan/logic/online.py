@@ -50,8 +50,8 @@ from stlplan.errors import TraceError
 from stlplan.logic import ast
 from stlplan.logic.horizon import horizon_steps
 from stlplan.logic.rewrite import desugar
-from stlplan.logic.robustness import Policy, RegionLike, require_samples, robustness_signal
-from stlplan.logic.streaming import Fold, StreamMonitor, reject_nan
+from stlplan.logic.robustness import Policy, RegionLike, robustness_signal
+from stlplan.logic.streaming import Fold, StreamMonitor, reject_nan, require_fed
 from stlplan.logic.trace import Trace
 
 _INF = math.inf
@@ -338,6 +338,7 @@ class OnlineMonitor:
 
     @property
     def samples(self) -> int:
+        """How many samples have been fed (``update``) so far."""
         return self._buf.n
 
     def update(self, sample: Mapping[str, float]) -> Bounds:
@@ -360,22 +361,10 @@ class OnlineMonitor:
         if the trace is shorter than the formula's horizon."""
         if self._buf.n == 0:
             raise TraceError("the trace has no samples")
-        # require_samples reads only len() and dt, which _Length has (no Trace built)
-        require_samples(self.formula, _Length(self._buf.n, self.dt))  # type: ignore[arg-type]
+        require_fed(self.formula, self._buf.n, self.dt)
         values = [(v, v) for leaf in self._leaf_list
                   for v in [leaf.final(self._buf, self.regions)]]
         return _combine(self._tree, values)[0]
-
-
-@dataclass(frozen=True)
-class _Length:
-    """Just the length of a trace (what ``require_samples`` reads)."""
-
-    n: int
-    dt: float
-
-    def __len__(self) -> int:
-        return self.n
 
 
 _Tree = int | tuple  # a leaf number, ("not", tree), ("and" | "or", (tree, ...))

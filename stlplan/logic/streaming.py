@@ -441,6 +441,8 @@ class Fold:
         return _INF if isinstance(self.f, (ast.Always, ast.Release)) else -_INF
 
     def push(self, vals: Sequence[float]) -> None:
+        """Fold in the operand values of the next step: ``(v,)`` for F and G, ``(p, q)``
+        (left, right operand) for U and R."""
         self.k = k = self.k + 1
         match self.f:
             case ast.Eventually():
@@ -486,6 +488,8 @@ class Fold:
         return out
 
     def value(self, u: float) -> float:
+        """The operator's robustness at t = 0 when its value from the first operand
+        sample not yet pushed on is ``u`` (``identity``: no sample left)."""
         match self.f:
             case ast.Eventually():
                 return max(self.acc, u)
@@ -832,8 +836,7 @@ class StreamMonitor:
         TraceError if the trace is shorter than the formula's horizon."""
         if self.n == 0:
             raise TraceError("the trace has no samples")
-        # require_samples reads only len() and dt, which _Length has (no Trace built)
-        require_samples(self.formula, _Length(self.n, self.dt))  # type: ignore[arg-type]
+        require_fed(self.formula, self.n, self.dt)
         if self.deferred:
             times, cols = self._tail_arrays()
             return float(robustness_signal(self.formula, Trace(times, cols, self.dt),
@@ -943,6 +946,14 @@ class _Length:
 
     def __len__(self) -> int:
         return self.n
+
+
+def require_fed(formula: ast.Formula, n: int, dt: float) -> int:
+    """``require_samples`` for a monitor fed ``n`` samples at period ``dt`` (time units),
+    without building a Trace: the formula's horizon in steps, or TraceError when ``n``
+    samples do not cover it. Used by both online monitors' ``finish``."""
+    # require_samples reads only len() and dt, which _Length has
+    return require_samples(formula, _Length(n, dt))  # type: ignore[arg-type]
 
 
 def stream_signal(formula: ast.Formula, trace: Trace,

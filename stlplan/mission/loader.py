@@ -31,6 +31,8 @@ from stlplan.mission.parser import Stmt, parse_mission_text
 from stlplan.source import Loc
 
 MISSION_SUFFIX = ".stl"
+#: each option's allowed values, or ``float``: a positive number
+OPTIONS: dict[str, type | tuple]
 OPTIONS = {"backend": tuple(PLANNERS), "solver": tuple(SOLVERS), "cell": float,
            "time_limit": float, "neighbours": (4.0, 8.0), "margin": float,
            "intersample": ("on", "off"), "effort": ("l1", "quadratic"),
@@ -134,8 +136,9 @@ class _Assembler:
             if s.kind in _SINGLE:
                 if s.kind in seen:
                     word = "minimize/maximize" if s.kind == "objective" else s.kind
+                    first = seen[s.kind].loc
                     raise SpecError(f"a second `{word}` statement (the first is at line "
-                                    f"{seen[s.kind].loc.line})", s.loc)
+                                    f"{first.line if first else '?'})", s.loc)
                 seen[s.kind] = s
         if "time" not in seen:
             raise SpecError("the mission has no `time step DT horizon T` statement", self.eof)
@@ -302,7 +305,7 @@ class _Assembler:
 
     def _requirements(self, regions, agents, dialect, dt, horizon,
                       signals: frozenset[str] = frozenset()) -> list[Requirement]:
-        reqs = []
+        reqs: list[Requirement] = []
         labels: dict[str, Loc | None] = {}
         by_name = {a.name: a for a in agents}
         for s in self.stmts:
@@ -356,7 +359,7 @@ class _Assembler:
         edges: list[tuple[str, str]] = []
         schedule: list[tuple[float, tuple[tuple[str, str], ...]]] = []
         every = window = None
-        dropout, seed = 0.0, 0
+        dropout, seed, delay = 0.0, 0, 0.0
         once: dict[str, Stmt] = {}
 
         def edge_list(raw) -> tuple[tuple[str, str], ...]:
@@ -380,8 +383,9 @@ class _Assembler:
             kind = "switch" if item.kind.startswith("switch") else item.kind
             if kind != "edges":
                 if kind in once:
+                    first = once[kind].loc
                     raise SpecError(f"a second `{kind}` in the network block (the first is at "
-                                    f"line {once[kind].loc.line})", item.loc)
+                                    f"line {first.line if first else '?'})", item.loc)
                 once[kind] = item
             if item.kind == "edges":
                 edges += edge_list(item.args[0])
@@ -420,8 +424,13 @@ class _Assembler:
                     raise SpecError(f"the connectivity window T must be in (0, {horizon:g}] "
                                     f"(the horizon), got {window:g}", item.loc)
                 ast.to_steps(window, dt, "the connectivity window", item.loc)
+            elif item.kind == "delay":
+                (delay,) = item.args
+                if not 0 <= delay < horizon:
+                    raise SpecError(f"the communication delay is a number of seconds in [0, "
+                                    f"{horizon:g}) (the horizon), got {delay:g}", item.loc)
         return Network(directed, tuple(edges), tuple(schedule), every, dropout, seed, window,
-                       self._coordination(c, names, horizon), loc=s.loc)
+                       self._coordination(c, names, horizon), delay, loc=s.loc)
 
     def _coordination(self, c: Stmt | None, names: list[str], horizon: float) -> Coordination:
         if c is None:
@@ -459,7 +468,7 @@ class _Assembler:
                 raise SpecError(f"unknown option {name!r}; known options: {', '.join(OPTIONS)}",
                                 nloc)
             allowed = OPTIONS[name]
-            if allowed is float:
+            if not isinstance(allowed, tuple):          # a number
                 if not isinstance(value, float) or not 0 < value < math.inf:
                     raise SpecError(f"option {name} takes a positive number", s.loc)
             elif value not in allowed:
@@ -530,14 +539,14 @@ def _resolve(f: ast.Formula, regions: dict[str, Region], agents: dict[str, Agent
                         _agent_of(v.agent, agents, f.loc, f"signal {v}")
                     out.append((c, v))
                     continue
-                agent = agents[_agent_of(v.agent, agents, f.loc, f"signal {v}")]
+                owner = agents[_agent_of(v.agent, agents, f.loc, f"signal {v}")]
                 if v.index is not None:
-                    raise SpecError(f"name the state instead of indexing it: {agent.name}.<state>"
-                                    f" with states {', '.join(agent.states)}", f.loc)
-                if v.name not in agent.states and v.name not in agent.inputs:
-                    raise SpecError(f"agent {agent.name} ({agent.model}) has no signal "
-                                    f"{v.name!r}; states: {', '.join(agent.states)}; inputs: "
-                                    f"{', '.join(agent.inputs)}", f.loc)
-                out.append((c, ast.Var(v.name, agent.name)))
+                    raise SpecError(f"name the state instead of indexing it: {owner.name}.<state>"
+                                    f" with states {', '.join(owner.states)}", f.loc)
+                if v.name not in owner.states and v.name not in owner.inputs:
+                    raise SpecError(f"agent {owner.name} ({owner.model}) has no signal "
+                                    f"{v.name!r}; states: {', '.join(owner.states)}; inputs: "
+                                    f"{', '.join(owner.inputs)}", f.loc)
+                out.append((c, ast.Var(v.name, owner.name)))
             return replace(f, terms=tuple(out))
     return ast.map_children(f, lambda c: _resolve(c, regions, agents, signals))

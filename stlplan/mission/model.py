@@ -102,7 +102,9 @@ class Network:
     b receives a's messages; undirected edges go both ways. Each present edge drops
     out independently at each sample step with probability ``dropout`` (seeded by
     ``seed``). ``window`` (time units) is the T of connectivity in the mean (None:
-    the schedule's period, else one step)."""
+    the schedule's period, else one step). ``delay`` (seconds) is a uniform
+    communication delay: every message arrives that late (formations: the consensus
+    couplings use the states of ``delay`` ago, Olfati-Saber and Murray 2004)."""
 
     directed: bool
     edges: tuple[Edge, ...] = ()
@@ -112,6 +114,7 @@ class Network:
     seed: int = 0
     window: float | None = None
     coordination: Coordination = Coordination()
+    delay: float = 0.0
     loc: Loc | None = field(default=None, compare=False, repr=False)
 
 
@@ -122,7 +125,10 @@ class FormationFrame:
     ``heading``, speed ``speed`` and turn rate ``rate`` (negative: clockwise), i.e. on
     a circle of radius speed/|rate|; ``line`` is the same with rate 0; ``waypoints``
     runs through ``points`` at ``speed``, heading along each segment, and stops at the
-    last one."""
+    last one; ``plan`` follows agent ``agent``'s trajectory in a plan given to the
+    command (``stlplan formation --frame-plan``), heading along its velocity, and
+    ``allowance`` (metres) is the tracking allowance added to the formation's radius
+    when the frame's clearance from the obstacles is judged."""
 
     kind: str
     start: tuple[float, float] = (0.0, 0.0)
@@ -130,6 +136,8 @@ class FormationFrame:
     speed: float = 0.0
     rate: float = 0.0
     points: tuple[tuple[float, float], ...] = ()
+    agent: str = ""
+    allowance: float = 0.0
 
 
 @dataclass(frozen=True)
