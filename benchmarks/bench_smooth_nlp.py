@@ -13,10 +13,12 @@ columns of one run):
   specs/smooth_unicycle_seed.stl: the Bezier MILP (helper A's planner) then the
   nonlinear refinement on the car/unicycle; time, dense monitor, certified bound,
   open-loop simulation deviation.
-* ``teams`` -- unicycles swapping antipodal places on a circle with 1 m separation in
-  continuous time, simultaneous arrival: 10 vehicles jointly, ``--big`` vehicles
-  sequentially; time, certified separation, peak memory (tracemalloc: Python heap;
-  ru_maxrss: the process, casadi and IPOPT included).
+* ``teams`` -- unicycles moving 3/4 of the way round a circle with 1 m separation in
+  continuous time, simultaneous arrival: 2, 5 and 10 vehicles jointly, ``--big``
+  vehicles sequentially; wall and CPU time, dense robustness, certified robustness
+  and separation, pairs given separation rows, peak memory (ru_maxrss: the process,
+  casadi and IPOPT included; ``--trace-memory``: also the Python heap's peak by
+  tracemalloc, which slows the run), the guarantee. The first row includes imports.
 * ``lgl``   -- the same team transcribed by Legendre-Gauss-Lobatto collocation (written
   here, the comparison of the seeds' slides) beside the Bernstein transcription, and
   the Bernstein transcription solved by SciPy SLSQP (BeBOT's approach) beside IPOPT:
@@ -47,11 +49,16 @@ def _mission(text: str):
     return load_mission(f.name)
 
 
-def swap_team(n: int, radius: float | None = None, d: float = 1.0, horizon: float = 40,
-              turn: float = 0.75):
+def swap_team(n: int, radius: float | None = None, d: float = 1.0,
+              horizon: float | None = None, turn: float = 0.75):
     """n unicycles on a circle, each to the point ``turn`` pi further round (1: the
-    antipodal point, every path through the centre), |v| <= 2, 1 m apart."""
+    antipodal point, every path through the centre), |v| <= 2, 1 m apart. The horizon
+    (default) is the chord over half the speed bound, at least 40: twice the time the
+    straight trip needs (a fixed 40 made the 100-vehicle team, radius 60, infeasible:
+    its 111 m chords need 55 time units at |v| <= 2)."""
     radius = radius or max(5.0, 0.6 * n)
+    chord = 2 * radius * math.sin(turn * math.pi / 2)
+    horizon = horizon if horizon is not None else max(40.0, math.ceil(chord))
     w = radius + 3
     lines = [f"mission swap{n}", "dialect STL", f"time step 1 horizon {horizon:g}",
              f"workspace box({-w:g}, {w:g}, {-w:g}, {w:g})"]
@@ -108,25 +115,29 @@ def section_seeds() -> None:
               f"{s.get('simulated_robustness', float('nan')):>8.4f}  {out.guarantee}")
 
 
-def section_teams(big: int) -> None:
+def section_teams(big: int, trace_memory: bool = False) -> None:
     from stlplan.smooth.teams import TeamOptions, plan_team
     print("\n== teams: n unicycles on a circle, each 3/4 of the way round, 1 m separation, "
-          "simultaneous arrival")
-    print(f"{'n':>4} {'mode':<10} {'s':>7} {'robust.':>8} {'cert. sep':>9} {'sep rows':>8} "
-          f"{'py peak MB':>10} {'maxrss MB':>9}")
-    for n, mode in ((10, "joint"), (big, "sequential")):
+          "simultaneous arrival, degree 8")
+    print(f"{'n':>4} {'mode':<10} {'wall s':>7} {'cpu s':>7} {'robust.':>8} {'certified':>9} "
+          f"{'cert. sep':>9} {'pairs':>6} {'sep rows':>8} {'py peak MB':>10} {'maxrss MB':>9}"
+          "  guarantee")
+    for n, mode in ((2, "joint"), (5, "joint"), (10, "joint"), (big, "sequential")):
         m = swap_team(n)
-        tracemalloc.start()
-        t0 = time.perf_counter()
+        if trace_memory:                 # tracemalloc slows Python code about twofold
+            tracemalloc.start()
+        t0, c0 = time.perf_counter(), time.process_time()
         p = plan_team(m, TeamOptions(mode=mode, degree=8))
-        secs = time.perf_counter() - t0
-        peak = tracemalloc.get_traced_memory()[1] / 2**20
+        secs, cpu = time.perf_counter() - t0, time.process_time() - c0
+        peak = tracemalloc.get_traced_memory()[1] / 2**20 if trace_memory else float("nan")
         tracemalloc.stop()
         rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         sep = p.stats.get("certified_separation_margin", float("nan")) + 1.0
-        print(f"{n:>4} {mode:<10} {secs:>7.2f} "
+        cert = p.milp_robustness if p.milp_robustness is not None else float("nan")
+        print(f"{n:>4} {mode:<10} {secs:>7.2f} {cpu:>7.2f} "
               f"{p.robustness if p.robustness is not None else float('nan'):>8.4f} "
-              f"{sep:>9.4f} {p.stats.get('rows_separation', 0):>8} {peak:>10.1f} {rss:>9.1f}"
+              f"{cert:>9.4f} {sep:>9.4f} {p.stats.get('rows_separated_pairs', 0):>6} "
+              f"{p.stats.get('rows_separation', 0):>8} {peak:>10.1f} {rss:>9.1f}  {p.guarantee}"
               + ("" if p.trajectories else f"  {p.status}: {p.notes[0]}"))
 
 
@@ -292,11 +303,13 @@ def _bernstein_nlp(m, N: int):
     team = teams._Team(m, names, opts, {}, 0.0, order)
     teams._goal_rows(team, m, goals, names)
     teams._separation(team, m, pairs, names, {}, opts, True, order)
-    guess = teams._tf_guess(m, names, 0.0, order)
-    for n in names:
-        X0, U0 = teams._initial(m, n, goals[n], N, guess)
+    guess = teams._tf_guess(m, goals, names, 0.0, order)
+    initial = {n: teams._initial(m, n, goals[n], N, guess) for n in names}
+    for n, (X0, U0) in initial.items():
         team.tr.opti.set_initial(team.tr.agents[n].X[0], X0[0])
         team.tr.opti.set_initial(team.tr.agents[n].U[0], U0[0])
+    for Q, a, b, k in team.tr.lifted:          # the lifted differences p_a - p_b
+        team.tr.opti.set_initial(Q, initial[a][0][k][:, 0:2] - initial[b][0][k][:, 0:2])
     team.tr.opti.minimize(team.tr.cost)
     return team
 
@@ -305,10 +318,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sections", default="ocp,seeds,teams,lgl")
     ap.add_argument("--big", type=int, default=100, help="vehicles planned sequentially")
+    ap.add_argument("--trace-memory", action="store_true",
+                    help="teams: the Python heap's peak by tracemalloc (slower timings)")
     args = ap.parse_args(argv)
     for s in args.sections.split(","):
         {"ocp": section_ocp, "seeds": section_seeds, "lgl": section_lgl,
-         "teams": lambda: section_teams(args.big)}[s]()
+         "teams": lambda: section_teams(args.big, args.trace_memory)}[s]()
     return 0
 
 

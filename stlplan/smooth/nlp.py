@@ -47,6 +47,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -89,6 +90,8 @@ class RefineOptions:
     certify: bool = True
     solver: str = "scip"
     max_iter: int = 3000
+    hessian: str = "exact"          #: IPOPT hessian_approximation: exact | limited-memory
+    expand: bool = True             #: casadi: expand the MX graph to SX before solving
 
 
 def as_refine_options(options: Any) -> RefineOptions:
@@ -138,6 +141,8 @@ class Transcription:
         self.cost = -options.margin_weight * self.rho
         self.agents: dict[str, AgentVars] = {}
         self.counts = {"dynamics": 0, "bounds": 0, "structure": 0, "separation": 0}
+        #: lifted differences (Q, agent a, agent b, segment k) of ``separate``
+        self.lifted: list[tuple[Any, str, str, int]] = []
 
     def add_agent(self, agent: Agent, T: Any = None) -> AgentVars:
         """Agent ``agent``'s curves, segments of duration ``T`` (None: horizon / K; a
@@ -203,9 +208,10 @@ class Transcription:
     # -- structure: faces on control points
     def inside(self, pts, a: np.ndarray, b: np.ndarray) -> None:
         """All rows of ``pts`` (casadi (r, 2)) inside {a p <= b} with margin rho."""
-        for aj, bj in zip(a, b, strict=True):
-            self.opti.subject_to(bj - self.ca.mtimes(pts, aj) >= self.rho)
-            self.counts["structure"] += pts.shape[0]
+        ca = self.ca
+        rows = ca.repmat(ca.DM(b).T, pts.shape[0], 1) - ca.mtimes(pts, ca.DM(a).T)
+        self.opti.subject_to(ca.vec(rows) >= self.rho)          # one call for all faces
+        self.counts["structure"] += pts.shape[0] * len(b)
 
     def beyond(self, pts, a: np.ndarray, b: float) -> None:
         """All rows of ``pts`` beyond the face {a p >= b} with margin rho."""
@@ -214,11 +220,20 @@ class Transcription:
 
     def separate(self, a: AgentVars, b: AgentVars | np.ndarray, d: float) -> None:
         """``dist >= d`` for all t between agent a and agent b (or fixed curves b
-        (K, N+1, 2)): every Bernstein coefficient of |p_a - p_b|^2 >= d^2."""
+        (K, N+1, 2)): every Bernstein coefficient of |p_a - p_b|^2 >= d^2. Between two
+        agents the difference is lifted into its own variables Q = p_a - p_b (linear
+        rows), so each quadratic row touches one pair's 2(N+1) variables: the
+        Lagrangian's Hessian stays block-diagonal per pair and casadi's symbolic
+        Jacobian/Hessian need a few dozen colours instead of one per position variable
+        of the whole team (measured: 10 unicycles, setup 4.6 s -> 0.7 s)."""
         for k in range(self.K):
-            other = b.position(k) if isinstance(b, AgentVars) else b[k]
-            for row in separation_rows(self.ca, a.position(k) - other, self.N):
-                self.opti.subject_to(row >= d * d)
+            if isinstance(b, AgentVars):
+                diff = self.opti.variable(self.N + 1, 2)
+                self.opti.subject_to(diff == a.position(k) - b.position(k))
+                self.lifted.append((diff, a.agent.name, b.agent.name, k))
+            else:
+                diff = a.position(k) - b[k]
+            self.opti.subject_to(separation_rows(self.ca, diff, self.N) >= d * d)
             self.counts["separation"] += 2 * self.N + 1
 
     def solve(self, initial: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[bool, str, float]:
@@ -229,12 +244,16 @@ class Transcription:
             for k in range(self.K):
                 self.opti.set_initial(av.X[k], X0[k])
                 self.opti.set_initial(av.U[k], U0[k])
+        for Q, a, b, k in self.lifted:
+            if a in initial and b in initial:
+                self.opti.set_initial(Q, initial[a][0][k][:, 0:2] - initial[b][0][k][:, 0:2])
         self.opti.set_initial(self.rho, 0.0)
         self.opti.minimize(self.cost)
-        ipopt = {"print_level": 0, "sb": "yes", "max_iter": self.opt.max_iter, "tol": 1e-7}
+        ipopt = {"print_level": 0, "sb": "yes", "max_iter": self.opt.max_iter, "tol": 1e-7,
+                 "hessian_approximation": self.opt.hessian}
         if self.opt.time_limit is not None:
             ipopt["max_cpu_time"] = float(self.opt.time_limit)
-        self.opti.solver("ipopt", {"print_time": False, "expand": True}, ipopt)
+        self.opti.solver("ipopt", {"print_time": False, "expand": self.opt.expand}, ipopt)
         t0 = time.perf_counter()
         try:
             self.sol = self.opti.solve_limited()
@@ -254,18 +273,30 @@ class Transcription:
         return X, U
 
 
-def separation_rows(lib, diff, N: int) -> list:
+@lru_cache(maxsize=64)
+def product_matrix(N: int) -> np.ndarray:
+    """W ((2N+1), (N+1)^2): the Bernstein coefficients of a product of two degree-N
+    polynomials with coefficients a, b are W vec(a b^T), (ab)_k = sum_{i+j=k} C(N,i)
+    C(N,j) / C(2N,k) a_i b_j (Farouki 2012, eq. (9)); row-major vec."""
+    W = np.zeros((2 * N + 1, (N + 1) ** 2))
+    for i in range(N + 1):
+        for j in range(N + 1):
+            W[i + j, i * (N + 1) + j] = math.comb(N, i) * math.comb(N, j) / math.comb(2 * N, i + j)
+    W.setflags(write=False)
+    return W
+
+
+def separation_rows(lib, diff, N: int):
     """Bernstein coefficients (degree 2N) of |q(t)|^2 for a curve q with control points
-    ``diff`` ((N+1, 2), casadi or numpy): (q.q)_k = sum_{i+j=k} C(N,i) C(N,j) / C(2N,k)
-    q_i . q_j (product of Bernstein polynomials; Farouki 2012, eq. (9))."""
-    rows = []
-    for k in range(2 * N + 1):
-        acc = 0
-        for i in range(max(0, k - N), min(N, k) + 1):
-            w = math.comb(N, i) * math.comb(N, k - i) / math.comb(2 * N, k)
-            acc = acc + w * lib.dot(diff[i, :], diff[k - i, :])
-        rows.append(acc)
-    return rows
+    ``diff`` ((N+1, 2), casadi or numpy): W vec(q q^T) (``product_matrix``), one matrix
+    product (no Python loop over coefficients): a (2N+1,) numpy array or (2N+1, 1)
+    casadi column."""
+    W = product_matrix(N)
+    if lib is np:
+        q = np.asarray(diff, dtype=float)
+        return W @ (q @ q.T).ravel()
+    G = lib.mtimes(diff, diff.T)
+    return lib.mtimes(lib.sparsify(lib.DM(W)), lib.vec(G.T))     # vec is column-major
 
 
 # ------------------------------------------------------------------ the reference
@@ -418,18 +449,31 @@ def simulate(vehicle: Vehicle, start: np.ndarray, U: np.ndarray, T: float,
     """The nonlinear model integrated by scipy's ``solve_ivp`` (RK45, rtol 1e-9) from
     ``start`` under the input curves U (K, N+1, m) of segments of duration T, at
     ``times``: states (len(times), n). Independent of the NLP's node equations."""
+    return simulate_batch(vehicle, np.asarray(start)[None], np.asarray(U)[None], T, times)[0]
+
+
+def simulate_batch(vehicle: Vehicle, starts: np.ndarray, U: np.ndarray, T: float,
+                   times: np.ndarray) -> np.ndarray:
+    """``simulate`` for V vehicles of one model at once (one ``solve_ivp`` on the stacked
+    state; the model's rhs is evaluated on (n, V) rows): starts (V, n), inputs U
+    (V, K, N+1, m) -> states (V, len(times), n). scipy's error norm is the RMS over all
+    V n components, so each vehicle's local error is within sqrt(V) times the 1e-9
+    tolerances."""
     from scipy.integrate import solve_ivp
-    K = U.shape[0]
+    V, K, n1, _ = U.shape
+    n = starts.shape[1]
 
-    def u_at(t: float) -> np.ndarray:
+    def rhs(t: float, x: np.ndarray) -> np.ndarray:
         k = min(int(t // T), K - 1)
-        return bz.evaluate(U[k], [t], k * T, (k + 1) * T)[0]
+        b = bz.basis(n1 - 1, [min(max((t - k * T) / T, 0.0), 1.0)])[0]
+        u = np.einsum("j,vjm->mv", b, U[:, k])
+        return vehicle.f(x.reshape(V, n).T, u).T.ravel()
 
-    sol = solve_ivp(lambda t, x: vehicle.f(x, u_at(t)), (times[0], times[-1]), start,
-                    t_eval=times, rtol=1e-9, atol=1e-9, max_step=T / 4)
+    sol = solve_ivp(rhs, (times[0], times[-1]), starts.ravel(), t_eval=times, rtol=1e-9,
+                    atol=1e-9, max_step=T / 4)
     if not sol.success:
         raise StlplanError(f"refine: the simulation of {vehicle.model} failed: {sol.message}")
-    return sol.y.T
+    return sol.y.T.reshape(len(times), V, n).transpose(1, 0, 2)
 
 
 def certify(mission: Mission, coefficients: dict[str, np.ndarray], K: int, N: int,

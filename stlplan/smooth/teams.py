@@ -12,21 +12,32 @@ variable:
   "temporal separation"; one row per consecutive pair.
 
 Spatial separation ``dist(a, b) >= d`` holds for all t: with a common t_f, every
-Bernstein coefficient of |p_a - p_b|^2 (degree 2N) is >= d^2 (2N+1 rows per pair,
-``nlp.separation_rows``); with staggered arrivals the curves have different time
-scales, so the rows are taken at ``separation_samples`` instants instead (the plan
-then says so), and certified afterwards either way.
+Bernstein coefficient of |p_a - p_b|^2 (degree 2N) is >= (d + separation_margin)^2
+(2N+1 rows per pair, ``Transcription.separate``, the difference lifted into its own
+variables); with staggered arrivals the curves have different time scales, so the rows
+are taken at ``separation_samples`` instants instead (the plan then says so), and
+certified afterwards either way. Only pairs that can come close get rows: those whose
+initial guesses are certified closer than d + ``near``; after the solve every pair
+without rows is certified, and any closer than d + margin / 2 gets rows and the NLP is
+solved again from the solution (at most ``MAX_ROUNDS`` times).
 
 ``mode``: "joint" solves every vehicle in one NLP (jointly optimal, locally); "sequential"
 solves them one at a time, each against the curves already planned (BeBOT's approach
 for large teams); "auto" is joint up to ``joint_limit`` vehicles. The plan records
 which (``stats["team_mode"]``). After its arrival a vehicle's samples hold its arrival
-state (its mission is over; the plan goes on to the horizon for the monitor).
+state (its mission is over; the plan goes on to the horizon for the monitor). A vehicle
+whose NLP fails is tried again from initial guesses bent to either side; a vehicle that
+cannot reach its goal within the horizon at its speed bound proves the mission
+infeasible (status infeasible, the vehicle named).
 
-Checks, independent of the NLP: the monitor on dense samples (the plan's robustness);
-the certified minimum distance of every pair over the whole horizon
-(``distance.curve_curve_distance`` on the curves split at the arrival times; a held
-vehicle is a constant curve), reported beside the required d.
+Checks, independent of the NLP (``_check_team``): the monitor on dense samples (the
+plan's robustness); the certified minimum distance of every pair over the whole
+horizon (hull bounds, then ``distance.curve_curve_distance`` for the pairs that come
+close, on the curves split at the arrival times; a held vehicle is a constant curve);
+and ``certified_robustness``, a lower bound of the formula's continuous-time robustness
+of the stored position curves. The Bezier MILP certifier (``nlp.certify``) does not
+apply here: its segments are uniform and C^1, and a team plan's pieces end at the
+arrival times, where the velocity jumps to zero.
 """
 
 from __future__ import annotations
@@ -39,53 +50,78 @@ from typing import Any
 import numpy as np
 
 from stlplan.errors import StlplanError
+from stlplan.logic import ast
+from stlplan.logic.horizon import horizon_steps
+from stlplan.logic.rewrite import nnf
 from stlplan.logic.robustness import robustness
 from stlplan.milp.halfplanes import halfplanes
 from stlplan.mission.model import Mission
 from stlplan.results import Plan, SolverReport, Trajectory
 from stlplan.smooth import bernstein as bz
-from stlplan.smooth.distance import curve_curve_distance
+from stlplan.smooth.distance import _plane_lower, curve_curve_distance
 from stlplan.smooth.nlp import (RefineOptions, Transcription, _distance_atoms, _region_atoms,
-                                separation_rows, simulate)
+                                simulate_batch)
 from stlplan.smooth.vehicles import agent_vehicle
 from stlplan.status import Status
 
 SAMPLED, CONTINUOUS = "sampled", "continuous-time certified"
+MAX_ROUNDS = 3          #: NLP solves per group when unrowed pairs come too close
+BENDS = (0.0, 0.3, -0.3)  #: initial guesses: straight, then bent left / right (x trip)
+AGREE_TOL = 1e-9        #: dense monitor >= certified bound - AGREE_TOL, or a bug
+WITNESS_SPLITS = 4      #: stretches per piece tried as witnesses of F (``_Certifier``)
+
+
+class CertifierBug(RuntimeError):
+    """The dense monitor found a team plan below its certified bound: a bug in the
+    certifier (never reported as a verdict)."""
 
 
 @dataclass(frozen=True)
 class TeamOptions:
     """``degree`` N of each vehicle's curve; ``mode`` joint | sequential | auto;
     ``joint_limit``: auto plans jointly up to this many vehicles; ``goal_margin``
-    (metres) inside the goal at arrival; ``separation_samples``: instants of the sampled
-    separation rows (staggered arrivals only); ``time_limit`` (s) per NLP."""
+    (metres) inside the goal at arrival; ``separation_margin`` (metres) added to every
+    required distance in the NLP, so the certificate (tolerance ``tol``) clears it;
+    ``near`` (metres): pairs whose initial guesses come within d + near get rows;
+    ``separation_samples``: instants of the sampled separation rows (staggered arrivals
+    only); ``time_limit`` (s) per NLP; ``hessian``: IPOPT's exact | limited-memory."""
 
     degree: int = 10
     mode: str = "auto"
     joint_limit: int = 12
     goal_margin: float = 0.05
+    separation_margin: float = 0.01
+    near: float = 2.0
     separation_samples: int = 40
     time_limit: float | None = 60.0
     effort_weight: float = 1.0
     time_weight: float = 0.1
     tol: float = 1e-3             #: certified-distance tolerance (metres)
+    hessian: str = "exact"
 
 
 def wants_team(mission: Mission) -> bool:
-    """Whether ``plan --backend bernstein`` should plan ``mission`` with ``plan_team``:
-    several agents and a ``dist(a, b) >= d`` requirement or a ``coordinate arrival``
-    statement (the Bezier MILP encodes neither)."""
+    """Whether ``plan --backend bernstein`` should plan ``mission`` with ``plan_team``
+    (THE routing rule, README "Smooth plans"): several agents and either a ``coordinate
+    arrival`` statement (free arrival times: the Bezier MILP's segment grid is fixed),
+    or a ``dist(a, b) >= d`` requirement with some agent that is not a planar integrator
+    (its separation must hold on its true model). Integrator teams go to the Bezier
+    MILP (``encode.EXACT_MODELS``), which encodes dist exactly and certifies it."""
+    from stlplan.smooth.encode import EXACT_MODELS
     coordinated = mission.network is not None and mission.network.loc is not None and \
         mission.network.coordination.loc is not None
-    return len(mission.agents) > 1 and (bool(_distance_atoms(mission.formula)) or coordinated)
+    exact = all(a.model in EXACT_MODELS and a.params.get("dim", 2) == 2
+                for a in mission.agents)
+    return len(mission.agents) > 1 and (
+        coordinated or (bool(_distance_atoms(mission.formula)) and not exact))
 
 
 def _goals(mission: Mission) -> dict[str, str]:
     """Each agent's goal region: the one region its requirements ask it to be in."""
+    atoms = _region_atoms(mission.formula)
     out = {}
     for agent in mission.agents:
-        regs = sorted({r for a, r, pos in _region_atoms(mission.formula)
-                       if a == agent.name and pos})
+        regs = sorted({r for a, r, pos in atoms if a == agent.name and pos})
         if len(regs) != 1:
             raise StlplanError(f"plan_team: agent {agent.name} needs exactly one goal region "
                                f"(an in(...) it must reach), it has {regs or 'none'}",
@@ -113,9 +149,10 @@ class _Team:
     """One NLP over a subset of the team (all of it: joint; one agent: sequential)."""
 
     def __init__(self, mission: Mission, names: list[str], opts: TeamOptions,
-                 fixed_tf: dict[str, float], interval: float, order: dict[str, int]):
+                 fixed_tf: dict[str, float], interval: float, order: dict[str, int],
+                 tf0: float | None = None):
         ropt = RefineOptions(margin=opts.goal_margin, effort_weight=opts.effort_weight,
-                             time_limit=opts.time_limit)
+                             time_limit=opts.time_limit, hessian=opts.hessian)
         self.tr = tr = Transcription(mission, 1, opts.degree, ropt)
         opti = tr.opti
         self.tf: dict[str, Any] = {}
@@ -128,7 +165,8 @@ class _Team:
                 base = opti.variable()
                 opti.subject_to(opti.bounded(1e-2, base, mission.horizon
                                              - interval * (len(mission.agents) - 1)))
-                opti.set_initial(base, _tf_guess(mission, names, interval, order))
+                opti.set_initial(base, tf0 if tf0 is not None else
+                                 _tf_guess(mission, _goals(mission), names, interval, order))
                 tr.cost += opts.time_weight * base
                 self.base_order = order[name]
             self.tf[name] = base + interval * (order[name] - self.base_order)
@@ -176,20 +214,19 @@ def _sym_position(ca, X, N: int, tau):
 def _separation(team: _Team, mission: Mission, pairs: dict, names: list[str],
                 fixed: dict[str, tuple[np.ndarray, float]], opts: TeamOptions,
                 common_tf: bool, order: dict[str, int]) -> None:
-    """Separation rows between the agents of this NLP and between them and ``fixed``
-    curves {name: (ctrl (N+1, 2), tf)} (module docstring)."""
+    """Separation rows (distance d + separation_margin) for the given ``pairs`` between
+    the agents of this NLP and between them and ``fixed`` curves {name: (ctrl (N+1, 2),
+    tf)} (module docstring)."""
     tr, ca, N = team.tr, team.tr.ca, team.tr.N
-    for (a, b), d in pairs.items():
+    for (a, b), d0 in pairs.items():
+        d = d0 + opts.separation_margin
         ins = [n for n in (a, b) if n in names]
         if not ins or not all(n in names or n in fixed for n in (a, b)):
             continue
         me, other = ins[0], (b if ins[0] == a else a)
         if common_tf:
-            Pm = tr.agents[me].X[0]
-            Po = tr.agents[other].X[0][:, 0:2] if other in names else fixed[other][0]
-            for row in separation_rows(ca, Pm[:, 0:2] - Po, N):
-                tr.opti.subject_to(row >= d * d)
-            tr.counts["separation"] += 2 * N + 1
+            tr.separate(tr.agents[me], tr.agents[other] if other in names
+                        else fixed[other][0][None], d)
             continue
         # staggered arrivals: sample along the earlier arrival's curve (parameter s, time
         # s tf_e), the later one at the same instant (parameter s tf_e / tf_l <= 1), then
@@ -211,24 +248,201 @@ def _separation(team: _Team, mission: Mission, pairs: dict, names: list[str],
             tr.counts["separation"] += 2
 
 
-def _initial(mission: Mission, name: str, goal: str, N: int, tf: float):
-    """A straight line start -> goal centre at constant speed, heading along it."""
+def _initial(mission: Mission, name: str, goal: str, N: int, tf: float, bend: float = 0.0):
+    """Start -> goal centre at constant parameter speed, bowed sideways by ``bend``
+    times the trip length at mid-way (0: a straight line), heading along the curve."""
     agent = mission.agent(name)
     veh = agent_vehicle(agent)
     start = np.array([agent.start.get("x", 0.0), agent.start.get("y", 0.0)])
     end = np.array(mission.regions[goal].shape.polygon.centroid.coords[0])
     s = np.linspace(0, 1, N + 1)[:, None]
-    pos = start + s * (end - start)
-    heading = math.atan2(*(end - start)[::-1])
+    trip = end - start
+    normal = np.array([-trip[1], trip[0]])
+    pos = start + s * trip + bend * 4 * s * (1 - s) * normal
+    tangent = trip + bend * 4 * (1 - 2 * s) * normal            # d pos / d s
+    heading = np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0]))
+    th0 = float(agent.start.get("theta", heading[0]))
+    heading -= 2 * np.pi * np.round((heading[0] - th0) / (2 * np.pi))
     X = np.zeros((1, N + 1, len(veh.states)))
     X[0, :, :2] = pos
-    cols = {"theta": heading, "vx": (end - start)[0] / tf, "vy": (end - start)[1] / tf}
+    cols = {"theta": heading, "vx": tangent[:, 0] / tf, "vy": tangent[:, 1] / tf}
     for i, st in enumerate(veh.states[2:], start=2):
         X[0, :, i] = cols.get(st, 0.0)
     U = np.zeros((1, N + 1, len(veh.inputs)))
     if "v" in veh.inputs:
-        U[0, :, veh.inputs.index("v")] = np.linalg.norm(end - start) / tf
+        U[0, :, veh.inputs.index("v")] = np.linalg.norm(tangent, axis=1) / tf
     return X, U
+
+
+# ------------------------------------------------------------------ pair distances
+
+def _pieces(X: np.ndarray, tf: float, edges: np.ndarray) -> np.ndarray:
+    """The curve X (N+1, c) on [0, tf], then held, split on the common ``edges``:
+    (len(edges)-1, N+1, c) control points (de Casteljau, exact)."""
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        out.append(_restrict(X, tf, lo, hi))
+    return np.stack(out)
+
+
+def _restrict(X: np.ndarray, tf: float, lo: float, hi: float) -> np.ndarray:
+    """Control points (N+1, c) of the curve X on [0, tf] (held after tf) on [lo, hi],
+    which must not straddle tf (exact de Casteljau subdivision)."""
+    if lo >= tf - 1e-12:
+        return np.repeat(X[-1:], len(X), axis=0)
+    s0, s1 = lo / tf, min(hi / tf, 1.0)
+    left = bz.subdivide(X, s1)[0] if s1 < 1.0 else X
+    return bz.subdivide(left, s0 / s1)[1] if s0 > 0 else left
+
+
+def _pair_lower(pa: np.ndarray, pb: np.ndarray, edges: np.ndarray, d, precise: bool,
+                tol: float) -> np.ndarray:
+    """Certified lower bounds (..., K) of |a(t) - b(t)| on each piece, for pieces pa, pb
+    (..., K, N+1, 2) on ``edges`` (leading axes: pairs, all at once): the hull bound of
+    the difference curve (box and plane, ``distance._plane_lower``), and where that is
+    below the required d (scalar or (...,)) + 2 tol and ``precise``, hulls and
+    subdivision to ``tol`` (``curve_curve_distance``)."""
+    diff = pa - pb
+    low = _plane_lower(diff.reshape(-1, *diff.shape[-2:])).reshape(diff.shape[:-2])
+    if precise:
+        need = np.asarray(d, dtype=float)[..., None] + 2 * tol
+        for idx in zip(*np.nonzero(low < need), strict=True):
+            k = idx[-1]
+            if edges[k + 1] > edges[k]:
+                c = curve_curve_distance(pa[idx], pb[idx], tol, edges[k], edges[k + 1])
+                low[idx] = max(low[idx], c.lower)
+    return low
+
+
+def _closest(curves: dict[str, tuple[np.ndarray, float]], pairs: dict[tuple[str, str], float],
+             horizon: float, precise: bool, tol: float) -> dict[tuple[str, str], float]:
+    """Certified lower bound of the minimum distance over [0, horizon] of each pair of
+    ``curves`` {name: (position ctrl (N+1, 2), tf)}, all pairs in one batch on the
+    pieces between every arrival time."""
+    if not pairs:
+        return {}
+    names = sorted({n for p in pairs for n in p})
+    edges = np.unique([0.0, horizon, *[min(curves[n][1], horizon) for n in names]])
+    pieces = {n: _pieces(curves[n][0], curves[n][1], edges) for n in names}
+    return {p: float(v.min()) for p, v in _pairs_lower(pieces, pairs, edges, precise,
+                                                       tol).items()}
+
+
+def _pairs_lower(pieces: dict[str, np.ndarray], pairs: dict[tuple[str, str], float],
+                 edges: np.ndarray, precise: bool, tol: float) -> dict[tuple[str, str], np.ndarray]:
+    """``_pair_lower`` for every pair {(a, b): d} at once: {(a, b): (K,)}."""
+    keys = list(pairs)
+    if not keys:
+        return {}
+    low = _pair_lower(np.stack([pieces[a] for a, _ in keys]),
+                      np.stack([pieces[b] for _, b in keys]), edges,
+                      np.array([pairs[p] for p in keys]), precise, tol)
+    return dict(zip(keys, low, strict=True))
+
+
+# ------------------------------------------------------------------ planning
+
+def _unreachable(mission: Mission, goals: dict[str, str], interval: float,
+                 order: dict[str, int]) -> list[str]:
+    """Vehicles that no trajectory within their speed bound brings to their goal
+    region in time: the straight-line distance to the region over the speed bound
+    exceeds the latest arrival the horizon allows (the mission's, minus the later
+    arrivals' intervals). A proof of infeasibility of the mission; empty when none."""
+    import shapely
+    out = []
+    n = len(mission.agents)
+    for name, goal in goals.items():
+        vmax = _speed_bound(mission, name)
+        if vmax is None:
+            continue
+        a = mission.agent(name)
+        shape = mission.regions[goal].shape
+        if shape.kind == "circle":    # exact (shapely's circle is an inscribed polygon)
+            cx, cy, r = shape.data
+            gap = max(0.0, float(np.hypot(a.start["x"] - cx, a.start["y"] - cy)) - r)
+        else:
+            gap = float(shape.polygon.distance(shapely.Point(a.start["x"], a.start["y"])))
+        latest = mission.horizon - interval * (n - 1 - order[name])
+        if gap > vmax * latest + 1e-9:
+            out.append(f"vehicle {name} cannot reach {goal}: {gap:.4g} m away at speed "
+                       f"<= {vmax:g} needs {gap / vmax:.4g} time units, the horizon leaves "
+                       f"{latest:g}")
+    return out
+
+
+def _speed_bound(mission: Mission, name: str) -> float | None:
+    """The most the vehicle's speed can be: a fixed wing's airspeed, a unicycle's bound
+    on v; None when the model has no such bound."""
+    agent = mission.agent(name)
+    if agent.model == "fixed_wing":
+        return float(agent.params["speed"])
+    if agent.model == "unicycle":
+        for b in agent.input_bounds:
+            if [n for _, n in b.terms] == ["v"]:
+                c = abs(b.terms[0][0])
+                bound = max(abs(b.lo), abs(b.hi)) / c
+                if math.isfinite(bound):
+                    return bound
+    return None
+
+
+@dataclass
+class _Solved:
+    """One group's solution: curves {name: (X, U)}, arrival times, IPOPT's status, the
+    seconds in IPOPT, the row counts of the last NLP and its separation pairs."""
+
+    curves: dict[str, tuple[np.ndarray, np.ndarray]]
+    tfs: dict[str, float]
+    ok: bool
+    status: str
+    seconds: float
+    rows: dict[str, int]
+    rowed: int
+
+
+def _solve_group(mission: Mission, group: list[str], goals, pairs, opts: TeamOptions,
+                 fixed_tf: dict[str, float], interval: float, order: dict[str, int],
+                 planned: dict[str, tuple[np.ndarray, float]], common: bool,
+                 t_first: float, by_name: dict[str, list[tuple[str, str]]]) -> _Solved:
+    """The NLP of ``group`` against the ``planned`` curves {name: (ctrl, tf)}: initial
+    guesses straight, then bent (``BENDS``); rows for the pairs that can come close,
+    more rows and a warm re-solve when an unrowed pair comes closer than allowed."""
+    relevant = {p: pairs[p] for n in group for p in by_name.get(n, ())
+                if all(x in group or x in planned for x in p)}
+    guess_tf = {n: fixed_tf.get(n, t_first + interval * order[n]) for n in group}
+    seconds, status = 0.0, "not solved"
+    for bend in BENDS:
+        initial = {n: _initial(mission, n, goals[n], opts.degree, guess_tf[n], bend)
+                   for n in group}
+        guess = planned | {n: (initial[n][0][0, :, :2], guess_tf[n]) for n in group}
+        near = _closest(guess, relevant, mission.horizon, False, opts.tol)
+        rowed = {p: d for p, d in relevant.items() if near[p] < d + opts.near}
+        tf0 = None
+        for _ in range(MAX_ROUNDS):
+            team = _Team(mission, group, opts, fixed_tf, interval, order, tf0)
+            _goal_rows(team, mission, goals, group)
+            _obstacle_rows(team, mission, goals, group)
+            _separation(team, mission, rowed, group, planned, opts, common, order)
+            ok, status, secs = team.solve(initial)
+            seconds += secs
+            if not ok:
+                break
+            sol = {n: team.tr.values(n) for n in group}
+            tfs = {n: team.tf_value(n) for n in group}
+            pos = planned | {n: (sol[n][0][0, :, :2], tfs[n]) for n in group}
+            rest = {p: d for p, d in relevant.items() if p not in rowed}
+            got = _closest(pos, rest, mission.horizon, True, opts.tol)
+            close = {p: d for p, d in rest.items()
+                     if got[p] < d + opts.separation_margin / 2}
+            if not close:
+                return _Solved(sol, tfs, True, status, seconds, dict(team.tr.counts),
+                               len(rowed))
+            rowed |= close
+            free = [n for n in group if n not in fixed_tf]
+            initial, tf0 = sol, (tfs[free[0]] if free else None)
+        else:
+            status = f"{status}, but pairs without rows stayed too close after {MAX_ROUNDS} solves"
+    return _Solved({}, {}, False, status, seconds, {}, 0)
 
 
 def plan_team(mission: Mission, options: TeamOptions | None = None) -> Plan:
@@ -244,16 +458,27 @@ def plan_team(mission: Mission, options: TeamOptions | None = None) -> Plan:
         "joint" if len(names) <= opts.joint_limit else "sequential")
     common = arrival == "simultaneous"
     t0 = time.perf_counter()
-    curves: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    tfs: dict[str, float] = {}
-    solve_s, statuses = 0.0, []
-    rows = {"separation": 0, "dynamics": 0, "structure": 0, "bounds": 0}
+    unreachable = _unreachable(mission, goals, interval, order)
+    if unreachable:
+        return Plan(mission.name, "bernstein-team", Status.INFEASIBLE, notes=tuple(
+            unreachable) + ("proved by distance over speed: no trajectory satisfies the "
+                            "mission",), stats={"team_mode": mode})
     if mode == "joint":
         groups = [names]
     else:
         if common:   # the longest trip first: it sets the common arrival time
             names = sorted(names, key=lambda n: -_trip(mission, n, goals[n]))
         groups = [[n] for n in names]
+    t_first = _tf_guess(mission, goals, names, interval, order)
+    by_name: dict[str, list[tuple[str, str]]] = {}
+    for p in pairs:
+        for n in p:
+            by_name.setdefault(n, []).append(p)
+    curves: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    planned: dict[str, tuple[np.ndarray, float]] = {}
+    tfs: dict[str, float] = {}
+    solve_s, statuses, rowed = 0.0, [], 0
+    rows = {"separation": 0, "dynamics": 0, "structure": 0, "bounds": 0}
     for group in groups:
         fixed_tf = {}
         if tfs and common:
@@ -261,47 +486,37 @@ def plan_team(mission: Mission, options: TeamOptions | None = None) -> Plan:
         elif tfs:
             lead = min(tfs, key=lambda n: order[n])
             fixed_tf = {n: tfs[lead] + interval * (order[n] - order[lead]) for n in group}
-        team = _Team(mission, group, opts, fixed_tf, interval, order)
-        _goal_rows(team, mission, goals, group)
-        _obstacle_rows(team, mission, goals, group)
-        fixed = {n: (curves[n][0][0, :, :2], tfs[n]) for n in curves}
-        _separation(team, mission, pairs, group, fixed, opts, common, order)
-        t_first = _tf_guess(mission, names, interval, order)
-        guess = {n: fixed_tf.get(n, t_first + interval * order[n]) for n in group}
-        ok, status, secs = team.solve({n: _initial(mission, n, goals[n], opts.degree, guess[n])
-                                       for n in group})
-        solve_s += secs
-        statuses.append(status)
-        for k, v in team.tr.counts.items():
-            rows[k] += v
-        if not ok:
+        got = _solve_group(mission, group, goals, pairs, opts, fixed_tf, interval, order,
+                           planned, common, t_first, by_name)
+        solve_s += got.seconds
+        statuses.append(got.status)
+        if not got.ok:
+            done = f" ({len(curves)} planned before)" if mode == "sequential" else ""
             return Plan(mission.name, "bernstein-team", Status.ERROR, notes=(
-                f"team planning ({mode}): IPOPT ended {status} for {', '.join(group)}; no plan "
-                "(a local solver's failure proves nothing about feasibility)",),
-                stats={"team_mode": mode})
-        for n in group:
-            curves[n] = team.tr.values(n)
-            tfs[n] = team.tf_value(n)
+                f"team planning ({mode}): IPOPT ended {got.status} for {', '.join(group)} "
+                f"from {len(BENDS)} initial guesses{done}; no plan (a local solver's failure "
+                "proves nothing about feasibility)",), stats={"team_mode": mode})
+        for k, v in got.rows.items():
+            rows[k] += v
+        rowed += got.rowed
+        curves |= got.curves
+        tfs |= got.tfs
+        planned |= {n: (got.curves[n][0][0, :, :2], got.tfs[n]) for n in group}
     report = SolverReport("ipopt", statuses[-1], None, None, None,
                           time.perf_counter() - t0 - solve_s, solve_s, 0, 0, sum(rows.values()))
+    rows["separated_pairs"] = rowed
     return _check_team(mission, curves, tfs, pairs, opts, mode, arrival, interval, report, rows)
 
 
 def _speed(mission: Mission, name: str) -> float:
-    """A speed to guess arrival times by: a fixed wing's airspeed, else the bound on v
-    (1 when there is none)."""
-    agent = mission.agent(name)
-    if "speed" in agent.params and agent.model == "fixed_wing":
-        return float(agent.params["speed"])
-    for b in agent.input_bounds:
-        if [n for _, n in b.terms] == ["v"] and math.isfinite(b.hi):
-            return float(b.hi)
-    return 1.0
+    """A speed to guess arrival times by: the speed bound (1 when there is none)."""
+    v = _speed_bound(mission, name)
+    return 1.0 if v is None else v
 
 
-def _tf_guess(mission: Mission, names: list[str], interval: float, order: dict[str, int]) -> float:
+def _tf_guess(mission: Mission, goals: dict[str, str], names: list[str], interval: float,
+              order: dict[str, int]) -> float:
     """The first arrival time at which every trip is possible at its speed (straight)."""
-    goals = _goals(mission)
     need = max(_trip(mission, n, goals[n]) / _speed(mission, n) - interval * order[n]
                for n in names)
     top = mission.horizon - interval * (len(mission.agents) - 1)
@@ -314,26 +529,186 @@ def _trip(mission: Mission, name: str, goal: str) -> float:
     return float(np.hypot(a.start["x"] - c[0], a.start["y"] - c[1]))
 
 
-def _pieces(X: np.ndarray, tf: float, edges: np.ndarray) -> np.ndarray:
-    """The curve X (N+1, c) on [0, tf], then held, split on the common ``edges``:
-    (len(edges)-1, N+1, c) control points (de Casteljau, exact)."""
-    out = []
-    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-        if lo >= tf - 1e-12:
-            out.append(np.repeat(X[-1:], len(X), axis=0))
-            continue
-        s0, s1 = lo / tf, min(hi / tf, 1.0)
-        left = bz.subdivide(X, s1)[0] if s1 < 1.0 else X
-        out.append(bz.subdivide(left, s0 / s1)[1] if s0 > 0 else left)
-    return np.stack(out)
+# ------------------------------------------------------------------ checks
+
+class _NotCertified(Exception):
+    """The formula has a construct ``certified_robustness`` does not bound."""
+
+
+class _Certifier:
+    """A lower bound of the continuous-time robustness, on [lo, hi], of formulas (NNF)
+    over piecewise Bezier position curves (``certified_robustness``)."""
+
+    def __init__(self, mission: Mission, coeffs: dict[str, np.ndarray], edges: np.ndarray,
+                 h: float, pair_bounds: dict[tuple[str, str], np.ndarray], tol: float):
+        self.m, self.c, self.e, self.h, self.tol = mission, coeffs, edges, h, tol
+        self.pairs = pair_bounds
+        self.end = float(edges[-1])
+        self.memo: dict[tuple[int, float, float], float] = {}
+
+    def bound(self, f: ast.Formula, lo: float, hi: float) -> float:
+        key = (id(f), lo, hi)
+        if key not in self.memo:
+            self.memo[key] = self._bound(f, lo, hi)
+        return self.memo[key]
+
+    def _covering(self, lo: float, hi: float) -> list[tuple[int, float, float]]:
+        """(piece k, lo_k, hi_k): the pieces that cover [lo, hi], clipped to it."""
+        e = self.e
+        if hi <= lo:
+            k = min(int(np.searchsorted(e, lo, side="right")) - 1, len(e) - 2)
+            return [(max(k, 0), lo, lo)]
+        ks = np.flatnonzero((e[:-1] < hi) & (e[1:] > lo))
+        return [(int(k), max(e[k], lo), min(e[k + 1], hi)) for k in ks]
+
+    def _bound(self, f: ast.Formula, lo: float, hi: float) -> float:
+        match f:
+            case ast.Const(v):
+                return math.inf if v else -math.inf
+            case ast.And(args):
+                return min((self.bound(a, lo, hi) for a in args), default=math.inf)
+            case ast.Or(args):
+                return max((self.bound(a, lo, hi) for a in args), default=-math.inf)
+            case ast.Always(i, c):
+                wlo, whi = lo + i.lo, self._window_end(i, c, hi)
+                if wlo > whi + 1e-12:
+                    return math.inf              # the monitor's +inf fill past the end
+                return min(self.bound(c, a, b) for _, a, b in self._covering(wlo, whi))
+            case ast.Eventually(i, c):
+                return self._eventually(i, c, lo, hi, 0)
+            case ast.InRegion() | ast.Dist():
+                return self._atom(f, f, lo, hi)
+            case ast.Not(ast.InRegion() as g):
+                return self._atom(f, g, lo, hi)
+        raise _NotCertified(f"{type(f).__name__} is not bounded on team plans")
+
+    def _window_end(self, i: ast.Interval, c: ast.Formula, hi: float) -> float:
+        """Where a window from time ``hi`` ends: ``hi + b``, or for an unbounded operator
+        the last instant at which the operand's own horizon fits (the monitor's rule)."""
+        if i.bounded:
+            return min(hi + i.hi, self.end)
+        return self.end - horizon_steps(c, self.m.dt) * self.m.dt
+
+    def _eventually(self, i: ast.Interval, c: ast.Formula, lo: float, hi: float,
+                    depth: int) -> float:
+        """F: a witness instant s in every window [t + a, t + b], t in [lo, hi], i.e.
+        s in [hi + a, lo + b]; only sample instants count as witnesses (so the bound
+        holds for the sampled monitor too). [lo, hi] is halved when that is empty."""
+        wlo, whi = hi + i.lo, self._window_end(i, c, lo)
+        if wlo > whi + 1e-12:
+            if hi - lo > 1e-9 and depth < 8:
+                mid = 0.5 * (lo + hi)
+                return min(self._eventually(i, c, lo, mid, depth + 1),
+                           self._eventually(i, c, mid, hi, depth + 1))
+            return -math.inf
+        best = -math.inf
+        for _, a, b in self._covering(wlo, whi):
+            a, b = math.ceil(a / self.h - 1e-9) * self.h, math.floor(b / self.h + 1e-9) * self.h
+            if a > b + 1e-12:
+                continue
+            # witnesses: the piece's first and last sample instants and the stretches of
+            # WITNESS_SPLITS equal parts of it (one instant suffices; stretches are
+            # bounded as a whole, so shorter ones are less conservative)
+            cuts = np.unique(np.round(np.linspace(a, max(a, b), WITNESS_SPLITS + 1)
+                                      / self.h)) * self.h          # on the sample grid
+            spans = [(a, a), (b, b)] + list(zip(cuts[:-1], cuts[1:], strict=True))
+            best = max(best, max(self.bound(c, float(u), float(max(u, v))) for u, v in spans))
+        return best
+
+    def _points(self, agent: str, lo: float, hi: float) -> tuple[np.ndarray, int]:
+        """Control points of ``agent``'s curve on [lo, hi] (inside one piece)."""
+        k, _, _ = self._covering(lo, hi)[0]
+        P, a, b = self.c[agent][k], self.e[k], self.e[k + 1]
+        if lo <= a and hi >= b:
+            return P, k
+        if hi <= lo:
+            return bz.evaluate(P, [lo], a, b), k
+        return _restrict(P, 1.0, (lo - a) / (b - a), (hi - a) / (b - a)), k
+
+    def _atom(self, f: ast.Formula, g, lo: float, hi: float) -> float:
+        if isinstance(g, ast.Dist):
+            if g.op not in (">=", ">"):
+                raise _NotCertified(f"dist(...) {g.op} is not bounded on team plans")
+            pa, k = self._points(g.a, lo, hi)
+            pb, _ = self._points(g.b, lo, hi)
+            if pa.shape == self.c[g.a][k].shape and lo <= self.e[k] and hi >= self.e[k + 1]:
+                key = (g.a, g.b) if (g.a, g.b) in self.pairs else (g.b, g.a)
+                return float(self.pairs[key][k]) - g.rhs
+            low = _pair_lower(pa[None], pb[None], np.array([lo, max(hi, lo + 1e-12)]),
+                              g.rhs, hi > lo, self.tol)
+            return float(low[0]) - g.rhs
+        region = self.m.regions[g.region]
+        if region.velocity is not None or region.closed is not None:
+            raise _NotCertified(f"region {g.region} moves or has doors")
+        inside = f is g
+        A, B = halfplanes(region.shape, g.buffer, outer=not inside)
+        pts, _ = self._points(g.agent, lo, hi)
+        margins = pts @ A.T - B[None, :]                  # (points, faces): a p - b
+        if not inside:
+            return float(np.max(np.min(margins, axis=0)))
+        low = float(np.min(-margins))
+        if low >= 0:
+            return low
+        # a control point outside: the polyhedral margin is no lower bound there (the
+        # distance to a corner exceeds every face's); the distance to the convex region
+        # is convex, so on the hull it is at most its largest value at a control point
+        sd = region.signed_distance(pts, np.zeros(len(pts)), g.buffer)
+        return float(min(0.0, np.min(sd)))
+
+
+def certified_robustness(mission: Mission, coeffs: dict[str, np.ndarray], edges: np.ndarray,
+                         h: float, pair_bounds: dict[tuple[str, str], np.ndarray],
+                         tol: float = 1e-3) -> tuple[float | None, str]:
+    """A lower bound of the robustness of ``mission.formula`` at t = 0, both in
+    continuous time and on any sample grid of period ``h``, for the position curves
+    ``coeffs`` {agent: (K, N+1, 2)} on the pieces between ``edges``; ``pair_bounds``
+    {(a, b): (K,)} certified lower bounds of each pair's distance per piece.
+
+    Atoms on a piece (or part of one, by exact subdivision), as the Bezier MILP encodes
+    them (``stlplan.smooth.encode``): ``in(R)`` the least polyhedral margin of the
+    control points inside R's faces (``halfplanes``, inscribed for circles), ``!in(R)``
+    the best single face with every control point beyond it (circumscribed), affine
+    margins being Bezier polynomials whose values lie between their control points';
+    ``dist(a, b) >= d`` the certified distance minus d. ``&``/``|``: min/max; ``G``:
+    the least bound over the pieces its windows touch; ``F``: the best bound over sample
+    instants in every window. (None, why) for a construct it does not bound (until,
+    next, predicates on other signals, moving regions)."""
+    try:
+        cert = _Certifier(mission, coeffs, edges, h, pair_bounds, tol)
+        return cert.bound(nnf(mission.formula), 0.0, 0.0), ""
+    except _NotCertified as exc:
+        return None, f"not certified: {exc}"
+
+
+def _simulated_deviation(mission: Mission, curves, tfs, trajs) -> float:
+    """Max over vehicles and samples up to its arrival of |simulated - planned position|:
+    the nonlinear model integrated (``nlp.simulate_batch``, the vehicles of one model
+    and arrival time together) under the plan's input curves."""
+    groups: dict[tuple, list] = {}
+    for tj in trajs:
+        veh = agent_vehicle(mission.agent(tj.agent))
+        key = (veh.model, tuple(sorted(veh.params.items())), veh.states, tfs[tj.agent])
+        groups.setdefault(key, []).append((veh, tj))
+    deviation = 0.0
+    for (_, _, _, tf), members in groups.items():
+        veh, times = members[0][0], members[0][1].times
+        flying = times <= tf
+        starts = np.stack([curves[tj.agent][0][0, 0] for _, tj in members])
+        U = np.stack([curves[tj.agent][1] for _, tj in members])
+        xs = simulate_batch(veh, starts, U, tf, times[flying])
+        planned = np.stack([tj.states[flying, :2] for _, tj in members])
+        deviation = max(deviation, float(np.max(np.linalg.norm(xs[:, :, :2] - planned,
+                                                               axis=2))))
+    return deviation
 
 
 def _check_team(mission: Mission, curves, tfs, pairs, opts: TeamOptions, mode: str,
                 arrival: str, interval: float, report: SolverReport, rows: dict) -> Plan:
+    """The team plan with its independent checks (module docstring): dense monitor,
+    certified pair distances, certified robustness (the guarantee), simulation."""
     from stlplan.smooth.planner import MIN_SAMPLES
     edges = np.unique(np.concatenate([[0.0, mission.horizon], [min(t, mission.horizon)
                                                                for t in tfs.values()]]))
-    K = len(edges) - 1
     coeffs = {n: _pieces(X[0, :, :2], tfs[n], edges) for n, (X, _) in curves.items()}
     h = mission.dt / math.ceil(MIN_SAMPLES * mission.dt / max(min(np.diff(edges)), mission.dt))
     times = np.arange(round(mission.horizon / h) + 1) * h
@@ -345,38 +720,64 @@ def _check_team(mission: Mission, curves, tfs, pairs, opts: TeamOptions, mode: s
         xs = bz.evaluate(X[0], tau)
         us = np.where((times < tf)[:, None], bz.evaluate(U[0], tau), 0.0)[:-1]
         trajs.append(Trajectory(agent.name, times, agent.states, xs, agent.inputs, us))
-    deviation = 0.0
-    for tj in trajs:                  # the nonlinear model under the plan's inputs
-        X, U = curves[tj.agent]
-        tf = tfs[tj.agent]
-        flying = tj.times <= tf
-        xs = simulate(agent_vehicle(mission.agent(tj.agent)), X[0, 0], U, tf, tj.times[flying])
-        gap = xs[:, :2] - tj.states[flying, :2]
-        deviation = max(deviation, float(np.max(np.hypot(gap[:, 0], gap[:, 1]))))
-    sep = {}
-    for (a, b) in pairs:
-        sep[(a, b)] = min(curve_curve_distance(coeffs[a][k], coeffs[b][k], opts.tol,
-                                               edges[k], edges[k + 1]).lower for k in range(K))
+    deviation = _simulated_deviation(mission, curves, tfs, trajs)
+    pair_bounds = _pairs_lower(coeffs, pairs, edges, True, opts.tol)
+    sep = {p: float(v.min()) for p, v in pair_bounds.items()}
     worst = min((sep[p] - d for p, d in pairs.items()), default=math.inf)
+    plan = Plan(mission.name, "bernstein-team", Status.OPTIMAL, tuple(trajs), report=report,
+                coefficients=coeffs, durations=tuple(float(x) for x in np.diff(edges)))
+    dense = robustness(mission.formula, plan.trace(), mission.regions)
+    certified, why = certified_robustness(mission, coeffs, edges, h, pair_bounds, opts.tol)
+    if certified is not None and dense < certified - AGREE_TOL:
+        raise CertifierBug(f"plan_team: the dense monitor gives robustness {dense:.9g} below "
+                           f"the certified bound {certified:.9g} (mission {mission.name}): "
+                           "a bug in the certifier")
+    guarantee = CONTINUOUS if certified is not None and certified > 0 else SAMPLED
+    notes = _team_notes(curves, tfs, pairs, sep, opts, mode, arrival, interval, deviation,
+                        certified, why)
+    stats = {"team_mode": mode, "vehicles": len(curves), "sim_max_deviation": deviation,
+             "certified_separation_margin": worst if math.isfinite(worst) else 0.0,
+             "dense_samples_per_segment": int(round(min(np.diff(edges)) / h)),
+             **({"certified_robustness": certified} if certified is not None else {}),
+             **{f"arrival_{n}": t for n, t in tfs.items()},
+             **{f"rows_{k}": v for k, v in rows.items()}}
+    return replace(plan, robustness=dense, milp_robustness=certified, guarantee=guarantee,
+                   notes=tuple(notes), stats=stats)
+
+
+def _team_notes(curves, tfs, pairs, sep, opts: TeamOptions, mode: str, arrival: str,
+                interval: float, deviation: float, certified: float | None,
+                why: str) -> list[str]:
+    from stlplan.smooth.planner import round_down
     how = "one NLP" if mode == "joint" else \
         "one NLP per vehicle, each against the curves already planned"
     sep_rows = ("Bernstein coefficients of the squared distance (all t)"
                 if arrival == "simultaneous" else f"{opts.separation_samples} sampled instants")
+    shown = list(tfs.items())[:10]
     notes = [f"team of {len(curves)} planned {mode} ({how}), "
              f"arrival {arrival}" + (f" every {interval:g}" if arrival == "intervals" else "")
-             + ": arrival times " + ", ".join(f"{n} {t:.3f}" for n, t in tfs.items()),
+             + ": arrival times " + ", ".join(f"{n} {t:.3f}" for n, t in shown)
+             + (", ..." if len(tfs) > len(shown) else ""),
              "after its arrival a vehicle's samples hold its arrival state",
-             f"simulation of the nonlinear models under the plan's inputs (solve_ivp): "
-             f"deviation <= {deviation:.3g} m",
-             f"separation rows: {sep_rows}"]
-    notes += [f"certified distance {a}-{b} >= {v:.4g} m (required {pairs[(a, b)]:g})"
-              for (a, b), v in sep.items()]
-    plan = Plan(mission.name, "bernstein-team", Status.OPTIMAL, tuple(trajs), report=report,
-                notes=tuple(notes), coefficients=coeffs,
-                durations=tuple(float(x) for x in np.diff(edges)),
-                stats={"team_mode": mode, "vehicles": len(curves), "sim_max_deviation": deviation,
-                       "certified_separation_margin": worst if math.isfinite(worst) else 0.0,
-                       **{f"arrival_{n}": t for n, t in tfs.items()},
-                       **{f"rows_{k}": v for k, v in rows.items()}})
-    rho = robustness(mission.formula, plan.trace(), mission.regions)
-    return replace(plan, robustness=rho, guarantee=SAMPLED)
+             f"separation rows: {sep_rows}, for the pairs whose curves can come within "
+             f"{opts.near:g} m of the required distance (the others certified after the solve)"]
+    closest = sorted(sep, key=lambda p: sep[p] - pairs[p])[:10]
+    notes += [f"certified distance {a}-{b} >= {round_down(sep[(a, b)])} m (required "
+              f"{pairs[(a, b)]:g})" for a, b in closest]
+    if len(sep) > len(closest):
+        notes.append(f"... and {len(sep) - len(closest)} more pairs, each further from its "
+                     "required distance")
+    if certified is None:
+        notes.append(why)
+    else:
+        notes.append(f"certified continuous-time robustness of the stored position curves "
+                     f">= {certified:.4g} (control points, polyhedral margins, certified "
+                     "distances)" + ("" if certified > 0 else ": not positive, so the plan "
+                                     "is only checked on samples"))
+    bound = "" if certified is None else (
+        f"; the vehicles' robustness is then >= {certified - 2 * deviation:.4g} (certified "
+        "minus twice the deviation: region margins move 1:1, distances 2:1 with it)")
+    notes.append("the guarantee is about the position curves the plan stores; simulation of "
+                 f"the nonlinear models under the plan's inputs (solve_ivp): deviation <= "
+                 f"{deviation:.3g} m" + bound)
+    return notes

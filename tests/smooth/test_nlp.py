@@ -118,3 +118,25 @@ def test_separation_rows_bound_the_squared_distance():
 def test_empty_reference_is_refused(mission):
     with pytest.raises(StlplanError, match="no trajectories"):
         nlp.refine(mission, Plan("uni_small", "milp", "infeasible"))
+
+
+def test_batched_simulation_matches_each_vehicle_alone_and_the_closed_form():
+    """simulate_batch (the team check's one solve_ivp for many vehicles) against each
+    vehicle simulated alone and, for constant inputs, the unicycle's closed-form arc."""
+    from stlplan.smooth.vehicles import vehicle
+    veh = vehicle("unicycle", {}, ("x", "y", "theta"), ("v", "omega"))
+    rng = np.random.default_rng(5)
+    V, N, T = 4, 5, 3.0
+    starts = rng.uniform(-1, 1, (V, 3))
+    U = np.repeat(rng.uniform(0.2, 1.0, (V, 1, 1, 2)), N + 1, axis=2)     # constant inputs
+    times = np.linspace(0, T, 31)
+    batch = nlp.simulate_batch(veh, starts, U, T, times)
+    for i in range(V):
+        alone = nlp.simulate(veh, starts[i], U[i], T, times)
+        np.testing.assert_allclose(batch[i], alone, atol=1e-7)
+        v, w = U[i, 0, 0]
+        x0, y0, th0 = starts[i]
+        th = th0 + w * times
+        exact = np.column_stack([x0 + v / w * (np.sin(th) - np.sin(th0)),
+                                 y0 - v / w * (np.cos(th) - np.cos(th0)), th])
+        np.testing.assert_allclose(batch[i], exact, atol=1e-6)
