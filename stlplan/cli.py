@@ -69,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Robustness at t = 0 and the verdict of a formula on a "
                        "trace. Exit 0 satisfied, 1 violated, 3 unknown, 2 bad input.")
     p.add_argument("paths", nargs="+", metavar="PATH", type=T.input_path,
-                   help="SPEC.stl TRACE.csv; with --formula, [SPEC.stl] TRACE.csv (the "
+                   help="SPEC.stl TRACE (CSV, - for stdin, or a plan/execution JSON); with --formula, [SPEC.stl] TRACE (the "
                         "mission supplying regions and agents)")
     p.add_argument("--formula", help="the formula (else the mission's requirements)")
     p.add_argument("--spec", type=T.input_path, help=argparse.SUPPRESS)   # old spelling
@@ -221,6 +221,23 @@ def cmd_fmt(args) -> int:
     return EXIT_OK
 
 
+def _offline_trace(path: str):
+    """The trace ``monitor`` judges: a CSV file, ``-`` (CSV on stdin), or a plan or
+    execution JSON file (``results.document_trace``: what ``plan``/``track -o`` wrote)."""
+    from stlplan.logic.trace import Trace
+    if path == "-":
+        return Trace.from_csv_text(sys.stdin.read(), "<stdin>")
+    try:
+        with open(path, "rb") as fh:
+            json_like = fh.read(64).lstrip().startswith(b"{")
+    except OSError:
+        json_like = False          # Trace.from_csv names the problem
+    if json_like:
+        from stlplan.results import document_trace
+        return document_trace(path)
+    return Trace.from_csv(path)
+
+
 def cmd_monitor(args) -> int:
     from stlplan.errors import StlplanError
     from stlplan.logic.parser import parse_formula
@@ -253,7 +270,7 @@ def cmd_monitor(args) -> int:
         return _monitor_online(args, formula, regions, trace_path)
     if args.stop_on_violation:
         raise StlplanError("--stop-on-violation needs --online")
-    trace = Trace.from_csv(trace_path)
+    trace = _offline_trace(trace_path)
     policy = Policy.of(args.policy)
     result = evaluate(formula, trace, regions, policy, args.tolerance)
     out = [f"formula    {to_text(formula)}",

@@ -292,6 +292,25 @@ def trajectories_trace(trajectories: tuple[Trajectory, ...]) -> Trace:
 EXECUTION_SCHEMA = "stlplan.execution/1"
 
 
+def document_trace(path: str) -> Trace:
+    """The trajectories of a plan (``stlplan.plan/*``) or an execution
+    (``stlplan.execution/1``) file as a monitorable trace (``trajectories_trace``), so
+    that ``stlplan monitor SPEC plan.json`` judges what a planner or a plant wrote.
+    Validated by the schema files; a document of another kind raises StlplanError
+    naming the file."""
+    from stlplan.io import read_json
+    body = read_json(path, READABLE_SCHEMAS + (EXECUTION_SCHEMA,))
+    if body["schema"] != EXECUTION_SCHEMA:
+        return _PlanReader(str(path)).plan(body).trace()
+    return trajectories_trace(tuple(
+        Trajectory(name, np.asarray(a["times"], float), tuple(a["states"]),
+                   np.column_stack([a["states"][n] for n in a["states"]]).astype(float),
+                   tuple(a["inputs"]),
+                   np.column_stack([a["inputs"][n] for n in a["inputs"]]).astype(float)
+                   if a["inputs"] else np.zeros((len(a["times"]) - 1, 0)))
+        for name, a in body["agents"].items()))
+
+
 @dataclass(frozen=True)
 class Execution:
     """What a plant did when tracking a plan (``stlplan.control.track``).

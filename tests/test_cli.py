@@ -575,3 +575,32 @@ def test_a_campaign_plan_job_seed_is_the_solver_seed():
     assert parse_options("run", {"seed": 3}, SPEC).seed == 3
     args = parse_options("track", {"plan": "p.json", "seed": 2}, SPEC)
     assert (args.spec, args.plan, args.seed) == (str(SPEC), "p.json", 2)
+
+
+# -- monitor judges what plan and track wrote (JSON) and CSV on stdin -------------------
+
+def test_monitor_reads_plan_and_execution_json_and_stdin(tmp_path, capsys, monkeypatch):
+    """`monitor SPEC plan.json` gives the robustness `plan` recorded, `monitor SPEC
+    ex.json` the one `track` recorded (both the monitor's, on other code paths: the
+    planner's Plan object, track's Execution); `-` reads CSV from stdin; a JSON document
+    of another kind is refused, exit 2."""
+    import json
+    spec = str(REPO / "specs" / "reach_avoid.stl")
+    plan, ex, csv_path = tmp_path / "p.json", tmp_path / "ex.json", tmp_path / "t.csv"
+    assert main(["plan", spec, "--quiet", "-o", str(plan), "--csv", str(csv_path)]) == 0
+    assert main(["track", spec, "--plan", str(plan), "-o", str(ex), "--disturbance", "0.05",
+                 "--seed", "3"]) in (0, 1)
+    capsys.readouterr()
+    for doc in (plan, ex):
+        recorded = json.loads(doc.read_text())["robustness"]
+        code = main(["monitor", spec, str(doc)])
+        line = next(s for s in capsys.readouterr().out.splitlines()
+                    if s.startswith("robustness"))
+        assert math.isclose(float(line.split()[1]), recorded, rel_tol=1e-5, abs_tol=1e-6)
+        assert code == (0 if recorded > 0 else 1)
+    monkeypatch.setattr("sys.stdin", io.StringIO(csv_path.read_text()))
+    assert main(["monitor", spec, "-"]) == 0
+    other = tmp_path / "v.json"
+    other.write_text('{"schema": "stlplan.verify/1"}')
+    assert main(["monitor", spec, str(other)]) == 2
+    assert "v.json" in capsys.readouterr().err
