@@ -69,8 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Robustness at t = 0 and the verdict of a formula on a "
                        "trace. Exit 0 satisfied, 1 violated, 3 unknown, 2 bad input.")
     p.add_argument("paths", nargs="+", metavar="PATH", type=T.input_path,
-                   help="SPEC.stl TRACE (CSV, - for stdin, or a plan/execution JSON); with --formula, [SPEC.stl] TRACE (the "
-                        "mission supplying regions and agents)")
+                   help="SPEC.stl TRACE (CSV, - for stdin, or a plan/execution JSON); "
+                        "with --formula, [SPEC.stl] TRACE (the mission supplying regions "
+                        "and agents)")
     p.add_argument("--formula", help="the formula (else the mission's requirements)")
     p.add_argument("--spec", type=T.input_path, help=argparse.SUPPRESS)   # old spelling
     p.add_argument("--policy", choices=["strict", "weak", "strong"], default="strict",
