@@ -244,7 +244,6 @@ def cmd_monitor(args) -> int:
     from stlplan.logic.parser import parse_formula
     from stlplan.logic.printer import to_text
     from stlplan.logic.robustness import Policy, Verdict, evaluate, robustness_signal
-    from stlplan.logic.trace import Trace
 
     if args.formula is not None:          # [SPEC] TRACE, or the old TRACE --spec SPEC
         if len(args.paths) not in (1, 2) or (len(args.paths) == 2 and args.spec):
