@@ -10,9 +10,14 @@ Usage::
 2. Solver-bound jobs (``--solves`` MILP plans of specs/reach_avoid.stl through
    ``stlplan.campaign.sweep.run_job``, SCIP): wall time on 1 worker and on 2 workers,
    the speed-up.
-3. Scheduling overhead for 1 s jobs (``--long`` jobs that sleep 1 s, so that the
+3. Scheduling overhead for 1 s jobs (6 and ``--long`` jobs that sleep 1 s, so that the
    measure is the engine's and not the CPU share other programs leave): wall time on
-   2 workers against the ideal ``long / 2`` seconds; target < 5 %.
+   2 warm workers against the ideal ``jobs / 2`` seconds, target < 5 %; beside it the
+   peer, plain Dask (``client.map`` on a ``LocalCluster`` with Dask's defaults).
+   Start-up is reported apart: our engine with stlplan.campaign.preload (fork server)
+   against a default ``LocalCluster`` (spawn) whose workers then import the same
+   modules; and the other fixed costs: one Dask round trip, one result row written
+   (``Store.append``, fsync), one job pickled.
 4. Threads or processes per worker for SCIP: the same solver-bound jobs on one worker
    process with 2 threads against 2 processes of 1 thread; and raw pyscipopt
    ``optimizeNogil`` on 2 threads against the two solves one after the other (does
@@ -24,7 +29,10 @@ Timings on a shared machine are noisy; compare the ratios within one run.
 from __future__ import annotations
 
 import argparse
+import logging
+import pickle
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -35,7 +43,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from stlplan.campaign.engine import Engine  # noqa: E402
+from stlplan.campaign.store import Store  # noqa: E402
 from stlplan.campaign.sweep import run_job  # noqa: E402
+
+PRELOAD = "stlplan.campaign.preload"
 
 SPEC = ROOT / "specs" / "reach_avoid.stl"
 
@@ -88,13 +99,61 @@ def solver_jobs(n: int) -> None:
           f"(speed-up {one / threads2:.2f}x)")
 
 
-def long_jobs(n: int) -> None:
-    with Engine(workers=2) as eng:
-        timed(eng, sleep_one, [0, 1], batch_size=1)
-        wall = timed(eng, sleep_one, list(range(n)))
+def noop(x: int) -> int:
+    return x
+
+
+def import_preload() -> None:
+    __import__(PRELOAD)
+
+
+def _overhead(wall: float, n: int) -> str:
     ideal = n / 2
-    print(f"1 s jobs       {n} jobs on 2 workers: {wall:.3f} s against the ideal {ideal:.1f} s: "
-          f"overhead {100 * (wall - ideal) / ideal:.2f} % (target < 5 %)")
+    return f"{wall:.3f} s against the ideal {ideal:.1f} s: {100 * (wall - ideal) / ideal:5.2f} %"
+
+
+def long_jobs(n: int) -> None:
+    """Our engine beside plain Dask, the same jobs on warm workers, then the fixed costs."""
+    from distributed import Client, LocalCluster
+    counts = sorted({6, n})
+    t0 = time.perf_counter()
+    with Engine(workers=2, preload=(PRELOAD,)) as eng:
+        ours_start = time.perf_counter() - t0
+        timed(eng, sleep_one, [0, 1], batch_size=1)
+        ours = {k: timed(eng, sleep_one, list(range(k))) for k in counts}
+        t0 = time.perf_counter()
+        for i in range(20):
+            eng.client.submit(noop, i, pure=False).result()
+        trip = (time.perf_counter() - t0) / 20
+    t0 = time.perf_counter()
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None,
+                      silence_logs=logging.CRITICAL) as cluster, Client(cluster) as client:
+        client.run(import_preload)
+        dask_start = time.perf_counter() - t0
+        client.gather(client.map(sleep_one, [0, 1], pure=False))
+        peer = {}
+        for k in counts:
+            t0 = time.perf_counter()
+            client.gather(client.map(sleep_one, list(range(k)), pure=False))
+            peer[k] = time.perf_counter() - t0
+    for k in counts:
+        print(f"1 s jobs       {k:3d} jobs on 2 workers: engine {_overhead(ours[k], k)} | "
+              f"plain Dask {_overhead(peer[k], k)}  (target < 5 %)")
+    job = plan_job(0)
+    with tempfile.TemporaryDirectory() as d:
+        store = Store(d)
+        t0 = time.perf_counter()
+        for i in range(50):
+            store.append({"key": str(i), **job, "robustness": 0.1})
+        row = (time.perf_counter() - t0) / 50
+    t0 = time.perf_counter()
+    for _ in range(1000):
+        size = len(pickle.dumps(job))
+    pickled = (time.perf_counter() - t0) / 1000
+    print(f"fixed costs    start-up: engine (fork server, preloaded) {ours_start:.2f} s, "
+          f"LocalCluster defaults + the same imports {dask_start:.2f} s | one round trip "
+          f"{1000 * trip:.1f} ms | one row written {1000 * row:.2f} ms | one job pickled "
+          f"{size} B in {1e6 * pickled:.0f} us")
 
 
 def nogil() -> None:

@@ -8,12 +8,23 @@ Dask (``dask.distributed``) and yields each item's result as it completes.
   memory and queue come from dask's jobqueue configuration, ``~/.config/dask/jobqueue.yaml``);
   ``Engine(scheduler="serial")`` runs everything in this process, without Dask.
 - Batching: tiny jobs drown in scheduling overhead (a Dask task costs about a
-  millisecond of scheduler time; dask/distributed #2327, Ray #9008), so several items
-  go into one Dask task. Without ``batch_size``, the first jobs run alone, two per
-  worker (one running, one queued); the first to finish measures a job and the rest
-  are cut into batches of about ``TARGET_TASK_SECONDS`` (0.25 s, inside the 50 ms - 1 s
-  band), never so large that a worker is left idle (at most a quarter of a worker's
-  share).
+  millisecond of scheduler time on an idle machine, 15 ms on this loaded one;
+  dask/distributed #2327, Ray #9008), so several items go into one Dask task. At most
+  ``IN_FLIGHT`` tasks per worker are submitted at a time; without ``batch_size``, the
+  first ones hold one job each, and every later task is cut to about
+  ``TARGET_TASK_SECONDS`` (0.25 s, inside the 50 ms - 1 s band) of work by the median
+  time of the jobs measured so far (so a first job slowed by a cache fill does not
+  fix the size for good), never so large that a worker is left idle (at most a
+  quarter of a worker's share of what is left).
+- Fixed costs (benchmarks/README.md, "Campaign engine"): on a local cluster the worker
+  processes are forked from a fork server that has imported ``preload`` (for
+  campaigns: stlplan.campaign.preload, the planners, simulation, monitor and parsers),
+  so no worker pays those imports on its first job; on any cluster a worker plugin
+  imports ``preload`` as the worker starts (also after a restart).
+  ``startup_seconds`` is the start-up (cluster, workers, preload), reported apart from
+  the jobs. Dask's scheduler already keeps the next task queued on a one-thread worker
+  (``worker-saturation`` 1.1 rounds up to 2 tasks), so a worker does not wait a round
+  trip between tasks.
 - Failures: a job that raises, exceeds ``timeout`` (seconds, per job) or whose worker
   dies is retried up to ``retries`` more times, alone; the final ``JobResult`` carries
   the last error and the number of attempts. A job cut off by its time limit leaves its
@@ -32,10 +43,13 @@ Dask (``dask.distributed``) and yields each item's result as it completes.
 from __future__ import annotations
 
 import contextlib
+import importlib
 import logging
 import math
+import multiprocessing
 import os
 import signal
+import statistics
 import threading
 import time
 import traceback
@@ -49,6 +63,10 @@ from stlplan.errors import StlplanError
 
 #: seconds of work one Dask task should carry when the batch size is automatic
 TARGET_TASK_SECONDS = 0.25
+#: tasks submitted at a time per worker (running, queued on it, one more at the scheduler)
+IN_FLIGHT = 3
+#: how many recent job times the automatic batch size takes the median of
+MEASURED = 64
 #: the cluster kinds dask-jobqueue provides, and their class names
 CLUSTERS = {"slurm": "SLURMCluster", "pbs": "PBSCluster", "sge": "SGECluster",
             "lsf": "LSFCluster"}
@@ -184,13 +202,45 @@ def _workers_ignore_sigint() -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
 
 
+def _import_all(modules: Sequence[str]) -> None:
+    for name in modules:
+        importlib.import_module(name)
+
+
+def _preload_plugin(modules: Sequence[str]) -> Any:
+    """A Dask worker plugin importing ``modules`` on each worker as it starts, restarted
+    workers included (defined here so that importing the engine does not import Dask)."""
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class Preload(WorkerPlugin):
+        name = "stlplan-preload"
+
+        def setup(self, worker: Any) -> None:
+            _import_all(modules)
+    return Preload()
+
+
+def _fork_server(modules: Sequence[str]) -> dict[str, str]:
+    """Dask config that starts local workers from a fork server which has imported
+    ``modules`` (and distributed), where the platform has one; else {} (spawn)."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return {}
+    import dask
+    from distributed.utils import get_mp_context
+    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+        ctx = get_mp_context()        # sets dask's own preload list once: replace it
+    ctx.set_forkserver_preload(["distributed", *modules])    # no effect once started
+    return {"distributed.worker.multiprocessing-method": "forkserver"}
+
+
 class Engine:
     """A context manager owning a Dask client (and the cluster it started, if any);
-    ``map`` runs a function over work items on it. See the module docstring."""
+    ``map`` runs a function over work items on it. ``preload``: modules the workers
+    import before their first job. See the module docstring."""
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None,
                  cluster: str | None = None, threads_per_worker: int = 1,
-                 processes: bool = True) -> None:
+                 processes: bool = True, preload: Sequence[str] = ()) -> None:
         if workers is not None and workers < 1:
             raise StlplanError(f"--workers {workers}: expected a positive number of workers")
         if threads_per_worker < 1:
@@ -206,18 +256,29 @@ class Engine:
         self.scheduler, self.cluster_kind = scheduler, cluster
         self.workers = 1 if scheduler == SERIAL else (workers or os.cpu_count() or 1)
         self.threads_per_worker, self.processes = threads_per_worker, processes
+        self.preload = tuple(preload)
         self.client: Any = None
+        self.startup_seconds = 0.0
         self._cluster: Any = None
+        self._config = contextlib.ExitStack()
         self._spared: set = set()
 
     @property
     def serial(self) -> bool:
         return self.scheduler == SERIAL
 
+    @property
+    def _local(self) -> bool:
+        """A LocalCluster this engine started (its worker count is known)."""
+        return self._cluster is not None and self.cluster_kind is None
+
     # -- lifetime ---------------------------------------------------------------
 
     def __enter__(self) -> Engine:
+        t0 = time.perf_counter()
         if self.serial:
+            _import_all(self.preload)
+            self.startup_seconds = time.perf_counter() - t0
             return self
         from distributed import Client
         if self.scheduler is not None:
@@ -229,6 +290,15 @@ class Engine:
         else:
             self._cluster = self._start_cluster()
             self.client = Client(self._cluster)
+        if self.preload:
+            try:
+                self.client.register_plugin(_preload_plugin(self.preload))
+            except Exception as exc:      # a worker without stlplan (a remote cluster)
+                self.__exit__()
+                raise StlplanError(f"the Dask workers cannot import {', '.join(self.preload)}:"
+                                   f" {_describe(exc)}", hint="install stlplan (the same "
+                                   "version) where the workers run") from None
+        self.startup_seconds = time.perf_counter() - t0
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -238,14 +308,17 @@ class Engine:
         if self._cluster is not None:
             self._cluster.close()
             self._cluster = None
+        self._config.close()
 
     def _start_cluster(self) -> Any:
         import dask
         if self.cluster_kind is not None:
             return self._jobqueue_cluster()
         from distributed import LocalCluster
-        with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
-                warnings.catch_warnings(), _workers_ignore_sigint():
+        # held while the engine lives: a worker restarted later starts the same way
+        self._config.enter_context(dask.config.set({
+            "distributed.scheduler.allowed-failures": 0, **_fork_server(self.preload)}))
+        with warnings.catch_warnings(), _workers_ignore_sigint():
             warnings.filterwarnings("ignore", message="Port .* is already in use")
             return LocalCluster(n_workers=self.workers, threads_per_worker=self.threads_per_worker,
                                 processes=self.processes, dashboard_address=None,
@@ -300,14 +373,21 @@ class Engine:
     def _map_dask(self, fn, items, batch_size, timeout, retries) -> Iterator[JobResult]:
         from distributed import as_completed
         client, n = self.client, len(items)
-        workers = max(len(client.scheduler_info().get("workers", {})), 1)
+        workers = self.workers if self._local else \
+            max(len(client.scheduler_info().get("workers", {})), 1)    # a round trip
         attempts = [0] * n
         todo: deque[int] = deque(range(n))
         retry: deque[int] = deque()
-        sized = batch_size is not None or n <= 2 * workers
-        size = batch_size or 1
+        measured: deque[float] = deque(maxlen=MEASURED)   # seconds of recent good jobs
         ac = as_completed()
         running: dict[Any, list[int]] = {}
+
+        def size() -> int:
+            if batch_size is not None:
+                return batch_size
+            if not measured:
+                return 1
+            return auto_batch_size(statistics.median(measured), len(todo), workers)
 
         def submit(indices: list[int]) -> None:
             for i in indices:
@@ -318,11 +398,10 @@ class Engine:
             ac.add(fut)
 
         def fill() -> None:
-            while retry:
+            while retry and len(running) < IN_FLIGHT * workers:
                 submit([retry.popleft()])
-            limit = size if sized else 1
-            while todo and (sized or len(running) < 2 * workers):   # one queued each
-                submit([todo.popleft() for _ in range(min(limit, len(todo)))])
+            while todo and len(running) < IN_FLIGHT * workers:
+                submit([todo.popleft() for _ in range(min(size(), len(todo)))])
 
         fill()
         try:
@@ -339,13 +418,12 @@ class Engine:
                         retry.append(index)
                         continue
                     value, error, seconds = done[index]
-                    if error is not None and attempts[index] <= retries:
+                    if error is None:
+                        measured.append(seconds)    # a failure measures nothing
+                    elif attempts[index] <= retries:
                         retry.append(index)
                         continue
                     yield JobResult(index, value, error, attempts[index], seconds)
-                measured = [s for _, e, s in done.values() if e is None]
-                if not sized and measured:     # a failure measures nothing
-                    size, sized = auto_batch_size(min(measured), len(todo), workers), True
                 fill()
         finally:
             pending = list(running)

@@ -10,6 +10,8 @@ Files written to the report folder (``stlplan sweep --report DIR``):
 - ``robustness_<name>.png``: robustness against each swept value, each job a dot
   (green success, red not), the zero line;
 - ``success_rate.png``: success rate of each group with its 95 % Wilson interval;
+- ``robustness_histogram.png``: the robustness of every job, as a histogram with the
+  zero line (a Monte Carlo, where only the seed varies, has no other axis);
 - ``surface.png`` when exactly two numeric values are swept: the smallest robustness
   of each cell (where a guarantee stops, e.g. margin against disturbance).
 
@@ -168,6 +170,23 @@ def robustness_figure(rows: Sequence[dict[str, Any]], name: str) -> bytes:
     return png(fig)
 
 
+def histogram_figure(rows: Sequence[dict[str, Any]]) -> bytes:
+    """PNG: histogram of the robustness of the jobs that ran, and the zero line."""
+    from stlplan.plot import png, pyplot
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    rho = [x for x in (_num(r.get("robustness")) for r in rows if r.get("error") is None)
+           if x is not None and math.isfinite(x)]
+    ax.hist(rho, bins=min(50, max(5, len(rho) // 10)), color="tab:blue", alpha=0.8)
+    ax.axvline(0.0, color="black", lw=0.8)
+    ax.set_xlabel("robustness (the job's independent check)")
+    ax.set_ylabel("jobs")
+    ax.set_title(f"{len(rho)} jobs, smallest {min(rho):.4g}" if rho else "no robustness",
+                 fontsize=9)
+    fig.tight_layout()
+    return png(fig)
+
+
 def rate_figure(lines: Sequence[dict[str, Any]], by: Sequence[str]) -> bytes:
     """PNG: success rate of each group with its 95 % Wilson interval."""
     from stlplan.plot import png, pyplot
@@ -246,6 +265,7 @@ def render(store: Store, folder: str | Path | None, swept: Sequence[str] | None 
             write_atomic(folder / f"robustness_{name.replace('.', '_')}.png",
                          robustness_figure(rows, name))
         write_atomic(folder / "success_rate.png", rate_figure(lines, by))
+        write_atomic(folder / "robustness_histogram.png", histogram_figure(rows))
         numeric = [c for c in by if all(_num(line[c]) is not None for line in lines)]
         if len(by) == 2 and len(numeric) == 2:
             write_atomic(folder / "surface.png", surface_figure(lines, *numeric))

@@ -95,7 +95,10 @@ class Store:
 
 def read_rows(path: str | Path) -> Iterator[dict[str, Any]]:
     """The rows of a results file; lines that are not complete JSON objects of the row
-    schema (a write cut short by a kill) are skipped. A missing file has no rows."""
+    schema (a write cut short by a kill) are skipped, a row that does not match it
+    (stlplan/schemas/campaign.row-1.json) is a StlplanError naming ``path:line`` and the
+    field. A missing file has no rows."""
+    from stlplan.io import validate
     try:
         fh = open(path, encoding="utf-8")
     except FileNotFoundError:
@@ -104,10 +107,11 @@ def read_rows(path: str | Path) -> Iterator[dict[str, Any]]:
         raise StlplanError(f"cannot read campaign results {path}: {exc.strerror or exc}") \
             from None
     with fh:
-        for line in fh:
+        for number, line in enumerate(fh, 1):
             try:
                 row = json.loads(line)
             except json.JSONDecodeError:
                 continue
             if isinstance(row, dict) and row.get("schema") == ROW_SCHEMA:
+                validate(row, ROW_SCHEMA, f"{path}:{number}")
                 yield row

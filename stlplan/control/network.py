@@ -280,3 +280,33 @@ def analyse(top: Topology, window: float, a: float, b: float) -> NetworkReport:
     return NetworkReport(window, mu, rate, always, union, ok, why,
                          tuple(float(t) for t in top.switches()),
                          laplacians(top.adjacency[0]))
+
+
+def network_links(net: Network) -> tuple[Edge, ...]:
+    """Every link the network can have (fixed edges and every schedule entry), each once
+    (an undirected link once, in its first spelling): what drop-outs can remove."""
+    out: list[Edge] = []
+    for edge in (*net.edges, *(e for _, es in net.schedule for e in es)):
+        if edge not in out and (net.directed or edge[::-1] not in out):
+            out.append(edge)
+    return tuple(out)
+
+
+def drop_links(top: Topology, dropouts: tuple[tuple[str, str, float, float], ...]) -> Topology:
+    """``top`` with links forced down: each (sender, receiver, start, end) removes the
+    link on every step k whose start k dt lies in [start, end) (time units; both ways in
+    an undirected network). The falsifier's drop-out schedule (issue 19)."""
+    if not dropouts:
+        return top
+    index = {a: i for i, a in enumerate(top.agents)}
+    t = np.arange(top.steps) * top.dt
+    adj = top.adjacency.copy()
+    for src, dst, start, end in dropouts:
+        if src not in index or dst not in index:
+            raise StlplanError(f"drop-out of link {src} - {dst}: no such agents "
+                               f"(agents: {', '.join(top.agents)})")
+        down = (t >= start - 1e-9) & (t < end - 1e-9)
+        adj[down, index[dst], index[src]] = 0.0
+        if not top.directed:
+            adj[down, index[src], index[dst]] = 0.0
+    return Topology(top.agents, top.directed, top.dt, adj, top.scheduled)

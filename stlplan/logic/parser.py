@@ -8,6 +8,7 @@ the command line.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 from lark import Token, Transformer, v_args
 from lark.exceptions import VisitError
@@ -27,8 +28,27 @@ KEYWORDS = frozenset({"F", "G", "X", "U", "R", "in", "dist", "not", "and", "or",
                       "release"})
 
 
+class ParamValue(float):
+    """The value of a ``$NAME`` in a formula (a float), remembering the parameter's name
+    and where it was written, for the errors that the substituted value causes."""
+
+    name: str
+    loc: Loc | None
+
+    def __new__(cls, value: float, name: str, loc: Loc | None) -> ParamValue:
+        self = super().__new__(cls, value)
+        self.name, self.loc = name, loc
+        return self
+
+
 def finite(tok, loc: Loc | None) -> float:
-    """A number token as a float; a literal too large for a float is an error, not inf."""
+    """A number token (or a parameter's value) as a float; a literal too large for a
+    float, or a parameter set to inf, is an error, not inf."""
+    if isinstance(tok, ParamValue):
+        if not math.isfinite(tok):
+            raise SpecError(f"${tok.name} is {float(tok):g} here: a coefficient, threshold "
+                            "or buffer must be finite", tok.loc or loc)
+        return float(tok)
     value = float(tok)
     if not math.isfinite(value):
         raise SpecError(f"the number {str(tok)[:20]} is too large", loc,
@@ -40,9 +60,12 @@ def finite(tok, loc: Loc | None) -> float:
 class FormulaBuilder(Transformer):
     """Lark parse tree -> ``stlplan.logic.ast`` nodes, each with its source ``Loc``."""
 
-    def __init__(self, file: str, text: str):
+    def __init__(self, file: str, text: str, params: Mapping[str, float] | None = None):
+        """``params``: the mission's parameter values for ``$NAME`` (None: a formula
+        given alone, where ``$NAME`` is an error)."""
         super().__init__()
         self.file, self.text = file, text
+        self.params = None if params is None else dict(params)
 
     def _loc(self, meta) -> Loc | None:
         return loc_of(meta, self.file, self.text)
@@ -55,6 +78,20 @@ class FormulaBuilder(Transformer):
             raise SpecError(f"{name!r} is a keyword and cannot be used as a name",
                             loc_of(tok, self.file, self.text) or self._loc(meta))
         return name
+
+    def param_ref(self, meta, name: Token) -> ParamValue:
+        """``$NAME``: the mission parameter's value (after overrides)."""
+        loc = loc_of(meta, self.file, self.text)
+        if self.params is None:
+            raise SpecError(f"${name}: parameters are declared in mission files "
+                            f"(param {name} = VALUE); a formula given alone has none", loc,
+                            hint="write the number, or put the formula in a mission's require")
+        if str(name) not in self.params:
+            declared = (("the mission declares: " + ", ".join(sorted(self.params)))
+                        if self.params else "the mission declares no parameters")
+            raise SpecError(f"no parameter {str(name)!r}; {declared}", loc,
+                            hint=f"declare it: param {name} = VALUE")
+        return ParamValue(self.params[str(name)], str(name), loc)
 
     # -- atoms
     def true(self, meta):
@@ -120,14 +157,29 @@ class FormulaBuilder(Transformer):
     def region_atom(self, meta, first, second, buffer):
         first = self._name(first, meta)
         agent, region = (None, first) if second is None else (first, self._name(second, meta))
-        grow = 0.0 if buffer is None else finite("".join(str(buffer).split()), self._loc(meta))
+        grow = 0.0 if buffer is None else self._buffer(buffer)
         return ast.InRegion(region, agent, grow, loc=self._loc(meta))
+
+    def param_buffer(self, meta, sign: Token, value: ParamValue) -> float:
+        """``in(A - $m)``: the buffer -m (``+ $m``: +m)."""
+        return (-1.0 if sign == "-" else 1.0) * finite(value, self._loc(meta))
+
+    def _buffer(self, buffer: Token | float) -> float:
+        """A region atom's buffer: a BUFFER token ``- 0.2`` or a ``param_buffer`` value."""
+        if isinstance(buffer, Token):
+            return finite("".join(str(buffer).split()), loc_of(buffer, self.file, self.text))
+        return buffer
 
     # -- operators
     def interval(self, meta, lo, hi):
         loc = self._loc(meta)
 
-        def value(tok: Token) -> float:
+        def value(tok: Token | ParamValue) -> float:
+            if isinstance(tok, ParamValue):
+                if tok < 0:
+                    raise SpecError(f"the time bound ${tok.name} is {float(tok):g}: interval "
+                                    "bounds are times >= 0", tok.loc or loc)
+                return float(tok)
             return math.inf if tok.type.endswith("INF") else finite(tok, loc)
         a, b = value(lo), value(hi)
         if math.isinf(a):
@@ -179,8 +231,10 @@ def transform(builder: Transformer, tree):
 
 
 def parse_formula(text: str, dialect: Dialect | str = Dialect.STL, *,
-                  file: str = "<formula>") -> ast.Formula:
-    """Parse a formula and check it against ``dialect``.
+                  file: str = "<formula>",
+                  params: Mapping[str, float] | None = None) -> ast.Formula:
+    """Parse a formula and check it against ``dialect``. ``params``: values for
+    ``$NAME`` (a mission's ``Mission.params``); without them ``$NAME`` is an error.
 
     Examples
     --------
@@ -191,6 +245,6 @@ def parse_formula(text: str, dialect: Dialect | str = Dialect.STL, *,
     ``SpecError`` on a formula the dialect forbids.
     """
     tree = parse_or_raise(parser("formula", "formula"), text, file, FORMULA_MISTAKES)
-    formula = transform(FormulaBuilder(file, text), tree)
+    formula = transform(FormulaBuilder(file, text, params), tree)
     check_dialect(formula, Dialect.of(dialect))
     return formula

@@ -237,6 +237,9 @@ class MissionBuilder(Transformer):
     def net_window(self, meta, t):
         return self._stmt("window", meta, t)
 
+    def net_delay(self, meta, t):
+        return self._stmt("delay", meta, t)
+
     def network(self, meta, direction, *items):
         return self._stmt("network", meta, str(direction) == "directed", items,
                           self._tok_loc(direction))
@@ -339,7 +342,7 @@ def parse_mission_text(text: str, file: str,
     tree = parse_or_raise(parser("mission", "start"), text, file, MISSION_MISTAKES)
     params = _param_values(tree, file, text, overrides or {})
     builder = merge_transformers(MissionBuilder(file, text, params),
-                                 formula=FormulaBuilder(file, text))
+                                 formula=FormulaBuilder(file, text, params))
     return transform(builder, tree)
 
 
@@ -353,7 +356,7 @@ def _param_values(tree: Tree, file: str, text: str,
     """The ``param`` declarations of a parse tree (their defaults are plain numbers, so
     they are read before anything uses them), with ``overrides`` applied."""
     out: dict[str, float] = {}
-    lines: dict[str, int] = {}
+    lines: dict[str, int | None] = {}
     for node in tree.children:
         if not (isinstance(node, Tree) and node.data == "param_decl"):
             continue
@@ -367,7 +370,8 @@ def _param_values(tree: Tree, file: str, text: str,
             raise SpecError(f"the default of parameter {str(name)!r} must be a number, not "
                             "another parameter", loc)
         value = math.inf if kind == "infinity" else finite(default.children[0], loc)
-        out[str(name)], lines[str(name)] = (-value if kind == "negative" else value), loc.line
+        out[str(name)], lines[str(name)] = (-value if kind == "negative" else value), \
+            (loc.line if loc else None)
     for name, value in overrides.items():
         if name not in out:
             raise StlplanError(f"{file}: cannot set parameter {name!r}: {_declared(out)}")

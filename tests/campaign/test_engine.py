@@ -126,3 +126,55 @@ def test_worker_killed_mid_job_is_retried_and_nothing_is_lost(cluster, tmp_path)
 def test_cluster_records_errors_after_bounded_retries(cluster):
     res = by_index(cluster.map(always_fails, [1, 2, 3], retries=1))
     assert all(r.attempts == 2 and "ValueError" in r.error for r in res)
+
+
+_FIRST_CALL_DONE: list[bool] = []
+
+
+def slow_first_call(seed: int) -> float:
+    """1 s on its first call in a process (a cache fill: a plan made once per worker),
+    then a ~20 us job."""
+    if not _FIRST_CALL_DONE:
+        _FIRST_CALL_DONE.append(True)
+        time.sleep(1.0)
+    return seeded(seed)
+
+
+def test_batch_size_follows_the_jobs_not_the_first_one(cluster):
+    """Regression: the first finished job fixed the batch size for good, so a slow first
+    job (imports, a plan cached per worker) sent 600 tiny jobs one per Dask task. Now
+    the size follows the median of the jobs measured so far."""
+    from distributed import get_task_stream
+    items = list(range(600))
+    with get_task_stream(cluster.client) as ts:
+        res = by_index(cluster.map(slow_first_call, items))
+    assert [r.value for r in res] == [seeded(i) for i in items]
+    tasks = [t for t in ts.data if t["key"].startswith("run_batch")]
+    assert len(tasks) < 100, len(tasks)                # one per job would be 600
+
+
+def workers_imported(names: tuple[str, ...]) -> bool:
+    import sys
+    return all(n in sys.modules for n in names)
+
+
+def test_local_workers_are_preloaded():
+    """Regression: a worker imported the planners, the simulation and the parsers on
+    its first job (1-5 s on this machine), which inflated that job's time (and with it
+    the batch size). Now the preload is imported on every worker before any job."""
+    module = "stlplan.campaign.preload"
+    with Engine(workers=2, preload=(module,)) as eng:
+        assert eng.startup_seconds > 0
+        assert all(eng.client.run(workers_imported, (module,)).values())
+        first = by_index(eng.map(workers_imported, [(module, "stlplan.milp.planner")] * 2,
+                                 batch_size=1))
+        assert all(r.value is True for r in first)
+
+
+def test_workers_that_cannot_import_the_preload_are_a_user_error():
+    """A remote cluster's workers without stlplan: a StlplanError that says so (exit 2),
+    not a traceback, and the cluster is closed."""
+    eng = Engine(workers=1, preload=("no_such_module_for_the_test",))
+    with pytest.raises(StlplanError, match="cannot import no_such_module_for_the_test"):
+        eng.__enter__()
+    assert eng.client is None and eng._cluster is None

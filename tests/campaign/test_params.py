@@ -112,3 +112,149 @@ def test_set_values_are_checked():
     with pytest.raises(StlplanError, match="given twice"):
         overrides(args)
     assert overrides(argparse.Namespace(set=[("T", 4.0), ("u", 2.0)])) == {"T": 4.0, "u": 2.0}
+
+
+# -- parameters inside `require` formulas -------------------------------------------
+
+FORMULA_TEMPLATE = """\
+mission f
+time step 1 horizon 12
+workspace box(-5, 5, -5, 5)
+region goal = box(2, 4, -1, 1)
+agent r1 : single_integrator {{
+  start (0, 0)
+  input |vx| <= 1, |vy| <= 1
+}}
+agent r2 : single_integrator {{
+  start (0, 1)
+  input |vx| <= 1, |vy| <= 1
+}}
+require reach: F[0, {T}] in(r1, goal - {m})
+require keep: G (r1.x <= {xmax}) & G (r2.x >= -{xmax}) & G ({k} * r1.y - r2.y <= {c})
+require meet: F[{a}, {b}] dist(r1, r2) <= {d}
+minimize effort
+"""
+FORMULA_NAMES = ("T", "m", "xmax", "k", "c", "a", "b", "d")
+
+
+def _formula_values(rng: random.Random) -> dict[str, float]:
+    a = rng.randint(0, 4)
+    return {"T": rng.randint(4, 10), "m": round(rng.uniform(-0.3, 0.4), 3),
+            "xmax": round(rng.uniform(3, 5), 3), "k": round(rng.uniform(-2, 2), 3),
+            "c": round(rng.uniform(1, 4), 3), "a": a, "b": a + rng.randint(0, 6),
+            "d": round(rng.uniform(0.5, 2), 3)}
+
+
+def _literal(values: dict[str, float]) -> str:
+    """The template with the numbers written in (a negative buffer as `+ 0.3`)."""
+    v = {n: f"{x:g}" for n, x in values.items()}
+    text = FORMULA_TEMPLATE.format(**{**v, "m": f"{abs(values['m']):g}"})
+    return text.replace("goal - ", "goal + ") if values["m"] < 0 else text
+
+
+def _with_formula_params(defaults: dict[str, float]) -> str:
+    decls = "".join(f"param {n} = {defaults[n]:g}\n" for n in FORMULA_NAMES)
+    return decls + FORMULA_TEMPLATE.format(**{n: f"${n}" for n in FORMULA_NAMES})
+
+
+def test_formula_parameters_equal_literal_numbers_randomised():
+    """Oracle: the mission with the numbers written in: the same formula AST (nodes
+    compare by structure), the same printed mission and fingerprint, for random values
+    given as defaults or as overrides."""
+    rng = random.Random(1919)
+    for _ in range(30):
+        defaults, chosen = _formula_values(rng), _formula_values(rng)
+        chosen = dict(rng.sample(sorted(chosen.items()), rng.randint(0, len(chosen))))
+        if "a" in chosen or "b" in chosen:            # keep the interval ordered
+            chosen.update(a=min(chosen.get("a", defaults["a"]), chosen.get("b", 99)),
+                          b=max(chosen.get("b", defaults["b"]), chosen.get("a", -1)))
+        merged = {**defaults, **chosen}
+        expected = loads_mission(_literal(merged), "lit.stl")
+        got = loads_mission(_with_formula_params(defaults), "p.stl", overrides=chosen)
+        assert got.formula == expected.formula
+        assert [r.formula for r in got.requirements] == \
+            [r.formula for r in expected.requirements]
+        assert mission_text(got) == mission_text(expected)
+        assert fingerprint(got) == fingerprint(expected)
+
+
+def test_formula_parameters_plan_like_literal_numbers():
+    """The same plan robustness (and monitor verdict) as the literal mission, planned
+    by the MILP planner, for a few random values."""
+    from stlplan.backends import plan
+    rng = random.Random(7)
+    for _ in range(2):
+        values = _formula_values(rng)
+        values.update(T=rng.randint(6, 10), m=0.1, a=8, b=10, d=1.5)    # feasible
+        p_lit = plan(loads_mission(_literal(values), "lit.stl"))
+        p_par = plan(loads_mission(_with_formula_params(_formula_values(rng)), "p.stl",
+                                   overrides=values))
+        assert p_lit.status == p_par.status
+        assert p_par.robustness == p_lit.robustness and p_par.satisfied == p_lit.satisfied
+
+
+def _formula_error(overrides=None, text=None) -> SpecError:
+    with pytest.raises(SpecError) as err:
+        loads_mission(text or _with_formula_params(_formula_values(random.Random(0))),
+                      "f.stl", overrides=overrides)
+    return err.value
+
+
+def test_formula_parameter_errors_are_located():
+    line = 8 + FORMULA_TEMPLATE.splitlines().index(
+        "require reach: F[0, {T}] in(r1, goal - {m})") + 1
+    err = _formula_error({"T": -3})           # negative after substitution: at $T
+    assert (err.loc.line, err.loc.column) == (line, 21) and "$T is -3" in str(err)
+    err = _formula_error({"T": 2.5})          # not a multiple of dt: the interval
+    assert err.loc.line == line and "not a multiple" in str(err) and "2.5" in str(err)
+    err = _formula_error({"a": 5, "b": 3})
+    assert err.loc.line == line + 2 and "empty interval [5, 3]" in str(err)
+    text = _with_formula_params(_formula_values(random.Random(0))).replace("$xmax)", "$xmx)")
+    err = _formula_error(text=text)
+    assert err.loc.line == line + 1 and "no parameter 'xmx'" in str(err)
+    assert "declares: T, a, b" in str(err)
+    assert err.loc.column == text.splitlines()[line].index("$xmx") + 1
+    text = "param c = inf\n" + _literal(_formula_values(random.Random(0))).replace(
+        "- r2.y <= ", "- r2.y <= $c + ")
+    err = _formula_error(text=text)
+    assert "$c is inf" in str(err) and "must be finite" in str(err)
+    text = "param w = inf\n" + _literal({**_formula_values(random.Random(0)), "m": 0.1}) \
+        .replace("goal - 0.1", "goal - $w")
+    err = _formula_error(text=text)
+    assert "$w is inf" in str(err) and err.loc.line == line - 7       # one declaration
+    assert text.splitlines()[err.loc.line - 1][err.loc.column - 1:].startswith("$w")
+
+
+def test_formula_parameter_inf_is_an_unbounded_interval():
+    """`param T = inf` in an upper bound: the unbounded operator (within the horizon),
+    the same formula as `F[0, inf]` written in."""
+    lit = _literal({**_formula_values(random.Random(3)), "m": 0.1})
+    with_t = loads_mission("param T = inf\n" + lit.replace("F[0, ", "F[0, $T] r1.x >= 1 | F[0, ",
+                                                               1), "f.stl")
+    written = loads_mission(lit.replace("F[0, ", "F[0, inf] r1.x >= 1 | F[0, ", 1), "f.stl")
+    assert with_t.formula == written.formula
+    assert with_t.requirements[0].formula.args[0].interval.hi == float("inf")
+
+
+def test_formula_alone_refuses_parameters():
+    from stlplan.logic.parser import parse_formula
+    with pytest.raises(SpecError, match=r"parameters are declared in mission files") as err:
+        parse_formula("F[0, $T] x >= 1")
+    assert (err.value.loc.line, err.value.loc.column) == (1, 6)
+    assert parse_formula("F[0, $T] x >= -$c", params={"T": 3, "c": 2}) == \
+        parse_formula("F[0, 3] x >= -2")
+
+
+def test_cli_set_reaches_formula_parameters(tmp_path, capsys):
+    from stlplan.cli import main
+    spec = tmp_path / "f.stl"
+    spec.write_text(_with_formula_params({**_formula_values(random.Random(0)), "T": 6}))
+    assert main(["fmt", str(spec), "--set", "T=9", "--set", "xmax=4.25"]) == 0
+    out = capsys.readouterr().out
+    assert "F[0, 9] in(r1, goal" in out and "r1.x <= 4.25" in out
+    assert main(["check", str(spec), "--set", "T=-1"]) == 2
+    err = capsys.readouterr().err
+    assert "f.stl:" in err and "$T is -1" in err and "^" in err and "Traceback" not in err
+    assert main(["fmt", "--formula", "G (x <= $xmax)"]) == 2
+    err = capsys.readouterr().err
+    assert "parameters are declared in mission files" in err and "Traceback" not in err

@@ -109,9 +109,12 @@ def check_load(path: Path) -> None:
 
 
 def check_round_trip(m) -> None:
+    """The canonical text is the mission with every `$NAME` filled in (README: `fmt
+    --set`), so it declares no parameters; everything else round-trips."""
     text = mission_text(m)
     again = loads_mission(text, "canonical.stl")
-    assert replace(again, source=None) == replace(m, source=None), text
+    assert again.params == {}, text
+    assert replace(again, source=None) == replace(m, source=None, params={}), text
 
 
 FUZZ = settings(max_examples=200, deadline=None,
