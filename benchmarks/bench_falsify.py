@@ -2,12 +2,20 @@
 same closed loop, ARCH-COMP style -- falsification rate over ``--trials`` trials and the
 median number of simulations to falsify.
 
-The instance: the seed unicycle mission (specs/falsify_unicycle.stl) planned WITH a
-margin (``--epsilon``, default 0.1), tracked on the unicycle plant by the default
+The instances (``--instance``): the seed unicycle mission (specs/falsify_unicycle.stl)
+planned WITH a margin (``--epsilon``, default 0.1), tracked by the default
 event-triggered loop at ``--rate`` Hz (default 20, to keep a trial short), under a
 piecewise-constant disturbance of ``--pieces`` pieces per component inside the ball
-||w|| <= ``--disturbance``. Every tool searches the same unit cube, decoded by
-``stlplan.campaign.search_space`` and simulated by the same ``TrackLoop``:
+||w|| <= ``--disturbance``:
+
+- ``unicycle``: on the unicycle plant, 4 pieces, ||w|| <= 0.07 m/s (8 dimensions);
+- ``double-integrator``: on the double-integrator plant (its PD law), 6 pieces,
+  ||w|| <= 0.35 m/s^2 (12 dimensions). There uniform sampling violates in about 1 % of
+  the cube and no corner of 256 sampled violates (on the unicycle 9 % of the corners
+  do), so the corner design does not carry the search.
+
+Every tool searches the same unit cube, decoded by ``stlplan.campaign.search_space``
+and simulated by the same ``TrackLoop``:
 
 - stlplan: ``falsify(loop, space, optimiser, budget)`` (batches of 8, one vectorised
   simulation per batch; annealing and nelder-mead one point at a time);
@@ -22,6 +30,7 @@ is confirmed by executing it again through ``stlplan track``'s own path.
 
     python benchmarks/bench_falsify.py                      # 10 trials, budget 150
     python benchmarks/bench_falsify.py --trials 3 --budget 60 --tools cmaes,psy-taliro-da
+    python benchmarks/bench_falsify.py --instance double-integrator --trials 10
 """
 
 from __future__ import annotations
@@ -41,6 +50,8 @@ from stlplan.campaign.falsify import TrackLoop, falsify  # noqa: E402
 from stlplan.control.command import TrackOptions  # noqa: E402
 
 OURS = ("cmaes", "random", "lhs", "annealing", "nelder-mead")
+#: instance -> (plant, pieces, disturbance bound)
+INSTANCES = {"unicycle": ("unicycle", 4, 0.07), "double-integrator": ("double_integrator", 6, 0.35)}
 PSY = ("psy-taliro-random", "psy-taliro-da")
 
 
@@ -51,7 +62,8 @@ def make_loop(args) -> TrackLoop:
     plan = make_plan(mission, epsilon=args.epsilon)
     if not plan.trajectories:
         sys.exit(f"no plan: {plan.status}")
-    return TrackLoop(plan, mission, TrackOptions(plant="unicycle", rate=args.rate))
+    return TrackLoop(plan, mission, TrackOptions(plant=INSTANCES[args.instance][0],
+                                                 rate=args.rate))
 
 
 def run_ours(loop: TrackLoop, space, name: str, budget: int, seed: int) -> tuple[int | None, int]:
@@ -105,12 +117,17 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--budget", type=int, default=150)
-    ap.add_argument("--disturbance", type=float, default=0.07)
-    ap.add_argument("--pieces", type=int, default=4)
+    ap.add_argument("--instance", choices=list(INSTANCES), default="unicycle")
+    ap.add_argument("--disturbance", type=float, default=None,
+                    help="default: the instance's (0.07 unicycle, 0.35 double integrator)")
+    ap.add_argument("--pieces", type=int, default=None, help="default: the instance's")
     ap.add_argument("--epsilon", type=float, default=0.1)
     ap.add_argument("--rate", type=float, default=20.0)
     ap.add_argument("--tools", default=",".join(OURS + PSY))
     args = ap.parse_args()
+    _, pieces, bound = INSTANCES[args.instance]
+    args.pieces = args.pieces or pieces
+    args.disturbance = bound if args.disturbance is None else args.disturbance
     tools = args.tools.split(",")
     bad = [t for t in tools if t not in OURS + PSY]
     if bad or args.trials < 1 or args.budget < 1:
@@ -118,7 +135,8 @@ def main() -> int:
                  else "--trials and --budget must be >= 1")
     loop = make_loop(args)
     space = loop.space(args.disturbance, args.pieces)
-    print(f"instance: falsify_unicycle planned with epsilon {args.epsilon}, unicycle at "
+    print(f"instance: falsify_unicycle planned with epsilon {args.epsilon}, "
+          f"{loop.plant.name} at "
           f"{args.rate:g} Hz, {space.describe()}; {args.trials} trials, budget {args.budget}")
     print(f"{'tool':<20} {'rate':>7} {'median sims':>12} {'mean sims':>10} {'s/trial':>8}")
     rows = {}
@@ -139,10 +157,16 @@ def main() -> int:
         print(f"{tool:<20} {len(hits):>3}/{args.trials:<3} {median:>12.1f} {mean:>10.1f} "
               f"{spent / args.trials:>8.1f}", flush=True)
     if "cmaes" in rows and any(p in rows for p in PSY):
-        best = max((rows[p] for p in PSY if p in rows), key=lambda r: (r[0], -r[1]))
-        ok = rows["cmaes"][0] >= best[0] and rows["cmaes"][1] <= best[1] / 2
-        print(f"target (cmaes rate >= psy-taliro's best {best[0]:.0%}, median sims <= half "
-              f"of {best[1]:.1f}): {'met' if ok else 'NOT met'}")
+        # the target against EACH psy-taliro optimiser (the best by rate and the best by
+        # median may differ): a rate at least its rate, a median at most half its median
+        rate, median = rows["cmaes"]
+        met = []
+        for p in (p for p in PSY if p in rows):
+            ok = rate >= rows[p][0] and median <= rows[p][1] / 2
+            met.append(ok)
+            print(f"target vs {p}: cmaes rate {rate:.0%} >= {rows[p][0]:.0%} and median "
+                  f"{median:.1f} <= {rows[p][1] / 2:.1f}: {'met' if ok else 'NOT met'}")
+        print(f"target (against every psy-taliro optimiser): {'met' if all(met) else 'NOT met'}")
     return 0
 
 

@@ -20,13 +20,16 @@ _LAZY = {**dict.fromkeys(("Dialect", "Policy", "Result", "Trace", "Verdict", "ev
                          "stlplan.logic"),
          "load_mission": "stlplan.mission.loader", "plan": "stlplan.backends",
          "track": "stlplan.control.track", "Status": "stlplan.status",
+         **dict.fromkeys(("TrackOptions", "SimulateOptions"), "stlplan.control.track"),
+         **dict.fromkeys(("PlanOptions", "plan_with"), "stlplan.backends"),
          **dict.fromkeys(("simulate_formation", "FormationResult"), "stlplan.control.formation"),
          **dict.fromkeys(("follow_mission", "FollowResult"), "stlplan.control.follow_command"),
          **dict.fromkeys(("plan_bernstein", "BernsteinOptions"), "stlplan.smooth.planner"),
          **dict.fromkeys(("refine", "RefineOptions"), "stlplan.smooth.nlp"),
          **dict.fromkeys(("plan_team", "TeamOptions"), "stlplan.smooth.teams"),
          **dict.fromkeys(("Engine", "JobResult"), "stlplan.campaign.engine"),
-         **dict.fromkeys(("falsify", "TrackLoop", "VerifyLoop"), "stlplan.campaign.falsify"),
+         **dict.fromkeys(("falsify", "TrackLoop", "VerifyLoop", "CoopLoop"),
+                         "stlplan.campaign.falsify"),
          **dict.fromkeys(("load_campaign", "loads_campaign"), "stlplan.campaign.campaign_file"),
          "run_campaign": "stlplan.campaign.sweep"}
 

@@ -37,7 +37,7 @@ class PlanOptions:
     cell: float | None = None
     neighbours: int | None = None
     progress: Progress | None = None
-    seed: int | None = None
+    solver_seed: int | None = None
     max_model_size: float | None = None
     max_states: float | None = None
     avoidance: str | None = None
@@ -101,7 +101,7 @@ def _run_milp(mission: Mission, o: PlanOptions) -> Plan:
         gap=o.gap, threads=o.threads, verbose=o.verbose, write_model=o.write_model,
         intersample=o.intersample if o.intersample is not None
         else mission.options.get("intersample", "on") == "on", progress=o.progress,
-        seed=o.seed, max_model_size=o.max_model_size, avoidance=o.avoidance,
+        seed=o.solver_seed, max_model_size=o.max_model_size, avoidance=o.avoidance,
         diagnosis_time=o.diagnosis_time))
 
 
@@ -124,7 +124,7 @@ PLANNERS: dict[str, Planner] = {p.name: p for p in (
     Planner("milp", "big-M MILP over sampled linear dynamics: integrators, quadrotor_hover, "
             "lti, the unicycle by headings (SCIP or HiGHS)",
             frozenset({"solver", "margin", "time_limit", "gap", "threads", "write_model",
-                       "intersample", "seed", "max_model_size", "avoidance",
+                       "intersample", "solver_seed", "max_model_size", "avoidance",
                        "diagnosis_time"}), _run_milp),
     Planner("automata", "MITL -> timed automata, least-time path on a grid (one "
             "unicycle / single integrator, regions)",
@@ -143,7 +143,7 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
          write_model: str | None = None, intersample: bool | None = None,
          epsilon: float | None = None, cell: float | None = None,
          neighbours: int | None = None, progress: Progress | None = None,
-         seed: int | None = None, max_model_size: float | None = None,
+         solver_seed: int | None = None, max_model_size: float | None = None,
          max_states: float | None = None, avoidance: str | None = None,
          diagnosis_time: float | None = None, degree: int | None = None,
          segments: int | None = None, refine: str | None = None) -> Plan:
@@ -162,7 +162,7 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
     still the monitor's against the original). ``cell`` (metres) and ``neighbours`` (4 or 8) set
     the automata backend's grid (default: the mission's options, else 1 and 4).
     ``progress(elapsed_s, incumbent, bound, gap)`` is called during a MILP solve;
-    ``seed`` is the MILP solver's random seed (run times vary with it, optima do not).
+    ``solver_seed`` is the MILP solver's random seed (run times vary with it, optima do not).
     ``max_model_size`` (matrix nonzeros; default the mission's ``option
     max_model_size``, else 1e7): a larger MILP is refused before it is built;
     ``max_states`` the same for the automata search, in (cell, sample) states
@@ -177,7 +177,7 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
     options = PlanOptions(
         solver=solver, margin=margin, time_limit=time_limit, gap=gap, threads=threads,
         verbose=verbose, write_model=write_model, intersample=intersample, epsilon=epsilon,
-        cell=cell, neighbours=neighbours, progress=progress, seed=seed,
+        cell=cell, neighbours=neighbours, progress=progress, solver_seed=solver_seed,
         max_model_size=max_model_size, max_states=max_states, avoidance=avoidance,
         diagnosis_time=diagnosis_time, degree=degree, segments=segments, refine=refine)
     return plan_with(mission, backend, options)

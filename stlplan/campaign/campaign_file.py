@@ -4,7 +4,7 @@ anything runs, every error at ``file:line:col`` with the offending line quoted.
     [campaign]
     name = "unicycle_sweep"            # default: the file's stem
     missions = ["../unicycle_seed.stl"] # paths or globs, relative to this file
-    command = "run"                     # plan | run | track | verify | coordinate
+    command = "run"                     # plan | run | track | verify | coordinate | falsify
     out = "unicycle_sweep.results"      # campaign folder (default: <stem>.results/)
     workers = 2                         # default: one per core
     timeout = 300                       # seconds per job (default: none)
@@ -24,8 +24,8 @@ anything runs, every error at ``file:line:col`` with the offending line quoted.
     [random.params]  # or {choices = [...]}
 
 Each job is one mission x one grid point x one random point x one seed; the seed is
-the command's ``--seed`` (tracking disturbances, coordination's network draws; the
-MILP solver's seed for ``plan``). Options are checked by the command's own argument
+the command's ``--seed`` (tracking disturbances, coordination's network draws; for
+``plan``, which has none, the MILP solver's ``--solver-seed``). Options are checked by the command's own argument
 parser, parameters by loading each mission with them.
 
 tomllib reports no positions, so a key's position is found in the text
@@ -35,6 +35,7 @@ tomllib reports no positions, so a key's position is found in the text
 from __future__ import annotations
 
 import argparse
+import functools
 import glob
 import itertools
 import math
@@ -48,11 +49,14 @@ from typing import Any
 from stlplan.errors import StlplanError
 from stlplan.source import Loc
 
-COMMANDS = ("plan", "run", "track", "verify", "coordinate")
+COMMANDS = ("plan", "run", "track", "verify", "coordinate", "falsify")
 #: options a campaign may not give: outputs (one folder holds every result), the
 #: mission (``missions``), its parameters (``params``), and console switches
 FORBIDDEN = frozenset({"output", "o", "plot", "csv", "plot_time", "write_model", "plan_output",
-                       "spec", "set", "verbose", "stats", "quiet", "steps", "samples"})
+                       "spec", "set", "verbose", "stats", "quiet", "steps", "samples",
+                       # falsify: the campaign runs the jobs (no nested campaign or engine)
+                       "campaign", "replay", "workers", "scheduler", "cluster", "out",
+                       "report"})
 #: options naming input files (relative to the campaign file; their contents are part
 #: of a job's key)
 FILE_OPTIONS = ("plan", "disturbance_file", "gain")
@@ -249,7 +253,21 @@ class _Reader:
         self.check_seed_option(camp)
         self.check_options(camp)
         self.check_params(camp)
+        if command == "falsify":
+            self.check_falsify(camp)
         return camp
+
+    def check_falsify(self, camp: Campaign) -> None:
+        """A falsification of a mission without a network searches a disturbance bound
+        (``disturbance``, an option the campaign must set); a cooperative one is planned
+        in the job when no ``plan`` is given."""
+        from stlplan.mission.loader import load_mission
+        given = {**camp.options, **camp.grid_options, **camp.random_options}
+        for mission in camp.missions:
+            if load_mission(mission).network is None and "disturbance" not in given:
+                raise self.fail(f"falsify: mission {mission} has no network, so the search "
+                                "needs a disturbance bound: set disturbance = D (m/s) in "
+                                "[options] or sweep it", "options")
 
     def missions(self, c: dict) -> tuple[Path, ...]:
         raw = c.get("missions")
@@ -431,9 +449,11 @@ def option_argv(options: Mapping[str, Any]) -> list[str]:
     return argv
 
 
+@functools.cache
 def command_parser(command: str) -> argparse.ArgumentParser:
     """The ``stlplan COMMAND`` argument parser itself (so that a campaign's options mean
-    exactly what they mean on the command line)."""
+    exactly what they mean on the command line); built once per process (0.15 s, 3 % of
+    a Monte Carlo run's job; ``parse_options`` sets its ``error`` on each use)."""
     from stlplan.cli import build_parser
     ap = build_parser()
     sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
@@ -441,13 +461,13 @@ def command_parser(command: str) -> argparse.ArgumentParser:
 
 
 def _positionals(command: str, mission: str | Path, options: Mapping[str, Any]) -> list[str]:
-    """The positional words ``command`` needs before the options: the mission, or for
-    ``track`` the plan (``plan = "PLAN.json"``) with ``--spec`` the mission. ``verify``
-    plans the mission first, so its PLAN word is a placeholder."""
+    """The words ``command`` needs before the options: the mission, and for ``track``
+    ``--plan`` the plan (``plan = "PLAN.json"``). ``verify`` plans the mission first, so
+    its PLAN word is a placeholder."""
     if command == "track":
-        return [str(options.get("plan", "")), "--spec", str(mission)]
+        return [str(mission), "--plan", str(options.get("plan", ""))]
     if command == "verify":
-        return ["<planned>", "--spec", str(mission)]
+        return [str(mission), "--plan", "<planned>"]
     return [str(mission)]
 
 
@@ -462,6 +482,8 @@ def parse_options(command: str, options: Mapping[str, Any], mission: str | Path,
         raise fail(text) if fail else StlplanError(text)
     p.error = error                       # type: ignore[method-assign]
     opts = {k: v for k, v in options.items() if not (command == "track" and k == "plan")}
+    if command == "plan" and "seed" in opts:      # plan's only seed is the solver's
+        opts["solver_seed"] = opts.pop("seed")
     if command == "track" and not options.get("plan"):
         error("track needs plan = \"PLAN.json\" among the options (the plan to track)")
     return p.parse_args(_positionals(command, mission, options) + option_argv(opts))

@@ -39,6 +39,8 @@ if TYPE_CHECKING:
     from stlplan.results import Execution, Plan
 
 SCHEMA = "stlplan.falsification/1"
+#: found.json of a cooperative mission (the loop of ``stlplan coordinate``)
+COOP_SCHEMA = "stlplan.falsification.coordinate/1"
 #: the tracking options that define the closed loop: recorded, and checked on replay
 LOOP_FIELDS = ("plant", "controller", "trigger", "rate", "noise", "seed")
 #: extra objective terms: the initial state's distance from nominal (metres, state
@@ -162,21 +164,30 @@ class TrackLoop:
     def simulate(self, cands: Candidates):
         """One vectorised simulation of every candidate (``track.Runs``; candidates
         sharing the plant and controller, without sensor noise: see ``robustness``)."""
-        from stlplan.control.track import simulate
+        from stlplan.control.track import SimulateOptions, simulate
         x0 = self.x0 if not np.any(cands.offsets) else self.x0[None] + cands.offsets
         return simulate(self.reference, self.plant, self.law, self.trigger,
-                        rate=self.options.rate, x0=x0, runs=len(cands),
-                        seed=self.options.seed, signal=cands.signal)
+                        SimulateOptions(rate=self.options.rate, runs=len(cands),
+                                        seed=self.options.seed), x0=x0, signal=cands.signal)
 
 
 def _rho(execution) -> float:
     return math.nan if execution.robustness is None else float(execution.robustness)
 
 
-def evaluate_chunk(item: tuple[TrackLoop, SearchSpace, np.ndarray]) -> np.ndarray:
-    """One engine work item: the robustness of a chunk of points (picklable, top level)."""
+def scores(loop: Loop, cands: Candidates) -> np.ndarray:
+    """(N, 2): each candidate's robustness and the value that guides the search, of
+    the same sign (``CoopLoop.scores``; the robustness itself for the other loops)."""
+    if isinstance(loop, CoopLoop):
+        return loop.scores(cands)
+    rho = loop.robustness(cands)
+    return np.stack([rho, rho], axis=1)
+
+
+def evaluate_chunk(item: tuple[Loop, SearchSpace, np.ndarray]) -> np.ndarray:
+    """One engine work item: the scores of a chunk of points (picklable, top level)."""
     loop, space, Z = item
-    return loop.robustness(space.decode(Z))
+    return scores(loop, space.decode(Z))
 
 
 @dataclass
@@ -185,7 +196,7 @@ class Falsification:
     simulation in order, the best candidate (by the objective) and its execution again
     through ``track`` (``execution``, whose robustness is the verdict's)."""
 
-    loop: TrackLoop | VerifyLoop
+    loop: Loop
     space: SearchSpace
     optimizer: str
     objective: Objective
@@ -228,11 +239,29 @@ class Falsification:
             return f"falsified after {self.simulations_to_falsify} simulations"
         return NOT_A_PROOF
 
+    def summary(self) -> dict:
+        """What every found.json records of the search: verdict, robustness, budget,
+        simulations, the robustness of each simulation."""
+        return {
+            "robustness": self.robustness, "falsified": self.falsified,
+            "verdict": self.verdict(), "objective": str(self.objective),
+            "objective_value": self.trace.best_value, "optimizer": self.optimizer,
+            "search_space": self.space.describe(), "budget": self.budget,
+            "simulations": self.simulations,
+            "simulations_to_falsify": self.simulations_to_falsify,
+            "stopped": self.trace.reason, "seconds": self.trace.seconds,
+            "robustness_history": self.robustness_history,
+        }
+
     def to_json(self) -> str:
         """found.json, schema ``stlplan.falsification/1``: the loop options, the best
         input (disturbance knots per agent, initial offset, parameters, gains) and what
-        it gave; ``stlplan track PLAN --spec SPEC --disturbance-file`` replays it."""
+        it gave; ``stlplan track SPEC --plan PLAN --disturbance-file`` replays it. For a
+        cooperative mission, schema ``stlplan.falsification.coordinate/1``
+        (``CoopLoop.record``), replayed by ``stlplan falsify SPEC --replay found.json``."""
         from stlplan.io import dumps_json
+        if isinstance(self.loop, CoopLoop):
+            return dumps_json(self.loop.record(self.best) | self.summary())
         if not isinstance(self.loop, TrackLoop):
             raise StlplanError("only a falsification of the track loop is replayable "
                                "(stlplan track --disturbance-file)")
@@ -250,19 +279,11 @@ class Falsification:
             "initial_offset": {"states": list(self.loop.plant.state_names),
                                "values": c.offset.tolist()},
             "plant_params": c.params, "gains": c.gains,
-            "robustness": self.robustness, "falsified": self.falsified,
-            "verdict": self.verdict(), "objective": str(self.objective),
-            "objective_value": self.trace.best_value, "optimizer": self.optimizer,
-            "search_space": self.space.describe(), "budget": self.budget,
-            "simulations": self.simulations,
-            "simulations_to_falsify": self.simulations_to_falsify,
-            "stopped": self.trace.reason, "seconds": self.trace.seconds,
-            "robustness_history": self.robustness_history,
         }
-        return dumps_json(body)
+        return dumps_json(body | self.summary())
 
 
-def falsify(loop: TrackLoop | VerifyLoop, space: SearchSpace, optimizer: str = "cmaes",
+def falsify(loop: Loop, space: SearchSpace, optimizer: str = "cmaes",
             budget: int = 100, time_limit: float | None = None, seed: int = 0,
             batch: int | None = None, objective: Objective | None = None,
             workers: int | None = None, scheduler: str | None = None) -> Falsification:
@@ -280,9 +301,9 @@ def falsify(loop: TrackLoop | VerifyLoop, space: SearchSpace, optimizer: str = "
     with _Evaluator(loop, space, workers, scheduler) as rho_of:
         def evaluate(Z: np.ndarray) -> np.ndarray:
             cands = space.decode(Z)
-            rho = rho_of(Z, cands)
+            rho, guide = rho_of(Z, cands).T
             history.extend(float(r) for r in rho)
-            value = objective.value(rho, cands)
+            value = objective.value(guide, cands)
             for i in np.flatnonzero(rho < 0):
                 if not violating or value[i] < violating[0][0]:
                     violating[:] = [(float(value[i]), Z[i].copy())]
@@ -301,7 +322,7 @@ class _Evaluator:
     """points -> robustness, in this process or over the campaign engine (chunks of the
     batch as work items); a context manager owning the engine."""
 
-    def __init__(self, loop: TrackLoop | VerifyLoop, space: SearchSpace, workers: int | None,
+    def __init__(self, loop: Loop, space: SearchSpace, workers: int | None,
                  scheduler: str | None) -> None:
         self.loop, self.space, self.engine = loop, space, None
         if workers or scheduler:
@@ -324,7 +345,7 @@ class _Evaluator:
 
     def __call__(self, Z: np.ndarray, cands: Candidates) -> np.ndarray:
         if self.engine is None or len(Z) < 2:
-            return self.loop.robustness(cands)
+            return scores(self.loop, cands)
         chunks = np.array_split(Z, min(self.parts, len(Z)))
         out: list[np.ndarray] = [np.empty(0)] * len(chunks)
         items = [(self.loop, self.space, c) for c in chunks]
@@ -364,10 +385,7 @@ def replay_options(path: str, options: TrackOptions, plan: Plan,
     from stlplan.control.simulate import DisturbanceSignal
     from stlplan.control.track import _default_plant
     from stlplan.io import read_json
-    body = read_json(path, "falsification")
-    if not isinstance(body, dict) or body.get("schema") != SCHEMA:
-        raise StlplanError(f"{path}: not a falsification result (expected schema {SCHEMA!r}, "
-                           "as `stlplan falsify -o` writes)")
+    body = read_json(path, SCHEMA)
     try:
         loop, dist, off = body["loop"], body["disturbance"], body["initial_offset"]
         if body["mission"] != plan.mission or (
@@ -410,10 +428,150 @@ def _fingerprint(mission) -> str:
 
 @dataclass(frozen=True)
 class Replay:
-    """A candidate executed again by a loop without an Execution (``VerifyLoop``)."""
+    """A candidate executed again by a loop without an Execution (``VerifyLoop``;
+    ``CoopLoop``, with the coordination result in ``result``)."""
 
-    robustness: float
+    robustness: float | None
     interrupted: bool = False
+    result: object = None
+
+
+@dataclass
+class CoopLoop:
+    """The closed loop of ``stlplan coordinate``: ``plan`` of the cooperative
+    ``mission`` coordinated over its network (``control.coordination.coordinate``, the
+    very function the command runs, with its ``seed`` for the network's random drop-outs
+    and ``trigger`` for event-triggered broadcast), under the candidate's disturbance
+    signal (m/s^2 on double integrators, m/s on single integrators), drop-out schedule
+    and start delays. Its robustness is that of the mission formula on the executed
+    trajectories, by the monitor, over the horizon (``CoordinationResult.robustness``).
+    Each candidate is one simulation (no vectorised batch)."""
+
+    plan: Plan
+    mission: Mission
+    seed: int = 0
+    trigger: float | None = None
+
+    def __post_init__(self) -> None:
+        from stlplan.control.coordination import plan_paths
+        if self.mission.network is None:
+            raise StlplanError(f"mission {self.mission.name} has no `network` block: "
+                               "falsify tracks it as `stlplan track` does (no --dropouts)")
+        plan_paths(self.plan)                              # planar paths, or a StlplanError
+        self.agents = tuple(a.name for a in self.mission.agents)
+
+    def space(self, bound: float, pieces: int = 4, kind: str = "constant",
+              dropouts: int = 0, max_down: float | None = None,
+              start_delay: float = 0.0) -> SearchSpace:
+        """The disturbance over [0, horizon] per agent (2 components); per link, the
+        horizon in ``dropouts`` pieces, each with a drop-out of at most ``max_down``
+        (default: the whole piece) time units from its start; start delays up to
+        ``start_delay`` (``SearchSpace``)."""
+        from stlplan.control.network import network_links
+        assert self.mission.network is not None          # checked in __post_init__
+        h = float(self.mission.horizon)
+        return SearchSpace(self.agents, ("x", "y"), 2, bound, 0.0, h, pieces, kind,
+                           links=network_links(self.mission.network), dropouts=dropouts,
+                           max_down=h if max_down is None else max_down,
+                           start_delay=start_delay)
+
+    def coordinate(self, cands: Candidates, i: int):
+        """Candidate ``i`` coordinated: the ``CoordinationResult``."""
+        from stlplan.control.coordination import coordinate
+        signal, _ = cands.one(i)
+        delays = np.zeros(len(self.agents)) if cands.delays is None else cands.delays[i]
+        return coordinate(self.mission, self.plan, seed=self.seed, trigger=self.trigger,
+                          gamma0=-np.asarray(delays, float),
+                          disturbance_signal=signal if signal.bound > 0 else None,
+                          dropouts=cands.dropouts[i] if cands.dropouts else ())
+
+    def execute(self, cands: Candidates, i: int) -> Replay:
+        r = self.coordinate(cands, i)
+        return Replay(r.robustness, r.interrupted, r)
+
+    def robustness(self, cands: Candidates) -> np.ndarray:
+        return self.scores(cands)[:, 0]
+
+    def scores(self, cands: Candidates) -> np.ndarray:
+        """(N, 2): the formula's robustness, and the guide: the smallest requirement
+        robustness relative to its nominal value, min_r rho_r / |rho_r(nominal)|
+        (nominal: no disturbance, drop-out or delay). The formula is the conjunction
+        of the requirements, so the guide is negative exactly when some requirement,
+        hence the formula, is violated; but it also moves while the requirement with
+        the least margin (a deadline kept whatever the network does) hides what the
+        search changes in the others."""
+        out = np.full((len(cands), 2), np.nan)
+        scale = self._scale()
+        for i in range(len(cands)):
+            r = self.coordinate(cands, i)
+            if r.interrupted:       # coordinate kept a Ctrl-C's partial run: stop the search
+                raise KeyboardInterrupt
+            rel = [rho / scale.get(name, 1.0) for name, rho in r.requirements]
+            out[i] = (_rho(Replay(r.robustness)),
+                      min(rel) if rel and r.robustness is not None else np.nan)
+        return out
+
+    def _scale(self) -> dict[str, float]:
+        """|nominal robustness| of each requirement (1 where it is 0 or not finite)."""
+        if getattr(self, "_nominal", None) is None:
+            from stlplan.control.coordination import coordinate
+            r = coordinate(self.mission, self.plan, seed=self.seed, trigger=self.trigger)
+            self._nominal = {n: abs(v) if np.isfinite(v) and v != 0 else 1.0
+                             for n, v in r.requirements}
+        return self._nominal
+
+    def record(self, best: Candidates) -> dict:
+        """found.json's input part (schema ``COOP_SCHEMA``): the plan itself, the loop,
+        the disturbance knots, the drop-outs and start delays of candidate 0."""
+        import json
+        s, c = best.signal, best.candidate(0)
+        return {"schema": COOP_SCHEMA, "mission": self.mission.name,
+                "fingerprint": _fingerprint(self.mission),
+                "loop": {"seed": self.seed, "trigger": self.trigger},
+                "disturbance": {"kind": s.kind, "pieces": s.pieces, "t0": s.t0,
+                                "duration": s.duration, "bound": s.bound,
+                                "agents": list(self.agents), "values": c.knots.tolist()},
+                "dropouts": [{"link": [a, b], "start": t0, "end": t1}
+                             for a, b, t0, t1 in (best.dropouts[0] if best.dropouts else ())],
+                "start_delays": dict(zip(self.agents, [0.0] * len(self.agents)
+                                         if best.delays is None else best.delays[0].tolist(),
+                                         strict=True)),
+                "plan": json.loads(self.plan.to_json())}
+
+
+def read_coop_replay(path: str, mission: Mission) -> tuple[CoopLoop, Candidates]:
+    """The loop and the input recorded in a cooperative found.json (``COOP_SCHEMA``),
+    checked against ``mission`` (name and fingerprint)."""
+    import json
+
+    from stlplan.control.simulate import DisturbanceSignal
+    from stlplan.io import read_json
+    from stlplan.results import Plan
+    body = read_json(path, (SCHEMA, COOP_SCHEMA))
+    if body["schema"] != COOP_SCHEMA:
+        raise StlplanError(f"{path}: not a falsification of a cooperative mission (expected "
+                           f"schema {COOP_SCHEMA!r}) (a track falsification: replay it with "
+                           "`stlplan track SPEC --plan PLAN --disturbance-file`)")
+    try:
+        if body["mission"] != mission.name or body["fingerprint"] != _fingerprint(mission):
+            raise StlplanError(f"{path}: found for mission {body['mission']!r}, not for this "
+                               "mission (name or fingerprint differs)")
+        plan = Plan.from_json(json.dumps(body["plan"]), f"{path}: plan")
+        loop = CoopLoop(plan, mission, int(body["loop"]["seed"]), body["loop"]["trigger"])
+        dist = body["disturbance"]
+        if list(dist["agents"]) != list(loop.agents):
+            raise StlplanError(f"{path}: its agents {dist['agents']} are not the mission's "
+                               f"{list(loop.agents)}")
+        signal = DisturbanceSignal(np.asarray(dist["values"], float)[None], float(dist["t0"]),
+                                   float(dist["duration"]), float(dist["bound"]),
+                                   str(dist["kind"]))
+        drops = tuple((str(d["link"][0]), str(d["link"][1]), float(d["start"]), float(d["end"]))
+                      for d in body["dropouts"])
+        delays = np.array([[float(body["start_delays"][a]) for a in loop.agents]])
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise StlplanError(f"{path}: malformed falsification result ({exc!r})") from None
+    return loop, Candidates(signal, np.zeros((1, len(loop.agents), 2)), ({},), ({},),
+                            (drops,), delays)
 
 
 class VerifyLoop:
@@ -496,3 +654,7 @@ class VerifyLoop:
         signal, offset = cands.one(i)
         one = Candidates(signal, offset[None], ({},), ({},))
         return Replay(float(self.robustness(one)[0]))
+
+
+#: the closed loops a falsification can search
+Loop = TrackLoop | VerifyLoop | CoopLoop

@@ -2,9 +2,13 @@
 
 - ``random``: uniform random search (a baseline; psy-taliro's ``UniformRandom``);
 - ``lhs``: Latin hypercube batches (scipy.stats.qmc; a baseline);
-- ``cmaes``: CMA-ES (Hansen, the ``cma`` package) with bound handling by its
-  ``BoundTransform``, one generation per batch, restarted from a random mean when it
-  stops (a converged search has nothing left to find);
+- ``cmaes``: a first batch of random corners of the cube (every search variable at an
+  end of its range: the disturbance on its bound, a link down all the time or never;
+  the first phase of Breach's global Nelder-Mead falsifier, Donze, CAV 2010), then
+  CMA-ES (Hansen, the ``cma`` package) from the best corner, bounds handled by its
+  ``BoundTransform``, one generation per batch. When it stops (a
+  converged search has nothing left to find) it restarts from a random mean with twice
+  the population (IPOP-CMA-ES, Auger and Hansen, CEC 2005);
 - ``annealing``: scipy's ``dual_annealing`` (Xiang et al. 1997; psy-taliro's
   ``DualAnnealing``), and ``nelder-mead``: scipy's adaptive Nelder-Mead simplex,
   restarted from a random point when it converges. Both are sequential algorithms
@@ -23,6 +27,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -73,29 +78,45 @@ class LatinHypercube(Optimiser):
 
 
 class CMAES(Optimiser):
-    """CMA-ES from the cube's centre with step 0.3 (a third of the box), population =
-    the batch size (at least 4)."""
+    """A batch of random corners, then CMA-ES from the best of them with step 0.3 (a
+    third of the box), population = the batch size (at least 4), doubled at each
+    restart (see the module docstring)."""
 
     name = "cmaes"
 
     def __init__(self, dim: int, seed: int = 0, batch: int = 8) -> None:
         super().__init__(dim, seed, max(batch, 4))
-        self._restart(np.full(dim, 0.5))
+        corners = self.rng.integers(0, 2, (self.batch, dim)).astype(float)
+        self._design = [corners]
+        self._best: tuple[float, np.ndarray | None] = (np.inf, None)
+        self._es: Any = None
+        self._popsize = self.batch
 
     def _restart(self, mean: np.ndarray) -> None:
         import cma
-        opts = {"bounds": [0.0, 1.0], "popsize": self.batch, "verbose": -9,
+        opts = {"bounds": [0.0, 1.0], "popsize": self._popsize, "verbose": -9,
                 "seed": int(self.rng.integers(1, 2**31 - 1))}
         x0 = mean if self.dim > 1 else np.append(mean, 0.5)   # cma needs dimension >= 2
         self._es = cma.CMAEvolutionStrategy(list(x0), 0.3, opts)
 
     def ask(self) -> np.ndarray:
-        if self._es.stop():
+        if self._design:
+            return self._design[0]
+        if self._es is None:
+            self._restart(self._best[1] if self._best[1] is not None else np.full(self.dim, 0.5))
+        elif self._es.stop():
+            self._popsize *= 2
             self._restart(self.rng.random(self.dim))
         self._asked = self._es.ask()
         return np.clip(np.array(self._asked)[:, :self.dim], 0.0, 1.0)
 
     def tell(self, points: np.ndarray, values: np.ndarray) -> None:
+        i = int(np.argmin(values))
+        if values[i] < self._best[0]:
+            self._best = (float(values[i]), points[i].copy())
+        if self._design:
+            self._design.pop(0)
+            return
         self._es.tell(self._asked, [float(v) for v in values])
 
 

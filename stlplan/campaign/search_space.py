@@ -7,15 +7,23 @@ of it into closed-loop inputs:
   piecewise constant (one value per piece) or piecewise linear (a value at each of the
   pieces + 1 ends), every value inside the ball ||w|| <= ``bound`` (units of the
   disturbed states' rates: m/s, or m/s^2 for the double integrator; see
-  ``stlplan.control.simulate``). Each value's coordinates come from the cube
-  [-1, 1]^dim mapped onto the ball radially, w = bound z ||z||_inf / ||z||_2 (a
-  bijection that keeps the cube's boundary on the sphere, where worst cases live);
+  ``stlplan.control.simulate``; no coordinates when the bound is 0). Each value's
+  coordinates come from the cube [-1, 1]^dim mapped onto the ball radially,
+  w = bound z ||z||_inf / ||z||_2 (a bijection that keeps the cube's boundary on the
+  sphere, where worst cases live);
   with ``norm`` "box" every component is bounded instead, |w_i| <= ``bound`` (the
   box of ``stlplan verify --disturbance``);
 - an offset of the initial state per agent, in a box of given half-widths (state
   units: metres, radians, m/s);
 - plant parameters (e.g. the omni robot's wheel radius ``R``, metres) and controller
-  gains (e.g. ``k1``) within given ranges.
+  gains (e.g. ``k1``) within given ranges;
+- for cooperative missions (the loop of ``stlplan coordinate``): for each network
+  link, the signal's span cut into ``dropouts`` equal pieces, and in each piece one
+  drop-out interval starting with the piece and lasting a searched fraction of it, at
+  most ``max_down`` time units (a link down over whole consecutive pieces is one long
+  outage; in force per network step of the mission's dt, ``network.drop_links``); and
+  a start delay per agent in [0, ``start_delay``] time units (``stlplan coordinate
+  --delay``).
 
 Candidates that differ only in the disturbance and the initial state share one plant
 and controller, so a batch of them is one vectorised simulation (``Candidates.shared``).
@@ -67,6 +75,10 @@ class Candidates:
     offsets: np.ndarray
     params: tuple[dict, ...]
     gains: tuple[dict, ...]
+    #: per candidate, the links forced down: (sender, receiver, start, end), time units
+    dropouts: tuple[tuple[tuple[str, str, float, float], ...], ...] = ()
+    #: (N, A) start delays, time units (None: no delays searched)
+    delays: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.offsets)
@@ -106,8 +118,19 @@ class SearchSpace:
     params: tuple[Range, ...] = ()
     gains: tuple[Range, ...] = ()
     norm: str = "ball"
+    links: tuple[tuple[str, str], ...] = ()
+    dropouts: int = 0
+    max_down: float = 0.0
+    start_delay: float = 0.0
 
     def __post_init__(self) -> None:
+        for option, value in (("--max-down", self.max_down), ("--start-delay", self.start_delay)):
+            if not (value >= 0 and np.isfinite(value)):
+                raise StlplanError(f"{option}: expected a finite number of time units >= 0, "
+                                   f"got {value}")
+        if self.dropouts < 0 or (self.dropouts and not self.links):
+            raise StlplanError(f"--dropouts {self.dropouts}: expected a whole number >= 0 of "
+                               "intervals per link, on a mission with a network of links")
         if self.norm not in ("ball", "box"):
             raise StlplanError(f"disturbance set {self.norm!r}: expected ball or box")
         if self.kind not in KINDS:
@@ -133,8 +156,18 @@ class SearchSpace:
     @property
     def size(self) -> int:
         """d, the dimension of the search cube."""
-        return (len(self.agents) * (self.knots * self.dim + len(self.initial))
+        return (self._signal + len(self.agents) * len(self.initial)
+                + len(self.links) * self.dropouts + self._delays
                 + len(self.params) + len(self.gains))
+
+    @property
+    def _signal(self) -> int:
+        """Coordinates of the disturbance knots (none when the bound is 0)."""
+        return len(self.agents) * self.knots * self.dim if self.bound > 0 else 0
+
+    @property
+    def _delays(self) -> int:
+        return len(self.agents) if self.start_delay > 0 else 0
 
     def decode(self, Z: np.ndarray) -> Candidates:
         """Points ``Z`` (N, d) of [0, 1]^d (clipped into it) as closed-loop inputs."""
@@ -142,8 +175,9 @@ class SearchSpace:
         if Z.shape[1] != self.size:
             raise ValueError(f"points of dimension {Z.shape[1]}, the space has {self.size}")
         N, A = len(Z), len(self.agents)
-        k = A * self.knots * self.dim
-        cube = 2.0 * Z[:, :k].reshape(N, A, self.knots, self.dim) - 1.0
+        k = self._signal
+        cube = (2.0 * Z[:, :k].reshape(N, A, self.knots, self.dim) - 1.0 if k
+                else np.zeros((N, A, self.knots, self.dim)))
         knots = self.bound * (cube_to_ball(cube) if self.norm == "ball" else cube)
         offsets = np.zeros((N, A, len(self.state_names)))
         m = A * len(self.initial)
@@ -151,13 +185,30 @@ class SearchSpace:
             hw = np.array([h for _, h in self.initial])
             cols = [self.state_names.index(s) for s, _ in self.initial]
             offsets[:, :, cols] = (2.0 * Z[:, k:k + m].reshape(N, A, -1) - 1.0) * hw
-        rest = Z[:, k + m:]
+        drops, m = self._dropouts(Z[:, k + m:]), k + m + len(self.links) * self.dropouts
+        delays = self.start_delay * Z[:, m:m + self._delays] if self._delays else None
+        rest = Z[:, m + self._delays:]
         split = len(self.params)
         params = tuple(_values(self.params, row[:split]) for row in rest)
         gains = tuple(_values(self.gains, row[split:]) for row in rest)
         signal = DisturbanceSignal(knots, self.t0, self.duration, self.bound, self.kind,
                                    self.norm)
-        return Candidates(signal, offsets, params, gains)
+        return Candidates(signal, offsets, params, gains, drops, delays)
+
+    def _dropouts(self, Z: np.ndarray) -> tuple[tuple[tuple[str, str, float, float], ...], ...]:
+        """Per point, the drop-out intervals of its first coordinates: per link and
+        piece of the span, the fraction of the piece (up to ``max_down``) it is down."""
+        n = len(self.links) * self.dropouts
+        if not n:
+            return ()
+        frac = Z[:, :n].reshape(len(Z), len(self.links), self.dropouts)
+        piece = self.duration / self.dropouts
+        start = self.t0 + piece * np.arange(self.dropouts) + 0.0 * frac
+        end = start + frac * min(piece, self.max_down)
+        return tuple(tuple((a, b, float(s), float(e))
+                           for (a, b), ss, ee in zip(self.links, start[i], end[i], strict=True)
+                           for s, e in zip(ss, ee, strict=True) if e > s)
+                     for i in range(len(Z)))
 
     def describe(self) -> str:
         """One line: what is searched."""
@@ -165,6 +216,12 @@ class SearchSpace:
         parts = [f"{self.kind} disturbance, {self.pieces} piece(s), {size} <= {self.bound:g}"]
         if self.initial:
             parts.append("initial state +- " + ", ".join(f"{s} {h:g}" for s, h in self.initial))
+        if self.dropouts:
+            longest = min(self.max_down, self.duration / self.dropouts)
+            parts.append(f"{self.dropouts} drop-out(s) of <= {longest:g} per link of "
+                         + ", ".join(f"{a}-{b}" for a, b in self.links))
+        if self.start_delay:
+            parts.append(f"start delays in [0, {self.start_delay:g}]")
         parts += [f"{r.name} in [{r.lo:g}, {r.hi:g}]" for r in self.params + self.gains]
         return f"{'; '.join(parts)} ({self.size} dimensions)"
 

@@ -34,19 +34,28 @@ from stlplan.campaign.campaign_file import Campaign, parse_options
 from stlplan.campaign.store import Store, job_key
 from stlplan.errors import StlplanError
 
-#: verdicts that count as a success in the report's success rate
-SUCCESS = ("satisfied", "safe", "coordinated")
+#: verdicts that count as a success in the report's success rate; for ``falsify`` the
+#: success is the falsifier's, a violation found and confirmed (the falsification rate
+#: of ARCH-COMP), never "not falsified" (which proves nothing)
+SUCCESS = ("satisfied", "safe", "coordinated", "falsified")
 _PLANS: dict[str, Any] = {}
-#: the plan options a job passes on: every ``PlanOptions`` field but the run's reporting,
-#: files and the seed (passed by the job itself)
+_MISSIONS: dict[str, Any] = {}
+#: the plan options a job passes on: every ``PlanOptions`` field but the run's reporting
+#: and files (a plan job's campaign seed is its --solver-seed: ``parse_options``)
 _PLAN_OPTIONS = ("backend", *(f.name for f in fields(PlanOptions)
-                              if f.name not in ("progress", "verbose", "write_model", "seed")))
+                              if f.name not in ("progress", "verbose", "write_model")))
 
 
 def _mission(job: Mapping[str, Any]):
+    """The job's mission (frozen data), loaded once per worker process for each text,
+    path and parameter point (0.1 s a load: 2 % of a Monte Carlo run's job)."""
     from stlplan.mission.loader import _mission_name, loads_mission
-    return loads_mission(job["text"], job["mission"], _mission_name(Path(job["mission"]).stem),
-                         overrides=job["params"])
+    key = json.dumps([job["text"], job["mission"], job["params"]], sort_keys=True)
+    if key not in _MISSIONS:
+        _MISSIONS[key] = loads_mission(job["text"], job["mission"],
+                                       _mission_name(Path(job["mission"]).stem),
+                                       overrides=job["params"])
+    return _MISSIONS[key]
 
 
 def _plan(mission, job: Mapping[str, Any], kwargs: dict[str, Any]):
@@ -82,7 +91,7 @@ def _verdict(ok: bool | None, yes: str = "satisfied", no: str = "violated") -> s
 def _job_plan(mission, args) -> dict[str, Any]:
     from stlplan.backends import plan
     kw = _plan_kwargs(args)
-    p = plan(mission, kw.pop("backend", None), seed=args.seed, **kw)
+    p = plan(mission, kw.pop("backend", None), **kw)
     return {**plan_fields(p), "robustness": p.robustness,
             "verdict": _verdict(p.satisfied if p.trajectories else None)}
 
@@ -99,7 +108,7 @@ def _job_run(mission, args, job) -> dict[str, Any]:
     if mission.network is not None:
         return _job_coordinate(mission, args, job)
     tube = args.tube if args.tube is not None else args.epsilon
-    p = _plan(mission, job, _plan_kwargs(args, ("backend", "solver", "epsilon", "time_limit")))
+    p = _plan(mission, job, _plan_kwargs(args))
     row = plan_fields(p)
     if not p.trajectories:
         return {**row, "verdict": None, "robustness": None}
@@ -120,15 +129,13 @@ def _job_track(mission, args, job) -> dict[str, Any]:
 
 
 def _job_verify(mission, args, job) -> dict[str, Any]:
-    from stlplan.verify.command import _gains
-    from stlplan.verify.tubes import UncertaintySpec, parse_halfwidths, verify_plan
+    from stlplan.verify.command import _gains, uncertainty
+    from stlplan.verify.tubes import verify_plan
     p = _plan(mission, job, {})
     row = plan_fields(p)
     if not p.trajectories:
         return {**row, "verdict": None, "robustness": None}
-    unc = UncertaintySpec(parse_halfwidths(args.x0_box, "--x0-box"),
-                          parse_halfwidths(args.disturbance, "--disturbance"),
-                          parse_halfwidths(args.noise, "--noise"))
+    unc = uncertainty(args)
     v = verify_plan(mission, p, unc, _gains(args.gain), args.order, args.scheme,
                     not args.samples_only, args.substeps, args.separation,
                     ("<planned>", job["mission"]))
@@ -166,9 +173,37 @@ def _job_coordinate(mission, args, job) -> dict[str, Any]:
             "spread": r.arrival_spread, "messages": r.messages, "guaranteed": r.guaranteed}
 
 
+def _job_falsify(mission, args, job) -> dict[str, Any]:
+    """``stlplan falsify`` as a job: the plan given (``plan``), else planned once per
+    worker (a cooperative mission with coordinate's margin, another for ``epsilon``);
+    the verdict is the falsification's (the best input executed again)."""
+    from stlplan.campaign.falsify_command import make_loop, make_plan, search
+    from stlplan.results import Plan
+    if getattr(args, "plan", None):
+        p = Plan.read(args.plan)
+    elif mission.network is not None:
+        key = "falsify:" + hashlib.sha256(json.dumps(
+            [job["text"], job["params"], args.backend, args.epsilon, args.disturbance],
+            sort_keys=True).encode()).hexdigest()
+        if key not in _PLANS:
+            _PLANS[key] = make_plan(args, mission, quiet=True)
+        p = _PLANS[key]
+    else:
+        p = _plan(mission, job, _plan_kwargs(args, ("backend", "epsilon")))
+    row = plan_fields(p)
+    if not p.trajectories:
+        return {**row, "verdict": None, "robustness": None}
+    loop, space = make_loop(args, mission, p)
+    res = search(args, loop, space)
+    return {**row, "verdict": "falsified" if res.falsified else "not falsified",
+            "robustness": res.robustness, "simulations": res.simulations,
+            "simulations_to_falsify": res.simulations_to_falsify,
+            "stopped": res.trace.reason, "interrupted": res.interrupted}
+
+
 _COMMANDS: dict[str, Callable] = {"plan": lambda m, a, j: _job_plan(m, a), "run": _job_run,
                                   "track": _job_track, "verify": _job_verify,
-                                  "coordinate": _job_coordinate}
+                                  "coordinate": _job_coordinate, "falsify": _job_falsify}
 
 
 def run_job(job: Mapping[str, Any]) -> dict[str, Any]:
@@ -255,19 +290,24 @@ class _Progress:
 
 def run_campaign(camp: Campaign, out: str | Path, *, scheduler: str | None = None,
                  workers: int | None = None, cluster: str | None = None,
-                 quiet: bool = True) -> dict[str, int]:
+                 quiet: bool = True) -> dict[str, float]:
     """Run every job of ``camp`` not yet done in folder ``out``; each row is appended as
-    it arrives. Returns counts {"jobs", "skipped", "ran", "failed"}. A KeyboardInterrupt
-    propagates after the finished rows are written (the caller exits 130)."""
+    it arrives. Returns counts {"jobs", "skipped", "ran", "failed"} and the engine's
+    "startup_seconds" (cluster and workers up, stlplan.campaign.preload imported on
+    them). A KeyboardInterrupt propagates after the finished rows are written (the
+    caller exits 130)."""
     from stlplan.campaign.engine import Engine
     store = Store(out)
     store.create()
     jobs, keys, skipped = plan_jobs(camp, store)
-    counts = {"jobs": len(jobs) + skipped, "skipped": skipped, "ran": 0, "failed": 0}
+    counts = {"jobs": len(jobs) + skipped, "skipped": skipped, "ran": 0, "failed": 0,
+              "startup_seconds": 0.0}
     if not jobs:
         return counts
-    engine = Engine(scheduler=scheduler, workers=workers or camp.workers, cluster=cluster)
+    engine = Engine(scheduler=scheduler, workers=workers or camp.workers, cluster=cluster,
+                    preload=("stlplan.campaign.preload",))
     with engine:
+        counts["startup_seconds"] = engine.startup_seconds
         progress = _Progress(len(jobs), engine.workers, quiet)     # once the workers are up
         try:
             for res in engine.map(run_job, jobs, timeout=camp.timeout, retries=camp.retries):
@@ -282,8 +322,9 @@ def run_campaign(camp: Campaign, out: str | Path, *, scheduler: str | None = Non
     return counts
 
 
-def run_command(args) -> int:
-    """``stlplan sweep``: see stlplan.campaign.command."""
+def run_command(args, command: str | None = None) -> int:
+    """``stlplan sweep``: see stlplan.campaign.command; ``stlplan falsify --campaign``
+    with ``command`` "falsify" (the campaign's command must be that one)."""
     from stlplan.campaign.campaign_file import load_campaign
     from stlplan.campaign.report import render
     from stlplan.status import EXIT_INTERRUPTED, EXIT_NO, EXIT_OK
@@ -294,6 +335,10 @@ def run_command(args) -> int:
         print(render(Store(args.out), args.report))
         return EXIT_OK
     camp = load_campaign(args.campaign)
+    if command is not None and camp.command != command:
+        raise StlplanError(f"{args.campaign}: its command is {camp.command!r}; `stlplan "
+                           f"{command} --campaign` runs campaigns with command = "
+                           f"\"{command}\" (run this one with `stlplan sweep`)")
     out = Path(args.out) if args.out else camp.out
     t0 = time.perf_counter()
     try:
@@ -307,7 +352,8 @@ def run_command(args) -> int:
         return EXIT_INTERRUPTED
     print(f"campaign   {camp.name}  ({args.campaign}): {counts['jobs']} job(s), "
           f"{counts['skipped']} already done, {counts['ran']} run, {counts['failed']} "
-          f"failed, in {time.perf_counter() - t0:.1f} s")
+          f"failed, in {time.perf_counter() - t0:.1f} s (of which start-up of the "
+          f"workers {counts['startup_seconds']:.1f} s)")
     print(f"results    {out / 'results.jsonl'}")
     print(render(Store(out), args.report, camp.swept))
     return EXIT_NO if counts["failed"] else EXIT_OK

@@ -43,10 +43,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stlplan.control.controllers import DoubleIntegratorPD
-from stlplan.control.network import NetworkReport, Topology, analyse, default_window, realise
+from stlplan.control.network import (NetworkReport, Topology, analyse, default_window,
+                                     drop_links, realise)
 from stlplan.control.plants import DoubleIntegrator, Plant
 from stlplan.control.reference import RefPoint
-from stlplan.control.simulate import Disturbance, rk4_step
+from stlplan.control.simulate import Disturbance, DisturbanceSignal, rk4_step
 from stlplan.errors import StlplanError
 from stlplan.logic import ast
 from stlplan.logic.robustness import robustness
@@ -430,7 +431,10 @@ def coordination_margin(mission: Mission, disturbance: float, gains: Gains = Gai
 def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: float = 0.0,
                gains: Gains = Gains(), trigger: float | None = None,
                gamma0: np.ndarray | None = None, pace: Callable[[float], float] | None = None,
-               arrive_tol: float = 0.1, settle: float = 2.0) -> CoordinationResult:
+               arrive_tol: float = 0.1, settle: float = 2.0,
+               disturbance_signal: DisturbanceSignal | None = None,
+               dropouts: tuple[tuple[str, str, float, float], ...] = ()
+               ) -> CoordinationResult:
     """Coordinate the team of ``mission`` along the paths of ``plan``.
 
     ``seed`` seeds the disturbance and, when the network block gives no seed (or
@@ -440,6 +444,10 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     (virtual time units) turns on event-triggered broadcasting; ``gamma0`` initial
     virtual times (default 0); ``pace`` r(t) for the leader (default the mission's
     constant pace); ``settle`` time units simulated after the last target arrival.
+    ``disturbance_signal`` (one run, the agents in the mission's order, 2 components)
+    replaces the seeded draws by an explicit w(t); ``dropouts`` forces links down,
+    (sender, receiver, start, end) on [start, end) time units (``network.drop_links``):
+    both are the falsifier's search variables (``stlplan.campaign.falsify.CoopLoop``).
     """
     net = _network(mission)
     names = tuple(a.name for a in mission.agents)
@@ -465,8 +473,8 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     h = mission.dt / sub
     steps = math.ceil(t_end / mission.dt) * sub
     net_steps = steps // sub
-    top = realise(net, names, mission.dt, net_steps,
-                  seed=None if net.dropout == 0 or net.seed else seed)
+    top = drop_links(realise(net, names, mission.dt, net_steps,
+                             seed=None if net.dropout == 0 or net.seed else seed), dropouts)
     window = default_window(net, mission.dt)
     report = analyse(top, min(window, net_steps * mission.dt), g.a, g.b)
 
@@ -494,6 +502,12 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     sent_v, sent_r, sent_t = gam.copy(), rate.copy(), np.zeros(n)
     messages = 0
     draw = Disturbance(disturbance, seed, hold=max(1, round(1.0 / h))).sampler(n, 2)
+    if disturbance_signal is not None:
+        shape = disturbance_signal.values.shape
+        if shape[:2] != (1, n) or shape[3] != 2:
+            raise StlplanError(f"a disturbance signal for {n} agents needs values (1, {n}, "
+                               f"knots, 2), got {shape}")
+        draw = lambda k: disturbance_signal.at(k * h)[0]  # noqa: E731
     kp = g.kp
     pd = DoubleIntegratorPD(plant, g.kp, g.kd) if plant.n == 4 else None
     no_heading = np.zeros(n)

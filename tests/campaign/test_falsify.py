@@ -146,8 +146,9 @@ def test_not_falsified_within_the_budget_is_not_a_proof(reach, capsys):
     assert code == 3, out.err
     assert NOT_A_PROOF in out.out and "stlplan verify" in out.out
     assert not re.search(r"\bsafe\b", out.out + out.err)
-    ex = TrackLoop(plan, mission).execute(
-        TrackLoop(plan, mission).space(0.0).decode(np.full((1, 8), 0.5)), 0)
+    nominal = TrackLoop(plan, mission).space(0.0)
+    assert nominal.size == 0                   # a bound of 0: no disturbance to search
+    ex = TrackLoop(plan, mission).execute(nominal.decode(np.zeros((1, 0))), 0)
     assert ex.robustness > 0.2                 # the nominal loop keeps most of the margin
 
 
@@ -177,7 +178,7 @@ def test_missing_disturbance_and_bad_found_file(reach, tmp_path, capsys):
     assert "--disturbance" in capsys.readouterr().err
     bad = tmp_path / "found.json"
     bad.write_text('{"schema": "stlplan.plan/1"}')
-    with pytest.raises(StlplanError, match="not a falsification result"):
+    with pytest.raises(StlplanError, match="not a stlplan falsification result: schema"):
         replay_options(str(bad), TrackOptions(), plan, mission)
     bad.write_text('{"schema": "stlplan.falsification/1", "mission": "disturbed_reach"}')
     assert main(["track", str(path), "--spec", str(REACH), "--disturbance-file", str(bad)]) == 2

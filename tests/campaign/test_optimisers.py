@@ -104,3 +104,17 @@ def test_command_lists_the_same_optimisers():
     from stlplan.campaign import falsify_command
     assert falsify_command.OPTIMIZERS == OPTIMISERS
     assert Trace().best_value == np.inf
+
+
+def test_cmaes_corners_then_search_from_the_best_then_ipop():
+    """CMA-ES's first batch is corners of the cube; its next generation is centred on
+    the best corner; a restart doubles the population (IPOP)."""
+    opt = make_optimiser("cmaes", 3, seed=2, batch=6)
+    corners = opt.ask()
+    assert corners.shape == (6, 3) and set(np.unique(corners)) <= {0.0, 1.0}
+    values = ((corners - CENTRE[:3]) ** 2).sum(axis=1)
+    opt.tell(corners, values)
+    assert np.allclose(opt.ask(), opt._asked)
+    assert np.allclose(opt._es.x0, corners[np.argmin(values)]) and opt._es.popsize == 6
+    opt._es.stop = lambda: {"forced": True}         # a converged run: restart, twice as many
+    assert len(opt.ask()) == 12 and opt._es.popsize == 12

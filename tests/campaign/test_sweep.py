@@ -65,6 +65,7 @@ def folder(tmp_path):
 def test_plan_sweep_rows_agree_with_the_monitor(folder):
     camp = loads_campaign(PLAN_CAMPAIGN, folder / "c.toml")
     counts = run_campaign(camp, folder / "out", scheduler="serial")
+    assert counts.pop("startup_seconds") >= 0.0          # the preload's imports
     assert counts == {"jobs": 4, "skipped": 0, "ran": 4, "failed": 0}
     rows = list(Store(folder / "out").rows())
     assert len(rows) == 4
@@ -80,7 +81,8 @@ def test_plan_sweep_rows_agree_with_the_monitor(folder):
         assert row["verdict"] == ("satisfied" if rho > 0 else "violated")
         assert row["variables"] > 0 and row["solve_seconds"] >= 0
     again = run_campaign(camp, folder / "out", scheduler="serial")
-    assert again == {"jobs": 4, "skipped": 4, "ran": 0, "failed": 0}
+    assert again == {"jobs": 4, "skipped": 4, "ran": 0, "failed": 0,
+                     "startup_seconds": 0.0}                     # nothing to run: no engine
 
 
 def test_run_job_matches_a_direct_closed_loop_and_its_monitor(folder):
@@ -178,7 +180,8 @@ def test_report_re_renders_a_partial_campaign(folder, capsys):
     code, _, err = cli(capsys, "sweep", "--report", folder / "rep", "--out", folder / "out")
     assert code == 0, err
     assert (folder / "rep" / "summary.csv").read_text().splitlines()[1].startswith("1,2,0,1,")
-    for name in ("rows.csv", "success_rate.png", "robustness_params_a.png"):
+    for name in ("rows.csv", "success_rate.png", "robustness_params_a.png",
+                 "robustness_histogram.png"):
         assert (folder / "rep" / name).stat().st_size > 0
     text = render(store, None)
     assert "params.a" in text and math.isfinite(wilson(1, 2)[0])
@@ -214,3 +217,55 @@ def test_omni_montecarlo_subset_rows_are_consistent(tmp_path):
     assert len(rows) == 2 and all(r["error"] is None for r in rows)
     for r in rows:
         assert r["verdict"] == ("satisfied" if r["robustness"] > 0 else "violated")
+
+
+FORMULA_MISSION = """\
+param R = 6
+param m = 0
+mission reach_by
+time step 1 horizon 6
+workspace box(-5, 5, -5, 5)
+region goal = box(3, 4, -1, 1)
+agent a : single_integrator { start (0, 0) input |vx| <= 1, |vy| <= 1 }
+require F[0, $R] in(goal - $m)
+minimize effort
+"""
+FORMULA_CAMPAIGN = """\
+[campaign]
+missions = ["reach_by.stl"]
+command = "plan"
+
+[options]
+solver = "highs"
+
+[grid.params]
+R = [2, 4, 6]
+m = [0, 0.2]
+"""
+
+
+def test_sweep_over_formula_parameters_matches_the_literal_missions(tmp_path):
+    """A campaign sweeping a deadline and a margin inside `require`: each row equals
+    the plan of the mission with those numbers written in, judged by the monitor
+    (R = 2 cannot reach x >= 3 at speed 1: no plan)."""
+    import stlplan
+    from stlplan.mission.loader import loads_mission
+    (tmp_path / "reach_by.stl").write_text(FORMULA_MISSION)
+    camp = loads_campaign(FORMULA_CAMPAIGN, tmp_path / "c.toml")
+    run_campaign(camp, tmp_path / "out", scheduler="serial")
+    rows = list(Store(tmp_path / "out").rows())
+    assert sorted((r["params"]["R"], r["params"]["m"]) for r in rows) == \
+        sorted((R, m) for R in (2, 4, 6) for m in (0, 0.2))
+    for r in rows:
+        R, m = r["params"]["R"], r["params"]["m"]
+        literal = FORMULA_MISSION.replace("$R", f"{R:g}").replace("$m", f"{m:g}")
+        mission = loads_mission(literal, "lit.stl")
+        p = stlplan.plan(mission, solver="highs")
+        assert r["status"] == str(p.status)
+        assert (not p.trajectories) == (R == 2)
+        if not p.trajectories:
+            assert r["status"] == "infeasible" and r["verdict"] is None
+            continue
+        rho = robustness(mission.formula, p.trace(), mission.regions)     # the monitor
+        assert r["robustness"] == pytest.approx(rho, abs=1e-9)
+        assert r["verdict"] == ("satisfied" if rho > 0 else "violated")
