@@ -25,8 +25,8 @@ anything runs, every error at ``file:line:col`` with the offending line quoted.
 
 Each job is one mission x one grid point x one random point x one seed; the seed is
 the command's ``--seed`` (tracking disturbances, coordination's network draws; for
-``plan``, which has none, the MILP solver's ``--solver-seed``). Options are checked by the command's own argument
-parser, parameters by loading each mission with them.
+``plan``, which has none, the MILP solver's ``--solver-seed``). Options are checked by
+the command's own argument parser, parameters by loading each mission with them.
 
 tomllib reports no positions, so a key's position is found in the text
 (``locate``): the line of ``key =`` inside its table's ``[header]``.
