@@ -579,7 +579,9 @@ def check_refined(mission: Mission, source: str, curves: dict[str, tuple[np.ndar
                 notes=tuple(notes), stats=stats,
                 coefficients={n: X[:, :, :2] for n, (X, _) in curves.items()},
                 durations=(T,) * K)
-    dense = robustness(mission.formula, plan.trace(), mission.regions)
+    from stlplan.smooth.encode import next_as_shift
+    formula = next_as_shift(mission.formula, mission.dt)   # X is one mission step dt
+    dense = robustness(formula, plan.trace(), mission.regions)
     certified, why = (certify(mission, plan.coefficients, K, N, opt.solver)
                       if opt.certify else (None, "not certified (certify off)"))
     if certified is not None and dense < certified - AGREE_TOL:
@@ -597,7 +599,7 @@ def check_refined(mission: Mission, source: str, curves: dict[str, tuple[np.ndar
                                                    strict=True)])
         residual = max(residual, float(np.max(np.abs(dX - f))))
         sim_trajs.append(replace(tj, states=xs))
-    simulated = robustness(mission.formula, Plan(mission.name, "sim", Status.OPTIMAL,
+    simulated = robustness(formula, Plan(mission.name, "sim", Status.OPTIMAL,
                                                  tuple(sim_trajs)).trace(), mission.regions)
     vehicle_bound = None if certified is None else certified - deviation
     stats = dict(stats) | {"dense_samples_per_segment": S, "nlp_margin": margin,
