@@ -343,6 +343,11 @@ def _network(mission: Mission) -> Network:
     """The mission's ``network`` block (StlplanError without one)."""
     if mission.network is None:
         raise StlplanError(f"mission {mission.name} has no `network` block to coordinate over")
+    if mission.network.delay > 0:       # never simulate a network the mission did not ask for
+        raise StlplanError(f"the network's `delay {mission.network.delay:g}` is simulated by "
+                           "`stlplan formation` and `follow`; virtual-time coordination "
+                           "(`coordinate`, its falsification) does not model delays yet",
+                           mission.network.loc)
     return mission.network
 
 

@@ -458,3 +458,21 @@ def test_single_integrator_tracking_error_stays_within_the_bound():
     r = coordinate(m, p, seed=3, disturbance=0.4)
     assert r.path_error.max() <= 0.4 * deviation_gain(m) + 1e-9
     assert r.path_error.max() > 0.2 * 0.4 * deviation_gain(m)     # not trivially small
+
+
+def test_a_network_delay_is_refused_not_ignored(tmp_path):
+    """`coordinate` does not model message delays: a mission declaring one is refused,
+    naming the network block's line (it used to be simulated without the delay). The
+    check comes before the plan is looked at, so no plan is needed here."""
+    from stlplan.errors import StlplanError
+    from stlplan.mission.loader import load_mission
+    text = (SPECS / "coop_simultaneous.stl").read_text()
+    delayed = text.replace("network undirected {", "network undirected {\n  delay 0.5", 1)
+    assert delayed != text
+    spec = tmp_path / "delayed.stl"
+    spec.write_text(delayed)
+    m = load_mission(spec)
+    assert m.network.delay == 0.5
+    with pytest.raises(StlplanError, match="delay") as err:
+        coordinate(m, None)  # type: ignore[arg-type]
+    assert err.value.loc is not None and "delayed.stl" in str(err.value)
