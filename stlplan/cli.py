@@ -218,7 +218,11 @@ def cmd_fmt(args) -> int:
     if args.nnf:
         m = replace(m, requirements=tuple(replace(r, formula=nnf(r.formula))
                                           for r in m.requirements))
-    _emit(mission_text(m), args.output, (args.spec,))
+    from pathlib import Path
+
+    from stlplan.mission.comments import keep_comments
+    _emit(keep_comments(Path(args.spec).read_text(encoding="utf-8"), mission_text(m)),
+          args.output, (args.spec,))
     return EXIT_OK
 
 
