@@ -96,7 +96,8 @@ def test_check_prints_the_formula_in_negation_normal_form(stlplan_cli, tmp_path)
 def test_fmt_spec_reloads_to_an_equal_mission(stlplan_cli):
     r = stlplan_cli("fmt", TASK1)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.startswith("mission task1\n")
+    code = [line for line in r.stdout.splitlines() if not line.startswith("#")]
+    assert code[0] == "mission task1"          # after the file's header comments
     again = loads_mission(r.stdout, "fmt.stl")
     assert replace(again, source=None) == replace(load_mission(TASK1), source=None)
 
