@@ -248,7 +248,8 @@ def initial_state(plant: Plant, trajs: tuple[Trajectory, ...], ref: Reference) -
 def simulate(reference: Reference, plant: Plant, law, trigger: Trigger,
              options: SimulateOptions = SimulateOptions(), *, x0: np.ndarray | None = None,
              on_sample: Callable[[int, float, np.ndarray], Reference | None] | None = None,
-             sample_every: int = 0, signal: DisturbanceSignal | None = None) -> Runs:
+             sample_every: int = 0, signal: DisturbanceSignal | None = None,
+             **settings) -> Runs:
     """Track ``reference`` with ``law`` on ``plant`` for ``options.runs`` seeded runs
     from ``x0`` (agents, n) (``SimulateOptions``: rate, duration, disturbance, noise,
     seed, hold).
@@ -263,8 +264,9 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger,
     the simulation with the steps completed so far (``Runs.interrupted``; issue 14); it
     propagates when not even one step is complete, or without it.
     ``signal``: an explicit disturbance (runs, agents) instead of the seeded draws;
-    its bound is then the disturbance bound (the tube trigger is bound with it)."""
-    o = options
+    its bound is then the disturbance bound (the tube trigger is bound with it).
+    Keywords ``settings`` replace fields of ``options`` (``rate=200``), as in ``track``."""
+    o = replace(options, **settings) if settings else options
     rate, runs, noise, seed = o.rate, o.runs, o.noise, o.seed
     disturbance = (signal.bound if signal is not None
                    else float(np.max(o.disturbance, initial=0.0)))
@@ -377,15 +379,18 @@ def _index(r, j: int):
     return RefPoint(r.p[j], r.v[j], r.a[j], r.theta[j], r.omega[j])
 
 
-def track(plan: Plan, options: TrackOptions | None = None, *, mission=None,
+def track(plan: Plan, options: TrackOptions | str | Plant | None = None, *, mission=None,
           **changes) -> Execution:
     """Track ``plan`` with ``options`` (``TrackOptions``; keywords ``changes`` replace
-    its fields: ``track(plan, mission=m, plant="omni", tube=0.1)``) on a plant with an
+    its fields: ``track(plan, mission=m, plant="omni", tube=0.1)``; a plant name or Plant
+    in place of the options means ``plant=``) on a plant with an
     event-triggered law and monitor the result. ``mission`` (a Mission) supplies the
     formula and regions to monitor against, and its options (``TrackOptions.resolved``);
     without it the execution is not monitored (robustness None). Ctrl-C during the
     simulation returns the execution so far, ``interrupted`` and not judged; before the
     first step (or during the tube trigger's binding) it propagates: nothing to keep."""
+    if isinstance(options, (str, Plant)):      # the older call track(plan, "unicycle", ...)
+        options, changes = None, {"plant": options, **changes}
     o = (options or TrackOptions()).with_(**changes).resolved(plan, mission)
     if not plan.trajectories:
         raise StlplanError(f"plan of mission {plan.mission!r} has no trajectory "

@@ -447,3 +447,34 @@ def test_an_unknown_disturbance_name_is_refused_with_the_valid_ones(reach, capsy
     assert main(["track", str(SPECS / "reach_avoid.stl"), "--plan", str(plan_file),
                  "--rate", "10", "--noise", "r.z=0.1"]) == 2
     assert "--noise: 'r.z'" in capsys.readouterr().err
+
+
+def test_a_plant_in_place_of_the_options_is_the_plant(tmp_path):
+    """`track(plan, "double_integrator", mission=m)`, the call of earlier versions, means
+    plant="double_integrator": the same execution as the keyword form."""
+    from stlplan.backends import plan as make_plan
+    from stlplan.control.track import track
+    from stlplan.mission.loader import load_mission
+    m = load_mission(SPECS / "verify" / "disturbed_reach.stl")
+    p = make_plan(m)
+    a = track(p, "double_integrator", mission=m, disturbance=0.02, seed=1)
+    b = track(p, mission=m, plant="double_integrator", disturbance=0.02, seed=1)
+    assert a.plant == b.plant == "double_integrator" and a.robustness == b.robustness
+
+
+def test_simulate_keywords_replace_option_fields(seed):
+    """`simulate(..., runs=3, seed=2)` is `simulate(..., SimulateOptions(runs=3, seed=2))`:
+    the same runs, draw for draw; a bad value is refused by the options' validation."""
+    m, robust, _ = seed
+    plant = make_plant("unicycle")
+    law = make_controller(plant, "lyapunov")
+    ref = Reference.from_trajectories(robust.trajectories)
+    x0 = initial_state(plant, robust.trajectories, ref)
+    trig = parse_trigger("state:0.05")
+    a = simulate(ref, plant, law, trig, SimulateOptions(runs=3, disturbance=0.05, seed=2,
+                                                        duration=2.0), x0=x0)
+    b = simulate(ref, plant, law, trig, x0=x0, runs=3, disturbance=0.05, seed=2,
+                 duration=2.0)
+    assert np.array_equal(a.X, b.X)
+    with pytest.raises(StlplanError):
+        simulate(ref, plant, law, trig, x0=x0, rate=-1.0)
