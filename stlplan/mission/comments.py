@@ -92,10 +92,10 @@ def keep_comments(source: str, canonical: str) -> str:
     out: list[str] = []
     placed: set[Key] = set()
     for line in canonical.splitlines():
-        key = _key(_split(line)[0]) if not line.startswith(" ") else None
-        if key is not None and key not in placed:
-            placed.add(key)
-            out += above.get(key, [])
+        top = _key(_split(line)[0]) if not line.startswith(" ") else None
+        if top is not None and top not in placed:
+            placed.add(top)
+            out += above.get(top, [])
         out.append(line)
     out += trailing
     return "\n".join(out) + "\n"
