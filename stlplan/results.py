@@ -300,15 +300,13 @@ def document_trace(path: str) -> Trace:
     naming the file."""
     from stlplan.io import read_json
     body = read_json(path, READABLE_SCHEMAS + (EXECUTION_SCHEMA,))
+    reader = _PlanReader(str(path))
     if body["schema"] != EXECUTION_SCHEMA:
-        return _PlanReader(str(path)).plan(body).trace()
-    return trajectories_trace(tuple(
-        Trajectory(name, np.asarray(a["times"], float), tuple(a["states"]),
-                   np.column_stack([a["states"][n] for n in a["states"]]).astype(float),
-                   tuple(a["inputs"]),
-                   np.column_stack([a["inputs"][n] for n in a["inputs"]]).astype(float)
-                   if a["inputs"] else np.zeros((len(a["times"]) - 1, 0)))
-        for name, a in body["agents"].items()))
+        return reader.plan(body).trace()
+    trajs: list[Trajectory] = []      # the same per-agent layout and checks as a plan's
+    for name, a in body["agents"].items():
+        trajs.append(reader.trajectory(name, a, trajs[0].times if trajs else None))
+    return trajectories_trace(tuple(trajs))
 
 
 @dataclass(frozen=True)
