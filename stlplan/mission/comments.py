@@ -50,25 +50,21 @@ def _key(code: str) -> Key | None:
     return (words[0],)
 
 
-def _statements(text: str) -> tuple[list[tuple[Key, list[str], list[str]]], list[str]]:
-    """The statements of ``text`` as (key, lines, comments), and the comments after the
-    last one. Comments above a statement belong to it."""
-    out: list[tuple[Key, list[str], list[str]]] = []
+def _statements(text: str) -> tuple[list[tuple[Key, list[str]]], list[str]]:
+    """The statements of ``text`` as (key, comments), and the comments after the last
+    one. Comments above a statement belong to it, as do the ``#`` ends of its lines."""
+    out: list[tuple[Key, list[str]]] = []
     pending: list[str] = []
     depth = 0
     for line in text.splitlines():
         code, comment = _split(line)
         key = _key(code) if depth == 0 else None
         if key is not None:
-            out.append((key, [line], pending))
+            out.append((key, pending))
             pending = []
-        elif out and code.strip():
-            out[-1][1].append(line)
-        elif out and not code.strip() and comment is None:
-            out[-1][1].append(line)          # a blank line: layout of the statement
         if comment is not None:
-            if key is not None or (out and code.strip()):
-                out[-1][2].append(comment)
+            if out and code.strip():
+                out[-1][1].append(comment)
             else:
                 pending.append(comment)
         depth = max(0, depth + sum(code.count(c) for c in "({[")
@@ -80,10 +76,10 @@ def keep_comments(source: str, canonical: str) -> str:
     """``canonical`` (comment-free) with the comments of ``source`` placed above the
     statements they belong to (module docstring)."""
     statements, trailing = _statements(source)
-    wanted = {key for key, _, _ in _statements(canonical)[0]}
+    wanted = {key for key, _ in _statements(canonical)[0]}
     above: dict[Key, list[str]] = {}
     carry: list[str] = []
-    for key, _, comments in statements:
+    for key, comments in statements:
         carry += comments
         if key in wanted and carry:
             above.setdefault(key, []).extend(carry)
