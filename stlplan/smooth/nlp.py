@@ -595,8 +595,7 @@ def check_refined(mission: Mission, source: str, curves: dict[str, tuple[np.ndar
         xs = simulate(veh, tj.states[0], U, T, tj.times)
         deviation = max(deviation, float(np.max(np.hypot(*(xs[:, :2] - tj.states[:, :2]).T))))
         dX = _sample(np.einsum("ij,kjc->kic", bz.derivative_matrix(N, T), X), S)
-        f = np.stack([veh.f(x, u) for x, u in zip(tj.states, np.vstack([tj.inputs, tj.inputs[-1:]]),
-                                                   strict=True)])
+        f = veh.f(tj.states.T, np.vstack([tj.inputs, tj.inputs[-1:]]).T).T   # every sample
         residual = max(residual, float(np.max(np.abs(dX - f))))
         sim_trajs.append(replace(tj, states=xs))
     simulated = robustness(formula, Plan(mission.name, "sim", Status.OPTIMAL,
