@@ -52,13 +52,22 @@ def random_mission(rng, k: int) -> str:
             a=a, b=a + int(rng.integers(1, 4)), c=int(rng.integers(1, 3)), h=H,
             d=int(rng.integers(1, 3)), x=round(rng.uniform(2, 6), 1),
             y=round(rng.uniform(4, 8), 1)))
+    return _mission_text(f"random{k}", H, boxes, o, motion, [], reqs)
+
+
+#: the double integrator r of every random mission (tests below)
+AGENT_R = ["agent r : double_integrator {", "  start x = 1, y = 1, vx = 0, vy = 0",
+           "  input |ax| <= 1.5, |ay| <= 1.5", "  state |vx| <= 3, |vy| <= 3", "}"]
+
+
+def _mission_text(name: str, H: int, boxes: dict, o, motion: str, agents: list[str],
+                  reqs: list[str]) -> str:
+    """A random mission's text: boxes, one obstacle O, agent r, more ``agents`` lines."""
     return "\n".join([
-        f"mission random{k}", "dialect STL", f"time step 1 horizon {H}",
+        f"mission {name}", "dialect STL", f"time step 1 horizon {H}",
         "workspace box(0, 10, 0, 10)",
         *(f"region {n} = box({b[0]}, {b[1]}, {b[2]}, {b[3]})" for n, b in boxes.items()),
-        f"obstacle O = box({o[0]}, {o[1]}, {o[2]}, {o[3]}){motion}",
-        "agent r : double_integrator {", "  start x = 1, y = 1, vx = 0, vy = 0",
-        "  input |ax| <= 1.5, |ay| <= 1.5", "  state |vx| <= 3, |vy| <= 3", "}",
+        f"obstacle O = box({o[0]}, {o[1]}, {o[2]}, {o[3]}){motion}", *AGENT_R, *agents,
         *reqs, "maximize robustness", ""])
 
 
@@ -201,15 +210,9 @@ def random_team_mission(rng, k: int) -> str:
             d2=int(rng.integers(1, 3)), x=round(rng.uniform(2, 6), 1),
             y2=round(rng.uniform(4, 12), 1), v=round(rng.uniform(-0.5, 1.0), 2),
             xs=round(rng.uniform(4.5, 5.5), 2)))
-    return "\n".join([
-        f"mission team{k}", "dialect STL", f"time step 1 horizon {H}",
-        "workspace box(0, 10, 0, 10)",
-        *(f"region {n} = box({b[0]}, {b[1]}, {b[2]}, {b[3]})" for n, b in boxes.items()),
-        f"obstacle O = box({o[0]}, {o[1]}, {o[2]}, {o[3]})",
-        "agent r : double_integrator {", "  start x = 1, y = 1, vx = 0, vy = 0",
-        "  input |ax| <= 1.5, |ay| <= 1.5", "  state |vx| <= 3, |vy| <= 3", "}",
+    return _mission_text(f"team{k}", H, boxes, o, "", [
         "agent s : single_integrator {", "  start x = 9, y = 2", "  input |vx| <= 2, |vy| <= 2",
-        "}", *reqs, "maximize robustness", ""])
+        "}"], reqs)
 
 
 def dense_team_trace(plan) -> Trace:
