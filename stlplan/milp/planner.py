@@ -943,9 +943,8 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions, first: Bui
             grow[f] = mask.copy()
             grow[f][1:] |= mask[:-1]
             grow[f][:-1] |= mask[1:]
-    if bad:              # out of time or Ctrl-C, with a solution that enters one: no plan
-        status = Status.INTERRUPTED if result.status is Status.INTERRUPTED else Status.TIME_LIMIT
-        result = replace(result, status=status, x=None, objective=None, gap=None)
+    if bad:              # out of time or Ctrl-C, with a best solution that enters one
+        result = _best_avoiding(result, built.encoder)
     result = replace(result, seconds=solve_seconds)
     encoded = sum(int(m.sum()) for m in (built.encoder.lazy or {}).values())
     notes: tuple[str, ...] = (f"lazy avoidance: {rounds} round(s); avoided regions encoded "
@@ -956,6 +955,20 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions, first: Bui
                   "plan sooner (specs/task2.stl)",)
     return _Run(built, result, build_seconds, "lazy", rounds, notes, nodes=nodes,
                 lp_iterations=iterations)
+
+
+def _best_avoiding(result: SolveResult, encoder: FormulaEncoder) -> SolveResult:
+    """``result``, a lazy round stopped (Ctrl-C, time limit) with a best solution that
+    enters an avoided region, with its best pooled solution that enters none in its place
+    (a plan of the eager model, not proved optimal), or with no solution when none does.
+    The gap is relative to that solution's objective."""
+    status = Status.INTERRUPTED if result.status is Status.INTERRUPTED else Status.TIME_LIMIT
+    for obj, x in result.pool:
+        if not encoder.violations(x):
+            gap = (abs(obj - result.bound) / max(abs(obj), 1e-9)
+                   if result.bound is not None and np.isfinite(result.bound) else None)
+            return replace(result, status=status, x=x, objective=obj, gap=gap)
+    return replace(result, status=status, x=None, objective=None, gap=None)
 
 
 def _next_round(mission: Mission, margin: float, opts: MilpOptions, built: Built,

@@ -47,6 +47,11 @@ class SolveResult:
     #: what the solver did (``SOLVE_STATS``: nodes, LP iterations, root bound, ...)
     stats: dict = field(default_factory=dict)
     version: str = ""           #: the solver's version, e.g. "SCIP 10.0.0 (PySCIPOpt 6.3.0)"
+    #: the solver's other solutions (objective, x), best first, when the solve stopped
+    #: before it settled (Ctrl-C, a time limit): lazy avoidance keeps the best of them
+    #: that enters no avoided region when the best one does (SCIP only; HiGHS keeps no
+    #: pool)
+    pool: tuple[tuple[float, np.ndarray], ...] = ()
 
 
 #: called during the solve with (elapsed seconds, incumbent or None, bound, gap or None)
@@ -467,6 +472,10 @@ def _scip_setup(m) -> _Watch:
     return watch
 
 
+#: at most this many solutions in ``SolveResult.pool`` (the best included)
+POOL_SIZE = 20
+
+
 def _scip_run(m, cols: list, watch: _Watch, opts: SolveOptions) -> SolveResult:
     """Solve the set-up model ``m`` under ``opts`` (its limits replace earlier ones)."""
     m.setParam("limits/time", SCIP_INF if opts.time_limit is None else float(opts.time_limit))
@@ -488,8 +497,12 @@ def _scip_run(m, cols: list, watch: _Watch, opts: SolveOptions) -> SolveResult:
     status = scip_status(m.getStatus(), has_x, stop.requested)
     objective = m.getObjVal() if has_x else None
     gap = m.getGap() if has_x and m.getGap() < SCIP_INF else None
+    pool = ()
+    if status in (Status.INTERRUPTED, Status.TIME_LIMIT):
+        pool = tuple((m.getSolObjVal(s), np.array([m.getSolVal(s, v) for v in cols]))
+                     for s in m.getSols()[1:POOL_SIZE])
     return SolveResult(status, x, objective, m.getDualbound(), gap, seconds, "scip",
-                       scip_stats(m), scip_version(m))
+                       scip_stats(m), scip_version(m), pool)
 
 
 class ScipSession:
@@ -669,7 +682,7 @@ def solve(model: MilpModel, solver: str, opts: SolveOptions) -> SolveResult:
 
 def _checked(model: MilpModel, result: SolveResult) -> SolveResult:
     """``result``, an error when its solution has a fractional binary or breaks an SOS1
-    set (``_integral``)."""
+    set (``_integral``); its pool keeps only the solutions that do neither."""
     if result.x is not None and not _integral(model, result.x):
         return replace(result, status=Status.ERROR)
-    return result
+    return replace(result, pool=tuple(p for p in result.pool if _integral(model, p[1])))

@@ -17,6 +17,7 @@ import re
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -235,3 +236,31 @@ def test_lazy_first_model_made_eager_in_place_is_the_eager_model(text):
     assert ra.status == rb.status
     if ra.objective is not None:
         assert ra.objective == pytest.approx(rb.objective, abs=1e-7)
+
+
+def test_a_stopped_lazy_round_keeps_its_best_pooled_solution_that_avoids_every_region():
+    """Ctrl-C or the time limit in a lazy round whose best solution enters an obstacle:
+    the plan is the best of the solver's other solutions that enters none (real SCIP
+    solutions of the first round's model), or no plan when none avoids them."""
+    import numpy as np
+
+    from stlplan.milp.planner import _all_avoided, _best_avoiding
+    from stlplan.milp.solvers import SolveOptions, SolveResult, Status, solve
+    m = loads_mission(_doors(False))
+    first = build(m, MARGIN, lazy={})
+    through = solve(first.model, "scip", SolveOptions(threads=1))
+    assert through.status == Status.OPTIMAL and first.encoder.violations(through.x)
+    around = solve(_all_avoided(build(m, MARGIN, lazy={})).model, "scip",
+                   SolveOptions(threads=1))
+    x = around.x[:first.model.num_vars]               # the first model's columns first
+    assert not first.encoder.violations(x)
+    stopped = SolveResult(Status.INTERRUPTED, through.x, through.objective, through.bound,
+                          0.0, 1.0, "scip",
+                          pool=((through.objective, through.x), (around.objective, x)))
+    kept = _best_avoiding(stopped, first.encoder)
+    assert kept.status == Status.INTERRUPTED and np.array_equal(kept.x, x)
+    assert kept.objective == around.objective
+    assert kept.gap is not None and kept.gap >= 0
+    none = _best_avoiding(replace(stopped, status=Status.TIME_LIMIT,
+                                  pool=stopped.pool[:1]), first.encoder)
+    assert none.status == Status.TIME_LIMIT and none.x is None and none.objective is None
