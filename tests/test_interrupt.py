@@ -178,16 +178,37 @@ def disturbed_reach(tmp_path_factory):
     return _planned("specs/verify/disturbed_reach.stl", tmp_path_factory)
 
 
+#: touches the file MARK once the simulation's 100th RK4 step starts (no stdout or
+#: stderr of its own): the test sends its SIGINT from outside once the file is there
+MARK_AT_STEP = """
+import sys
+import stlplan.cli as cli
+from stlplan.control import track
+step, calls = track.rk4_step, [0]
+def counted(*args, **kwargs):
+    calls[0] += 1
+    if calls[0] == 100:
+        open(MARK, "w").close()
+    return step(*args, **kwargs)
+track.rk4_step = counted
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
 def test_ctrl_c_while_tracking_keeps_the_execution_so_far(reach_avoid, tmp_path):
-    """`track` at a high simulation rate, a Ctrl-C from outside: the simulation stops
-    at once, -o holds the partial execution with status interrupted (not judged), 130."""
-    plan, ex = reach_avoid[0], tmp_path / "ex.json"
+    """`track` at a high simulation rate, a Ctrl-C from outside once the simulation has
+    started: it stops at once, -o holds the partial execution with status interrupted
+    (not judged), 130."""
+    plan, ex, mark = reach_avoid[0], tmp_path / "ex.json", tmp_path / "started"
     rate = 20000
-    proc = subprocess.Popen([sys.executable, "-m", "stlplan", "track", "specs/reach_avoid.stl",
+    script = MARK_AT_STEP.replace("MARK", repr(str(mark)))
+    proc = subprocess.Popen([sys.executable, "-c", script, "track", "specs/reach_avoid.stl",
                              "--plan", plan, "--rate", str(rate), "-o", ex], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(2.5)
-    assert proc.poll() is None, "tracking ended before the SIGINT; raise --rate"
+    deadline = time.time() + 120
+    while not mark.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    assert mark.exists() and proc.poll() is None, "tracking ended before the SIGINT; raise --rate"
     sent = time.time()
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
