@@ -221,19 +221,13 @@ def _time_marks(xy: np.ndarray, times: np.ndarray, spacing: float) -> list[int]:
     return marks
 
 
-def plan_figure(mission, plan) -> bytes:
-    """PNG bytes: workspace, regions (one colour each, labelled), obstacles (grey; a
-    moving one as time-coloured footprints at the times the agents pass, with a colour
-    bar; a door hatched and labelled with its closed intervals), each agent's start and
-    trajectory with time marks that do not overlap."""
+def draw_regions(ax, mission, times: np.ndarray) -> bool:
+    """The mission's regions on ``ax``: goals one colour each, labelled; obstacles grey,
+    a door hatched and labelled with its closed intervals, a moving one also as
+    time-coloured footprints at six of ``times`` (s). True when one moves (the caller
+    adds the colour bar)."""
     from matplotlib.patches import Polygon as Patch
     plt = pyplot()
-
-    fig, ax = plt.subplots(figsize=(7.2, 6.2))
-    workspace_frame(ax, mission)
-    times = plan.trajectories[0].times
-    xmin, ymin, xmax, ymax = mission.workspace.polygon.bounds
-    size = max(xmax - xmin, ymax - ymin)
     palette = plt.get_cmap("Set2")
     clock = plt.get_cmap("viridis")
     norm = plt.Normalize(float(times[0]), float(times[-1]) if len(times) > 1 else 1.0)
@@ -260,6 +254,31 @@ def plan_figure(mission, plan) -> bytes:
                          if r.closed else "") + (" (t = 0)" if r.velocity else "")
         label_box(ax, name, r.shape.polygon.representative_point().coords[0],
                   ha="center", va="center", fontsize=7)
+    return moving
+
+
+def time_bar(fig, ax, times: np.ndarray) -> None:
+    """The colour bar of ``draw_regions``' moving-obstacle footprints."""
+    plt = pyplot()
+    norm = plt.Normalize(float(times[0]), float(times[-1]) if len(times) > 1 else 1.0)
+    bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=plt.get_cmap("viridis")),
+                       ax=ax, shrink=0.7)
+    bar.set_label(f"moving obstacles at {TIME_LABEL}")
+
+
+def plan_figure(mission, plan) -> bytes:
+    """PNG bytes: workspace, regions (one colour each, labelled), obstacles (grey; a
+    moving one as time-coloured footprints at the times the agents pass, with a colour
+    bar; a door hatched and labelled with its closed intervals), each agent's start and
+    trajectory with time marks that do not overlap."""
+    plt = pyplot()
+
+    fig, ax = plt.subplots(figsize=(7.2, 6.2))
+    workspace_frame(ax, mission)
+    times = plan.trajectories[0].times
+    xmin, ymin, xmax, ymax = mission.workspace.polygon.bounds
+    size = max(xmax - xmin, ymax - ymin)
+    moving = draw_regions(ax, mission, times)
     for tr in plan.trajectories:
         xy = np.column_stack([tr.states[:, tr.state_names.index("x")],
                               tr.states[:, tr.state_names.index("y")]])
@@ -271,8 +290,7 @@ def plan_figure(mission, plan) -> bytes:
             label_box(ax, f"{tr.times[k]:g}", xy[k], fontsize=6, xytext=(3, 3),
                       textcoords="offset points", colour=line.get_color())
     if moving:
-        bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=clock), ax=ax, shrink=0.7)
-        bar.set_label(f"moving obstacles at {TIME_LABEL}")
+        time_bar(fig, ax, times)
     outside_legend(ax, below=moving)
     rho = "none" if plan.robustness is None else f"{plan.robustness:.3g}"
     ax.set_title(f"{mission.name}: robustness {rho}; planner status {plan.status}",

@@ -37,10 +37,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="write the run, errors and theory as JSON")
     p.add_argument("--plot", metavar="OUT.png", type=T.output_path,
                    help="paths, formation shapes, errors against time, links over time")
-    p.add_argument("--disturbance", type=T.BOUND, default=0.0, metavar="D",
-                   help="bound of an additive velocity disturbance (m/s; m/s^2 on double "
-                        "integrators), redrawn every second (default 0)")
-    from stlplan.cli_args import add_seed, add_trigger
+    from stlplan.cli_args import add_bounds, add_seed, add_trigger
+    add_bounds(p, "--disturbance", "bound of the additive disturbance, redrawn every second "
+               "(names: the disturbed states; m/s on x, y of single integrators and "
+               "unicycles, m/s^2 on vx, vy of double integrators, N m on wx, wy, wz of "
+               "rigid bodies), seeded; a number bounds ||w|| (default 0)")
     add_seed(p, "disturbance, and of drop-outs when the network gives no seed")
     p.add_argument("--duration", type=T.SECONDS, default=None, metavar="T",
                    help="seconds to simulate (default: the mission horizon)")
@@ -91,7 +92,7 @@ def run(args) -> int:
         write_atomic(args.output, r.to_json(every), inputs)
     if args.plot:
         from stlplan.control.formation_plot import formation_figure
-        write_atomic(args.plot, formation_figure(r), inputs)
+        write_atomic(args.plot, formation_figure(r, mission), inputs)
     return VERDICT_EXIT[r.verdict]
 
 

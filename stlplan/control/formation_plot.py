@@ -10,15 +10,16 @@ from stlplan.control.formation import FormationResult
 SNAPSHOTS = 5
 
 
-def formation_figure(result: FormationResult) -> bytes:
-    """A PNG. Top left: each vehicle's controlled point (solid), the desired frame's
-    centre (dashed), and the formation at ``SNAPSHOTS`` times (vehicles joined in their
-    order, the desired places as crosses). Top right: each agent's formation error
+def formation_figure(result: FormationResult, mission=None) -> bytes:
+    """A PNG. Top left: the ``mission``'s regions and obstacles (``plot.draw_regions``),
+    each vehicle's controlled point (solid), the desired frame's centre (dashed), and the
+    formation at ``SNAPSHOTS`` times (vehicles joined in their order, the desired places
+    as crosses). Top right: each agent's formation error
     (log scale) with the topology switches. Bottom left: frame-estimation errors
     (position, metres). Bottom right: one row per link, dark where it is up."""
     import numpy as np
 
-    from stlplan.plot import link_raster, png, pyplot
+    from stlplan.plot import draw_regions, link_raster, png, pyplot, time_bar
     plt = pyplot()
 
     r = result
@@ -30,6 +31,8 @@ def formation_figure(result: FormationResult) -> bytes:
     paths = ax[0, 0]
     if attitude:            # the bodies rotate in place: their quaternions, not paths
         _attitude_panels(r, ax[0, 0], ax[1, 0], colours)
+    if mission is not None and not attitude and draw_regions(paths, mission, r.times):
+        time_bar(fig, paths, r.times)
     for i, a in enumerate([] if attitude else r.agents):
         paths.plot(r.points[:, i, 0], r.points[:, i, 1], color=colours(i % 10), lw=1.2,
                    label=a)

@@ -108,3 +108,26 @@ def test_per_agent_signal_of_unknown_agent_is_located():
     with pytest.raises(SpecError) as info:
         loads_mission(text + "formation point { }", "m.stl")
     assert "undefined agent 'r7'" in info.value.message and info.value.loc.line == 5
+
+
+def test_the_figure_draws_the_missions_regions_and_obstacles(monkeypatch):
+    """The paths panel shows each region and obstacle of the mission (its polygon's
+    corners, as declared), as the plan figure does."""
+    import stlplan.plot
+    from stlplan.control.formation import simulate_formation
+    from stlplan.control.formation_plot import formation_figure
+    text = LINE.read_text().replace("workspace box(-2, 12, -3, 3)",
+                                    "workspace box(-2, 12, -3, 3)\n"
+                                    "region dock = box(8, 9, -1, 1)\n"
+                                    "obstacle rock = box(4, 5, 1.5, 2.5)")
+    m = loads_mission(text)
+    seen = []
+    real = stlplan.plot.png
+    monkeypatch.setattr(stlplan.plot, "png", lambda fig, dpi=110: seen.append(fig)
+                        or real(fig, dpi))
+    formation_figure(simulate_formation(m, duration=5.0, rate=20), m)
+    paths = seen[0].axes[0]
+    corners = [sorted(map(tuple, np.round(p.get_xy(), 9).tolist())) for p in paths.patches]
+    for name in ("dock", "rock"):
+        want = sorted(set(m.regions[name].shape.polygon.exterior.coords))
+        assert any(sorted(set(c)) == want for c in corners), name
