@@ -59,6 +59,9 @@ sys.exit(cli.main(sys.argv[1:]))
 #: seconds from the SIGINT to the end of the process (the monitor check, writing the
 #: outputs and Python's exit included), with room for a loaded test machine
 PROMPT = 5.0
+#: the same for a command that also renders a figure after the Ctrl-C (matplotlib's
+#: import and drawing took 5.25 s at load 9 on 2 cores)
+PROMPT_FIGURE = 10.0
 
 
 def _run(script: str, *args) -> tuple[subprocess.CompletedProcess, float]:
@@ -268,7 +271,7 @@ def test_ctrl_c_while_run_tracks_writes_execution_and_figure(tmp_path):
     run, took = _run(AT_STEP.replace("STEP", "300"), "run", "specs/verify/disturbed_reach.stl",
                      "-o", out, "--plot", png)
     assert run.returncode == 130, run.stdout + run.stderr
-    assert took < PROMPT, took
+    assert took < PROMPT_FIGURE, took
     _quiet_and_clean(run)
     assert "plan       milp: optimal" in run.stdout
     assert [line for line in run.stderr.splitlines() if not line.startswith("SIGINT-AT")] == [

@@ -49,8 +49,8 @@ class SolveResult:
     version: str = ""           #: the solver's version, e.g. "SCIP 10.0.0 (PySCIPOpt 6.3.0)"
     #: the solver's other solutions (objective, x), best first, when the solve stopped
     #: before it settled (Ctrl-C, a time limit): lazy avoidance keeps the best of them
-    #: that enters no avoided region when the best one does (SCIP only; HiGHS keeps no
-    #: pool)
+    #: that enters no avoided region when the best one does (SCIP's stored solutions;
+    #: HiGHS's earlier incumbents)
     pool: tuple[tuple[float, np.ndarray], ...] = ()
 
 
@@ -313,10 +313,12 @@ class HighsSolver:
             t0 = time.perf_counter()
             ended = _run_abandonable(h, stop)
             seconds = time.perf_counter() - t0
+        pool = tuple(reversed(best["pool"][:-1]))        # the earlier incumbents, best first
         if not ended:        # still running after Ctrl-C: report the last incumbent seen
             x = best.get("x")
             return SolveResult(Status.INTERRUPTED, x, best.get("objective"),
-                               best.get("bound"), best.get("gap"), seconds, "highs")
+                               best.get("bound"), best.get("gap"), seconds, "highs",
+                               pool=pool)
         info = h.getInfo()
         has_x = info.primal_solution_status == 2
         x = np.array(h.getSolution().col_value) if has_x else None
@@ -330,7 +332,8 @@ class HighsSolver:
             info.simplex_iteration_count)}
         return SolveResult(status, x, info.objective_function_value if has_x else None,
                            bound, info.mip_gap if model.num_binaries else 0.0, seconds, "highs",
-                           stats, f"HiGHS {h.version()}")
+                           stats, f"HiGHS {h.version()}",
+                           pool if status in (Status.INTERRUPTED, Status.TIME_LIMIT) else ())
 
 
 #: seconds HiGHS gets to stop by itself after Ctrl-C: it honours an interrupt only at
@@ -389,10 +392,12 @@ def highs_status(ms, has_x: bool, stopped_at_gap: bool = False,
 def _highs_callbacks(h, progress: Progress | None, stop: StopOnSigint) -> dict:
     """Subscribe the callbacks that stop ``h`` once ``stop.requested`` (each of HiGHS's
     interrupt points: simplex, interior point, MIP), report MIP progress, and keep the
-    last incumbent: the returned dict gets its x, objective, bound and gap."""
+    last incumbent: the returned dict gets its x, objective, bound and gap, and under
+    "pool" the last ``POOL_SIZE`` incumbents (objective, x), oldest first."""
     import highspy
     report = _Throttle(progress) if progress else None
-    best: dict = {}
+    seen: list[tuple[float, np.ndarray]] = []          # the incumbents, oldest first
+    best: dict = {"pool": seen}
 
     def on_lp(event) -> None:
         if stop.requested:
@@ -415,6 +420,8 @@ def _highs_callbacks(h, progress: Progress | None, stop: StopOnSigint) -> dict:
         if len(x) == n:
             best.update(x=x, objective=d.objective_function_value, bound=d.mip_dual_bound,
                         gap=d.mip_gap)
+            seen.append((d.objective_function_value, x))
+            del seen[:-POOL_SIZE]
     h.cbSimplexInterrupt.subscribe(on_lp)
     h.cbIpmInterrupt.subscribe(on_lp)
     h.cbMipInterrupt.subscribe(on_mip)
