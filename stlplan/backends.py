@@ -20,10 +20,66 @@ if TYPE_CHECKING:       # the registry is read by `stlplan --help`: no heavy imp
 
 @dataclass(frozen=True)
 class PlanOptions:
-    """Every option of the plan stage, as the caller gave it (None: not given, so the
-    mission's ``option`` or the backend's default applies; resolved once by the
-    backend). One field per ``stlplan plan`` flag; ``progress`` and ``verbose`` report
-    on the run and are taken by every backend."""
+    """Every option of the plan stage, as the caller gave it.
+
+    None means not given: the mission's ``option`` or the backend's default applies,
+    resolved once by the backend. One field per ``stlplan plan`` flag; ``progress``,
+    ``verbose`` and ``epsilon`` are taken by every backend, any other field only by the
+    backends whose ``Planner.options`` name it (``PLANNERS``).
+
+    Parameters
+    ----------
+    solver : str, optional
+        MILP solver, ``"scip"`` (default) or ``"highs"`` (milp, bernstein).
+    margin : float, optional
+        Robustness the plan must reach (atom units; default the mission's ``option
+        margin``, else 1e-3) (milp, bernstein).
+    time_limit : float, optional
+        Wall-clock limit of the solve (s); default the mission's ``option time_limit``.
+    gap : float, optional
+        Relative optimality gap at which to stop (milp, bernstein).
+    threads : int, optional
+        Solver threads (milp, bernstein).
+    verbose : bool, default False
+        Print the solver's log.
+    write_model : str, optional
+        A ``.mps`` or ``.lp`` path to save the MILP to (milp).
+    intersample : bool, optional
+        Keep the segments between samples out of obstacles (milp; default the mission's
+        ``option intersample``, else on).
+    epsilon : float, optional
+        Tube radius (metres): plan for ``robustify(formula, epsilon)``, so every
+        trajectory whose positions stay within ``epsilon`` of the plan's satisfies the
+        formula; the plan's robustness is still the monitor's against the original.
+    cell : float, optional
+        Grid cell side (metres) of the automata backend (default the mission's
+        ``option cell``, else 1).
+    neighbours : int, optional
+        Grid moves of the automata backend, 4 or 8 (default the mission's option, else 4).
+    progress : callable, optional
+        ``progress(elapsed_s, incumbent, bound, gap)``, called during a MILP solve.
+    solver_seed : int, optional
+        The MILP solver's random seed (run times vary with it, optima do not).
+    max_model_size : float, optional
+        Largest MILP (matrix nonzeros) built; default the mission's ``option
+        max_model_size``, else 1e7 (milp).
+    max_states : float, optional
+        Largest automata search, in (cell, sample) states (default
+        ``stlplan.automata.planner.MAX_STATES``).
+    avoidance : str, optional
+        MILP obstacle avoidance, ``"auto"``, ``"eager"`` or ``"lazy"`` (default the
+        mission's ``option avoidance``, else auto).
+    diagnosis_time : float, optional
+        Budget (s) of the whole diagnosis of an infeasible MILP (default the mission's
+        ``option diagnosis_time``, else 30).
+    degree : int, optional
+        Bezier degree per segment (bernstein; default 5).
+    segments : int, optional
+        Bezier segments (bernstein; default one per 1-2 time units).
+    refine : str, optional
+        ``"none"`` or ``"nonlinear"``: the NLP on the vehicle's model after the Bezier
+        MILP (bernstein; ``stlplan.smooth.nlp``).
+    """
 
     solver: str | None = None
     margin: float | None = None
@@ -47,17 +103,36 @@ class PlanOptions:
     refine: str | None = None
 
     def given(self) -> frozenset[str]:
-        """The options the caller set (not None, not False)."""
+        """Return the names of the options the caller set (not None, not False).
+
+        Returns
+        -------
+        frozenset of str
+            Field names.
+        """
         return frozenset(f.name for f in fields(self)
                          if getattr(self, f.name) not in (None, False))
 
 
 @dataclass(frozen=True)
 class Planner:
-    """A planning backend: its name, what it is, the ``PlanOptions`` fields it uses
-    (any other option given is an error, not silently dropped), and ``run(mission,
-    options) -> Plan``. The CLI's ``--backend`` choices, the mission loader's ``option
-    backend`` values and ``doctor`` all come from ``PLANNERS``."""
+    """A planning backend, as registered in ``PLANNERS``.
+
+    The CLI's ``--backend`` choices, the mission loader's ``option backend`` values and
+    ``doctor`` all come from ``PLANNERS``.
+
+    Parameters
+    ----------
+    name : str
+        The backend's name (``--backend``).
+    summary : str
+        One line on what it plans and how.
+    options : frozenset of str
+        The ``PlanOptions`` fields it uses; any other option given is an error, not
+        silently dropped.
+    run : callable
+        ``run(mission, options) -> Plan``.
+    """
 
     name: str
     summary: str
@@ -65,6 +140,25 @@ class Planner:
     run: Callable[[Mission, PlanOptions], Plan]
 
     def plan(self, mission: Mission, options: PlanOptions) -> Plan:
+        """Plan ``mission`` after checking that every option given is one this backend uses.
+
+        Parameters
+        ----------
+        mission : Mission
+            The loaded mission.
+        options : PlanOptions
+            The caller's options.
+
+        Returns
+        -------
+        Plan
+            The backend's plan.
+
+        Raises
+        ------
+        StlplanError
+            If an option this backend does not use was given (naming its flag).
+        """
         unused = sorted(options.given() - self.options - _EVERY_BACKEND)
         if unused:
             flags = ", ".join("--" + n.replace("_", "-") for n in unused)
@@ -80,13 +174,13 @@ _EVERY_BACKEND = frozenset({"progress", "verbose", "epsilon"})
 
 
 def _solver(given: str | None, mission: Mission) -> str:
-    """The caller's solver, else the mission's ``option solver``, else the default."""
+    """Resolve the solver: the caller's, else the mission's ``option solver``, else the default."""
     from stlplan.milp.registry import DEFAULT_SOLVER
     return given or str(mission.options.get("solver", DEFAULT_SOLVER))
 
 
 def _time_limit(given: float | None, mission: Mission) -> float | None:
-    """The caller's time limit (s), else the mission's ``option time_limit``, else none."""
+    """Resolve the time limit (s): the caller's, else the mission's ``option time_limit``."""
     if given is not None:
         return given
     value = mission.options.get("time_limit")
@@ -147,32 +241,36 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
          max_states: float | None = None, avoidance: str | None = None,
          diagnosis_time: float | None = None, degree: int | None = None,
          segments: int | None = None, refine: str | None = None) -> Plan:
-    """Plan ``mission`` with the backend ``backend`` (a name in ``PLANNERS``; default:
-    the mission's ``option backend``, else ``milp``). The keywords are the fields of
-    ``PlanOptions``; one that the backend does not use is an error (``StlplanError``).
+    """Plan ``mission`` with the backend ``backend``; the Python form of ``stlplan plan``.
 
-    ``solver`` is ``scip`` (default) or ``highs``; ``margin`` the robustness the plan
-    must reach (default: the mission's ``option margin``, else 1e-3); ``time_limit`` in
-    seconds; ``gap`` the relative optimality gap at which to stop; ``write_model`` a
-    .mps or .lp path to save the MILP to; ``intersample`` (default: the mission's
-    ``option intersample``, else on) keeps the segments between samples out of obstacles.
-    ``epsilon`` (metres) plans for the epsilon-robust formula: every trajectory whose
-    positions stay within ``epsilon`` of the plan's satisfies the original formula (the
-    formula planned for is ``robustify(formula, epsilon)``, and the plan's robustness is
-    still the monitor's against the original). ``cell`` (metres) and ``neighbours`` (4 or 8) set
-    the automata backend's grid (default: the mission's options, else 1 and 4).
-    ``progress(elapsed_s, incumbent, bound, gap)`` is called during a MILP solve;
-    ``solver_seed`` is the MILP solver's random seed (run times vary with it, optima do not).
-    ``max_model_size`` (matrix nonzeros; default the mission's ``option
-    max_model_size``, else 1e7): a larger MILP is refused before it is built;
-    ``max_states`` the same for the automata search, in (cell, sample) states
-    (default ``stlplan.automata.planner.MAX_STATES``). ``avoidance`` (MILP: "auto",
-    "eager" or "lazy"; default the mission's ``option avoidance``, else auto) and
-    ``diagnosis_time`` (s for the whole diagnosis of an infeasible MILP; default the
-    mission's ``option diagnosis_time``, else 30).
-    Backend ``bernstein`` (piecewise Bezier curves, continuous-time STL): ``degree`` per
-    segment (default 5), ``segments`` (default: one per 1-2 time units), ``refine``
-    "none" or "nonlinear" (the NLP on the vehicle's model, ``stlplan.smooth.nlp``).
+    The plan's robustness and ``satisfied`` are the monitor's
+    (``stlplan.logic.robustness``) on the plan's own samples, not the solver's.
+
+    Parameters
+    ----------
+    mission : Mission
+        The loaded mission (``load_mission``).
+    backend : str, optional
+        A name in ``PLANNERS`` (``"milp"``, ``"automata"``, ``"bernstein"``); default the
+        mission's ``option backend``, else ``"milp"``.
+    solver, margin, time_limit, gap, threads, verbose, write_model, intersample
+        The fields of ``PlanOptions`` of the same names (meanings, units, defaults there).
+    epsilon, cell, neighbours, progress, solver_seed, max_model_size, max_states
+        Likewise.
+    avoidance, diagnosis_time, degree, segments, refine
+        Likewise.
+
+    Returns
+    -------
+    Plan
+        The plan, with its ``Status``, robustness and the mission's fingerprint.
+
+    Raises
+    ------
+    StlplanError
+        On an unknown backend, an option the backend does not use, or a mission no
+        backend can plan.
+
     """
     options = PlanOptions(
         solver=solver, margin=margin, time_limit=time_limit, gap=gap, threads=threads,
@@ -184,7 +282,28 @@ def plan(mission: Mission, backend: str | None = None, *, solver: str | None = N
 
 
 def plan_with(mission: Mission, backend: str | None, options: PlanOptions) -> Plan:
-    """``plan`` with the options as one ``PlanOptions`` value."""
+    """Plan ``mission`` with the options as one ``PlanOptions`` value (see ``plan``).
+
+    Parameters
+    ----------
+    mission : Mission
+        The loaded mission.
+    backend : str or None
+        A name in ``PLANNERS``; None: the mission's ``option backend``, else ``"milp"``.
+    options : PlanOptions
+        The caller's options.
+
+    Returns
+    -------
+    Plan
+        The plan, carrying the mission's fingerprint.
+
+    Raises
+    ------
+    StlplanError
+        On an unknown backend, an option the backend does not use, or a mission that
+        requires a signal no planner encodes (a formation run's).
+    """
     from stlplan.mission.formation_block import formation_signal_in
     if (sig := formation_signal_in(mission.formula)) is not None:
         raise StlplanError(f"mission {mission.name} requires {sig}, a signal of the executed "
@@ -202,8 +321,12 @@ def plan_with(mission: Mission, backend: str | None, options: PlanOptions) -> Pl
 
 def _plan_bernstein(mission: Mission, degree: int | None, segments: int | None,
                     refine: str | None, **kw) -> Plan:
-    """The bernstein backend, then (``refine = "nonlinear"``) helper B's NLP refinement
-    ``stlplan.smooth.nlp.refine(mission, plan, options)``."""
+    """Run the bernstein backend: a team NLP, or the Bezier MILP and its refinement.
+
+    A team mission (``wants_team``) goes to ``plan_team``; otherwise ``plan_bernstein``,
+    then with ``refine = "nonlinear"`` the NLP ``stlplan.smooth.nlp.refine(mission,
+    plan, options)``.
+    """
     from stlplan.smooth.planner import DEFAULT_DEGREE, BernsteinOptions, plan_bernstein
     from stlplan.smooth.teams import TeamOptions, plan_team, wants_team
     if wants_team(mission):
@@ -237,9 +360,11 @@ def _plan_bernstein(mission: Mission, degree: int | None, segments: int | None,
 
 
 def _stamped(mission: Mission, p: Plan) -> Plan:
-    """``p`` carrying the fingerprint of ``mission`` (the mission the caller asked for,
-    not a robustified or otherwise rewritten one), so that verify and track can refuse
-    it for another mission."""
+    """Stamp ``p`` with the fingerprint of ``mission``.
+
+    That is the mission the caller asked for, not a robustified or otherwise rewritten
+    one, so that verify and track can refuse the plan for another mission.
+    """
     from stlplan.mission.fingerprint import fingerprint
     return replace(p, fingerprint=fingerprint(mission))
 

@@ -12,7 +12,13 @@ One meaning per flag:
   samples; the MILP solver's seed is ``--solver-seed`` (``plan``, ``run``, and a
   campaign's ``plan`` jobs). ``plan --seed`` is refused, naming ``--solver-seed``.
 - ``--trigger`` is one syntax everywhere (``cli_types.trigger_spec``).
-- ``--disturbance``/``--noise`` take a number (every entry) or ``NAME=BOUND,...``.
+- ``--disturbance``/``--noise`` take a number (every entry) or ``NAME=BOUND,...`` in
+  every command (``add_bounds``); a simulation draws names in the ellipsoid of those
+  half-axes (``cli_types.ellipsoid``).
+- ``--start-delay AGENT=T`` (coordinate) is a start delay, ``--delay AGENT=T`` (follow)
+  a communication delay, both in time units (``cli_types.agent_times``); ``falsify
+  --disturbance-shape`` is the searched signal's shape, ``monitor --signal OUT.csv`` an
+  output. The old ``coordinate --delay`` and ``falsify --signal`` work, with a note.
 - ``--separation D`` (verify): metres demanded between agents beyond their sizes;
   control-sets' requirement distance is ``--distance D``.
 """
@@ -41,16 +47,19 @@ class Refused(argparse.Action):
 
 class Renamed(argparse.Action):
     """The old name of a renamed flag: stores into the new flag's ``dest`` (through its
-    ``type``) and prints a one-line deprecation note on stderr. Hidden from ``--help``."""
+    ``type``; ``append``: appended, for a repeatable flag) and prints a one-line
+    deprecation note on stderr. Hidden from ``--help``."""
 
-    def __init__(self, option_strings, dest, new: str = "", **kw):
+    def __init__(self, option_strings, dest, new: str = "", append: bool = False, **kw):
         kw.setdefault("help", argparse.SUPPRESS)
         super().__init__(option_strings, dest, **kw)
-        self.new = new
+        self.new, self.append = new, append
 
     def __call__(self, parser, namespace, values, option_string=None):
         print(f"{parser.prog}: note: {option_string} is now {self.new} (the old name "
               "still works, for now)", file=sys.stderr)
+        if self.append:
+            values = [*(getattr(namespace, self.dest, None) or []), values]
         setattr(namespace, self.dest, values)
 
 
@@ -143,7 +152,8 @@ def add_plan_options(p: argparse.ArgumentParser, only: tuple[str, ...] | None = 
                              f"mission's option solver, else {DEFAULT_SOLVER})")),
         (("--margin",), dict(type=T.MARGIN, help="robustness the plan must reach "
                              "(default 1e-3)")),
-        (("--time-limit",), dict(type=T.SECONDS, help="planner seconds")),
+        (("--time-limit",), dict(type=T.SECONDS, metavar="SECONDS",
+                                 help="planner seconds")),
         (("--gap",), dict(type=T.GAP, help="relative optimality gap to stop at")),
         (("--threads",), dict(type=T.THREADS, help="solver threads")),
         (("--solver-seed",), dict(type=T.SEED, metavar="N", help="the MILP solver's random "

@@ -60,6 +60,8 @@ def integer(expected: str, lo: int = 0, hi: int = INT_MAX) -> Callable[[str], in
 #: SCIP takes time limits up to 1e20 s
 SECONDS = real("a positive number of seconds (at most 1e20)", 0, strict=True, hi=1e20)
 TIME_STEP = real("a positive time step (time units)", 0, strict=True)
+TIME = real("a time >= 0 (time units)", 0)
+POSITIVE_TIME = real("a positive time (time units)", 0, strict=True)
 RATE = real("a positive rate in Hz", 0, strict=True)
 LENGTH = real("a length >= 0 in metres", 0)
 POSITIVE_LENGTH = real("a positive length in metres", 0, strict=True)
@@ -235,3 +237,52 @@ def per_name(value: float | tuple[tuple[str, float], ...] | dict[str, float],
             if name in names:
                 out[i, names.index(name)] = bound
     return out
+
+
+def agent_times(items: list[str], agents: list[str] | tuple[str, ...], flag: str,
+                lo: float | None = None) -> dict[str, float]:
+    """The items of a repeatable ``AGENT=T`` flag (``coordinate --start-delay``,
+    ``follow --delay``) as {agent: T}, T a finite number of time units (>= ``lo``
+    unless None); an agent given twice keeps its last T. A StlplanError names ``flag``,
+    the item, and the mission's agents when the agent is not one of them."""
+    from stlplan.errors import StlplanError
+    out: dict[str, float] = {}
+    for item in items:
+        agent, _, value = item.partition("=")
+        if agent not in agents:
+            raise StlplanError(f"{flag} {item}: no agent {agent!r} (agents: "
+                               f"{', '.join(agents)})")
+        try:
+            t = float(value)
+        except ValueError:
+            t = math.nan
+        if not math.isfinite(t) or (lo is not None and t < lo):
+            raise StlplanError(f"{flag} {item}: expected AGENT=T with T a finite number"
+                               + ("" if lo is None else f" >= {lo:g}") + " of time units")
+        out[agent] = t
+    return out
+
+
+def ellipsoid(value: float | tuple[tuple[str, float], ...] | dict[str, float],
+              agents: tuple[str, ...], channels: tuple[str, ...], flag: str, kind: str):
+    """A disturbance bound ``value`` (``bounds``: one number, or per channel name,
+    ``AGENT.NAME`` for one agent) as a seeded simulation draws it
+    (``control.simulate.Disturbance``): ``(radius, axes)``, w uniform in the ball of
+    ``radius`` and, with ``axes`` (agents, channels) not None, scaled by ``axes /
+    radius``: w_i within [-axes_i, axes_i] and sum (w_i / axes_i)^2 <= 1 (the ellipsoid
+    of those half-axes). One number, or the same bound on every channel of every
+    agent, gives ``axes`` None: exactly the draws of that number. ``channels``: the
+    names each agent's disturbance has (``kind`` says what they are, for the error); a
+    name it lacks, or a bound that is not a finite number >= 0, is a StlplanError
+    naming ``flag``."""
+    import numpy as np
+
+    from stlplan.errors import StlplanError
+    given = value.values() if isinstance(value, dict) else (
+        [b for _, b in value] if isinstance(value, tuple) else [value])
+    for b in given:
+        if not (isinstance(b, (int, float)) and math.isfinite(b) and b >= 0):
+            raise StlplanError(f"{flag}: expected a bound >= 0, or NAME=BOUND,..., got {b!r}")
+    axes = per_name(value, {a: channels for a in agents}, flag, kind)
+    radius = float(axes.max(initial=0.0))
+    return radius, (None if np.all(axes == radius) else axes)

@@ -1,8 +1,10 @@
-"""Reading and writing files: outputs checked before any work, written atomically with
-the umask's permissions, never over an input; JSON written strictly (RFC 8259: no NaN or
-Infinity literals) by ``dumps_json`` and read by ``read_json``, which validates the
-document against its JSON Schema file (``stlplan/schemas/``, docs/design.md "JSON
-schemas") and names the file and the JSON path of the first problem.
+"""Reading and writing files, and the one JSON layer (strict writer, validating reader).
+
+Outputs are checked before any work, written atomically with the umask's permissions,
+never over an input; JSON is written strictly (RFC 8259: no NaN or Infinity literals)
+by ``dumps_json`` and read by ``read_json``, which validates the document against its
+JSON Schema file (``stlplan/schemas/``, docs/design.md "JSON schemas") and names the
+file and the JSON path of the first problem.
 
 Infinities in JSON (docs/design.md, "JSON"): a number that is +inf or -inf is written
 as the string ``"inf"`` or ``"-inf"``; NaN (no value) is written as ``null``.
@@ -31,7 +33,7 @@ JSON_INF, JSON_NEG_INF = "inf", "-inf"
 
 
 def _target(path: Path) -> Path:
-    """The file a write to ``path`` replaces: a symlink's target (the link is kept)."""
+    """Return the file a write to ``path`` replaces: a symlink's target (the link is kept)."""
     return path.resolve() if path.is_symlink() else path
 
 
@@ -40,8 +42,11 @@ def _folder(path: Path) -> Path:
 
 
 def _tmp_prefix(target: Path) -> str:
-    """The temporary file's name start: the target's (cut short, so that a target name
-    near the file system's limit still leaves room for the random part)."""
+    """Return the temporary file's name start: the target's name, cut short.
+
+    Cut so that a target name near the file system's limit still leaves room for the
+    random part.
+    """
     return f".{target.name[:32]}."
 
 
@@ -54,11 +59,27 @@ def _same_file(a: str | Path, b: str | Path) -> bool:
 
 def check_writable(path: str | Path, inputs: tuple[str | Path, ...] = (),
                    option: str | None = None) -> None:
-    """Refuse, before any work, an output ``path`` that write_atomic could not write:
-    a directory, a missing or unwritable folder, a read-only file, or one of ``inputs``.
-    ``option`` (e.g. ``--plot``) heads the message. The folder's writability is probed by
-    creating (and removing) an empty temporary file, which also covers read-only file
-    systems and a superuser, for whom permission bits say nothing."""
+    """Refuse, before any work, an output ``path`` that ``write_atomic`` could not write.
+
+    The folder's writability is probed by creating (and removing) an empty temporary
+    file, which also covers read-only file systems and a superuser, for whom permission
+    bits say nothing.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    inputs : tuple of str or Path, default ()
+        The command's input files, which ``path`` must not be.
+    option : str, optional
+        The option that named ``path`` (e.g. ``--plot``), to head the message.
+
+    Raises
+    ------
+    StlplanError
+        If ``path`` is a directory, its folder is missing or unwritable, it is a
+        read-only file, or it is one of ``inputs``.
+    """
     head = f"{option}: " if option else ""
     try:
         _check_writable(Path(path), inputs, head)
@@ -94,8 +115,7 @@ def _check_writable(path: Path, inputs: tuple[str | Path, ...], head: str) -> No
 
 
 def _mode_for(target: Path) -> int:
-    """The permissions a new file gets (0o666 less the umask), or the mode of the
-    file being replaced."""
+    """Return the permissions a new file gets (0o666 less the umask), or the replaced file's."""
     try:
         return target.stat().st_mode & 0o7777
     except OSError:
@@ -105,11 +125,27 @@ def _mode_for(target: Path) -> int:
 
 
 def write_atomic(path: str | Path, data: str | bytes, inputs: tuple[str | Path, ...] = ()) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same folder and a rename,
-    so a reader never sees half a file; the file gets the permissions any other tool
-    would give it (the umask, or the replaced file's mode). Refuses to write over any of
-    ``inputs``; any failure is a StlplanError naming the path and leaves no temporary
-    file behind."""
+    """Write ``data`` to ``path`` atomically: a temporary file in the same folder, renamed.
+
+    A reader never sees half a file; the file gets the permissions any other tool would
+    give it (the umask, or the replaced file's mode). A device or pipe (``/dev/stdout``)
+    is written directly.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    data : str or bytes
+        The contents (text is written as UTF-8).
+    inputs : tuple of str or Path, default ()
+        Files that must not be overwritten (the command's inputs).
+
+    Raises
+    ------
+    StlplanError
+        On any failure (naming the path), leaving no temporary file behind; see
+        ``check_writable``.
+    """
     import tempfile
     path = Path(path)
     check_writable(path, inputs)
@@ -144,8 +180,26 @@ def write_atomic(path: str | Path, data: str | bytes, inputs: tuple[str | Path, 
 
 
 def strict(value: Any) -> Any:
-    """``value`` (dicts, lists, tuples, numbers, strings) with every non-finite float
-    replaced by its JSON spelling: +-inf by ``"inf"``/``"-inf"``, NaN by None."""
+    """Replace every non-finite float in ``value`` by its JSON spelling.
+
+    +-inf becomes ``"inf"``/``"-inf"``, NaN becomes None, in nested dicts, lists and
+    tuples (tuples become lists).
+
+    Parameters
+    ----------
+    value : Any
+        Dicts, lists, tuples, numbers, strings.
+
+    Returns
+    -------
+    Any
+        The same structure, with only finite floats.
+
+    Examples
+    --------
+    >>> strict({"rho": float("inf"), "gap": float("nan"), "t": (0.5, 1.0)})
+    {'rho': 'inf', 'gap': None, 't': [0.5, 1.0]}
+    """
     if isinstance(value, float):
         if math.isnan(value):
             return None
@@ -158,14 +212,47 @@ def strict(value: Any) -> Any:
 
 
 def dumps_json(body: Any) -> str:
-    """Strict JSON text (RFC 8259) of ``body``, infinities encoded by ``strict``."""
+    """Serialise ``body`` as strict JSON text (RFC 8259), infinities encoded by ``strict``.
+
+    Parameters
+    ----------
+    body : Any
+        A JSON-able structure (dicts, lists, tuples, numbers, strings, None).
+
+    Returns
+    -------
+    str
+        Indented JSON text ending in a newline; never a NaN or Infinity literal.
+    """
     import json
     return json.dumps(strict(body), indent=1, allow_nan=False) + "\n"
 
 
 def json_number(v: Any, where: str) -> float | None:
-    """A number read back from stlplan's JSON: a number, ``"inf"``/``"-inf"``, or null
-    (None). Anything else is a StlplanError naming ``where``."""
+    """Read back a number written by ``strict``: a number, ``"inf"``/``"-inf"`` or null.
+
+    Parameters
+    ----------
+    v : Any
+        The JSON value.
+    where : str
+        Where it stands (file and JSON path), for the message.
+
+    Returns
+    -------
+    float or None
+        The number (None for null).
+
+    Raises
+    ------
+    StlplanError
+        On anything else (a boolean, a string, an object), naming ``where``.
+
+    Examples
+    --------
+    >>> json_number("-inf", "plan.json: robustness")
+    -inf
+    """
     import json
     if v is None:
         return None
@@ -193,7 +280,7 @@ SCHEMA_DIR = Path(__file__).resolve().with_name("schemas")
 
 
 def schema_file(name: str) -> Path:
-    """The JSON Schema file of schema ``name``, e.g. ``stlplan.plan/2`` -> ``plan-2.json``.
+    """Return the JSON Schema file of schema ``name``: ``stlplan.plan/2`` -> ``plan-2.json``.
 
     >>> schema_file("stlplan.campaign.row/1").name
     'campaign.row-1.json'
@@ -204,7 +291,7 @@ def schema_file(name: str) -> Path:
 
 @functools.cache
 def load_schema(name: str) -> dict[str, Any]:
-    """The JSON Schema (a dict) of schema ``name``; an unknown name is a bug (KeyError)."""
+    """Load the JSON Schema (a dict) of schema ``name``; an unknown name is a bug (KeyError)."""
     import json
     path = schema_file(name)
     if not path.is_file():
@@ -214,8 +301,11 @@ def load_schema(name: str) -> dict[str, Any]:
 
 @functools.cache
 def _validator(name: str) -> Any:
-    """A jsonschema validator of schema ``name``, its ``urn:stlplan:...`` references
-    resolved among the package's schema files (never fetched from the network)."""
+    """Build a jsonschema validator of schema ``name``.
+
+    Its ``urn:stlplan:...`` references are resolved among the package's schema files
+    (never fetched from the network).
+    """
     import json
 
     from jsonschema import Draft202012Validator
@@ -227,7 +317,7 @@ def _validator(name: str) -> Any:
 
 
 def show_json(v: Any) -> str:
-    """A JSON value as a file spells it, cut to 40 characters."""
+    """Spell a JSON value as a file would, cut to 40 characters (for messages)."""
     import json
     text = json.dumps(v)
     return text if len(text) <= 40 else text[:37] + "..."
@@ -238,12 +328,28 @@ def _names(schema: str | Sequence[str]) -> tuple[str, ...]:
 
 
 def read_json(path: str | Path, schema: str | Sequence[str]) -> Any:
-    """The JSON document in the file ``path``, validated against ``schema`` (a schema
-    name such as ``stlplan.plan/2``, or several accepted versions, newest last).
+    """Read the JSON document in the file ``path`` and validate it against ``schema``.
 
-    A missing, unreadable, binary, non-JSON (NaN/Infinity literals included), absurdly
-    nested or invalid document raises StlplanError naming the file and, for an invalid
-    one, the JSON path of the first problem (``validate``)."""
+    Parameters
+    ----------
+    path : str or Path
+        The JSON file.
+    schema : str or sequence of str
+        A schema name such as ``stlplan.plan/2``, or several accepted versions, newest
+        last.
+
+    Returns
+    -------
+    Any
+        The parsed, valid document.
+
+    Raises
+    ------
+    StlplanError
+        On a missing, unreadable, binary, non-JSON (NaN/Infinity literals included),
+        absurdly nested or invalid document, naming the file and, for an invalid one,
+        the JSON path of the first problem (``validate``).
+    """
     what = load_schema(_names(schema)[-1])["title"]
     try:
         text = Path(path).read_text(encoding="utf-8")
@@ -259,7 +365,27 @@ def read_json(path: str | Path, schema: str | Sequence[str]) -> Any:
 
 
 def loads_json(text: str, source: str, schema: str | Sequence[str]) -> Any:
-    """``read_json`` on ``text`` already read from ``source`` (a file name, for messages)."""
+    """Parse and validate JSON ``text`` already read from ``source`` (see ``read_json``).
+
+    Parameters
+    ----------
+    text : str
+        The JSON text.
+    source : str
+        Where it came from (a file name), for messages.
+    schema : str or sequence of str
+        The accepted schema name(s), newest last.
+
+    Returns
+    -------
+    Any
+        The parsed, valid document.
+
+    Raises
+    ------
+    StlplanError
+        As ``read_json``, with line:column for text that is not JSON.
+    """
     import json
     what = load_schema(_names(schema)[-1])["title"]
     try:
@@ -275,11 +401,32 @@ def loads_json(text: str, source: str, schema: str | Sequence[str]) -> Any:
 
 
 def validate(body: Any, schema: str | Sequence[str], source: str) -> str:
-    """Check the parsed document ``body`` against ``schema`` (one name or the accepted
-    versions); returns the schema name it was checked against. A document of a versioned
-    kind names its schema in its ``"schema"`` field, which must be one of the accepted
-    names. Raises StlplanError ``SOURCE: malformed WHAT: PATH: expected ..., got ...``
-    for the first problem (the shallowest; within ``anyOf`` the deepest branch)."""
+    """Check the parsed document ``body`` against ``schema``.
+
+    A document of a versioned kind names its schema in its ``"schema"`` field, which must
+    be one of the accepted names.
+
+    Parameters
+    ----------
+    body : Any
+        The parsed JSON document.
+    schema : str or sequence of str
+        One schema name, or the accepted versions, newest last.
+    source : str
+        Where the document came from, for messages.
+
+    Returns
+    -------
+    str
+        The schema name it was checked against.
+
+    Raises
+    ------
+    StlplanError
+        ``SOURCE: malformed WHAT: PATH: expected ..., got ...`` for the first problem
+        (the shallowest; within ``anyOf`` the deepest branch), or a ``"schema"`` field
+        that is not one of the accepted names.
+    """
     names = _names(schema)
     what = load_schema(names[-1])["title"]
     name = names[-1]
@@ -302,7 +449,7 @@ def validate(body: Any, schema: str | Sequence[str], source: str) -> str:
 
 
 def json_path(parts: Sequence[str | int]) -> str:
-    """A location in a document as stlplan's messages spell it: ``agents.r.times[3]``.
+    """Spell a location in a document as stlplan's messages do: ``agents.r.times[3]``.
 
     >>> json_path(["agents", "r", "times", 3])
     'agents.r.times[3]'
@@ -314,9 +461,12 @@ def json_path(parts: Sequence[str | int]) -> str:
 
 
 def _describe(error: ValidationError) -> str:
-    """``PATH: expected DESCRIPTION, got VALUE`` for one validation error (the schema's
-    ``description`` of the failing part); for an ``anyOf`` whose branches fail deeper
-    than it, the deepest branch's error (a bad field inside an optional object)."""
+    """Describe one validation error as ``PATH: expected DESCRIPTION, got VALUE``.
+
+    DESCRIPTION is the schema's ``description`` of the failing part; for an ``anyOf``
+    whose branches fail deeper than it, the deepest branch's error is described (a bad
+    field inside an optional object).
+    """
     deeper = [e for e in error.context or () if len(e.absolute_path) > len(error.absolute_path)]
     if deeper:
         return _describe(max(deeper, key=lambda e: len(e.absolute_path)))

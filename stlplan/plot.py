@@ -1,5 +1,8 @@
-"""Figures (matplotlib, Agg backend: no display needed), and the pieces every figure
-module shares: ``pyplot``, ``png``, ``workspace_frame``."""
+"""Figures (matplotlib, Agg backend: no display needed), and the pieces they share.
+
+The shared pieces: ``pyplot``, ``png``, ``workspace_frame``, ``spatial_axes``,
+``outside_legend``, ``label_box``, ``link_raster``, ``draw_regions``, ``time_bar``.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +13,7 @@ import numpy as np
 
 
 def pyplot():
-    """``matplotlib.pyplot`` on the Agg backend (figures are written as files)."""
+    """Return ``matplotlib.pyplot`` on the Agg backend (figures are written as files)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -18,7 +21,7 @@ def pyplot():
 
 
 def png(fig, dpi: int = 110) -> bytes:
-    """The figure as PNG bytes; the figure is closed."""
+    """Render the figure as PNG bytes and close it."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     pyplot().close(fig)
@@ -32,15 +35,17 @@ X_LABEL, Y_LABEL = "x [m]", "y [m]"
 
 
 def spatial_axes(ax) -> None:
-    """x and y labels in metres and equal scales: every plot of the workspace."""
+    """Label x and y in metres with equal scales: every plot of the workspace."""
     ax.set_xlabel(X_LABEL)
     ax.set_ylabel(Y_LABEL)
     ax.set_aspect("equal")
 
 
 def outside_legend(ax, below: bool = False, **kw) -> None:
-    """The legend beside the axes (right; ``below`` them when a colour bar takes the
-    right), so that it never covers a curve."""
+    """Put the legend beside the axes, so that it never covers a curve.
+
+    On the right, or ``below`` them when a colour bar takes the right.
+    """
     if not ax.get_legend_handles_labels()[0]:
         return
     if below:
@@ -52,17 +57,18 @@ def outside_legend(ax, below: bool = False, **kw) -> None:
 
 
 def label_box(ax, text: str, xy, colour: str = "black", **kw) -> None:
-    """A region's or time mark's label on a white box, so that paths under it
-    cannot hide it."""
+    """Write a region's or time mark's label on a white box: paths under it cannot hide it."""
     ax.annotate(text, xy, fontsize=kw.pop("fontsize", 8), color=colour,
                 bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
                       "alpha": 0.75}, **kw)
 
 
 def link_raster(ax, up: np.ndarray, duration: float, labels: list[str]) -> None:
-    """Which links are up over time: one row per link (grey: up, white: down), rows
-    kept apart by white lines so that links always up do not merge into one block, and
-    a key."""
+    """Draw which links are up over time: one row per link (grey: up, white: down), and a key.
+
+    Rows are kept apart by white lines so that links always up do not merge into one
+    block.
+    """
     from matplotlib.patches import Patch
     ax.imshow(up, aspect="auto", cmap="Greys", vmin=0, vmax=1.6, interpolation="none",
               extent=(0, duration, len(labels) - 0.5, -0.5))
@@ -75,7 +81,7 @@ def link_raster(ax, up: np.ndarray, duration: float, labels: list[str]) -> None:
 
 
 def workspace_frame(ax, mission) -> None:
-    """The workspace outline, the axes limited to it, equal scales, labelled axes."""
+    """Draw the workspace outline, limit the axes to it, equal scales, labelled axes."""
     from matplotlib.patches import Polygon as Patch
     ws = mission.workspace.polygon
     ax.add_patch(Patch(list(ws.exterior.coords), fill=False, lw=1.5, color="black"))
@@ -87,8 +93,10 @@ def workspace_frame(ax, mission) -> None:
 
 def monitor_figure(times: np.ndarray, signals: dict[str, np.ndarray], rho: np.ndarray,
                    title: str) -> bytes:
-    """PNG bytes: the trace's signals above, the robustness signal below (zero line and
-    the satisfied region shaded)."""
+    """Draw a monitored trace: its signals above, the robustness signal below (PNG bytes).
+
+    The robustness panel has the zero line and the satisfied region shaded.
+    """
     plt = pyplot()
 
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(8, 5.5))
@@ -114,13 +122,20 @@ def monitor_figure(times: np.ndarray, signals: dict[str, np.ndarray], rho: np.nd
 
 def formula_windows(f, horizon: float, offset: tuple[float, float] = (0.0, 0.0),
                     taken=None) -> list[tuple[str, float, float]]:
-    """The absolute time windows (time units) in which the formula's temporal operators
-    look, evaluated at t = 0: ``G[0,10] F[0,2] A`` gives G's [0, 10] and F's [0, 12]
-    (the inner window slides over the outer one). Unbounded ends stop at ``horizon``.
-    ``taken(g, lo, hi) -> float``, when given, is the best robustness of a subformula
-    on the plan at the times [lo, hi] it is read at: of a disjunction, only the branch
-    the plan satisfies best is shown (either_or's other branch says nothing about the
-    plan)."""
+    """List the absolute time windows (time units) where the formula's operators look at t = 0.
+
+    ``G[0,10] F[0,2] A`` gives G's [0, 10] and F's [0, 12] (the inner window slides over
+    the outer one). Unbounded ends stop at ``horizon``. ``taken(g, lo, hi) -> float``,
+    when given, is the best robustness of a subformula on the plan at the times [lo, hi]
+    it is read at: of a disjunction, only the branch the plan satisfies best is shown
+    (either_or's other branch says nothing about the plan).
+
+    Examples
+    --------
+    >>> from stlplan import parse_formula
+    >>> [(lo, hi) for _, lo, hi in formula_windows(parse_formula("G[0,10] F[0,2] a"), 20)]
+    [(0.0, 10.0), (0.0, 12.0)]
+    """
     from stlplan.logic import ast
     from stlplan.logic.printer import to_text
 
@@ -144,9 +159,12 @@ def formula_windows(f, horizon: float, offset: tuple[float, float] = (0.0, 0.0),
 
 
 def time_figure(mission, plan) -> bytes:
-    """PNG bytes: every agent's states and inputs against time (one panel each for
-    states and inputs per agent), with the windows of the formula's temporal operators
-    (``formula_windows``) shaded and named, except those that span the whole horizon."""
+    """Draw every agent's states and inputs against time, formula windows shaded (PNG bytes).
+
+    One panel each for states and inputs per agent; the windows of the formula's temporal
+    operators (``formula_windows``) shaded and named, except those that span the whole
+    horizon.
+    """
     plt = pyplot()
 
     from stlplan.logic.robustness import Policy, robustness_signal
@@ -194,9 +212,11 @@ def time_figure(mission, plan) -> bytes:
 
 
 def _panel_groups(values: np.ndarray) -> list[list[int]]:
-    """The columns of ``values`` drawn together: all in one panel, unless one signal's
-    own span would be under a tenth of the panel's (thrust near 9.81 flattens moments
-    of +-0.5): then one panel per signal."""
+    """Group the columns of ``values`` into panels: all in one, unless one would look flat.
+
+    One panel per signal when one signal's own span would be under a tenth of the
+    panel's (thrust near 9.81 flattens moments of +-0.5).
+    """
     n = values.shape[1] if values.ndim == 2 else 0
     if n <= 1:
         return [list(range(n))]
@@ -208,9 +228,11 @@ def _panel_groups(values: np.ndarray) -> list[list[int]]:
 
 
 def _time_marks(xy: np.ndarray, times: np.ndarray, spacing: float) -> list[int]:
-    """Indices of the samples to label with their time: the first, the last, and those
-    at least ``spacing`` metres from every mark already placed (labels never pile up
-    where the agent waits or turns)."""
+    """Choose the samples to label with their time: the first, the last, and spaced ones.
+
+    Those at least ``spacing`` metres from every mark already placed (labels never pile
+    up where the agent waits or turns).
+    """
     marks: list[int] = []
     for k in range(len(times)):
         if not marks or np.min(np.linalg.norm(xy[marks] - xy[k], axis=1)) >= spacing:
@@ -222,10 +244,12 @@ def _time_marks(xy: np.ndarray, times: np.ndarray, spacing: float) -> list[int]:
 
 
 def draw_regions(ax, mission, times: np.ndarray) -> bool:
-    """The mission's regions on ``ax``: goals one colour each, labelled; obstacles grey,
-    a door hatched and labelled with its closed intervals, a moving one also as
-    time-coloured footprints at six of ``times`` (s). True when one moves (the caller
-    adds the colour bar)."""
+    """Draw the mission's regions on ``ax``; return whether one moves.
+
+    Goals one colour each, labelled; obstacles grey, a door hatched and labelled with its
+    closed intervals, a moving one also as time-coloured footprints at six of ``times``
+    (s). True when one moves (the caller adds the colour bar).
+    """
     from matplotlib.patches import Polygon as Patch
     plt = pyplot()
     palette = plt.get_cmap("Set2")
@@ -258,7 +282,7 @@ def draw_regions(ax, mission, times: np.ndarray) -> bool:
 
 
 def time_bar(fig, ax, times: np.ndarray) -> None:
-    """The colour bar of ``draw_regions``' moving-obstacle footprints."""
+    """Add the colour bar of ``draw_regions``' moving-obstacle footprints."""
     plt = pyplot()
     norm = plt.Normalize(float(times[0]), float(times[-1]) if len(times) > 1 else 1.0)
     bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=plt.get_cmap("viridis")),
@@ -267,10 +291,13 @@ def time_bar(fig, ax, times: np.ndarray) -> None:
 
 
 def plan_figure(mission, plan) -> bytes:
-    """PNG bytes: workspace, regions (one colour each, labelled), obstacles (grey; a
-    moving one as time-coloured footprints at the times the agents pass, with a colour
-    bar; a door hatched and labelled with its closed intervals), each agent's start and
-    trajectory with time marks that do not overlap."""
+    """Draw a plan in its workspace: regions, obstacles, starts, trajectories (PNG bytes).
+
+    Regions one colour each, labelled; obstacles grey (a moving one as time-coloured
+    footprints at the times the agents pass, with a colour bar; a door hatched and
+    labelled with its closed intervals); each agent's start and trajectory with time
+    marks that do not overlap.
+    """
     plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(7.2, 6.2))

@@ -31,7 +31,23 @@ GUARANTEES = ("sampled", "inter-sample", "continuous-time certified")
 
 @dataclass(frozen=True)
 class Trajectory:
-    """One agent: samples k = 0..N at ``times``; input k acts on [t_k, t_k+1)."""
+    """One agent's sampled trajectory: samples k = 0..N at ``times``.
+
+    Parameters
+    ----------
+    agent : str
+        The agent's name.
+    times : numpy.ndarray
+        (N+1,) sample times (time units), uniform and increasing.
+    state_names : tuple of str
+        The state names, e.g. ``("x", "y", "vx", "vy")``.
+    states : numpy.ndarray
+        (N+1, n) states at the samples (metres, metres per time unit, ...).
+    input_names : tuple of str
+        The input names.
+    inputs : numpy.ndarray
+        (N, m) inputs; input k acts on [t_k, t_k+1).
+    """
 
     agent: str
     times: np.ndarray
@@ -43,9 +59,25 @@ class Trajectory:
 
 @dataclass(frozen=True)
 class SolverReport:
-    """What the solver said (its own claims, not checked here): the status name it
-    reported, objective and best bound (None when it has none), relative gap, build and
-    solve times in seconds, and the model's size."""
+    """What the solver said: its own claims, not checked here.
+
+    Parameters
+    ----------
+    solver : str
+        The solver's name (``scip``, ``highs``, ``ipopt``, ...).
+    status : str
+        The status name it reported.
+    objective, bound : float or None
+        The objective and the best bound (None when it has none).
+    gap : float or None
+        The relative optimality gap.
+    build_seconds, solve_seconds : float
+        Time (s) to build the model and to solve it.
+    variables, binaries, rows : int
+        The model's size.
+    sos_sets : int, default 0
+        SOS1 sets (their members are not counted as binaries).
+    """
 
     solver: str
     status: str
@@ -62,8 +94,46 @@ class SolverReport:
 
 @dataclass(frozen=True)
 class Plan:
-    """What every backend returns (module docstring): the trajectories, the solver's
-    report, and the robustness the monitor computed on the plan's own samples."""
+    """What every backend returns: trajectories, the solver's report, the monitor's robustness.
+
+    ``robustness`` and ``satisfied`` are the monitor's (``stlplan.logic.robustness``) on
+    the plan's own samples (dense samples for Bezier plans), never the solver's.
+
+    Parameters
+    ----------
+    mission : str
+        The mission's name.
+    backend : str
+        The backend that made it (``milp``, ``automata``, ``bernstein``, ...).
+    status : Status or str
+        How planning ended (``stlplan.status``; older names are read too).
+    trajectories : tuple of Trajectory, default ()
+        One per agent, on one time grid; empty when there is no plan.
+    report : SolverReport, optional
+        The solver's own claims.
+    robustness : float, optional
+        The monitor's robustness at t = 0 (atom units: metres for regions).
+    milp_robustness : float, optional
+        The solver's robustness, a lower bound of the monitor's by construction
+        (polyhedral regions; continuous time for Bezier plans); None when the backend
+        has none.
+    notes : tuple of str, default ()
+        What the user should know (horizon cuts, relaxations, certified clearances).
+    stats : mapping of str to float, optional
+        Backend-specific sizes and times (e.g. automaton locations, product states).
+    fingerprint : str, optional
+        The mission's fingerprint (``stlplan.mission.fingerprint``); None in older files.
+    coefficients : mapping of str to numpy.ndarray, optional
+        Per agent, Bezier control points (K, N+1, d) of K segments (bernstein backend).
+    durations : tuple of float, default ()
+        The K segments' durations (time units), from t = 0.
+    guarantee : str, default "sampled"
+        One of ``GUARANTEES``: at the samples, between samples, or continuous-time
+        certified.
+    settings : mapping of str to float or str, optional
+        What the plan was made with (solver and version, time limit, seed, margin,
+        avoidance, ...), so that it can be reproduced.
+    """
 
     mission: str
     backend: str
@@ -90,9 +160,19 @@ class Plan:
         object.__setattr__(self, "status", Status.of(self.status))
 
     def evaluate(self, t) -> dict[str, np.ndarray]:
-        """Each agent's position at times ``t`` (array, time units within the plan), from
-        the Bezier coefficients (any t, not only samples), else linearly between samples:
-        {agent: (len(t), d)}."""
+        """Evaluate each agent's position at times ``t``, between samples too.
+
+        Parameters
+        ----------
+        t : array_like
+            Times (time units) within the plan.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            {agent: (len(t), d)}: from the Bezier coefficients when the plan has them (any t),
+            else linear between samples.
+        """
         from stlplan.smooth.bernstein import evaluate
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if not self.coefficients:
@@ -114,7 +194,7 @@ class Plan:
         return out
 
     def at(self, t: float) -> dict[str, np.ndarray]:
-        """Each agent's position at the single time ``t``: {agent: (d,)}."""
+        """Return each agent's position at the single time ``t``: {agent: (d,)}."""
         return {a: v[0] for a, v in self.evaluate([t]).items()}
 
     @property
@@ -129,11 +209,18 @@ class Plan:
         return exit_code(self.status, self.satisfied if self.trajectories else None)
 
     def trace(self) -> Trace:
-        """The plan as a monitorable trace (``trajectories_trace``)."""
+        """Return the plan as a monitorable trace (``trajectories_trace``)."""
         return trajectories_trace(self.trajectories)
 
     def to_json(self) -> str:
-        """Strict JSON, schema ``stlplan.plan/2`` (infinities as ``stlplan.io.strict``)."""
+        """Serialise the plan as strict JSON, schema ``stlplan.plan/2``.
+
+        Returns
+        -------
+        str
+            The JSON text (infinities as ``stlplan.io.strict`` spells them), which
+            ``from_json`` reads back.
+        """
         from stlplan.io import dumps_json
         body = {
             "schema": SCHEMA, "mission": self.mission, "backend": self.backend,
@@ -155,20 +242,53 @@ class Plan:
 
     @classmethod
     def read(cls, path: str) -> Plan:
-        """The plan in the file ``path``, validated (``from_json``); a missing, unreadable
-        or malformed file raises StlplanError naming it and the field."""
+        """Read and validate the plan in the file ``path`` (see ``from_json``).
+
+        Parameters
+        ----------
+        path : str
+            The plan file (JSON).
+
+        Returns
+        -------
+        Plan
+            The plan.
+
+        Raises
+        ------
+        StlplanError
+            On a missing, unreadable or malformed file, naming it and the field.
+        """
         from stlplan.io import read_json
         return _PlanReader(str(path)).plan(read_json(path, READABLE_SCHEMAS))
 
     @classmethod
     def from_json(cls, text: str, source: str = "<plan>") -> Plan:
-        """Read what ``to_json`` wrote (schema ``stlplan.plan/1`` or ``/2``), validated
-        against its schema file (``stlplan/schemas/plan-2.json``: required fields and
-        their types, finite samples) and then by ``_PlanReader`` (equal lengths, one
-        uniform strictly increasing time grid shared by all agents). A malformed text
-        raises StlplanError naming ``source`` and the field, e.g.
-        ``p.json: malformed plan: agents.r.states.x[3]: expected a finite number of
-        magnitude at most 1e9, got 1e+300``."""
+        """Read what ``to_json`` wrote (schema ``stlplan.plan/1`` or ``/2``), validated.
+
+        Validated against its schema file (``stlplan/schemas/plan-2.json``: required fields
+        and their types, finite samples) and then by ``_PlanReader`` (equal lengths, one
+        uniform strictly increasing time grid shared by all agents).
+
+        Parameters
+        ----------
+        text : str
+            The JSON text.
+        source : str, default "<plan>"
+            Where it came from, for messages.
+
+        Returns
+        -------
+        Plan
+            The plan.
+
+        Raises
+        ------
+        StlplanError
+            Naming ``source`` and the field, e.g. ``p.json: malformed plan:
+            agents.r.states.x[3]: expected a finite number of magnitude at most 1e9, got
+            1e+300``.
+        """
         from stlplan.io import loads_json
         return _PlanReader(source).plan(loads_json(text, source, READABLE_SCHEMAS))
 
@@ -180,11 +300,13 @@ SAMPLE_LIMIT = 1e9
 
 
 class _PlanReader:
-    """A Plan from a document that passed its schema (``stlplan.io.validate``: fields,
-    types, finite samples), checking what the schema cannot say: the status name, one
-    uniform strictly increasing time grid shared by all agents, N+1 states and N inputs
-    per column, coefficients of K = len(durations) segments. Each check names the file
-    and the field that fails it."""
+    """Build a Plan from a document that passed its schema, checking what the schema cannot.
+
+    The schema (``stlplan.io.validate``) checked fields, types, finite samples; this
+    checks the status name, one uniform strictly increasing time grid shared by all
+    agents, N+1 states and N inputs per column, coefficients of K = len(durations)
+    segments. Each check names the file and the field that fails it.
+    """
 
     def __init__(self, source: str):
         self.source = source
@@ -230,7 +352,7 @@ class _PlanReader:
 
     @staticmethod
     def report(rep: dict | None) -> SolverReport | None:
-        """The solver report, its numbers ("inf", "-inf" or null allowed) as floats."""
+        """Read the solver report, its numbers ("inf", "-inf" or null allowed) as floats."""
         if rep is None:
             return None
         from stlplan.io import json_number
@@ -259,9 +381,11 @@ class _PlanReader:
                     settings=dict(body.get("settings", {})))
 
     def smooth(self, body: dict) -> tuple[dict, tuple[float, ...], str]:
-        """(coefficients, durations, guarantee) of a /2 plan; a /1 plan has none and the
-        "sampled" guarantee. Coefficients: per agent a (K, N+1, d) array, K =
-        len(durations)."""
+        """Read (coefficients, durations, guarantee) of a /2 plan.
+
+        A /1 plan has none and the "sampled" guarantee. Coefficients: per agent a
+        (K, N+1, d) array, K = len(durations).
+        """
         dur = tuple(float(d) for d in body.get("durations", ()))
         coeffs = {}
         for agent, c in body.get("coefficients", {}).items():
@@ -277,8 +401,19 @@ class _PlanReader:
 
 
 def trajectories_trace(trajectories: tuple[Trajectory, ...]) -> Trace:
-    """Sampled trajectories (on one time grid) as a monitorable trace: columns
-    ``agent.state`` and ``agent.input`` (the last input is held at the final sample)."""
+    """Turn sampled trajectories (on one time grid) into a monitorable trace.
+
+    Parameters
+    ----------
+    trajectories : tuple of Trajectory
+        At least one, all on the same time grid.
+
+    Returns
+    -------
+    Trace
+        Columns ``agent.state`` and ``agent.input`` (the last input is held at the final
+        sample).
+    """
     cols: dict[str, np.ndarray] = {}
     for tr in trajectories:
         for j, name in enumerate(tr.state_names):
@@ -293,11 +428,25 @@ EXECUTION_SCHEMA = "stlplan.execution/1"
 
 
 def document_trace(path: str) -> Trace:
-    """The trajectories of a plan (``stlplan.plan/*``) or an execution
-    (``stlplan.execution/1``) file as a monitorable trace (``trajectories_trace``), so
-    that ``stlplan monitor SPEC plan.json`` judges what a planner or a plant wrote.
-    Validated by the schema files; a document of another kind raises StlplanError
-    naming the file."""
+    """Read the trajectories of a plan or execution file as a monitorable trace.
+
+    So that ``stlplan monitor SPEC plan.json`` judges what a planner or a plant wrote.
+
+    Parameters
+    ----------
+    path : str
+        A plan (``stlplan.plan/*``) or execution (``stlplan.execution/1``) file.
+
+    Returns
+    -------
+    Trace
+        As ``trajectories_trace``.
+
+    Raises
+    ------
+    StlplanError
+        If the file is not a valid plan or execution document (schema files), naming it.
+    """
     from stlplan.io import read_json
     body = read_json(path, READABLE_SCHEMAS + (EXECUTION_SCHEMA,))
     reader = _PlanReader(str(path))
@@ -382,20 +531,29 @@ class Execution:
 
     @property
     def within_tube(self) -> bool | None:
-        """Whether the deviation stayed within ``tube``; None without a tube, or for an
-        interrupted execution still inside it (the rest was not simulated)."""
+        """Whether the deviation stayed within ``tube``.
+
+        None without a tube, or for an interrupted execution still inside it (the rest was
+        not simulated).
+        """
         if self.tube is None:
             return None
         inside = self.max_deviation <= self.tube
         return None if inside and self.interrupted else inside
 
     def trace(self) -> Trace:
-        """The executed trajectory as a monitorable trace (``trajectories_trace``)."""
+        """Return the executed trajectory as a monitorable trace (``trajectories_trace``)."""
         return trajectories_trace(self.trajectories)
 
     def to_json(self) -> str:
-        """Strict JSON, schema ``stlplan.execution/1``: +-inf (an unbounded online bound,
-        say) is written ``"inf"``/``"-inf"``, NaN ``null`` (``stlplan.io.strict``)."""
+        """Serialise the execution as strict JSON, schema ``stlplan.execution/1``.
+
+        Returns
+        -------
+        str
+            The JSON text: +-inf (an unbounded online bound, say) written ``"inf"``/``"-inf"``,
+            NaN ``null`` (``stlplan.io.strict``).
+        """
         from stlplan.io import dumps_json
         body = {
             "schema": EXECUTION_SCHEMA, "mission": self.mission, "plant": self.plant,

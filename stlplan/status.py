@@ -1,5 +1,6 @@
-"""One status vocabulary for every plan and report, and one table from verdicts to
-exit codes (docs/design.md, "Status"; issue 13).
+"""One status vocabulary for every plan and report, and one table to exit codes.
+
+The table maps verdicts to exit codes (docs/design.md, "Status"; issue 13).
 
 ``Status`` is a ``str`` enum, so ``plan.status == "optimal"`` and JSON output keep
 working; ``Status.of`` also reads the names that older plan files used.
@@ -18,7 +19,12 @@ import enum
 
 
 class Status(str, enum.Enum):
-    """How a planner (or any long computation) ended."""
+    """How a planner (or any long computation) ended.
+
+    A ``str`` enum: a member equals its value (``Status.OPTIMAL == "optimal"``), which
+    is also what plan files and JSON reports hold. ``exit_code`` maps it to the
+    command's exit code.
+    """
 
     OPTIMAL = "optimal"             #: a plan, optimality proved (or a feasibility problem solved)
     FEASIBLE = "feasible"           #: a plan, optimality NOT proved (gap or time limit); see gap
@@ -32,7 +38,24 @@ class Status(str, enum.Enum):
 
     @classmethod
     def of(cls, text: str | Status) -> Status:
-        """The status named ``text`` (also the older names in plan files)."""
+        """Return the status named ``text``, also under the older names in plan files.
+
+        Parameters
+        ----------
+        text : str or Status
+            A status value (``"optimal"``, ``"time-limit"``, ...), an older name
+            (``"feasible-at-time-limit"``), or a status.
+
+        Returns
+        -------
+        Status
+            The status.
+
+        Raises
+        ------
+        StlplanError
+            If ``text`` names no status.
+        """
         if isinstance(text, Status):
             return text
         try:
@@ -50,12 +73,21 @@ EXIT_OK, EXIT_NO, EXIT_USAGE, EXIT_UNKNOWN, EXIT_INTERNAL, EXIT_INTERRUPTED = 0,
 
 
 def exit_code(status: Status, satisfied: bool | None = None) -> int:
-    """The exit code of a command whose plan ended with ``status`` and whose result the
-    monitor judged ``satisfied`` (None: no result to judge).
+    """Map how a command's plan ended, and the monitor's judgement, to its exit code.
 
-    0 optimal and satisfied; 1 proved infeasible, or a result the monitor rejects;
-    3 gave up with the best result kept (gap or time limit, solver error);
-    130 interrupted.
+    Parameters
+    ----------
+    status : Status
+        How the plan (or computation) ended.
+    satisfied : bool, optional
+        Whether the monitor judged the result satisfied (None: no result to judge).
+
+    Returns
+    -------
+    int
+        0 optimal and satisfied; 1 proved infeasible, or a result the monitor rejects;
+        3 gave up with the best result kept (gap or time limit, solver error);
+        130 interrupted (docs/design.md, "Status").
     """
     if status is Status.INTERRUPTED:
         return EXIT_INTERRUPTED

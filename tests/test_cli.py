@@ -491,6 +491,8 @@ def test_coordinate_continuous_trigger_broadcasts_every_step():
 
 @pytest.mark.parametrize("command, flag", [(c, f) for f in ("--disturbance", "--noise")
                                           for c in ("track", "run", "verify")]
+                         + [(c, "--disturbance") for c in ("coordinate", "formation",
+                                                           "follow", "falsify")]
                          + [("falsify", "--noise"), ("verify", "--x0-box")])
 def test_bounds_take_a_number_or_names_in_every_command(command, flag, capsys):
     a = _action(command, flag)

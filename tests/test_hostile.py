@@ -128,6 +128,7 @@ ORACLES = {
     cli_types.ANGLE: ANY, cli_types.ORDER: finite(1), cli_types.COUNT: whole(1),
     cli_types.STEPS: whole(0), cli_types.SAMPLES: whole(0), cli_types.THREADS: whole(1, 64),
     cli_types.SEED: whole(0), cli_types.bounds: NONNEG,
+    cli_types.TIME: NONNEG, cli_types.POSITIVE_TIME: POSITIVE,
 }
 #: each command's line without the option: valid, so only the option can stop it
 BASES = {

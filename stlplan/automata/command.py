@@ -8,6 +8,7 @@ from stlplan import cli_types as T
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``stlplan automaton`` subcommand and its options to ``sub``."""
     p = sub.add_parser(
         "automaton", help="translate a MITL formula into timed automata (UPPAAL, Graphviz)",
         description="Translate a formula into a network of timed automata (one component "
@@ -37,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args) -> int:
+    """Run ``stlplan automaton``: translate, print, export; return the exit code."""
     import time
 
     from stlplan.automata.dot import to_dot

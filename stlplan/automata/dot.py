@@ -1,6 +1,8 @@
-"""Export a network of timed automata for Graphviz (``dot -Tpdf out.dot``): one
-cluster per component, accepting locations drawn as double circles, each edge
-labelled with its guard, literals, request condition, emitted requests and resets."""
+"""Export a network of timed automata for Graphviz (``dot -Tpdf out.dot``).
+
+One cluster per component, accepting locations drawn as double circles, each edge
+labelled with its guard, literals, request condition, emitted requests and resets.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +10,12 @@ from stlplan.automata.timed import Network
 
 
 def _q(s: str) -> str:
-    """A DOT string: quotes and backslashes escaped, line breaks as DOT's ``\\n``."""
+    r"""Quote ``s`` for DOT: quotes and backslashes escaped, line breaks as DOT's ``\n``."""
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
 
 
 def to_dot(network: Network) -> str:
+    """Print ``network`` as Graphviz DOT: one cluster per component, edges labelled."""
     out = ["digraph network {", "  rankdir=LR;", f"  label={_q(network.formula)};",
            "  node [shape=circle];"]
     for comp in network.components:

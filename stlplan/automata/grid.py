@@ -53,8 +53,11 @@ MAX_CELLS = 4_000_000
 
 @dataclass(frozen=True)
 class Grid:
-    """``ny`` rows by ``nx`` columns of square cells of side ``cell`` (metres) from
-    (``x0``, ``y0``); cell (iy, ix) spans [x0 + ix cell, x0 + (ix+1) cell] in x."""
+    """``ny`` rows by ``nx`` columns of square cells of side ``cell`` (metres) from (x0, y0).
+
+    Cell (iy, ix) spans [x0 + ix cell, x0 + (ix+1) cell] in x; ``valid`` marks the cells
+    inside the workspace.
+    """
 
     x0: float
     y0: float
@@ -65,6 +68,11 @@ class Grid:
 
     @classmethod
     def over(cls, workspace: Shape, cell: float) -> Grid:
+        """Lay the grid of ``cell``-metre squares over the workspace's bounding box.
+
+        ``valid`` marks the cells inside the workspace. ``StlplanError`` on a cell size
+        that is not positive, larger than the workspace, or gives more than ``MAX_CELLS``.
+        """
         if not (cell > 0 and math.isfinite(cell)):
             raise StlplanError(f"the cell size must be a positive number of metres, got {cell}")
         xmin, ymin, xmax, ymax = workspace.bounds()
@@ -89,14 +97,17 @@ class Grid:
         return shapely.box(x, y, x + self.cell, y + self.cell)
 
     def centre(self, iy: int, ix: int) -> tuple[float, float]:
+        """Return the centre (metres) of cell (iy, ix)."""
         return self.x0 + (ix + 0.5) * self.cell, self.y0 + (iy + 0.5) * self.cell
 
     def cell_of(self, x: float, y: float) -> tuple[int, int]:
+        """Return the cell (iy, ix) holding point (x, y) (metres); far edges: the last cell."""
         ix = min(int(math.floor((x - self.x0) / self.cell)), self.nx - 1)
         iy = min(int(math.floor((y - self.y0) / self.cell)), self.ny - 1)
         return iy, ix
 
     def cell_box(self, iy: int, ix: int):
+        """Return cell (iy, ix) as a shapely box."""
         x, y = self.x0 + ix * self.cell, self.y0 + iy * self.cell
         return box(x, y, x + self.cell, y + self.cell)
 
@@ -111,8 +122,10 @@ def _window_present(region: Region, t0: float, t1: float) -> tuple[bool, bool]:
 
 
 class Labels:
-    """The literals' truth on every cell at every sample, and which cells are free of
-    obstacles during each step; computed lazily, cached by time pattern."""
+    """The literals' truth on every cell at every sample, and the cells free of obstacles.
+
+    Free of obstacles during each step; computed lazily, cached by time pattern.
+    """
 
     def __init__(self, grid: Grid, regions: Mapping[str, Region], dt: float, steps: int,
                  boundary_touches: bool = False):
@@ -137,7 +150,7 @@ class Labels:
         return g.polygon if isinstance(g, Shape) else g
 
     def _key(self, region: Region, buffer: float, t0: float, t1: float) -> tuple:
-        """What the labels of ``region`` over [t0, t1] depend on (memoised)."""
+        """Return what the labels of ``region`` over [t0, t1] depend on (memoised)."""
         memo = (region.name, buffer, t0, t1)
         got = self.keys.get(memo)
         if got is None:
@@ -200,7 +213,7 @@ class Labels:
         return max(k - 1, 0) * self.dt, min(k + 1, self.N) * self.dt
 
     def _region_of(self, lit: Lit) -> tuple[Region, float]:
-        """The region and buffer of a region-membership literal (StlplanError else)."""
+        """Return the region and buffer of a region-membership literal (StlplanError else)."""
         atom = lit.atom
         if not isinstance(atom, ast.InRegion):
             raise StlplanError(f"the automata backend labels region membership only, not "
@@ -234,8 +247,10 @@ class Labels:
         return got
 
     def free(self, k: int) -> np.ndarray:
-        """Cells free of every obstacle's swept shape during step k ([k dt, (k+1) dt])
-        and inside the workspace."""
+        """Return the cells free of every obstacle's swept shape during step k, in the workspace.
+
+        Step k is [k dt, (k+1) dt].
+        """
         got = self.by_step.get(("free", k))
         if got is not None:
             return got

@@ -64,15 +64,19 @@ class _Builder:
         return f"{kind}{self.count}"
 
     def reserve(self, kind: str) -> tuple[str, int]:
-        """A fresh component name and its slot, taken before the operands are
-        translated so that a parent is listed before its children."""
+        """Reserve a fresh component name and its slot, before the operands are translated.
+
+        So that a parent is listed before its children.
+        """
         self.components.append(None)  # type: ignore[arg-type]
         return self.fresh(kind), len(self.components) - 1
 
     # ---------------------------------------------------------------- operands
     def terms(self, f: ast.Formula, multi: bool) -> list[Term]:
-        """The disjunctive normal form of the operand ``f``; temporal subformulas
-        become components (requested ``multi``-ply or once)."""
+        """Translate operand ``f`` to its disjunctive normal form, temporal parts as components.
+
+        Temporal subformulas become components (requested ``multi``-ply or once).
+        """
         match f:
             case ast.Const(v):
                 return [(frozenset(), frozenset())] if v else []
@@ -279,9 +283,34 @@ def _dedupe(terms: list[Term]) -> list[Term]:
 
 
 def translate(formula: ast.Formula, dt: float = 1.0) -> Network:
-    """The network of timed automata of ``formula`` (time step ``dt``); component 0,
-    ``phi``, requests the whole formula at step 0. Raises ``StlplanError`` for what the
-    translation does not cover (real-valued predicates, a delayed window under G)."""
+    """Translate ``formula`` into a network of timed automata, one component per operator.
+
+    Component 0, ``phi``, requests the whole formula at step 0 (module docstring).
+
+    Parameters
+    ----------
+    formula : Formula
+        A formula over region membership and propositions (bounded fragment of MITL;
+        unbounded operators within the horizon).
+    dt : float, default 1.0
+        Time step: interval bounds become clock constants in steps of ``dt``.
+
+    Returns
+    -------
+    Network
+        The components, root first, every parent before its children.
+
+    Raises
+    ------
+    StlplanError
+        For what the translation does not cover (real-valued predicates, a delayed window
+        under G).
+
+    References
+    ----------
+    Maler, Nickovic, Pnueli, "From MITL to timed automata", FORMATS 2006; Zhou, Maity,
+    Baras, ECC 2016.
+    """
     f = nnf(formula)
     b = _Builder(dt, [])
     b.components.append(None)  # type: ignore[arg-type]

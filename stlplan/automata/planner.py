@@ -47,11 +47,24 @@ AUTO_SUBSTEPS = (4, 8, 16, 32)
 
 @dataclass(frozen=True)
 class AutomataOptions:
-    """``cell`` metres; ``neighbours`` 4 or 8; ``time_limit`` seconds for the search;
-    ``substeps`` trajectory samples per time step (>= 4; None: 4, or more when the
-    agent's input bounds need them); ``lasso`` None: a lasso for recurrence formulas
-    when the labels are static, False: never; ``max_states`` the largest layered
-    search, in (cell, sample) states (None: ``MAX_STATES``)."""
+    """Options of the timed-automata planner (``plan_automata``; ``--backend automata``).
+
+    Parameters
+    ----------
+    cell : float, default 1.0
+        Grid cell side (metres).
+    neighbours : int, default 4
+        Grid moves, 4 or 8.
+    time_limit : float, optional
+        Wall-clock limit (s) of the search.
+    substeps : int, optional
+        Trajectory samples per time step (>= 4; None: 4, or more when the agent's input
+        bounds need them).
+    lasso : bool, optional
+        None: a lasso for recurrence formulas when the labels are static; False: never.
+    max_states : float, optional
+        The largest layered search, in (cell, sample) states (None: ``MAX_STATES``).
+    """
 
     cell: float = 1.0
     neighbours: int = 4
@@ -89,12 +102,14 @@ def _check(mission: Mission, f: ast.Formula, opts: AutomataOptions) -> None:
 
 
 def _bound_excess(agent, traj: Trajectory, dt: float) -> list[tuple[float, str, float]]:
-    """(excess, the bound, the step duration it needs) for each input bound of the agent
-    that the refined trajectory breaks (the grid does not know them: a smaller speed
-    needs a larger time step or smaller cells). By the time-scaling lemma (``refine``)
-    a step of duration lambda scales the inputs by dt / lambda, so a bound
+    """List the agent's input bounds that the refined trajectory breaks.
+
+    As (excess, the bound, the step duration it needs); the grid does not know them: a
+    smaller speed needs a larger time step or smaller cells. By the time-scaling lemma
+    (``refine``) a step of duration lambda scales the inputs by dt / lambda, so a bound
     lo <= u <= hi with hi > 0 exceeded by a peak u_max needs lambda = dt u_max / hi
-    (infinite if the bound excludes what the trajectory does at any speed)."""
+    (infinite if the bound excludes what the trajectory does at any speed).
+    """
     out = []
     for b in agent.input_bounds:
         try:
@@ -117,9 +132,25 @@ def _bound_excess(agent, traj: Trajectory, dt: float) -> list[tuple[float, str, 
 
 
 def estimate_states(grid, steps: int) -> tuple[float, float]:
-    """(states, bytes) the layered search holds at least: every (cell, sample) pair of
-    the horizon for one automaton state, kept for the backtrack (an int32 per cell of
-    the grid per sample), before any of it is built."""
+    """Estimate the (states, bytes) the layered search holds at least, before building it.
+
+    Every (cell, sample) pair of the horizon for one automaton state, kept for the
+    backtrack (an int32 per cell of the grid per sample).
+
+    Parameters
+    ----------
+    grid : Grid
+        The grid.
+    steps : int
+        The mission's steps N.
+
+    Returns
+    -------
+    float
+        States.
+    float
+        Bytes.
+    """
     states = float(grid.nx * grid.ny) * (steps + 2)
     return states, states * BYTES_PER_STATE
 
@@ -147,8 +178,11 @@ def _trajectory(agent, times: np.ndarray, states: np.ndarray, inputs: np.ndarray
 
 
 def _speed_limits(agent) -> tuple[float, float]:
-    """(|v|, |omega|) bounds implied by the agent's one-input bounds (for a single
-    integrator, the tighter of its vx, vy bounds stands for |v|); infinite if none."""
+    """Return the (|v|, |omega|) bounds implied by the agent's one-input bounds.
+
+    For a single integrator, the tighter of its vx, vy bounds stands for |v|; infinite
+    if none.
+    """
     lim = {"v": math.inf, "omega": math.inf}
     for b in agent.input_bounds:
         if len(b.terms) != 1 or not b.lo <= 0 <= b.hi:
@@ -161,9 +195,12 @@ def _speed_limits(agent) -> tuple[float, float]:
 
 def _refined(grid, cells, agent, dt: float, substeps: int | None
              ) -> tuple[Trajectory, int, list[tuple[float, str, float]]]:
-    """The refined trajectory of ``cells`` with ``substeps`` sub-steps per step, or
-    (None) the fewest of ``AUTO_SUBSTEPS`` that keep the agent's input bounds (if none
-    does, the one that breaks them least); its sub-steps and the bounds it breaks."""
+    """Refine ``cells`` to a trajectory that keeps the agent's input bounds if it can.
+
+    With ``substeps`` sub-steps per step, or (None) the fewest of ``AUTO_SUBSTEPS`` that
+    keep the agent's input bounds (if none does, the one that breaks them least); returns
+    the trajectory, its sub-steps and the bounds it breaks.
+    """
     from stlplan.automata.refine import refine
     start = (agent.start["x"], agent.start["y"], agent.start.get("theta", 0.0))
     tried = []
@@ -177,8 +214,11 @@ def _refined(grid, cells, agent, dt: float, substeps: int | None
 
 
 def is_recurrence(f: ast.Formula) -> bool:
-    """An unbounded G (or R) over a temporal formula, and no unbounded eventuality: a
-    safety formula whose infinite runs are lassos (``G F[0,2] A``)."""
+    """Whether ``f`` is a recurrence: a safety formula whose infinite runs are lassos.
+
+    An unbounded G (or R) over a temporal formula, and no unbounded eventuality
+    (``G F[0,2] A``).
+    """
     rec = any(isinstance(n, (ast.Always, ast.Release)) and not n.interval.bounded
               and any(isinstance(m, (*ast.TEMPORAL, ast.Next)) for c in ast.children(n)
                       for m in ast.walk(c)) for n in ast.walk(f))
@@ -188,7 +228,39 @@ def is_recurrence(f: ast.Formula) -> bool:
 
 
 def plan_automata(mission: Mission, options: AutomataOptions = AutomataOptions()) -> Plan:
-    """Plan ``mission`` on the grid abstraction; least time, ties to fewer moves."""
+    """Plan ``mission`` on the grid abstraction: least time, ties to fewer moves.
+
+    The cell path and the refined unicycle trajectory are both re-checked by the monitor
+    against the ORIGINAL formula (module docstring).
+
+    Parameters
+    ----------
+    mission : Mission
+        One agent (unicycle or single integrator), a formula over region membership and
+        propositions (MITL).
+    options : AutomataOptions, optional
+        Grid, search and refinement options.
+
+    Returns
+    -------
+    Plan
+        Backend ``"automata"``: the trajectory (sampled every dt / substeps), the
+        monitor's robustness, the search's sizes in ``stats``; status infeasible when no
+        path of the product exists within the horizon, time-limit when the search ran out
+        of time.
+
+    Raises
+    ------
+    StlplanError
+        On several agents, another model, predicates over real signals, undefined
+        regions, bad options, a start outside the grid, or a search estimated larger than
+        ``max_states``.
+
+    References
+    ----------
+    Zhou, Maity, Baras, "Timed automata approach for motion planning using metric
+    interval temporal logic", ECC 2016.
+    """
     from stlplan.automata.grid import MOVES4, MOVES8, Grid, Labels
     from stlplan.automata.mitl import translate
     from stlplan.automata.product import Product
@@ -260,9 +332,11 @@ def _objective(res, dt: float) -> float:
 def _judged(mission: Mission, grid, res, traj: Trajectory, S: int,
             excess: list[tuple[float, str, float]], stats: dict, notes: list[str],
             report: SolverReport) -> Plan:
-    """The plan of the cell path ``res`` refined to ``traj``, judged by the monitor on
-    the trajectory's own samples (every dt / S) against the ORIGINAL formula; the cell
-    path (the samples every dt) is judged too and reported as certified."""
+    """Build the plan of the cell path ``res`` refined to ``traj``, judged by the monitor.
+
+    Judged on the trajectory's own samples (every dt / S) against the ORIGINAL formula;
+    the cell path (the samples every dt) is judged too and reported as certified.
+    """
     from stlplan.automata.refine import default_margin, inside_cells, sample_margins
     dt, name = mission.dt, traj.agent
     xy = traj.states[:, :2]

@@ -41,8 +41,11 @@ def _relevant(comp: TimedAutomaton) -> dict[str, bool]:
 
 
 class Product:
-    """The product of ``network``'s components for a horizon of ``H`` steps (the last
-    sample is step H; ``math.inf`` drops the horizon deadlines, for infinite runs)."""
+    """The product of ``network``'s components for a horizon of ``H`` steps.
+
+    The last sample is step H; ``math.inf`` drops the horizon deadlines, for infinite
+    runs.
+    """
 
     def __init__(self, network: Network, H: float):
         self.network, self.H = network, H
@@ -63,12 +66,15 @@ class Product:
         self.expanded = 0          #: joint-edge enumerations done (memo misses)
 
     def initial(self) -> State:
+        """Return the product state with every component at its initial location, clocks unset."""
         return tuple((c.initial, None) for c in self.comps)
 
     def accepting(self, q: State) -> bool:
-        """Every component in an accepting location: nothing is pending. At the end of
-        the horizon this is acceptance; earlier, it means the mission is done (only
-        unbounded safety obligations remain, which the search keeps to the end)."""
+        """Whether every component is in an accepting location: nothing is pending.
+
+        At the end of the horizon this is acceptance; earlier, it means the mission is done
+        (only unbounded safety obligations remain, which the search keeps to the end).
+        """
         return all(loc in c.accepting for c, (loc, _) in zip(self.comps, q, strict=True))
 
     def _tkey(self, t: int) -> tuple[bool, ...]:
@@ -76,6 +82,7 @@ class Product:
                 + tuple(g.holds(t + 1, self.H) for g in self.global_invs))
 
     def moves(self, q: State, t: int) -> list[Move]:
+        """Return the joint moves from product state ``q`` at sample ``t`` (memoised)."""
         key = (q, self._tkey(t))
         got = self.memo.get(key)
         if got is None:
@@ -150,10 +157,12 @@ class Product:
 
 def accepts(network: Network, word: Iterable[frozenset[Lit]], H: int | None = None,
             cap: bool = True, product: Product | None = None) -> bool:
-    """Whether the network accepts ``word`` (the literals true at steps 0..H), run as a
-    nondeterministic automaton. ``cap=False`` runs with uncapped clocks (to test that
-    the caps change nothing); ``product`` reuses a ``Product(network, H)`` (and its
-    memoised joint edges) across words."""
+    """Whether the network accepts ``word`` (the literals true at steps 0..H).
+
+    Run as a nondeterministic automaton. ``cap=False`` runs with uncapped clocks (to test
+    that the caps change nothing); ``product`` reuses a ``Product(network, H)`` (and its
+    memoised joint edges) across words.
+    """
     word = list(word)
     H = len(word) - 1 if H is None else H
     p = product if product is not None else Product(network, H)

@@ -1,5 +1,4 @@
-"""From a cell path to a continuous unicycle trajectory whose samples keep the cell
-path's labels.
+"""From a cell path to a continuous unicycle trajectory whose samples keep its labels.
 
 The guarantee (what the search certified is about the cells c_0 .. c_N at the
 samples k dt; the trajectory is sampled S times per step, every h = dt / S):
@@ -79,14 +78,16 @@ def _wrap(a: float) -> float:
 
 
 def default_margin(cell: float, substeps: int) -> float:
-    """The distance (metres) the samples keep from their cell's boundary."""
+    """Return the distance (metres) the samples keep from their cell's boundary."""
     return cell / (2 * substeps)
 
 
 @dataclass
 class _Phase:
-    """Turn in place by ``amount`` radians or drive straight ``amount`` metres, over
-    ``n`` sub-steps."""
+    """Turn in place by ``amount`` radians or drive straight ``amount`` metres.
+
+    Over ``n`` sub-steps.
+    """
 
     turn: bool
     amount: float
@@ -98,8 +99,11 @@ class _Phase:
 
 def _phases(pos: tuple[float, float], heading: float, points: list[tuple[float, float]]
             ) -> tuple[list[_Phase], float]:
-    """Turn-then-drive phases through ``points`` from ``pos`` at ``heading``; a drive
-    that needs no turn joins the previous one. Returns the phases and the final heading."""
+    """Plan turn-then-drive phases through ``points`` from ``pos`` at ``heading``.
+
+    A drive that needs no turn joins the previous one. Returns the phases and the final
+    heading.
+    """
     out: list[_Phase] = []
     x, y = pos
     for px, py in points:
@@ -119,9 +123,11 @@ def _phases(pos: tuple[float, float], heading: float, points: list[tuple[float, 
 
 
 def _allot(phases: list[_Phase], slots: int) -> None:
-    """Give ``slots`` sub-steps to ``phases`` (at least one each): a turn keeps one,
-    each further sub-step goes to the drive that is then the fastest (with no drive,
-    the robot first waits in place)."""
+    """Give ``slots`` sub-steps to ``phases``, at least one each.
+
+    A turn keeps one, each further sub-step goes to the drive that is then the fastest
+    (with no drive, the robot first waits in place).
+    """
     for p in phases:
         p.n = 1
     drives = [p for p in phases if not p.turn]
@@ -134,8 +140,11 @@ def _allot(phases: list[_Phase], slots: int) -> None:
 
 def _crossing(grid: Grid, a: tuple[int, int], b: tuple[int, int]
               ) -> tuple[tuple[float, float], tuple[float, float]]:
-    """The point the robot crosses at from cell a to cell b (the middle of their shared
-    side, or their shared corner) and the move's direction in cells (dx, dy)."""
+    """Return the point the robot crosses at from cell a to cell b, and the move's direction.
+
+    The point is the middle of their shared side, or their shared corner; the direction
+    is in cells (dx, dy).
+    """
     (ay, ax), (by, bx) = a, b
     dx, dy = bx - ax, by - ay
     cx, cy = grid.centre(ay, ax)
@@ -144,8 +153,11 @@ def _crossing(grid: Grid, a: tuple[int, int], b: tuple[int, int]
 
 
 def _cost(phases: list[_Phase], limits: tuple[float, float]) -> float:
-    """The largest input rate of ``phases`` relative to ``limits`` (|v|, |omega| per
-    unit time; infinite: no bound, and turns then cost nothing)."""
+    """Return the largest input rate of ``phases`` relative to ``limits``.
+
+    ``limits`` are |v|, |omega| per unit time; infinite: no bound, and turns then cost
+    nothing.
+    """
     v_max, w_max = limits
     v_max = 1.0 if math.isinf(v_max) else v_max
     return max((p.rate() / (w_max if p.turn else v_max) for p in phases), default=0.0)
@@ -154,9 +166,11 @@ def _cost(phases: list[_Phase], limits: tuple[float, float]) -> float:
 def _step_plan(grid: Grid, a: tuple[int, int], b: tuple[int, int], pos: tuple[float, float],
                heading: float, S: int, margin: float,
                limits: tuple[float, float] = (math.inf, math.inf)) -> list[_Phase]:
-    """The phases of one step from ``pos`` (in cell a) at ``heading`` to cell b: of the
-    routes through the centre and straight to the crossing, the one that fits the
-    sub-steps with the smallest ``_cost``."""
+    """Plan the phases of one step from ``pos`` (in cell a) at ``heading`` to cell b.
+
+    Of the routes through the centre and straight to the crossing, the one that fits the
+    sub-steps with the smallest ``_cost``.
+    """
     centre = grid.centre(*a)
     if a == b:
         phases, _ = _phases(pos, heading, [centre])
@@ -185,12 +199,44 @@ def refine(grid: Grid, cells: tuple[tuple[int, int], ...], start: tuple[float, f
            dt: float, substeps: int = MIN_SUBSTEPS, margin: float | None = None,
            limits: tuple[float, float] = (math.inf, math.inf)
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(times, states (x, y, theta), inputs (v, omega)) sampled every dt / substeps for
-    the cell path ``cells`` (samples 0..N), starting at ``start`` = (x, y, theta); see
-    the module doc for what the samples guarantee. ``margin`` metres (default
-    ``default_margin``) must leave room inside a cell: 0 < margin < cell / 2.
-    ``limits`` = (|v|, |omega|) bounds steer the choice of each step's route (their
-    keeping is checked by the caller)."""
+    """Refine the cell path ``cells`` to a unicycle trajectory sampled every dt / substeps.
+
+    See the module docstring for what the samples guarantee.
+
+    Parameters
+    ----------
+    grid : Grid
+        The grid of the cell path.
+    cells : tuple of (int, int)
+        The cells (iy, ix) at samples 0..N.
+    start : (float, float, float)
+        The start (x, y, theta) (metres, radians).
+    dt : float
+        The time step (time units).
+    substeps : int, default MIN_SUBSTEPS
+        Samples per step (>= MIN_SUBSTEPS).
+    margin : float, optional
+        Distance (metres) the samples keep from their cell's boundary, 0 < margin < cell
+        / 2 (default ``default_margin``).
+    limits : (float, float), default (inf, inf)
+        (|v|, |omega|) bounds that steer the choice of each step's route (their keeping
+        is checked by the caller).
+
+    Returns
+    -------
+    numpy.ndarray
+        Times (N S + 1,).
+    numpy.ndarray
+        States (x, y, theta), (N S + 1, 3).
+    numpy.ndarray
+        Inputs (v, omega), (N S, 2).
+
+    Raises
+    ------
+    StlplanError
+        On substeps < MIN_SUBSTEPS, a time step that is not positive, or a margin outside
+        (0, cell / 2).
+    """
     if not isinstance(substeps, int) or substeps < MIN_SUBSTEPS:
         raise StlplanError(f"substeps must be an integer >= {MIN_SUBSTEPS}, got {substeps!r}")
     if not (dt > 0 and math.isfinite(dt)):
@@ -228,9 +274,11 @@ def refine(grid: Grid, cells: tuple[tuple[int, int], ...], start: tuple[float, f
 
 def sample_margins(grid: Grid, cells: tuple[tuple[int, int], ...], xy: np.ndarray,
                    substeps: int) -> np.ndarray:
-    """Per sample, the signed distance (metres) from the sample to the boundary of the
-    cell it must be in (c_k for the samples of step k, c_N for the last one): positive
-    inside."""
+    """Return per sample the signed distance (metres) to the boundary of its cell.
+
+    The cell it must be in: c_k for the samples of step k, c_N for the last one; positive
+    inside.
+    """
     c = np.array(cells)
     k = np.minimum(np.arange(len(xy)) // substeps, len(cells) - 1)
     x0 = grid.x0 + c[k, 1] * grid.cell
@@ -241,8 +289,10 @@ def sample_margins(grid: Grid, cells: tuple[tuple[int, int], ...], xy: np.ndarra
 
 def inside_cells(grid: Grid, cells: tuple[tuple[int, int], ...], xy: np.ndarray,
                  substeps: int, tol: float = 1e-9) -> bool:
-    """Whether every sample of step k (samples k S .. (k+1) S) lies in the union of
-    the closed cells c_k and c_{k+1}."""
+    """Whether every sample of step k lies in the union of the closed cells c_k and c_{k+1}.
+
+    The samples of step k are k S .. (k+1) S.
+    """
     c = np.array(cells)
     k = np.minimum(np.arange(len(xy)) // substeps, len(cells) - 2)
     kk = np.maximum(k, 0)

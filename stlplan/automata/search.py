@@ -1,5 +1,6 @@
-"""Least-time paths in the product of the grid, its time-varying labels and the
-automaton network; lassos for recurrence.
+"""Least-time paths in the product of grid, time-varying labels and automata; lassos.
+
+Lassos for recurrence formulas.
 
 ``least_time`` is a Dijkstra search in which every edge takes one time step, so its
 frontier is one time layer, and the layer is expanded for all cells at once: a layer
@@ -39,6 +40,13 @@ INF = np.int32(2**30)
 
 @dataclass(frozen=True)
 class SearchResult:
+    """The outcome of the least-time search over (cell, product state, sample).
+
+    ``moves`` is the number of grid moves of the path; ``product_states`` and
+    ``transitions`` the search's size; ``seconds`` its wall time; ``why`` explains a
+    status other than OPTIMAL.
+    """
+
     status: Status                      #: OPTIMAL, INFEASIBLE or TIME_LIMIT
     cells: tuple[tuple[int, int], ...]  #: (iy, ix) at samples 0..N
     states: tuple[State, ...] = ()      #: the automaton state before reading each sample
@@ -72,8 +80,10 @@ def _at(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
 
 
 def _corner(ok: np.ndarray, dy: int, dx: int) -> np.ndarray:
-    """Where a diagonal move (dy, dx) may start: the two cells beside it, which share
-    the corner the robot passes through, satisfy ``ok`` too (see ``Labels``)."""
+    """Return where a diagonal move (dy, dx) may start: both cells beside it satisfy ``ok``.
+
+    The two cells beside it share the corner the robot passes through (see ``Labels``).
+    """
     return _at(ok, dy, 0) & _at(ok, 0, dx)
 
 
@@ -124,8 +134,10 @@ class _Layers:
 
     def backward(self, R: dict[int, dict[State, np.ndarray]], k0: int
                  ) -> dict[int, dict[State, np.ndarray]]:
-        """Fewest moves from (k, q, cell) to acceptance after sample N, for the states
-        of layers k0..N+1 of ``R``."""
+        """Count the fewest moves from (k, q, cell) to acceptance after sample N.
+
+        For the states of layers k0..N+1 of ``R``.
+        """
         N, shape = self.N, self.shape
         zero, none = np.zeros(shape, np.int32), np.full(shape, INF, np.int32)
         B = {N + 1: {q: (zero if self.product.accepting(q) else none) for q in R[N + 1]}}
@@ -159,9 +171,32 @@ class _Layers:
 def least_time(product: Product, labels: Labels, start: tuple[int, int], N: int,
                moves: tuple[tuple[int, int], ...], time_limit: float | None = None
                ) -> SearchResult:
-    """The least-time plan over samples 0..N (see the module doc). The forward search
-    stops at the first layer T holding an accepting state from which the horizon can
-    be completed (checked by a forward-backward pass from those states only)."""
+    """Find the least-time plan over samples 0..N, ties to fewer moves (module docstring).
+
+    The forward search stops at the first layer T holding an accepting state from which
+    the horizon can be completed (checked by a forward-backward pass from those states
+    only).
+
+    Parameters
+    ----------
+    product : Product
+        The automaton network's product for horizon N.
+    labels : Labels
+        The grid's labels.
+    start : (int, int)
+        The start cell (iy, ix).
+    N : int
+        The last sample.
+    moves : tuple of (int, int)
+        The grid moves (4 or 8 neighbours; staying is always allowed).
+    time_limit : float, optional
+        Wall-clock limit (s).
+
+    Returns
+    -------
+    SearchResult
+        OPTIMAL with the cells, INFEASIBLE, or TIME_LIMIT.
+    """
     t0 = time.perf_counter()
     g = labels.grid
     L = _Layers(product, labels, N, moves)
@@ -211,10 +246,13 @@ def least_time(product: Product, labels: Labels, start: tuple[int, int], N: int,
 
 
 def _wait_out(product, labels, R, k, done, N, moves):
-    """The shortcut of the completion: if some accepting (q, cell) of layer k with the
-    fewest moves can stay in its cell until the horizon, no completion has fewer moves
-    (they only add moves), so that one is optimal. Returns (moves, cells, states) over
-    samples 0..N and the (state, cell) pairs it visited, or None."""
+    """Try the shortcut of the completion: an accepting state that can wait to the horizon.
+
+    If some accepting (q, cell) of layer k with the fewest moves can stay in its cell
+    until the horizon, no completion has fewer moves (they only add moves), so that one
+    is optimal. Returns (moves, cells, states) over samples 0..N and the (state, cell)
+    pairs it visited, or None.
+    """
     best = min(int(a.min()) for a in done.values())
     waited = 0
     for q0, arr in done.items():
@@ -317,8 +355,15 @@ def _forward(product, labels, B, k, q, c, N, moves):
 
 def lasso(product: Product, labels: Labels, start: tuple[int, int], N: int,
           moves: tuple[tuple[int, int], ...], time_limit: float | None = None) -> SearchResult:
-    """A shortest prefix-plus-cycle run of the untimed product (static labels; the
-    product built with ``H = inf``), unrolled over samples 0..N."""
+    """Find a shortest prefix-plus-cycle run of the untimed product, unrolled over 0..N.
+
+    Static labels; the product built with ``H = inf``. Parameters as ``least_time``.
+
+    Returns
+    -------
+    SearchResult
+        With ``lasso`` = (prefix steps, cycle steps) when one exists.
+    """
     import networkx as nx
 
     t0 = time.perf_counter()

@@ -1,5 +1,4 @@
-"""Timed automata over integer (discrete) time, and networks of them composed by a
-synchronous product.
+"""Timed automata over integer (discrete) time, and networks composed by synchronous product.
 
 A component (``TimedAutomaton``) has locations, clocks, invariants and edges. An edge
 has a guard (a conjunction of clock constraints), a label (a conjunction of
@@ -47,9 +46,11 @@ class ClockConstraint:
     horizon: bool = False
 
     def value(self, H: float) -> float:
+        """Return the bound in steps, ``H - bound`` when relative to the horizon ``H``."""
         return H - self.bound if self.horizon else self.bound
 
     def holds(self, v: int, H: float) -> bool:
+        """Whether the clock value ``v`` (steps) satisfies the constraint at horizon ``H``."""
         if not self.horizon:
             return _OPS[self.op](v, self.bound)
         b = self.value(H)
@@ -72,8 +73,10 @@ LitAtom = ast.Prop | ast.InRegion
 
 @dataclass(frozen=True)
 class Lit:
-    """A propositional literal: ``atom`` (a proposition or region membership) or its
-    negation. Labels are conjunctions of literals."""
+    """A propositional literal: ``atom`` (a proposition or region membership) or its negation.
+
+    Labels are conjunctions of literals.
+    """
 
     atom: LitAtom
     positive: bool = True
@@ -89,6 +92,13 @@ class Lit:
 
 @dataclass(frozen=True)
 class Edge:
+    """A transition ``source -> target``: guard, letter, requests and clock resets.
+
+    ``label`` holds the literals the current letter must satisfy; ``request`` ties the
+    edge to the parent's request of this component; ``emits`` names the child
+    components requested at this step; ``resets`` the clocks set to 0.
+    """
+
     source: str
     target: str
     guard: Guard = ()
@@ -100,6 +110,7 @@ class Edge:
     resets: frozenset[str] = frozenset()
 
     def text(self) -> str:
+        """Print the edge on one line: ``source -> target  [guard, letter]  reset c``."""
         parts = [" && ".join(map(str, self.guard))] if self.guard else []
         if self.request is not None:
             parts.append("req" if self.request else "!req")
@@ -128,7 +139,7 @@ class TimedAutomaton:
     children: tuple[str, ...] = ()
 
     def constants(self) -> dict[str, int]:
-        """The largest constant compared with each own clock."""
+        """Return the largest constant compared with each own clock."""
         out = {c: 0 for c in self.clocks}
         for g in [e.guard for e in self.edges] + list(self.invariants.values()):
             for c in g:
@@ -137,9 +148,11 @@ class TimedAutomaton:
         return out
 
     def caps(self) -> dict[str, int]:
+        """Return each own clock's cap: one more than its largest constant."""
         return {c: v + 1 for c, v in self.constants().items()}
 
     def text(self) -> str:
+        """Print the component: locations (accepting starred), clocks, one edge a line."""
         caps = self.caps()
         lines = [f"automaton {self.name}: {self.formula}",
                  "  locations " + ", ".join(
@@ -155,25 +168,32 @@ class TimedAutomaton:
 
 @dataclass(frozen=True)
 class Network:
-    """Components composed by synchronous product; ``components[0]`` is the root and
-    every parent comes before its children. ``formula`` is the text of the whole."""
+    """Components composed by synchronous product, root first.
+
+    ``components[0]`` is the root and every parent comes before its children.
+    ``formula`` is the text of the whole.
+    """
 
     formula: str
     components: tuple[TimedAutomaton, ...]
 
     @property
     def locations(self) -> int:
+        """The number of locations over all components."""
         return sum(len(c.locations) for c in self.components)
 
     @property
     def edges(self) -> int:
+        """The number of edges over all components."""
         return sum(len(c.edges) for c in self.components)
 
     @property
     def clocks(self) -> int:
+        """The number of clocks over all components (the global clock not counted)."""
         return sum(len(c.clocks) for c in self.components)
 
     def text(self) -> str:
+        """Print the network: a summary line, then every component."""
         head = (f"network for {self.formula}: {len(self.components)} components, "
                 f"{self.locations} locations, {self.clocks} clocks (+ global {GLOBAL}), "
                 f"{self.edges} edges")

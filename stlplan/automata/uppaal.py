@@ -1,5 +1,6 @@
-"""Export a formula's network of timed automata as a UPPAAL model (XML, flat-1_2 DTD)
-whose reachability query holds exactly when the formula is satisfiable.
+"""Export a formula's network of timed automata as a UPPAAL model (XML, flat-1_2 DTD).
+
+Its reachability query holds exactly when the formula is satisfiable.
 
 UPPAAL is dense-time and interleaving; stlplan's network is discrete-time and
 lock-step (one edge per component per step, ``stlplan.automata.timed``). The export
@@ -60,15 +61,19 @@ TURN, ENV = "turn", "Env"
 
 
 def _ident(text: str) -> str:
-    """A UPPAAL identifier for ``text``: non-word runs become ``_``, and a reserved
-    word or a leading digit gets an underscore."""
+    """Make a UPPAAL identifier of ``text``: non-word runs become ``_``.
+
+    A reserved word or a leading digit gets an underscore.
+    """
     s = re.sub(r"\W+", "_", text).strip("_") or "_"
     return f"_{s}" if s[0].isdigit() else f"{s}_" if s in RESERVED else s
 
 
 def _prop_names(network: Network) -> dict[LitAtom, str]:
-    """One ``bool`` per atom used by an edge label: ``p_<atom>`` (``in(robot, A)`` ->
-    ``p_in_robot_A``), numbered when two atoms would print alike."""
+    """Name one ``bool`` per atom used by an edge label: ``p_<atom>``.
+
+    ``in(robot, A)`` -> ``p_in_robot_A``, numbered when two atoms would print alike.
+    """
     atoms = sorted({lit.atom for c in network.components for e in c.edges for lit in e.label},
                    key=lambda a: str(Lit(a)))
     out: dict[LitAtom, str] = {}
@@ -87,7 +92,7 @@ def _constraint(c: ClockConstraint, clock: str) -> str:
 
 
 def _next(e: Edge, clock: str) -> str:
-    """The value of ``clock`` at the step after ``e`` is taken."""
+    """Return the value of ``clock`` at the step after ``e`` is taken."""
     if clock == GLOBAL:
         return f"{GLOBAL} + 1"
     return "1" if clock in e.resets else f"{clock} + 1"
@@ -100,8 +105,10 @@ def _label(parent: ET.Element, kind: str, parts: Iterable[str], sep: str) -> Non
 
 
 def _env(nta: ET.Element, props: list[str], n: int) -> None:
-    """The environment: at turn 0 one choice per proposition, then turn 1; at turn
-    n + 1 the end of the step."""
+    """Build the environment template: the propositions' choices, then the end of the step.
+
+    At turn 0 one choice per proposition, then turn 1; at turn n + 1 the end of the step.
+    """
     tpl = ET.SubElement(nta, "template")
     ET.SubElement(tpl, "name").text = ENV
     ET.SubElement(tpl, "declaration").text = (
@@ -169,9 +176,25 @@ def _component(nta: ET.Element, comp: TimedAutomaton, turn: int, props: dict[Lit
 
 
 def to_uppaal(network: Network, horizon: int, dt: float = 1.0) -> str:
-    """The network as UPPAAL XML text for traces of ``horizon`` + 1 samples (H =
-    ``horizon`` steps of ``dt``, the step the network was translated with, which the
-    file's comments state); see the module docstring for the semantics."""
+    """Export the network as UPPAAL XML text for traces of ``horizon`` + 1 samples.
+
+    See the module docstring for the semantics (discrete time, no clocks).
+
+    Parameters
+    ----------
+    network : Network
+        The network (``translate``).
+    horizon : int
+        H, in steps of ``dt``.
+    dt : float, default 1.0
+        The step the network was translated with (the file's comments state it).
+
+    Returns
+    -------
+    str
+        The XML text, whose query ``E<> ...`` holds iff some trace of H + 1 samples
+        satisfies the formula.
+    """
     comps = network.components
     props = _prop_names(network)
     names = list(props.values())

@@ -1,5 +1,7 @@
-"""Campaign files (``*.toml``, issue 19): what ``stlplan sweep`` runs, validated before
-anything runs, every error at ``file:line:col`` with the offending line quoted.
+"""Campaign files (``*.toml``, issue 19): what ``stlplan sweep`` runs, validated first.
+
+Validated before anything runs, every error at ``file:line:col`` with the offending
+line quoted.
 
     [campaign]
     name = "unicycle_sweep"            # default: the file's stem
@@ -67,10 +69,11 @@ _DIST_KEYS = {"low", "high", "integer", "log", "choices"}
 
 
 def locate(text: str, file: str, table: str, key: str | None = None) -> Loc | None:
-    """Where ``key`` (None: the table's header) stands in table ``table`` ("" for the
-    top level, "grid.options" for ``[grid.options]``) of a TOML text.
+    r"""Find where ``key`` (None: the table's header) stands in table ``table`` of a TOML text.
 
-    >>> locate("[a]\\nx = 1\\n[b]\\nx = 2\\n", "f.toml", "b", "x").line
+    ``table`` is "" for the top level, "grid.options" for ``[grid.options]``.
+
+    >>> locate("[a]\nx = 1\n[b]\nx = 2\n", "f.toml", "b", "x").line
     4
     """
     current, header = "", None
@@ -96,8 +99,19 @@ def locate(text: str, file: str, table: str, key: str | None = None) -> Loc | No
 
 @dataclass(frozen=True)
 class Dist:
-    """A random parameter: uniform on [low, high] (log-uniform with ``log``, rounded
-    to whole numbers with ``integer``), or one of ``choices``."""
+    """A random parameter: uniform on [low, high], log-uniform, whole numbers, or a choice.
+
+    Parameters
+    ----------
+    low, high : float, default 0.0
+        The range.
+    integer : bool, default False
+        Round to whole numbers.
+    log : bool, default False
+        Log-uniform instead of uniform (``low`` > 0).
+    choices : tuple, default ()
+        Draw one of these instead.
+    """
 
     low: float = 0.0
     high: float = 0.0
@@ -106,6 +120,7 @@ class Dist:
     choices: tuple = ()
 
     def draw(self, rng) -> Any:
+        """Draw a value with the numpy Generator ``rng``: a choice, or (log-)uniform."""
         if self.choices:
             return self.choices[int(rng.integers(len(self.choices)))]
         if self.log:
@@ -162,8 +177,11 @@ class Campaign:
         return out
 
     def jobs(self) -> list[dict[str, Any]]:
-        """Every job: a plain dict (mission path and text, params, command, options with
-        the seed), in a fixed order: missions, then grid/random points, then seeds."""
+        """List every job, in a fixed order: missions, then grid/random points, then seeds.
+
+        Each job is a plain dict (mission path and text, params, command, options with the
+        seed).
+        """
         out = []
         for mission in self.missions:
             text = mission.read_text(encoding="utf-8-sig")
@@ -258,9 +276,12 @@ class _Reader:
         return camp
 
     def check_falsify(self, camp: Campaign) -> None:
-        """A falsification of a mission without a network searches a disturbance bound
-        (``disturbance``, an option the campaign must set); a cooperative one is planned
-        in the job when no ``plan`` is given."""
+        """Check that a falsification campaign can run.
+
+        A falsification of a mission without a network searches a disturbance bound
+        (``disturbance``, an option the campaign must set); a cooperative one is planned in
+        the job when no ``plan`` is given.
+        """
         from stlplan.mission.loader import load_mission
         given = {**camp.options, **camp.grid_options, **camp.random_options}
         for mission in camp.missions:
@@ -405,8 +426,11 @@ class _Reader:
                               lambda msg, k=key: self.fail(msg, "random.options", k))
 
     def check_params(self, camp: Campaign) -> None:
-        """Every parameter name is declared by every mission, and every mission loads
-        with every distinct parameter point (a bad value fails here, not in each job)."""
+        """Check every parameter name and every parameter point against every mission.
+
+        Every parameter name must be declared by every mission, and every mission must load
+        with every distinct parameter point (a bad value fails here, not in each job).
+        """
         from stlplan.errors import SpecError
         from stlplan.mission.loader import load_mission
         names = {("params", k) for k in camp.params} | {
@@ -430,8 +454,9 @@ class _Reader:
 
 
 def option_argv(options: Mapping[str, Any]) -> list[str]:
-    """Options as command-line words: ``time_limit = 5`` -> ``--time-limit 5``; true ->
-    the bare flag, false -> nothing; a list -> the option repeated.
+    """Spell options as command-line words: ``time_limit = 5`` -> ``--time-limit 5``.
+
+    True gives the bare flag, false nothing, a list the option repeated.
 
     >>> option_argv({"time_limit": 5, "quiet": True, "stats": False, "delay": ["a=1", "b=2"]})
     ['--time-limit', '5', '--quiet', '--delay', 'a=1', '--delay', 'b=2']
@@ -451,9 +476,12 @@ def option_argv(options: Mapping[str, Any]) -> list[str]:
 
 @functools.cache
 def command_parser(command: str) -> argparse.ArgumentParser:
-    """The ``stlplan COMMAND`` argument parser itself (so that a campaign's options mean
-    exactly what they mean on the command line); built once per process (0.15 s, 3 % of
-    a Monte Carlo run's job; ``parse_options`` sets its ``error`` on each use)."""
+    """Return the ``stlplan COMMAND`` argument parser itself, built once per process.
+
+    So that a campaign's options mean exactly what they mean on the command line
+    (0.15 s to build, 3 % of a Monte Carlo run's job; ``parse_options`` sets its
+    ``error`` on each use).
+    """
     from stlplan.cli import build_parser
     ap = build_parser()
     sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
@@ -461,9 +489,11 @@ def command_parser(command: str) -> argparse.ArgumentParser:
 
 
 def _positionals(command: str, mission: str | Path, options: Mapping[str, Any]) -> list[str]:
-    """The words ``command`` needs before the options: the mission, and for ``track``
-    ``--plan`` the plan (``plan = "PLAN.json"``). ``verify`` plans the mission first, so
-    its PLAN word is a placeholder."""
+    """Return the words ``command`` needs before the options.
+
+    The mission, and for ``track`` ``--plan`` the plan (``plan = "PLAN.json"``).
+    ``verify`` plans the mission first, so its PLAN word is a placeholder.
+    """
     if command == "track":
         return [str(mission), "--plan", str(options.get("plan", ""))]
     if command == "verify":
@@ -473,8 +503,10 @@ def _positionals(command: str, mission: str | Path, options: Mapping[str, Any]) 
 
 def parse_options(command: str, options: Mapping[str, Any], mission: str | Path,
                   fail=None) -> argparse.Namespace:
-    """``options`` parsed by ``stlplan COMMAND``'s own parser; an error becomes
-    ``fail(message)`` (a located StlplanError) or a plain StlplanError."""
+    """Parse ``options`` with ``stlplan COMMAND``'s own parser.
+
+    An error becomes ``fail(message)`` (a located StlplanError) or a plain StlplanError.
+    """
     p = command_parser(command)
 
     def error(message: str):
@@ -490,7 +522,24 @@ def parse_options(command: str, options: Mapping[str, Any], mission: str | Path,
 
 
 def load_campaign(path: str | Path) -> Campaign:
-    """Read and validate a campaign file; StlplanError at file:line:col on bad input."""
+    """Read and validate a campaign file (TOML; docs/design.md "Campaigns").
+
+    Parameters
+    ----------
+    path : str or Path
+        The campaign file; mission and input paths in it are relative to its folder.
+
+    Returns
+    -------
+    Campaign
+        The validated campaign; ``Campaign.jobs`` lists what it runs.
+
+    Raises
+    ------
+    StlplanError
+        If the file cannot be read, or (at file:line:col) on invalid TOML, unknown keys,
+        values of the wrong type, or mission files that do not exist.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8-sig")
@@ -502,7 +551,31 @@ def load_campaign(path: str | Path) -> Campaign:
 
 
 def loads_campaign(text: str, path: str | Path) -> Campaign:
-    """Validate a campaign given as text; ``path`` names it and anchors relative paths."""
+    r"""Validate a campaign given as TOML text (the rules of ``load_campaign``).
+
+    Parameters
+    ----------
+    text : str
+        The campaign's TOML text.
+    path : str or Path
+        The name errors give for it; its folder anchors relative paths.
+
+    Returns
+    -------
+    Campaign
+        The validated campaign.
+
+    Raises
+    ------
+    StlplanError
+        At file:line:col on invalid TOML or an invalid campaign.
+
+    Examples
+    --------
+    >>> loads_campaign("[campaign]\nname = 1 2\n", "c.toml")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    stlplan.errors.StlplanError: c.toml:2:10: error: not valid TOML: Expected newline...
+    """
     path = Path(path)
     try:
         data = tomllib.loads(text)

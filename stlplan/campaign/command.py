@@ -1,6 +1,8 @@
-"""``stlplan sweep CAMPAIGN.toml``: run a campaign of sweeps or Monte Carlo runs on the
-campaign engine (issue 19, "Sweeps and Monte Carlo"). ``register`` is cheap: the
-engine, Dask and the solvers are imported by ``run`` only."""
+"""``stlplan sweep CAMPAIGN.toml``: run a campaign of sweeps or Monte Carlo runs.
+
+On the campaign engine (issue 19, "Sweeps and Monte Carlo"). ``register`` is cheap:
+the engine, Dask and the solvers are imported by ``run`` only.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ from stlplan import cli_types as T
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``stlplan sweep`` subcommand and its options to ``sub``."""
     p = sub.add_parser(
         "sweep", help="run a campaign (grid / random sweep, Monte Carlo) on Dask",
         description="Run every job of CAMPAIGN.toml (missions x parameters x options x "
@@ -39,5 +42,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``stlplan sweep`` (the campaign and/or its report); return the exit code."""
     from stlplan.campaign.sweep import run_command
     return run_command(args)

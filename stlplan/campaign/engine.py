@@ -1,5 +1,6 @@
-"""The campaign engine (issue 19, "Engine"): runs one function over many work items on
-Dask (``dask.distributed``) and yields each item's result as it completes.
+"""The campaign engine: one function over many work items on Dask, results as they complete.
+
+Issue 19, "Engine"; built on ``dask.distributed``.
 
 - ``Engine()``: a ``LocalCluster`` of worker processes on this machine (one per core),
   so one machine needs nothing set up; ``Engine(scheduler="tcp://HOST:PORT")`` joins an
@@ -75,9 +76,22 @@ SERIAL = "serial"
 
 @dataclass(frozen=True)
 class JobResult:
-    """The outcome of one work item: ``value`` (None when it failed), ``error`` (None
-    when it succeeded: the last failure's type and message otherwise), ``attempts`` (1
-    unless retried) and ``seconds`` (wall time of the last attempt)."""
+    """The outcome of one work item of ``Engine.map``.
+
+    Parameters
+    ----------
+    index : int
+        The item's position in the sequence given to ``map``.
+    value : Any
+        ``fn(item)``; None when the job failed.
+    error : str or None
+        None when the job succeeded; otherwise the last failure's type, message and
+        innermost frame.
+    attempts : int
+        Attempts made (1 unless retried).
+    seconds : float
+        Wall time (s) of the last attempt.
+    """
 
     index: int
     value: Any
@@ -87,6 +101,7 @@ class JobResult:
 
     @property
     def ok(self) -> bool:
+        """Whether the job succeeded."""
         return self.error is None
 
 
@@ -115,8 +130,11 @@ def _call_alarm(fn: Callable, item: Any, timeout: float) -> Any:
 
 
 def _call(fn: Callable, item: Any, timeout: float | None) -> tuple[Any, str | None, float, bool]:
-    """Run one job: (value, error, seconds, stuck). ``stuck``: the job overran its time
-    limit in a thread that cannot be stopped (its process should be restarted)."""
+    """Run one job: (value, error, seconds, stuck).
+
+    ``stuck``: the job overran its time limit in a thread that cannot be stopped (its
+    process should be restarted).
+    """
     t0 = time.perf_counter()
     if timeout is None:
         try:
@@ -148,9 +166,25 @@ def _call(fn: Callable, item: Any, timeout: float | None) -> tuple[Any, str | No
 
 def run_batch(fn: Callable, batch: Sequence[tuple[int, Any]], timeout: float | None
               ) -> tuple[list[tuple[int, Any, str | None, float]], str | None]:
-    """One Dask task: the jobs of ``batch`` in order, as (index, value, error, seconds).
-    Stops after a job stuck past its time limit and returns, second, the address of the
-    worker to restart (the jobs after it are left out: the caller resubmits them)."""
+    """Run one Dask task: the jobs of ``batch`` in order.
+
+    Parameters
+    ----------
+    fn : callable
+        The job function.
+    batch : sequence of (int, Any)
+        (index, item) pairs.
+    timeout : float or None
+        Time limit (s) per job.
+
+    Returns
+    -------
+    list of (int, Any, str or None, float)
+        (index, value, error, seconds) of each job run.
+    str or None
+        The address of the worker to restart when a job got stuck past its time limit
+        (the jobs after it are left out: the caller resubmits them); else None.
+    """
     out = []
     for index, item in batch:
         value, error, seconds, stuck = _call(fn, item, timeout)
@@ -169,10 +203,27 @@ def _worker_address() -> str | None:
 
 
 def auto_batch_size(job_seconds: float, remaining: int, workers: int) -> int:
-    """Items per Dask task: about TARGET_TASK_SECONDS of work, at least 1, and at most a
-    quarter of each worker's share of the ``remaining`` items (so no worker idles while
-    another finishes a long batch).
+    """Choose the items per Dask task: about TARGET_TASK_SECONDS of work.
 
+    At least 1, and at most a quarter of each worker's share of the ``remaining`` items
+    (so no worker idles while another finishes a long batch).
+
+    Parameters
+    ----------
+    job_seconds : float
+        The median time (s) of one job measured so far.
+    remaining : int
+        Items not yet submitted.
+    workers : int
+        Workers of the cluster.
+
+    Returns
+    -------
+    int
+        The batch size.
+
+    Examples
+    --------
     >>> auto_batch_size(0.001, 10_000, 2)
     250
     >>> auto_batch_size(2.0, 100, 2)
@@ -187,11 +238,13 @@ def auto_batch_size(job_seconds: float, remaining: int, workers: int) -> int:
 
 @contextlib.contextmanager
 def _workers_ignore_sigint() -> Iterator[None]:
-    """Start worker processes with SIGINT ignored (inherited through exec; Python and
-    asyncio then install no handler), so that a terminal's Ctrl-C, sent to the whole
-    process group, reaches this process alone: it stops the campaign and closes the
-    cluster, instead of every worker dying with a traceback. Ctrl-C is ignored while
-    the workers start (a few seconds)."""
+    """Start worker processes with SIGINT ignored, so that Ctrl-C reaches this process alone.
+
+    SIGINT is inherited through exec (Python and asyncio then install no handler), so a
+    terminal's Ctrl-C, sent to the whole process group, reaches this process alone: it
+    stops the campaign and closes the cluster, instead of every worker dying with a
+    traceback. Ctrl-C is ignored while the workers start (a few seconds).
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -208,8 +261,11 @@ def _import_all(modules: Sequence[str]) -> None:
 
 
 def _preload_plugin(modules: Sequence[str]) -> Any:
-    """A Dask worker plugin importing ``modules`` on each worker as it starts, restarted
-    workers included (defined here so that importing the engine does not import Dask)."""
+    """Make a Dask worker plugin that imports ``modules`` on each worker as it starts.
+
+    Restarted workers included; defined here so that importing the engine does not
+    import Dask.
+    """
     from distributed.diagnostics.plugin import WorkerPlugin
 
     class Preload(WorkerPlugin):
@@ -221,8 +277,11 @@ def _preload_plugin(modules: Sequence[str]) -> Any:
 
 
 def _fork_server(modules: Sequence[str]) -> dict[str, str]:
-    """Dask config that starts local workers from a fork server which has imported
-    ``modules`` (and distributed), where the platform has one; else {} (spawn)."""
+    """Return the Dask config that starts local workers from a preloaded fork server.
+
+    The fork server has imported ``modules`` (and distributed), where the platform has
+    one; else {} (spawn).
+    """
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return {}
     import dask
@@ -234,9 +293,36 @@ def _fork_server(modules: Sequence[str]) -> dict[str, str]:
 
 
 class Engine:
-    """A context manager owning a Dask client (and the cluster it started, if any);
-    ``map`` runs a function over work items on it. ``preload``: modules the workers
-    import before their first job. See the module docstring."""
+    """A context manager owning a Dask client (and the cluster it started, if any).
+
+    ``map`` runs a function over work items on it; batching, retries and time limits
+    are described in the module docstring.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        ``"tcp://HOST:PORT"`` joins a running Dask scheduler; ``"serial"`` runs every job
+        in this process without Dask; None starts a local cluster (or ``cluster``).
+    workers : int, optional
+        Worker processes of a local cluster (default: one per core); a batch-system
+        cluster is scaled to it.
+    cluster : str, optional
+        ``"slurm"``, ``"pbs"``, ``"sge"`` or ``"lsf"``: workers from a batch system
+        through dask-jobqueue (extra ``stlplan[cluster]``).
+    threads_per_worker : int, default 1
+        Threads per worker process.
+    processes : bool, default True
+        Workers are processes (needed to restart one whose job overran its time limit).
+    preload : sequence of str, default ()
+        Modules the workers import before their first job.
+
+    Raises
+    ------
+    StlplanError
+        On a non-positive worker or thread count, an unknown cluster kind, both
+        ``cluster`` and ``scheduler``, a scheduler that is not an address, or (on
+        entering) a scheduler that cannot be reached.
+    """
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None,
                  cluster: str | None = None, threads_per_worker: int = 1,
@@ -265,6 +351,7 @@ class Engine:
 
     @property
     def serial(self) -> bool:
+        """Whether jobs run in this process, without Dask."""
         return self.scheduler == SERIAL
 
     @property
@@ -344,9 +431,41 @@ class Engine:
     def map(self, fn: Callable[[Any], Any], items: Sequence, *, batch_size: int | None = None,
             timeout: float | None = None, retries: int = 1,
             on_result: Callable[[JobResult], None] | None = None) -> Iterator[JobResult]:
-        """fn(item) for every item, as JobResults in completion order (one per item, its
-        final attempt). ``timeout``: seconds per job; ``retries``: further attempts after
-        a failure; ``on_result`` is called with each result before it is yielded."""
+        """Run ``fn(item)`` for every item; yield one JobResult per item in completion order.
+
+        Parameters
+        ----------
+        fn : callable
+            The job; must be picklable for a Dask cluster.
+        items : sequence
+            The work items.
+        batch_size : int, optional
+            Items per Dask task; None: sized automatically to about
+            ``TARGET_TASK_SECONDS`` of work.
+        timeout : float, optional
+            Time limit (s) per job.
+        retries : int, default 1
+            Further attempts after a failure, each alone.
+        on_result : callable, optional
+            Called with each result before it is yielded.
+
+        Yields
+        ------
+        JobResult
+            Each item's final attempt.
+
+        Raises
+        ------
+        StlplanError
+            On a non-positive batch size or time limit, negative retries, or use outside
+            the ``with`` block.
+
+        Examples
+        --------
+        >>> with Engine("serial") as eng:
+        ...     sorted(r.ok for r in eng.map(int, ["1", "x"], retries=0))
+        [False, True]
+        """
         if batch_size is not None and batch_size < 1:
             raise StlplanError(f"batch size {batch_size}: expected a positive integer")
         if timeout is not None and not timeout > 0:
@@ -432,8 +551,10 @@ class Engine:
 
     @staticmethod
     def _collect(fut, indices: list[int]) -> tuple[dict[int, tuple], str | None]:
-        """A finished task's jobs as {index: (value, error, seconds)}, and the worker to
-        restart. A task that failed as a whole (its worker died) fails each of its jobs."""
+        """Read a finished task's jobs as {index: (value, error, seconds)}; the worker to restart.
+
+        A task that failed as a whole (its worker died) fails each of its jobs.
+        """
         try:
             rows, restart = fut.result()
         except Exception as exc:
@@ -442,9 +563,11 @@ class Engine:
         return {i: (v, e, s) for i, v, e, s in rows}, restart
 
     def _restart(self, address: str) -> set:
-        """Restart the worker whose job overran its time limit (its thread cannot be
-        stopped; with threads only, ``processes=False``, it keeps running) and return the
-        keys of the other tasks it was running, whose loss is not their jobs' fault."""
+        """Restart the worker whose job overran its time limit; return its other tasks' keys.
+
+        Its thread cannot be stopped (with threads only, ``processes=False``, it keeps
+        running); the other tasks it was running are lost through no fault of their jobs.
+        """
         if not self.processes or self.cluster_kind is not None:
             return set()
         keys = set(self.client.processing([address]).get(address, ()))

@@ -1,6 +1,8 @@
-"""Falsification of a tracked plan (issue 19): search the disturbances, initial states
-and parameters of ``stlplan.campaign.search_space`` for an execution that violates the
-mission's ORIGINAL formula.
+"""Falsification of a tracked plan (issue 19): search inputs for a violating execution.
+
+Search the disturbances, initial states and parameters of
+``stlplan.campaign.search_space`` for an execution that violates the mission's
+ORIGINAL formula.
 
 The closed loop is the one ``stlplan track`` runs (``stlplan.control.track``): the
 plan tracked on a plant with an event-triggered law at the simulation rate, judged by
@@ -52,13 +54,25 @@ NOT_A_PROOF = ("not falsified within the budget: this is not a proof of safety "
 
 @dataclass(frozen=True)
 class Objective:
-    """robustness + sum of weight * term (``TERMS``); minimised. ``weights`` empty: the
-    plain robustness. Parsed from ``robustness+0.5*initial+0.1*energy``."""
+    """What the search minimises: robustness + sum of weight * term (``TERMS``).
+
+    Parsed from ``robustness+0.5*initial+0.1*energy`` (``parse``).
+
+    Parameters
+    ----------
+    weights : tuple of (str, float), default ()
+        (term, weight >= 0) pairs; empty: the plain robustness.
+    """
 
     weights: tuple[tuple[str, float], ...] = ()
 
     @classmethod
     def parse(cls, text: str | None) -> Objective:
+        """Parse ``robustness[+W*TERM...]`` (None or ``robustness``: the plain robustness).
+
+        ``StlplanError`` names ``--objective`` on a term that is not ``W*TERM`` with W a
+        number >= 0 and TERM one of ``TERMS``.
+        """
         if not text or text.strip() == "robustness":
             return cls()
         parts = [p.strip() for p in text.replace(" ", "").split("+")]
@@ -79,6 +93,7 @@ class Objective:
         return "+".join(["robustness"] + [f"{w:g}*{t}" for t, w in self.weights])
 
     def value(self, rho: np.ndarray, cands: Candidates) -> np.ndarray:
+        """Return the objective of each candidate: ``rho`` plus the weighted terms, (N,)."""
         out = np.asarray(rho, float).copy()
         for term, w in self.weights:
             out += w * self.term(term, cands)
@@ -86,6 +101,11 @@ class Objective:
 
     @staticmethod
     def term(name: str, cands: Candidates) -> np.ndarray:
+        """Return term ``name`` of each candidate, (N,).
+
+        ``initial``: the norm of the initial-state offset (state units); ``energy``: the
+        disturbance's mean size relative to its bound (0..1).
+        """
         n = len(cands)
         if name == "initial":
             return np.linalg.norm(cands.offsets.reshape(n, -1), axis=1)
@@ -104,8 +124,24 @@ def _is_float(text: str) -> bool:
 
 @dataclass
 class TrackLoop:
-    """The closed loop of ``stlplan track``: ``plan`` of ``mission`` tracked with
-    ``options`` (their disturbance is the search's, so theirs must be 0)."""
+    """The closed loop of ``stlplan track``, as a falsification target.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan to track.
+    mission : Mission
+        The mission whose ORIGINAL formula judges each execution.
+    options : TrackOptions, optional
+        Plant, controller, trigger, rate, noise and seed of the loop; the disturbance
+        is the search's (set to 0 here) and ``replan``, ``heading``, ``alarm`` must be
+        unset.
+
+    Raises
+    ------
+    StlplanError
+        If ``options`` asks for replanning, a heading or an alarm.
+    """
 
     plan: Plan
     mission: Mission
@@ -130,17 +166,46 @@ class TrackLoop:
         self.x0 = initial_state(self.plant, self.plan.trajectories, self.reference)
         self.agents = tuple(tr.agent for tr in self.plan.trajectories)
 
-    def space(self, bound: float, pieces: int = 4, kind: str = "constant",
+    def space(self, bound: float | dict | tuple, pieces: int = 4, kind: str = "constant",
               initial: tuple[tuple[str, float], ...] = (), params: tuple[Range, ...] = (),
               gains: tuple[Range, ...] = ()) -> SearchSpace:
-        """The search space over this loop's agents, plant states and plan duration."""
-        ref = self.reference
-        return SearchSpace(self.agents, self.plant.state_names, len(self.plant.disturbed),
-                           bound, ref.t0, ref.end - ref.t0, pieces, kind, initial, params,
-                           gains)
+        """Build the search space over this loop's agents, plant states and plan duration.
+
+        Parameters
+        ----------
+        bound : float, dict or tuple
+            The disturbance bound: a number (a ball, in the plant's disturbance units) or per
+            name of the plant's disturbed states (``cli_types.ellipsoid``).
+        pieces : int, default 4
+            Pieces of the disturbance signal over the plan's duration.
+        kind : str, default "constant"
+            The signal's shape on each piece (``SearchSpace``).
+        initial : tuple of (str, float), default ()
+            Initial-state offsets searched: (state name, largest offset in state units).
+        params, gains : tuple of Range, default ()
+            Plant parameters and controller gains searched.
+
+        Returns
+        -------
+        SearchSpace
+            The space ``falsify`` searches.
+
+        Raises
+        ------
+        StlplanError
+            On a bound that names no disturbed state of the plant (naming ``--disturbance``).
+        """
+        from stlplan.cli_types import ellipsoid
+        ref, plant = self.reference, self.plant
+        radius, axes = ellipsoid(bound, self.agents,
+                                 tuple(plant.state_names[i] for i in plant.disturbed),
+                                 "--disturbance", f"disturbed states of the {plant.name} plant")
+        return SearchSpace(self.agents, plant.state_names, len(plant.disturbed),
+                           radius, ref.t0, ref.end - ref.t0, pieces, kind, initial, params,
+                           gains, axes=axes)
 
     def candidate_options(self, cands: Candidates, i: int) -> TrackOptions:
-        """The tracking options that execute candidate ``i`` (what found.json replays)."""
+        """Return the tracking options that execute candidate ``i`` (what found.json replays)."""
         signal, offset = cands.one(i)
         o = self.options
         return replace(o, plant_params={**o.plant_params, **cands.params[i]},
@@ -152,7 +217,7 @@ class TrackLoop:
         return execute(self.mission, self.plan, self.candidate_options(cands, i))
 
     def robustness(self, cands: Candidates) -> np.ndarray:
-        """The monitored robustness of every candidate's execution, (N,)."""
+        """Return the monitored robustness of every candidate's execution, (N,)."""
         from stlplan.control.track import runs_robustness
         from stlplan.control.triggers import Tube
         vectorise = (cands.shared and self.options.noise == 0
@@ -162,8 +227,11 @@ class TrackLoop:
         return runs_robustness(self.simulate(cands), self.agents, self.plant, self.mission)
 
     def simulate(self, cands: Candidates):
-        """One vectorised simulation of every candidate (``track.Runs``; candidates
-        sharing the plant and controller, without sensor noise: see ``robustness``)."""
+        """Simulate every candidate in one vectorised run (``track.Runs``).
+
+        For candidates sharing the plant and controller, without sensor noise (see
+        ``robustness``).
+        """
         from stlplan.control.track import SimulateOptions, simulate
         x0 = self.x0 if not np.any(cands.offsets) else self.x0[None] + cands.offsets
         return simulate(self.reference, self.plant, self.law, self.trigger,
@@ -176,8 +244,10 @@ def _rho(execution) -> float:
 
 
 def scores(loop: Loop, cands: Candidates) -> np.ndarray:
-    """(N, 2): each candidate's robustness and the value that guides the search, of
-    the same sign (``CoopLoop.scores``; the robustness itself for the other loops)."""
+    """Return (N, 2): each candidate's robustness and the value that guides the search.
+
+    Both of the same sign (``CoopLoop.scores``; the robustness itself for the other loops).
+    """
     if isinstance(loop, CoopLoop):
         return loop.scores(cands)
     rho = loop.robustness(cands)
@@ -192,9 +262,30 @@ def evaluate_chunk(item: tuple[Loop, SearchSpace, np.ndarray]) -> np.ndarray:
 
 @dataclass
 class Falsification:
-    """The outcome: the optimiser's ``trace`` (objective values), the robustness of every
-    simulation in order, the best candidate (by the objective) and its execution again
-    through ``track`` (``execution``, whose robustness is the verdict's)."""
+    """The outcome of ``falsify``; ``execution`` (the best input run again) gives the verdict.
+
+    Parameters
+    ----------
+    loop : TrackLoop, VerifyLoop or CoopLoop
+        The closed loop searched.
+    space : SearchSpace
+        The space searched.
+    optimizer : str
+        The optimiser's name.
+    objective : Objective
+        What was minimised.
+    budget : int
+        The simulation budget.
+    trace : Trace
+        The optimiser's record (objective values, best point, seconds, why it stopped).
+    robustness_history : list of float
+        The robustness of every simulation, in order.
+    best : Candidates
+        The best candidate by the objective (a violating one first).
+    execution : Execution or Replay
+        The best candidate executed again through the loop's command path; its
+        robustness is the verdict's.
+    """
 
     loop: Loop
     space: SearchSpace
@@ -208,17 +299,21 @@ class Falsification:
 
     @property
     def robustness(self) -> float | None:
+        """The robustness of the best candidate re-executed (None: no execution finished)."""
         return self.execution.robustness
 
     @property
     def falsified(self) -> bool:
-        """The best candidate's execution, monitored by ``track``, violates the formula
-        (the search ran to its end or found it: an interrupted search is not judged)."""
+        """Whether the best candidate's re-executed run violates the formula.
+
+        Monitored by the loop's command path; an interrupted search is not judged.
+        """
         return (not self.interrupted and self.robustness is not None
                 and self.robustness < 0)
 
     @property
     def simulations(self) -> int:
+        """The number of simulations the search ran."""
         return self.trace.evaluations
 
     @property
@@ -232,6 +327,7 @@ class Falsification:
         return self.trace.reason == "interrupted" or bool(self.execution.interrupted)
 
     def verdict(self) -> str:
+        """State the verdict: falsified (after how many simulations), not falsified, not judged."""
         if self.interrupted:
             return (f"not judged: interrupted (Ctrl-C) after {self.simulations} "
                     "simulations")
@@ -240,8 +336,10 @@ class Falsification:
         return NOT_A_PROOF
 
     def summary(self) -> dict:
-        """What every found.json records of the search: verdict, robustness, budget,
-        simulations, the robustness of each simulation."""
+        """Return what every found.json records of the search.
+
+        Verdict, robustness, budget, simulations, the robustness of each simulation.
+        """
         return {
             "robustness": self.robustness, "falsified": self.falsified,
             "verdict": self.verdict(), "objective": str(self.objective),
@@ -254,11 +352,24 @@ class Falsification:
         }
 
     def to_json(self) -> str:
-        """found.json, schema ``stlplan.falsification/1``: the loop options, the best
-        input (disturbance knots per agent, initial offset, parameters, gains) and what
-        it gave; ``stlplan track SPEC --plan PLAN --disturbance-file`` replays it. For a
-        cooperative mission, schema ``stlplan.falsification.coordinate/1``
-        (``CoopLoop.record``), replayed by ``stlplan falsify SPEC --replay found.json``."""
+        """Serialise the result as found.json: the loop, the best input and what it gave.
+
+        Schema ``stlplan.falsification/1``: the loop options, the best input (disturbance
+        knots per agent, initial offset, parameters, gains) and what it gave; ``stlplan
+        track SPEC --plan PLAN --disturbance-file`` replays it. For a cooperative mission,
+        schema ``stlplan.falsification.coordinate/1`` (``CoopLoop.record``), replayed by
+        ``stlplan falsify SPEC --replay found.json``.
+
+        Returns
+        -------
+        str
+            Strict JSON text.
+
+        Raises
+        ------
+        StlplanError
+            For a VerifyLoop result, which is not replayable.
+        """
         from stlplan.io import dumps_json
         if isinstance(self.loop, CoopLoop):
             return dumps_json(self.loop.record(self.best) | self.summary())
@@ -287,11 +398,50 @@ def falsify(loop: Loop, space: SearchSpace, optimizer: str = "cmaes",
             budget: int = 100, time_limit: float | None = None, seed: int = 0,
             batch: int | None = None, objective: Objective | None = None,
             workers: int | None = None, scheduler: str | None = None) -> Falsification:
-    """Search ``space`` for a violation of ``loop``'s mission: at most ``budget``
-    simulations and ``time_limit`` seconds, batches of ``batch`` candidates (default 8;
-    one for the sequential annealing and Nelder-Mead), stopping at the first violation
-    when the objective is the plain robustness. The best candidate is executed again
-    through ``track`` for the verdict (see the module docstring)."""
+    """Search ``space`` for an execution of ``loop`` that violates the mission.
+
+    Stops at the first violation when the objective is the plain robustness. The
+    verdict is never the optimiser's: the best candidate is executed again through the
+    loop's own command path and judged by the monitor (module docstring).
+
+    Parameters
+    ----------
+    loop : TrackLoop, VerifyLoop or CoopLoop
+        The closed loop.
+    space : SearchSpace
+        What is searched (``loop.space(...)``).
+    optimizer : str, default "cmaes"
+        One of ``OPTIMISERS``: ``"cmaes"``, ``"random"``, ``"lhs"``, ``"annealing"``,
+        ``"nelder-mead"``.
+    budget : int, default 100
+        Most simulations run.
+    time_limit : float, optional
+        Wall-clock limit (s) of the search.
+    seed : int, default 0
+        The optimiser's seed.
+    batch : int, optional
+        Candidates per batch (default 8; one for the sequential annealing and
+        Nelder-Mead).
+    objective : Objective, optional
+        Minimised; default the plain robustness.
+    workers : int, optional
+        Split each batch over this many campaign-engine workers.
+    scheduler : str, optional
+        A Dask scheduler address for the engine (``Engine``).
+
+    Returns
+    -------
+    Falsification
+        The search history, the best candidate and its re-executed result
+        (``verdict`` "falsified" only if that execution's robustness is negative).
+
+    Raises
+    ------
+    StlplanError
+        On a budget < 1, an unknown optimiser, or an engine that cannot start.
+    KeyboardInterrupt
+        If interrupted before any simulation finished.
+    """
     objective = objective or Objective()
     if budget < 1:
         raise StlplanError(f"--budget: expected a whole number of simulations >= 1, got {budget}")
@@ -319,8 +469,11 @@ def falsify(loop: Loop, space: SearchSpace, optimizer: str = "cmaes",
 
 
 class _Evaluator:
-    """points -> robustness, in this process or over the campaign engine (chunks of the
-    batch as work items); a context manager owning the engine."""
+    """Map points to robustness, in this process or over the campaign engine.
+
+    Over the engine, chunks of the batch are the work items; a context manager owning the
+    engine.
+    """
 
     def __init__(self, loop: Loop, space: SearchSpace, workers: int | None,
                  scheduler: str | None) -> None:
@@ -357,8 +510,11 @@ class _Evaluator:
 
 
 def robustness_figure(result: Falsification) -> bytes:
-    """PNG: the robustness of every simulation (dots) and the best so far (line) against
-    the number of simulations, with the zero line (below it: violated)."""
+    """Draw the robustness of every simulation and the best so far (PNG bytes).
+
+    Dots for each simulation, a line for the best so far, against the number of
+    simulations, with the zero line (below it: violated).
+    """
     from stlplan.plot import png, pyplot
     plt = pyplot()
     rho = np.asarray(result.robustness_history, float)
@@ -377,11 +533,36 @@ def robustness_figure(result: Falsification) -> bytes:
 
 def replay_options(path: str, options: TrackOptions, plan: Plan,
                    mission: Mission | None = None) -> TrackOptions:
-    """``options`` of ``stlplan track`` with the input recorded in ``path`` (found.json,
-    schema ``stlplan.falsification/1``): its disturbance signal, initial offset, plant
-    parameters and gains. The tracking options that define the loop (``LOOP_FIELDS``;
-    the seed only with noise) must be those the falsifier ran with, or the replay would
-    not be the execution it judged: a StlplanError names the difference."""
+    """Return ``options`` of ``stlplan track`` with the input recorded in found.json.
+
+    ``path`` is a found.json of schema ``stlplan.falsification/1``: its disturbance
+    signal, initial offset, plant parameters and gains. The tracking options that define
+    the loop (``LOOP_FIELDS``; the seed only with noise) must be those the falsifier ran
+    with, or the replay would not be the execution it judged.
+
+    Parameters
+    ----------
+    path : str
+        The found.json file.
+    options : TrackOptions
+        The command's tracking options.
+    plan : Plan
+        The plan to track: its mission name and agents must be the file's.
+    mission : Mission, optional
+        The mission, checked against the file's fingerprint.
+
+    Returns
+    -------
+    TrackOptions
+        ``options`` with the recorded input.
+
+    Raises
+    ------
+    StlplanError
+        On a malformed file, a loop option that differs from the recorded one (naming
+        it), another mission or other agents, or ``--disturbance``/``--heading``/
+        ``--replan`` given too.
+    """
     from stlplan.control.simulate import DisturbanceSignal
     from stlplan.control.track import _default_plant
     from stlplan.io import read_json
@@ -428,8 +609,19 @@ def _fingerprint(mission) -> str:
 
 @dataclass(frozen=True)
 class Replay:
-    """A candidate executed again by a loop without an Execution (``VerifyLoop``;
-    ``CoopLoop``, with the coordination result in ``result``)."""
+    """A candidate executed again by a loop without an Execution.
+
+    ``VerifyLoop``; ``CoopLoop``, with the coordination result in ``result``.
+
+    Parameters
+    ----------
+    robustness : float or None
+        The re-executed run's robustness (None: not judged).
+    interrupted : bool, default False
+        Ctrl-C stopped the run.
+    result : object, optional
+        The coordination result (CoopLoop).
+    """
 
     robustness: float | None
     interrupted: bool = False
@@ -438,14 +630,32 @@ class Replay:
 
 @dataclass
 class CoopLoop:
-    """The closed loop of ``stlplan coordinate``: ``plan`` of the cooperative
-    ``mission`` coordinated over its network (``control.coordination.coordinate``, the
-    very function the command runs, with its ``seed`` for the network's random drop-outs
-    and ``trigger`` for event-triggered broadcast), under the candidate's disturbance
-    signal (m/s^2 on double integrators, m/s on single integrators), drop-out schedule
-    and start delays. Its robustness is that of the mission formula on the executed
-    trajectories, by the monitor, over the horizon (``CoordinationResult.robustness``).
-    Each candidate is one simulation (no vectorised batch)."""
+    """The closed loop of ``stlplan coordinate``, as a falsification target.
+
+    ``plan`` of the cooperative ``mission`` is coordinated over its network
+    (``control.coordination.coordinate``, the very function the command runs) under the
+    candidate's disturbance signal (m/s^2 on double integrators, m/s on single
+    integrators), drop-out schedule and start delays. Its robustness is that of the
+    mission formula on the executed trajectories, by the monitor, over the horizon
+    (``CoordinationResult.robustness``). Each candidate is one simulation (no
+    vectorised batch).
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan, with planar paths for every agent.
+    mission : Mission
+        The cooperative mission (it must have a ``network`` block).
+    seed : int, default 0
+        Seed of the network's random drop-outs.
+    trigger : float, optional
+        Event-triggered broadcast threshold (None: periodic broadcast).
+
+    Raises
+    ------
+    StlplanError
+        If the mission has no network or the plan has no planar paths.
+    """
 
     plan: Plan
     mission: Mission
@@ -460,20 +670,41 @@ class CoopLoop:
         plan_paths(self.plan)                              # planar paths, or a StlplanError
         self.agents = tuple(a.name for a in self.mission.agents)
 
-    def space(self, bound: float, pieces: int = 4, kind: str = "constant",
+    def space(self, bound: float | dict | tuple, pieces: int = 4, kind: str = "constant",
               dropouts: int = 0, max_down: float | None = None,
               start_delay: float = 0.0) -> SearchSpace:
-        """The disturbance over [0, horizon] per agent (2 components); per link, the
-        horizon in ``dropouts`` pieces, each with a drop-out of at most ``max_down``
-        (default: the whole piece) time units from its start; start delays up to
-        ``start_delay`` (``SearchSpace``)."""
+        """Build the search space: disturbances, drop-outs and start delays of the network.
+
+        Parameters
+        ----------
+        bound : float, dict or tuple
+            Disturbance bound over [0, horizon] per agent (2 components, bounded as
+            ``coordinate`` bounds it: ``coordination.disturbance_bounds``).
+        pieces : int, default 4
+            Pieces of the disturbance signal.
+        kind : str, default "constant"
+            The signal's shape on each piece.
+        dropouts : int, default 0
+            Per link, the horizon in this many pieces, each with one drop-out.
+        max_down : float, optional
+            Longest drop-out (time units) from a piece's start (default: the whole piece).
+        start_delay : float, default 0.0
+            Largest start delay (time units) per agent.
+
+        Returns
+        -------
+        SearchSpace
+            The space ``falsify`` searches.
+        """
+        from stlplan.control.coordination import disturbance_bounds
         from stlplan.control.network import network_links
         assert self.mission.network is not None          # checked in __post_init__
         h = float(self.mission.horizon)
-        return SearchSpace(self.agents, ("x", "y"), 2, bound, 0.0, h, pieces, kind,
+        radius, axes = disturbance_bounds(self.mission, bound)
+        return SearchSpace(self.agents, ("x", "y"), 2, radius, 0.0, h, pieces, kind,
                            links=network_links(self.mission.network), dropouts=dropouts,
                            max_down=h if max_down is None else max_down,
-                           start_delay=start_delay)
+                           start_delay=start_delay, axes=axes)
 
     def coordinate(self, cands: Candidates, i: int):
         """Candidate ``i`` coordinated: the ``CoordinationResult``."""
@@ -486,20 +717,24 @@ class CoopLoop:
                           dropouts=cands.dropouts[i] if cands.dropouts else ())
 
     def execute(self, cands: Candidates, i: int) -> Replay:
+        """Coordinate candidate ``i`` again, as ``stlplan coordinate`` does: a Replay."""
         r = self.coordinate(cands, i)
         return Replay(r.robustness, r.interrupted, r)
 
     def robustness(self, cands: Candidates) -> np.ndarray:
+        """Return the monitored robustness of every candidate's coordinated run, (N,)."""
         return self.scores(cands)[:, 0]
 
     def scores(self, cands: Candidates) -> np.ndarray:
-        """(N, 2): the formula's robustness, and the guide: the smallest requirement
-        robustness relative to its nominal value, min_r rho_r / |rho_r(nominal)|
-        (nominal: no disturbance, drop-out or delay). The formula is the conjunction
-        of the requirements, so the guide is negative exactly when some requirement,
-        hence the formula, is violated; but it also moves while the requirement with
-        the least margin (a deadline kept whatever the network does) hides what the
-        search changes in the others."""
+        """Return (N, 2): the formula's robustness, and the guide the search follows.
+
+        The guide is the smallest requirement robustness relative to its nominal value,
+        min_r rho_r / |rho_r(nominal)| (nominal: no disturbance, drop-out or delay). The
+        formula is the conjunction of the requirements, so the guide is negative exactly
+        when some requirement, hence the formula, is violated; but it also moves while the
+        requirement with the least margin (a deadline kept whatever the network does) hides
+        what the search changes in the others.
+        """
         out = np.full((len(cands), 2), np.nan)
         scale = self._scale()
         for i in range(len(cands)):
@@ -521,8 +756,10 @@ class CoopLoop:
         return self._nominal
 
     def record(self, best: Candidates) -> dict:
-        """found.json's input part (schema ``COOP_SCHEMA``): the plan itself, the loop,
-        the disturbance knots, the drop-outs and start delays of candidate 0."""
+        """Return found.json's input part (schema ``COOP_SCHEMA``) for candidate 0.
+
+        The plan itself, the loop, the disturbance knots, the drop-outs and start delays.
+        """
         import json
         s, c = best.signal, best.candidate(0)
         return {"schema": COOP_SCHEMA, "mission": self.mission.name,
@@ -540,8 +777,27 @@ class CoopLoop:
 
 
 def read_coop_replay(path: str, mission: Mission) -> tuple[CoopLoop, Candidates]:
-    """The loop and the input recorded in a cooperative found.json (``COOP_SCHEMA``),
-    checked against ``mission`` (name and fingerprint)."""
+    """Read the loop and the input recorded in a cooperative found.json (``COOP_SCHEMA``).
+
+    Parameters
+    ----------
+    path : str
+        The found.json file.
+    mission : Mission
+        The mission, checked against the file's name and fingerprint.
+
+    Returns
+    -------
+    CoopLoop
+        The loop as recorded (plan, seed, trigger).
+    Candidates
+        The recorded input, one candidate.
+
+    Raises
+    ------
+    StlplanError
+        On a file of another schema or mission, other agents, or malformed content.
+    """
     import json
 
     from stlplan.control.simulate import DisturbanceSignal
@@ -575,15 +831,31 @@ def read_coop_replay(path: str, mission: Mission) -> tuple[CoopLoop, Candidates]
 
 
 class VerifyLoop:
-    """The closed loop ``stlplan verify`` analyses (linear models; Python API): the
-    plan's ZOH-discretised model tracked by u = u_ref - K (x - x_ref) with verify's
-    gain K (LQR, or ``gains``), the actuator clipped at the input bounds, an input
-    disturbance held over each plan step and an initial-state error (``reach.
-    simulate_errors`` with given rather than drawn values; no sensor noise). The
+    """The closed loop ``stlplan verify`` analyses, as a falsification target (Python API).
+
+    Linear models: the plan's ZOH-discretised model tracked by u = u_ref - K (x - x_ref)
+    with verify's gain K (LQR, or ``gains``), the actuator clipped at the input bounds,
+    an input disturbance held over each plan step and an initial-state error
+    (``reach.simulate_errors`` with given rather than drawn values; no sensor noise). The
     "robustness" is the smallest signed clearance (metres) of the vehicle's disc
     (``size``) from every obstacle at the plan's samples -- what ``verify
-    --samples-only`` bounds -- so on a tube verify proves safe it is never negative.
-    The search space's disturbance is verify's box: |d_i| <= ``bound`` (input units)."""
+    --samples-only`` bounds -- so on a tube verify proves safe it is never negative. The
+    search space's disturbance is verify's box: |d_i| <= ``bound`` (input units).
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan (agents with linear models).
+    mission : Mission
+        Its mission (fixed obstacles only).
+    gains : array_like, optional
+        The feedback gain K; None: verify's LQR gain.
+
+    Raises
+    ------
+    StlplanError
+        On moving or time-windowed obstacles, or an agent that is not a linear model.
+    """
 
     def __init__(self, plan: Plan, mission: Mission, gains=None) -> None:
         from stlplan.verify.reach import closed_loop
@@ -606,8 +878,20 @@ class VerifyLoop:
         self.states = mission.agent(self.agents[0]).states
 
     def space(self, bound: float, initial: float = 0.0) -> SearchSpace:
-        """One constant disturbance value per plan step; initial errors of +-``initial``
-        in every state."""
+        """Build the search space: one disturbance value per plan step, initial errors.
+
+        Parameters
+        ----------
+        bound : float
+            Disturbance bound |d_i| <= ``bound`` (input units).
+        initial : float, default 0.0
+            Largest initial error (state units) in every state.
+
+        Returns
+        -------
+        SearchSpace
+            The space ``falsify`` searches.
+        """
         traj = self.plan.trajectories[0]
         steps = len(traj.times) - 1
         return SearchSpace(self.agents, self.states, self.models[0].B.shape[1], bound,
@@ -636,6 +920,7 @@ class VerifyLoop:
         return np.stack(out, axis=1)
 
     def robustness(self, cands: Candidates) -> np.ndarray:
+        """Return each candidate's smallest signed clearance (metres) from the obstacles, (N,)."""
         import shapely
         P = self.positions(cands)
         out = np.full(len(cands), np.inf)
@@ -651,6 +936,7 @@ class VerifyLoop:
         return out
 
     def execute(self, cands: Candidates, i: int) -> Replay:
+        """Simulate candidate ``i`` again on its own: a Replay with its clearance."""
         signal, offset = cands.one(i)
         one = Candidates(signal, offset[None], ({},), ({},))
         return Replay(float(self.robustness(one)[0]))

@@ -1,5 +1,7 @@
-"""``stlplan falsify SPEC --plan PLAN.json``: search for the disturbance (initial state,
-parameters) under which the tracked plan violates the mission (issue 19).
+"""``stlplan falsify SPEC --plan PLAN.json``: search for inputs that make a plan fail.
+
+The disturbance (initial state, parameters) under which the tracked plan violates the
+mission (issue 19).
 
 Exit 1: falsified (the best input found, executed again by ``track``, violates the
 original formula; ``-o found.json`` replays it with ``stlplan track SPEC --plan PLAN
@@ -27,6 +29,7 @@ OPTIMIZERS = ("cmaes", "random", "lhs", "annealing", "nelder-mead")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``stlplan falsify`` subcommand and its options to ``sub``."""
     p = sub.add_parser(
         "falsify", help="search for a disturbance under which a tracked plan violates SPEC",
         description="Robustness-guided falsification of the closed loop `stlplan track` "
@@ -43,38 +46,39 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the plan to track (from `stlplan plan -o`); a cooperative mission "
                    "(a `network` block) is planned here without it, as `stlplan coordinate` "
                    "plans it")
-    p.add_argument("--epsilon", type=T.LENGTH, default=None, metavar="EPS",
-                   help="without --plan: plan for the EPS-robust formula")
-    from stlplan.backends import PLANNERS
-    p.add_argument("--backend", choices=list(PLANNERS), default=None,
-                   help="without --plan: the planner")
+    from stlplan.cli_args import Renamed, add_bounds, add_plan_options
+    add_plan_options(p, only=("backend", "epsilon"))        # without --plan
     p.add_argument("--optimizer", choices=OPTIMIZERS, default="cmaes",
                    help="cmaes (default), random, lhs, annealing, nelder-mead")
     p.add_argument("--budget", type=T.COUNT, default=100, metavar="N",
                    help="at most N simulations (default 100)")
-    p.add_argument("--time-limit", type=T.SECONDS, default=None, metavar="S",
-                   help="at most S seconds (checked between batches)")
+    p.add_argument("--time-limit", type=T.SECONDS, default=None, metavar="SECONDS",
+                   help="at most SECONDS of search (checked between batches)")
     p.add_argument("--batch", type=T.COUNT, default=8, metavar="N",
                    help="candidates per batch, one vectorised simulation (default 8; the "
                    "sequential annealing and nelder-mead use 1)")
     p.add_argument("--pieces", type=T.COUNT, default=4, metavar="K",
                    help="pieces of the disturbance signal over the plan (default 4)")
-    p.add_argument("--signal", choices=["constant", "linear"], default="constant",
-                   help="piecewise constant (default) or linear disturbance")
-    p.add_argument("--disturbance", type=T.BOUND, default=None, metavar="D",
-                   help="bound on ||w|| (m/s; m/s^2 for the double integrator); required "
-                   "unless the mission is cooperative (default 0 there)")
+    p.add_argument("--disturbance-shape", dest="signal", choices=["constant", "linear"],
+                   default="constant", help="the searched disturbance signal: piecewise "
+                   "constant (default) or piecewise linear")
+    p.add_argument("--signal", dest="signal", action=Renamed, new="--disturbance-shape",
+                   choices=["constant", "linear"])
+    add_bounds(p, "--disturbance", "the ball the searched disturbance stays in, ||w|| <= B "
+               "(m/s; m/s^2 for the double integrator), or per name of the disturbed states "
+               "(the ellipsoid of those half-axes); required unless the mission is "
+               "cooperative (default 0 there)", default=None)
     p.add_argument("--dropouts", type=T.integer("a whole number of intervals >= 0", 0),
                    default=0, metavar="K",
                    help="cooperative missions: also search drop-outs: the horizon in K "
                    "pieces, each link down from the start of each piece for a searched "
                    "part of it (default 0: no drop-outs)")
-    p.add_argument("--max-down", type=T.POSITIVE, default=None, metavar="T",
+    p.add_argument("--max-down", type=T.POSITIVE_TIME, default=None, metavar="T",
                    help="the longest one drop-out lasts, time units (default: a whole "
                    "piece)")
-    p.add_argument("--start-delay", type=T.BOUND, default=0.0, metavar="T",
+    p.add_argument("--start-delay", type=T.TIME, default=0.0, metavar="T",
                    help="cooperative missions: also search each agent's start delay in "
-                   "[0, T] time units (`stlplan coordinate --delay`)")
+                   "[0, T] time units (`stlplan coordinate --start-delay AGENT=T`)")
     p.add_argument("--replay", metavar="found.json", type=T.input_path, default=None,
                    help="re-run the input a cooperative falsification recorded (-o) "
                    "through `stlplan coordinate`'s simulation, instead of searching")
@@ -116,7 +120,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def options(args):
-    """The TrackOptions of the loop (as ``stlplan track`` would take them)."""
+    """Return the TrackOptions of the loop (as ``stlplan track`` would take them)."""
     from stlplan.control.command import TrackOptions, _gains
     return TrackOptions(plant=args.plant, controller=args.controller, gains=_gains(args.gains),
                         trigger=args.trigger, rate=args.rate, noise=args.noise, seed=args.seed)
@@ -142,10 +146,12 @@ def run(args) -> int:
 
 
 def make_plan(args, mission, quiet: bool = False):
-    """The plan to falsify: ``--plan`` (checked against the mission), else a cooperative
-    mission planned as ``stlplan coordinate`` plans it (with its margin, or
-    ``--epsilon``). A mission without a network needs ``--plan``: its found.json is
-    replayed by ``stlplan track`` on that plan file."""
+    """Return the plan to falsify: ``--plan`` (checked against the mission), else planned.
+
+    A cooperative mission is planned as ``stlplan coordinate`` plans it (with its margin,
+    or ``--epsilon``). A mission without a network needs ``--plan``: its found.json is
+    replayed by ``stlplan track`` on that plan file.
+    """
     from stlplan.errors import StlplanError
     from stlplan.mission.fingerprint import check_plan_matches
     from stlplan.results import Plan
@@ -165,8 +171,11 @@ def make_plan(args, mission, quiet: bool = False):
 
 
 def make_loop(args, mission, plan):
-    """(loop, search space) of the options: the loop of ``stlplan coordinate`` for a
-    cooperative mission, of ``stlplan track`` otherwise."""
+    """Return (loop, search space) of the options.
+
+    The loop of ``stlplan coordinate`` for a cooperative mission, of ``stlplan track``
+    otherwise.
+    """
     from stlplan.campaign.falsify import CoopLoop, TrackLoop
     from stlplan.campaign.search_space import parse_half_widths, parse_ranges
     from stlplan.errors import StlplanError
@@ -193,13 +202,18 @@ def make_loop(args, mission, plan):
 
 
 def search(args, loop, space):
-    """The falsification of ``loop`` over ``space`` with the options' optimiser."""
+    """Run the falsification of ``loop`` over ``space`` with the options' optimiser."""
     from stlplan.campaign.falsify import Objective, falsify
     return falsify(loop, space, args.optimizer, args.budget, args.time_limit, args.seed,
                    args.batch, Objective.parse(args.objective), args.workers, args.scheduler)
 
 
 def falsify_one(args, mission) -> int:
+    """Falsify one mission: plan, search, print the verdict, write the outputs.
+
+    Returns the exit code: 1 falsified, 3 not falsified (not a proof), 130 interrupted,
+    or the planner's code when there is no plan to falsify.
+    """
     from stlplan.campaign.falsify import CoopLoop, Objective, robustness_figure
     from stlplan.io import write_atomic
     from stlplan.status import EXIT_INTERRUPTED, EXIT_NO, EXIT_UNKNOWN, Status, exit_code
@@ -251,7 +265,7 @@ def falsify_one(args, mission) -> int:
 
 
 def _coop_input(cands) -> str:
-    """The drop-outs and start delays of candidate 0, one line."""
+    """Describe the drop-outs and start delays of candidate 0 in one line."""
     drops = ", ".join(f"{a}-{b} down [{s:.3g}, {e:.3g})" for a, b, s, e in
                       (cands.dropouts[0] if cands.dropouts else ())) or "no drop-out"
     delays = ("" if cands.delays is None else "; start delays " + ", ".join(
@@ -260,8 +274,10 @@ def _coop_input(cands) -> str:
 
 
 def replay(args, mission) -> int:
-    """``--replay found.json``: the recorded input through ``stlplan coordinate``'s
-    simulation; prints what ``stlplan coordinate`` prints, and exits as it does."""
+    """Replay ``--replay found.json`` through ``stlplan coordinate``'s simulation.
+
+    Prints what ``stlplan coordinate`` prints, and exits as it does.
+    """
     from stlplan.campaign.falsify import read_coop_replay
     from stlplan.control.coordination_command import VERDICT_EXIT, _print
     loop, cands = read_coop_replay(args.replay, mission)
@@ -272,7 +288,7 @@ def replay(args, mission) -> int:
 
 
 def _loop_flags(args) -> str:
-    """The tracking options given, as flags for the replay line."""
+    """Spell the tracking options given as flags, for the replay line."""
     out = ""
     for flag, value, default in (("--plant", args.plant, None),
                                  ("--controller", args.controller, None),

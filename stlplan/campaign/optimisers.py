@@ -37,8 +37,25 @@ OPTIMISERS = ("cmaes", "random", "lhs", "annealing", "nelder-mead")
 
 
 class Optimiser:
-    """ask() -> a batch of points (n, d) in [0, 1]^d; tell(points, values) with the
-    objective of each (smaller is better); close() releases any helper thread."""
+    """An ask/tell optimiser over the unit cube [0, 1]^d; smaller values are better.
+
+    ``ask()`` returns a batch of points (n, d); ``tell(points, values)`` gives the
+    objective of each; ``close()`` releases any helper thread.
+
+    Parameters
+    ----------
+    dim : int
+        The dimension d (>= 1).
+    seed : int, default 0
+        Seed of the optimiser's random generator.
+    batch : int, default 8
+        Points per ``ask``.
+
+    Raises
+    ------
+    StlplanError
+        If ``dim`` < 1 (an empty search space).
+    """
 
     name = "?"
 
@@ -49,23 +66,29 @@ class Optimiser:
         self.rng = np.random.default_rng(seed)
 
     def ask(self) -> np.ndarray:
+        """Return the next batch of points to evaluate, (n, dim) in [0, 1]^dim."""
         raise NotImplementedError
 
     def tell(self, points: np.ndarray, values: np.ndarray) -> None:
-        """Sampling baselines learn nothing."""
+        """Learn from the values of the points asked (sampling baselines learn nothing)."""
 
     def close(self) -> None:
         """Nothing to release by default."""
 
 
 class RandomSearch(Optimiser):
+    """Uniform random points in the unit cube (the baseline)."""
+
     name = "random"
 
     def ask(self) -> np.ndarray:
+        """Return ``batch`` uniform random points."""
         return self.rng.random((self.batch, self.dim))
 
 
 class LatinHypercube(Optimiser):
+    """Latin hypercube samples (scipy.stats.qmc): stratified in every coordinate."""
+
     name = "lhs"
 
     def __init__(self, dim: int, seed: int = 0, batch: int = 8) -> None:
@@ -74,13 +97,16 @@ class LatinHypercube(Optimiser):
         self._lhs = qmc.LatinHypercube(d=dim, seed=self.rng)
 
     def ask(self) -> np.ndarray:
+        """Return the next ``batch`` Latin hypercube points."""
         return self._lhs.random(self.batch)
 
 
 class CMAES(Optimiser):
-    """A batch of random corners, then CMA-ES from the best of them with step 0.3 (a
-    third of the box), population = the batch size (at least 4), doubled at each
-    restart (see the module docstring)."""
+    """CMA-ES from the best of a batch of random corners, with restarts.
+
+    Step 0.3 (a third of the box), population = the batch size (at least 4), doubled at
+    each restart (see the module docstring).
+    """
 
     name = "cmaes"
 
@@ -100,6 +126,7 @@ class CMAES(Optimiser):
         self._es = cma.CMAEvolutionStrategy(list(x0), 0.3, opts)
 
     def ask(self) -> np.ndarray:
+        """Return the corner design first, then CMA-ES populations (restarted when stopped)."""
         if self._design:
             return self._design[0]
         if self._es is None:
@@ -111,6 +138,7 @@ class CMAES(Optimiser):
         return np.clip(np.array(self._asked)[:, :self.dim], 0.0, 1.0)
 
     def tell(self, points: np.ndarray, values: np.ndarray) -> None:
+        """Record the best point so far and pass the values to CMA-ES."""
         i = int(np.argmin(values))
         if values[i] < self._best[0]:
             self._best = (float(values[i]), points[i].copy())
@@ -125,9 +153,11 @@ class _Stop(Exception):
 
 
 class Sequential(Optimiser):
-    """A scipy minimiser (sequential) as ask/tell: it runs in a helper thread whose
-    objective posts each point and waits for its value; restarted from a random point
-    whenever it returns. Batches of one point."""
+    """A sequential scipy minimiser as ask/tell, run in a helper thread.
+
+    Its objective posts each point and waits for its value; restarted from a random point
+    whenever it returns. Batches of one point.
+    """
 
     def __init__(self, dim: int, seed: int = 0, batch: int = 1) -> None:
         super().__init__(dim, seed, 1)
@@ -136,6 +166,7 @@ class Sequential(Optimiser):
         self._thread: threading.Thread | None = None
 
     def minimise(self, f: Callable[[np.ndarray], float], x0: np.ndarray) -> None:
+        """Run the scipy minimiser on ``f`` over [0, 1]^dim from ``x0`` (in the helper thread)."""
         raise NotImplementedError
 
     def _loop(self) -> None:
@@ -156,6 +187,7 @@ class Sequential(Optimiser):
             self._points.put(exc)
 
     def ask(self) -> np.ndarray:
+        """Return the minimiser's next point, (1, dim); re-raise an error of its thread."""
         if self._thread is None:
             self._thread = threading.Thread(target=self._loop, daemon=True,
                                             name=f"stlplan-{self.name}")
@@ -166,27 +198,35 @@ class Sequential(Optimiser):
         return x[None, :]
 
     def tell(self, points: np.ndarray, values: np.ndarray) -> None:
+        """Hand the point's value to the waiting minimiser."""
         self._values.put(float(values[0]))
 
     def close(self) -> None:
+        """Stop the helper thread (waits at most 5 s)."""
         if self._thread is not None and self._thread.is_alive():
             self._values.put(None)
             self._thread.join(timeout=5)
 
 
 class DualAnnealing(Sequential):
+    """scipy's dual annealing (generalised simulated annealing with local search)."""
+
     name = "annealing"
 
     def minimise(self, f, x0) -> None:
+        """Run ``scipy.optimize.dual_annealing`` on ``f`` from ``x0``."""
         from scipy.optimize import dual_annealing
         dual_annealing(f, [(0.0, 1.0)] * self.dim, x0=x0, maxfun=10**9,
                        seed=int(self.rng.integers(2**31 - 1)))
 
 
 class NelderMead(Sequential):
+    """Adaptive Nelder-Mead (scipy) from an initial simplex inside the cube."""
+
     name = "nelder-mead"
 
     def minimise(self, f, x0) -> None:
+        """Run bounded adaptive Nelder-Mead on ``f`` from ``x0``."""
         from scipy.optimize import minimize
         step = np.where(x0 < 0.75, 0.25, -0.25)         # an initial simplex inside the cube
         simplex = np.vstack([x0, x0 + np.diag(step)])
@@ -200,7 +240,29 @@ _CLASSES = {"cmaes": CMAES, "random": RandomSearch, "lhs": LatinHypercube,
 
 
 def make_optimiser(name: str, dim: int, seed: int = 0, batch: int = 8) -> Optimiser:
-    """The optimiser ``name`` (one of OPTIMISERS) on [0, 1]^dim."""
+    """Make the optimiser ``name`` on [0, 1]^dim.
+
+    Parameters
+    ----------
+    name : str
+        One of ``OPTIMISERS``.
+    dim : int
+        The search space's dimension.
+    seed : int, default 0
+        Its seed.
+    batch : int, default 8
+        Points per batch (the sequential ones use 1).
+
+    Returns
+    -------
+    Optimiser
+        The optimiser.
+
+    Raises
+    ------
+    StlplanError
+        On an unknown name (naming ``--optimizer``).
+    """
     if name not in _CLASSES:
         raise StlplanError(f"--optimizer: unknown optimiser {name!r}; expected one of "
                            + ", ".join(OPTIMISERS))
@@ -209,8 +271,21 @@ def make_optimiser(name: str, dim: int, seed: int = 0, batch: int = 8) -> Optimi
 
 @dataclass
 class Trace:
-    """What a run saw: every value in evaluation order, the best point and value, the
-    seconds spent and why it stopped (budget, time limit, found, interrupted)."""
+    """What a run saw: values in evaluation order, the best point and value, why it stopped.
+
+    Parameters
+    ----------
+    values : list of float
+        Every objective value, in evaluation order.
+    best_point : numpy.ndarray, optional
+        The best point (None before any evaluation).
+    best_value : float, default inf
+        Its value.
+    seconds : float, default 0.0
+        Wall time spent.
+    reason : str, default "budget"
+        Why it stopped: budget, time limit, found, interrupted.
+    """
 
     values: list[float] = field(default_factory=list)
     best_point: np.ndarray | None = None
@@ -220,20 +295,42 @@ class Trace:
 
     @property
     def evaluations(self) -> int:
+        """The number of objective values seen."""
         return len(self.values)
 
     def best_so_far(self) -> np.ndarray:
-        """The best value after each evaluation (for the robustness-vs-simulations plot)."""
+        """Return the best value after each evaluation (for the robustness-vs-simulations plot)."""
         return np.minimum.accumulate(np.asarray(self.values, float))
 
 
 def run(optimiser: Optimiser, evaluate: Callable[[np.ndarray], np.ndarray], budget: int,
         time_limit: float | None = None, stop_below: float | None = None,
         on_batch: Callable[[Trace], None] | None = None) -> Trace:
-    """Minimise ``evaluate`` (points (n, d) -> values (n,)) with ``optimiser`` for at most
-    ``budget`` evaluations and ``time_limit`` seconds (checked between batches); stop
-    early once a value is below ``stop_below``. A last batch cut short by the budget is
-    evaluated but not told. Ctrl-C ends it with what was found (reason "interrupted")."""
+    """Minimise ``evaluate`` with ``optimiser`` within a budget and a time limit.
+
+    A last batch cut short by the budget is evaluated but not told. Ctrl-C ends it with
+    what was found (reason "interrupted").
+
+    Parameters
+    ----------
+    optimiser : Optimiser
+        The optimiser.
+    evaluate : callable
+        Points (n, d) -> values (n,).
+    budget : int
+        Most evaluations.
+    time_limit : float, optional
+        Wall-clock limit (s), checked between batches.
+    stop_below : float, optional
+        Stop early once a value is below this.
+    on_batch : callable, optional
+        Called with the trace after each batch.
+
+    Returns
+    -------
+    Trace
+        What the run saw.
+    """
     trace = Trace()
     start = time.monotonic()
     try:

@@ -1,8 +1,9 @@
-"""What a campaign worker loads before its first job (issue 19, "Engine": a worker's
-first job should cost what the others cost). Importing this module imports the job
-function's modules (planners and solvers, simulation, verification, the monitor) and
-builds the mission and formula parsers; that is about 1-5 s per process on the shared
-development machine (benchmarks/README.md, "Campaign engine").
+"""What a campaign worker loads before its first job, so that it costs what the others do.
+
+Issue 19, "Engine". Importing this module imports the job function's modules
+(planners and solvers, simulation, verification, the monitor) and builds the mission
+and formula parsers; that is about 1-5 s per process on the shared development
+machine (benchmarks/README.md, "Campaign engine").
 
 It is the engine's ``preload`` for campaigns (``run_campaign``): the local cluster's
 fork server imports it once and every worker is forked with it loaded; on other

@@ -1,5 +1,7 @@
-"""A campaign's summary (issue 19): a table grouped by the swept values (seeds and
-repetitions pooled), with the success rate and its Wilson score interval, and plots.
+"""A campaign's summary (issue 19): a table grouped by the swept values, and plots.
+
+Seeds and repetitions are pooled; each group has its success rate and Wilson score
+interval.
 
 Files written to the report folder (``stlplan sweep --report DIR``):
 
@@ -49,7 +51,27 @@ _COLUMNS = ("status", "verdict", "robustness", "plan_robustness", "milp_robustne
 
 
 def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """The Wilson score interval of a success rate k/n ((0, 1) when n = 0)."""
+    """Return the Wilson score interval of a success rate k/n ((0, 1) when n = 0).
+
+    Parameters
+    ----------
+    k : int
+        Successes.
+    n : int
+        Trials.
+    z : float, default Z95
+        The normal quantile (1.96: 95 %).
+
+    Returns
+    -------
+    (float, float)
+        The interval, which always holds k/n.
+
+    Examples
+    --------
+    >>> [round(v, 3) for v in wilson(8, 10)]
+    [0.49, 0.943]
+    """
     if n == 0:
         return 0.0, 1.0
     p = k / n
@@ -60,7 +82,7 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
 
 
 def flat(row: dict[str, Any]) -> dict[str, Any]:
-    """A row with its params and options as ``params.X`` / ``options.Y`` columns."""
+    """Flatten a row: its params and options as ``params.X`` / ``options.Y`` columns."""
     out = {"key": row.get("key"), "mission": row.get("mission"), "command": row.get("command"),
            "seed": row.get("seed")}
     out.update({f"params.{k}": v for k, v in (row.get("params") or {}).items()})
@@ -71,7 +93,7 @@ def flat(row: dict[str, Any]) -> dict[str, Any]:
 
 
 def swept_names(rows: Sequence[dict[str, Any]]) -> tuple[str, ...]:
-    """The params/options columns (and mission) whose value differs between rows."""
+    """Return the params/options columns (and mission) whose value differs between rows."""
     names: list[str] = []
     for col in ("mission", *sorted({c for r in rows for c in r
                                     if c.startswith(("params.", "options."))})):
@@ -89,8 +111,23 @@ def _num(v: Any) -> float | None:
 
 
 def summary(rows: Sequence[dict[str, Any]], by: Sequence[str]) -> list[dict[str, Any]]:
-    """One line per distinct value of the ``by`` columns: jobs, failed (errors),
-    successes, rate and its Wilson interval, smallest and mean robustness, mean seconds."""
+    """Summarise the rows: one line per distinct value of the ``by`` columns.
+
+    Jobs, failed (errors), successes, rate and its Wilson interval, smallest and mean
+    robustness, mean seconds.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        The flat rows (``flat``).
+    by : sequence of str
+        The columns to group by.
+
+    Returns
+    -------
+    list of dict
+        One summary line per group.
+    """
     groups: dict[tuple, list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault(tuple(r.get(c) for c in by), []).append(r)
@@ -120,7 +157,7 @@ def _cell(v: Any) -> str:
 
 
 def table_text(lines: Sequence[dict[str, Any]]) -> str:
-    """The summary as aligned text columns."""
+    """Print the summary as aligned text columns."""
     if not lines:
         return "(no finished jobs)"
     cols = list(lines[0])
@@ -131,6 +168,7 @@ def table_text(lines: Sequence[dict[str, Any]]) -> str:
 
 
 def csv_text(lines: Iterable[dict[str, Any]]) -> str:
+    """Write rows (dicts) as CSV text, one column per key in order of first appearance."""
     lines = list(lines)
     if not lines:
         return ""
@@ -238,8 +276,22 @@ def surface_figure(lines: Sequence[dict[str, Any]], x: str, y: str) -> bytes:
 
 
 def render(store: Store, folder: str | Path | None, swept: Sequence[str] | None = None) -> str:
-    """The summary table of the rows in ``store`` (text), grouped by ``swept`` (default:
-    the columns that vary, seed excluded); with ``folder``, also its files and plots."""
+    """Summarise the rows in ``store`` as a text table; with ``folder``, write files and plots.
+
+    Parameters
+    ----------
+    store : Store
+        The campaign's results.
+    folder : str or Path, optional
+        The report folder (None: the table only).
+    swept : sequence of str, optional
+        The columns to group by (default: the columns that vary, seed excluded).
+
+    Returns
+    -------
+    str
+        The summary table.
+    """
     from stlplan.errors import StlplanError
     from stlplan.io import write_atomic
     rows = [flat(r) for r in store.latest().values()]

@@ -57,8 +57,11 @@ class Range:
 
 @dataclass(frozen=True)
 class Candidate:
-    """One closed-loop input: agents' disturbance knots (A, knots, dim), initial-state
-    offset (A, n), plant parameters and gains (name -> value)."""
+    """One closed-loop input: disturbance knots, initial-state offset, parameters, gains.
+
+    Agents' disturbance knots (A, knots, dim), initial-state offset (A, n), plant
+    parameters and gains (name -> value).
+    """
 
     knots: np.ndarray
     offset: np.ndarray
@@ -68,8 +71,11 @@ class Candidate:
 
 @dataclass(frozen=True)
 class Candidates:
-    """A batch of N decoded points: ``signal`` (N runs), ``offsets`` (N, A, n), and per
-    candidate the plant parameters and gains."""
+    """A batch of N decoded points: the disturbance signal, offsets, parameters and gains.
+
+    ``signal`` (N runs), ``offsets`` (N, A, n), and per candidate the plant parameters
+    and gains.
+    """
 
     signal: DisturbanceSignal
     offsets: np.ndarray
@@ -85,11 +91,14 @@ class Candidates:
 
     @property
     def shared(self) -> bool:
-        """True when every candidate has the same plant and controller (no parameter
-        or gain searched): the batch can be one vectorised simulation."""
+        """Whether every candidate has the same plant and controller (no parameter or gain).
+
+        No parameter or gain is searched: the batch can be one vectorised simulation.
+        """
         return not any(self.params) and not any(self.gains)
 
     def candidate(self, i: int) -> Candidate:
+        """Return candidate ``i``: its disturbance values, initial offset, parameters, gains."""
         return Candidate(self.signal.values[i], self.offsets[i], self.params[i], self.gains[i])
 
     def one(self, i: int) -> tuple[DisturbanceSignal, np.ndarray]:
@@ -101,10 +110,15 @@ class Candidates:
 
 @dataclass(frozen=True)
 class SearchSpace:
-    """The box an adversary searches (see the module docstring). ``agents`` and
-    ``state_names`` name the rows and columns of the initial-state offset; ``dim`` is
-    the number of disturbed components per agent; [t0, t0 + duration] seconds the
-    signal's span; ``initial`` the half-widths by state name (every agent)."""
+    """The box an adversary searches (see the module docstring).
+
+    ``agents`` and ``state_names`` name the rows and columns of the initial-state offset;
+    ``dim`` is the number of disturbed components per agent; [t0, t0 + duration] seconds
+    the signal's span; ``initial`` the half-widths by state name (every agent); ``axes``
+    (agents, dim) per-component half-axes <= ``bound`` (``--disturbance NAME=B,...``,
+    ``cli_types.ellipsoid``): each ball value scaled by ``axes / bound``, inside the
+    ellipsoid of those half-axes (None: the ball).
+    """
 
     agents: tuple[str, ...]
     state_names: tuple[str, ...]
@@ -122,8 +136,16 @@ class SearchSpace:
     dropouts: int = 0
     max_down: float = 0.0
     start_delay: float = 0.0
+    axes: tuple[tuple[float, ...], ...] | np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.axes is not None:       # a tuple: the space stays comparable and hashable
+            axes = np.asarray(self.axes, float)
+            if axes.shape != (len(self.agents), self.dim) or not (
+                    np.all(axes >= 0) and np.all(axes <= self.bound)):
+                raise StlplanError(f"--disturbance: half-axes of shape (agents, "
+                                   f"{self.dim}) in [0, {self.bound:g}] expected")
+            object.__setattr__(self, "axes", tuple(map(tuple, axes.tolist())))
         for option, value in (("--max-down", self.max_down), ("--start-delay", self.start_delay)):
             if not (value >= 0 and np.isfinite(value)):
                 raise StlplanError(f"{option}: expected a finite number of time units >= 0, "
@@ -179,6 +201,8 @@ class SearchSpace:
         cube = (2.0 * Z[:, :k].reshape(N, A, self.knots, self.dim) - 1.0 if k
                 else np.zeros((N, A, self.knots, self.dim)))
         knots = self.bound * (cube_to_ball(cube) if self.norm == "ball" else cube)
+        if self.axes is not None:
+            knots = knots * (np.asarray(self.axes) / self.bound)[None, :, None, :]
         offsets = np.zeros((N, A, len(self.state_names)))
         m = A * len(self.initial)
         if self.initial:
@@ -196,8 +220,11 @@ class SearchSpace:
         return Candidates(signal, offsets, params, gains, drops, delays)
 
     def _dropouts(self, Z: np.ndarray) -> tuple[tuple[tuple[str, str, float, float], ...], ...]:
-        """Per point, the drop-out intervals of its first coordinates: per link and
-        piece of the span, the fraction of the piece (up to ``max_down``) it is down."""
+        """Decode per point the drop-out intervals from its first coordinates.
+
+        Per link and piece of the span, the fraction of the piece (up to ``max_down``) it is
+        down.
+        """
         n = len(self.links) * self.dropouts
         if not n:
             return ()
@@ -213,7 +240,8 @@ class SearchSpace:
     def describe(self) -> str:
         """One line: what is searched."""
         size = "||w||" if self.norm == "ball" else "|w_i|"
-        parts = [f"{self.kind} disturbance, {self.pieces} piece(s), {size} <= {self.bound:g}"]
+        parts = [f"{self.kind} disturbance, {self.pieces} piece(s), {size} <= {self.bound:g}"
+                 + ("" if self.axes is None else " scaled per component")]
         if self.initial:
             parts.append("initial state +- " + ", ".join(f"{s} {h:g}" for s, h in self.initial))
         if self.dropouts:
@@ -232,16 +260,20 @@ def _values(ranges: tuple[Range, ...], z: np.ndarray) -> dict:
 
 
 def cube_to_ball(z: np.ndarray) -> np.ndarray:
-    """The radial bijection of the cube [-1, 1]^dim onto the unit ball (last axis):
-    z ||z||_inf / ||z||_2 (0 at 0). The cube's faces go to the sphere."""
+    """Map the cube [-1, 1]^dim onto the unit ball (last axis) by the radial bijection.
+
+    z ||z||_inf / ||z||_2 (0 at 0). The cube's faces go to the sphere.
+    """
     two = np.linalg.norm(z, axis=-1, keepdims=True)
     inf = np.max(np.abs(z), axis=-1, keepdims=True)
     return np.where(two > 0, z * inf / np.where(two > 0, two, 1.0), 0.0)
 
 
 def parse_ranges(text: str | None, option: str) -> tuple[Range, ...]:
-    """``NAME=LO:HI,...`` (``--param``, ``--gain-range``) as ranges; a message naming
-    ``option`` otherwise."""
+    """Parse ``NAME=LO:HI,...`` (``--param``, ``--gain-range``) as ranges.
+
+    A StlplanError naming ``option`` otherwise.
+    """
     out = []
     for part in (text or "").split(","):
         if not part.strip():
@@ -259,8 +291,10 @@ def parse_ranges(text: str | None, option: str) -> tuple[Range, ...]:
 
 
 def parse_half_widths(text: str | None) -> tuple[tuple[str, float], ...]:
-    """``--initial-box``: ``NAME=HW,...`` half-widths by state name, or one number HW
-    for the position (x and y)."""
+    """Parse ``--initial-box``: ``NAME=HW,...`` half-widths by state name, or one number.
+
+    One number HW is for the position (x and y).
+    """
     if not text:
         return ()
     try:

@@ -1,5 +1,6 @@
-"""A campaign's results on disk (issue 19, "Nothing lost"): one JSON line per finished
-job in ``DIR/results.jsonl``, appended as each result arrives.
+"""A campaign's results on disk: one JSON line per finished job, appended as it arrives.
+
+Issue 19, "Nothing lost": the lines are in ``DIR/results.jsonl``.
 
 - Atomic rows: each row is one ``write`` of one complete line to a file opened with
   ``O_APPEND``, then ``fsync``; a process killed mid-write leaves at most a truncated
@@ -28,9 +29,10 @@ RESULTS = "results.jsonl"
 
 
 def job_key(job: Mapping[str, Any]) -> str:
-    """``sha256:<hex>`` of ``job`` (a JSON-able dict holding the mission text, parameters,
-    command, options and seed) together with the stlplan version: the same job under
-    another version runs again.
+    """Return ``sha256:<hex>`` of ``job`` together with the stlplan version.
+
+    ``job`` is a JSON-able dict holding the mission text, parameters, command, options and
+    seed; the same job under another version runs again.
 
     >>> job_key({"a": 1, "b": [2]}) == job_key({"b": [2], "a": 1})
     True
@@ -72,7 +74,7 @@ class Store:
             os.close(fd)
 
     def _needs_newline(self) -> bool:
-        """True when the file ends in a truncated line (a process died mid-write)."""
+        """Whether the file ends in a truncated line (a process died mid-write)."""
         try:
             with open(self.path, "rb") as fh:
                 fh.seek(-1, os.SEEK_END)
@@ -85,19 +87,36 @@ class Store:
         return read_rows(self.path)
 
     def latest(self) -> dict[str, dict[str, Any]]:
-        """The newest row of each job key."""
+        """Return the newest row of each job key."""
         return {row["key"]: row for row in self.rows() if "key" in row}
 
     def done(self) -> set[str]:
-        """The keys of jobs that finished without error (a rerun skips them)."""
+        """Return the keys of jobs that finished without error (a rerun skips them)."""
         return {key for key, row in self.latest().items() if row.get("error") is None}
 
 
 def read_rows(path: str | Path) -> Iterator[dict[str, Any]]:
-    """The rows of a results file; lines that are not complete JSON objects of the row
-    schema (a write cut short by a kill) are skipped, a row that does not match it
-    (stlplan/schemas/campaign.row-1.json) is a StlplanError naming ``path:line`` and the
-    field. A missing file has no rows."""
+    """Read the rows of a results file, skipping a last line cut short by a kill.
+
+    Lines that are not complete JSON objects (a write cut short by a kill) are skipped; a
+    row that does not match the row schema (stlplan/schemas/campaign.row-1.json) is a
+    StlplanError naming ``path:line`` and the field. A missing file has no rows.
+
+    Parameters
+    ----------
+    path : str or Path
+        The results file.
+
+    Yields
+    ------
+    dict
+        Each row, in file order.
+
+    Raises
+    ------
+    StlplanError
+        On a row that does not match the schema.
+    """
     from stlplan.io import validate
     try:
         fh = open(path, encoding="utf-8")

@@ -1,7 +1,9 @@
-"""Running a campaign (issue 19, "Sweeps and Monte Carlo"): the job function that runs
-one job through stlplan's Python API (not a subprocess) and returns one plain row, and
-``run_campaign``, which runs every job not yet done on the engine and appends each row
-to the campaign folder as it arrives.
+"""Running a campaign: the job function, and ``run_campaign`` over the engine.
+
+Issue 19, "Sweeps and Monte Carlo". The job function runs one job through stlplan's
+Python API (not a subprocess) and returns one plain row; ``run_campaign`` runs every
+job not yet done on the engine and appends each row to the campaign folder as it
+arrives.
 
 A row holds what the command would print: the plan's ``status`` (stlplan.status),
 ``verdict`` (always from an independent check: the monitor on the plan's samples for
@@ -47,8 +49,11 @@ _PLAN_OPTIONS = ("backend", *(f.name for f in fields(PlanOptions)
 
 
 def _mission(job: Mapping[str, Any]):
-    """The job's mission (frozen data), loaded once per worker process for each text,
-    path and parameter point (0.1 s a load: 2 % of a Monte Carlo run's job)."""
+    """Load the job's mission (frozen data), once per worker process and mission point.
+
+    Once for each text, path and parameter point (0.1 s a load: 2 % of a Monte Carlo
+    run's job).
+    """
     from stlplan.mission.loader import _mission_name, loads_mission
     key = json.dumps([job["text"], job["mission"], job["params"]], sort_keys=True)
     if key not in _MISSIONS:
@@ -59,7 +64,7 @@ def _mission(job: Mapping[str, Any]):
 
 
 def _plan(mission, job: Mapping[str, Any], kwargs: dict[str, Any]):
-    """The plan of ``mission`` with planner ``kwargs``, made once per worker process."""
+    """Plan ``mission`` with planner ``kwargs``, once per worker process."""
     from stlplan.backends import plan
     key = hashlib.sha256(json.dumps([job["text"], job["params"], kwargs], sort_keys=True,
                                     default=str).encode()).hexdigest()
@@ -73,7 +78,7 @@ def _plan_kwargs(args, names=_PLAN_OPTIONS) -> dict[str, Any]:
 
 
 def plan_fields(p) -> dict[str, Any]:
-    """A plan's row fields: status, monitor robustness on its samples, sizes, times."""
+    """Return a plan's row fields: status, monitor robustness on its samples, sizes, times."""
     r = p.report
     out: dict[str, Any] = {"status": str(p.status), "plan_robustness": p.robustness,
                            "milp_robustness": p.milp_robustness}
@@ -174,9 +179,12 @@ def _job_coordinate(mission, args, job) -> dict[str, Any]:
 
 
 def _job_falsify(mission, args, job) -> dict[str, Any]:
-    """``stlplan falsify`` as a job: the plan given (``plan``), else planned once per
-    worker (a cooperative mission with coordinate's margin, another for ``epsilon``);
-    the verdict is the falsification's (the best input executed again)."""
+    """Run ``stlplan falsify`` as a job; the verdict is the falsification's.
+
+    The plan is the one given (``plan``), else planned once per worker (a cooperative
+    mission with coordinate's margin, another for ``epsilon``); the verdict is that of
+    the best input executed again.
+    """
     from stlplan.campaign.falsify_command import make_loop, make_plan, search
     from stlplan.results import Plan
     if getattr(args, "plan", None):
@@ -207,8 +215,20 @@ _COMMANDS: dict[str, Callable] = {"plan": lambda m, a, j: _job_plan(m, a), "run"
 
 
 def run_job(job: Mapping[str, Any]) -> dict[str, Any]:
-    """Run one job (a dict from ``Campaign.jobs``) in this process: its result fields.
-    Top level and picklable: this is what the engine ships to the workers."""
+    """Run one job (a dict from ``Campaign.jobs``) in this process.
+
+    Top level and picklable: this is what the engine ships to the workers.
+
+    Parameters
+    ----------
+    job : mapping
+        The job: mission text and path, command, options, parameters.
+
+    Returns
+    -------
+    dict of str to Any
+        Its result fields (the row without the job's own fields).
+    """
     mission = _mission(job)
     args = parse_options(job["command"], job["options"], job["mission"])
     row = _COMMANDS[job["command"]](mission, args, job)
@@ -221,7 +241,7 @@ def run_job(job: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def job_row(job: Mapping[str, Any], key: str) -> dict[str, Any]:
-    """The fields of a row that say which job it is (the mission's text is in the key)."""
+    """Return the fields of a row that say which job it is (the mission's text is in the key)."""
     return {"key": key, "mission": job["mission"], "command": job["command"],
             "params": dict(job["params"]), "options": dict(job["options"]),
             "seed": job["options"].get("seed")}
@@ -241,8 +261,10 @@ def _file_hashes(options: Mapping[str, Any]) -> dict[str, str | None]:
 
 
 def plan_jobs(camp: Campaign, store: Store) -> tuple[list[dict], list[str], int]:
-    """(jobs to run, their keys, jobs already done): the campaign's distinct jobs minus
-    those with a successful row in ``store``."""
+    """List the campaign's distinct jobs minus those with a successful row in ``store``.
+
+    Returns (jobs to run, their keys, the number of jobs already done).
+    """
     done = store.done()
     jobs, keys, seen, skipped = [], [], set(), 0
     for job in camp.jobs():
@@ -291,11 +313,40 @@ class _Progress:
 def run_campaign(camp: Campaign, out: str | Path, *, scheduler: str | None = None,
                  workers: int | None = None, cluster: str | None = None,
                  quiet: bool = True) -> dict[str, float]:
-    """Run every job of ``camp`` not yet done in folder ``out``; each row is appended as
-    it arrives. Returns counts {"jobs", "skipped", "ran", "failed"} and the engine's
-    "startup_seconds" (cluster and workers up, stlplan.campaign.preload imported on
-    them). A KeyboardInterrupt propagates after the finished rows are written (the
-    caller exits 130)."""
+    """Run every job of ``camp`` not yet done in folder ``out``, appending each row as it arrives.
+
+    A job with a successful row in ``out`` (same key: mission, options, parameters,
+    seed, input files' contents) is skipped, so a stopped campaign resumes. A
+    KeyboardInterrupt propagates after the finished rows are written (the caller exits
+    130).
+
+    Parameters
+    ----------
+    camp : Campaign
+        The campaign (``load_campaign``).
+    out : str or Path
+        The results folder (created if missing).
+    scheduler : str, optional
+        A Dask scheduler address, or ``"serial"`` (``Engine``).
+    workers : int, optional
+        Worker processes; default the campaign's ``workers``, else one per core.
+    cluster : str, optional
+        A batch-system cluster kind (``Engine``).
+    quiet : bool, default True
+        No progress bar.
+
+    Returns
+    -------
+    dict of str to float
+        Counts ``"jobs"``, ``"skipped"``, ``"ran"``, ``"failed"`` and the engine's
+        ``"startup_seconds"`` (cluster and workers up, stlplan.campaign.preload imported
+        on them).
+
+    Raises
+    ------
+    StlplanError
+        If the engine cannot start (``Engine``).
+    """
     from stlplan.campaign.engine import Engine
     store = Store(out)
     store.create()
@@ -323,8 +374,11 @@ def run_campaign(camp: Campaign, out: str | Path, *, scheduler: str | None = Non
 
 
 def run_command(args, command: str | None = None) -> int:
-    """``stlplan sweep``: see stlplan.campaign.command; ``stlplan falsify --campaign``
-    with ``command`` "falsify" (the campaign's command must be that one)."""
+    """Run ``stlplan sweep`` (see stlplan.campaign.command); return the exit code.
+
+    Also ``stlplan falsify --campaign``, with ``command`` "falsify" (the campaign's
+    command must be that one).
+    """
     from stlplan.campaign.campaign_file import load_campaign
     from stlplan.campaign.report import render
     from stlplan.status import EXIT_INTERRUPTED, EXIT_NO, EXIT_OK

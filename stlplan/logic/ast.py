@@ -26,8 +26,16 @@ MAX_STEPS = 10**9   #: more samples than any mission or trace can have
 
 
 def to_steps(value: float, dt: float, what: str, loc: Loc | None) -> int:
-    """``value`` (time units) as a whole number of steps of ``dt``; ``SpecError`` if it
-    is not a multiple of dt (nothing is rounded) or is absurdly many steps."""
+    """Convert ``value`` (time units) to a whole number of steps of ``dt``.
+
+    Raises ``SpecError`` if it is not a multiple of dt (nothing is rounded) or is
+    absurdly many steps.
+
+    Examples
+    --------
+    >>> to_steps(1.5, 0.5, "interval bound", None)
+    3
+    """
     ratio = value / dt
     if not abs(ratio) <= MAX_STEPS:
         raise SpecError(f"{what} {value:g} is more than {MAX_STEPS:g} time steps of "
@@ -59,14 +67,19 @@ class Interval:
 
     @property
     def bounded(self) -> bool:
+        """Whether the upper bound is finite."""
         return not math.isinf(self.hi)
 
     @property
     def punctual(self) -> bool:
+        """Whether the interval is a single instant (a = b; refused by MITL)."""
         return self.lo == self.hi
 
     def steps(self, dt: float) -> tuple[int, int | None]:
-        """The interval in samples of period ``dt``: (a, b), b None when unbounded."""
+        """Convert the interval to samples of period ``dt``: (a, b), b None when unbounded.
+
+        Raises ``SpecError`` when a bound is not a multiple of ``dt``.
+        """
         a = to_steps(self.lo, dt, "interval bound", self.loc)
         b = to_steps(self.hi, dt, "interval bound", self.loc) if self.bounded else None
         return a, b
@@ -115,9 +128,12 @@ class LinPred:
 
 @dataclass(frozen=True)
 class InRegion:
-    """Agent position inside region ``region``, grown by ``buffer`` metres (negative
-    shrinks). Robustness: signed distance to the (buffered) region boundary, positive
-    inside. ``agent`` None means the only agent (trace columns ``x``, ``y``)."""
+    """``in(agent, region)``: the agent's position inside ``region`` grown by ``buffer``.
+
+    ``buffer`` is in metres (negative shrinks). Robustness: signed distance to the
+    (buffered) region boundary, positive inside. ``agent`` None means the only agent
+    (trace columns ``x``, ``y``).
+    """
 
     region: str
     agent: str | None = None
@@ -140,24 +156,32 @@ class Dist:
 
 @dataclass(frozen=True)
 class Not:
+    """``!phi``: robustness negated."""
+
     child: Formula
     loc: Loc | None = _LOC
 
 
 @dataclass(frozen=True)
 class And:
+    """``phi_1 & ... & phi_n``: the minimum of the operands' robustness."""
+
     args: tuple[Formula, ...]
     loc: Loc | None = _LOC
 
 
 @dataclass(frozen=True)
 class Or:
+    """``phi_1 | ... | phi_n``: the maximum of the operands' robustness."""
+
     args: tuple[Formula, ...]
     loc: Loc | None = _LOC
 
 
 @dataclass(frozen=True)
 class Implies:
+    """``lhs -> rhs``: ``!lhs | rhs`` (removed by ``rewrite.desugar``)."""
+
     lhs: Formula
     rhs: Formula
     loc: Loc | None = _LOC
@@ -165,6 +189,8 @@ class Implies:
 
 @dataclass(frozen=True)
 class Iff:
+    """``lhs <-> rhs``: both implications (removed by ``rewrite.desugar``)."""
+
     lhs: Formula
     rhs: Formula
     loc: Loc | None = _LOC
@@ -180,6 +206,8 @@ class Next:
 
 @dataclass(frozen=True)
 class Eventually:
+    """``F[a,b] phi``: the maximum of phi over samples t+a .. t+b."""
+
     interval: Interval
     child: Formula
     loc: Loc | None = _LOC
@@ -187,6 +215,8 @@ class Eventually:
 
 @dataclass(frozen=True)
 class Always:
+    """``G[a,b] phi``: the minimum of phi over samples t+a .. t+b."""
+
     interval: Interval
     child: Formula
     loc: Loc | None = _LOC
@@ -221,7 +251,7 @@ ATOMS = (Const, Prop, LinPred, InRegion, Dist)
 
 
 def children(f: Formula) -> tuple[Formula, ...]:
-    """The direct subformulas of ``f``, left to right."""
+    """Return the direct subformulas of ``f``, left to right."""
     match f:
         case Not(c) | Next(c) | Eventually(_, c) | Always(_, c):
             return (c,)

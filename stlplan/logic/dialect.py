@@ -16,12 +16,42 @@ from stlplan.logic import ast
 
 
 class Dialect(enum.Enum):
+    """The temporal logic a formula is written in; decides which atoms and intervals it may use.
+
+    ``STL`` allows predicates over real signals and any interval; ``MTL`` propositions
+    and region membership only; ``MITL`` as MTL with non-punctual intervals only
+    (Alur, Feder, Henzinger 1996). The value is the upper-case name used in mission
+    files and by ``--dialect``.
+
+    Examples
+    --------
+    >>> Dialect.of("mitl")
+    <Dialect.MITL: 'MITL'>
+    """
+
     STL = "STL"
     MTL = "MTL"
     MITL = "MITL"
 
     @classmethod
     def of(cls, value: Dialect | str) -> Dialect:
+        """Return the dialect named ``value`` (any case), or ``value`` if it is one.
+
+        Parameters
+        ----------
+        value : Dialect or str
+            A dialect, or its name: ``"STL"``, ``"MTL"`` or ``"MITL"`` in any case.
+
+        Returns
+        -------
+        Dialect
+            The dialect.
+
+        Raises
+        ------
+        SpecError
+            If ``value`` names no dialect.
+        """
         if isinstance(value, Dialect):
             return value
         try:
@@ -31,7 +61,21 @@ class Dialect(enum.Enum):
 
 
 def check_dialect(formula: ast.Formula, dialect: Dialect) -> None:
-    """Raise ``SpecError`` at the first node that ``dialect`` does not allow."""
+    """Raise ``SpecError`` at the first node that ``dialect`` does not allow.
+
+    Parameters
+    ----------
+    formula : Formula
+        The parsed formula.
+    dialect : Dialect
+        The dialect it must belong to.
+
+    Raises
+    ------
+    SpecError
+        At the first predicate over real signals (MTL, MITL) or punctual interval
+        (MITL), with its source location.
+    """
     if dialect is Dialect.STL:
         return
     for node in ast.walk(formula):

@@ -32,8 +32,10 @@ class Step:
 
 def explain(formula: ast.Formula, trace: Trace,
             regions: Mapping[str, RegionLike] | None = None) -> list[Step]:
-    """The critical path from ``formula`` at t = 0 to the atom that sets its robustness
-    (STRICT policy: the trace must cover the formula's horizon)."""
+    """Find the critical path from ``formula`` at t = 0 to the atom that sets its robustness.
+
+    STRICT policy: the trace must cover the formula's horizon.
+    """
     f = desugar(formula)
     require_samples(f, trace)
     ev = Evaluator(trace, regions, None, 0)

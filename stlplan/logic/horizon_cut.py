@@ -38,9 +38,12 @@ AT_REST = 1e-6
 
 @dataclass(frozen=True)
 class Cut:
-    """An unbounded ``G``/``R`` (``formula``, in negation normal form) that may have to
-    start as late as ``deadline`` and is then checked only until ``horizon`` (time
-    units), in requirement ``requirement``."""
+    """An unbounded ``G``/``R`` that the end of the horizon may cut short.
+
+    ``formula`` (in negation normal form) may have to start as late as ``deadline`` and
+    is then checked only until ``horizon`` (time units), in requirement
+    ``requirement``.
+    """
 
     formula: ast.Formula
     requirement: str
@@ -55,9 +58,27 @@ class Cut:
 
 
 def cuts(formula: ast.Formula, horizon: float, dt: float, requirement: str = "") -> list[Cut]:
-    """The unbounded ``G``/``R`` of ``formula`` that may start after t = 0, so that the
-    end of the ``horizon`` (time units, samples every ``dt``) cuts them short. A ``G``
-    that must start at t = 0 covers the whole mission and is not listed."""
+    """List the unbounded ``G``/``R`` of ``formula`` that may start after t = 0.
+
+    The end of the ``horizon`` (time units, samples every ``dt``) cuts them short. A
+    ``G`` that must start at t = 0 covers the whole mission and is not listed.
+
+    Parameters
+    ----------
+    formula : Formula
+        The formula.
+    horizon : float
+        The mission horizon (time units).
+    dt : float
+        Sampling period (time units).
+    requirement : str, default ""
+        The requirement's name, for the messages.
+
+    Returns
+    -------
+    list of Cut
+        The cut operators.
+    """
     found: dict[tuple[ast.Formula, float], Cut] = {}
 
     def visit(f: ast.Formula, latest: float) -> None:
@@ -88,16 +109,21 @@ def cuts(formula: ast.Formula, horizon: float, dt: float, requirement: str = "")
 
 def _window_end(i: ast.Interval, latest: float, horizon: float, *operands: ast.Formula,
                 dt: float) -> float:
-    """The latest time an operand of an operator asked for until ``latest`` may be asked
-    for: ``latest + b``, or (unbounded) the last time its operands' horizon fits."""
+    """Return the latest time an operand may be asked for, asked until ``latest``.
+
+    ``latest + b``, or (unbounded) the last time its operands' horizon fits.
+    """
     if i.bounded:
         return latest + i.hi
     return horizon - max(horizon_time(c, dt) for c in operands)
 
 
 def moving_at_end(plan: Plan) -> dict[str, float]:
-    """Agents of ``plan`` still moving at its last sample: their speed (m/s), from the
-    velocity states ``vx``, ``vy`` where the model has them, else from the last step."""
+    """Return the agents of ``plan`` still moving at its last sample, with their speed.
+
+    Speed in m/s, from the velocity states ``vx``, ``vy`` where the model has them, else
+    from the last step.
+    """
     out = {}
     for tr in plan.trajectories:
         names = tr.state_names
@@ -113,9 +139,23 @@ def moving_at_end(plan: Plan) -> dict[str, float]:
 
 
 def horizon_warnings(mission: Mission, plan: Plan | None = None) -> list[str]:
-    """What ``check`` (no plan) and ``plan`` print about stays the horizon cuts short.
+    """List what ``check`` (no plan) and ``plan`` print about stays the horizon cuts short.
+
     None with ``option terminal = stop`` (no plan), nor for a plan whose agents named in
-    the stay all end at rest (whatever the option: a backend may not apply it)."""
+    the stay all end at rest (whatever the option: a backend may not apply it).
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission.
+    plan : Plan, optional
+        The plan, whose agents' final speeds decide (None: ``check``).
+
+    Returns
+    -------
+    list of str
+        The warnings.
+    """
     stop = mission.options.get("terminal") == "stop"
     if stop and plan is None:
         return []
@@ -141,7 +181,7 @@ def horizon_warnings(mission: Mission, plan: Plan | None = None) -> list[str]:
 
 
 def agents_of(f: ast.Formula) -> set[str]:
-    """The agents named by the atoms of ``f`` (empty: it names none)."""
+    """Return the agents named by the atoms of ``f`` (empty: it names none)."""
     out: set[str] = set()
     for g in ast.walk(f):
         match g:

@@ -59,14 +59,21 @@ _INF = math.inf
 
 @dataclass(frozen=True)
 class Bounds:
-    """Robustness still possible at t = 0 after the samples seen: [lower, upper]."""
+    """Robustness still possible at t = 0 after the samples seen: [lower, upper].
+
+    Parameters
+    ----------
+    lower, upper : float
+        The smallest and largest robustness some completion of the trace could give
+        (STRONG and WEAK on the prefix; atom units).
+    """
 
     lower: float
     upper: float
 
     @property
     def decided(self) -> bool:
-        """The verdict is known: lower > 0 (satisfied) or upper <= 0 (violated)."""
+        """Whether the verdict is known: lower > 0 (satisfied) or upper <= 0 (violated)."""
         return self.lower > 0 or self.upper <= 0
 
 
@@ -101,7 +108,7 @@ class _Buffer:
         self.n += 1
 
     def window(self, start: int, stop: int) -> Trace:
-        """Samples start..stop-1 (global numbers) as a Trace."""
+        """Return samples start..stop-1 (global numbers) as a Trace."""
         first = self.n - len(self.rows)
         if start < first:
             raise AssertionError("window before the ring buffer")   # a monitor bug
@@ -175,7 +182,8 @@ class _TemporalLeaf(_Leaf):
     the last h_c + 1 samples with the window clamped at the end of the prefix: past
     it every padded operand value is the same, and min, max and clamp maps are
     idempotent, so a longer window changes nothing. Cost per sample: O(h_c) numpy
-    work for the bounds, independent of the window and of the trace."""
+    work for the bounds, independent of the window and of the trace.
+    """
 
     def __init__(self, f: ast.Temporal, dt: float, regions):
         super().__init__(f, dt)
@@ -249,10 +257,12 @@ class _TemporalLeaf(_Leaf):
         return (lo, hi) if lo <= hi else (hi, lo)
 
     def _tail(self, policy: Policy, keep: int | None) -> list[np.ndarray]:
-        """Each operand's lower (STRONG) or upper (WEAK) bounds at the times not yet
-        folded in (the first ``keep`` of them; None: all, up to the last sample): its
-        final values waiting for the other operand, then its pending bounds
-        (``StreamMonitor.pending``: O(h_c) numpy work)."""
+        """Return each operand's bounds at the times not yet folded in.
+
+        The lower (STRONG) or upper (WEAK) bounds, for the first ``keep`` of those times
+        (None: all, up to the last sample): its final values waiting for the other operand,
+        then its pending bounds (``StreamMonitor.pending``: O(h_c) numpy work).
+        """
         out = []
         for waiting, stream in zip(self.pending, self.streams, strict=True):
             got = stream.pending_bound(policy)
@@ -268,8 +278,10 @@ class _TemporalLeaf(_Leaf):
 
 
 class _FallbackLeaf(_Leaf):
-    """Unbounded operators nested under temporal ones: the offline monitor on the
-    whole prefix (exact; cost grows with the trace)."""
+    """A leaf with unbounded operators nested under temporal ones: offline on the prefix.
+
+    Exact; its cost per sample grows with the trace.
+    """
 
     def update(self, buf, sample, regions):
         pass
@@ -282,8 +294,32 @@ class _FallbackLeaf(_Leaf):
 
 
 class OnlineMonitor:
-    """Monitor ``formula`` on a trace fed one sample at a time (period ``dt`` time
-    units, first sample at ``t0``).
+    """Monitor ``formula`` on a trace fed one sample at a time, with bounds after each.
+
+    The bounds after each sample equal the offline WEAK/STRONG robustness of the prefix;
+    ``finish`` equals the offline STRICT robustness of the whole trace (module
+    docstring).
+
+    Parameters
+    ----------
+    formula : Formula
+        The formula.
+    dt : float
+        Sampling period (time units).
+    regions : mapping of str to region, optional
+        The regions ``in(...)`` refers to, by name.
+    t0 : float, default 0.0
+        Time of the first sample (time units).
+
+    Raises
+    ------
+    SpecError
+        If an interval bound is not a multiple of ``dt``.
+
+    References
+    ----------
+    Deshmukh, Donzé, Ghosh, Jin, Juniwal, Seshia, "Robust online monitoring of signal
+    temporal logic", Formal Methods in System Design, 2017.
 
     Examples
     --------
@@ -312,8 +348,10 @@ class OnlineMonitor:
         self.history: list[Bounds] = []
 
     def _split(self, f: ast.Formula) -> _Tree:
-        """The top boolean layer as a tree over leaf numbers (built once: no formula
-        hashing per sample)."""
+        """Split the top boolean layer into a tree over leaf numbers.
+
+        Built once, so that no formula is hashed per sample.
+        """
         match f:
             case ast.Not(c):
                 return ("not", self._split(c))
@@ -342,8 +380,24 @@ class OnlineMonitor:
         return self._buf.n
 
     def update(self, sample: Mapping[str, float]) -> Bounds:
-        """Feed the next sample (signal name -> value; the columns of a Trace) and get
-        the bounds of the robustness at t = 0."""
+        """Feed the next sample and return the bounds of the robustness at t = 0.
+
+        Parameters
+        ----------
+        sample : mapping of str to float
+            Signal name -> value (the columns of a Trace).
+
+        Returns
+        -------
+        Bounds
+            [lower, upper] after this sample (also appended to ``history``).
+
+        Raises
+        ------
+        TraceError
+            If the sample has other signals than the first one, a NaN value, or lacks a
+        signal the formula names.
+        """
         buf = self._buf
         buf.push(self.t0 + buf.n * self.dt, sample)
         regions = self.regions
@@ -357,8 +411,18 @@ class OnlineMonitor:
         return b
 
     def finish(self) -> float:
-        """The robustness of the whole trace fed (STRICT, as ``robustness``); TraceError
-        if the trace is shorter than the formula's horizon."""
+        """Return the robustness of the whole trace fed (STRICT, as ``robustness``).
+
+        Returns
+        -------
+        float
+            The final robustness at t = 0.
+
+        Raises
+        ------
+        TraceError
+            If no sample was fed, or fewer than the formula's horizon needs.
+        """
         if self._buf.n == 0:
             raise TraceError("the trace has no samples")
         require_fed(self.formula, self._buf.n, self.dt)
@@ -371,8 +435,10 @@ _Tree = int | tuple  # a leaf number, ("not", tree), ("and" | "or", (tree, ...))
 
 
 def _combine(tree: _Tree, leaves: list[tuple[float, float]]) -> tuple[float, float]:
-    """The bounds of the top boolean layer from the leaves' bounds (negation swaps
-    and negates them; min and max are monotone)."""
+    """Combine the leaves' bounds through the top boolean layer.
+
+    Negation swaps and negates them; min and max are monotone.
+    """
     if isinstance(tree, int):
         return leaves[tree]
     op, arg = tree
@@ -387,7 +453,29 @@ def _combine(tree: _Tree, leaves: list[tuple[float, float]]) -> tuple[float, flo
 def monitor_trace(formula: ast.Formula, trace: Trace,
                   regions: Mapping[str, RegionLike] | None = None
                   ) -> tuple[list[Bounds], float]:
-    """Feed ``trace`` sample by sample: (bounds after each sample, final value)."""
+    """Feed ``trace`` to an ``OnlineMonitor`` sample by sample.
+
+    Parameters
+    ----------
+    formula : Formula
+        The formula.
+    trace : Trace
+        The trace, fed in order from its first time stamp.
+    regions : mapping of str to region, optional
+        The regions ``in(...)`` refers to, by name.
+
+    Returns
+    -------
+    list of Bounds
+        The bounds after each sample.
+    float
+        The final (STRICT) robustness.
+
+    Raises
+    ------
+    TraceError
+        If the trace is shorter than the formula's horizon, or lacks a signal.
+    """
     m = OnlineMonitor(formula, trace.dt, regions, float(trace.times[0]))
     names = list(trace.signals)
     cols = np.column_stack([trace.signals[k] for k in names])

@@ -1,7 +1,9 @@
-"""``stlplan monitor --online``: stream a CSV trace (a file or stdin) through the
-streaming monitor (``stlplan.logic.streaming``), print the verdict as soon as the
-robustness at the first sample is final, and, with ``--stop-on-violation``, stop at
-the first sample whose robustness is final and not positive.
+"""``stlplan monitor --online``: stream a CSV trace through the streaming monitor.
+
+The trace is a file or stdin, monitored by ``stlplan.logic.streaming``; the verdict is
+printed as soon as the robustness at the first sample is final, and, with
+``--stop-on-violation``, the stream stops at the first sample whose robustness is
+final and not positive.
 
 The CSV is the one ``Trace.from_csv`` reads (README, "monitor"): a header row with a
 ``time`` (or ``t``) column and one column per signal; every value a finite number;
@@ -25,9 +27,12 @@ from stlplan.logic.trace import TIME_COLUMNS
 
 @dataclass(frozen=True)
 class StreamResult:
-    """What the stream gave: the robustness at the first sample (None: the stream
-    stopped before it was final), the first violation (time, robustness) seen, the
-    samples read and the robustness signal (time, value) that became final."""
+    """What the stream gave: the verdict's robustness, the first violation, the final signal.
+
+    The robustness at the first sample (None: the stream stopped before it was final),
+    the first violation (time, robustness) seen, the samples read and the robustness
+    signal (time, value) that became final.
+    """
 
     robustness: float | None
     violation: tuple[float, float] | None
@@ -38,8 +43,33 @@ class StreamResult:
 def monitor_stream(formula: ast.Formula, lines: Iterable[str], source: str,
                    regions: Mapping[str, RegionLike] | None = None, *,
                    stop_on_violation: bool = False, out: TextIO | None = None) -> StreamResult:
-    """Monitor the CSV ``lines`` (named ``source`` in errors) sample by sample; write
-    progress lines to ``out``."""
+    """Monitor the CSV ``lines`` sample by sample, writing progress lines to ``out``.
+
+    Parameters
+    ----------
+    formula : Formula
+        The formula.
+    lines : iterable of str
+        The CSV lines (a header row first).
+    source : str
+        The stream's name in errors (a path, or ``-`` for stdin).
+    regions : mapping of str to region, optional
+        The regions ``in(...)`` refers to, by name.
+    stop_on_violation : bool, default False
+        Stop at the first sample whose robustness is final and not positive.
+    out : text stream, optional
+        Where progress lines go (None: nowhere).
+
+    Returns
+    -------
+    StreamResult
+        What the stream gave.
+
+    Raises
+    ------
+    TraceError
+        With file:line on malformed CSV, non-finite values or irregular time stamps.
+    """
     rows = csv.reader(lines)
     header = _header(next(rows, None), source)
     tcol = next((j for j, h in enumerate(header) if h in TIME_COLUMNS), None)

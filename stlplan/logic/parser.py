@@ -29,21 +29,27 @@ KEYWORDS = frozenset({"F", "G", "X", "U", "R", "in", "dist", "not", "and", "or",
 
 
 class ParamValue(float):
-    """The value of a ``$NAME`` in a formula (a float), remembering the parameter's name
-    and where it was written, for the errors that the substituted value causes."""
+    """The value of a ``$NAME`` in a formula: a float that remembers its parameter.
+
+    It remembers the parameter's name and where it was written, for the errors that the
+    substituted value causes.
+    """
 
     name: str
     loc: Loc | None
 
     def __new__(cls, value: float, name: str, loc: Loc | None) -> ParamValue:
+        """Make the float ``value`` that remembers parameter ``name`` written at ``loc``."""
         self = super().__new__(cls, value)
         self.name, self.loc = name, loc
         return self
 
 
 def finite(tok, loc: Loc | None) -> float:
-    """A number token (or a parameter's value) as a float; a literal too large for a
-    float, or a parameter set to inf, is an error, not inf."""
+    """Read a number token (or a parameter's value) as a finite float.
+
+    A literal too large for a float, or a parameter set to inf, is a SpecError, not inf.
+    """
     if isinstance(tok, ParamValue):
         if not math.isfinite(tok):
             raise SpecError(f"${tok.name} is {float(tok):g} here: a coefficient, threshold "
@@ -61,8 +67,10 @@ class FormulaBuilder(Transformer):
     """Lark parse tree -> ``stlplan.logic.ast`` nodes, each with its source ``Loc``."""
 
     def __init__(self, file: str, text: str, params: Mapping[str, float] | None = None):
-        """``params``: the mission's parameter values for ``$NAME`` (None: a formula
-        given alone, where ``$NAME`` is an error)."""
+        """Build formulas with ``params``, the mission's values for ``$NAME``.
+
+        None: a formula given alone, where ``$NAME`` is an error.
+        """
         super().__init__()
         self.file, self.text = file, text
         self.params = None if params is None else dict(params)
@@ -71,8 +79,10 @@ class FormulaBuilder(Transformer):
         return loc_of(meta, self.file, self.text)
 
     def _name(self, tok: Token, meta) -> str:
-        """A user's name; a reserved word in a place where the grammar took it for a
-        name (``U``, ``R``, ``inf``) is refused here."""
+        """Check a user's name: a reserved word where the grammar took it for a name is refused.
+
+        Such as ``U``, ``R``, ``inf``.
+        """
         name = str(tok)
         if name in KEYWORDS:
             raise SpecError(f"{name!r} is a keyword and cannot be used as a name",
@@ -95,15 +105,19 @@ class FormulaBuilder(Transformer):
 
     # -- atoms
     def true(self, meta):
+        """Build ``true``: the constant true."""
         return ast.Const(True, loc=self._loc(meta))
 
     def false(self, meta):
+        """Build ``false``: the constant false."""
         return ast.Const(False, loc=self._loc(meta))
 
     def prop(self, meta, name):
+        """Build a proposition from a bare name (a 0/1 trace column)."""
         return ast.Prop(self._name(name, meta), loc=self._loc(meta))
 
     def signal(self, meta, first, second, index):
+        """``x``, ``agent.x`` or ``x[k]``: a signal, as ``ast.Var``."""
         k = None if index is None else int(index)
         if second is None:
             return ast.Var(self._name(first, meta), None, k)
@@ -114,16 +128,19 @@ class FormulaBuilder(Transformer):
         return ast.Var(self._name(name, meta), self._name(agent, meta))
 
     def scaled(self, meta, number, var):
+        """``c * x``: one term of a linear expression."""
         return [(finite(number, self._loc(meta)), var)]
 
     def constant(self, meta, number):
+        """Build a constant term of a linear expression from a number."""
         return [(finite(number, self._loc(meta)), None)]
 
     def neg(self, meta, term):
+        """``-term``: the term's coefficients negated."""
         return [(-c, v) for c, v in (term if isinstance(term, list) else [(1.0, term)])]
 
     def sum(self, meta, *items):
-        """A linear expression as ({var: coefficient} in order of appearance, constant)."""
+        """Build a linear expression: ({var: coefficient} in order of appearance, constant)."""
         coefs: dict[ast.Var, float] = {}
         const = 0.0
         sign = 1.0
@@ -140,6 +157,7 @@ class FormulaBuilder(Transformer):
         return coefs, const
 
     def comparison(self, meta, lhs, op, rhs):
+        """``lhs OP rhs`` of linear expressions: ``sum c_i x_i OP r`` (``ast.LinPred``)."""
         (lc, lk), (rc, rk) = lhs, rhs
         coefs = dict(lc)
         for v, c in rc.items():
@@ -148,6 +166,7 @@ class FormulaBuilder(Transformer):
         return ast.LinPred(terms, _CMP.get(str(op), str(op)), rk - lk, loc=self._loc(meta))
 
     def dist_atom(self, meta, a, b, op, rhs):
+        """``dist(a, b) OP c``: the distance of two agents' positions (metres)."""
         coefs, const = rhs
         if coefs:
             raise SpecError("dist(a, b) is compared with a number, not a signal", self._loc(meta))
@@ -155,6 +174,7 @@ class FormulaBuilder(Transformer):
                         const, loc=self._loc(meta))
 
     def region_atom(self, meta, first, second, buffer):
+        """``in(A)``, ``in(agent, A)``, optionally buffered: ``ast.InRegion``."""
         first = self._name(first, meta)
         agent, region = (None, first) if second is None else (first, self._name(second, meta))
         grow = 0.0 if buffer is None else self._buffer(buffer)
@@ -165,13 +185,17 @@ class FormulaBuilder(Transformer):
         return (-1.0 if sign == "-" else 1.0) * finite(value, self._loc(meta))
 
     def _buffer(self, buffer: Token | float) -> float:
-        """A region atom's buffer: a BUFFER token ``- 0.2`` or a ``param_buffer`` value."""
+        """Read a region atom's buffer: a BUFFER token ``- 0.2`` or a ``param_buffer`` value."""
         if isinstance(buffer, Token):
             return finite("".join(str(buffer).split()), loc_of(buffer, self.file, self.text))
         return buffer
 
     # -- operators
     def interval(self, meta, lo, hi):
+        """Build ``[a, b]`` (time units, ``b`` may be ``inf``).
+
+        ``SpecError`` on an infinite lower bound, a > b, or a negative ``$NAME`` bound.
+        """
         loc = self._loc(meta)
 
         def value(tok: Token | ParamValue) -> float:
@@ -190,33 +214,43 @@ class FormulaBuilder(Transformer):
         return ast.Interval(a, b, loc=loc)
 
     def not_(self, meta, child):
+        """``!phi``."""
         return ast.Not(child, loc=self._loc(meta))
 
     def next_(self, meta, child):
+        """``X phi``."""
         return ast.Next(child, loc=self._loc(meta))
 
     def eventually(self, meta, interval, child):
+        """``F[a,b] phi`` (no interval: unbounded, within the horizon)."""
         return ast.Eventually(interval or ast.Interval(), child, loc=self._loc(meta))
 
     def always(self, meta, interval, child):
+        """``G[a,b] phi`` (no interval: unbounded, within the horizon)."""
         return ast.Always(interval or ast.Interval(), child, loc=self._loc(meta))
 
     def until(self, meta, lhs, interval, rhs):
+        """``phi U[a,b] psi``."""
         return ast.Until(interval or ast.Interval(), lhs, rhs, loc=self._loc(meta))
 
     def release(self, meta, lhs, interval, rhs):
+        """``phi R[a,b] psi``."""
         return ast.Release(interval or ast.Interval(), lhs, rhs, loc=self._loc(meta))
 
     def conj(self, meta, *args):
+        """``phi_1 & ... & phi_n``."""
         return ast.And(tuple(args), loc=self._loc(meta))
 
     def disj(self, meta, *args):
+        """``phi_1 | ... | phi_n``."""
         return ast.Or(tuple(args), loc=self._loc(meta))
 
     def implies(self, meta, lhs, rhs):
+        """``phi -> psi``."""
         return ast.Implies(lhs, rhs, loc=self._loc(meta))
 
     def iff(self, meta, lhs, rhs):
+        """``phi <-> psi``."""
         return ast.Iff(lhs, rhs, loc=self._loc(meta))
 
 
@@ -233,16 +267,37 @@ def transform(builder: Transformer, tree):
 def parse_formula(text: str, dialect: Dialect | str = Dialect.STL, *,
                   file: str = "<formula>",
                   params: Mapping[str, float] | None = None) -> ast.Formula:
-    """Parse a formula and check it against ``dialect``. ``params``: values for
-    ``$NAME`` (a mission's ``Mission.params``); without them ``$NAME`` is an error.
+    """Parse a formula and check it against ``dialect``.
+
+    Parameters
+    ----------
+    text : str
+        The formula in the mission language (grammars/mission.lark, rule ``formula``);
+        interval bounds in time units.
+    dialect : Dialect or str, default STL
+        The dialect the formula must belong to.
+    file : str, default "<formula>"
+        The name errors give for the text.
+    params : mapping of str to float, optional
+        Values for ``$NAME`` (a mission's ``Mission.params``); without them ``$NAME``
+        is an error.
+
+    Returns
+    -------
+    Formula
+        The formula's AST (``stlplan.logic.ast``), with source locations.
+
+    Raises
+    ------
+    SpecSyntaxError
+        With file:line:col and a caret, on text outside the grammar.
+    SpecError
+        On a formula the dialect forbids, or an unknown ``$NAME``.
 
     Examples
     --------
     >>> parse_formula("G[0,10] (x >= 0.5 -> F[0,2] y <= -1)")  # doctest: +ELLIPSIS
     Always(interval=Interval(lo=0.0, hi=10.0), child=Implies(...))
-
-    Raises ``SpecSyntaxError`` (with file:line:col) on text outside the grammar and
-    ``SpecError`` on a formula the dialect forbids.
     """
     tree = parse_or_raise(parser("formula", "formula"), text, file, FORMULA_MISTAKES)
     formula = transform(FormulaBuilder(file, text, params), tree)

@@ -14,7 +14,13 @@ from stlplan.logic import ast
 
 
 def number(v: float) -> str:
-    """A float as the shortest text that reads back to the same float."""
+    """Print a float as the shortest text that reads back to the same float.
+
+    Examples
+    --------
+    >>> number(2.0), number(0.1 + 0.2), number(float("-inf"))
+    ('2', '0.30000000000000004', '-inf')
+    """
     if math.isinf(v):
         return "inf" if v > 0 else "-inf"
     if float(v).is_integer() and abs(v) < 1e16:
@@ -23,6 +29,7 @@ def number(v: float) -> str:
 
 
 def interval(i: ast.Interval) -> str:
+    """Print a temporal interval as ``[a, b]``; the unbounded ``[0, inf)`` as nothing."""
     return "" if (i.lo == 0 and not i.bounded) else f"[{number(i.lo)}, {number(i.hi)}]"
 
 
@@ -56,7 +63,27 @@ def _level(f: ast.Formula) -> int:
 
 
 def to_text(f: ast.Formula, need: int = 0) -> str:
-    """The canonical text of ``f``, parenthesised if it binds looser than ``need``."""
+    """Print ``f`` as canonical text that ``parse_formula`` reads back to an equal formula.
+
+    Parameters
+    ----------
+    f : Formula
+        The formula.
+    need : int, default 0
+        The binding strength the context requires (0: none); the text is parenthesised
+        if ``f`` binds looser than that.
+
+    Returns
+    -------
+    str
+        The formula's text.
+
+    Examples
+    --------
+    >>> from stlplan import parse_formula
+    >>> to_text(parse_formula("G[0,10](x>=0.5->F[0,2] y<=-1)"))
+    'G[0, 10] (x >= 0.5 -> F[0, 2] y <= -1)'
+    """
     text = _text(f)
     return f"({text})" if _level(f) < need else text
 

@@ -12,8 +12,10 @@ _FLIP: dict[str, ast.Comparison] = {"<=": ">", "<": ">=", ">=": "<", ">": "<="}
 
 
 def desugar(f: ast.Formula) -> ast.Formula:
-    """Remove ``->`` and ``<->``: ``a -> b`` is ``!a | b``, ``a <-> b`` is
-    ``(!a | b) & (!b | a)``. Every other node is kept."""
+    """Remove ``->`` and ``<->``, keeping every other node.
+
+    ``a -> b`` becomes ``!a | b``, ``a <-> b`` becomes ``(!a | b) & (!b | a)``.
+    """
     match f:
         case ast.Implies(a, b):
             return ast.Or((ast.Not(desugar(a)), desugar(b)), loc=f.loc)
@@ -24,10 +26,28 @@ def desugar(f: ast.Formula) -> ast.Formula:
 
 
 def nnf(f: ast.Formula) -> ast.Formula:
-    """Negation normal form: negation only directly above region membership and
-    propositions; ``->``/``<->`` removed. Robustness is unchanged at every sample:
-    ``!(x <= c)`` becomes ``x > c``, ``!F[a,b] p`` becomes ``G[a,b] !p``,
-    ``!(p U q)`` becomes ``!p R !q``, ``!X p`` becomes ``X !p``."""
+    """Rewrite ``f`` to negation normal form, keeping its robustness at every sample.
+
+    Negation is left only directly above region membership and propositions, and
+    ``->``/``<->`` are removed: ``!(x <= c)`` becomes ``x > c``, ``!F[a,b] p`` becomes
+    ``G[a,b] !p``, ``!(p U q)`` becomes ``!p R !q``, ``!X p`` becomes ``X !p``.
+
+    Parameters
+    ----------
+    f : Formula
+        The formula.
+
+    Returns
+    -------
+    Formula
+        An equivalent formula (equal robustness at every sample) in negation normal form.
+
+    Examples
+    --------
+    >>> from stlplan import parse_formula, to_text
+    >>> to_text(nnf(parse_formula("!F[0,2] (x <= 1 & p)")))
+    'G[0, 2] (x > 1 | !p)'
+    """
     return _nnf(desugar(f), negate=False)
 
 
@@ -72,7 +92,9 @@ POSITION_STATES = ("x", "y")
 
 
 def robustify(f: ast.Formula, epsilon: float) -> ast.Formula:
-    """The epsilon-robust formula: every region that must be entered is shrunk by
+    """Strengthen ``f`` so that every trajectory within ``epsilon`` of a model satisfies ``f``.
+
+    Every region that must be entered is shrunk by
     ``epsilon`` metres, every region that must be avoided is grown by it, every
     ``dist(a, b) >= c`` becomes ``>= c + 2 epsilon`` (``<= c``: ``<= c - 2 epsilon``; both
     agents may be off by epsilon), and every linear predicate on planar positions only,
@@ -86,16 +108,47 @@ def robustify(f: ast.Formula, epsilon: float) -> ast.Formula:
     Baras; Lindemann et al. 2018). It covers ``in``, ``!in``, ``dist`` and linear
     predicates on x, y; a linear predicate on any other signal (velocity, height, angle)
     is kept as written and NOT covered (``uncovered`` lists them). The shapes are
-    buffered with shapely when the formula is evaluated (``InRegion.buffer``). Returned
-    in negation normal form."""
+    buffered with shapely when the formula is evaluated (``InRegion.buffer``).
+
+    Parameters
+    ----------
+    f : Formula
+        The formula.
+    epsilon : float
+        Tube radius (metres), finite and >= 0.
+
+    Returns
+    -------
+    Formula
+        The epsilon-robust formula, in negation normal form.
+
+    Raises
+    ------
+    StlplanError
+        If ``epsilon`` is negative, infinite or NaN.
+
+    References
+    ----------
+    The epsilon-robust formulas of Maity and Baras, as used by Lindemann, Maity, Baras,
+    Dimarogonas (CDC 2018); docs/design.md "Seed missions", item 3.
+
+    Examples
+    --------
+    >>> from stlplan import parse_formula, to_text
+    >>> to_text(robustify(parse_formula("dist(a, b) >= 1"), 0.25))
+    'dist(a, b) >= 1.5'
+    """
     if not (0 <= epsilon < math.inf):
         raise StlplanError(f"epsilon must be a finite number of metres >= 0, got {epsilon:g}")
     return _robust(nnf(f), epsilon)
 
 
 def uncovered(f: ast.Formula) -> tuple[ast.LinPred, ...]:
-    """The predicates of ``f`` the epsilon-robust promise of ``robustify`` does not cover:
-    linear predicates with a term that is not a planar position."""
+    """List the predicates of ``f`` that the epsilon-robust promise does not cover.
+
+    Those are the linear predicates with a term that is not a planar position
+    (``POSITION_STATES``): ``robustify`` keeps them as written.
+    """
     if isinstance(f, ast.LinPred):
         return () if _on_positions(f) else (f,)
     return tuple(p for c in ast.children(f) for p in uncovered(c))
@@ -126,9 +179,11 @@ def _robust(f: ast.Formula, eps: float) -> ast.Formula:
 
 
 def scale_time(f: ast.Formula, factor: float) -> ast.Formula:
-    """``f`` with every time interval [a, b] of its operators scaled to
-    [factor a, factor b] (what "a longer mission" means for a formula whose windows
-    are part of the task, e.g. doubling both the horizon and every deadline)."""
+    """Scale every time interval [a, b] of ``f``'s operators to [factor a, factor b].
+
+    That is what "a longer mission" means for a formula whose windows are part of the
+    task, e.g. doubling both the horizon and every deadline.
+    """
     g = ast.map_children(f, lambda c: scale_time(c, factor))
     interval = getattr(g, "interval", None)
     if interval is None:
@@ -138,8 +193,11 @@ def scale_time(f: ast.Formula, factor: float) -> ast.Formula:
 
 
 def promise(f: ast.Formula, epsilon: float) -> str:
-    """What planning for ``robustify(f, epsilon)`` guarantees, as a sentence naming the
-    predicates of ``f`` it does not cover (README, "Epsilon-robust plans")."""
+    """State what planning for ``robustify(f, epsilon)`` guarantees, as one sentence.
+
+    The sentence names the predicates of ``f`` it does not cover (README,
+    "Epsilon-robust plans").
+    """
     from stlplan.logic.printer import to_text
     text = (f"any trajectory whose x, y stay within {epsilon:g} m of the plan's at every "
             "sample (other signals equal) satisfies the regions, obstacles, distances and "

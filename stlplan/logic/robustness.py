@@ -61,6 +61,23 @@ class Policy(enum.Enum):
 
     @classmethod
     def of(cls, value: Policy | str) -> Policy:
+        """Return the policy named ``value`` (any case), or ``value`` if it is one.
+
+        Parameters
+        ----------
+        value : Policy or str
+            A policy, or its name: ``"strict"``, ``"weak"`` or ``"strong"``.
+
+        Returns
+        -------
+        Policy
+            The policy.
+
+        Raises
+        ------
+        SpecError
+            If ``value`` names no policy.
+        """
         if isinstance(value, Policy):
             return value
         try:
@@ -71,6 +88,12 @@ class Policy(enum.Enum):
 
 
 class Verdict(enum.Enum):
+    """Three-valued verdict at t = 0: satisfied, violated, or unknown (an incomplete trace).
+
+    ``UNKNOWN`` arises only under WEAK/STRONG, when completions of the trace could still
+    go either way (``Result.lower <= 0 < Result.upper``).
+    """
+
     SATISFIED = "satisfied"
     VIOLATED = "violated"
     UNKNOWN = "unknown"
@@ -78,13 +101,21 @@ class Verdict(enum.Enum):
 
 @dataclass(frozen=True)
 class Result:
-    """The outcome of monitoring at t = 0.
+    """The outcome of monitoring a formula at t = 0 (returned by ``evaluate``).
 
-    ``robustness`` is the exact value (STRICT) or, for WEAK/STRONG, the bound that
-    policy asks for; ``lower``/``upper`` bound every value a completion of the trace
-    could give. ``verdict`` is SATISFIED when lower > 0, VIOLATED when upper <= 0,
-    UNKNOWN otherwise. ``boundary`` warns that |robustness| <= tolerance: a verdict
-    on the boundary that a perturbation of the trace could flip.
+    Parameters
+    ----------
+    robustness : float
+        The exact robustness (STRICT) or, for WEAK/STRONG, the bound that policy asks
+        for; in the unit of the atoms' margins (metres for regions and distances).
+    lower, upper : float
+        Bounds on every robustness a completion of the trace could give (equal under
+        STRICT).
+    verdict : Verdict
+        SATISFIED when ``lower > 0``, VIOLATED when ``upper <= 0``, UNKNOWN otherwise.
+    boundary : bool
+        True when ``|robustness| <= tolerance``: a verdict that a perturbation of the
+        trace could flip.
     """
 
     robustness: float
@@ -95,6 +126,7 @@ class Result:
 
     @property
     def satisfied(self) -> bool:
+        """Whether the verdict is SATISFIED."""
         return self.verdict is Verdict.SATISFIED
 
 
@@ -113,6 +145,7 @@ class Evaluator:
         self.memo: dict[tuple[ast.Formula, bool], np.ndarray] = {}
 
     def signal(self, f: ast.Formula, flipped: bool = False) -> np.ndarray:
+        """Return the robustness signal of subformula ``f`` (negated when ``flipped``)."""
         key = (f, flipped)
         if key not in self.memo:
             self.memo[key] = self._eval(f, flipped)
@@ -198,14 +231,17 @@ class Evaluator:
 
     def operand(self, f: ast.Temporal, child: ast.Formula, flipped: bool,
                  fill: float) -> np.ndarray:
-        """The operand's signal; for an unbounded operator, with ``fill`` (no witness)
-        after the last sample at which every operand's horizon fits.
+        """Return the operand's signal, for an unbounded operator cut where horizons end.
+
+        After the last sample at which every operand's horizon fits, the signal is
+        ``fill`` (no witness).
 
         Past the end of a prefix (WEAK/STRONG) that last sample is unknown: the trace
         may stop now or go on. A bound takes the worse case for itself: the lower
         bound of F/U (fewest witnesses) and the upper bound of G/R (fewest samples to
         hold on) end the windows where the seen trace would; the other two let them
-        run over the unknown samples."""
+        run over the unknown samples.
+        """
         sig = self.signal(child, flipped)
         if f.interval.bounded:
             return sig
@@ -224,10 +260,12 @@ class Evaluator:
 
 
 def until(p: np.ndarray, q: np.ndarray, a: int, b: int | None) -> np.ndarray:
-    """Robustness of ``p U[a,b] q`` in steps (b None: unbounded), from the identity
-    ``min(G[0,a-1] p, F[a,b] q, (p U q)(t+a))``: exact in the max-min lattice because a
-    witness of the unbounded until beyond t+b leaves p above the value up to the
-    F[a,b] witness."""
+    """Compute the robustness of ``p U[a,b] q``, bounds in steps (b None: unbounded).
+
+    From the identity ``min(G[0,a-1] p, F[a,b] q, (p U q)(t+a))``: exact in the max-min
+    lattice because a witness of the unbounded until beyond t+b leaves p above the
+    value up to the F[a,b] witness.
+    """
     out = sliding(_MAX, until_unbounded(p, q), a, a)
     if b is not None:
         out = _MIN(out, sliding(_MAX, q, a, b))
@@ -237,7 +275,7 @@ def until(p: np.ndarray, q: np.ndarray, a: int, b: int | None) -> np.ndarray:
 
 
 def require_samples(f: ast.Formula, trace: Trace) -> int:
-    """The horizon of ``f`` in steps; ``TraceError`` if the trace is shorter than that."""
+    """Return the horizon of ``f`` in steps; ``TraceError`` if the trace is shorter."""
     h = horizon_steps(f, trace.dt)
     if h + 1 > len(trace):
         raise TraceError(
@@ -251,11 +289,40 @@ def require_samples(f: ast.Formula, trace: Trace) -> int:
 def robustness_signal(formula: ast.Formula, trace: Trace,
                       regions: Mapping[str, RegionLike] | None = None,
                       policy: Policy | str = Policy.STRICT, *, boolean: bool = False) -> np.ndarray:
-    """The robustness of ``formula`` at every sample of ``trace``.
+    """Compute the robustness of ``formula`` at every sample of ``trace``.
 
-    STRICT: one value per sample whose horizon fits, ``len(trace) - horizon``
-    values. WEAK/STRONG: one value per sample (upper/lower bounds near the end).
-    ``boolean=True`` gives the boolean semantics as +-1 instead.
+    Space robustness in discrete time (Donzé and Maler 2010), with the conventions of
+    docs/design.md "Robustness" (unbounded operators within the horizon, half-open
+    inner range of until).
+
+    Parameters
+    ----------
+    formula : Formula
+        The formula, e.g. from ``parse_formula``.
+    trace : Trace
+        The sampled signals; every signal the formula names must be a column.
+    regions : mapping of str to region, optional
+        The regions ``in(...)`` refers to, by name (a mission's ``Mission.regions``).
+    policy : Policy or str, default STRICT
+        End of trace: STRICT evaluates only samples whose whole horizon is inside the
+        trace; WEAK/STRONG give the largest/smallest value any completion allows.
+    boolean : bool, default False
+        Give the boolean semantics as +-1 instead of robustness.
+
+    Returns
+    -------
+    numpy.ndarray
+        STRICT: ``len(trace) - horizon`` values, one per sample whose horizon fits.
+        WEAK/STRONG: ``len(trace)`` values (bounds near the end). Units of the atoms'
+        margins (metres for regions and distances); propositions give +-inf.
+
+    Raises
+    ------
+    TraceError
+        Under STRICT if the trace is shorter than the formula's horizon; if a signal
+        the formula names is missing.
+    SpecError
+        If a region the formula names is not in ``regions``.
     """
     policy = Policy.of(policy)
     if policy is Policy.STRICT:
@@ -272,7 +339,28 @@ def robustness_signal(formula: ast.Formula, trace: Trace,
 def robustness(formula: ast.Formula, trace: Trace,
                regions: Mapping[str, RegionLike] | None = None,
                policy: Policy | str = Policy.STRICT) -> float:
-    """The robustness of ``formula`` at t = 0 (see ``robustness_signal``).
+    """Compute the robustness of ``formula`` at t = 0 (first value of ``robustness_signal``).
+
+    Parameters
+    ----------
+    formula : Formula
+        The formula.
+    trace : Trace
+        The sampled signals.
+    regions : mapping of str to region, optional
+        The regions ``in(...)`` refers to, by name.
+    policy : Policy or str, default STRICT
+        End-of-trace policy (see ``Policy``).
+
+    Returns
+    -------
+    float
+        The robustness: positive means satisfied (with that margin), negative violated.
+
+    Raises
+    ------
+    TraceError
+        Under STRICT if the trace is shorter than the formula's horizon.
 
     Examples
     --------
@@ -286,7 +374,39 @@ def robustness(formula: ast.Formula, trace: Trace,
 def evaluate(formula: ast.Formula, trace: Trace,
              regions: Mapping[str, RegionLike] | None = None,
              policy: Policy | str = Policy.STRICT, tolerance: float = 1e-9) -> Result:
-    """Robustness, bounds and verdict at t = 0 under ``policy``."""
+    """Monitor ``formula`` at t = 0: robustness, its bounds and the three-valued verdict.
+
+    Parameters
+    ----------
+    formula : Formula
+        The formula.
+    trace : Trace
+        The sampled signals.
+    regions : mapping of str to region, optional
+        The regions ``in(...)`` refers to, by name.
+    policy : Policy or str, default STRICT
+        End-of-trace policy; WEAK/STRONG bound the value an incomplete trace can reach.
+    tolerance : float, default 1e-9
+        Robustness magnitude (atom units) at or below which ``Result.boundary`` is set.
+
+    Returns
+    -------
+    Result
+        Robustness, lower/upper bounds, verdict and the boundary warning.
+
+    Raises
+    ------
+    TraceError
+        Under STRICT if the trace is shorter than the formula's horizon.
+
+    Examples
+    --------
+    >>> from stlplan import parse_formula, Trace
+    >>> r = evaluate(parse_formula("F[0,4] x >= 1"), Trace.from_arrays(dt=1, x=[0, 0]),
+    ...              policy="weak")
+    >>> r.verdict, r.lower, r.upper
+    (<Verdict.UNKNOWN: 'unknown'>, -1.0, inf)
+    """
     policy = Policy.of(policy)
     if policy is Policy.STRICT:
         lo = hi = robustness(formula, trace, regions, policy)

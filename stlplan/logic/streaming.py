@@ -53,14 +53,17 @@ _INF = math.inf
 
 
 class _Node:
-    """A compiled subformula of horizon ``h`` steps. At local sample n (1-based) its
-    value is the subformula's value at sample n - 1 - h, defined once n > h.
+    """A compiled subformula of horizon ``h`` steps, one generated step per sample.
 
-    ``code`` writes the Python statements of one step for ``_Program``: ``pre``, run
-    at every sample (feeding windows and delay lines; in the warm-up variant guarded by
-    when the inputs are defined), and ``body``, which sets ``v{i}`` (in the warm-up
-    variant run only once n > h, else ``v{i}`` is None). ``v`` holds the value only
-    where a top-layer leaf reads it (``_Program`` exports it)."""
+    At local sample n (1-based) its value is the subformula's value at sample n - 1 - h,
+    defined once n > h.
+
+    ``code`` writes the Python statements of one step for ``_Program``: ``pre``, run at
+    every sample (feeding windows and delay lines; in the warm-up variant guarded by when
+    the inputs are defined), and ``body``, which sets ``v{i}`` (in the warm-up variant
+    run only once n > h, else ``v{i}`` is None). ``v`` holds the value only where a
+    top-layer leaf reads it (``_Program`` exports it).
+    """
 
     __slots__ = ("h", "v")
 
@@ -72,12 +75,12 @@ class _Node:
         raise NotImplementedError
 
     def containers(self) -> tuple:
-        """The windows and delay lines this node holds (for ``memory``)."""
+        """Return the windows and delay lines this node holds (for ``memory``)."""
         return ()
 
 
 def _lit(x: float) -> str:
-    """A float as Python source that evaluates to exactly ``x``."""
+    """Spell a float as Python source that evaluates to exactly ``x``."""
     if math.isinf(x):
         return "INF" if x > 0 else "-INF"
     return repr(float(x))
@@ -190,15 +193,19 @@ class _Next(_Node):
 
 
 def _delay(h: int, child: _Node) -> deque[float] | None:
-    """The delay line that aligns ``child`` with a parent whose inputs have horizon
-    ``h``: its first entry is the value ``h - child.h`` samples back (None: no delay)."""
+    """Make the delay line that aligns ``child`` with a parent whose inputs have horizon ``h``.
+
+    Its first entry is the value ``h - child.h`` samples back (None: no delay).
+    """
     return deque(maxlen=h - child.h + 1) if h > child.h else None
 
 
 def _read(g: _Program, line: deque | None, child: _Node, name: str, warm: bool
           ) -> tuple[list[str], str]:
-    """Statements that push ``child``'s value into its delay ``line`` and the
-    expression of the delayed value (valid once the line is full)."""
+    """Write the statements that push ``child``'s value into its delay ``line``.
+
+    Returns them and the expression of the delayed value (valid once the line is full).
+    """
     c = g.var(child)
     if line is None:
         return [], c
@@ -235,8 +242,11 @@ class _Bool(_Node):
 
 
 def _wedge(q: str, ix: str, x: str, w: int, is_max: bool) -> list[str]:
-    """Push ``x`` (index n) into the monotone wedge of values ``q`` and indices ``ix``
-    over the last ``w`` indices (Lemire 2006): ``q[0]`` is then their max (min)."""
+    """Write the statements that push ``x`` (index n) into a monotone wedge (Lemire 2006).
+
+    The wedge of values ``q`` and indices ``ix`` over the last ``w`` indices: ``q[0]`` is
+    then their max (min).
+    """
     cmp = "<=" if is_max else ">="
     return [f"while {q} and {q}[-1] {cmp} {x}:",
             f"    {q}.pop(); {ix}.pop()",
@@ -246,8 +256,10 @@ def _wedge(q: str, ix: str, x: str, w: int, is_max: bool) -> list[str]:
 
 
 class _Window(_Node):
-    """``F[a,b]`` (max) or ``G[a,b]`` (min) over the last b - a + 1 operand values:
-    a monotone wedge, amortised O(1) per sample, at most b - a + 1 entries."""
+    """``F[a,b]`` (max) or ``G[a,b]`` (min) over the last b - a + 1 operand values.
+
+    A monotone wedge, amortised O(1) per sample, at most b - a + 1 entries.
+    """
 
     __slots__ = ("c", "w", "is_max", "q", "ix")
 
@@ -276,8 +288,11 @@ _ID = (-_INF, _INF)
 
 
 def _flip(bq: list[float], bp: list[float], fa: list[float], fb: list[float]) -> None:
-    """Move the back stack of clamp maps (q, p), newest last, onto the front stack as
-    suffix compositions, oldest last (the two-stacks queue's amortised step)."""
+    """Move the back stack of clamp maps (q, p) onto the front stack as suffix compositions.
+
+    Back stack newest last, front stack oldest last (the two-stacks queue's amortised
+    step).
+    """
     A, B = _ID
     for q, p in zip(reversed(bq), reversed(bp), strict=True):
         # (q, p) o (A, B) = (max(q, min(p, A)), min(p, B)), written out
@@ -296,7 +311,8 @@ class _Until(_Node):
     ``min(G[0,a-1] p, (p U[0,b-a] q) at t+a)``: the windowed until is the composition
     of the clamp maps (q_k, p_k) over the last b-a+1 samples, kept by the two-stacks
     queue (front: suffix compositions, back: the newest maps and their composition
-    (bA, bB)); the G part is a min wedge over p delayed by b-a+1 samples."""
+    (bA, bB)); the G part is a min wedge over p delayed by b-a+1 samples.
+    """
 
     __slots__ = ("p", "q", "a", "w", "neg", "hp", "lp", "lq", "fa", "fb", "bq", "bp",
                  "plag", "gq", "gix")
@@ -363,12 +379,14 @@ class _Until(_Node):
 
 
 class _Program:
-    """The node program as two generated Python functions ``warm(sample, n, t)`` and
-    ``fast(sample, n, t)`` (for n > every node's horizon: no None checks), each one
-    straight-line step per node in topological order with the states bound as
-    closure variables: no per-node call, attribute look-up or tuple per sample. The
-    functions return the root's value (None when there is no root or it is not yet
-    defined) and store the values of ``exports`` in their ``v``."""
+    """The node program as two generated Python functions, ``warm`` and ``fast``.
+
+    ``warm(sample, n, t)`` and ``fast(sample, n, t)`` (for n > every node's horizon: no
+    None checks), each one straight-line step per node in topological order with the
+    states bound as closure variables: no per-node call, attribute look-up or tuple per
+    sample. The functions return the root's value (None when there is no root or it is
+    not yet defined) and store the values of ``exports`` in their ``v``.
+    """
 
     def __init__(self, order: Sequence[_Node], root: _Node | None, exports: Sequence[_Node]):
         self.index = {id(node): i for i, node in enumerate(order)}
@@ -412,20 +430,22 @@ class _Program:
         return name
 
     def scalar(self, name: str, init: str) -> str:
-        """A float state variable (nonlocal) starting at the expression ``init``."""
+        """Declare a float state variable (nonlocal) starting at the expression ``init``."""
         self.scalars[name] = init
         return name
 
 
 class Fold:
-    """The accumulator of a top-level ``F``/``G``/``U``/``R`` from step ``a`` on, fed its
-    operand values in time order (``push``): a running max (F), min (G), or for until
-    the min of p over [0, a) and the composition of the clamp maps
-    u -> max(q_s, min(p_s, u)) of the recurrence U(s) = max(q_s, min(p_s, U(s+1)))
-    from a on (release through ``p R q = !(!p U !q)``). ``value(u)`` is the operator's
-    value at t = 0 when its value from the first operand sample not pushed is ``u``;
+    """The accumulator of a top-level ``F``/``G``/``U``/``R`` from step ``a`` on.
+
+    Fed its operand values in time order (``push``): a running max (F), min (G), or for
+    until the min of p over [0, a) and the composition of the clamp maps
+    u -> max(q_s, min(p_s, u)) of the recurrence U(s) = max(q_s, min(p_s, U(s+1))) from
+    a on (release through ``p R q = !(!p U !q)``). ``value(u)`` is the operator's value
+    at t = 0 when its value from the first operand sample not pushed is ``u``;
     ``value(identity)`` when there is none left. Shared by the streaming monitor and
-    ``OnlineMonitor``."""
+    ``OnlineMonitor``.
+    """
 
     def __init__(self, f: ast.Formula, a: int):
         self.f, self.a = f, a
@@ -441,8 +461,10 @@ class Fold:
         return _INF if isinstance(self.f, (ast.Always, ast.Release)) else -_INF
 
     def push(self, vals: Sequence[float]) -> None:
-        """Fold in the operand values of the next step: ``(v,)`` for F and G, ``(p, q)``
-        (left, right operand) for U and R."""
+        """Fold in the operand values of the next step.
+
+        ``(v,)`` for F and G, ``(p, q)`` (left, right operand) for U and R.
+        """
         self.k = k = self.k + 1
         match self.f:
             case ast.Eventually():
@@ -461,8 +483,10 @@ class Fold:
                     self.map = _compose(self.map, (q, p))
 
     def extended(self, cols: Sequence[np.ndarray]) -> Fold:
-        """A copy with the operand values ``cols`` (one array per operand, in time
-        order, e.g. bounds of values not yet final) pushed: vectorised for F and G."""
+        """Return a copy with the operand values ``cols`` pushed (vectorised for F and G).
+
+        ``cols``: one array per operand, in time order, e.g. bounds of values not yet final.
+        """
         out = copy.copy(self)
         m = len(cols[0])
         skip = min(m, max(0, self.a - (self.k + 1)))       # values before step a
@@ -488,8 +512,11 @@ class Fold:
         return out
 
     def value(self, u: float) -> float:
-        """The operator's robustness at t = 0 when its value from the first operand
-        sample not yet pushed on is ``u`` (``identity``: no sample left)."""
+        """Return the operator's robustness at t = 0, given its value ``u`` after the pushes.
+
+        ``u`` is its value from the first operand sample not yet pushed on (``identity``: no
+        sample left).
+        """
         match self.f:
             case ast.Eventually():
                 return max(self.acc, u)
@@ -502,9 +529,11 @@ class Fold:
 
 
 class _Unbounded:
-    """A top-level ``F``/``G``/``U``/``R`` on [a, inf) over compiled operands: a ``Fold``
-    over the operand values that fit in the trace (docs/design.md, "Unbounded
-    operators")."""
+    """A top-level ``F``/``G``/``U``/``R`` on [a, inf) over compiled operands.
+
+    A ``Fold`` over the operand values that fit in the trace (docs/design.md, "Unbounded
+    operators").
+    """
 
     def __init__(self, f: ast.Formula, kids: Sequence[_Node], a: int):
         self.hmax = hmax = max(k.h for k in kids)
@@ -557,9 +586,12 @@ class _First:
 
 @dataclass(frozen=True)
 class Pending:
-    """The robustness still possible at the times not yet final: ``times[i]`` has a
-    value in [``lower[i]``, ``upper[i]``] whatever samples come next (the STRONG and
-    WEAK evaluation of the prefix seen, ``stlplan.logic.robustness.Policy``)."""
+    """The robustness still possible at the times not yet final.
+
+    ``times[i]`` has a value in [``lower[i]``, ``upper[i]``] whatever samples come next
+    (the STRONG and WEAK evaluation of the prefix seen,
+    ``stlplan.logic.robustness.Policy``).
+    """
 
     times: np.ndarray
     lower: np.ndarray
@@ -568,6 +600,26 @@ class Pending:
 
 class StreamMonitor:
     """Stream ``formula`` over samples of period ``dt`` (first at ``t0``).
+
+    Each value of the robustness signal is returned as soon as it is final (``horizon``
+    samples later); ``pending`` bounds the values not yet final, ``finish`` gives the
+    STRICT robustness at t = 0 of the whole trace.
+
+    Parameters
+    ----------
+    formula : Formula
+        The formula.
+    dt : float
+        Sampling period (time units).
+    regions : mapping of str to region, optional
+        The regions ``in(...)`` refers to, by name.
+    t0 : float, default 0.0
+        Time of the first sample (time units).
+
+    Raises
+    ------
+    SpecError
+        If an interval bound is not a multiple of ``dt``.
 
     Examples
     --------
@@ -609,8 +661,7 @@ class StreamMonitor:
 
     @property
     def _emitted(self) -> int:
-        """Root values returned so far (a streaming formula: one per sample past the
-        horizon)."""
+        """Count the root values returned so far (streaming: one per sample past the horizon)."""
         return max(0, self.n - self.horizon) if self.streaming else 0
 
     # ------------------------------------------------------------------ compile
@@ -631,7 +682,7 @@ class StreamMonitor:
         self._cost: int = len(self._order) + len(self._leaf_steps)
 
     def _top(self, f: ast.Formula) -> None:
-        """The top boolean layer: unbounded leaves get accumulators."""
+        """Split the top boolean layer: unbounded leaves get accumulators."""
         match f:
             case ast.Not(c):
                 self._top(c)
@@ -704,9 +755,24 @@ class StreamMonitor:
         return v
 
     def update(self, sample: Mapping[str, float]) -> tuple[float, float] | None:
-        """Feed the next sample (signal name -> value); return (time, robustness) of
-        the value that has just become final, or None (the first ``horizon`` samples,
-        and formulas with unbounded operators, whose value is final at ``finish``)."""
+        """Feed the next sample; return the (time, robustness) that has just become final.
+
+        Parameters
+        ----------
+        sample : mapping of str to float
+            Signal name -> value.
+
+        Returns
+        -------
+        (float, float) or None
+            None for the first ``horizon`` samples, and for formulas with unbounded
+            operators, whose value is final at ``finish``.
+
+        Raises
+        ------
+        TraceError
+            If the sample has other signals than the first one, or a NaN value.
+        """
         if sample.keys() != self._keys:
             self._check(sample)
         total = sum(sample.values())               # NaN if a value is NaN (one C loop)
@@ -729,8 +795,11 @@ class StreamMonitor:
         return self.t0 + k * self.dt, v
 
     def _update_slow(self, sample: Mapping[str, float]) -> tuple[float, float] | None:
-        """``update`` after ``update_many`` (rebuild the program first) or for formulas
-        with unbounded operators (final only at ``finish``)."""
+        """Run ``update`` after ``update_many`` or for formulas with unbounded operators.
+
+        After ``update_many`` the program is rebuilt first; formulas with unbounded operators
+        are final only at ``finish``.
+        """
         if self._tail is not None:
             self._resync(self._tail)
             return self.update(sample)
@@ -742,11 +811,23 @@ class StreamMonitor:
         return None
 
     def update_many(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
-        """Feed a chunk of samples (signal name -> array, all of one length) and return
-        the robustness values that became final, in time order (their times start at
-        ``t0 + dt * (number returned before)``); the same values as feeding the samples
-        one by one through ``update``. Vectorised where the formula streams: the
-        offline evaluator runs on the last ``horizon`` samples kept plus the chunk."""
+        """Feed a chunk of samples; return the robustness values that became final, in time order.
+
+        The same values as feeding the samples one by one through ``update``; their times
+        start at ``t0 + dt * (number returned before)``. Vectorised where the formula
+        streams: the offline evaluator runs on the last ``horizon`` samples kept plus the
+        chunk.
+
+        Parameters
+        ----------
+        columns : mapping of str to numpy.ndarray
+            Signal name -> samples, all of one length.
+
+        Returns
+        -------
+        numpy.ndarray
+            The values that became final.
+        """
         cols = {k: np.asarray(v, float) for k, v in columns.items()}
         lengths = {len(v) for v in cols.values()}
         if len(lengths) != 1:
@@ -784,16 +865,18 @@ class StreamMonitor:
         return out
 
     def _tail_arrays(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """The last samples kept (at most horizon + 1) as arrays."""
+        """Return the last samples kept (at most horizon + 1) as arrays."""
         if self._tail is not None:
             return self._tail
         times = np.array([t for t, _ in self._rows])
         return times, {k: np.array([s[k] for _, s in self._rows]) for k in self._names or ()}
 
     def _resync(self, tail: tuple[np.ndarray, dict[str, np.ndarray]]) -> None:
-        """Rebuild the node states from the kept samples ``tail`` (``self._tail``) after
-        ``update_many`` (once per switch to ``update``); the replay's outputs were
-        already returned."""
+        """Rebuild the node states from the kept samples after ``update_many``.
+
+        From ``tail`` (``self._tail``), once per switch to ``update``; the replay's outputs
+        were already returned.
+        """
         times, cols = tail
         self._tail = None
         self._compile()
@@ -804,12 +887,19 @@ class StreamMonitor:
         self._slow = False
 
     def pending(self) -> Pending:
-        """The bounds of the robustness at every time not yet final (the last
-        min(samples, horizon) times), computed on request (``update`` does not pay for
-        them): the STRONG and WEAK evaluation of the prefix seen, exactly. The value at
-        time t reads samples t .. t + horizon only, so the offline evaluator runs on
-        the last horizon + 1 samples kept: O(horizon) numpy work. Formulas with
-        unbounded operators have every time pending (``OnlineMonitor`` bounds t = 0)."""
+        """Bound the robustness at every time not yet final, on request.
+
+        The last min(samples, horizon) times (``update`` does not pay for them): the STRONG
+        and WEAK evaluation of the prefix seen, exactly. The value at time t reads samples
+        t .. t + horizon only, so the offline evaluator runs on the last horizon + 1 samples
+        kept: O(horizon) numpy work. Formulas with unbounded operators have every time
+        pending (``OnlineMonitor`` bounds t = 0).
+
+        Returns
+        -------
+        Pending
+            The times and their lower and upper bounds.
+        """
         times = self.t0 + self.dt * np.arange(self._emitted, self.n)
         return Pending(times, self.pending_bound(Policy.STRONG),
                        self.pending_bound(Policy.WEAK))
@@ -832,8 +922,13 @@ class StreamMonitor:
         return robustness_signal(self.formula, trace, self.regions, policy)[-count:]
 
     def finish(self) -> float:
-        """The robustness at t = 0 of the whole trace fed (STRICT, as ``robustness``);
-        TraceError if the trace is shorter than the formula's horizon."""
+        """Return the robustness at t = 0 of the whole trace fed (STRICT, as ``robustness``).
+
+        Raises
+        ------
+        TraceError
+            If the trace is shorter than the formula's horizon.
+        """
         if self.n == 0:
             raise TraceError("the trace has no samples")
         require_fed(self.formula, self.n, self.dt)
@@ -878,8 +973,11 @@ def _value(node: _Node) -> float:
 
 
 def _bounded_steps(i: ast.Interval, dt: float) -> tuple[int, int]:
-    """(a, b) in samples of an interval compiled into a node: bounded, since unbounded
-    operators are top-layer accumulators (``_Unbounded``) or the formula is deferred."""
+    """Return (a, b) in samples of an interval compiled into a node (always bounded).
+
+    Bounded, since unbounded operators are top-layer accumulators (``_Unbounded``) or the
+    formula is deferred.
+    """
     a, b = i.steps(dt)
     if b is None:
         raise AssertionError(f"unbounded interval {i} compiled as a window")  # a monitor bug
@@ -887,7 +985,7 @@ def _bounded_steps(i: ast.Interval, dt: float) -> tuple[int, int]:
 
 
 def _nested_unbounded(f: ast.Formula) -> bool:
-    """An unbounded operator under a temporal operator (``G F p``, ``F[0,2] G q``)."""
+    """Whether an unbounded operator is under a temporal operator (``G F p``, ``F[0,2] G q``)."""
     def under(g: ast.Formula, temporal: bool) -> bool:
         unb = isinstance(g, ast.TEMPORAL) and not g.interval.bounded
         if unb and temporal:
@@ -898,18 +996,21 @@ def _nested_unbounded(f: ast.Formula) -> bool:
 
 
 def saturated(f: ast.Formula, dt: float, weak: bool) -> bool:
-    """Whether the WEAK (``weak``) or STRONG value of the bounded, desugared formula
-    ``f`` is +inf (-inf) at every pending time t (t + horizon past the last sample),
-    whatever the samples seen: then ``pending_bound`` needs no evaluation.
+    """Whether the WEAK or STRONG value of ``f`` is +inf (-inf) at every pending time.
+
+    ``f`` is bounded and desugared; ``weak`` chooses WEAK. A pending time t has t +
+    horizon past the last sample; when saturated, whatever the samples seen,
+    ``pending_bound`` needs no evaluation.
 
     On samples that are all past the end every bounded formula is +inf (WEAK) or -inf
     (STRONG): every literal is, and the operators are monotone. So ``F[a,b] c`` (WEAK;
     ``G`` for STRONG) is saturated when its operand is: at a pending t the window's last
-    time t+b is past the end or pending for the operand. A disjunction (WEAK;
-    conjunction for STRONG) needs one saturated operand of the full horizon (those are
-    pending whenever it is), the dual junction all operands of the full horizon
-    saturated; ``!`` swaps the policies; anything else is not saturated unless it has
-    no pending time (horizon 0)."""
+    time t+b is past the end or pending for the operand. A disjunction (WEAK; conjunction
+    for STRONG) needs one saturated operand of the full horizon (those are pending
+    whenever it is), the dual junction all operands of the full horizon saturated; ``!``
+    swaps the policies; anything else is not saturated unless it has no pending time
+    (horizon 0).
+    """
     h = horizon_steps(f, dt)
     if h == 0:
         return True                       # no pending time: vacuously
@@ -931,8 +1032,10 @@ def saturated(f: ast.Formula, dt: float, weak: bool) -> bool:
 
 
 def reject_nan(sample: Mapping[str, float], k: int) -> None:
-    """TraceError if a value of sample ``k`` is NaN (as ``Trace`` rejects it): min and
-    max would pass it on silently and give a wrong verdict."""
+    """Raise TraceError if a value of sample ``k`` is NaN (as ``Trace`` rejects it).
+
+    Min and max would pass it on silently and give a wrong verdict.
+    """
     for name, v in sample.items():
         if v != v:
             raise TraceError(f"signal {name!r} is not a number (NaN) at sample {k}")
@@ -949,16 +1052,18 @@ class _Length:
 
 
 def require_fed(formula: ast.Formula, n: int, dt: float) -> int:
-    """``require_samples`` for a monitor fed ``n`` samples at period ``dt`` (time units),
-    without building a Trace: the formula's horizon in steps, or TraceError when ``n``
-    samples do not cover it. Used by both online monitors' ``finish``."""
+    """Check that ``n`` samples at period ``dt`` cover the formula's horizon; return it in steps.
+
+    ``require_samples`` for a monitor, without building a Trace; TraceError when they do
+    not. Used by both online monitors' ``finish``.
+    """
     # require_samples reads only len() and dt, which _Length has
     return require_samples(formula, _Length(n, dt))  # type: ignore[arg-type]
 
 
 def stream_signal(formula: ast.Formula, trace: Trace,
                   regions: Mapping[str, RegionLike] | None = None) -> np.ndarray:
-    """The robustness signal of ``trace`` computed sample by sample (``update``)."""
+    """Compute the robustness signal of ``trace`` sample by sample (``update``)."""
     m = StreamMonitor(formula, trace.dt, regions, float(trace.times[0]))
     names = list(trace.signals)
     cols = (np.column_stack([trace.signals[k] for k in names]) if names

@@ -16,9 +16,11 @@ TIME_COLUMNS = ("time", "t")
 
 
 def first_irregular(times: np.ndarray) -> int | None:
-    """The first index k whose time stamp breaks uniform, strictly increasing sampling
-    (the first step is the reference; relative tolerance 1e-6), or None when the stamps
-    are uniform."""
+    """Find the first time stamp that breaks uniform, strictly increasing sampling.
+
+    The first step is the reference; relative tolerance 1e-6. Returns its index k, or
+    None when the stamps are uniform.
+    """
     steps = np.diff(times)
     if len(steps) == 0:
         return None
@@ -35,7 +37,28 @@ class Trace:
 
     Column names are the signals' text in formulas: ``x``, ``x[1]``, ``quad.vx``;
     an agent's position is ``<agent>.x``, ``<agent>.y`` (``x``, ``y`` for a trace
-    of one unnamed agent); a proposition is a column of 0/1 values.
+    of one unnamed agent, metres); a proposition is a column of 0/1 values.
+
+    Parameters
+    ----------
+    times : numpy.ndarray
+        Time stamps (time units), finite, strictly increasing with a constant step.
+    signals : dict of str to numpy.ndarray
+        One array per signal, each as long as ``times``, without NaN.
+    period : float, optional
+        The sampling period (time units); needed only for a trace of one sample.
+
+    Raises
+    ------
+    TraceError
+        On an empty trace, signals of the wrong length, NaN values, or time stamps that
+        are not finite and uniformly spaced.
+
+    Examples
+    --------
+    >>> tr = Trace.from_arrays(dt=0.5, x=[0.0, 1.0, 2.0])
+    >>> tr.dt, len(tr), tr.times.tolist()
+    (0.5, 3, [0.0, 0.5, 1.0])
     """
 
     times: np.ndarray
@@ -74,6 +97,25 @@ class Trace:
         return len(self.times)
 
     def column(self, name: str, loc: Loc | None = None) -> np.ndarray:
+        """Return the samples of signal ``name``.
+
+        Parameters
+        ----------
+        name : str
+            The signal's column name, e.g. ``"x"`` or ``"quad.vx"``.
+        loc : Loc, optional
+            Where the formula names the signal, for the error message.
+
+        Returns
+        -------
+        numpy.ndarray
+            The samples, one per time stamp.
+
+        Raises
+        ------
+        TraceError
+            If the trace has no such signal (the message lists those it has).
+        """
         try:
             return self.signals[name]
         except KeyError:
@@ -82,20 +124,57 @@ class Trace:
 
     @classmethod
     def from_arrays(cls, dt: float = 1.0, t0: float = 0.0, **signals) -> Trace:
-        """A trace from equal-length arrays sampled every ``dt`` from ``t0``."""
+        """Build a trace from equal-length arrays sampled every ``dt`` from ``t0``.
+
+        Parameters
+        ----------
+        dt : float, default 1.0
+            Sampling period (time units).
+        t0 : float, default 0.0
+            Time of the first sample (time units).
+        **signals : array_like
+            One sequence of numbers per signal, by name.
+
+        Returns
+        -------
+        Trace
+            The trace.
+
+        Raises
+        ------
+        TraceError
+            If the arrays differ in length, are empty or contain NaN.
+        """
         cols = {k: np.asarray(v, dtype=float) for k, v in signals.items()}
         n = len(next(iter(cols.values()))) if cols else 0
         return cls(t0 + dt * np.arange(n), cols, dt)
 
     @classmethod
     def from_csv(cls, path: str | Path, dt: float | None = None) -> Trace:
-        """Read a CSV with a header row: a ``time`` (or ``t``) column and one column per
-        signal. Without a time column, ``dt`` gives the sampling period.
+        """Read a CSV trace with a header row, a ``time`` (or ``t``) column and one per signal.
 
         Every value must be a finite number: ``nan`` and ``inf`` are refused, naming the
         file, line and column (a trace records what was measured; an infinite
         measurement is an error, not a robustness of +-inf). Time stamps must increase
-        with a constant step; the first line that breaks it is named."""
+        with a constant step; the first line that breaks it is named.
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file (UTF-8).
+        dt : float, optional
+            Sampling period (time units), used when the file has no time column.
+
+        Returns
+        -------
+        Trace
+            The trace.
+
+        Raises
+        ------
+        TraceError
+            If the file cannot be read or is not a well-formed, uniformly sampled trace.
+        """
         path = Path(path)
         try:
             text = path.read_text(encoding="utf-8")
@@ -107,6 +186,32 @@ class Trace:
 
     @classmethod
     def from_csv_text(cls, text: str, file: str = "<trace>", dt: float | None = None) -> Trace:
+        r"""Parse a CSV trace from ``text`` (the rules of ``from_csv``).
+
+        Parameters
+        ----------
+        text : str
+            The CSV text.
+        file : str, default "<trace>"
+            The name errors give for the text (a path, or ``-`` for stdin).
+        dt : float, optional
+            Sampling period (time units), used when there is no time column.
+
+        Returns
+        -------
+        Trace
+            The trace.
+
+        Raises
+        ------
+        TraceError
+            With file:line on malformed CSV, non-finite values or irregular time stamps.
+
+        Examples
+        --------
+        >>> Trace.from_csv_text("time,x\n0,1\n2,3\n").dt
+        2.0
+        """
         reader = csv.reader(io.StringIO(text))
         try:
             numbered = [(reader.line_num, r) for r in reader if r and any(c.strip() for c in r)]
@@ -143,6 +248,13 @@ class Trace:
         return cls(times, signals, dt)
 
     def to_csv(self) -> str:
+        """Return the trace as CSV text: a ``time`` column, then the signals, exact floats.
+
+        Returns
+        -------
+        str
+            The CSV text, which ``from_csv_text`` reads back to an equal trace.
+        """
         names = list(self.signals)
         out = io.StringIO()
         w = csv.writer(out, lineterminator="\n")
@@ -153,8 +265,7 @@ class Trace:
 
 
 def _finite(cell: str, column: str, line: int, file: str, text: str) -> float:
-    """The finite number in a CSV ``cell`` (at ``line`` of ``file``), else a TraceError
-    naming the file, line and column."""
+    """Read the finite number in a CSV ``cell``; else a TraceError naming file, line, column."""
     try:
         v = float(cell)
     except ValueError:

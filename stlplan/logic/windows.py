@@ -29,10 +29,12 @@ def suffix(op: np.ufunc, x: np.ndarray) -> np.ndarray:
 
 
 def sliding(op: np.ufunc, x: np.ndarray, a: int, b: int | None) -> np.ndarray:
-    """``out[t] = op over x[t+a .. t+b]`` (``b`` None: to the end). For a window of
-    w = b-a+1 samples: a sparse table of op over runs of 1, 2, 4, ... samples
-    (log2 w vectorised passes), then two overlapping runs cover the window, which is
-    exact because min and max are idempotent."""
+    """Compute ``out[t] = op over x[t+a .. t+b]`` (``b`` None: to the end) in O(n log w).
+
+    For a window of w = b-a+1 samples: a sparse table of op over runs of 1, 2, 4, ...
+    samples (log2 w vectorised passes), then two overlapping runs cover the window, which
+    is exact because min and max are idempotent.
+    """
     n = len(x)
     fill = _IDENTITY[op]
     if n == 0:
@@ -54,9 +56,12 @@ def sliding(op: np.ufunc, x: np.ndarray, a: int, b: int | None) -> np.ndarray:
 
 
 def _compose_scan(A: np.ndarray, B: np.ndarray) -> None:
-    """In place, along the last axis: turn the maps f_s(u) = max(A_s, min(B_s, u)) into
-    f_s o f_s+1 o ... o f_end (Hillis-Steele doubling; composition of two such maps is
-    again one: (A1, B1) o (A2, B2) = (max(A1, min(B1, A2)), min(B1, B2)))."""
+    """Compose the clamp maps f_s(u) = max(A_s, min(B_s, u)) to each suffix, in place.
+
+    Along the last axis, into f_s o f_s+1 o ... o f_end (Hillis-Steele doubling;
+    composition of two such maps is again one: (A1, B1) o (A2, B2) =
+    (max(A1, min(B1, A2)), min(B1, B2))).
+    """
     n = A.shape[-1]
     d = 1
     while d < n:
@@ -67,12 +72,14 @@ def _compose_scan(A: np.ndarray, B: np.ndarray) -> None:
 
 
 def until_unbounded(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """``out[s] = max over s' in [s, n) of min(q[s'], min(p[s:s']))`` (half-open inner
-    range, as docs/design.md fixes). The recurrence U(s) = max(q_s, min(p_s, U(s+1))) is a
-    chain of clamp maps. We compose them inside blocks of ``_BLOCK`` samples (log2 of
-    that many doubling rounds), solve the chain of block maps by the same function
-    (recursively, on n / _BLOCK heads), and join: about 5 vectorised rounds over the
-    data in all."""
+    """Compute ``out[s] = max over s' in [s, n) of min(q[s'], min(p[s:s']))``.
+
+    Half-open inner range, as docs/design.md fixes. The recurrence
+    U(s) = max(q_s, min(p_s, U(s+1))) is a chain of clamp maps. We compose them inside
+    blocks of ``_BLOCK`` samples (log2 of that many doubling rounds), solve the chain of
+    block maps by the same function (recursively, on n / _BLOCK heads), and join: about 5
+    vectorised rounds over the data in all.
+    """
     n = len(p)
     if n <= _BLOCK:
         A, B = q.astype(float, copy=True), p.astype(float, copy=True)

@@ -46,8 +46,10 @@ __all__ = [
 
 
 def comb(n, k) -> np.ndarray:
-    """Binomial coefficients C(n, k) elementwise as floats (0 outside 0 <= k <= n);
-    exact integers from math.comb (no scipy import on the CLI's path)."""
+    """Compute binomial coefficients C(n, k) elementwise as floats (0 outside 0 <= k <= n).
+
+    Exact integers from math.comb (no scipy import on the CLI's path).
+    """
     n, k = np.broadcast_arrays(np.asarray(n), np.asarray(k))
     out = [float(math.comb(int(a), int(b))) if 0 <= b <= a else 0.0
            for a, b in zip(n.ravel(), k.ravel(), strict=True)]
@@ -153,8 +155,10 @@ def _elevation_matrix(N: int, M: int) -> np.ndarray:
 
 
 def elevation_matrix(N: int, M: int) -> np.ndarray:
-    """Degree-elevation matrix E (M+1, N+1), M >= N: the degree-M control points of the
-    same curve are E @ ctrl (rows are convex combinations, so the hull only shrinks).
+    """Return the degree-elevation matrix E (M+1, N+1), M >= N.
+
+    The degree-M control points of the same curve are E @ ctrl (rows are convex
+    combinations, so the hull only shrinks).
 
     >>> elevation_matrix(1, 2).tolist()
     [[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]]
@@ -184,8 +188,11 @@ def _split_matrices(N: int, s: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def split_matrices(N: int, s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Matrices (L, R), each (N+1, N+1), with left = L @ ctrl, right = R @ ctrl the
-    de Casteljau split at s (linear in the control points, so usable inside an MILP)."""
+    """Return the de Casteljau split at s as matrices (L, R), each (N+1, N+1).
+
+    left = L @ ctrl, right = R @ ctrl (linear in the control points, so usable inside an
+    MILP).
+    """
     N = _check_degree(N)
     if not 0.0 < s < 1.0:
         raise ValueError(f"split parameter must be in (0, 1), got {s}")
@@ -194,11 +201,11 @@ def split_matrices(N: int, s: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def subdivide(ctrl: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray]:
-    """de Casteljau subdivision at s in (0, 1): the control points of the curve on
-    [0, s] and on [s, 1] (same degree, same dimension).
+    """Split a Bezier curve at s in (0, 1) by de Casteljau's algorithm.
 
-    c_k^{(r)} = (1-s) c_k^{(r-1)} + s c_{k+1}^{(r-1)}; left = (c_0^{(0)}, ..., c_0^{(N)}),
-    right = (c_0^{(N)}, c_1^{(N-1)}, ..., c_N^{(0)}).
+    The control points of the curve on [0, s] and on [s, 1] (same degree, same
+    dimension): c_k^{(r)} = (1-s) c_k^{(r-1)} + s c_{k+1}^{(r-1)}; left = (c_0^{(0)},
+    ..., c_0^{(N)}), right = (c_0^{(N)}, c_1^{(N-1)}, ..., c_N^{(0)}).
 
     >>> l, r = subdivide(np.array([[0.0], [2.0], [0.0]]), 0.5)
     >>> l.ravel().tolist(), r.ravel().tolist()
@@ -220,8 +227,10 @@ def subdivide(ctrl: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def integral_weights(N: int, duration: float) -> np.ndarray:
-    """Quadrature weights w (N+1,), each T/(N+1): int_{t0}^{t0+T} x_N(t) dt = w @ ctrl
-    exactly (the integral of every b_{k,N} over [0, 1] is 1/(N+1)).
+    """Return the quadrature weights w (N+1,), each T/(N+1), exact for Bezier curves.
+
+    int_{t0}^{t0+T} x_N(t) dt = w @ ctrl exactly (the integral of every b_{k,N} over
+    [0, 1] is 1/(N+1)).
 
     >>> integral_weights(3, 2.0).tolist()
     [0.5, 0.5, 0.5, 0.5]
@@ -233,9 +242,10 @@ def integral_weights(N: int, duration: float) -> np.ndarray:
 
 
 def hull_bounds(ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-axis (lower, upper) bounds of the curve: min/max of the control points
-    (convex hull property; certified, not necessarily tight -- tighten by
-    ``subdivide`` or ``elevation_matrix``).
+    """Bound the curve per axis: (lower, upper), the min/max of the control points.
+
+    Convex hull property; certified, not necessarily tight -- tighten by ``subdivide``
+    or ``elevation_matrix``.
 
     >>> hull_bounds(np.array([[0.0, 1.0], [2.0, -1.0], [1.0, 0.0]]))
     (array([ 0., -1.]), array([2., 1.]))
@@ -247,8 +257,10 @@ def hull_bounds(ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def derivative_hull_bounds(
     ctrl: np.ndarray, duration: float, order: int = 1
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Per-axis bounds of the ``order``-th time derivative on an interval of length
-    ``duration``: the hull bounds of the repeated hodograph D_{N-order+1} ... D_N ctrl."""
+    """Bound the ``order``-th time derivative per axis on an interval of length ``duration``.
+
+    The hull bounds of the repeated hodograph D_{N-order+1} ... D_N ctrl.
+    """
     c, _ = _as_ctrl(ctrl)
     N = c.shape[0] - 1
     if order > N:

@@ -42,7 +42,8 @@ class CertifiedDistance:
     """A certified interval for min_t dist(curve(t), set): lower <= true <= upper.
 
     ``t`` is a time (in [t0, tf]) at which the curve is within ``upper`` of the set;
-    ``converged`` is True when ``upper - lower <= tol`` was reached."""
+    ``converged`` is True when ``upper - lower <= tol`` was reached.
+    """
 
     lower: float
     upper: float
@@ -122,11 +123,29 @@ def _hulls(pieces: np.ndarray) -> np.ndarray:
 def curve_polygon_distance(ctrl: np.ndarray, polygon_vertices: np.ndarray,
                            tol: float = 1e-3, t0: float = 0.0,
                            tf: float = 1.0) -> CertifiedDistance:
-    """Certified min over t in [t0, tf] of the Euclidean distance from the 2-D Bezier
-    curve ``ctrl`` (N+1, 2) to the polygon with ``polygon_vertices`` (m, 2) (0 when they
-    touch or the curve enters it).  Valid for any simple polygon; exact hull distances
-    via GEOS.
+    """Certify the distance from a 2-D Bezier curve to a polygon over t in [t0, tf].
 
+    0 when they touch or the curve enters it. Valid for any simple polygon; exact hull
+    distances via GEOS.
+
+    Parameters
+    ----------
+    ctrl : numpy.ndarray
+        Control points (N+1, 2).
+    polygon_vertices : numpy.ndarray
+        The polygon's vertices (m, 2).
+    tol : float, default 1e-3
+        Subdivide until upper - lower <= tol (metres).
+    t0, tf : float, default 0.0, 1.0
+        The curve's time interval.
+
+    Returns
+    -------
+    CertifiedDistance
+        lower <= min_t distance <= upper.
+
+    Examples
+    --------
     >>> d = curve_polygon_distance(np.array([[0., 0.], [1., 2.], [2., 0.]]),
     ...                            np.array([[0., 2.], [2., 2.], [2., 3.], [0., 3.]]))
     >>> round(d.lower, 2), round(d.upper, 2), d.lower <= 1.0 <= d.upper
@@ -147,8 +166,11 @@ def curve_polygon_distance(ctrl: np.ndarray, polygon_vertices: np.ndarray,
 
 
 def _plane_lower(pieces: np.ndarray) -> np.ndarray:
-    """Lower bound of min |x| over each piece's hull, any dimension: the larger of the
-    bounding-box distance and the separating plane along the mean control point."""
+    """Bound below min |x| over each piece's hull, any dimension.
+
+    The larger of the bounding-box distance and the separating plane along the mean
+    control point.
+    """
     lo, hi = pieces.min(axis=1), pieces.max(axis=1)
     box = np.linalg.norm(np.maximum(0.0, np.maximum(lo, -hi)), axis=1)
     u = pieces.mean(axis=1)
@@ -160,9 +182,26 @@ def _plane_lower(pieces: np.ndarray) -> np.ndarray:
 
 def curve_curve_distance(ctrl_a: np.ndarray, ctrl_b: np.ndarray, tol: float = 1e-3,
                          t0: float = 0.0, tf: float = 1.0) -> CertifiedDistance:
-    """Certified min over t in [t0, tf] of |a(t) - b(t)| for two Bezier curves on the
-    same interval (any dimension; the lower degree is elevated to the higher one).
+    """Certify min over t in [t0, tf] of |a(t) - b(t)| for two Bezier curves.
 
+    On the same interval, any dimension; the lower degree is elevated to the higher one.
+
+    Parameters
+    ----------
+    ctrl_a, ctrl_b : numpy.ndarray
+        Control points (Na+1, d) and (Nb+1, d).
+    tol : float, default 1e-3
+        Subdivide until upper - lower <= tol.
+    t0, tf : float, default 0.0, 1.0
+        The curves' time interval.
+
+    Returns
+    -------
+    CertifiedDistance
+        lower <= min_t |a(t) - b(t)| <= upper, and a time ``t`` attaining ``upper``.
+
+    Examples
+    --------
     >>> a = np.array([[0., 0.], [2., 0.]]); b = np.array([[2., 1.], [0., 1.]])
     >>> d = curve_curve_distance(a, b); round(d.lower, 3), round(d.t, 2)
     (1.0, 0.5)

@@ -1,5 +1,6 @@
-"""Continuous-time STL for piecewise Bezier plans, as rows of the sparse MILP
-(``stlplan.milp.model``): issue 16, item 2.
+"""Continuous-time STL for piecewise Bezier plans, as rows of the sparse MILP.
+
+The rows go to ``stlplan.milp.model``: issue 16, item 2.
 
 Each agent's position p(t) (the flat output) is K Bezier segments of degree N, each of
 duration T = horizon / K; segment k covers [kT, (k+1)T] and has control points
@@ -97,17 +98,21 @@ FLAT_MODELS: dict[str, dict[str, int]] = {
 
 
 def _derivative_coefs(N: int, T: float, r: int) -> np.ndarray:
-    """Coefficients w (r+1,) of the r-th hodograph: H_r[i] = sum_j w_j P[i+j]
-    (w_j = N!/(N-r)! / T^r (-1)^(r-j) C(r, j), repeated ``derivative_matrix``)."""
+    """Return the coefficients w (r+1,) of the r-th hodograph: H_r[i] = sum_j w_j P[i+j].
+
+    w_j = N!/(N-r)! / T^r (-1)^(r-j) C(r, j), repeated ``derivative_matrix``.
+    """
     scale = math.perm(N, r) / T**r
     return np.array([scale * (-1) ** (r - j) * math.comb(r, j) for j in range(r + 1)])
 
 
 def _weights(sel: tuple, n: int, held: bool) -> np.ndarray:
-    """Weights (n+1,) over a degree-n curve's control points of one slot selector:
-    ("first",) / ("last",) its end values; ("elev", i, deg) the i-th control point of
-    the curve elevated to degree deg; ("held", i, deg) that for an input (``held``),
-    else the last value."""
+    """Return the weights (n+1,) over a degree-n curve's control points of one slot selector.
+
+    ("first",) / ("last",) its end values; ("elev", i, deg) the i-th control point of the
+    curve elevated to degree deg; ("held", i, deg) that for an input (``held``), else the
+    last value.
+    """
     if sel[0] == "elev" or (sel[0] == "held" and held):
         return elevation_matrix(n, sel[2])[sel[1]]
     return np.eye(n + 1)[0 if sel[0] == "first" else -1]
@@ -119,20 +124,37 @@ def _shift(c: ast.Formula, dt: float) -> ast.Formula:
 
 
 def next_as_shift(f: ast.Formula, dt: float) -> ast.Formula:
-    """``f`` with every ``X c`` replaced by ``G[dt,dt] c``: the meaning of X on the
-    mission's time grid (sample k at k dt), made explicit for dense traces (on which
-    the monitor's X would step one dense sample instead)."""
+    """Replace every ``X c`` in ``f`` by ``G[dt,dt] c``: X's meaning on the mission's grid.
+
+    The mission's time grid has sample k at k dt; made explicit for dense traces (on
+    which the monitor's X would step one dense sample instead).
+
+    Parameters
+    ----------
+    f : Formula
+        The formula.
+    dt : float
+        The mission's time step (time units).
+
+    Returns
+    -------
+    Formula
+        The formula without ``X``.
+    """
     f = ast.map_children(f, lambda c: next_as_shift(c, dt))
     return _shift(f.child, dt) if isinstance(f, ast.Next) else f
 
 
 @dataclass(frozen=True, eq=False)
 class BezierVars:
-    """One agent's variables: control points P (K, N+1, 2) and hodographs H[r]
-    (K, N+1-r, 2) for r = 1, 2 (where the degree allows); lo, hi (K, N+1, 2): the
-    bounds of each control point (``_reach``); ``box[r]`` = (lo, hi) of the r-th
-    derivative's control points (r = 0: lo, hi), valid for every feasible plan (the
-    big-Ms of predicates on derivatives)."""
+    """One agent's variables: control points, hodographs and their bounds.
+
+    Control points P (K, N+1, 2) and hodographs H[r] (K, N+1-r, 2) for r = 1, 2 (where
+    the degree allows); lo, hi (K, N+1, 2): the bounds of each control point
+    (``_reach``); ``box[r]`` = (lo, hi) of the r-th derivative's control points (r = 0:
+    lo, hi), valid for every feasible plan (the big-Ms of predicates on derivatives).
+    """
+
     agent: Agent
     P: np.ndarray
     H: dict[int, np.ndarray]
@@ -146,7 +168,28 @@ class BezierVars:
 
 
 class BezierEncoder:
-    """The continuous-time MILP of one mission over piecewise Bezier positions."""
+    """The continuous-time MILP of one mission over piecewise Bezier positions.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission.
+    mb : ModelBuilder
+        The sparse MILP the rows are added to.
+    degree : int
+        Bezier degree N per segment (>= 2: C^1 joints).
+    segments : int
+        Segments K over the horizon (>= 1).
+    margin : float
+        The certified robustness the plan must reach.
+    pinned : bool
+        Fix rho at ``margin`` (no robustness objective) rather than maximise it.
+
+    Raises
+    ------
+    StlplanError
+        On a degree below 2 or fewer than one segment.
+    """
 
     def __init__(self, mission: Mission, mb: ModelBuilder, degree: int, segments: int,
                  margin: float, pinned: bool):
@@ -195,9 +238,11 @@ class BezierEncoder:
 
     def _hodograph_box(self, agent: Agent, orders: dict[str, int], r: int, lo: np.ndarray,
                        hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds of H_r's control points: interval arithmetic on H_r[i] = sum_j w_j
-        P[i+j] over the position boxes, met with the mission's axis bounds (rows of
-        ``_bounds``, so every feasible plan meets them)."""
+        """Bound H_r's control points by interval arithmetic over the position boxes.
+
+        H_r[i] = sum_j w_j P[i+j], met with the mission's axis bounds (rows of ``_bounds``,
+        so every feasible plan meets them).
+        """
         w = _derivative_coefs(self.N, self.T, r)
         n = self.N + 1 - r
         win = lambda a: np.stack([a[:, j:j + n] for j in range(r + 1)], axis=-1)  # noqa: E731
@@ -209,9 +254,11 @@ class BezierEncoder:
 
     def _axis_box(self, agent: Agent, orders: dict[str, int], r: int
                   ) -> tuple[np.ndarray, np.ndarray]:
-        """Per-axis bounds of the r-th derivative from the mission's one-term bounds
-        (a unicycle's |v| <= vmax bounds each axis of its velocity by vmax); infinite
-        where none is given."""
+        """Bound the r-th derivative per axis from the mission's one-term bounds.
+
+        A unicycle's |v| <= vmax bounds each axis of its velocity by vmax; infinite where
+        none is given.
+        """
         lo, hi = np.full(2, -np.inf), np.full(2, np.inf)
         for b in agent.state_bounds + agent.input_bounds:
             if len(b.terms) != 1 or b.terms[0][0] == 0:
@@ -227,12 +274,14 @@ class BezierEncoder:
         return lo, hi
 
     def _reach(self, agent: Agent, orders: dict[str, int]) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds (K, N+1, 2) of every control point, valid for every plan that meets
-        the start and the derivative bounds: consecutive control points differ by T/N
-        times a velocity control point (P[k,i+1] - P[k,i] = T/N H1[k,i]), and those by
-        T/(N-1) times an acceleration control point, so interval propagation along the
-        chains from the start (clipped to the workspace and the velocity box) bounds
-        them; early segments get small boxes, hence small big-Ms."""
+        """Bound every control point (K, N+1, 2), for every plan meeting start and bounds.
+
+        Consecutive control points differ by T/N times a velocity control point
+        (P[k,i+1] - P[k,i] = T/N H1[k,i]), and those by T/(N-1) times an acceleration control
+        point, so interval propagation along the chains from the start (clipped to the
+        workspace and the velocity box) bounds them; early segments get small boxes, hence
+        small big-Ms.
+        """
         K, N, T = self.K, self.N, self.T
         wlo, whi = self.box
         v_lo, v_hi = self._axis_box(agent, orders, 1)
@@ -270,8 +319,10 @@ class BezierEncoder:
         return H
 
     def _unicycle(self, agent: Agent, P: np.ndarray, V: np.ndarray) -> None:
-        """Start heading theta0: the first velocity control point points along it
-        (V[0,0] = lambda (cos, sin) theta0, lambda >= 0: two linear rows)."""
+        """Point the first velocity control point along the start heading theta0.
+
+        V[0,0] = lambda (cos, sin) theta0, lambda >= 0: two linear rows.
+        """
         th = float(agent.start.get("theta", 0.0))
         c, s = math.cos(th), math.sin(th)
         self.mb.add_rows(V[0, 0][None, :], [[-s, c]], 0.0, 0.0)
@@ -282,9 +333,11 @@ class BezierEncoder:
             "after the nonlinear refinement (--refine nonlinear)")
 
     def _bounds(self, agent: Agent, orders: dict[str, int], H: dict[int, np.ndarray]) -> None:
-        """The mission's state and input bounds on derivative names (vx, ax, ...) as
-        bounds on every hodograph control point (so they hold for all t); a unicycle's
-        |v| <= vmax as the inscribed polygon of the speed disc."""
+        """Impose the mission's state and input bounds on every hodograph control point.
+
+        On derivative names (vx, ax, ...), so they hold for all t; a unicycle's |v| <= vmax
+        as the inscribed polygon of the speed disc.
+        """
         for b in agent.state_bounds + agent.input_bounds:
             names = [n for _, n in b.terms]
             if agent.model == "unicycle" and names == ["v"]:
@@ -319,9 +372,21 @@ class BezierEncoder:
 
     # -- the formula
     def root(self, f: ast.Formula) -> int:
-        """Require ``f`` at t = 0; the index of rho. rho is first bounded by f's own
-        robustness bound (``upper_bound``): every big-M shrinks with it, and the solver
-        can prove optimality where the bound is attained."""
+        """Require ``f`` at t = 0 and return the index of its robustness variable rho.
+
+        rho is first bounded by f's own robustness bound (``upper_bound``): every big-M
+        shrinks with it, and the solver can prove optimality where the bound is attained.
+
+        Parameters
+        ----------
+        f : Formula
+            The formula, in negation normal form.
+
+        Returns
+        -------
+        int
+            The index of rho in the model.
+        """
         self.rho_ub = min(self.rho_ub, self.upper_bound(f))
         self.mb.add_rows(np.array([[self.rho]]), 1.0, -np.inf, self.rho_ub)
         s = self.at(f, "pt")
@@ -329,10 +394,22 @@ class BezierEncoder:
         return self.rho
 
     def upper_bound(self, f: ast.Formula) -> float:
-        """An upper bound of f's polyhedral robustness anywhere in the workspace: an
-        ``in(A)`` margin is at most half of A's narrower side (plus its buffer); ``!in``
+        """Bound f's polyhedral robustness from above, anywhere in the workspace.
+
+        An ``in(A)`` margin is at most half of A's narrower side (plus its buffer); ``!in``
         and linear predicates at most the workspace's diameter; min over ``&``, max over
-        ``|``; temporal operators keep their operand's."""
+        ``|``; temporal operators keep their operand's.
+
+        Parameters
+        ----------
+        f : Formula
+            The formula, in negation normal form.
+
+        Returns
+        -------
+        float
+            The bound (atom units).
+        """
         match f:
             case ast.InRegion(name, _, buffer):
                 b = self.m.regions[name].shape.bounds()
@@ -370,7 +447,7 @@ class BezierEncoder:
             self.mb.add_rows(np.asarray(s)[:, None], 1.0, -np.inf, 0.0)
 
     def _or(self, s: int, options: list[int]) -> None:
-        """s <= OR of the activations ``options`` (binaries; s = 0 with none)."""
+        """Add s <= OR of the activations ``options`` (binaries; s = 0 with none)."""
         if not options:
             self._zero(np.array([s]))
             return
@@ -412,8 +489,11 @@ class BezierEncoder:
 
     # -- time windows on the joint / segment grid
     def _end(self, *operands: ast.Formula) -> float:
-        """The last time the operands may be used at (unbounded operators: the horizon
-        minus the longest operand horizon, as the monitor reads them)."""
+        """Return the last time the operands may be used at.
+
+        Unbounded operators: the horizon minus the longest operand horizon, as the monitor
+        reads them.
+        """
         return self.m.horizon - max(horizon_steps(c, self.m.dt) for c in operands) * self.m.dt
 
     def _window(self, i: ast.Interval, c: ast.Formula, t0: float) -> tuple[float, float]:
@@ -427,9 +507,11 @@ class BezierEncoder:
         return j[(self.joints >= lo - eps) & (self.joints <= hi + eps)]
 
     def _segments_over(self, lo: float, hi: float, touching: bool) -> tuple[np.ndarray, bool]:
-        """Segments meeting [lo, hi]: with positive-length overlap (``touching`` False;
-        a point interval: the segments containing it), or any common point. Second:
-        whether [lo, hi] reaches beyond the plan (t > horizon)."""
+        """Return the segments meeting [lo, hi], and whether [lo, hi] reaches beyond the plan.
+
+        With positive-length overlap (``touching`` False; a point interval: the segments
+        containing it), or any common point. Second: whether t > horizon is reached.
+        """
         eps = GRID_EPS * max(1.0, self.m.horizon)
         k = np.arange(self.K)
         a, b = k * self.T, (k + 1) * self.T
@@ -455,8 +537,10 @@ class BezierEncoder:
                 self._eventually_seg(s[idx], i, c, idx)
 
     def _always(self, s: int, lo: float, hi: float, c: ast.Formula) -> None:
-        """c at every t in [lo, hi]: throughout each segment meeting it (a single
-        instant on a joint: that joint)."""
+        """Require c at every t in [lo, hi]: throughout each segment meeting it.
+
+        A single instant on a joint: that joint.
+        """
         if hi < lo:
             return                         # empty window: G holds (vacuous)
         joints = self._joints_in(lo, hi)
@@ -471,8 +555,10 @@ class BezierEncoder:
         self._le(np.full(len(segs), s), sc[segs])
 
     def _eventually_pt(self, s: int, lo: float, hi: float, c: ast.Formula) -> None:
-        """c at some t in [lo, hi] (within the plan): a joint inside, else a segment
-        meeting the window."""
+        """Require c at some t in [lo, hi] (within the plan): a joint inside, else a segment.
+
+        A segment meeting the window.
+        """
         hi = min(hi, self.m.horizon)
         if hi < lo:
             self._zero(np.array([s]))
@@ -487,9 +573,11 @@ class BezierEncoder:
         self._or(s, [int(sc[k]) for k in segs])
 
     def _eventually_seg(self, s: int, i: ast.Interval, c: ast.Formula, k: int) -> None:
-        """c at some time of [t+a, t+b] for EVERY t in segment k: one witness that meets
-        all those windows: segment m with k + a/T <= m <= k + b/T, or joint j with
-        k + 1 + a/T <= j <= k + b/T (b: the unbounded end, relative)."""
+        """Require c in [t+a, t+b] for EVERY t in segment k, by one witness for all windows.
+
+        Segment m with k + a/T <= m <= k + b/T, or joint j with k + 1 + a/T <= j <= k + b/T
+        (b: the unbounded end, relative).
+        """
         T, eps = self.T, GRID_EPS * max(1.0, self.m.horizon)
         a = i.lo
         b = i.hi if i.bounded else self._end(c) - (k + 1) * T
@@ -504,19 +592,23 @@ class BezierEncoder:
 
     def _span(self, i: ast.Interval, p: ast.Formula, q: ast.Formula, kind: str, e: int
               ) -> tuple[float, float, float]:
-        """Activation e of ``p U q`` / ``p R q`` covers the instants [t0, t1] (a joint:
-        t0 = t1); the union of their windows ends at ``end`` (unbounded: the monitor's
-        last usable time)."""
+        """Return the instants [t0, t1] activation e of ``p U q`` / ``p R q`` covers, and its end.
+
+        A joint: t0 = t1; the union of their windows ends at ``end`` (unbounded: the
+        monitor's last usable time).
+        """
         t0 = self.joints[e]
         t1 = self.joints[e + 1] if kind == "seg" else t0
         return t0, t1, t1 + i.hi if i.bounded else self._end(p, q)
 
     def _until(self, f, i: ast.Interval, p: ast.Formula, q: ast.Formula, kind: str,
                s: np.ndarray) -> None:
-        """p U[a,b] q (monitor: a witness t' in [t+a, t+b] with q at t' and p on
-        [t, t')): one witness joint w for every instant t of the activation, with q at
-        w and p throughout segments e .. w-1 (which hold [t, wT) for every such t); a
-        window with no such joint is not usable (s = 0: conservative)."""
+        """Encode p U[a,b] q with one witness joint w for every instant of the activation.
+
+        Monitor: a witness t' in [t+a, t+b] with q at t' and p on [t, t'). Here q at w and
+        p throughout segments e .. w-1 (which hold [t, wT) for every such t); a window with no
+        such joint is not usable (s = 0: conservative).
+        """
         for e in range(len(s)):
             t0, t1, end = self._span(i, p, q, kind, e)
             hi = min(t0 + i.hi if i.bounded else end, self.m.horizon)
@@ -531,10 +623,13 @@ class BezierEncoder:
 
     def _release(self, f, i: ast.Interval, p: ast.Formula, q: ast.Formula, kind: str,
                  s: np.ndarray) -> None:
-        """p R[a,b] q = !(!p U[a,b] !q) (monitor: for every t' in [t+a, t+b], q at t'
-        or p at some t'' in [t, t')). Options: q throughout the union of the windows
-        (G), or a joint w at or after every instant t of the activation with p at w and
-        q on [t0 + a, min(hi, wT)] (instants t' > wT are released by p at wT >= t)."""
+        """Encode p R[a,b] q = !(!p U[a,b] !q): q throughout, or released by p at a joint.
+
+        Monitor: for every t' in [t+a, t+b], q at t' or p at some t'' in [t, t'). Options: q
+        throughout the union of the windows (G), or a joint w at or after every instant t of
+        the activation with p at w and q on [t0 + a, min(hi, wT)] (instants t' > wT are
+        released by p at wT >= t).
+        """
         for e in range(len(s)):
             t0, t1, hi = self._span(i, p, q, kind, e)
             lo = t0 + i.lo
@@ -550,9 +645,11 @@ class BezierEncoder:
 
     # -- atoms
     def _points(self, agent: str, kind: str) -> tuple[np.ndarray, ...]:
-        """Control points, their times and bounds: "seg" (K, N+1, 2), (K, N+1) (the
-        times of the linear function t elevated to degree N: kT + i T / N), and the
-        bounds (K, N+1, 2) each; "pt" the joints, (K+1, 1, ...)."""
+        """Return the control points, their times and bounds, per segment ("seg") and joint ("pt").
+
+        "seg": (K, N+1, 2), (K, N+1) (the times of the linear function t elevated to degree
+        N: kT + i T / N), and the bounds (K, N+1, 2) each; "pt" the joints, (K+1, 1, ...).
+        """
         v = self.agents[agent]
         if kind == "seg":
             tt = self.joints[:-1, None] + np.arange(self.N + 1)[None, :] * self.T / self.N
@@ -573,8 +670,10 @@ class BezierEncoder:
 
     def _margin_rows(self, s: np.ndarray, cols: np.ndarray, coefs: np.ndarray,
                      const: np.ndarray, lo: np.ndarray) -> None:
-        """coefs . x[cols] + const >= rho - M (1 - s), M = rho's bound - lo (lo: the least
-        value of the left side over the workspace), one row per entry of s."""
+        """Add coefs . x[cols] + const >= rho - M (1 - s), one row per entry of s.
+
+        M = rho's bound - lo (lo: the least value of the left side over the workspace).
+        """
         M = np.maximum(self.rho_ub - lo, 0.0)
         k = len(s)
         if k == 0:
@@ -585,15 +684,18 @@ class BezierEncoder:
 
     @staticmethod
     def _least(a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """min of a . p over the boxes lo <= p <= hi (a broadcast against the boxes)."""
+        """Return the min of a . p over the boxes lo <= p <= hi (a broadcast against the boxes)."""
         return np.where(a > 0, a * lo, a * hi).sum(axis=-1)
 
     def _rows_all(self, s: np.ndarray, parts: list[tuple[np.ndarray, np.ndarray,
                                                             np.ndarray, np.ndarray]],
                   const: np.ndarray) -> None:
-        """sum over parts (pts, a, lo, hi) of a . pts[k, i] + const[k, i] >= rho -
-        M (1 - s[k]) for every control point i (pts (n, m, 2) of one agent each, all of
-        the same shape; M from the points' bounds lo, hi)."""
+        """Add a margin row for every control point of the parts.
+
+        Sum over parts (pts, a, lo, hi) of a . pts[k, i] + const[k, i] >= rho - M (1 - s[k])
+        for every control point i (pts (n, m, 2) of one agent each, all of the same shape; M
+        from the points' bounds lo, hi).
+        """
         n = parts[0][0].shape[1]
         c = np.broadcast_to(const, parts[0][0].shape[:2]).ravel()
         cols = np.column_stack([pts.reshape(-1, 2) for pts, _, _, _ in parts])
@@ -603,13 +705,16 @@ class BezierEncoder:
         self._margin_rows(np.repeat(s, n), cols, coefs, c, least + c)
 
     def _dist(self, a: str, b: str, op: str, d: float, kind: str, s: np.ndarray) -> None:
-        """dist(a, b) >= d (robustness |p_a - p_b| - d): the difference curve p_a - p_b
-        is a Bezier curve with control points P_a - P_b (same segment grid); when all of
-        them satisfy u_j . D >= d + rho for one unit normal u_j of the polygon
-        circumscribing the disc (one binary per activation and face), so does the whole
-        curve, and |D(t)| >= u_j . D(t) >= d + rho. dist(a, b) <= d (robustness d - |D|):
-        every control point in the polygon inscribed in the disc of radius d - rho,
-        u_j . D <= (d - rho) cos(pi/M) for every face: then |D(t)| <= d - rho."""
+        """Encode dist(a, b) >= d or <= d on the difference curve's control points.
+
+        ``>= d`` (robustness |p_a - p_b| - d): the difference curve p_a - p_b is a Bezier
+        curve with control points P_a - P_b (same segment grid); when all of them satisfy
+        u_j . D >= d + rho for one unit normal u_j of the polygon circumscribing the disc
+        (one binary per activation and face), so does the whole curve, and
+        |D(t)| >= u_j . D(t) >= d + rho. ``<= d`` (robustness d - |D|): every control point
+        in the polygon inscribed in the disc of radius d - rho, u_j . D <= (d - rho)
+        cos(pi/M) for every face: then |D(t)| <= d - rho.
+        """
         pa, _, la, ha = self._points(a, kind)
         pb, _, lb, hb = self._points(b, kind)
         apart = op in (">=", ">")
@@ -627,11 +732,13 @@ class BezierEncoder:
             self._rows_all(z[:, j], [(pa, uj, la, ha), (pb, -uj, lb, hb)], np.array(-d))
 
     def _linpred(self, terms, op: str, rhs: float, kind: str, s: np.ndarray, f) -> None:
-        """sum c_i x_i op rhs over any agents' positions, velocities and accelerations:
-        each term is a Bezier polynomial per segment (its agent's r-th hodograph, one
-        axis), all agents on one segment grid; elevated to a common degree their
-        weighted sum is the margin's Bezier polynomial, and all its control points
-        >= rho certify the segment (``_slots`` for the joints)."""
+        """Encode sum c_i x_i op rhs over any agents' positions, velocities and accelerations.
+
+        Each term is a Bezier polynomial per segment (its agent's r-th hodograph, one axis),
+        all agents on one segment grid; elevated to a common degree their weighted sum is the
+        margin's Bezier polynomial, and all its control points >= rho certify the segment
+        (``_slots`` for the joints).
+        """
         sign = 1.0 if op in (">=", ">") else -1.0
         resolved = [(sign * c, *self._signal(v, f)) for c, v in terms]
         slots = self._slots(kind, resolved)
@@ -650,8 +757,10 @@ class BezierEncoder:
         self._margin_rows(act, np.hstack(cols), np.hstack(coefs), const, least + const)
 
     def _signal(self, v: ast.Var, f) -> tuple[BezierVars, int, int, bool]:
-        """A predicate's variable: its agent's variables, derivative order, axis, and
-        whether it is an input (held at the final sample by the plan's trace)."""
+        """Resolve a predicate's variable: its agent's variables, derivative order, axis, input.
+
+        Whether it is an input (held at the final sample by the plan's trace).
+        """
         name = v.agent if v.agent is not None or len(self.agents) != 1 else \
             next(iter(self.agents))
         bv = self.agents.get(name) if name is not None else None
@@ -666,12 +775,15 @@ class BezierEncoder:
         return bv, r, "xy".index(v.name[-1]), v.name in bv.agent.inputs
 
     def _slots(self, kind: str, resolved: list) -> list[tuple[int, int, tuple]]:
-        """The control points a linear predicate is required on: (activation, segment,
-        selector) (``_weights``). Segment k: the N - r_min + 1 elevated control points.
+        """List the control points a linear predicate is required on.
+
+        As (activation, segment, selector), selectors as ``_weights``. Segment k: the
+        N - r_min + 1 elevated control points.
         Joint j: the value at the start of segment j, and where a term may jump there
-        (r >= 2: C^1 joints) also the end of segment j-1; the final joint: the end of
-        the last segment, and for input terms (held there by the trace from inside
-        the last segment) all of its elevated control points."""
+        (r >= 2: C^1 joints) also the end of segment j-1; the final joint: the end of the
+        last segment, and for input terms (held there by the trace from inside the last
+        segment) all of its elevated control points.
+        """
         K, N = self.K, self.N
         orders = [r for _, _, r, _, _ in resolved]
         if kind == "seg":
@@ -714,8 +826,11 @@ class BezierEncoder:
             self._rows_all(z[:, j], [(pts[on], A[j], lo[on], hi[on])], -b_t[on, :, j])
 
     def _present(self, region, kind: str, inside: bool) -> np.ndarray:
-        """Per joint / segment: for ``in`` whether the region exists throughout; for an
-        avoided one whether it exists at some instant (conservative both ways)."""
+        """Tell per joint / segment whether a region is there (conservative both ways).
+
+        For ``in`` whether the region exists throughout; for an avoided one whether it exists
+        at some instant.
+        """
         if region.closed is None:
             return np.ones(self.K + 1 if kind == "pt" else self.K, bool)
         if kind == "pt":

@@ -1,5 +1,7 @@
-"""The bernstein plan's figure: curves, control polygons, certified clearances
-(``stlplan plan --backend bernstein --plot-control-points OUT.png``)."""
+"""The bernstein plan's figure: curves, control polygons, certified clearances.
+
+``stlplan plan --backend bernstein --plot-control-points OUT.png``.
+"""
 
 from __future__ import annotations
 
@@ -11,9 +13,12 @@ from stlplan.smooth.planner import round_down
 
 
 def control_figure(mission, plan) -> bytes:
-    """PNG bytes: regions (blue) and obstacles (grey) outlined, each agent's piecewise
-    Bezier curve, its control polygons (dashed) and joints, and the certified clearance
-    of each obstacle (``plan.stats["clearance.<agent>.<obstacle>"]``) in the legend."""
+    """Draw a Bezier plan: curves, control polygons, joints and certified clearances (PNG bytes).
+
+    Regions (blue) and obstacles (grey) outlined, each agent's piecewise Bezier curve,
+    its control polygons (dashed) and joints, and the certified clearance of each
+    obstacle (``plan.stats["clearance.<agent>.<obstacle>"]``) in the legend.
+    """
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     workspace_frame(ax, mission)

@@ -1,5 +1,6 @@
-"""Nonlinear refinement of a plan by NLP: ``refine(mission, plan, RefineOptions) -> Plan``
-(issue 16, item 3).
+"""Nonlinear refinement of a plan by NLP: ``refine(mission, plan, RefineOptions) -> Plan``.
+
+Issue 16, item 3.
 
 The Bernstein transcription of the seeds' optimal control problem (Cichella, Kaminer et
 al., "Optimal multi-vehicle motion planning using Bernstein approximants", IEEE TAC
@@ -71,13 +72,37 @@ AGREE_TOL = 1e-6            #: dense monitor >= certified bound - AGREE_TOL, or 
 class RefineOptions:
     """How ``refine`` transcribes and solves.
 
-    ``degree``/``segments``: None takes the reference plan's (a Bezier plan's K and N;
-    a sampled plan: one segment per sample step, degree 5). ``margin`` (metres): the
-    robustness margin sought on every structural constraint (maximised up to it, with
-    weight ``margin_weight`` against the effort).
-    ``residual_exponent`` delta: dynamics residual within N^-delta at the nodes (None:
-    equality). ``time_limit`` (s) for IPOPT; ``certify`` runs the MILP certifier
-    (``solver`` scip or highs)."""
+    Parameters
+    ----------
+    degree : int, optional
+        Bezier degree N per segment; None: the reference plan's (a sampled plan: 5).
+    segments : int, optional
+        Segments K; None: the reference plan's (a sampled plan: one per sample step),
+        with one retry on 2K when the local solve fails.
+    margin : float, default 0.1
+        Robustness margin (metres) sought on every structural constraint (maximised up
+        to it).
+    margin_weight : float, default 1000.0
+        Weight of the margin against the effort in the cost.
+    effort_weight : float, default 1.0
+        Weight of the effort term (times the mission's effort weight).
+    smooth_weight : float, default 1e-2
+        Weight of the squared differences of input control points.
+    residual_exponent : float, optional
+        delta: dynamics residual within N^-delta at the nodes (None: equality).
+    time_limit : float or None, default 60.0
+        IPOPT wall-clock limit (s).
+    certify : bool, default True
+        Run the Bezier MILP certifier on the refined position curves.
+    solver : str, default "scip"
+        The certifier's MILP solver, ``"scip"`` or ``"highs"``.
+    max_iter : int, default 3000
+        IPOPT iteration limit.
+    hessian : str, default "exact"
+        IPOPT ``hessian_approximation``: ``"exact"`` or ``"limited-memory"``.
+    expand : bool, default True
+        Expand casadi's MX graph to SX before solving (faster evaluations).
+    """
 
     degree: int | None = None
     segments: int | None = None
@@ -95,8 +120,11 @@ class RefineOptions:
 
 
 def as_refine_options(options: Any) -> RefineOptions:
-    """``options`` as RefineOptions (the bernstein backend passes its BernsteinOptions:
-    its degree is the reference's anyway, its time limit and solver carry over)."""
+    """Convert ``options`` to RefineOptions (None: the defaults).
+
+    The bernstein backend passes its BernsteinOptions: its degree is the reference's
+    anyway, its time limit and solver carry over.
+    """
     if options is None:
         return RefineOptions()
     if isinstance(options, RefineOptions):
@@ -118,12 +146,26 @@ class AgentVars:
     U: list
 
     def position(self, k: int):
+        """Return segment ``k``'s position control points (N+1, 2): the first two states."""
         return self.X[k][:, 0:2]
 
 
 class Transcription:
-    """The Bernstein transcription of a team's OCP in one casadi Opti (fixed duration
-    T per segment, K segments of degree N)."""
+    """The Bernstein transcription of a team's OCP in one casadi Opti.
+
+    Fixed duration T per segment, K segments of degree N.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission (horizon, bounds, objective weights).
+    K : int
+        Segments per curve.
+    N : int
+        Bezier degree per segment.
+    options : RefineOptions
+        Weights, margin and IPOPT options.
+    """
 
     def __init__(self, mission: Mission, K: int, N: int, options: RefineOptions):
         import casadi
@@ -145,9 +187,22 @@ class Transcription:
         self.lifted: list[tuple[Any, str, str, int]] = []
 
     def add_agent(self, agent: Agent, T: Any = None) -> AgentVars:
-        """Agent ``agent``'s curves, segments of duration ``T`` (None: horizon / K; a
-        casadi expression for a free arrival time: the dynamics are then imposed as
-        x_N'(t_j) T = f T, which stays polynomial in T)."""
+        """Add agent ``agent``'s state and input curves, dynamics and bounds.
+
+        Parameters
+        ----------
+        agent : Agent
+            The mission's agent (its model must be in ``VEHICLES``).
+        T : float or casadi expression, optional
+            Segment duration; None: horizon / K. A casadi expression for a free arrival
+            time: the dynamics are then imposed as x_N'(t_j) T = f T, which stays polynomial
+            in T.
+
+        Returns
+        -------
+        AgentVars
+            The agent's variables.
+        """
         veh = agent_vehicle(agent)
         T = self.T if T is None else T
         ca, opti, K, N = self.ca, self.opti, self.K, self.N
@@ -182,8 +237,10 @@ class Transcription:
         return av
 
     def _bounds(self, agent: Agent, veh: Vehicle, X: list, U: list) -> None:
-        """Mission bounds (linear in states/inputs) and the model's own, on every control
-        point: they then hold for all t."""
+        """Impose the mission's bounds and the model's own on every control point.
+
+        Linear in states/inputs, so they then hold for all t (convex hull property).
+        """
         opti = self.opti
 
         def column(k: int, name: str):
@@ -219,13 +276,24 @@ class Transcription:
         self.counts["structure"] += pts.shape[0]
 
     def separate(self, a: AgentVars, b: AgentVars | np.ndarray, d: float) -> None:
-        """``dist >= d`` for all t between agent a and agent b (or fixed curves b
-        (K, N+1, 2)): every Bernstein coefficient of |p_a - p_b|^2 >= d^2. Between two
-        agents the difference is lifted into its own variables Q = p_a - p_b (linear
-        rows), so each quadratic row touches one pair's 2(N+1) variables: the
-        Lagrangian's Hessian stays block-diagonal per pair and casadi's symbolic
-        Jacobian/Hessian need a few dozen colours instead of one per position variable
-        of the whole team (measured: 10 unicycles, setup 4.6 s -> 0.7 s)."""
+        """Keep ``dist >= d`` for all t between agent a and agent b (or fixed curves b).
+
+        Every Bernstein coefficient of |p_a - p_b|^2 >= d^2. Between two agents the
+        difference is lifted into its own variables Q = p_a - p_b (linear rows), so each
+        quadratic row touches one pair's 2(N+1) variables: the Lagrangian's Hessian stays
+        block-diagonal per pair and casadi's symbolic Jacobian/Hessian need a few dozen
+        colours instead of one per position variable of the whole team (measured: 10
+        unicycles, setup 4.6 s -> 0.7 s).
+
+        Parameters
+        ----------
+        a : AgentVars
+            The first agent.
+        b : AgentVars or numpy.ndarray
+            The second agent, or fixed position curves (K, N+1, 2).
+        d : float
+            The distance (metres).
+        """
         for k in range(self.K):
             if isinstance(b, AgentVars):
                 diff = self.opti.variable(self.N + 1, 2)
@@ -237,8 +305,22 @@ class Transcription:
             self.counts["separation"] += 2 * self.N + 1
 
     def solve(self, initial: dict[str, tuple[np.ndarray, np.ndarray]]) -> tuple[bool, str, float]:
-        """IPOPT from ``initial`` {agent: (X (K, N+1, n), U (K, N+1, m))}; (success,
-        IPOPT's return status, seconds)."""
+        """Solve with IPOPT from ``initial`` control points.
+
+        Parameters
+        ----------
+        initial : dict of str to (numpy.ndarray, numpy.ndarray)
+            {agent: (X (K, N+1, n), U (K, N+1, m))}.
+
+        Returns
+        -------
+        bool
+            Success.
+        str
+            IPOPT's return status.
+        float
+            Seconds.
+        """
         for name, (X0, U0) in initial.items():
             av = self.agents[name]
             for k in range(self.K):
@@ -266,7 +348,7 @@ class Transcription:
             time.perf_counter() - t0
 
     def values(self, name: str) -> tuple[np.ndarray, np.ndarray]:
-        """The solved control points of agent ``name``: X (K, N+1, n), U (K, N+1, m)."""
+        """Return the solved control points of agent ``name``: X (K, N+1, n), U (K, N+1, m)."""
         av = self.agents[name]
         X = np.stack([np.asarray(self.sol.value(x)).reshape(self.N + 1, -1) for x in av.X])
         U = np.stack([np.asarray(self.sol.value(u)).reshape(self.N + 1, -1) for u in av.U])
@@ -275,9 +357,12 @@ class Transcription:
 
 @lru_cache(maxsize=64)
 def product_matrix(N: int) -> np.ndarray:
-    """W ((2N+1), (N+1)^2): the Bernstein coefficients of a product of two degree-N
-    polynomials with coefficients a, b are W vec(a b^T), (ab)_k = sum_{i+j=k} C(N,i)
-    C(N,j) / C(2N,k) a_i b_j (Farouki 2012, eq. (9)); row-major vec."""
+    """Return W ((2N+1), (N+1)^2), which maps two Bernstein polynomials to their product.
+
+    The Bernstein coefficients of a product of two degree-N polynomials with
+    coefficients a, b are W vec(a b^T), (ab)_k = sum_{i+j=k} C(N,i) C(N,j) / C(2N,k)
+    a_i b_j (Farouki 2012, eq. (9)); row-major vec.
+    """
     W = np.zeros((2 * N + 1, (N + 1) ** 2))
     for i in range(N + 1):
         for j in range(N + 1):
@@ -287,10 +372,12 @@ def product_matrix(N: int) -> np.ndarray:
 
 
 def separation_rows(lib, diff, N: int):
-    """Bernstein coefficients (degree 2N) of |q(t)|^2 for a curve q with control points
-    ``diff`` ((N+1, 2), casadi or numpy): W vec(q q^T) (``product_matrix``), one matrix
-    product (no Python loop over coefficients): a (2N+1,) numpy array or (2N+1, 1)
-    casadi column."""
+    """Return the Bernstein coefficients (degree 2N) of |q(t)|^2, one matrix product.
+
+    For a curve q with control points ``diff`` ((N+1, 2), casadi or numpy): W vec(q q^T)
+    (``product_matrix``), no Python loop over coefficients: a (2N+1,) numpy array or
+    (2N+1, 1) casadi column.
+    """
     W = product_matrix(N)
     if lib is np:
         q = np.asarray(diff, dtype=float)
@@ -302,8 +389,10 @@ def separation_rows(lib, diff, N: int):
 # ------------------------------------------------------------------ the reference
 
 def _region_atoms(f: ast.Formula) -> set[tuple[str, str, bool]]:
-    """(agent, region, positive) of every ``in`` atom of ``f`` in negation normal form
-    (positive False: it occurs as ``!in``)."""
+    """Return (agent, region, positive) of every ``in`` atom of ``f`` in negation normal form.
+
+    positive False: it occurs as ``!in``.
+    """
     from stlplan.logic.rewrite import nnf
     g = nnf(f)
     neg = {id(h.child) for h in ast.walk(g) if isinstance(h, ast.Not)}
@@ -312,20 +401,24 @@ def _region_atoms(f: ast.Formula) -> set[tuple[str, str, bool]]:
 
 
 def _distance_atoms(f: ast.Formula) -> list[tuple[str, str, float]]:
-    """(a, b, d) of every ``dist(a, b) >= d`` (or >) atom of ``f``."""
+    """Return (a, b, d) of every ``dist(a, b) >= d`` (or >) atom of ``f``."""
     return [(g.a, g.b, float(g.rhs)) for g in ast.walk(f)
             if isinstance(g, ast.Dist) and g.op in (">=", ">")]
 
 
 def _reference(plan: Plan, agent: str, t: np.ndarray) -> np.ndarray:
-    """The reference plan's position of ``agent`` at times ``t`` (Bezier where it has
-    coefficients, else linear between samples): (len(t), 2)."""
+    """Return the reference plan's position of ``agent`` at times ``t``: (len(t), 2).
+
+    Bezier where it has coefficients, else linear between samples.
+    """
     return plan.evaluate(t)[agent][:, :2]
 
 
 def add_structure(tr: Transcription, mission: Mission, plan: Plan) -> dict[str, int]:
-    """The reference plan's discrete structure as constraints on the position control
-    points (module docstring); returns counts of the facts kept."""
+    """Constrain the position control points to the reference plan's discrete structure.
+
+    See the module docstring; returns the counts of the facts kept.
+    """
     K, T = tr.K, tr.T
     atoms = _region_atoms(mission.formula)
     counts = {"inside": 0, "beyond": 0, "free": 0}
@@ -365,16 +458,28 @@ def add_structure(tr: Transcription, mission: Mission, plan: Plan) -> dict[str, 
 
 
 def _fit(values: np.ndarray, N: int) -> np.ndarray:
-    """Least-squares control points (N+1, c) of samples ``values`` (S+1, c) taken at
-    equidistant times over one segment."""
+    """Fit least-squares control points (N+1, c) to samples ``values`` (S+1, c) of a segment.
+
+    The samples are taken at equidistant times over the segment.
+    """
     B = bz.basis(N, np.linspace(0.0, 1.0, len(values)))
     return np.linalg.lstsq(B, values, rcond=None)[0]
 
 
 def initial_guess(plan: Plan, av: AgentVars, K: int, N: int, T: float
                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Control points fitted to the reference: its columns by name where it has them,
-    else heading from its velocity and (unicycle, fixed wing) v, omega from it."""
+    """Fit control points to the reference plan, as the NLP's initial guess.
+
+    Its columns by name where it has them, else heading from its velocity and (unicycle,
+    fixed wing) v, omega from it.
+
+    Returns
+    -------
+    numpy.ndarray
+        X (K, N+1, n).
+    numpy.ndarray
+        U (K, N+1, m).
+    """
     S = 4 * (N + 1)
     t = np.linspace(0.0, K * T, K * S + 1)
     pos = _reference(plan, av.agent.name, t)
@@ -424,9 +529,12 @@ def dense_trajectories(mission: Mission, curves: dict[str, tuple[np.ndarray, np.
 
 
 def dense_per_segment(mission: Mission, T: float) -> int:
-    """Dense samples per segment of duration T: at least the smooth planner's
-    MIN_SAMPLES, and a whole number per mission step when T is a multiple of dt (so
-    every time bound of the formula falls on a sample; else a grid of T/MIN_SAMPLES)."""
+    """Return the dense samples per segment of duration T.
+
+    At least the smooth planner's MIN_SAMPLES, and a whole number per mission step when
+    T is a multiple of dt (so every time bound of the formula falls on a sample; else a
+    grid of T/MIN_SAMPLES).
+    """
     from stlplan.smooth.planner import MIN_SAMPLES
     per_dt = T / mission.dt
     if abs(per_dt - round(per_dt)) < 1e-9 and round(per_dt) >= 1:
@@ -436,8 +544,10 @@ def dense_per_segment(mission: Mission, T: float) -> int:
 
 
 def _sample(C: np.ndarray, S: int) -> np.ndarray:
-    """Piecewise curve with control points C (K, N+1, c) at S samples per segment
-    (joints once) and the end: (K S + 1, c)."""
+    """Sample the piecewise curve C (K, N+1, c) at S samples per segment and the end.
+
+    Joints once: (K S + 1, c).
+    """
     K, n1, _ = C.shape
     B = bz.basis(n1 - 1, np.arange(S) / S)
     body = np.einsum("sj,kjc->ksc", B, C).reshape(K * S, -1)
@@ -446,19 +556,41 @@ def _sample(C: np.ndarray, S: int) -> np.ndarray:
 
 def simulate(vehicle: Vehicle, start: np.ndarray, U: np.ndarray, T: float,
              times: np.ndarray) -> np.ndarray:
-    """The nonlinear model integrated by scipy's ``solve_ivp`` (RK45, rtol 1e-9) from
-    ``start`` under the input curves U (K, N+1, m) of segments of duration T, at
-    ``times``: states (len(times), n). Independent of the NLP's node equations."""
+    """Integrate the nonlinear model with scipy's ``solve_ivp``, independently of the NLP.
+
+    RK45, rtol 1e-9, from ``start`` under the input curves, at ``times``; independent of
+    the NLP's node equations.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The model.
+    start : numpy.ndarray
+        Initial state (n,).
+    U : numpy.ndarray
+        Input control points (K, N+1, m) of segments of duration ``T``.
+    T : float
+        Segment duration (time units).
+    times : numpy.ndarray
+        Output times.
+
+    Returns
+    -------
+    numpy.ndarray
+        States (len(times), n).
+    """
     return simulate_batch(vehicle, np.asarray(start)[None], np.asarray(U)[None], T, times)[0]
 
 
 def simulate_batch(vehicle: Vehicle, starts: np.ndarray, U: np.ndarray, T: float,
                    times: np.ndarray) -> np.ndarray:
-    """``simulate`` for V vehicles of one model at once (one ``solve_ivp`` on the stacked
-    state; the model's rhs is evaluated on (n, V) rows): starts (V, n), inputs U
-    (V, K, N+1, m) -> states (V, len(times), n). scipy's error norm is the RMS over all
-    V n components, so each vehicle's local error is within sqrt(V) times the 1e-9
-    tolerances."""
+    """Run ``simulate`` for V vehicles of one model at once (one ``solve_ivp``).
+
+    On the stacked state; the model's rhs is evaluated on (n, V) rows: starts (V, n),
+    inputs U (V, K, N+1, m) -> states (V, len(times), n). scipy's error norm is the RMS
+    over all V n components, so each vehicle's local error is within sqrt(V) times the
+    1e-9 tolerances.
+    """
     from scipy.integrate import solve_ivp
     V, K, n1, _ = U.shape
     n = starts.shape[1]
@@ -478,10 +610,32 @@ def simulate_batch(vehicle: Vehicle, starts: np.ndarray, U: np.ndarray, T: float
 
 def certify(mission: Mission, coefficients: dict[str, np.ndarray], K: int, N: int,
             solver: str = "scip", time_limit: float | None = 30.0) -> tuple[float | None, str]:
-    """A certified lower bound of the continuous-time robustness of the position curves
-    (K, N+1, 2) per agent, by the Bezier MILP encoding (``stlplan.smooth.encode``) with
-    every control point fixed: (rho, "") or (None, why not). The agents are planned there
-    as planar points (only their positions are fixed; bounds are not re-encoded)."""
+    """Certify a lower bound of the continuous-time robustness of fixed position curves.
+
+    By the Bezier MILP encoding (``stlplan.smooth.encode``) with every control point
+    fixed. The agents are planned there as planar points (only their positions are
+    fixed; bounds are not re-encoded).
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission.
+    coefficients : dict of str to numpy.ndarray
+        Position control points (K, N+1, 2) per agent.
+    K, N : int
+        Segments and degree.
+    solver : str, default "scip"
+        MILP solver.
+    time_limit : float or None, default 30.0
+        Solver limit (s).
+
+    Returns
+    -------
+    float or None
+        The certified bound (None: no certificate).
+    str
+        Empty, or why there is no certificate.
+    """
     from stlplan.dynamics.models import resolve_model
     from stlplan.logic.rewrite import nnf
     from stlplan.milp.model import ModelBuilder
@@ -530,10 +684,37 @@ def _segmentation(mission: Mission, plan: Plan, opt: RefineOptions) -> tuple[int
 
 
 def refine(mission: Mission, plan: Plan, options: Any = None) -> Plan:
-    """The plan's discrete structure re-solved on every agent's nonlinear model (module
-    docstring); a Plan of backend ``<plan.backend>+nlp`` with dense samples, position
-    coefficients, the dense monitor's robustness, the certified bound and the
-    simulation's deviation."""
+    """Re-solve the plan's discrete structure on every agent's nonlinear model (IPOPT).
+
+    The transcription and the three independent checks (dense monitor, MILP certifier,
+    ``solve_ivp`` simulation) are described in the module docstring.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission the reference plan was made for.
+    plan : Plan
+        The reference plan (a Bezier or sampled plan with trajectories).
+    options : RefineOptions or BernsteinOptions, optional
+        Transcription and solver options; a ``BernsteinOptions`` carries its time limit
+        and solver over (``as_refine_options``). None: the defaults.
+
+    Returns
+    -------
+    Plan
+        Backend ``<plan.backend>+nlp``: dense samples, position coefficients, the dense
+        monitor's robustness, the certified bound and the simulation's deviation.
+
+    Raises
+    ------
+    StlplanError
+        If the reference plan has no trajectories.
+
+    References
+    ----------
+    Cichella, Kaminer et al., "Optimal multi-vehicle motion planning using Bernstein
+    approximants", IEEE TAC 2021.
+    """
     opt = as_refine_options(options)
     if not plan.trajectories:
         raise StlplanError("refine: the reference plan has no trajectories")
@@ -572,7 +753,7 @@ def refine(mission: Mission, plan: Plan, options: Any = None) -> Plan:
 def check_refined(mission: Mission, source: str, curves: dict[str, tuple[np.ndarray, np.ndarray]],
                   K: int, N: int, T: float, opt: RefineOptions, report: SolverReport,
                   notes: Sequence[str], stats: dict, margin: float) -> Plan:
-    """The refined plan with its three independent checks (module docstring)."""
+    """Build the refined plan with its three independent checks (module docstring)."""
     S = dense_per_segment(mission, T)
     trajs = dense_trajectories(mission, curves, T, S)
     plan = Plan(mission.name, f"{source}+nlp", Status.OPTIMAL, trajs, report=report,

@@ -31,7 +31,7 @@ T_FINAL, Y0, YF, U_MAX = 2.0, 4.0, 39.392, 2.0
 
 
 def switch_time() -> float:
-    """The analytic switching time t_s of u* (time units)."""
+    """Return the analytic switching time t_s of u* (time units)."""
     return T_FINAL - math.log((6.0 * math.exp(T_FINAL) - YF) / 2.0)
 
 
@@ -68,7 +68,7 @@ class OcpResult:
 
 
 def solve(N: int, dense: int = 2001) -> OcpResult:
-    """The Bernstein solution of degree ``N`` (casadi Opti + IPOPT; the problem is an LP)."""
+    """Solve with Bernstein polynomials of degree ``N`` (casadi Opti + IPOPT; an LP)."""
     import time
 
     import casadi
@@ -102,5 +102,5 @@ def solve(N: int, dense: int = 2001) -> OcpResult:
 
 
 def error_table(degrees: tuple[int, ...] = (10, 20, 50, 100)) -> list[OcpResult]:
-    """The seed's convergence table: one ``solve`` per degree."""
+    """Reproduce the seed's convergence table: one ``solve`` per degree."""
     return [solve(N) for N in degrees]

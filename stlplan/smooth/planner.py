@@ -48,12 +48,41 @@ SAMPLED = "sampled"
 
 
 class EncodingBug(RuntimeError):
-    """The dense monitor found the plan below the certified bound: a bug in the
-    encoding (never reported as a verdict)."""
+    """The dense monitor found the plan below the certified bound: a bug in the encoding.
+
+    Never reported as a verdict.
+    """
 
 
 @dataclass(frozen=True)
 class BernsteinOptions:
+    """Options of the Bezier MILP planner (``plan_bernstein``; ``--backend bernstein``).
+
+    Parameters
+    ----------
+    degree : int, default DEFAULT_DEGREE (5)
+        Bezier degree per segment (C^1 joints need >= 2).
+    segments : int, optional
+        Number of segments K over the horizon; None: ``default_segments`` (and one retry
+        with 2K when the first segmentation certifies no plan).
+    solver : str, default "scip"
+        MILP solver, ``"scip"`` or ``"highs"``.
+    margin : float, optional
+        Certified robustness the plan must reach (atom units; default the mission's
+        ``option margin``, else ``DEFAULT_MARGIN``).
+    time_limit : float, optional
+        Solver wall-clock limit (s).
+    gap : float, optional
+        Relative optimality gap at which to stop.
+    threads : int, optional
+        Solver threads.
+    verbose : bool, default False
+        Print the solver's log.
+    refine : str, default "none"
+        ``"none"`` or ``"nonlinear"`` (the NLP of ``stlplan.smooth.nlp`` afterwards,
+        applied by the backend).
+    """
+
     degree: int = DEFAULT_DEGREE
     segments: int | None = None          #: None: ``default_segments``
     solver: str = "scip"
@@ -66,10 +95,22 @@ class BernsteinOptions:
 
 
 def default_segments(mission: Mission) -> int:
-    """K segments of T = horizon / K in [1, 2] time units: the K that puts the most time
-    bounds of the formula on joints (b K / horizon whole: a window that starts and ends
-    on joints maps onto segments without loss), then the fewest segments (the MILP's
-    binaries grow with K)."""
+    """Choose the number K of segments, each T = horizon / K in [1, 2] time units.
+
+    The K that puts the most time bounds of the formula on joints (b K / horizon whole: a
+    window that starts and ends on joints maps onto segments without loss), then the
+    fewest segments (the MILP's binaries grow with K).
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission (its formula and horizon).
+
+    Returns
+    -------
+    int
+        K >= 1.
+    """
     bounds = []
     for f in ast.walk(mission.formula):
         i = getattr(f, "interval", None)
@@ -87,18 +128,52 @@ def default_segments(mission: Mission) -> int:
 
 
 def _samples_per_segment(mission: Mission, K: int) -> int:
-    """At least MIN_SAMPLES, and so many that the sampling period divides dt (every
-    time bound, a multiple of dt, falls on a sample, and so does every joint): with
-    g = gcd(K, steps), S0 = steps / g samples per segment give the period dt g / K."""
+    """Return the dense samples per segment: at least MIN_SAMPLES, dividing dt.
+
+    Every time bound (a multiple of dt) then falls on a sample, and so does every
+    joint: with g = gcd(K, steps), S0 = steps / g samples per segment give the period
+    dt g / K.
+    """
     s0 = mission.steps // math.gcd(K, mission.steps)
     return s0 * math.ceil(MIN_SAMPLES / s0)
 
 
 def plan_bernstein(mission: Mission, opts: BernsteinOptions = BernsteinOptions()) -> Plan:
-    """Plan ``mission`` with piecewise Bezier curves (continuous-time STL, MILP). With
-    the default segmentation, a mission with no certified plan for it is tried once
+    """Plan ``mission`` with piecewise Bezier curves certified in continuous time (MILP).
+
+    With the default segmentation, a mission with no certified plan for it is tried once
     more with twice the segments (the encoding is conservative: shorter segments are
-    less so); an explicit ``segments`` is tried alone."""
+    less so); an explicit ``segments`` is tried alone. The plan is checked by the
+    monitor on dense samples and by certified clearances (module docstring).
+
+    Parameters
+    ----------
+    mission : Mission
+        The loaded mission (planar integrators, unicycles, cars, fixed-wing agents).
+    opts : BernsteinOptions, optional
+        Degree, segmentation and solver options.
+
+    Returns
+    -------
+    Plan
+        Backend ``"bernstein"``: dense samples, Bezier coefficients per agent, the
+        dense monitor's robustness, the certified bound (``milp_robustness``) and the
+        guarantee (``"continuous-time certified"`` when that bound is > 0, else
+        ``"sampled"``).
+
+    Raises
+    ------
+    StlplanError
+        If the mission minimises time (not encoded by this backend).
+    EncodingBug
+        If the dense monitor is below the certified bound (a bug, never a verdict).
+
+    References
+    ----------
+    Cichella, Kaminer et al., "Optimal multi-vehicle motion planning using Bernstein
+    approximants", IEEE TAC 2021 (Bernstein transcription, convex hull property);
+    docs/design.md "Smooth plans: the continuous-time Bezier MILP".
+    """
     if mission.objective.weight("time"):
         raise StlplanError("the bernstein backend does not encode `minimize time` yet; "
                            "use --backend milp")
@@ -115,7 +190,7 @@ def plan_bernstein(mission: Mission, opts: BernsteinOptions = BernsteinOptions()
 
 
 def _plan_with(mission: Mission, opts: BernsteinOptions, K: int, margin: float) -> Plan:
-    """The plan of ``mission`` with K segments (``plan_bernstein``)."""
+    """Plan ``mission`` with K segments (one try of ``plan_bernstein``)."""
     t0 = time.perf_counter()
     mb = ModelBuilder()
     w_rob = mission.objective.weight("robustness")
@@ -153,8 +228,28 @@ def _plan_with(mission: Mission, opts: BernsteinOptions, K: int, margin: float) 
 
 
 def check(mission: Mission, plan: Plan) -> Plan:
-    """The plan with the dense monitor's robustness and its certified clearances; raises
-    EncodingBug when the monitor is below the certified bound."""
+    """Check a Bezier plan independently of the MILP: dense monitor, bounds, clearances.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission.
+    plan : Plan
+        A plan with Bezier coefficients and dense samples.
+
+    Returns
+    -------
+    Plan
+        The plan with the dense monitor's robustness (lowered to minus the excess of a
+        violated state or input bound), its certified clearances and separations in
+        ``notes`` and ``stats``.
+
+    Raises
+    ------
+    EncodingBug
+        When the dense monitor is below the certified bound (by more than
+        ``AGREE_TOL``).
+    """
     dense = robustness(next_as_shift(mission.formula, mission.dt), plan.trace(),
                        mission.regions)
     certified = plan.milp_robustness
@@ -187,11 +282,26 @@ def check(mission: Mission, plan: Plan) -> Plan:
 
 def bound_violations(mission: Mission, plan: Plan, tol: float = 1e-6
                      ) -> list[tuple[str, float, tuple[str, float]]]:
-    """Each agent's state and input bounds evaluated on the plan's dense samples (an
-    independent check of the hodograph rows, and the only check of the bounds the
-    encoding leaves to the refinement, such as a car's turn rate): (agent, excess,
-    (the bound's text, the time of the worst excess)) for each bound exceeded by more
-    than ``tol``."""
+    """Evaluate each agent's state and input bounds on the plan's dense samples.
+
+    An independent check of the hodograph rows, and the only check of the bounds the
+    encoding leaves to the refinement, such as a car's turn rate.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission (its agents' bounds).
+    plan : Plan
+        The plan, with dense samples.
+    tol : float, default 1e-6
+        Excess (bound units) tolerated.
+
+    Returns
+    -------
+    list of (str, float, (str, float))
+        (agent, excess, (the bound's text, the time of the worst excess)) for each bound
+        exceeded by more than ``tol``.
+    """
     out = []
     for tr in plan.trajectories:
         agent = mission.agent(tr.agent)
@@ -209,8 +319,13 @@ def bound_violations(mission: Mission, plan: Plan, tol: float = 1e-6
 
 
 def round_down(x: float, digits: int = 4) -> str:
-    """``x`` rounded DOWN to ``digits`` significant digits (a printed lower bound must
-    stay a lower bound)."""
+    """Round ``x`` DOWN to ``digits`` significant digits: a printed lower bound stays one.
+
+    Examples
+    --------
+    >>> round_down(0.123456), round_down(2.0)
+    ('0.1234', '2')
+    """
     if x <= 0 or not math.isfinite(x):
         return f"{x:g}"
     scale = 10 ** (digits - 1 - math.floor(math.log10(x)))
@@ -218,9 +333,25 @@ def round_down(x: float, digits: int = 4) -> str:
 
 
 def clearances(mission: Mission, plan: Plan, tol: float = 1e-3) -> dict[tuple[str, str], float]:
-    """Per (agent, obstacle): a certified lower bound (metres) of the distance of the
-    agent's curve to the obstacle over every segment during which the obstacle exists
-    (moving obstacles: relative motion, exact as it is affine in t)."""
+    """Certify each agent's distance from each obstacle over the segments where it exists.
+
+    Moving obstacles: relative motion, exact as it is affine in t.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission (its obstacles).
+    plan : Plan
+        A plan with Bezier coefficients.
+    tol : float, default 1e-3
+        Tolerance (metres) of the certified distance.
+
+    Returns
+    -------
+    dict of (str, str) to float
+        Per (agent, obstacle): a certified lower bound (metres) of the distance of the
+        agent's curve to the obstacle.
+    """
     out = {}
     edges = np.concatenate([[0.0], np.cumsum(plan.durations)])
     for name, ctrl in plan.coefficients.items():
@@ -245,9 +376,26 @@ def clearances(mission: Mission, plan: Plan, tol: float = 1e-3) -> dict[tuple[st
 
 def separations(mission: Mission, plan: Plan, tol: float = 1e-3
                 ) -> dict[tuple[str, str], float]:
-    """Per pair of agents named together in a ``dist`` atom: a certified lower bound
-    (metres) of min over the whole plan of |p_a(t) - p_b(t)| (``curve_curve_distance``
-    segment by segment: hulls of the difference curve and subdivision)."""
+    """Certify the distance of each pair of agents named together in a ``dist`` atom.
+
+    ``curve_curve_distance`` segment by segment: hulls of the difference curve and
+    subdivision.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission (its ``dist`` atoms).
+    plan : Plan
+        A plan with Bezier coefficients.
+    tol : float, default 1e-3
+        Tolerance (metres) of the certified distance.
+
+    Returns
+    -------
+    dict of (str, str) to float
+        Per pair (sorted names): a certified lower bound (metres) of min over the whole
+        plan of |p_a(t) - p_b(t)|.
+    """
     pairs = {tuple(sorted((f.a, f.b))) for f in ast.walk(mission.formula)
              if isinstance(f, ast.Dist)}
     edges = np.concatenate([[0.0], np.cumsum(plan.durations)])
@@ -259,11 +407,13 @@ def separations(mission: Mission, plan: Plan, tol: float = 1e-3
 
 
 def _effort(mb: ModelBuilder, mission: Mission, enc: BezierEncoder, weight: float) -> None:
-    """Effort: integral of |u| (``option effort = l1``) or u^2 (``quadratic``) over the
-    plan, u the input's hodograph (velocity for a single integrator or a unicycle,
-    acceleration for a double integrator), replaced by the upper bound
-    sum_i |c_i| T / (M+1) (resp. c_i^2): by convexity (Jensen, the basis is a partition
-    of unity) |sum c_i b_i| <= sum |c_i| b_i, and int b_i = T / (M+1)."""
+    """Add the effort cost: an upper bound of the integral of |u| or u^2 over the plan.
+
+    ``option effort = l1`` or ``quadratic``; u is the input's hodograph (velocity for a
+    single integrator or a unicycle, acceleration for a double integrator), replaced by
+    the upper bound sum_i |c_i| T / (M+1) (resp. c_i^2): by convexity (Jensen, the basis
+    is a partition of unity) |sum c_i b_i| <= sum |c_i| b_i, and int b_i = T / (M+1).
+    """
     quadratic = mission.options.get("effort", "l1") == "quadratic"
     for v in enc.agents.values():
         r = 2 if v.agent.model == "double_integrator" else 1
@@ -281,8 +431,10 @@ def _effort(mb: ModelBuilder, mission: Mission, enc: BezierEncoder, weight: floa
 
 def _trajectories(mission: Mission, coeffs: dict[str, np.ndarray], T: float
                   ) -> tuple[Trajectory, ...]:
-    """Dense samples (``_samples_per_segment`` per segment, on one grid) of each agent's
-    states and inputs, from the curves and their hodographs."""
+    """Sample each agent's states and inputs densely, from the curves and their hodographs.
+
+    ``_samples_per_segment`` samples per segment, on one time grid.
+    """
     K = next(iter(coeffs.values())).shape[0]
     S = _samples_per_segment(mission, K)
     times = np.arange(K * S + 1) * (T / S)
@@ -306,8 +458,10 @@ def _trajectories(mission: Mission, coeffs: dict[str, np.ndarray], T: float
 
 
 def _sample(P: np.ndarray, T: float, S: int, r: int) -> np.ndarray:
-    """The r-th derivative of the piecewise curve P (K, N+1, d) at S samples per
-    segment plus the final time, ((K S + 1), d)."""
+    """Sample the r-th derivative of the piecewise curve P (K, N+1, d).
+
+    At S samples per segment plus the final time: ((K S + 1), d).
+    """
     K, n1, d = P.shape
     N = n1 - 1
     C = P

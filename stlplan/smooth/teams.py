@@ -1,6 +1,7 @@
-"""Teams of vehicles on Bezier curves: ``plan_team(mission, TeamOptions) -> Plan``
-(issue 16, item 4; the seeds' cooperative missions: Cichella, Kaminer et al., "Optimal
-planning strategies for multiple UAV missions"; BeBOT's multi-vehicle examples).
+"""Teams of vehicles on Bezier curves: ``plan_team(mission, TeamOptions) -> Plan``.
+
+Issue 16, item 4; the seeds' cooperative missions: Cichella, Kaminer et al., "Optimal
+planning strategies for multiple UAV missions"; BeBOT's multi-vehicle examples.
 
 Each agent flies ONE Bezier curve of degree N (every state and input, on its true
 nonlinear model: ``stlplan.smooth.nlp.Transcription``) from its start to its goal region
@@ -72,19 +73,45 @@ WITNESS_SPLITS = 4      #: stretches per piece tried as witnesses of F (``_Certi
 
 
 class CertifierBug(RuntimeError):
-    """The dense monitor found a team plan below its certified bound: a bug in the
-    certifier (never reported as a verdict)."""
+    """The dense monitor found a team plan below its certified bound: a certifier bug.
+
+    Never reported as a verdict.
+    """
 
 
 @dataclass(frozen=True)
 class TeamOptions:
-    """``degree`` N of each vehicle's curve; ``mode`` joint | sequential | auto;
-    ``joint_limit``: auto plans jointly up to this many vehicles; ``goal_margin``
-    (metres) inside the goal at arrival; ``separation_margin`` (metres) added to every
-    required distance in the NLP, so the certificate (tolerance ``tol``) clears it;
-    ``near`` (metres): pairs whose initial guesses come within d + near get rows;
-    ``separation_samples``: instants of the sampled separation rows (staggered arrivals
-    only); ``time_limit`` (s) per NLP; ``hessian``: IPOPT's exact | limited-memory."""
+    """Options of the team planner ``plan_team``.
+
+    Parameters
+    ----------
+    degree : int, default 10
+        Degree N of each vehicle's Bezier curve.
+    mode : str, default "auto"
+        ``"joint"`` (one NLP for all), ``"sequential"`` (one vehicle at a time, against
+        the curves already planned) or ``"auto"`` (joint up to ``joint_limit``).
+    joint_limit : int, default 12
+        Largest team ``"auto"`` plans jointly.
+    goal_margin : float, default 0.05
+        Depth (metres) inside the goal region at arrival.
+    separation_margin : float, default 0.01
+        Added (metres) to every required distance in the NLP, so that the certificate
+        (tolerance ``tol``) clears it.
+    near : float, default 2.0
+        Pairs whose initial guesses come within d + ``near`` (metres) get separation rows.
+    separation_samples : int, default 40
+        Instants of the sampled separation rows (staggered arrivals only).
+    time_limit : float or None, default 60.0
+        IPOPT wall-clock limit (s) per NLP.
+    effort_weight : float, default 1.0
+        Weight of the input effort in each NLP's cost.
+    time_weight : float, default 0.1
+        Weight of the arrival time in each NLP's cost.
+    tol : float, default 1e-3
+        Tolerance (metres) of the certified minimum distances.
+    hessian : str, default "exact"
+        IPOPT ``hessian_approximation``: ``"exact"`` or ``"limited-memory"``.
+    """
 
     degree: int = 10
     mode: str = "auto"
@@ -101,12 +128,24 @@ class TeamOptions:
 
 
 def wants_team(mission: Mission) -> bool:
-    """Whether ``plan --backend bernstein`` should plan ``mission`` with ``plan_team``
-    (THE routing rule, README "Smooth plans"): several agents and either a ``coordinate
-    arrival`` statement (free arrival times: the Bezier MILP's segment grid is fixed),
-    or a ``dist(a, b) >= d`` requirement with some agent that is not a planar integrator
-    (its separation must hold on its true model). Integrator teams go to the Bezier
-    MILP (``encode.EXACT_MODELS``), which encodes dist exactly and certifies it."""
+    """Decide whether ``plan --backend bernstein`` plans ``mission`` with ``plan_team``.
+
+    THE routing rule (README "Smooth plans"): several agents and either a ``coordinate
+    arrival`` statement (free arrival times: the Bezier MILP's segment grid is fixed), or
+    a ``dist(a, b) >= d`` requirement with some agent that is not a planar integrator
+    (its separation must hold on its true model). Integrator teams go to the Bezier MILP
+    (``encode.EXACT_MODELS``), which encodes dist exactly and certifies it.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission.
+
+    Returns
+    -------
+    bool
+        True for the team NLP.
+    """
     from stlplan.smooth.encode import EXACT_MODELS
     coordinated = mission.network is not None and mission.network.loc is not None and \
         mission.network.coordination.loc is not None
@@ -214,9 +253,11 @@ def _sym_position(ca, X, N: int, tau):
 def _separation(team: _Team, mission: Mission, pairs: dict, names: list[str],
                 fixed: dict[str, tuple[np.ndarray, float]], opts: TeamOptions,
                 common_tf: bool, order: dict[str, int]) -> None:
-    """Separation rows (distance d + separation_margin) for the given ``pairs`` between
-    the agents of this NLP and between them and ``fixed`` curves {name: (ctrl (N+1, 2),
-    tf)} (module docstring)."""
+    """Add separation rows (distance d + separation_margin) for the given ``pairs``.
+
+    Between the agents of this NLP, and between them and ``fixed`` curves
+    {name: (ctrl (N+1, 2), tf)} (module docstring).
+    """
     tr, ca, N = team.tr, team.tr.ca, team.tr.N
     for (a, b), d0 in pairs.items():
         d = d0 + opts.separation_margin
@@ -249,8 +290,11 @@ def _separation(team: _Team, mission: Mission, pairs: dict, names: list[str],
 
 
 def _initial(mission: Mission, name: str, goal: str, N: int, tf: float, bend: float = 0.0):
-    """Start -> goal centre at constant parameter speed, bowed sideways by ``bend``
-    times the trip length at mid-way (0: a straight line), heading along the curve."""
+    """Guess a curve: start -> goal centre at constant parameter speed, bowed by ``bend``.
+
+    Bowed sideways by ``bend`` times the trip length at mid-way (0: a straight line),
+    heading along the curve.
+    """
     agent = mission.agent(name)
     veh = agent_vehicle(agent)
     start = np.array([agent.start.get("x", 0.0), agent.start.get("y", 0.0)])
@@ -277,8 +321,10 @@ def _initial(mission: Mission, name: str, goal: str, N: int, tf: float, bend: fl
 # ------------------------------------------------------------------ pair distances
 
 def _pieces(X: np.ndarray, tf: float, edges: np.ndarray) -> np.ndarray:
-    """The curve X (N+1, c) on [0, tf], then held, split on the common ``edges``:
-    (len(edges)-1, N+1, c) control points (de Casteljau, exact)."""
+    """Split the curve X (N+1, c) on [0, tf], then held, on the common ``edges``.
+
+    Returns (len(edges)-1, N+1, c) control points (de Casteljau, exact).
+    """
     out = []
     for lo, hi in zip(edges[:-1], edges[1:], strict=True):
         out.append(_restrict(X, tf, lo, hi))
@@ -286,8 +332,10 @@ def _pieces(X: np.ndarray, tf: float, edges: np.ndarray) -> np.ndarray:
 
 
 def _restrict(X: np.ndarray, tf: float, lo: float, hi: float) -> np.ndarray:
-    """Control points (N+1, c) of the curve X on [0, tf] (held after tf) on [lo, hi],
-    which must not straddle tf (exact de Casteljau subdivision)."""
+    """Restrict the curve X on [0, tf] (held after tf) to [lo, hi]: control points (N+1, c).
+
+    [lo, hi] must not straddle tf (exact de Casteljau subdivision).
+    """
     if lo >= tf - 1e-12:
         return np.repeat(X[-1:], len(X), axis=0)
     s0, s1 = lo / tf, min(hi / tf, 1.0)
@@ -297,11 +345,13 @@ def _restrict(X: np.ndarray, tf: float, lo: float, hi: float) -> np.ndarray:
 
 def _pair_lower(pa: np.ndarray, pb: np.ndarray, edges: np.ndarray, d, precise: bool,
                 tol: float) -> np.ndarray:
-    """Certified lower bounds (..., K) of |a(t) - b(t)| on each piece, for pieces pa, pb
-    (..., K, N+1, 2) on ``edges`` (leading axes: pairs, all at once): the hull bound of
-    the difference curve (box and plane, ``distance._plane_lower``), and where that is
-    below the required d (scalar or (...,)) + 2 tol and ``precise``, hulls and
-    subdivision to ``tol`` (``curve_curve_distance``)."""
+    """Certify lower bounds (..., K) of |a(t) - b(t)| on each piece.
+
+    For pieces pa, pb (..., K, N+1, 2) on ``edges`` (leading axes: pairs, all at once):
+    the hull bound of the difference curve (box and plane, ``distance._plane_lower``),
+    and where that is below the required d (scalar or (...,)) + 2 tol and ``precise``,
+    hulls and subdivision to ``tol`` (``curve_curve_distance``).
+    """
     diff = pa - pb
     low = _plane_lower(diff.reshape(-1, *diff.shape[-2:])).reshape(diff.shape[:-2])
     if precise:
@@ -316,9 +366,11 @@ def _pair_lower(pa: np.ndarray, pb: np.ndarray, edges: np.ndarray, d, precise: b
 
 def _closest(curves: dict[str, tuple[np.ndarray, float]], pairs: dict[tuple[str, str], float],
              horizon: float, precise: bool, tol: float) -> dict[tuple[str, str], float]:
-    """Certified lower bound of the minimum distance over [0, horizon] of each pair of
-    ``curves`` {name: (position ctrl (N+1, 2), tf)}, all pairs in one batch on the
-    pieces between every arrival time."""
+    """Certify the minimum distance over [0, horizon] of each pair of ``curves``.
+
+    ``curves`` {name: (position ctrl (N+1, 2), tf)}; all pairs in one batch on the
+    pieces between every arrival time.
+    """
     if not pairs:
         return {}
     names = sorted({n for p in pairs for n in p})
@@ -344,10 +396,12 @@ def _pairs_lower(pieces: dict[str, np.ndarray], pairs: dict[tuple[str, str], flo
 
 def _unreachable(mission: Mission, goals: dict[str, str], interval: float,
                  order: dict[str, int]) -> list[str]:
-    """Vehicles that no trajectory within their speed bound brings to their goal
-    region in time: the straight-line distance to the region over the speed bound
-    exceeds the latest arrival the horizon allows (the mission's, minus the later
-    arrivals' intervals). A proof of infeasibility of the mission; empty when none."""
+    """List the vehicles that no trajectory within their speed bound brings to their goal in time.
+
+    The straight-line distance to the region over the speed bound exceeds the latest
+    arrival the horizon allows (the mission's, minus the later arrivals' intervals). A
+    proof of infeasibility of the mission; empty when none.
+    """
     import shapely
     out = []
     n = len(mission.agents)
@@ -371,8 +425,10 @@ def _unreachable(mission: Mission, goals: dict[str, str], interval: float,
 
 
 def _speed_bound(mission: Mission, name: str) -> float | None:
-    """The most the vehicle's speed can be: a fixed wing's airspeed, a unicycle's bound
-    on v; None when the model has no such bound."""
+    """Return the most the vehicle's speed can be, or None when the model has no bound.
+
+    A fixed wing's airspeed, a unicycle's bound on v.
+    """
     agent = mission.agent(name)
     if agent.model == "fixed_wing":
         return float(agent.params["speed"])
@@ -388,8 +444,11 @@ def _speed_bound(mission: Mission, name: str) -> float | None:
 
 @dataclass
 class _Solved:
-    """One group's solution: curves {name: (X, U)}, arrival times, IPOPT's status, the
-    seconds in IPOPT, the row counts of the last NLP and its separation pairs."""
+    """One group's solution and what solving it cost.
+
+    Curves {name: (X, U)}, arrival times, IPOPT's status, the seconds in IPOPT, the row
+    counts of the last NLP and its separation pairs.
+    """
 
     curves: dict[str, tuple[np.ndarray, np.ndarray]]
     tfs: dict[str, float]
@@ -404,9 +463,11 @@ def _solve_group(mission: Mission, group: list[str], goals, pairs, opts: TeamOpt
                  fixed_tf: dict[str, float], interval: float, order: dict[str, int],
                  planned: dict[str, tuple[np.ndarray, float]], common: bool,
                  t_first: float, by_name: dict[str, list[tuple[str, str]]]) -> _Solved:
-    """The NLP of ``group`` against the ``planned`` curves {name: (ctrl, tf)}: initial
-    guesses straight, then bent (``BENDS``); rows for the pairs that can come close,
-    more rows and a warm re-solve when an unrowed pair comes closer than allowed."""
+    """Solve the NLP of ``group`` against the ``planned`` curves {name: (ctrl, tf)}.
+
+    Initial guesses straight, then bent (``BENDS``); rows for the pairs that can come
+    close, more rows and a warm re-solve when an unrowed pair comes closer than allowed.
+    """
     relevant = {p: pairs[p] for n in group for p in by_name.get(n, ())
                 if all(x in group or x in planned for x in p)}
     guess_tf = {n: fixed_tf.get(n, t_first + interval * order[n]) for n in group}
@@ -446,7 +507,36 @@ def _solve_group(mission: Mission, group: list[str], goals, pairs, opts: TeamOpt
 
 
 def plan_team(mission: Mission, options: TeamOptions | None = None) -> Plan:
-    """Plan the team of ``mission`` (module docstring)."""
+    """Plan the team of ``mission``: one Bezier curve per vehicle on its nonlinear model.
+
+    Separation and arrival coordination, the joint/sequential modes and the checks
+    independent of the NLP are described in the module docstring.
+
+    Parameters
+    ----------
+    mission : Mission
+        A mission of several agents, each with one goal region (``wants_team``).
+    options : TeamOptions, optional
+        Degree, mode, margins and limits; None: the defaults.
+
+    Returns
+    -------
+    Plan
+        Backend ``"bernstein-team"``: dense samples, the dense monitor's robustness,
+        the certified pairwise distances and ``certified_robustness``; status
+        infeasible (with the vehicle named) when a vehicle cannot reach its goal
+        within the horizon at its speed bound.
+
+    Raises
+    ------
+    StlplanError
+        If ``options.mode`` is not auto, joint or sequential.
+
+    References
+    ----------
+    Cichella, Kaminer et al., "Optimal planning strategies for multiple UAV missions"
+    (temporal and spatial separation by Bernstein coefficients).
+    """
     opts = options or TeamOptions()
     if opts.mode not in ("auto", "joint", "sequential"):
         raise StlplanError(f"plan_team: mode must be auto, joint or sequential, got {opts.mode!r}")
@@ -509,14 +599,14 @@ def plan_team(mission: Mission, options: TeamOptions | None = None) -> Plan:
 
 
 def _speed(mission: Mission, name: str) -> float:
-    """A speed to guess arrival times by: the speed bound (1 when there is none)."""
+    """Return a speed to guess arrival times by: the speed bound (1 when there is none)."""
     v = _speed_bound(mission, name)
     return 1.0 if v is None else v
 
 
 def _tf_guess(mission: Mission, goals: dict[str, str], names: list[str], interval: float,
               order: dict[str, int]) -> float:
-    """The first arrival time at which every trip is possible at its speed (straight)."""
+    """Return the first arrival time at which every trip is possible at its speed (straight)."""
     need = max(_trip(mission, n, goals[n]) / _speed(mission, n) - interval * order[n]
                for n in names)
     top = mission.horizon - interval * (len(mission.agents) - 1)
@@ -536,8 +626,10 @@ class _NotCertified(Exception):
 
 
 class _Certifier:
-    """A lower bound of the continuous-time robustness, on [lo, hi], of formulas (NNF)
-    over piecewise Bezier position curves (``certified_robustness``)."""
+    """Bound below the continuous-time robustness of NNF formulas over Bezier position curves.
+
+    On [lo, hi], over piecewise Bezier position curves (``certified_robustness``).
+    """
 
     def __init__(self, mission: Mission, coeffs: dict[str, np.ndarray], edges: np.ndarray,
                  h: float, pair_bounds: dict[tuple[str, str], np.ndarray], tol: float):
@@ -583,17 +675,22 @@ class _Certifier:
         raise _NotCertified(f"{type(f).__name__} is not bounded on team plans")
 
     def _window_end(self, i: ast.Interval, c: ast.Formula, hi: float) -> float:
-        """Where a window from time ``hi`` ends: ``hi + b``, or for an unbounded operator
-        the last instant at which the operand's own horizon fits (the monitor's rule)."""
+        """Return where a window from time ``hi`` ends.
+
+        ``hi + b``, or for an unbounded operator the last instant at which the operand's own
+        horizon fits (the monitor's rule).
+        """
         if i.bounded:
             return min(hi + i.hi, self.end)
         return self.end - horizon_steps(c, self.m.dt) * self.m.dt
 
     def _eventually(self, i: ast.Interval, c: ast.Formula, lo: float, hi: float,
                     depth: int) -> float:
-        """F: a witness instant s in every window [t + a, t + b], t in [lo, hi], i.e.
-        s in [hi + a, lo + b]; only sample instants count as witnesses (so the bound
-        holds for the sampled monitor too). [lo, hi] is halved when that is empty."""
+        """Bound F: a witness instant s in every window [t + a, t + b], t in [lo, hi].
+
+        That is s in [hi + a, lo + b]; only sample instants count as witnesses (so the bound
+        holds for the sampled monitor too). [lo, hi] is halved when that is empty.
+        """
         wlo, whi = hi + i.lo, self._window_end(i, c, lo)
         if wlo > whi + 1e-12:
             if hi - lo > 1e-9 and depth < 8:
@@ -659,20 +756,41 @@ class _Certifier:
 def certified_robustness(mission: Mission, coeffs: dict[str, np.ndarray], edges: np.ndarray,
                          h: float, pair_bounds: dict[tuple[str, str], np.ndarray],
                          tol: float = 1e-3) -> tuple[float | None, str]:
-    """A lower bound of the robustness of ``mission.formula`` at t = 0, both in
-    continuous time and on any sample grid of period ``h``, for the position curves
-    ``coeffs`` {agent: (K, N+1, 2)} on the pieces between ``edges``; ``pair_bounds``
-    {(a, b): (K,)} certified lower bounds of each pair's distance per piece.
+    """Bound below the robustness of ``mission.formula`` at t = 0 over Bezier position curves.
 
-    Atoms on a piece (or part of one, by exact subdivision), as the Bezier MILP encodes
-    them (``stlplan.smooth.encode``): ``in(R)`` the least polyhedral margin of the
-    control points inside R's faces (``halfplanes``, inscribed for circles), ``!in(R)``
-    the best single face with every control point beyond it (circumscribed), affine
-    margins being Bezier polynomials whose values lie between their control points';
-    ``dist(a, b) >= d`` the certified distance minus d. ``&``/``|``: min/max; ``G``:
-    the least bound over the pieces its windows touch; ``F``: the best bound over sample
-    instants in every window. (None, why) for a construct it does not bound (until,
-    next, predicates on other signals, moving regions)."""
+    Both in continuous time and on any sample grid of period ``h``. Atoms on a piece (or
+    part of one, by exact subdivision), as the Bezier MILP encodes them
+    (``stlplan.smooth.encode``): ``in(R)`` the least polyhedral margin of the control
+    points inside R's faces (``halfplanes``, inscribed for circles), ``!in(R)`` the best
+    single face with every control point beyond it (circumscribed), affine margins being
+    Bezier polynomials whose values lie between their control points'; ``dist(a, b) >=
+    d`` the certified distance minus d. ``&``/``|``: min/max; ``G``: the least bound over
+    the pieces its windows touch; ``F``: the best bound over sample instants in every
+    window.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission.
+    coeffs : dict of str to numpy.ndarray
+        Position control points (K, N+1, 2) per agent, on the pieces between ``edges``.
+    edges : numpy.ndarray
+        The K+1 piece boundaries (time units).
+    h : float
+        Sample period (time units) of the grids the bound also holds on.
+    pair_bounds : dict of (str, str) to numpy.ndarray
+        Certified lower bounds (K,) of each pair's distance per piece (metres).
+    tol : float, default 1e-3
+        Tolerance (metres) of the certified distances.
+
+    Returns
+    -------
+    float or None
+        The bound; None for a construct it does not bound (until, next, predicates on
+        other signals, moving regions).
+    str
+        Empty, or why there is no bound.
+    """
     try:
         cert = _Certifier(mission, coeffs, edges, h, pair_bounds, tol)
         return cert.bound(nnf(mission.formula), 0.0, 0.0), ""
@@ -681,9 +799,11 @@ def certified_robustness(mission: Mission, coeffs: dict[str, np.ndarray], edges:
 
 
 def _simulated_deviation(mission: Mission, curves, tfs, trajs) -> float:
-    """Max over vehicles and samples up to its arrival of |simulated - planned position|:
-    the nonlinear model integrated (``nlp.simulate_batch``, the vehicles of one model
-    and arrival time together) under the plan's input curves."""
+    """Return the largest |simulated - planned position| over vehicles and samples.
+
+    Up to each vehicle's arrival; the nonlinear model integrated (``nlp.simulate_batch``,
+    the vehicles of one model and arrival time together) under the plan's input curves.
+    """
     groups: dict[tuple, list] = {}
     for tj in trajs:
         veh = agent_vehicle(mission.agent(tj.agent))
@@ -704,8 +824,11 @@ def _simulated_deviation(mission: Mission, curves, tfs, trajs) -> float:
 
 def _check_team(mission: Mission, curves, tfs, pairs, opts: TeamOptions, mode: str,
                 arrival: str, interval: float, report: SolverReport, rows: dict) -> Plan:
-    """The team plan with its independent checks (module docstring): dense monitor,
-    certified pair distances, certified robustness (the guarantee), simulation."""
+    """Check a team plan independently of the NLP (module docstring).
+
+    Dense monitor, certified pair distances, certified robustness (the guarantee),
+    simulation.
+    """
     from stlplan.smooth.planner import MIN_SAMPLES
     edges = np.unique(np.concatenate([[0.0, mission.horizon], [min(t, mission.horizon)
                                                                for t in tfs.values()]]))
