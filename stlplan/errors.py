@@ -8,7 +8,23 @@ from stlplan.source import Loc
 
 
 class StlplanError(Exception):
-    """Base of all errors stlplan raises on bad input or usage."""
+    """Base of all errors stlplan raises on bad input or usage.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong and what was expected, naming the file, option or name.
+    loc : Loc, optional
+        Where in a source text (file:line:col); the message then shows the line with a
+        caret under the column.
+    hint : str, optional
+        How to fix it, printed on a line of its own.
+
+    Examples
+    --------
+    >>> print(StlplanError("--rate: expected a positive number, got -1"))
+    error: --rate: expected a positive number, got -1
+    """
 
     def __init__(self, message: str, loc: Loc | None = None, hint: str | None = None):
         super().__init__(message)

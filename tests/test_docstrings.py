@@ -30,9 +30,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 #: Parameters section from that module's owner. xfail(strict): the test fails as soon
 #: as one is complete, so that it is taken off this list and checked from then on.
 PENDING = {"load_mission", "track", "TrackOptions", "SimulateOptions", "simulate_formation",
-           "FormationResult", "follow_mission", "FollowResult",
-           # stlplan/errors.py: the subclasses are complete once their base is
-           "StlplanError", "SpecError", "SpecSyntaxError", "TraceError"}
+           "FormationResult"}
 
 _HEADER = re.compile(r"^(\w[\w ]*)\n-{3,}\s*$", re.M)
 

@@ -52,10 +52,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="write the run, errors and verdict as JSON")
     p.add_argument("--plot", metavar="OUT.png", type=T.output_path,
                    help="paths and vehicles, path and coordination errors against time")
-    p.add_argument("--disturbance", type=T.BOUND, default=0.0, metavar="D",
-                   help="a constant water current of D m/s in a seeded direction, unknown "
-                        "to the controllers (default 0)")
-    from stlplan.cli_args import add_seed, add_trigger
+    from stlplan.cli_args import add_bounds, add_seed, add_trigger
+    add_bounds(p, "--disturbance", "a constant water current (m/s) in a seeded direction, "
+               "unknown to the controllers: a number is its speed; x=B,y=B its largest "
+               "components (the seeded direction's unit vector scaled by them; default 0)")
     add_seed(p, "current's direction, and of drop-outs when the network gives no seed")
     p.add_argument("--duration", type=T.SECONDS, default=None, metavar="T",
                    help="seconds to simulate (default: the mission horizon)")
@@ -69,7 +69,39 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 @dataclass
 class FollowResult:
-    """A path-following run and the monitor's verdict on it."""
+    """A path-following run and the monitor's verdict on it.
+
+    Parameters
+    ----------
+    mission : str
+        The mission's name.
+    agents : tuple of str
+        The vehicles, in the order of every per-agent axis below.
+    mode : str
+        The coordination: ``"none"``, ``"leader"`` (leader-follower speed adaptation) or
+        ``"consensus"`` (decentralised, over the mission's network); Xiang, Lapierre and
+        Jouvencel (seed 003).
+    run : Run
+        The simulated states (x, y, psi, u, v, r per vehicle) and inputs (tau_u, tau_r).
+    paths : tuple of Path
+        Each vehicle's path.
+    path_error : numpy.ndarray
+        (K, n) distance of each vehicle to its path (m).
+    eta : numpy.ndarray
+        (K, n) normalised along-path distance of each vehicle (0 at the start, 1 at the
+        end of its path).
+    coordination_error : numpy.ndarray or None
+        (K,) the spread of ``eta`` across the team; None without coordination.
+    tracking_error : dict of str to numpy.ndarray
+        Agent -> (K,) distance to its path-tracking reference (m), where tracked.
+    requirements : list of (str, float)
+        Each requirement's name and the monitor's robustness on the run.
+    verdict : str
+        ``"satisfied"`` when every requirement's robustness is positive, else
+        ``"violated"`` (``"unknown"`` until the run is judged).
+    notes : tuple of str
+        What the run did that a reader should know.
+    """
 
     mission: str
     agents: tuple[str, ...]
@@ -144,19 +176,56 @@ def vehicles_of(mission):
     return out
 
 
-def follow_mission(mission, *, duration: float | None = None, disturbance: float = 0.0,
+def follow_mission(mission, *, duration: float | None = None,
+                   disturbance: float | dict | tuple = 0.0,
                    seed: int = 0, trigger: float | None = None,
                    delays: dict[str, float] | None = None) -> FollowResult:
-    """Simulate ``mission``'s path following for ``duration`` s (default: its horizon)
-    and monitor its requirements on the executed run (the Python API of ``stlplan
-    follow``). ``disturbance``: a constant current (m/s) in a direction drawn from
-    ``seed``; ``trigger``/``delays`` shape the consensus mode's communication."""
+    """Simulate ``mission``'s path following and monitor its requirements on the run.
+
+    The Python API of ``stlplan follow``: underactuated AUVs (or unicycles) follow
+    their paths in the Serret-Frenet frame, coordinated as the mission's ``follow``
+    block says (Xiang, Lapierre and Jouvencel, seed 003).
+
+    Parameters
+    ----------
+    mission : Mission
+        A mission with a ``follow`` block.
+    duration : float, optional
+        Simulated time (s); default the mission's horizon.
+    disturbance : float or dict or tuple, default 0.0
+        A constant current (m/s) in a direction drawn from ``seed``: a number is its
+        speed; ``{"x": B, "y": B}`` (``"AGENT.x"`` for one vehicle) the half-axes that
+        scale the direction (``cli_types.ellipsoid``).
+    seed : int, default 0
+        Seeds the current's direction and a randomised network.
+    trigger : float, optional
+        Event-trigger threshold of the consensus mode's broadcasts (normalised
+        along-path distance); None broadcasts every step.
+    delays : dict of str to float, optional
+        Per-agent communication delay (s) of the consensus mode; default the network's.
+
+    Returns
+    -------
+    FollowResult
+        The run, its derived signals and the monitor's verdict.
+
+    Raises
+    ------
+    StlplanError
+        A ``disturbance`` name that is not a component or agent.
+    """
+    from stlplan.cli_types import ellipsoid
     from stlplan.control import coordinated_paths as cp
     from stlplan.control.network import mission_topology
 
     vehicles = vehicles_of(mission)
     f = mission.following
     names = tuple(v.name for v in vehicles)
+    speed, axes = ellipsoid(disturbance, names, ("x", "y"), "--disturbance",
+                            "current's components (the auv's x', y')")
+    current = cp.current_of(speed, len(vehicles), seed) if speed else None
+    if current is not None and axes is not None:
+        current = current * axes / speed
     duration = mission.horizon if duration is None else duration
     steps = round(duration / mission.dt)
     comms = None
@@ -166,8 +235,7 @@ def follow_mission(mission, *, duration: float | None = None, disturbance: float
                                        for n in names), trigger)
     run = cp.simulate(vehicles, steps * mission.dt, mission.dt,
                       cp.Coordination(f.mode, f.leader, f.gain), comms=comms,
-                      current=cp.current_of(disturbance, len(vehicles), seed)
-                      if disturbance else None)
+                      current=current)
     return _judge(mission, vehicles, run, f.mode)
 
 
@@ -226,18 +294,7 @@ def run(args) -> int:
 
     from stlplan.mission.overrides import overrides
     mission = load_mission(args.spec, overrides(args))
-    names = [a.name for a in mission.agents]
-    delays = {}
-    for item in args.delay:
-        agent, _, value = item.partition("=")
-        if agent not in names:
-            raise StlplanError(f"--delay {item}: no agent {agent!r} (agents: {', '.join(names)})")
-        try:
-            delays[agent] = float(value)
-        except ValueError:
-            raise StlplanError(f"--delay {item}: expected AGENT=T with T seconds") from None
-        if not 0 <= delays[agent] < float("inf"):
-            raise StlplanError(f"--delay {item}: expected a finite delay T >= 0 (seconds)")
+    delays = T.agent_times(args.delay, [a.name for a in mission.agents], "--delay", lo=0.0)
     if args.duration is not None and round(args.duration / mission.dt) < 1:
         raise StlplanError(f"--duration {args.duration:g}: shorter than one time step "
                            f"({mission.dt:g} s)")
