@@ -8,13 +8,15 @@ The Python API mirrors the ``stlplan`` command:
 0.5
 """
 
-from stlplan.errors import SpecError, SpecSyntaxError, StlplanError, TraceError
-
 __version__ = "0.1.0"
 
 #: names imported on first use (PEP 562), so that ``import stlplan`` (and the ``stlplan``
-#: command's start, where a Ctrl-C must not meet half-done imports) stays cheap
-_LAZY = {**dict.fromkeys(("Dialect", "Policy", "Result", "Trace", "Verdict", "evaluate",
+#: command's start, where a Ctrl-C must not meet half-done imports) stays cheap: even
+#: the errors, whose ``Loc`` is a dataclass (``dataclasses`` imports ``inspect``, 15 ms,
+#: a sixth of ``stlplan --help``)
+_LAZY = {**dict.fromkeys(("SpecError", "SpecSyntaxError", "StlplanError", "TraceError"),
+                         "stlplan.errors"),
+         **dict.fromkeys(("Dialect", "Policy", "Result", "Trace", "Verdict", "evaluate",
                           "horizon_steps", "horizon_time", "nnf", "parse_formula",
                           "robustify", "robustness", "robustness_signal", "to_text"),
                          "stlplan.logic"),
@@ -31,9 +33,10 @@ _LAZY = {**dict.fromkeys(("Dialect", "Policy", "Result", "Trace", "Verdict", "ev
          **dict.fromkeys(("falsify", "TrackLoop", "VerifyLoop", "CoopLoop"),
                          "stlplan.campaign.falsify"),
          **dict.fromkeys(("load_campaign", "loads_campaign"), "stlplan.campaign.campaign_file"),
+         **dict.fromkeys(("vehicle_model", "VehicleModel"), "stlplan.dynamics.vehicles"),
          "run_campaign": "stlplan.campaign.sweep"}
 
-__all__ = ["SpecError", "SpecSyntaxError", "StlplanError", "TraceError", *_LAZY]
+__all__ = list(_LAZY)
 
 
 def __getattr__(name: str):

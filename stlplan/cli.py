@@ -10,7 +10,7 @@ import math
 import os
 import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Collection, Sequence
 
 from stlplan import cli_types as T
 from stlplan.status import (EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_NO, EXIT_OK, EXIT_UNKNOWN,
@@ -33,29 +33,109 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="formula dialect (default: the mission's, else STL)")
 
 
+def terminal_columns() -> int:
+    """The terminal's width in characters, as ``shutil.get_terminal_size`` finds it
+    ($COLUMNS if a positive number, else the width of the terminal on stdout, else 80),
+    without importing shutil (and its compression modules: 4 ms of each start)."""
+    try:
+        columns = int(os.environ["COLUMNS"])
+    except (KeyError, ValueError):
+        columns = 0
+    if columns > 0:
+        return columns
+    try:
+        return os.get_terminal_size(sys.__stdout__.fileno()).columns or 80
+    except (AttributeError, ValueError, OSError):
+        return 80
+
+
+class Formatter(argparse.HelpFormatter):
+    """argparse's help layout with its default width (the terminal's less 2), found by
+    ``terminal_columns``: argparse makes a formatter for every argument it adds."""
+
+    def __init__(self, prog: str, indent_increment: int = 2, max_help_position: int = 24,
+                 width: int | None = None):
+        super().__init__(prog, indent_increment, max_help_position,
+                         terminal_columns() - 2 if width is None else width)
+
+
 class Parser(argparse.ArgumentParser):
     """argparse with a one-paragraph error: the command, the option and what was
     expected, and where the usage is (exit 2)."""
+
+    def __init__(self, *args, formatter_class: type[argparse.HelpFormatter] = Formatter,
+                 **kwargs):
+        super().__init__(*args, formatter_class=formatter_class, **kwargs)
 
     def error(self, message: str):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n  (usage: {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from stlplan.cli_args import Refused, add_plan_options
+def build_parser(only: Collection[str] | None = None) -> argparse.ArgumentParser:
+    """The ``stlplan`` argument parser: every command with all its arguments (``only``
+    None), or only the commands in ``only`` built (with any other command their module
+    registers), the rest listed by name and one-line help (``main``'s start-up:
+    ``stlplan --help`` lists the commands without importing their modules, ``stlplan CMD``
+    builds CMD alone). A built command parses the same either way: argparse hands the
+    words after the command to that command's parser alone."""
     ap = Parser(prog="stlplan", description="Plans that provably satisfy "
                                  "timed temporal logic missions (STL, MTL, MITL).")
     from stlplan import __version__
     ap.add_argument("--version", action="version", version=f"stlplan {__version__}")
-    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    # prog given: argparse would otherwise lay out a usage line to find it
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND", prog="stlplan",
+                            action=Commands)
+    for name, (help_, add_arguments) in BUILTIN_COMMANDS.items():
+        if only is None or name in only:
+            add_arguments(sub.add_parser(name, help=help_))
+        else:
+            sub.list_only(name, help_)
+    # Commands that live with their package: each module has a cheap-to-import
+    # ``register(sub)`` that adds its subparser and sets ``run``.
+    for module in COMMAND_MODULES:
+        listed = COMMAND_HELP.get(module)
+        if only is None or listed is None or not set(listed).isdisjoint(only):
+            importlib.import_module(module).register(sub)
+        else:
+            for name, help_ in listed.items():
+                sub.list_only(name, help_)
+    return ap
 
+
+class Commands(argparse._SubParsersAction):
+    """argparse's sub-commands, of which some may be only listed: their name and help
+    shown by ``--help`` and accepted as choices, no parser made (an ArgumentParser
+    costs 0.5 ms, most of it gettext looking for translations). ``main`` builds the
+    command it runs (``_parser_for``); parsing a listed-only one is a bug."""
+
+    def list_only(self, name: str, help: str) -> None:
+        """List command ``name`` with its one-line ``help``, without a parser."""
+        self._choices_actions.append(self._ChoicesPseudoAction(name, (), help))
+        self._name_parser_map[name] = None
+
+
+def _parser_for(argv: Sequence[str]) -> argparse.ArgumentParser:
+    """The parser ``main`` needs for ``argv``: its command word (the first word not
+    starting with '-': the top-level options take no value) built alone when it is
+    listed in ``BUILTIN_COMMANDS`` or ``COMMAND_HELP``, else every command (an unlisted
+    module's command, or a word that is no command, which argparse's error answers with
+    the list of all)."""
+    command = next((w for w in argv if not w.startswith("-")), None)
+    if command is None:
+        return build_parser(only=())
+    listed = {*BUILTIN_COMMANDS, *(n for names in COMMAND_HELP.values() for n in names)}
+    return build_parser(only=(command,) if command in listed else None)
+
+
+def _check_arguments(p: argparse.ArgumentParser) -> None:
     from stlplan.mission.overrides import add_set_argument
-    p = sub.add_parser("check", help="parse and validate a mission file, print its summary")
     p.add_argument("spec", type=T.input_path, help="mission file (*.stl)")
     add_set_argument(p)
     p.set_defaults(run=cmd_check)
 
-    p = sub.add_parser("fmt", help="print the canonical form of a mission or formula")
+
+def _fmt_arguments(p: argparse.ArgumentParser) -> None:
+    from stlplan.mission.overrides import add_set_argument
     p.add_argument("spec", nargs="?", type=T.input_path, help="mission file (*.stl)")
     p.add_argument("--formula", help="a formula instead of a mission file")
     p.add_argument("--nnf", action="store_true", help="print formulas in negation normal form")
@@ -65,9 +145,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_set_argument(p)
     p.set_defaults(run=cmd_fmt)
 
-    p = sub.add_parser("monitor", help="robustness and verdict of a trace (CSV)",
-                       description="Robustness at t = 0 and the verdict of a formula on a "
-                       "trace. Exit 0 satisfied, 1 violated, 3 unknown, 2 bad input.")
+
+def _monitor_arguments(p: argparse.ArgumentParser) -> None:
+    p.description = ("Robustness at t = 0 and the verdict of a formula on a trace. "
+                     "Exit 0 satisfied, 1 violated, 3 unknown, 2 bad input.")
     p.add_argument("paths", nargs="+", metavar="PATH", type=T.input_path,
                    help="SPEC.stl TRACE (CSV, - for stdin, or a plan/execution JSON); "
                         "with --formula, [SPEC.stl] TRACE (the mission supplying regions "
@@ -96,10 +177,13 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
     p.set_defaults(run=cmd_monitor)
 
-    p = sub.add_parser("plan", help="plan a mission; the plan is re-checked by the monitor",
-                       description="Plan a mission. Exit 0 satisfied plan, 1 no plan exists "
-                       "within the horizon (proved infeasible), 3 solver gave up (the best "
-                       "plan found, if any, is still written), 2 bad input.")
+
+def _plan_arguments(p: argparse.ArgumentParser) -> None:
+    from stlplan.cli_args import Refused, add_plan_options
+    from stlplan.mission.overrides import add_set_argument
+    p.description = ("Plan a mission. Exit 0 satisfied plan, 1 no plan exists within "
+                     "the horizon (proved infeasible), 3 solver gave up (the best plan "
+                     "found, if any, is still written), 2 bad input.")
     p.add_argument("spec", type=T.input_path, help="mission file (*.stl)")
     add_set_argument(p)
     add_plan_options(p)
@@ -121,14 +205,19 @@ def build_parser() -> argparse.ArgumentParser:
                         "the certified clearances")
     p.set_defaults(run=cmd_plan)
 
-    p = sub.add_parser("doctor", help="which solvers and backends are usable here")
+
+def _doctor_arguments(p: argparse.ArgumentParser) -> None:
     p.set_defaults(run=cmd_doctor)
 
-    # Commands that live with their package: each module has a cheap-to-import
-    # ``register(sub)`` that adds its subparser and sets ``run``.
-    for module in COMMAND_MODULES:
-        importlib.import_module(module).register(sub)
-    return ap
+
+#: the commands of this module: one-line help, and the function adding the arguments
+BUILTIN_COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None]]] = {
+    "check": ("parse and validate a mission file, print its summary", _check_arguments),
+    "fmt": ("print the canonical form of a mission or formula", _fmt_arguments),
+    "monitor": ("robustness and verdict of a trace (CSV)", _monitor_arguments),
+    "plan": ("plan a mission; the plan is re-checked by the monitor", _plan_arguments),
+    "doctor": ("which solvers and backends are usable here", _doctor_arguments),
+}
 
 
 COMMAND_MODULES: tuple[str, ...] = (
@@ -141,6 +230,32 @@ COMMAND_MODULES: tuple[str, ...] = (
     "stlplan.campaign.falsify_command",
     "stlplan.campaign.command",
 )
+
+#: the commands each module of ``COMMAND_MODULES`` registers, with their one-line help,
+#: so that ``stlplan --help`` lists them without importing the modules (start-up time,
+#: issue 20; tests/test_startup.py checks this against what ``register`` adds). A module
+#: missing here still works: it is imported and registered on every start.
+COMMAND_HELP: dict[str, dict[str, str]] = {
+    "stlplan.automata.command": {
+        "automaton": "translate a MITL formula into timed automata (UPPAAL, Graphviz)"},
+    "stlplan.verify.command": {
+        "verify": "reachable tubes around a plan: safe under uncertainty?",
+        "control-sets": "ellipsoidal collision-avoidance control sets for two vehicles "
+                        "(cvxpy), re-checked by the tube checker"},
+    "stlplan.control.coordination_command": {
+        "coordinate": "plan, then coordinate the vehicles' arrivals over the network"},
+    "stlplan.control.formation_command": {
+        "formation": "run a formation (virtual structure, consensus estimation)"},
+    "stlplan.control.follow_command": {
+        "follow": "path following and coordinated path following (AUVs)"},
+    "stlplan.control.command": {
+        "track": "track a plan on a nonlinear plant, event-triggered",
+        "run": "plan a mission, then track the plan on a plant"},
+    "stlplan.campaign.falsify_command": {
+        "falsify": "search for a disturbance under which a tracked plan violates SPEC"},
+    "stlplan.campaign.command": {
+        "sweep": "run a campaign (grid / random sweep, Monte Carlo) on Dask"},
+}
 
 
 def cmd_check(args) -> int:
@@ -534,11 +649,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _main(argv: Sequence[str] | None) -> int:
-    from stlplan.errors import StlplanError
+    argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        args = build_parser().parse_args(argv)
+        args = _parser_for(argv).parse_args(argv)
     except SystemExit as exc:        # usage errors and --help: argparse has said why
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    from stlplan.errors import StlplanError
     try:
         check_paths(args)
         with warnings.catch_warnings():

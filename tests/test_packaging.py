@@ -60,21 +60,46 @@ def test_api_names_are_the_functions_whatever_was_imported_first():
 HEAVY = ("scipy", "networkx", "pyscipopt", "highspy", "casadi", "dask", "distributed",
          "cvxpy", "matplotlib", "jsonschema")
 
+#: runs ``stlplan ARGV`` and prints the modules then loaded (``sys.modules`` after the
+#: command returned), one a line
+_PROBE = ("import sys, runpy, io, contextlib\n"
+          "sys.argv = ['stlplan', *sys.argv[1:]]\n"
+          "try:\n"
+          "    with contextlib.redirect_stdout(io.StringIO()):\n"
+          "        runpy.run_module('stlplan', run_name='__main__')\n"
+          "except SystemExit as exc:\n"
+          "    assert exc.code == 0, exc.code\n"
+          "print('\\n'.join(sys.modules))\n")
+
+
+def _imported(argv: list[str]) -> set[str]:
+    """The modules a fresh interpreter has loaded after ``stlplan ARGV`` (exit 0)."""
+    r = subprocess.run([sys.executable, "-c", _PROBE, *argv], cwd=ROOT,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    return set(r.stdout.split())
+
 
 def test_help_and_check_do_not_import_solvers_or_heavy_libraries():
-    """Run each command in a fresh interpreter and list the heavy modules it loaded
-    (``sys.modules`` after the command returned)."""
-    probe = ("import sys, runpy, io, contextlib\n"
-             "sys.argv = ['stlplan', *sys.argv[1:]]\n"
-             "try:\n"
-             "    with contextlib.redirect_stdout(io.StringIO()):\n"
-             "        runpy.run_module('stlplan', run_name='__main__')\n"
-             "except SystemExit as exc:\n"
-             "    assert exc.code == 0, exc.code\n"
-             f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))\n")
     for argv in (["--help"], ["check", str(ROOT / "specs" / "task1.stl")],
                  ["check", str(ROOT / "specs" / "formation_line.stl")]):
-        r = subprocess.run([sys.executable, "-c", probe, *argv], cwd=ROOT,
-                           capture_output=True, text=True, timeout=120)
-        assert r.returncode == 0, r.stderr
-        assert r.stdout.strip() == "[]", (argv, r.stdout)
+        loaded = {m.split(".")[0] for m in _imported(argv)}
+        assert loaded.isdisjoint(HEAVY), (argv, sorted(loaded & set(HEAVY)))
+
+
+def test_each_start_imports_only_what_its_command_needs():
+    """Start-up (issue 20): ``--help`` lists the commands without importing their modules
+    or building their arguments, nor the errors' dataclasses (``dataclasses`` imports
+    ``inspect``), nor shutil (argparse's terminal width: ``cli.terminal_columns``);
+    ``check`` loads no monitor and no other command's module; ``fmt --formula`` not
+    numpy (the formula needs no geometry)."""
+    from stlplan.cli import COMMAND_MODULES
+    commands = {*COMMAND_MODULES, "stlplan.cli_args", "stlplan.backends"}
+    monitors = {f"stlplan.logic.{m}" for m in ("online", "streaming", "robustness",
+                                               "trace", "windows", "explain")}
+    for argv, kept_out in (
+            (["--help"], commands | {"stlplan.errors", "dataclasses", "shutil", "lark"}),
+            (["check", str(ROOT / "specs" / "task1.stl")], set(COMMAND_MODULES) | monitors),
+            (["fmt", "--formula", "F[0, 2] x >= 1"], {"numpy", "shapely"} | monitors)):
+        loaded = _imported(argv)
+        assert not loaded & kept_out, (argv, sorted(loaded & kept_out))

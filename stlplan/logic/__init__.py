@@ -1,17 +1,46 @@
-"""Formulas: AST, parser, printer, rewrites, horizon, offline and online semantics."""
+"""Formulas: AST, parser, printer, rewrites, horizon, offline and online semantics.
 
-from stlplan.logic.ast import Formula, Interval, Var
-from stlplan.logic.dialect import Dialect
-from stlplan.logic.horizon import horizon_steps, horizon_time
-from stlplan.logic.online import Bounds, OnlineMonitor, monitor_trace
-from stlplan.logic.parser import parse_formula
-from stlplan.logic.printer import to_text
-from stlplan.logic.rewrite import nnf, robustify
-from stlplan.logic.robustness import (Policy, Result, Verdict, evaluate, robustness,
-                                      robustness_signal)
-from stlplan.logic.trace import Trace
+The names below are imported on first use (PEP 562): a module that needs only the AST,
+the parser or the horizon (``stlplan check``, ``stlplan fmt --formula``) does not load
+the monitors and numpy (start-up time, issue 20).
+"""
 
-__all__ = ["Bounds", "Dialect", "Formula", "Interval", "OnlineMonitor", "Policy", "Result",
-           "Trace", "Var", "Verdict", "monitor_trace",
-           "evaluate", "horizon_steps", "horizon_time", "nnf", "parse_formula", "robustify",
-           "robustness", "robustness_signal", "to_text"]
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+
+#: exported name -> the submodule defining it
+_LAZY = {"Formula": "ast", "Interval": "ast", "Var": "ast", "Dialect": "dialect",
+         "horizon_steps": "horizon", "horizon_time": "horizon",
+         "Bounds": "online", "OnlineMonitor": "online", "monitor_trace": "online",
+         "parse_formula": "parser", "to_text": "printer", "nnf": "rewrite",
+         "robustify": "rewrite", "Trace": "trace",
+         **dict.fromkeys(("Policy", "Result", "Verdict", "evaluate", "robustness",
+                          "robustness_signal"), "robustness")}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+class _Package(types.ModuleType):
+    """This package, whose ``robustness`` stays the function: the import system sets
+    each submodule, once imported, as an attribute of its package, and the submodule
+    ``stlplan.logic.robustness`` would otherwise hide the function of the same name."""
+
+    def __setattr__(self, name: str, value: object) -> None:
+        if name == "robustness" and isinstance(value, types.ModuleType):
+            value = value.robustness
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
