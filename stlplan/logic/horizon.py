@@ -13,8 +13,32 @@ from stlplan.logic import ast
 
 
 def horizon_steps(f: ast.Formula, dt: float) -> int:
-    """The horizon of ``f`` in samples of period ``dt``; raises ``SpecError`` if an
-    interval bound is not a multiple of ``dt``."""
+    """Compute the horizon of ``f`` in samples of period ``dt``.
+
+    Parameters
+    ----------
+    f : Formula
+        The formula.
+    dt : float
+        Sampling period (time units).
+
+    Returns
+    -------
+    int
+        The largest sample offset ``f``'s value at a sample depends on (an unbounded
+        operator counts its lower bound only).
+
+    Raises
+    ------
+    SpecError
+        If an interval bound is not a multiple of ``dt``.
+
+    Examples
+    --------
+    >>> from stlplan import parse_formula
+    >>> horizon_steps(parse_formula("F[0,2] G[0,3] a"), 0.5)
+    10
+    """
     match f:
         case ast.Next(c):
             return 1 + horizon_steps(c, dt)
@@ -28,8 +52,32 @@ def horizon_steps(f: ast.Formula, dt: float) -> int:
 
 
 def horizon_time(f: ast.Formula, dt: float | None = None) -> float:
-    """The horizon of ``f`` in time units. A ``X`` counts one step of ``dt``, so a
-    formula with ``X`` needs ``dt``."""
+    """Compute the horizon of ``f`` in time units.
+
+    Parameters
+    ----------
+    f : Formula
+        The formula.
+    dt : float, optional
+        Sampling period (time units); needed only if ``f`` contains ``X``, which counts
+        one step of ``dt``.
+
+    Returns
+    -------
+    float
+        The horizon (time units).
+
+    Raises
+    ------
+    SpecError
+        If ``f`` contains ``X`` and ``dt`` is not given.
+
+    Examples
+    --------
+    >>> from stlplan import parse_formula
+    >>> horizon_time(parse_formula("F[0,2] G[0,3] a"))
+    5.0
+    """
     match f:
         case ast.Next(c):
             if dt is None:
