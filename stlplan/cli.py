@@ -477,7 +477,8 @@ class ProgressLine:
 
     LOG_EVERY = 10.0
 
-    def __init__(self, stream=sys.stderr):
+    def __init__(self, stream=None):
+        stream = sys.stderr if stream is None else stream   # the stderr of now, not of import
         self.stream, self.tty, self.shown, self.last = stream, stream.isatty(), False, 0.0
 
     def __call__(self, elapsed: float, incumbent, bound, gap) -> None:

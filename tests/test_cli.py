@@ -607,3 +607,17 @@ def test_monitor_reads_plan_and_execution_json_and_stdin(tmp_path, capsys, monke
     other.write_text('{"schema": "stlplan.verify/1"}')
     assert main(["monitor", spec, str(other)]) == 2
     assert "v.json" in capsys.readouterr().err
+
+
+def test_the_progress_line_writes_to_the_stderr_of_its_creation(monkeypatch):
+    """Regression: the default stream was bound when stlplan.cli was imported, so a later
+    run wrote to a closed stream (pytest's capture) and failed with exit 70."""
+    import io
+
+    from stlplan.cli import ProgressLine
+    now = io.StringIO()
+    monkeypatch.setattr("sys.stderr", now)
+    line = ProgressLine()
+    line.LOG_EVERY = 0.0
+    line(1.0, 2.0, 1.0, 0.5)
+    assert "incumbent 2" in now.getvalue()

@@ -255,10 +255,6 @@ def _plan_for_run(mission, args):
         if mission.network is None:
             return plan_with(mission, args.backend, options)
         from stlplan.control.coordination_command import plan_with_margin
-        from stlplan.errors import StlplanError
-        if not isinstance(args.disturbance, float):
-            raise StlplanError("--disturbance of a team coordinated over a network is one "
-                               "bound (a number): the coordination margin is planned for it")
         given = {f.name: getattr(options, f.name) for f in fields(options)
                  if f.name != "epsilon"}
         return plan_with_margin(mission, args.backend, args.epsilon, args.disturbance, **given)

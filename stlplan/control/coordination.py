@@ -21,7 +21,8 @@ prediction gamma(t_k) + gamma'(t_k)(t - t_k) that its neighbours extrapolate by 
 than ``trigger`` (counting messages either way).
 
 The vehicles are the plants of ``stlplan.control.plants`` (double integrator; a
-kinematic single integrator for ``single_integrator`` agents) integrated with RK4
+kinematic single integrator for ``single_integrator`` agents; their equations are
+``stlplan.dynamics.vehicles``) integrated with RK4
 (``stlplan.control.simulate.rk4_step``) under a seeded bounded disturbance
 (``simulate.Disturbance``), tracking the moving reference with the PD law of
 ``stlplan.control.controllers`` plus the plan's feed-forward (a proportional law
@@ -45,7 +46,7 @@ import numpy as np
 from stlplan.control.controllers import DoubleIntegratorPD
 from stlplan.control.network import (NetworkReport, Topology, analyse, default_window,
                                      drop_links, realise)
-from stlplan.control.plants import DoubleIntegrator, Plant
+from stlplan.control.plants import DoubleIntegrator, Plant, SingleIntegrator
 from stlplan.control.reference import RefPoint
 from stlplan.control.simulate import Disturbance, DisturbanceSignal, rk4_step
 from stlplan.errors import StlplanError
@@ -56,20 +57,6 @@ from stlplan.mission.model import Mission, Network
 from stlplan.results import Plan, Trajectory
 
 SCHEMA = "stlplan.coordination/1"
-
-
-@dataclass(frozen=True)
-class SingleIntegrator(Plant):
-    """p' = v (states x, y; inputs vx, vy in m/s): the kinematic follower used for
-    ``single_integrator`` agents (plants.py has no such plant)."""
-
-    name: str = "single_integrator"
-    state_names: tuple[str, ...] = ("x", "y")
-    input_names: tuple[str, ...] = ("vx", "vy")
-    disturbed: tuple[int, ...] = (0, 1)
-
-    def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        return np.asarray(u, float) + 0.0 * np.asarray(x, float)
 
 
 @dataclass(frozen=True)
@@ -433,7 +420,19 @@ def coordination_margin(mission: Mission, disturbance: float, gains: Gains = Gai
 # ------------------------------------------------------------------ the law
 
 
-def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: float = 0.0,
+def disturbance_bounds(mission: Mission, disturbance) -> tuple[float, np.ndarray | None]:
+    """``disturbance`` (a number, or bounds per name of the team plant's disturbed
+    states, ``AGENT.NAME`` for one agent: ``cli_types.bounds``) as ``Disturbance``
+    draws it: (radius, half-axes or None), the names checked (``cli_types.ellipsoid``)."""
+    from stlplan.cli_types import ellipsoid
+    plant = _plant(mission)
+    return ellipsoid(disturbance, tuple(a.name for a in mission.agents),
+                     tuple(plant.state_names[i] for i in plant.disturbed), "--disturbance",
+                     f"disturbed states of the {plant.name} plant")
+
+
+def coordinate(mission: Mission, plan: Plan, *, seed: int = 0,
+               disturbance: float | dict[str, float] | tuple = 0.0,
                gains: Gains = Gains(), trigger: float | None = None,
                gamma0: np.ndarray | None = None, pace: Callable[[float], float] | None = None,
                arrive_tol: float = 0.1, settle: float = 2.0,
@@ -445,7 +444,8 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     ``seed`` seeds the disturbance and, when the network block gives no seed (or
     ``seed 0``), the link drop-outs; ``disturbance`` bounds an additive disturbance
     (m/s^2 on double integrators, m/s on single integrators), redrawn every time
-    unit; ``trigger``
+    unit: a number bounds ||w||, per name (vx=0.1, r1.vy=0.2) the half-axes of an
+    ellipsoid (``disturbance_bounds``); ``trigger``
     (virtual time units) turns on event-triggered broadcasting; ``gamma0`` initial
     virtual times (default 0); ``pace`` r(t) for the leader (default the mission's
     constant pace); ``settle`` time units simulated after the last target arrival.
@@ -493,8 +493,7 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     if gam.shape != (n,) or not np.all(np.isfinite(gam)):
         raise StlplanError(f"gamma0 needs one finite virtual time per agent ({n}), got "
                            f"{gam.shape}")
-    if not (disturbance >= 0 and math.isfinite(disturbance)):
-        raise StlplanError(f"the disturbance bound must be finite and >= 0, got {disturbance}")
+    bound, axes = disturbance_bounds(mission, disturbance)
     rate = np.ones(n)             # nominal pace; a leader starts at its own
     chi = np.ones(n)
     if leader is not None:
@@ -506,7 +505,7 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     est_t = np.zeros((n, n))
     sent_v, sent_r, sent_t = gam.copy(), rate.copy(), np.zeros(n)
     messages = 0
-    draw = Disturbance(disturbance, seed, hold=max(1, round(1.0 / h))).sampler(n, 2)
+    draw = Disturbance(bound, seed, hold=max(1, round(1.0 / h)), axes=axes).sampler(n, 2)
     if disturbance_signal is not None:
         shape = disturbance_signal.values.shape
         if shape[:2] != (1, n) or shape[3] != 2:
@@ -612,8 +611,8 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0, disturbance: floa
     requirements, rho = _monitor(mission, fine, notes)
     seps = {name for name, _ in separation_requirements(mission)}
     separation = tuple((name, v) for name, v in requirements if name in seps)
-    if disturbance:
-        notes.append(f"with a disturbance of {disturbance:g} the error converges to a "
+    if bound:
+        notes.append(f"with a disturbance of {bound:g} the error converges to a "
                      "neighbourhood of 0, not to 0")
     if trigger is not None:
         notes.append(f"event-triggered broadcast (threshold {trigger:g}): {messages} messages "

@@ -21,6 +21,12 @@ import argparse
 from stlplan import cli_types as T
 
 
+#: ``--disturbance`` of coordinate: the bounds ``coordination.coordinate`` takes
+DISTURBANCE_HELP = ("bound of the additive disturbance, redrawn every time unit (m/s^2 on "
+                    "double integrators: names vx, vy; m/s on single integrators: x, y), "
+                    "seeded; a number bounds ||w||")
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "coordinate", help="plan, then coordinate the vehicles' arrivals over the network",
@@ -37,13 +43,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "`stlplan plan -o`) instead of planning")
     from stlplan.cli_args import add_plan_options
     add_plan_options(p, only=("backend", "epsilon"))
-    from stlplan.cli_args import add_seed, add_trigger
+    from stlplan.cli_args import Renamed, add_bounds, add_seed, add_trigger
     add_seed(p, "disturbance, and of drop-outs when the network gives no seed")
-    p.add_argument("--disturbance", type=T.BOUND, default=0.0, metavar="D",
-                   help="bound of the additive disturbance (m/s^2 on double integrators)")
+    add_bounds(p, "--disturbance", DISTURBANCE_HELP)
     add_trigger(p, ("state", "continuous"), None)   # state:E: gamma left the prediction by E
-    p.add_argument("--delay", action="append", default=[], metavar="AGENT=T",
-                   help="start AGENT's virtual time T time units late (repeatable)")
+    # a start delay; --delay is the network's communication delay (follow, `delay`)
+    p.add_argument("--start-delay", dest="delay", action="append", default=[],
+                   metavar="AGENT=T", help="start AGENT's virtual time T time units late "
+                   "(repeatable)")
+    p.add_argument("--delay", dest="delay", action=Renamed, new="--start-delay", append=True)
     p.add_argument("-o", "--output", metavar="OUT.json", type=T.output_path,
                    help="write the result as JSON")
     p.add_argument("--plot", metavar="OUT.png", type=T.output_path,
@@ -63,22 +71,11 @@ def run(args) -> int:
     if mission.network is None:
         raise StlplanError(f"{args.spec}: the mission has no `network` block",
                            hint="network undirected { edges a - b, b - c }")
-    if args.disturbance < 0 or not np.isfinite(args.disturbance):
-        raise StlplanError("--disturbance takes a bound >= 0")
     if args.trigger is not None and not args.trigger > 0:
         raise StlplanError("--trigger takes a threshold > 0")
     names = [a.name for a in mission.agents]
-    gamma0 = np.zeros(len(names))
-    for item in args.delay:
-        agent, _, value = item.partition("=")
-        if agent not in names:
-            raise StlplanError(f"--delay {item}: no agent {agent!r} (agents: {', '.join(names)})")
-        try:
-            gamma0[names.index(agent)] = -float(value)
-        except ValueError:
-            raise StlplanError(f"--delay {item}: expected AGENT=T with T a number") from None
-        if not np.isfinite(gamma0[names.index(agent)]):
-            raise StlplanError(f"--delay {item}: expected AGENT=T with T a finite number")
+    starts = T.agent_times(args.delay, names, "--start-delay")
+    gamma0 = np.array([-starts[a] if a in starts else 0.0 for a in names])
     if args.plan:                          # read (and validated) before any output
         p = Plan.read(args.plan)
     print(f"mission    {mission.name}  ({args.spec})")
@@ -92,15 +89,20 @@ def run(args) -> int:
 
 
 def plan_with_margin(mission, backend: str | None, epsilon: float | None,
-                     disturbance: float, **kw):
+                     disturbance: float | tuple | dict, **kw):
     """Plan ``mission`` for coordination and print the margin used: for the
     ``epsilon``-robust formula, by default (None) with ``coordination_margin`` metres,
     falling back to the formula as written when the mission does not allow that margin
-    (the robust formula is infeasible). ``kw`` goes to ``stlplan.backends.plan``
-    (also used by ``stlplan run`` on a mission with a network)."""
+    (the robust formula is infeasible). ``disturbance``: a number or per name, as
+    ``coordinate`` takes it (names checked here, before planning; the margin is that
+    of the largest bound, whose ball holds the ellipsoid). ``kw`` goes to
+    ``stlplan.backends.plan`` (also used by ``stlplan run`` on a mission with a network)."""
     from stlplan.backends import plan as make_plan
-    from stlplan.control.coordination import DEFAULT_MARGIN, coordination_margin
+    from stlplan.control.coordination import (DEFAULT_MARGIN, coordination_margin,
+                                              disturbance_bounds)
     from stlplan.status import Status
+
+    disturbance = disturbance_bounds(mission, disturbance)[0]
 
     if epsilon is not None:
         p = make_plan(mission, backend, epsilon=epsilon or None, **kw)
@@ -118,7 +120,8 @@ def plan_with_margin(mission, backend: str | None, epsilon: float | None,
     return p
 
 
-def report(mission, p, inputs: tuple[str, ...], *, seed: int = 0, disturbance: float = 0.0,
+def report(mission, p, inputs: tuple[str, ...], *, seed: int = 0,
+           disturbance: float | tuple | dict = 0.0,
            trigger: float | None = None, gamma0=None, output: str | None = None,
            plot: str | None = None) -> int:
     """Coordinate plan ``p`` of ``mission``, print the result, write ``output`` (JSON) and

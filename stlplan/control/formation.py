@@ -27,7 +27,8 @@ Without leaders the block is leaderless consensus: xi stays 0, r_i^d = r_iF and 
 
 The control runs at a fixed rate (default 100 Hz; inputs held between updates); the
 plants are integrated exactly over each update (constant velocity, constant
-acceleration, or the unicycle's exact arc), under an optional seeded bounded
+acceleration, or the unicycle's exact arc: the vehicles' ``step`` of
+``stlplan.dynamics.vehicles``), under an optional seeded bounded
 disturbance on the velocity (m/s; m/s^2 for double integrators). Messages: every
 update (periodic), or event-triggered: vehicle j broadcasts when its estimate leaves
 the prediction xi_j(t_s) + xi_j'(t_s)(t - t_s) its neighbours extrapolate, or its e_j
@@ -56,17 +57,23 @@ from stlplan.control.consensus_theory import ConsensusReport, guarantee
 from stlplan.control.network import Topology, default_window, realise
 from stlplan.control.simulate import Disturbance
 from stlplan.dynamics import rigid_body
+from stlplan.dynamics.vehicles import DoubleIntegrator, SingleIntegrator, Unicycle, arc
 from stlplan.errors import StlplanError
 from stlplan.logic.trace import Trace
 from stlplan.mission.model import Formation, FormationFrame, Mission, Network
 from stlplan.results import Plan
 
 SCHEMA = "stlplan.formation/1"
+_UNICYCLE = Unicycle()     #: the frame's motion (``stlplan.dynamics.vehicles``)
 #: what the plant's states are called in the trace, per model
 STATES = {"single_integrator": ("x", "y"), "double_integrator": ("x", "y", "vx", "vy"),
           "unicycle": ("x", "y", "theta"), "rigid_body": rigid_body.STATES}
 INPUTS = {"single_integrator": ("vx", "vy"), "double_integrator": ("ax", "ay"),
           "unicycle": ("v", "omega"), "rigid_body": rigid_body.INPUTS}
+#: the states whose derivative the seeded disturbance enters: the names of
+#: ``--disturbance NAME=B,...`` (velocity m/s, acceleration m/s^2, torque N m)
+DISTURBED = {"single_integrator": ("x", "y"), "double_integrator": ("vx", "vy"),
+             "unicycle": ("x", "y"), "rigid_body": ("wx", "wy", "wz")}
 
 
 def frame_motion(frame: FormationFrame, t: np.ndarray, plan: Plan | None = None
@@ -80,15 +87,8 @@ def frame_motion(frame: FormationFrame, t: np.ndarray, plan: Plan | None = None
     v, w, th0 = frame.speed, frame.rate, frame.heading
     if frame.kind == "waypoints":
         return _waypoints(frame, t)
-    th = th0 + w * t
-    if frame.kind == "circle":
-        x = x0 + v / w * (np.sin(th) - np.sin(th0))
-        y = y0 - v / w * (np.cos(th) - np.cos(th0))
-    else:
-        x, y = x0 + v * t * np.cos(th0), y0 + v * t * np.sin(th0)
-    xi = np.column_stack([x, y, th])
-    dxi = np.column_stack([v * np.cos(th), v * np.sin(th), np.full_like(t, w)])
-    return xi, dxi
+    xi = _UNICYCLE.step(np.array([x0, y0, th0]), np.array([v, w]), t)   # circle or line
+    return xi, _UNICYCLE.f(xi, np.array([v, w]))
 
 
 def planned_frame(plan: Plan | None, agent: str, t: np.ndarray
@@ -328,13 +328,17 @@ def decay_rate(times: np.ndarray, err: np.ndarray, lo: float = 1e-7) -> float | 
 
 
 def simulate_formation(mission: Mission, *, duration: float | None = None,
-                       rate: float = 100.0, disturbance: float = 0.0, seed: int = 0,
+                       rate: float = 100.0, disturbance: float | dict | tuple = 0.0,
+                       seed: int = 0,
                        trigger: float | None = None, frame_plan: Plan | None = None
                        ) -> FormationResult:
     """Run the mission's formation for ``duration`` s (default: the horizon) with the
     control at ``rate`` Hz (rounded so that an update falls on every mission step),
     then monitor the mission's requirements on the executed trace. ``frame_plan``: the
-    plan a ``frame plan(agent = NAME)`` follows."""
+    plan a ``frame plan(agent = NAME)`` follows. ``disturbance``: a number bounds
+    ||w||, per name of ``DISTURBED`` (``AGENT.NAME`` for one agent) the half-axes of an
+    ellipsoid (``cli_types.ellipsoid``)."""
+    from stlplan.cli_types import ellipsoid
     form = mission.formation
     if form is None:
         raise StlplanError(f"mission {mission.name} has no `formation` block")
@@ -342,8 +346,6 @@ def simulate_formation(mission: Mission, *, duration: float | None = None,
         raise StlplanError(f"mission {mission.name} has no `network` block")
     if not (math.isfinite(rate) and rate > 0):
         raise StlplanError(f"the control rate must be a positive number of Hz, got {rate}")
-    if not (math.isfinite(disturbance) and disturbance >= 0):
-        raise StlplanError(f"the disturbance bound must be finite and >= 0, got {disturbance}")
     duration = mission.horizon if duration is None else duration
     if not (math.isfinite(duration) and duration > 0):
         raise StlplanError(f"the duration must be a positive number of seconds, got {duration}")
@@ -353,6 +355,8 @@ def simulate_formation(mission: Mission, *, duration: float | None = None,
         raise StlplanError("a formation simulates a team of one model; this one mixes "
                            + ", ".join(sorted(models)))
     model = models.pop()
+    bound, axes = ellipsoid(disturbance, names, DISTURBED[model], "--disturbance",
+                            f"disturbed states of the {model} model")
     sub = max(1, round(mission.dt * rate))
     h = mission.dt / sub
     steps = max(1, round(duration / h))
@@ -363,14 +367,14 @@ def simulate_formation(mission: Mission, *, duration: float | None = None,
         if trigger is not None or mission.network.delay:
             raise StlplanError("attitude consensus is simulated with periodic, undelayed "
                                "messages: drop --trigger and the network's `delay`")
-        return _run_attitude(mission, form, names, h, sub, steps, top, disturbance, seed)
-    return _run(mission, form, model, names, h, sub, steps, top, disturbance, seed, trigger,
-                frame_plan)
+        return _run_attitude(mission, form, names, h, sub, steps, top, bound, seed, axes)
+    return _run(mission, form, model, names, h, sub, steps, top, bound, seed, trigger,
+                frame_plan, axes)
 
 
 def _run_attitude(mission: Mission, form: Formation, names: tuple[str, ...], h: float,
                   sub: int, steps: int, top: Topology, disturbance: float,
-                  seed: int) -> FormationResult:
+                  seed: int, axes: np.ndarray | None = None) -> FormationResult:
     """Rigid-body attitude consensus (``stlplan.dynamics.rigid_body``): Ren's torque law
     over the realised graph, RK4 with the torque held over each update, q normalised.
     ``formation_error(a)`` is the largest angle (rad) between a's attitude and another
@@ -386,7 +390,7 @@ def _run_attitude(mission: Mission, form: Formation, names: tuple[str, ...], h: 
     inertia = np.array([[float(a.params[k]) for k in ("Jx", "Jy", "Jz")]  # type: ignore[arg-type]
                         for a in mission.agents])
     k_gain, damp = form.gains["k"], form.gains["damping"]
-    draw = Disturbance(disturbance, seed, hold=max(1, round(1.0 / h))).sampler(n, 3)
+    draw = Disturbance(disturbance, seed, hold=max(1, round(1.0 / h)), axes=axes).sampler(n, 3)
     Q, W = np.empty((steps + 1, n, 4)), np.empty((steps + 1, n, 3))
     U = np.zeros((steps + 1, n, 3))
     done = -1
@@ -444,7 +448,8 @@ def _run_attitude(mission: Mission, form: Formation, names: tuple[str, ...], h: 
 
 def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], h: float,
          sub: int, steps: int, top: Topology, disturbance: float, seed: int,
-         trigger: float | None, frame_plan: Plan | None) -> FormationResult:
+         trigger: float | None, frame_plan: Plan | None,
+         axes: np.ndarray | None = None) -> FormationResult:
     """The two-level scheme, vectorised over vehicles. Planar vectors are complex
     numbers (x + i y): a rotation by theta is a product with exp(i theta). A message is
     the row [xi_p, xi_theta, xi_p', xi_theta', e] (complex; the angles real)."""
@@ -488,7 +493,7 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
     held_t = np.zeros((n, n))
     sent, sent_t = np.zeros((n, 5), complex), np.zeros(n)
     messages = 0
-    draw = Disturbance(disturbance, seed, hold=max(1, round(1.0 / h))).sampler(n, 2)
+    draw = Disturbance(disturbance, seed, hold=max(1, round(1.0 / h)), axes=axes).sampler(n, 2)
     rd_dot_prev = None
     unicycle, double = model == "unicycle", model == "double_integrator"
     laws: dict[bytes, tuple[np.ndarray, ...]] = {}
@@ -581,7 +586,7 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
                 if bounded:
                     u = np.clip(u.real, lo[:, 0], hi[:, 0]) + 1j * np.clip(u.imag, lo[:, 1],
                                                                           hi[:, 1])
-                z = z + h * (u + wz) if disturbance else z + h * u
+                z = SingleIntegrator.flow(z, u + wz if disturbance else u, h)
                 UC[k] = u
             elif double:
                 rdd = 0.0 if rd_dot_prev is None else (rd_dot - rd_dot_prev) / h
@@ -591,8 +596,7 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
                                                                           hi[:, 1])
                 UC[k] = a
                 a = a + wz
-                z = z + h * vz + 0.5 * h * h * a
-                vz = vz + h * a
+                z, vz = DoubleIntegrator.flow2(z, vz, a, h)
                 rd_dot_prev = rd_dot
             else:                       # unicycle: [v, omega] = M(th)^-1 u
                 local = u * np.conj(ph)
@@ -600,12 +604,8 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
                 if bounded:
                     v, om = np.clip(v, lo[:, 0], hi[:, 0]), np.clip(om, lo[:, 1], hi[:, 1])
                 UC[k] = v + 1j * om
-                a = om * h              # exact arc: z += v h e^{i th} (e^{i a} - 1) / (i a)
-                small = np.abs(a) < 1e-6
-                arc = np.where(small, 1 + 0.5j * a,
-                               (np.exp(1j * a) - 1) / (1j * np.where(small, 1.0, a)))
-                z = z + v * h * ph * arc + h * wz
-                th = th + a
+                xn, yn, th = arc(z.real, z.imag, th, v, om, h)        # exact arc
+                z = xn + 1j * yn + h * wz
             if new is not dxi:           # (the periodic undelayed step updated Y already)
                 dxi[:] = new
                 xi += h * new

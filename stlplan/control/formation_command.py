@@ -45,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_seed(p, "disturbance, and of drop-outs when the network gives no seed")
     p.add_argument("--duration", type=T.SECONDS, default=None, metavar="T",
                    help="seconds to simulate (default: the mission horizon)")
-    p.add_argument("--rate", type=T.RATE, default=100.0, metavar="HZ",
+    p.add_argument("--rate", type=T.RATE, default=100.0,
                    help="control and estimation rate (default 100 Hz)")
     p.add_argument("--frame-plan", type=T.input_path, default=None, metavar="PLAN.json",
                    help="the plan (stlplan.plan/2, either planner) whose agent a "

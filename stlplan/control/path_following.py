@@ -53,7 +53,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from stlplan.control.paths import Path, advance, wrap
-from stlplan.dynamics.auv import AUVParams
+from stlplan.dynamics.auv import AUVParams, kinematics
 from stlplan.errors import StlplanError
 
 FD_STEP = 1e-4      #: s, the central-difference step for r_d'
@@ -170,9 +170,7 @@ def control(p: AUVParams, g: FollowGains, state: np.ndarray, s: np.ndarray,
     # the flow of [x, y, psi, u, v, s] under the commanded surge acceleration
     w = g.weight(U)
     v_dot = (1 - w) * (-p.m_u * u * r - dv) / p.m_v - w * g.k_v * v
-    cp, sp = np.cos(psi), np.sin(psi)
-    flow = np.column_stack([u * cp - v * sp, u * sp + v * cp, r, -g.k_u * (u - u_d),
-                            v_dot, s_dot])
+    flow = np.column_stack([*kinematics(psi, u, v, r), -g.k_u * (u - u_d), v_dot, s_dot])
     # r_d' by a central difference along the flow, all in one evaluation of the
     # kinematic terms on 3n rows; the path near s by its local expansion (so a
     # curvature jump between segments is not differentiated)

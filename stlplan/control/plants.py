@@ -1,5 +1,9 @@
 """Nonlinear plants that a plan is tracked on: continuous-time dx/dt = f(x, u).
 
+The equations are the vehicles' (``stlplan.dynamics.vehicles``, one definition per
+vehicle); a plant adds what simulation needs: where the disturbance enters and the
+input bounds the actuators saturate at.
+
 A plant is plain data (a frozen dataclass) with one method, ``f``, vectorised over
 leading axes: ``x`` of shape (..., n) and ``u`` of shape (..., m) give dx/dt of shape
 (..., n), so N simulated runs integrate at once with arrays of shape (N, n). The first
@@ -32,6 +36,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from stlplan.dynamics import vehicles
+from stlplan.dynamics.vehicles import VehicleModel
+from stlplan.dynamics.vehicles import omni_geometry as omni_geometry   # re-exported
 from stlplan.errors import StlplanError
 
 
@@ -58,9 +65,14 @@ class Plant:
     def m(self) -> int:
         return len(self.input_names)
 
-    def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """dx/dt for states ``x`` (..., n) and inputs ``u`` (..., m)."""
+    @property
+    def vehicle(self) -> VehicleModel:
+        """The vehicle model (``stlplan.dynamics.vehicles``) whose equations this is."""
         raise NotImplementedError
+
+    def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """dx/dt for states ``x`` (..., n) and inputs ``u`` (..., m): the vehicle's f."""
+        return self.vehicle.f(x, u)
 
     def saturate(self, u: np.ndarray) -> np.ndarray:
         """``u`` clipped to ``input_bounds`` (unchanged when there are none)."""
@@ -72,76 +84,75 @@ class Plant:
 
 @dataclass(frozen=True)
 class Unicycle(Plant):
-    """x' = v cos(theta), y' = v sin(theta), theta' = omega."""
+    """x' = v cos(theta), y' = v sin(theta), theta' = omega (``vehicles.Unicycle``)."""
 
     name: str = "unicycle"
     state_names: tuple[str, ...] = ("x", "y", "theta")
     input_names: tuple[str, ...] = ("v", "omega")
 
-    def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        x, u = np.asarray(x, float), np.asarray(u, float)
-        th, v = x[..., 2], u[..., 0]
-        return np.stack([v * np.cos(th), v * np.sin(th), u[..., 1]], axis=-1)
-
-
-def omni_geometry(L: float) -> np.ndarray:
-    """The seed's B matrix of the three-wheel robot (body radius ``L`` metres): row
-    i of B^T is wheel i's rolling direction in the body frame and its lever arm L."""
-    c, s = np.cos(np.pi / 6), np.sin(np.pi / 6)
-    return np.array([[0.0, c, -c], [-1.0, s, s], [L, L, L]])
+    @property
+    def vehicle(self) -> VehicleModel:
+        return _UNICYCLE
 
 
 @dataclass(frozen=True)
 class Omni(Plant):
     """Three-wheel omnidirectional robot: q' = Rot(theta) (B^T)^{-1} R w
-    (Lindemann, Maity, Baras, Dimarogonas, CDC 2018). ``R`` wheel radius, ``L`` body
-    radius, metres."""
+    (Lindemann, Maity, Baras, Dimarogonas, CDC 2018; ``vehicles.Omni``). ``R`` wheel
+    radius, ``L`` body radius, metres."""
 
     name: str = "omni"
     state_names: tuple[str, ...] = ("x", "y", "theta")
     input_names: tuple[str, ...] = ("w1", "w2", "w3")
     R: float = 0.02
     L: float = 0.2
-    _body: np.ndarray = field(init=False, repr=False, compare=False)   # R (B^T)^{-1}
+    _model: vehicles.Omni = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if not (self.R > 0 and self.L > 0):
-            raise StlplanError(f"omni plant needs R > 0 and L > 0, got R={self.R}, L={self.L}")
-        body = self.R * np.linalg.inv(omni_geometry(self.L).T)
-        object.__setattr__(self, "_body", body)
+        object.__setattr__(self, "_model", vehicles.Omni(self.R, self.L))
 
-    def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        vb = np.asarray(u, float) @ self._body.T          # body-frame (vx, vy, omega)
-        th = np.asarray(x, float)[..., 2]
-        c, s = np.cos(th), np.sin(th)
-        out = np.empty(np.broadcast_shapes(th.shape, vb.shape[:-1]) + (3,))
-        out[..., 0] = c * vb[..., 0] - s * vb[..., 1]
-        out[..., 1] = s * vb[..., 0] + c * vb[..., 1]
-        out[..., 2] = vb[..., 2]
-        return out
+    @property
+    def vehicle(self) -> VehicleModel:
+        return self._model
 
     def wheels(self, theta: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """Wheel speeds (..., 3) that give the world-frame velocity (..., 3) =
-        (x', y', theta') at heading ``theta``: w = R^{-1} B^T Rot(theta)^T q'."""
-        theta, velocity = np.asarray(theta, float), np.asarray(velocity, float)
-        c, s = np.cos(theta), np.sin(theta)
-        vb = np.stack([c * velocity[..., 0] + s * velocity[..., 1],
-                       -s * velocity[..., 0] + c * velocity[..., 1], velocity[..., 2]], axis=-1)
-        return vb @ (omni_geometry(self.L) / self.R)      # (B^T vb^T)^T = vb B
+        (x', y', theta') at heading ``theta`` (``vehicles.Omni.wheels``)."""
+        return self._model.wheels(theta, velocity)
 
 
 @dataclass(frozen=True)
 class DoubleIntegrator(Plant):
-    """x'' = ax, y'' = ay (states x, y, vx, vy)."""
+    """x'' = ax, y'' = ay (states x, y, vx, vy; ``vehicles.DoubleIntegrator``)."""
 
     name: str = "double_integrator"
     state_names: tuple[str, ...] = ("x", "y", "vx", "vy")
     input_names: tuple[str, ...] = ("ax", "ay")
     disturbed: tuple[int, ...] = (2, 3)
 
-    def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        x, u = np.asarray(x, float), np.asarray(u, float)
-        return np.concatenate([x[..., 2:4], u[..., 0:2]], axis=-1)
+    @property
+    def vehicle(self) -> VehicleModel:
+        return _DOUBLE
+
+
+@dataclass(frozen=True)
+class SingleIntegrator(Plant):
+    """p' = v (states x, y; inputs vx, vy in m/s; ``vehicles.SingleIntegrator``): the
+    kinematic follower of ``single_integrator`` agents in ``stlplan coordinate``."""
+
+    name: str = "single_integrator"
+    state_names: tuple[str, ...] = ("x", "y")
+    input_names: tuple[str, ...] = ("vx", "vy")
+    disturbed: tuple[int, ...] = (0, 1)
+
+    @property
+    def vehicle(self) -> VehicleModel:
+        return _SINGLE
+
+
+_UNICYCLE = vehicles.Unicycle()
+_DOUBLE = vehicles.DoubleIntegrator(2)
+_SINGLE = vehicles.SingleIntegrator(2)
 
 
 def _bounds(bounds) -> tuple[float, ...] | None:

@@ -96,17 +96,22 @@ class AUVParams:
                 (self.d_r + self.d_rr * np.abs(r)) * r)
 
 
+def kinematics(psi: np.ndarray, u: np.ndarray, v: np.ndarray, r: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x', y', psi' (m/s, m/s, rad/s): the body velocities (surge u, sway v, yaw rate r)
+    in the earth frame at heading ``psi``."""
+    c, s = np.cos(psi), np.sin(psi)
+    return u * c - v * s, u * s + v * c, r
+
+
 def derivative(state: np.ndarray, tau: np.ndarray, p: AUVParams) -> np.ndarray:
     """d/dt of ``state`` (n, 6) under inputs ``tau`` (n, 2: tau_u, tau_r) or (n, 3:
     tau_u, tau_r, tau_v). Vectorised over the n vehicles."""
     _, _, psi, u, v, r = state.T
     tau_v = tau[:, 2] if tau.shape[1] > 2 else 0.0
     du, dv, dr = p.damping(u, v, r)
-    c, s = np.cos(psi), np.sin(psi)
     return np.column_stack([
-        u * c - v * s,
-        u * s + v * c,
-        r,
+        *kinematics(psi, u, v, r),
         (tau[:, 0] + p.m_v * v * r - du) / p.m_u,
         (tau_v - p.m_u * u * r - dv) / p.m_v,
         (tau[:, 1] + p.m_uv * u * v - dr) / p.m_r,
@@ -127,3 +132,25 @@ def rk4_step(state: np.ndarray, tau: np.ndarray, p: AUVParams, h: float,
     k3 = f(state + 0.5 * h * k2)
     k4 = f(state + h * k3)
     return state + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def jacobians(state: np.ndarray, p: AUVParams) -> tuple[np.ndarray, np.ndarray]:
+    """A = d(derivative)/d(state) (n, 6, 6) and B = d(derivative)/d(tau_u, tau_r)
+    (n, 6, 2) at the rows of ``state`` (n, 6) (the damping d(u) u has slope
+    d_u + 2 d_uu |u|; the inputs enter linearly, so A does not depend on them)."""
+    _, _, psi, u, v, r = state.T
+    c, s = np.cos(psi), np.sin(psi)
+    n = len(state)
+    A = np.zeros((n, 6, 6))
+    A[:, 0, 2], A[:, 0, 3], A[:, 0, 4] = -u * s - v * c, c, -s
+    A[:, 1, 2], A[:, 1, 3], A[:, 1, 4] = u * c - v * s, s, c
+    A[:, 2, 5] = 1.0
+    A[:, 3, 3] = -(p.d_u + 2 * p.d_uu * np.abs(u)) / p.m_u
+    A[:, 3, 4], A[:, 3, 5] = p.m_v * r / p.m_u, p.m_v * v / p.m_u
+    A[:, 4, 3], A[:, 4, 5] = -p.m_u * r / p.m_v, -p.m_u * u / p.m_v
+    A[:, 4, 4] = -(p.d_v + 2 * p.d_vv * np.abs(v)) / p.m_v
+    A[:, 5, 3], A[:, 5, 4] = p.m_uv * v / p.m_r, p.m_uv * u / p.m_r
+    A[:, 5, 5] = -(p.d_r + 2 * p.d_rr * np.abs(r)) / p.m_r
+    B = np.zeros((n, 6, 2))
+    B[:, 3, 0], B[:, 5, 1] = 1.0 / p.m_u, 1.0 / p.m_r
+    return A, B

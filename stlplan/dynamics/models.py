@@ -20,6 +20,7 @@ from stlplan.dynamics.auv import STATES as AUV_STATES
 from stlplan.dynamics.rigid_body import DEFAULTS as RIGID_DEFAULTS
 from stlplan.dynamics.rigid_body import INPUTS as RIGID_INPUTS
 from stlplan.dynamics.rigid_body import STATES as RIGID_STATES
+from stlplan.dynamics.vehicles import DoubleIntegrator, Quadrotor, SingleIntegrator, Unicycle
 from stlplan.errors import SpecError
 
 ParamValue = float | tuple  # a number, or a matrix as nested tuples
@@ -75,46 +76,27 @@ def _axes(d: int) -> tuple[str, ...]:
 
 
 def _integrator(p: Mapping[str, ParamValue], order: int) -> Matrices:
-    d = _dim(p)
-    if order == 1:
-        return np.zeros((d, d)), np.eye(d), np.zeros(d), False
-    A = np.zeros((2 * d, 2 * d))
-    A[:d, d:] = np.eye(d)
-    B = np.vstack([np.zeros((d, d)), np.eye(d)])
-    return A, B, np.zeros(2 * d), False
+    model = (SingleIntegrator if order == 1 else DoubleIntegrator)(_dim(p))
+    A, B = model.matrices()
+    return A, B, np.zeros(A.shape[0]), False
 
 
 def _quadrotor(p: Mapping[str, ParamValue]) -> Matrices:
-    """Small-angle linearisation about hover (Zhou, Maity, Baras 2015). States
-    x, y, z, phi (roll), theta (pitch), u, v, w (velocities), p, q (roll and pitch
-    rates); inputs total thrust F (newtons), moments M1, M2. u' = g theta,
-    v' = -g phi, w' = F/m - g (affine: hover needs F = m g), p' = M1/Ix, q' = M2/Iy."""
-    g, m = _scalar(p, "g"), _scalar(p, "mass")
-    A = np.zeros((10, 10))
-    A[0, 5] = A[1, 6] = A[2, 7] = A[3, 8] = A[4, 9] = 1.0
-    A[5, 4], A[6, 3] = g, -g
-    B = np.zeros((10, 3))
-    B[7, 0], B[8, 1], B[9, 2] = 1.0 / m, 1.0 / _scalar(p, "Ix"), 1.0 / _scalar(p, "Iy")
-    c = np.zeros(10)
-    c[7] = -g
+    """The quadrotor's linearisation about hover (``vehicles.Quadrotor.hover``)."""
+    A, B, c = Quadrotor(_scalar(p, "mass"), _scalar(p, "Ix"), _scalar(p, "Iy"),
+                        _scalar(p, "g")).hover()
     return A, B, c, False
 
 
 def _unicycle(p: Mapping[str, ParamValue]) -> list:
-    """The unicycle x' = v cos(theta), y' = v sin(theta), theta' = omega linearised about
-    each heading theta_h = 2 pi k / H, k = -H .. H-1 (two turns, so a plan may unwind
-    through 0) at the forward speed v_h = ``speed`` (Zhou, Maity, Baras 2015, the car
-    model): x' = cos(th) v - v_h sin(th) (theta - th), y' = sin(th) v + v_h cos(th)
+    """The unicycle (``vehicles.Unicycle``) linearised about each heading
+    theta_h = 2 pi k / H, k = -H .. H-1 (two turns, so a plan may unwind through 0) at
+    the forward speed v_h = ``speed`` (Zhou, Maity, Baras 2015, the car model):
+    x' = cos(th) v - v_h sin(th) (theta - th), y' = sin(th) v + v_h cos(th)
     (theta - th). The MILP picks one linearisation per step by a binary."""
     H, v = int(_scalar(p, "headings")), _scalar(p, "speed")
-    out = []
-    for k in range(-H, H):
-        th = 2 * np.pi * k / H
-        c, s = np.cos(th), np.sin(th)
-        A = np.array([[0, 0, -v * s], [0, 0, v * c], [0, 0, 0.0]])
-        B = np.array([[c, 0], [s, 0], [0, 1.0]])
-        out.append((th, A, B, np.array([v * s * th, -v * c * th, 0.0])))
-    return out
+    return [(th, *Unicycle().linearise(th, v))
+            for th in (2 * np.pi * k / H for k in range(-H, H))]
 
 
 def _lti_matrices(p: Mapping[str, ParamValue]) -> Matrices:

@@ -63,6 +63,32 @@ def derivative(q: np.ndarray, w: np.ndarray, tau: np.ndarray, inertia: np.ndarra
     return dq, dw
 
 
+def _skew(a: np.ndarray) -> np.ndarray:
+    """(..., 3, 3): the matrix of a x . for vectors a (..., 3)."""
+    z = np.zeros(a.shape[:-1])
+    return np.stack([np.stack([z, -a[..., 2], a[..., 1]], -1),
+                     np.stack([a[..., 2], z, -a[..., 0]], -1),
+                     np.stack([-a[..., 1], a[..., 0], z], -1)], -2)
+
+
+def jacobians(q: np.ndarray, w: np.ndarray, inertia: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The Jacobians of ``derivative``: dq'/dq (..., 4, 4) = 1/2 R([0, w]) (right
+    multiplication by [0, w]), dq'/dw (..., 4, 3) = 1/2 L(q)[:, 1:] (left multiplication
+    by q, vector columns), dw'/dw (..., 3, 3) = -(skew(w) J - skew(J w)) / J; the
+    torque enters w' as diag(1/J)."""
+    w0, w1, w2 = w[..., 0], w[..., 1], w[..., 2]
+    z = np.zeros(w.shape[:-1])
+    right = np.stack([np.stack([z, -w0, -w1, -w2], -1), np.stack([w0, z, w2, -w1], -1),
+                      np.stack([w1, -w2, z, w0], -1), np.stack([w2, w1, -w0, z], -1)], -2)
+    q0, q1, q2, q3 = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    left = np.stack([np.stack([-q1, -q2, -q3], -1), np.stack([q0, -q3, q2], -1),
+                     np.stack([q3, q0, -q1], -1), np.stack([-q2, q1, q0], -1)], -2)
+    jw = inertia * w
+    dw = -(_skew(w) * inertia[..., None, :] - _skew(jw)) / inertia[..., :, None]
+    return 0.5 * right, 0.5 * left, dw
+
+
 def rk4_step(q: np.ndarray, w: np.ndarray, tau: np.ndarray, inertia: np.ndarray,
              h: float) -> tuple[np.ndarray, np.ndarray]:
     """One RK4 step of ``h`` s with the torque held, q normalised after it."""

@@ -1,7 +1,9 @@
 """Nonlinear vehicle models for the smooth planner, written once for numpy and casadi.
 
-Each model's right-hand side ``x' = f(x, u)`` is one Python function of the state and
-input *rows* and of a math module (``numpy`` or ``casadi``), so the NLP
+Each model's right-hand side ``x' = f(x, u)`` is the shared vehicle's ``rhs``
+(``stlplan.dynamics.vehicles``, one definition per vehicle, also used by the MILP's
+linearisations, the tracking plants and verification): one Python function of the
+state and input *rows* and of a math module (``numpy`` or ``casadi``), so the NLP
 (``stlplan.smooth.nlp``, casadi expressions) and the independent check (scipy's
 ``solve_ivp`` on numpy arrays) integrate literally the same equations.
 
@@ -20,9 +22,10 @@ formulas name them):
   linearises to the matrices of ``stlplan.dynamics.models._quadrotor``).
 * ``single_integrator`` / ``double_integrator`` -- linear, so that a team may mix them.
 
-The AUV of the formation issue (``stlplan.dynamics.auv``, helper D's model with
-side-slip) goes into ``VEHICLES`` the same way: a ``Vehicle`` whose ``rhs`` is written
-with ``m.sin``/``m.cos`` (its ``abs`` damping needs ``m.fabs``, which casadi has).
+The AUV (``stlplan.dynamics.vehicles.AUV``, the model with side-slip) has a numpy
+``f`` and Jacobians there but no symbolic ``rhs`` yet; it joins ``VEHICLES`` once that
+is written with ``m.sin``/``m.cos`` (its ``abs`` damping needs ``m.fabs``, which casadi
+has).
 """
 
 from __future__ import annotations
@@ -33,10 +36,11 @@ from typing import Any
 
 import numpy as np
 
+from stlplan.dynamics.vehicles import FixedWing, VehicleModel, vehicle_model
 from stlplan.errors import StlplanError
 
 #: rhs(x, u, params, m) -> list of the n state derivatives; m is numpy or casadi
-Rhs = Callable[[Sequence[Any], Sequence[Any], Mapping[str, float], Any], list]
+Rhs = Callable[[Any, Any, Mapping[str, float], Any], list]
 
 
 @dataclass(frozen=True)
@@ -63,49 +67,29 @@ class Vehicle:
                                         self.params, casadi))
 
 
-def _unicycle(x, u, p, m) -> list:
-    return [u[0] * m.cos(x[2]), u[0] * m.sin(x[2]), u[1]]
-
-
-def _fixed_wing(x, u, p, m) -> list:
-    V = p["speed"]
-    return [V * m.cos(x[2]), V * m.sin(x[2]), u[0]]
-
-
-def _quadrotor(x, u, p, m) -> list:
-    g, mass = p["g"], p["mass"]
-    phi, theta = x[3], x[4]
-    acc = u[0] / mass
-    return [x[5], x[6], x[7], x[8], x[9],
-            acc * m.cos(phi) * m.sin(theta), -acc * m.sin(phi),
-            acc * m.cos(phi) * m.cos(theta) - g, u[1] / p["Ix"], u[2] / p["Iy"]]
-
-
-def _integrator(order: int, d: int) -> Rhs:
+def _rhs(model: VehicleModel) -> Rhs:
+    """The shared model's right-hand side in this module's calling convention (the
+    parameters are the model's own; ``p`` is kept for the callers' signature)."""
     def rhs(x, u, p, m) -> list:
-        return list(u[:d]) if order == 1 else [*x[d:2 * d], *u[:d]]
+        return model.rhs(x, u, m)
     return rhs
 
 
 def vehicle(model: str, params: Mapping[str, Any], states: Sequence[str],
             inputs: Sequence[str]) -> Vehicle:
     """The nonlinear model of a mission agent's ``model`` (with its resolved ``params``
-    and the signature's state and input names); StlplanError for a model the smooth
-    planner has no nonlinear equations for."""
+    and the signature's state and input names; the equations are
+    ``stlplan.dynamics.vehicles``'); StlplanError for a model the smooth planner has no
+    nonlinear equations for."""
+    if model not in VEHICLES:
+        raise StlplanError(f"the smooth planner has no nonlinear model for {model!r}; it "
+                           f"plans {', '.join(VEHICLES)}")
     p = {k: float(v) for k, v in params.items() if isinstance(v, (int, float))}
-    states, inputs = tuple(states), tuple(inputs)
-    if model == "unicycle":
-        return Vehicle(model, states, inputs, p, _unicycle, {})
-    if model == "fixed_wing":
-        w = p["max_turn_rate"]
-        return Vehicle(model, states, inputs, p, _fixed_wing, {"omega": (-w, w)})
-    if model == "quadrotor_hover":
-        return Vehicle(model, states, inputs, p, _quadrotor, {})
-    if model in ("single_integrator", "double_integrator"):
-        order = 1 if model == "single_integrator" else 2
-        return Vehicle(model, states, inputs, p, _integrator(order, len(inputs)), {})
-    raise StlplanError(f"the smooth planner has no nonlinear model for {model!r}; it plans "
-                       f"{', '.join(VEHICLES)}")
+    dynamics = vehicle_model(model, params)
+    bounds = {}
+    if isinstance(dynamics, FixedWing):
+        bounds["omega"] = (-dynamics.max_turn_rate, dynamics.max_turn_rate)
+    return Vehicle(model, tuple(states), tuple(inputs), p, _rhs(dynamics), bounds)
 
 
 #: the models ``vehicle`` knows (the AUV joins here, see the module docstring)

@@ -4,7 +4,9 @@ analysis of nonlinear systems with uncertain parameters using conservative
 linearization", CDC).
 
 The unicycle x' = v cos(theta), y' = v sin(theta), theta' = omega, with (v, omega) held
-over a step of h time units, has the exact step map F(x, u) (phi(s) = theta + omega h s):
+over a step of h time units, has the exact step map F(x, u) (phi(s) = theta +
+omega h s; the vehicle's ``step``, ``stlplan.dynamics.vehicles``, evaluates the
+integrals in closed form, v h sinc(omega h / 2) (cos, sin)(theta + omega h / 2)):
 
     F_x = x + v h int_0^1 cos(phi(s)) ds,   F_y = y + v h int_0^1 sin(phi(s)) ds,
     F_theta = theta + omega h.
@@ -34,43 +36,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stlplan.dynamics.vehicles import Unicycle
 from stlplan.verify.reach import (DEFAULT_ORDER, Tube, Uncertainty, saturated_input,
                                   stack_generators)
 from stlplan.verify.zonotope import Zonotope
 
-_NODES, _WEIGHTS = np.polynomial.legendre.leggauss(20)
-_S = 0.5 * (_NODES + 1.0)          # Gauss-Legendre on [0, 1]
-_W = 0.5 * _WEIGHTS
-
-
-def _integrals(theta: np.ndarray, a: np.ndarray) -> dict[str, np.ndarray]:
-    """int_0^1 s^p cos / sin(theta + a s) ds for p = 0, 1 (vectorised; 20-node
-    Gauss-Legendre, exact to rounding for |a| of a few radians)."""
-    phi = theta[..., None] + a[..., None] * _S
-    c, s = np.cos(phi), np.sin(phi)
-    return {"c0": c @ _W, "s0": s @ _W, "c1": c @ (_W * _S), "s1": s @ (_W * _S)}
+_UNICYCLE = Unicycle()
 
 
 def unicycle_step(x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
-    """F(x, u) for states (..., 3) = (x, y, theta) and inputs (..., 2) = (v, omega)."""
-    v, w = u[..., 0], u[..., 1]
-    ig = _integrals(x[..., 2], w * h)
-    return np.stack([x[..., 0] + v * h * ig["c0"], x[..., 1] + v * h * ig["s0"],
-                     x[..., 2] + w * h], axis=-1)
+    """F(x, u) for states (..., 3) = (x, y, theta) and inputs (..., 2) = (v, omega):
+    the vehicle's exact step (``stlplan.dynamics.vehicles.Unicycle.step``)."""
+    return _UNICYCLE.step(x, u, h)
 
 
 def unicycle_jacobians(x: np.ndarray, u: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """A = dF/dx (K, 3, 3), B = dF/du (K, 3, 2) at the rows of x (K, 3), u (K, 2)."""
-    v, w = u[:, 0], u[:, 1]
-    ig = _integrals(x[:, 2], w * h)
-    K = x.shape[0]
-    A = np.tile(np.eye(3), (K, 1, 1))
-    A[:, 0, 2], A[:, 1, 2] = -v * h * ig["s0"], v * h * ig["c0"]
-    B = np.zeros((K, 3, 2))
-    B[:, 0, 0], B[:, 1, 0] = h * ig["c0"], h * ig["s0"]
-    B[:, 0, 1], B[:, 1, 1] = -v * h * h * ig["s1"], v * h * h * ig["c1"]
-    B[:, 2, 1] = h
-    return A, B
+    """A = dF/dx (K, 3, 3), B = dF/du (K, 3, 2) at the rows of x (K, 3), u (K, 2)
+    (``stlplan.dynamics.vehicles.Unicycle.step_jacobians``)."""
+    return _UNICYCLE.step_jacobians(x, u, h)
 
 
 def remainder_bound(v: float, dtheta: float, domega: float, dv: float, h: float,
