@@ -84,10 +84,11 @@ def _quiet_and_clean(out: subprocess.CompletedProcess) -> None:
 @pytest.mark.parametrize("solver", ["scip", pytest.param("highs", marks=pytest.mark.slow)])
 def test_ctrl_c_during_plan_writes_the_incumbent_and_exits_130(solver, tmp_path):
     """task1 takes both solvers well over the time to the first incumbent; Ctrl-C then
-    ends `plan` at once, and -o / --csv hold the incumbent with status interrupted."""
+    ends `plan` at once, and -o / --csv hold the incumbent with status interrupted.
+    Eager avoidance: every incumbent avoids every obstacle (lazy: the next test)."""
     plan, csv = tmp_path / "p.json", tmp_path / "p.csv"
     out, took = _run(ON_INCUMBENT, "plan", "specs/task1.stl", "--solver", solver,
-                     "-o", plan, "--csv", csv)
+                     "--avoidance", "eager", "-o", plan, "--csv", csv)
     assert out.returncode == 130, out.stdout + out.stderr
     assert took < PROMPT, took
     _quiet_and_clean(out)
@@ -98,6 +99,33 @@ def test_ctrl_c_during_plan_writes_the_incumbent_and_exits_130(solver, tmp_path)
     assert "robustness" in out.stdout and body["robustness"] is not None
     assert csv.read_text().startswith("time,")
     assert "interrupted (Ctrl-C" in out.stderr
+
+
+def test_ctrl_c_at_a_lazy_incumbent_keeps_only_a_plan_that_avoids_every_obstacle(tmp_path):
+    """Lazy avoidance (task1's default): the first incumbent may cross an obstacle not yet
+    encoded. Ctrl-C then keeps the best solution found that avoids them all, re-checked
+    by the monitor, or no plan, and says why."""
+    plan = tmp_path / "p.json"
+    out, took = _run(ON_INCUMBENT, "plan", "specs/task1.stl", "--avoidance", "lazy",
+                     "-o", plan)
+    assert out.returncode == 130, out.stdout + out.stderr
+    assert took < PROMPT, took
+    _quiet_and_clean(out)
+    if plan.exists():
+        from stlplan.mission.loader import load_mission
+        from stlplan.results import Plan
+        m = load_mission(ROOT / "specs" / "task1.stl")
+        kept = Plan.from_json(plan.read_text())
+        assert kept.status == "interrupted"
+        assert stlplan_robustness(m, kept) > 0 and "verdict    satisfied" in out.stdout
+    else:
+        assert "no plan is kept" in out.stdout and "robustness" not in out.stdout
+
+
+def stlplan_robustness(m, p) -> float:
+    """The monitor's robustness of ``p`` on mission ``m``, recomputed here."""
+    import stlplan
+    return stlplan.robustness(m.formula, p.trace(), m.regions)
 
 
 @pytest.mark.slow

@@ -337,21 +337,30 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
 
 
 def add_effort(mb: ModelBuilder, mission: Mission, agents: dict, weight: float) -> None:
-    """Effort sum_k |u_k - u_eq| dt (the seeds' cost, exactly linear: S >= +-(u - u_eq))
-    or, with ``option effort = quadratic``, sum_k (u_k - u_eq)^2 dt (a MIQP: SCIP only)."""
+    """Effort sum_k |u_k - u_eq| dt (the seeds' cost, exactly linear) or, with ``option
+    effort = quadratic``, sum_k (u_k - u_eq)^2 dt (a MIQP: SCIP only).
+
+    The L1 norm is split, u - u_eq = P - N with P, N >= 0 and cost (P + N) dt: one
+    equality per input and step. Exact for a positive weight, since an optimum never
+    has both P and N positive (lowering both by their minimum keeps the row and lowers
+    the cost), so P + N = |u - u_eq| there. The epigraph form S >= +-(u - u_eq) (two
+    inequalities) poses the same LP, but SCIP's dual simplex took twice the iterations
+    on it: seed Task 1, 52,584-64,919 against 28,184-28,585 LP iterations, 8.1-9.7 s
+    against 5.3-5.6 s (benchmarks/README.md, "Update 8")."""
     norm = mission.options.get("effort", "l1")
     for a in mission.agents:
         U, ueq = agents[a.name].inputs, equilibrium_input(a)
-        S = mb.add_vars(U.shape, lb=0.0 if norm == "l1" else -np.inf)
         N = len(U)
-        pairs = np.column_stack([S.ravel(), U.ravel()])
         if norm == "quadratic":                        # S = u - ueq
-            mb.add_rows(pairs, [1.0, -1.0], np.tile(-ueq, N), np.tile(-ueq, N))
+            S = mb.add_vars(U.shape)
+            mb.add_rows(np.column_stack([S.ravel(), U.ravel()]), [1.0, -1.0],
+                        np.tile(-ueq, N), np.tile(-ueq, N))
             mb.add_quad_cost(S, weight * mission.dt)
             continue
-        for sign in (1.0, -1.0):                       # S >= +-(u - ueq)
-            mb.add_rows(pairs, [1.0, -sign], np.tile(-sign * ueq, N), np.inf)
-        mb.add_cost(S, weight * mission.dt)
+        pos, neg = mb.add_vars(U.shape, lb=0.0), mb.add_vars(U.shape, lb=0.0)
+        mb.add_rows(np.column_stack([U.ravel(), pos.ravel(), neg.ravel()]),
+                    [1.0, -1.0, 1.0], np.tile(ueq, N), np.tile(ueq, N))   # u - P + N = ueq
+        mb.add_cost(np.concatenate([pos.ravel(), neg.ravel()]), weight * mission.dt)
 
 
 def completion_time(mb: ModelBuilder, enc: FormulaEncoder, horizon: float) -> np.ndarray:
@@ -949,6 +958,9 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions, first: Bui
     encoded = sum(int(m.sum()) for m in (built.encoder.lazy or {}).values())
     notes: tuple[str, ...] = (f"lazy avoidance: {rounds} round(s); avoided regions encoded "
                               f"at {encoded} (region, sample) pairs",)
+    if result.status is Status.INTERRUPTED and result.x is None and bad:
+        notes += (f"Ctrl-C came before lazy round {rounds} found a solution that avoids every "
+                  "obstacle (the incumbents shown enter one): no plan is kept",)
     if result.status is Status.TIME_LIMIT:
         notes += (f"the time limit ended lazy round {rounds} before it settled; where the "
                   "path must wind between obstacles, `option avoidance = eager` finds a "

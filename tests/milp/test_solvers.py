@@ -142,6 +142,35 @@ def test_sos1_sets_reach_scip():
     assert solve(replace(model, sos1=()), "scip", SolveOptions()).objective == pytest.approx(-2)
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_sos1_sets_reach_the_brute_force_optimum(seed):
+    """Random LPs with two SOS1 sets of three members, solved by the SCIP adapter: the
+    optimum is the best of the 16 LPs (scipy) in which each set keeps at most one
+    chosen member free."""
+    import itertools
+    rng = np.random.default_rng(seed)
+    n = 7
+    c = rng.uniform(-2, 1, n)
+    A = rng.uniform(-1, 1, (4, n))
+    x0 = np.zeros(n)
+    x0[[0, 3, 6]] = rng.uniform(0, 1, 3)               # feasible: one member per set
+    lo, hi = A @ x0 - rng.uniform(0, 1, 4), A @ x0 + rng.uniform(0, 1, 4)
+    sets = (np.array([0, 1, 2]), np.array([3, 4, 5]))
+    model = _model(c, np.zeros(n), np.ones(n), [False] * n, A, lo, hi, sos1=sets)
+    best = np.inf
+    for keep in itertools.product([None, 0, 1, 2], repeat=2):
+        ub = np.ones(n)
+        for g, k in zip(sets, keep, strict=True):
+            ub[[j for i, j in enumerate(g) if i != k]] = 0.0
+        r = milp(c, constraints=LinearConstraint(A, lo, hi), bounds=Bounds(np.zeros(n), ub))
+        if r.status == 0:
+            best = min(best, r.fun)
+    res = solve(model, "scip", SolveOptions())
+    assert res.status is Status.OPTIMAL and res.objective == pytest.approx(best, abs=1e-6)
+    for g in sets:
+        assert np.count_nonzero(res.x[g] > 1e-7) <= 1
+
+
 def _market_split(seed: int, slack: bool) -> MilpModel:
     """Cornuejols and Dawande's market split: 4 equality rows over 30 binaries, hard
     to decide by branch and bound. With ``slack``, each row may miss its target at a
