@@ -26,12 +26,6 @@ import stlplan
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
-#: names whose module another helper is refactoring in issue 20; each gets its
-#: Parameters section from that module's owner. xfail(strict): the test fails as soon
-#: as one is complete, so that it is taken off this list and checked from then on.
-PENDING = {"load_mission", "track", "TrackOptions", "SimulateOptions", "simulate_formation",
-           "FormationResult"}
-
 _HEADER = re.compile(r"^(\w[\w ]*)\n-{3,}\s*$", re.M)
 
 
@@ -103,15 +97,9 @@ def _api(name: str) -> object:
     return getattr(importlib.import_module(stlplan._LAZY[name]), name)
 
 
-@pytest.mark.parametrize("name", [
-    pytest.param(n, marks=pytest.mark.xfail(strict=True, reason="owner adds Parameters"))
-    if n in PENDING else n for n in sorted(stlplan._LAZY)])
+@pytest.mark.parametrize("name", sorted(stlplan._LAZY))
 def test_public_api_is_documented(name):
     assert problems(_api(name)) == [], f"stlplan.{name}: {problems(_api(name))}"
-
-
-def test_pending_names_are_exported():
-    assert PENDING <= set(stlplan._LAZY), PENDING - set(stlplan._LAZY)
 
 
 @pytest.mark.parametrize("doc, expected", [

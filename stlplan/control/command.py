@@ -20,8 +20,11 @@ from stlplan.cli_args import (add_bounds, add_mission_and_plan, add_plan_options
 
 
 def __getattr__(name: str):
-    """``TrackOptions`` lives with ``track`` (numpy): imported when asked for, so that
-    ``stlplan --help`` stays cheap."""
+    """Import ``TrackOptions`` lazily, when asked for.
+
+    ``TrackOptions`` lives with ``track`` (numpy): imported when asked for, so that
+    ``stlplan --help`` stays cheap.
+    """
     if name == "TrackOptions":
         from stlplan.control.track import TrackOptions
         return TrackOptions
@@ -29,7 +32,7 @@ def __getattr__(name: str):
 
 
 def execute(mission, plan, options):
-    """The tracking step of ``run``/``track``: (mission, plan, TrackOptions) -> Execution."""
+    """Run the tracking step of ``run``/``track``: (mission, plan, TrackOptions) -> Execution."""
     from stlplan.control.track import track
     return track(plan, options, mission=mission)
 
@@ -54,9 +57,12 @@ def _gains(text: str | None) -> dict:
 
 def add_loop_args(p: argparse.ArgumentParser,
                   seeded: str = "disturbance and measurement noise") -> None:
-    """The closed loop's flags (plant, law, trigger, rate, noise, seed): track, run and
+    """Add the closed loop's flags (plant, law, trigger, rate, noise, seed) to a command.
+
+    The closed loop's flags (plant, law, trigger, rate, noise, seed): track, run and
     falsify take them alike (a falsification replays through track); ``seeded`` says
-    what ``--seed`` seeds."""
+    what ``--seed`` seeds.
+    """
     p.add_argument("--plant", choices=["unicycle", "omni", "double_integrator"], default=None,
                    help="plant to track on (default: from the plan's model)")
     p.add_argument("--controller", choices=["lyapunov", "fl", "omni", "pd"], default=None,
@@ -91,6 +97,7 @@ def _tracking_args(p: argparse.ArgumentParser) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``track`` and ``run`` commands to the CLI's subparsers."""
     from stlplan.mission.overrides import add_set_argument
     p = sub.add_parser("track", help="track a plan on a nonlinear plant, event-triggered",
                        description="Simulate a plant tracking the plan with an event-"
@@ -123,7 +130,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _options(args, tube):
-    """The TrackOptions of parsed arguments (``tube``: the radius to judge by)."""
+    """Build the TrackOptions of parsed arguments (``tube``: the radius to judge by)."""
     from stlplan.control.track import TrackOptions
     return TrackOptions(plant=args.plant, controller=args.controller, gains=_gains(args.gains),
                         trigger=args.trigger, rate=args.rate, disturbance=args.disturbance,
@@ -179,13 +186,14 @@ def _report(mission, plan, ex, args, inputs) -> int:
 
 
 def _tube_word(ex) -> str:
-    """inside / OUTSIDE the tube, or "inside so far" for an interrupted execution."""
+    """Describe inside / OUTSIDE the tube, or "inside so far" for an interrupted execution."""
     if ex.within_tube is None:
         return "inside so far"
     return "inside" if ex.within_tube else "OUTSIDE"
 
 
 def cmd_track(args) -> int:
+    """Run ``stlplan track``; return its exit code (``status.exit_code``)."""
     from stlplan.errors import StlplanError
     from stlplan.results import Plan
     mission_and_plan(args)
@@ -211,6 +219,7 @@ def cmd_track(args) -> int:
 
 
 def cmd_run(args) -> int:
+    """Run ``stlplan run`` (plan, then track); return its exit code (``status.exit_code``)."""
     from stlplan.io import write_atomic
     from stlplan.mission.loader import load_mission
     from stlplan.mission.overrides import overrides
@@ -243,8 +252,11 @@ def cmd_run(args) -> int:
 
 
 def _plan_for_run(mission, args):
-    """``run``'s plan, with every plan option given (as ``stlplan plan``); a mission with
-    a network is planned with the margin coordination needs (``plan_with_margin``)."""
+    """Plan for ``run`` with every plan option given (as ``stlplan plan``).
+
+    ``run``'s plan, with every plan option given (as ``stlplan plan``); a mission with
+    a network is planned with the margin coordination needs (``plan_with_margin``).
+    """
     from dataclasses import fields
 
     from stlplan.backends import plan_with

@@ -1,4 +1,6 @@
-"""The consensus family of Ren and Beard (*Distributed Consensus in Multi-vehicle
+"""The consensus family of Ren and Beard, over plain numpy arrays.
+
+The consensus family of Ren and Beard (*Distributed Consensus in Multi-vehicle
 Cooperative Control*, Springer 2008; seed 004), over plain numpy arrays.
 
 Every law is vectorised over vehicles: a state is an array (n, d) (n vehicles, d
@@ -38,7 +40,7 @@ Rhs = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 def _schedule(adjacency: np.ndarray) -> np.ndarray:
-    """The adjacency as a schedule (K, n, n): one fixed matrix becomes K = 1."""
+    """Return the adjacency as a schedule (K, n, n): one fixed matrix becomes K = 1."""
     a = np.asarray(adjacency, float)
     if a.ndim == 2:
         a = a[None]
@@ -49,8 +51,11 @@ def _schedule(adjacency: np.ndarray) -> np.ndarray:
 
 def integrate(rhs: Rhs, z0: np.ndarray, adjacency: np.ndarray, h: float,
               steps: int) -> np.ndarray:
-    """RK4 of z' = rhs(z, L_k) from ``z0`` over ``steps`` steps of ``h`` s, with L_k the
-    Laplacian of schedule step min(k, K-1). Returns (steps+1, *z0.shape)."""
+    """Integrate z' = rhs(z, L_k) by RK4 over a switching schedule.
+
+    RK4 of z' = rhs(z, L_k) from ``z0`` over ``steps`` steps of ``h`` s, with L_k the
+    Laplacian of schedule step min(k, K-1). Returns (steps+1, *z0.shape).
+    """
     laps = laplacians(_schedule(adjacency))
     z = np.asarray(z0, float).copy()
     out = np.empty((steps + 1,) + z.shape)
@@ -72,16 +77,19 @@ def _column(x: np.ndarray) -> np.ndarray:
 
 
 def first_order(adjacency: np.ndarray, x0: np.ndarray, h: float, steps: int) -> np.ndarray:
-    """x' = -L x from ``x0`` (n,) or (n, d): the states (steps+1, n, d)."""
+    """Simulate x' = -L x from ``x0`` (n,) or (n, d): the states (steps+1, n, d)."""
     return integrate(lambda z, lap: -lap @ z, _column(x0), adjacency, h, steps)
 
 
 def second_order(adjacency: np.ndarray, x0: np.ndarray, v0: np.ndarray, h: float,
                  steps: int, gamma: float = 1.0, alpha: float | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Double-integrator consensus from positions ``x0`` and velocities ``v0`` (n, d):
+    """Simulate double-integrator consensus.
+
+    Double-integrator consensus from positions ``x0`` and velocities ``v0`` (n, d):
     relative damping x'' = -L x - gamma L x' (``alpha`` None), or absolute damping
-    x'' = -L x - alpha x'. Returns positions and velocities (steps+1, n, d)."""
+    x'' = -L x - alpha x'. Returns positions and velocities (steps+1, n, d).
+    """
     x0, v0 = _column(x0), _column(v0)
     d = x0.shape[1]
 
@@ -96,8 +104,11 @@ def second_order(adjacency: np.ndarray, x0: np.ndarray, v0: np.ndarray, h: float
 def harmonic_oscillators(adjacency: np.ndarray, x0: np.ndarray, v0: np.ndarray,
                          alpha: float, h: float, steps: int
                          ) -> tuple[np.ndarray, np.ndarray]:
-    """Coupled harmonic oscillators x'' = -alpha x - L x' (alpha > 0, rad^2/s^2):
-    positions and velocities (steps+1, n, d)."""
+    """Simulate coupled harmonic oscillators.
+
+    Coupled harmonic oscillators x'' = -alpha x - L x' (alpha > 0, rad^2/s^2):
+    positions and velocities (steps+1, n, d).
+    """
     if not alpha > 0:
         raise StlplanError(f"harmonic oscillators need alpha > 0, got {alpha}")
     x0, v0 = _column(x0), _column(v0)
@@ -117,9 +128,12 @@ def rendezvous(adjacency: np.ndarray, p0: np.ndarray, h: float, steps: int) -> n
 
 def axial_alignment(adjacency: np.ndarray, p0: np.ndarray, angle: float, h: float,
                     steps: int) -> np.ndarray:
-    """Axial alignment: the vehicles line up on a common line of direction ``angle``
+    """Simulate axial alignment of the vehicles on a common line.
+
+    Axial alignment: the vehicles line up on a common line of direction ``angle``
     (rad) by consensus on their coordinate across it; along it they stay put.
-    Positions (steps+1, n, 2)."""
+    Positions (steps+1, n, 2).
+    """
     axis = np.array([np.cos(angle), np.sin(angle)])
     normal = np.array([-axis[1], axis[0]])
     p0 = np.asarray(p0, float)
@@ -135,7 +149,9 @@ RELAX = 0.5
 def track_step(deg: np.ndarray, leaders: np.ndarray, xi: np.ndarray, sum_xi: np.ndarray,
                sum_dxi: np.ndarray, ref: np.ndarray, dref: np.ndarray, gamma: float,
                dxi_own: np.ndarray, relax: float = RELAX) -> np.ndarray:
-    """The estimation law's derivative xi' (n, d) for one step.
+    """Return the estimation law's derivative xi' (n, d) for one step.
+
+    The estimation law's derivative xi' (n, d) for one step.
 
     ``deg`` (n,) how many neighbours each vehicle hears now; ``leaders`` (n,) 1 for the
     vehicles that know the reference ``ref``/``dref`` (d,); ``xi`` (n, d) the own
@@ -151,7 +167,8 @@ def track_step(deg: np.ndarray, leaders: np.ndarray, xi: np.ndarray, sum_xi: np.
     lie in [0, 1] and the update is stable for gamma h < 2 on undirected graphs; the
     fixed point, hence the continuous-time law, is the same. A vehicle that hears
     nobody and is no leader (kappa_i = 0) dead-reckons with ``dxi_own``. Works on real
-    or complex arrays."""
+    or complex arrays.
+    """
     kappa = deg + leaders
     pull = (sum_dxi - gamma * (deg[:, None] * xi - sum_xi)
             + leaders[:, None] * (dref - gamma * (xi - ref)))
@@ -164,9 +181,12 @@ def track_step(deg: np.ndarray, leaders: np.ndarray, xi: np.ndarray, sum_xi: np.
 def leader_tracking(adjacency: np.ndarray, leaders: Sequence[bool], xi0: np.ndarray,
                     reference: Callable[[float], tuple[np.ndarray, np.ndarray]],
                     gamma: float, h: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """Consensus tracking of ``reference(t) -> (xi_r, xi_r')`` (each (d,)) known only to
+    """Simulate consensus tracking of a reference known only to the leaders.
+
+    Consensus tracking of ``reference(t) -> (xi_r, xi_r')`` (each (d,)) known only to
     ``leaders``, with every message sent each step: the estimates (steps+1, n, d) and the
-    reference (steps+1, d). Euler steps of ``h`` s (a digital implementation)."""
+    reference (steps+1, d). Euler steps of ``h`` s (a digital implementation).
+    """
     sched = _schedule(adjacency)
     lead = np.asarray(leaders, float)
     xi = _column(xi0).copy()
@@ -186,9 +206,12 @@ def leader_tracking(adjacency: np.ndarray, leaders: Sequence[bool], xi0: np.ndar
 
 def switching(graphs: Sequence[np.ndarray], dwell: float, dt: float, steps: int,
               order: Sequence[int] | None = None) -> np.ndarray:
-    """A schedule (steps, n, n) that holds each graph for ``dwell`` s (a multiple of
+    """Build a switching schedule (steps, n, n) from a list of graphs.
+
+    A schedule (steps, n, n) that holds each graph for ``dwell`` s (a multiple of
     ``dt``), in ``order`` (indices into ``graphs``, repeated cyclically; default
-    0, 1, ..., len-1)."""
+    0, 1, ..., len-1).
+    """
     hold = round(dwell / dt)
     if hold < 1 or abs(hold * dt - dwell) > 1e-9 * max(1.0, dwell):
         raise StlplanError(f"the dwell time {dwell:g} s must be a positive multiple of "

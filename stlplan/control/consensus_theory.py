@@ -1,4 +1,6 @@
-"""What a communication graph guarantees for the consensus family of
+"""What a communication graph guarantees for consensus and formations.
+
+What a communication graph guarantees for the consensus family of
 ``stlplan.control.consensus`` and the formation scheme of ``stlplan.control.formation``
 (Ren and Beard, *Distributed Consensus in Multi-vehicle Cooperative Control*, 2008; seed 004).
 
@@ -46,20 +48,23 @@ ZERO = 1e-9
 
 
 def eig_laplacian(adjacency: np.ndarray) -> np.ndarray:
-    """The eigenvalues of L = D - A, sorted by real part (the first is 0)."""
+    """Return the eigenvalues of L = D - A, sorted by real part (the first is 0)."""
     mu = np.linalg.eigvals(laplacians(adjacency))
     return mu[np.argsort(mu.real, kind="stable")]
 
 
 def nonzero(mu: np.ndarray) -> np.ndarray:
-    """The eigenvalues with |mu| > ZERO."""
+    """Return the eigenvalues with |mu| > ZERO."""
     return mu[np.abs(mu) > ZERO]
 
 
 def first_order_rate(adjacency: np.ndarray) -> float:
-    """rho: the disagreement of x' = -L x decays like exp(-rho t); the smallest real
+    """Return the first-order consensus rate rho (1/s).
+
+    rho: the disagreement of x' = -L x decays like exp(-rho t); the smallest real
     part of a nonzero Laplacian eigenvalue when the graph has a spanning tree (the
-    zero eigenvalue is then simple), else 0 (no consensus)."""
+    zero eigenvalue is then simple), else 0 (no consensus).
+    """
     agents = tuple(str(i) for i in range(len(adjacency)))
     if not has_spanning_tree(adjacency, agents):
         return 0.0
@@ -68,18 +73,24 @@ def first_order_rate(adjacency: np.ndarray) -> float:
 
 
 def second_order_eigenvalues(mu: np.ndarray | complex, gamma: float) -> np.ndarray:
-    """Ren's modes of x'' = -L x - gamma L x' for eigenvalues ``mu`` of -L:
-    lambda = (gamma mu +- sqrt(gamma^2 mu^2 + 4 mu)) / 2, shape (..., 2)."""
+    """Return Ren's modes of second-order consensus for Laplacian eigenvalues.
+
+    Ren's modes of x'' = -L x - gamma L x' for eigenvalues ``mu`` of -L:
+    lambda = (gamma mu +- sqrt(gamma^2 mu^2 + 4 mu)) / 2, shape (..., 2).
+    """
     mu = np.asarray(mu, complex)
     root = np.sqrt(gamma ** 2 * mu ** 2 + 4 * mu)
     return np.stack([(gamma * mu + root) / 2, (gamma * mu - root) / 2], axis=-1)
 
 
 def critical_gamma(adjacency: np.ndarray) -> float:
-    """gamma_bar: x'' = -L x - gamma L x' reaches consensus iff gamma > gamma_bar (given
+    """Return the critical gamma of second-order consensus.
+
+    gamma_bar: x'' = -L x - gamma L x' reaches consensus iff gamma > gamma_bar (given
     a spanning tree). A mode crosses the imaginary axis at lambda = i w when
     a (1 + i gamma w) = w^2 for the eigenvalue a = p + i q of L, which gives
-    gamma^2 = q^2 / (p |a|^2); larger gamma is stable (lambda -> -gamma a, -1/gamma)."""
+    gamma^2 = q^2 / (p |a|^2); larger gamma is stable (lambda -> -gamma a, -1/gamma).
+    """
     nz = nonzero(eig_laplacian(adjacency))
     if not len(nz):
         return 0.0
@@ -90,8 +101,11 @@ def critical_gamma(adjacency: np.ndarray) -> float:
 
 
 def second_order_rate(adjacency: np.ndarray, gamma: float) -> float:
-    """The decay rate of the disagreement of x'' = -L x - gamma L x': the smallest
-    -Re(lambda) over the modes of the nonzero eigenvalues (<= 0: no consensus)."""
+    """Return the decay rate (1/s) of second-order consensus with relative damping.
+
+    The decay rate of the disagreement of x'' = -L x - gamma L x': the smallest
+    -Re(lambda) over the modes of the nonzero eigenvalues (<= 0: no consensus).
+    """
     agents = tuple(str(i) for i in range(len(adjacency)))
     if not has_spanning_tree(adjacency, agents):
         return 0.0
@@ -102,8 +116,11 @@ def second_order_rate(adjacency: np.ndarray, gamma: float) -> float:
 
 
 def absolute_damping_rate(adjacency: np.ndarray, alpha: float) -> float:
-    """The decay rate of the disagreement of x'' = -alpha x' - L x (absolute damping):
-    modes lambda^2 + alpha lambda + a = 0 for each nonzero eigenvalue a of L."""
+    """Return the decay rate (1/s) of second-order consensus with absolute damping.
+
+    The decay rate of the disagreement of x'' = -alpha x' - L x (absolute damping):
+    modes lambda^2 + alpha lambda + a = 0 for each nonzero eigenvalue a of L.
+    """
     agents = tuple(str(i) for i in range(len(adjacency)))
     if not has_spanning_tree(adjacency, agents):
         return 0.0
@@ -116,17 +133,23 @@ def absolute_damping_rate(adjacency: np.ndarray, alpha: float) -> float:
 
 
 def delay_bound(adjacency: np.ndarray, k: float = 1.0) -> float:
-    """pi / (2 k lambda_max(L)) (s): x' = -k L x(t - tau) on the undirected graph
+    """Return the largest communication delay (s) consensus tolerates.
+
+    pi / (2 k lambda_max(L)) (s): x' = -k L x(t - tau) on the undirected graph
     ``adjacency`` reaches consensus iff tau is below it (Olfati-Saber and Murray 2004,
     Theorem 10: the characteristic roots s = -k mu e^{-s tau} of each eigenvalue mu of
-    L stay in the left half-plane iff k mu tau < pi / 2). inf without edges."""
+    L stay in the left half-plane iff k mu tau < pi / 2). inf without edges.
+    """
     lam = float(np.linalg.eigvalsh(laplacians(adjacency))[-1])
     return math.inf if lam <= ZERO else math.pi / (2 * k * lam)
 
 
 def leaders_reach_all(adjacency: np.ndarray, leaders: np.ndarray) -> bool:
-    """Whether every vehicle is reached, through the graph, from some leader (then
-    L + diag(leaders) is nonsingular and the estimates track the reference)."""
+    """Return whether every vehicle is reached, through the graph, from some leader.
+
+    Whether every vehicle is reached, through the graph, from some leader (then
+    L + diag(leaders) is nonsingular and the estimates track the reference).
+    """
     n = len(adjacency)
     a = np.zeros((n + 1, n + 1))
     a[:n, :n] = adjacency
@@ -136,8 +159,11 @@ def leaders_reach_all(adjacency: np.ndarray, leaders: np.ndarray) -> bool:
 
 
 def union_spanning_tree(adjacency: np.ndarray, window: int) -> bool:
-    """Whether the union of the graphs over every ``window`` consecutive steps of a
-    realised schedule (K, n, n) has a directed spanning tree."""
+    """Return whether every window of a schedule has a directed spanning tree.
+
+    Whether the union of the graphs over every ``window`` consecutive steps of a
+    realised schedule (K, n, n) has a directed spanning tree.
+    """
     k, n = adjacency.shape[0], adjacency.shape[1]
     w = max(1, min(window, k))
     csum = np.concatenate([np.zeros((1, n, n)), np.cumsum(adjacency, axis=0)])
@@ -169,12 +195,15 @@ def union_leaders_reach_all(adjacency: np.ndarray, leaders: np.ndarray, window: 
 
 def tracking_rate(adjacency: np.ndarray, alpha: float, k: float, order: int = 1,
                   damping: float = 2.0, leaderless: bool = False) -> float:
-    """Decay rate (1/s) of the formation-tracking errors e = r - r^d of
+    """Return the decay rate (1/s) of the formation-tracking errors.
+
+    Decay rate (1/s) of the formation-tracking errors e = r - r^d of
     ``stlplan.control.formation`` with exact frame estimates: e' = -(alpha I + k L) e
     (``order`` 1) or e'' = -c e' - c (alpha I + k L) e (``order`` 2, c = ``damping``),
     modes lambda^2 + c lambda + c a = 0 for each eigenvalue a of alpha I + k L.
     ``leaderless``: alpha = 0 and the zero eigenvalue (the common drift the team
-    agrees on) is left out, so this is the rate of the disagreement."""
+    agrees on) is left out, so this is the rate of the disagreement.
+    """
     mu = eig_laplacian(adjacency)
     if leaderless:
         if not has_spanning_tree(adjacency, tuple(str(i) for i in range(len(adjacency)))):
@@ -192,10 +221,13 @@ def tracking_rate(adjacency: np.ndarray, alpha: float, k: float, order: int = 1,
 
 @dataclass(frozen=True)
 class ConsensusReport:
-    """What the (realised) graph guarantees for a formation: the Laplacian spectrum of
+    """What the (realised) graph guarantees for a formation.
+
+    The Laplacian spectrum of
     the graph (switching: of the mean graph over the first window), the rates (1/s),
     gamma_bar, whether the leaders reach everyone
-    in the union over every window of ``window_s`` seconds, and the verdict."""
+    in the union over every window of ``window_s`` seconds, and the verdict.
+    """
 
     eigenvalues: tuple[complex, ...]
     spanning_tree: bool
@@ -212,6 +244,7 @@ class ConsensusReport:
     delay_bound: float | None = None      #: pi / (2 k lambda_max) where it applies
 
     def to_dict(self) -> dict:
+        """Return the report as a strict-JSON fragment (non-finite numbers as None)."""
         def num(v: float):
             return None if not math.isfinite(v) else float(v)
         return {"laplacian_eigenvalues": [[float(m.real), float(m.imag)]
@@ -232,7 +265,9 @@ class ConsensusReport:
 def guarantee(adjacency: np.ndarray, leaders: np.ndarray, dt: float, window_s: float,
               alpha: float, k: float, gamma: float, order: int = 1, damping: float = 2.0,
               leaderless: bool = False, delay: float = 0.0) -> ConsensusReport:
-    """The theory check of a formation over a realised schedule ``adjacency`` (K, n, n)
+    """Check what a realised schedule guarantees for a formation.
+
+    The theory check of a formation over a realised schedule ``adjacency`` (K, n, n)
     at steps of ``dt`` s. With leaders, every vehicle must be reached from a leader in
     the union of the graphs over every window of ``window_s`` s (else some estimate of
     the frame never converges); the formation error then decays at
@@ -242,7 +277,8 @@ def guarantee(adjacency: np.ndarray, leaders: np.ndarray, dt: float, window_s: f
     (an estimate) and only the convergence itself is claimed. With a communication
     ``delay`` (s), leaderless first-order consensus on a fixed undirected graph is
     guaranteed iff the delay is below ``delay_bound``; every other case with a delay is
-    not guaranteed (no bound is known here)."""
+    not guaranteed (no bound is known here).
+    """
     steps = max(1, round(window_s / dt))
     tree = union_spanning_tree(adjacency, steps)
     reach = tree if leaderless else union_leaders_reach_all(adjacency, leaders, steps)

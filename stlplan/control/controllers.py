@@ -49,6 +49,8 @@ def wrap(a: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class OmniTracking:
+    """Omnidirectional tracking: reference velocity plus gains ``k``, ``k_theta`` on the errors."""
+
     plant: Omni
     k: float = 1.0
     k_theta: float = 1.0
@@ -60,6 +62,7 @@ class OmniTracking:
         return self.k
 
     def __call__(self, x: np.ndarray, ref: RefPoint) -> np.ndarray:
+        """Return the saturated wheel speeds (..., A, 3) for states ``x`` and reference ``ref``."""
         vel = ref.v + self.k * (ref.p - x[..., :2])
         om = ref.omega + self.k_theta * wrap(ref.theta - x[..., 2])
         q = np.concatenate([vel, om[..., None]], axis=-1)
@@ -68,6 +71,8 @@ class OmniTracking:
 
 @dataclass(frozen=True)
 class UnicycleFL:
+    """Unicycle feedback linearisation of the point ``b`` m ahead of the axle (gain ``k``)."""
+
     plant: Plant
     k: float = 1.0
     b: float = 0.05
@@ -75,9 +80,11 @@ class UnicycleFL:
 
     @property
     def rate(self) -> float:
+        """Convergence rate of the position error under continuous feedback, 1/s."""
         return self.k
 
     def __call__(self, x: np.ndarray, ref: RefPoint) -> np.ndarray:
+        """Return the saturated inputs (v, omega) (..., A, 2) for states ``x`` and ``ref``."""
         th = x[..., 2]
         c, s = np.cos(th), np.sin(th)
         z = x[..., :2] + self.b * np.stack([c, s], axis=-1)
@@ -89,6 +96,8 @@ class UnicycleFL:
 
 @dataclass(frozen=True)
 class UnicycleLyapunov:
+    """Kanayama's Lyapunov tracking law for the unicycle, gains k1, k2, k3."""
+
     plant: Plant
     k1: float = 2.0
     k2: float = 4.0
@@ -101,6 +110,7 @@ class UnicycleLyapunov:
         return self.k1
 
     def __call__(self, x: np.ndarray, ref: RefPoint) -> np.ndarray:
+        """Return the saturated inputs (v, omega) (..., A, 2) for states ``x`` and ``ref``."""
         th = x[..., 2]
         c, s = np.cos(th), np.sin(th)
         dx, dy = ref.p[..., 0] - x[..., 0], ref.p[..., 1] - x[..., 1]
@@ -114,6 +124,8 @@ class UnicycleLyapunov:
 
 @dataclass(frozen=True)
 class DoubleIntegratorPD:
+    """PD tracking of the double integrator: a = a_r + kp (p_r - p) + kd (v_r - v)."""
+
     plant: Plant
     kp: float = 4.0
     kd: float = 4.0
@@ -125,6 +137,7 @@ class DoubleIntegratorPD:
         return float(min(-np.roots([1.0, self.kd, self.kp]).real))
 
     def __call__(self, x: np.ndarray, ref: RefPoint) -> np.ndarray:
+        """Return the saturated accelerations (..., A, 2) for states ``x`` and reference ``ref``."""
         a = ref.a + self.kp * (ref.p - x[..., :2]) + self.kd * (ref.v - x[..., 2:4])
         return self.plant.saturate(a)
 
@@ -137,8 +150,28 @@ CONTROLLERS = {
 
 
 def make_controller(plant: Plant, name: str | None = None, **gains):
-    """The tracking law ``name`` for ``plant`` (default: the first in CONTROLLERS)
-    with ``gains`` (keyword names as in the law's fields)."""
+    """Build the tracking law ``name`` for ``plant``.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant the law drives.
+    name : str, optional
+        A law ``CONTROLLERS[plant.name]`` lists; default: its first.
+    **gains
+        The law's gains by field name (positive numbers, e.g. ``k`` in 1/s).
+
+    Returns
+    -------
+    callable
+        The law ``law(x, ref) -> u`` with its ``name`` and ``rate`` (1/s).
+
+    Raises
+    ------
+    StlplanError
+        For a law the plant does not have (listing the known ones), an unknown gain,
+        or a gain that is not a positive number.
+    """
     names = CONTROLLERS.get(plant.name, ())
     name = name or (names[0] if names else None)
     if name not in names:

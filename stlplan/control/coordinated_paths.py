@@ -1,4 +1,6 @@
-"""Coordinated paths following and tracking for teams of underactuated AUVs (seed 003:
+"""Coordinated path following and tracking for teams of underactuated AUVs (seed 003).
+
+Coordinated paths following and tracking for teams of underactuated AUVs (seed 003:
 Xiang, Lapierre, Jouvencel, "Coordinated motion control of underactuated AUVs").
 
 Each vehicle i follows its own path P_i (length L_i) with the backstepping controller
@@ -48,9 +50,12 @@ U_MAX = 2.0     #: the largest surge reference, as a multiple of the vehicle's o
 
 @dataclass(frozen=True)
 class Vehicle:
-    """One AUV: its parameters, path, initial state [x, y, psi, u, v, r], along-path
+    """One AUV of a coordinated team.
+
+    One AUV: its parameters, path, initial state [x, y, psi, u, v, r], along-path
     speed (m/s), and whether it tracks the temporal assignment s_d(t) = s0 + speed t
-    (``track``) instead of following at that speed."""
+    (``track``) instead of following at that speed.
+    """
 
     name: str
     path: Path
@@ -64,8 +69,11 @@ class Vehicle:
 
 @dataclass(frozen=True)
 class Coordination:
-    """How the team coordinates: ``mode`` in ``MODES``, the leader's name (mode
-    ``leader``) and the consensus gain k_tau (1/s, mode ``consensus``)."""
+    """How the team coordinates.
+
+    ``mode`` in ``MODES``, the leader's name (mode
+    ``leader``) and the consensus gain k_tau (1/s, mode ``consensus``).
+    """
 
     mode: str = "none"
     leader: str | None = None
@@ -83,9 +91,12 @@ class Coordination:
 
 @dataclass(frozen=True)
 class Comms:
-    """The communication of the consensus mode: ``adjacency(t)`` (n x n, a_ij = 1 when
+    """The communication of the consensus mode.
+
+    ``adjacency(t)`` (n x n, a_ij = 1 when
     i receives j), per-vehicle delays (s), and the event-trigger threshold on tau
-    (None: every vehicle broadcasts at every sample step)."""
+    (None: every vehicle broadcasts at every sample step).
+    """
 
     adjacency: Callable[[float], np.ndarray]
     delays: tuple[float, ...] = ()
@@ -126,7 +137,7 @@ def stack_params(vehicles: Sequence[Vehicle]) -> AUVParams:
 
 
 def normalised_rate(vehicles: Sequence[Vehicle]) -> float:
-    """w (1/s): the team's common rate of the normalised along-path distance."""
+    """Return the team's common rate w (1/s) of the normalised along-path distance."""
     return float(np.mean([v.speed / v.path.length for v in vehicles]))
 
 
@@ -134,13 +145,16 @@ def simulate(vehicles: Sequence[Vehicle], duration: float, dt: float,
              coordination: Coordination = NO_COORDINATION, gains: FollowGains = GAINS,
              comms: Comms | None = None, current: np.ndarray | None = None,
              substep: float = 0.1) -> Run:
-    """Simulate the closed loop for ``duration`` s, sampled every ``dt`` s, integrated
+    """Simulate the coordinated closed loop.
+
+    Simulate the closed loop for ``duration`` s, sampled every ``dt`` s, integrated
     by RK4 with steps of at most ``substep`` s (the controller evaluated at every
     stage). ``current`` (n, 2), m/s, is a constant water current added to x', y' (the
     controller does not know it). Surge references are clipped to [U_MIN, U_MAX *
     speed_i] (the speed adaptation never asks for reversing or racing). A Ctrl-C
     (KeyboardInterrupt) after the first sample returns the run so far, marked
-    ``interrupted``."""
+    ``interrupted``.
+    """
     n = len(vehicles)
     names = tuple(v.name for v in vehicles)
     paths = [v.path for v in vehicles]
@@ -252,15 +266,21 @@ def _rk4(rhs, t: float, h: float, state: np.ndarray, s: np.ndarray, tau: np.ndar
 
 
 def path_errors(run: Run, paths: Sequence[Path]) -> np.ndarray:
-    """(K, n): the distance (m) of each vehicle's actual position to its path, by
-    geometry (shapely), not from the controller."""
+    """Return each vehicle's distance (K, n) to its path, by geometry.
+
+    (K, n): the distance (m) of each vehicle's actual position to its path, by
+    geometry (shapely), not from the controller.
+    """
     return np.column_stack([path.distance(run.states[:, i, :2]) for i, path in enumerate(paths)])
 
 
 def along_path(run: Run, paths: Sequence[Path], offsets: Sequence[float]) -> np.ndarray:
-    """(K, n): eta_i = s_i / L_i - o_i with s_i the arc length of the projection of the
+    """Return each vehicle's normalised along-path distance (K, n).
+
+    (K, n): eta_i = s_i / L_i - o_i with s_i the arc length of the projection of the
     actual position onto path i (on closed paths unwrapped over time and counted from
-    the start point the nearer way round at t = 0, as ``simulate`` places the targets)."""
+    the start point the nearer way round at t = 0, as ``simulate`` places the targets).
+    """
     cols = []
     for i, path in enumerate(paths):
         s = path.project(run.states[:, i, :2])
@@ -272,13 +292,16 @@ def along_path(run: Run, paths: Sequence[Path], offsets: Sequence[float]) -> np.
 
 
 def coordination_error(eta: np.ndarray) -> np.ndarray:
-    """(K,): max_i eta_i - min_i eta_i, the team's spread in normalised along-path
-    distance (0: in formation)."""
+    """Return the team's coordination error (K,).
+
+    (K,): max_i eta_i - min_i eta_i, the team's spread in normalised along-path
+    distance (0: in formation).
+    """
     return eta.max(axis=1) - eta.min(axis=1)
 
 
 def settling_time(times: np.ndarray, error: np.ndarray, band: float) -> float | None:
-    """The first time after which ``error`` stays within ``band`` (None: never)."""
+    """Return the first time after which ``error`` stays within ``band`` (None: never)."""
     outside = np.flatnonzero(np.abs(error) > band)
     if len(outside) == 0:
         return float(times[0])
@@ -287,7 +310,10 @@ def settling_time(times: np.ndarray, error: np.ndarray, band: float) -> float | 
 
 
 def current_of(magnitude: float, n: int, seed: int) -> np.ndarray:
-    """A constant water current of ``magnitude`` m/s in a seeded random direction, the
-    same for every vehicle (n, 2)."""
+    """Return a seeded constant water current (n, 2).
+
+    A constant water current of ``magnitude`` m/s in a seeded random direction, the
+    same for every vehicle (n, 2).
+    """
     angle = np.random.default_rng(seed).uniform(-np.pi, np.pi)
     return np.tile(magnitude * np.array([np.cos(angle), np.sin(angle)]), (n, 1))

@@ -67,7 +67,8 @@ class Gains:
     followers' integral gain, ``k_alpha`` and ``delta`` (m/s) the path-error coupling,
     ``kp`` (1/s^2, 1/s for single integrators) and ``kd`` (1/s) the tracking PD gains,
     ``h`` the integration step (time units). The integral gain must stay small
-    against ``a`` and ``b``: on coop_simultaneous, b_int = 2 with a = 1, b = 2 diverges."""
+    against ``a`` and ``b``: on coop_simultaneous, b_int = 2 with a = 1, b = 2 diverges.
+    """
 
     a: float = 1.0
     b: float = 2.0
@@ -96,7 +97,8 @@ class CoordinationResult:
     integration step; the monitor reads them over [0, horizon] for ``requirements``
     (each requirement's robustness), ``separation`` (those of them built only from
     ``dist``) and ``robustness`` (the whole formula; None: it could not be
-    evaluated). ``interrupted``: a Ctrl-C ended the simulation early."""
+    evaluated). ``interrupted``: a Ctrl-C ended the simulation early.
+    """
 
     mission: str
     agents: tuple[str, ...]
@@ -126,10 +128,13 @@ class CoordinationResult:
 
     @property
     def verdict(self) -> str:
-        """``interrupted``; ``unknown`` (the formula could not be evaluated on the
+        """The verdict of the coordinated execution.
+
+        ``interrupted``; ``unknown`` (the formula could not be evaluated on the
         execution); ``violated`` (robustness <= 0 on the executed trajectories);
         ``not coordinated`` (the network cannot guarantee it, or an agent never
-        arrived); else ``coordinated``."""
+        arrived); else ``coordinated``.
+        """
         if self.interrupted:
             return "interrupted"
         if self.robustness is None:
@@ -151,7 +156,7 @@ class CoordinationResult:
         return all(rho > 0 for _, rho in self.separation)
 
     def trace(self) -> Trace:
-        """The executed trajectories as a monitorable trace (``agent.state``)."""
+        """Return the executed trajectories as a monitorable trace (``agent.state``)."""
         cols: dict[str, np.ndarray] = {}
         for tr in self.executed:
             for j, name in enumerate(tr.state_names):
@@ -162,10 +167,13 @@ class CoordinationResult:
         return Trace(self.executed[0].times, cols)
 
     def to_dict(self, every: int | None = None) -> dict:
-        """The JSON fragment: gamma(t) (sampled every ``every`` integration steps,
+        """Return the JSON fragment of the coordination.
+
+        The JSON fragment: gamma(t) (sampled every ``every`` integration steps,
         default at the mission's dt), messages, topology switches with the links in
         force as [sender, receiver] pairs (an undirected link appears both ways),
-        errors, arrivals, the guarantee and why."""
+        errors, arrivals, the guarantee and why.
+        """
         dt = float(self.executed[0].times[1] - self.executed[0].times[0])
         h = float(self.times[1] - self.times[0])
         every = every or max(1, round(dt / h))
@@ -222,9 +230,12 @@ class CoordinationResult:
 
 @dataclass(frozen=True)
 class Paths:
-    """The agents' planned paths, stacked: sample k at plan time k*dt with position,
+    """The agents' planned paths, stacked.
+
+    Sample k at plan time k*dt with position,
     velocity and acceleration (n, N+1, 2); between samples the position is the exact
-    constant-acceleration arc of the plan's zero-order-hold input."""
+    constant-acceleration arc of the plan's zero-order-hold input.
+    """
 
     dt: float
     pos: np.ndarray
@@ -243,8 +254,11 @@ class Paths:
 
 
 def plan_paths(plan: Plan) -> Paths:
-    """The plan's positions as ``Paths``: velocities and accelerations from the
-    states vx, vy and inputs ax, ay of double integrators, else from differences."""
+    """Return the plan's positions as ``Paths``.
+
+    The plan's positions as ``Paths``: velocities and accelerations from the
+    states vx, vy and inputs ax, ay of double integrators, else from differences.
+    """
     if not plan.trajectories:
         raise StlplanError(f"the plan of {plan.mission} has no trajectories to coordinate")
     pos, vel, acc = [], [], []
@@ -269,8 +283,11 @@ def plan_paths(plan: Plan) -> Paths:
 
 
 def goal_regions(mission: Mission) -> dict[str, str]:
-    """Each agent's goal: the first region (not an obstacle) that the formula asks it,
-    un-negated, to reach inside an ``F`` (eventually). Agents without one are left out."""
+    """Return each agent's goal region.
+
+    Each agent's goal: the first region (not an obstacle) that the formula asks it,
+    un-negated, to reach inside an ``F`` (eventually). Agents without one are left out.
+    """
     goals: dict[str, str] = {}
 
     def visit(f: ast.Formula, under_f: bool, negated: bool) -> None:
@@ -301,9 +318,12 @@ def _inside(mission: Mission, region: str, xy: np.ndarray, grow: float) -> np.nd
 
 def arrival_index(mission: Mission, agent: str, xy: np.ndarray, end: np.ndarray,
                   tol: float, grow: float = 0.0) -> int | None:
-    """The first sample of positions ``xy`` (K, 2) at which ``agent`` has arrived: is
+    """Return the first sample at which ``agent`` has arrived (None: never).
+
+    The first sample of positions ``xy`` (K, 2) at which ``agent`` has arrived: is
     inside its goal region (``goal_regions``) grown by ``grow`` metres, else within
-    ``tol`` metres of ``end`` and staying there. None: never."""
+    ``tol`` metres of ``end`` and staying there. None: never.
+    """
     goal = goal_regions(mission).get(agent)
     if goal is not None:
         hit = _inside(mission, goal, xy, grow)
@@ -316,8 +336,11 @@ def arrival_index(mission: Mission, agent: str, xy: np.ndarray, end: np.ndarray,
 
 
 def planned_arrivals(mission: Mission, paths: Paths, tol: float) -> np.ndarray:
-    """Each agent's arrival in its plan (time units, see ``arrival_index``); an agent
-    that never arrives in its plan counts as arriving at the plan's end."""
+    """Return each agent's arrival time in its plan.
+
+    Each agent's arrival in its plan (time units, see ``arrival_index``); an agent
+    that never arrives in its plan counts as arriving at the plan's end.
+    """
     last = paths.pos.shape[1] - 1
     out = []
     for i, a in enumerate(a.name for a in mission.agents):
@@ -327,7 +350,7 @@ def planned_arrivals(mission: Mission, paths: Paths, tol: float) -> np.ndarray:
 
 
 def _network(mission: Mission) -> Network:
-    """The mission's ``network`` block (StlplanError without one)."""
+    """Return the mission's ``network`` block (StlplanError without one)."""
     if mission.network is None:
         raise StlplanError(f"mission {mission.name} has no `network` block to coordinate over")
     if mission.network.delay > 0:       # never simulate a network the mission did not ask for
@@ -339,9 +362,12 @@ def _network(mission: Mission) -> Network:
 
 
 def target_arrivals(mission: Mission, planned: np.ndarray) -> np.ndarray:
-    """Virtual arrival times A_i: the latest planned arrival for everyone (simultaneous),
+    """Return the virtual arrival times A_i.
+
+    Virtual arrival times A_i: the latest planned arrival for everyone (simultaneous),
     or A_0 + k I with A_0 the smallest start that asks no agent to be faster than its
-    plan (intervals, agents in declaration order)."""
+    plan (intervals, agents in declaration order).
+    """
     c = _network(mission).coordination
     if c.arrival == "intervals":
         offs = c.interval * np.arange(len(planned))
@@ -350,7 +376,7 @@ def target_arrivals(mission: Mission, planned: np.ndarray) -> np.ndarray:
 
 
 def separation_requirements(mission: Mission) -> tuple[tuple[str, ast.Formula], ...]:
-    """The requirements whose atoms are all ``dist`` (inter-vehicle separation)."""
+    """Return the requirements whose atoms are all ``dist`` (inter-vehicle separation)."""
     out = []
     for r in mission.requirements:
         atoms = [f for f in ast.walk(r.formula) if not ast.children(f)]
@@ -360,8 +386,11 @@ def separation_requirements(mission: Mission) -> tuple[tuple[str, ast.Formula], 
 
 
 def input_limits(mission: Mission, inputs: tuple[str, ...]) -> tuple[float, ...] | None:
-    """The tightest symmetric bound |u_j| <= c over the agents' one-term input bounds
-    (``input |ax| <= 1``), per input; None when some input has no such bound."""
+    """Return the tightest symmetric input bounds per input.
+
+    The tightest symmetric bound |u_j| <= c over the agents' one-term input bounds
+    (``input |ax| <= 1``), per input; None when some input has no such bound.
+    """
     out = []
     for name in inputs:
         c = math.inf
@@ -375,7 +404,7 @@ def input_limits(mission: Mission, inputs: tuple[str, ...]) -> tuple[float, ...]
 
 
 def _plant(mission: Mission) -> Plant:
-    """The team's plant, saturating at the agents' input bounds."""
+    """Return the team's plant, saturating at the agents' input bounds."""
     models = {a.model for a in mission.agents}
     if models == {"double_integrator"}:
         return DoubleIntegrator(input_bounds=input_limits(mission, ("ax", "ay")))
@@ -394,13 +423,16 @@ DEFAULT_MARGIN = 0.05
 
 
 def deviation_gain(mission: Mission, gains: Gains = Gains()) -> float:
-    """How far (metres per unit of disturbance) the path followers stray from their
+    """Return the path followers' deviation gain (m per unit of disturbance).
+
+    How far (metres per unit of disturbance) the path followers stray from their
     references under a disturbance ||w|| <= 1, while no input saturates.
 
     With the plan's feed-forward the error e = p_ref - p obeys e'' + kd e' + kp e = -w
     (double integrator, PD law) or e' + kp e = -w (single integrator), from e = 0, so
     ||e(t)|| <= sup ||w|| * integral of |g| with g the impulse response: 1/kp when the
-    poles are real (g >= 0), computed numerically when they are complex."""
+    poles are real (g >= 0), computed numerically when they are complex.
+    """
     g = gains
     if _plant(mission).n != 4 or g.kd ** 2 >= 4 * g.kp:
         return 1.0 / g.kp
@@ -410,10 +442,13 @@ def deviation_gain(mission: Mission, gains: Gains = Gains()) -> float:
 
 
 def coordination_margin(mission: Mission, disturbance: float, gains: Gains = Gains()) -> float:
-    """The epsilon (metres) a plan for coordination is made with by default:
+    """Return the default planning margin epsilon (m) for coordination.
+
+    The epsilon (metres) a plan for coordination is made with by default:
     ``DEFAULT_MARGIN`` plus the tracking error bound ``disturbance * deviation_gain``.
     Re-timing that saturates the inputs can stray further; the verdict's monitor
-    catches that."""
+    catches that.
+    """
     return DEFAULT_MARGIN + disturbance * deviation_gain(mission, gains)
 
 
@@ -421,9 +456,12 @@ def coordination_margin(mission: Mission, disturbance: float, gains: Gains = Gai
 
 
 def disturbance_bounds(mission: Mission, disturbance) -> tuple[float, np.ndarray | None]:
-    """``disturbance`` (a number, or bounds per name of the team plant's disturbed
+    """Convert a disturbance option to a bound and ellipsoid half-axes.
+
+    ``disturbance`` (a number, or bounds per name of the team plant's disturbed
     states, ``AGENT.NAME`` for one agent: ``cli_types.bounds``) as ``Disturbance``
-    draws it: (radius, half-axes or None), the names checked (``cli_types.ellipsoid``)."""
+    draws it: (radius, half-axes or None), the names checked (``cli_types.ellipsoid``).
+    """
     from stlplan.cli_types import ellipsoid
     plant = _plant(mission)
     return ellipsoid(disturbance, tuple(a.name for a in mission.agents),
@@ -441,18 +479,55 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0,
                ) -> CoordinationResult:
     """Coordinate the team of ``mission`` along the paths of ``plan``.
 
-    ``seed`` seeds the disturbance and, when the network block gives no seed (or
-    ``seed 0``), the link drop-outs; ``disturbance`` bounds an additive disturbance
-    (m/s^2 on double integrators, m/s on single integrators), redrawn every time
-    unit: a number bounds ||w||, per name (vx=0.1, r1.vy=0.2) the half-axes of an
-    ellipsoid (``disturbance_bounds``); ``trigger``
-    (virtual time units) turns on event-triggered broadcasting; ``gamma0`` initial
-    virtual times (default 0); ``pace`` r(t) for the leader (default the mission's
-    constant pace); ``settle`` time units simulated after the last target arrival.
-    ``disturbance_signal`` (one run, the agents in the mission's order, 2 components)
-    replaces the seeded draws by an explicit w(t); ``dropouts`` forces links down,
-    (sender, receiver, start, end) on [start, end) time units (``network.drop_links``):
-    both are the falsifier's search variables (``stlplan.campaign.falsify.CoopLoop``).
+    Virtual-time coordination over the mission's ``network`` block (this module's
+    docstring); the verdict (``CoordinationResult.verdict``) comes from the monitor on
+    the executed trajectories.
+
+    Parameters
+    ----------
+    mission : Mission
+        A mission with a ``network`` block (and ``coordinate`` statement).
+    plan : Plan
+        A plan of the mission, one trajectory per agent.
+    seed : int, default 0
+        Seeds the disturbance and, when the network block gives no seed (or
+        ``seed 0``), the link drop-outs.
+    disturbance : float or dict or tuple, default 0.0
+        Bound of an additive disturbance (m/s^2 on double integrators, m/s on single
+        integrators), redrawn every time unit: a number bounds ||w||; per name
+        (vx=0.1, r1.vy=0.2) the half-axes of an ellipsoid (``disturbance_bounds``).
+    gains : Gains, optional
+        Gains of the coordination law and the path followers.
+    trigger : float, optional
+        Event-triggered broadcasting threshold (virtual time units); None: periodic.
+    gamma0 : numpy.ndarray, optional
+        Initial virtual times, one per agent (default 0).
+    pace : callable, optional
+        The leader's pace r(t) (default the mission's constant pace).
+    arrive_tol : float, default 0.1
+        Distance (m) within which an agent counts as arrived (``arrival_index``).
+    settle : float, default 2.0
+        Time units simulated after the last target arrival.
+    disturbance_signal : DisturbanceSignal, optional
+        An explicit w(t) (one run, the agents in the mission's order, 2 components)
+        instead of the seeded draws.
+    dropouts : tuple of (str, str, float, float), default ()
+        Links forced down, (sender, receiver, start, end) on [start, end) time units
+        (``network.drop_links``). With ``disturbance_signal``, the falsifier's search
+        variables (``stlplan.campaign.falsify.CoopLoop``).
+
+    Returns
+    -------
+    CoordinationResult
+        The virtual times, errors, messages, topology, executed trajectories and
+        their robustness.
+
+    Raises
+    ------
+    StlplanError
+        If the mission has no network, its team is not one of planar single or
+        double integrators, the plan's agents are not the mission's, ``gamma0`` or
+        ``disturbance_signal`` has the wrong shape, or a disturbance name is unknown.
     """
     net = _network(mission)
     names = tuple(a.name for a in mission.agents)
@@ -626,20 +701,26 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0,
 
 def _monitor(mission: Mission, fine: tuple[Trajectory, ...], notes: list[str]
              ) -> tuple[tuple[tuple[str, float], ...], float | None]:
-    """Each requirement's robustness and the whole formula's on the executed
+    """Monitor the executed trajectories: each requirement's and the formula's robustness.
+
+    Each requirement's robustness and the whole formula's on the executed
     trajectories ``fine`` over [0, horizon] (the mission's semantics: unbounded
     operators reach the horizon, as in the plan); a requirement that cannot be
-    evaluated (a run interrupted before its horizon) is left out, with a note."""
+    evaluated (a run interrupted before its horizon) is left out, with a note.
+    """
     return requirement_robustness(mission, _until(fine, mission.horizon), notes)
 
 
 def requirement_robustness(mission: Mission, trace: Trace, notes: list[str],
                            on: str = "the execution"
                            ) -> tuple[tuple[tuple[str, float], ...], float | None]:
-    """The monitor on an executed ``trace``: each requirement's robustness and the whole
+    """Monitor an executed trace: each requirement's and the formula's robustness.
+
+    The monitor on an executed ``trace``: each requirement's robustness and the whole
     formula's (None when it cannot be evaluated); a requirement that cannot be evaluated
     (a run too short for it) is left out, with a note appended to ``notes``. Shared by
-    ``coordinate`` and ``stlplan formation``."""
+    ``coordinate`` and ``stlplan formation``.
+    """
     out = []
     for r in mission.requirements:
         try:
@@ -654,7 +735,7 @@ def requirement_robustness(mission: Mission, trace: Trace, notes: list[str],
 
 
 def _until(fine: tuple[Trajectory, ...], horizon: float) -> Trace:
-    """The trace of trajectories ``fine`` over [0, ``horizon``] (time units)."""
+    """Return the trace of trajectories ``fine`` over [0, ``horizon``] (time units)."""
     keep = fine[0].times <= horizon + 1e-9
     return _trace(tuple(Trajectory(tr.agent, tr.times[keep], tr.state_names, tr.states[keep],
                                    tr.input_names, tr.inputs[keep[1:]]) for tr in fine))
@@ -670,10 +751,13 @@ def _trace(executed: tuple[Trajectory, ...]) -> Trace:
 
 def simulate_virtual_time(top: Topology, a: float, b: float, gamma0: np.ndarray,
                           t_end: float, h: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """The coordination law alone (no vehicles, alpha = 0, pace 1) over the realised
+    """Simulate the coordination law alone over the realised topology.
+
+    The coordination law alone (no vehicles, alpha = 0, pace 1) over the realised
     topology: times and gamma (steps, n) from gamma(0) = ``gamma0``, gamma'(0) = 1.
     Topologies beyond the realised steps repeat the last one. What the rate estimate
-    of ``stlplan.control.network`` bounds."""
+    of ``stlplan.control.network`` bounds.
+    """
     sub = max(1, round(top.dt / h))
     h = top.dt / sub
     steps = math.ceil(t_end / h)

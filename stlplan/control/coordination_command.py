@@ -1,4 +1,6 @@
-"""``stlplan coordinate SPEC``: plan a cooperative mission, then coordinate the team's
+"""``stlplan coordinate SPEC``: plan a cooperative mission, then coordinate the team.
+
+``stlplan coordinate SPEC``: plan a cooperative mission, then coordinate the team's
 progress along the planned paths over the mission's network (virtual time).
 
 Exit 0: the mission's formula holds on the executed trajectories (robustness > 0 by
@@ -28,6 +30,7 @@ DISTURBANCE_HELP = ("bound of the additive disturbance, redrawn every time unit 
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``coordinate`` command to the CLI's subparsers."""
     p = sub.add_parser(
         "coordinate", help="plan, then coordinate the vehicles' arrivals over the network",
         description="Plan a mission with a `network` block, then re-time each vehicle's "
@@ -60,6 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args) -> int:
+    """Run ``stlplan coordinate``; return the exit code of the verdict."""
     import numpy as np
 
     from stlplan.errors import StlplanError
@@ -90,13 +94,16 @@ def run(args) -> int:
 
 def plan_with_margin(mission, backend: str | None, epsilon: float | None,
                      disturbance: float | tuple | dict, **kw):
-    """Plan ``mission`` for coordination and print the margin used: for the
+    """Plan ``mission`` for coordination and print the margin used.
+
+    For the
     ``epsilon``-robust formula, by default (None) with ``coordination_margin`` metres,
     falling back to the formula as written when the mission does not allow that margin
     (the robust formula is infeasible). ``disturbance``: a number or per name, as
     ``coordinate`` takes it (names checked here, before planning; the margin is that
     of the largest bound, whose ball holds the ellipsoid). ``kw`` goes to
-    ``stlplan.backends.plan`` (also used by ``stlplan run`` on a mission with a network)."""
+    ``stlplan.backends.plan`` (also used by ``stlplan run`` on a mission with a network).
+    """
     from stlplan.backends import plan as make_plan
     from stlplan.control.coordination import (DEFAULT_MARGIN, coordination_margin,
                                               disturbance_bounds)
@@ -124,10 +131,13 @@ def report(mission, p, inputs: tuple[str, ...], *, seed: int = 0,
            disturbance: float | tuple | dict = 0.0,
            trigger: float | None = None, gamma0=None, output: str | None = None,
            plot: str | None = None) -> int:
-    """Coordinate plan ``p`` of ``mission``, print the result, write ``output`` (JSON) and
+    """Coordinate plan ``p`` of ``mission``, print and write the result.
+
+    Coordinate plan ``p`` of ``mission``, print the result, write ``output`` (JSON) and
     ``plot`` (PNG); the exit code of the verdict (``CoordinationResult.verdict``; also
     used by ``stlplan run`` on a mission with a network). A plan the user interrupted
-    is still coordinated (its best trajectories), and the result is marked interrupted."""
+    is still coordinated (its best trajectories), and the result is marked interrupted.
+    """
     from dataclasses import replace
 
     from stlplan.control.coordination import coordinate
@@ -166,7 +176,7 @@ VERDICT_EXIT = {"coordinated": 0, "violated": 1, "not coordinated": 1, "unknown"
 
 
 def _print(r) -> None:
-    """The result's lines, ending with the verdict and why."""
+    """Print the result's lines, ending with the verdict and why."""
     net = r.network
     print(f"network    {'directed' if r.topology.directed else 'undirected'}, "
           f"{len(net.switch_times)} topology switches, mu = {net.mu:.4g} over T = "

@@ -1,6 +1,9 @@
-"""The figure of a coordinated execution (matplotlib, Agg): virtual times, the
+"""The figure of a coordinated execution (matplotlib, Agg).
+
+Virtual times, the
 coordination error against time with the topology switches marked, the number of
-links over time, and the executed paths."""
+links over time, and the executed paths.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +11,12 @@ from stlplan.control.coordination import CoordinationResult
 
 
 def coordination_figure(result: CoordinationResult) -> bytes:
-    """A PNG: gamma_i(t) - t (each agent's lead on the wall clock); max |gamma_i -
+    """Render the coordination figure as PNG bytes.
+
+    A PNG: gamma_i(t) - t (each agent's lead on the wall clock); max |gamma_i -
     gamma_j| (log scale) with the topology switches as vertical lines; which links are
-    up over time (one row per link, after drop-outs); the executed x-y paths."""
+    up over time (one row per link, after drop-outs); the executed x-y paths.
+    """
     import numpy as np
 
     from stlplan.plot import (TIME_LABEL, X_LABEL, Y_LABEL, link_raster, outside_legend, png,

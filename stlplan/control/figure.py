@@ -1,6 +1,9 @@
-"""The figure of an execution (matplotlib, Agg): the trajectory inside its tube with
+"""The figure of an execution (matplotlib, Agg).
+
+The trajectory inside its tube with
 the mission's regions, the triggering instants on a timeline, and the online
-robustness bounds against time."""
+robustness bounds against time.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +11,14 @@ import numpy as np
 
 
 def execution_figure(mission, plan, execution) -> bytes:
-    """PNG bytes. Top left: workspace, regions (blue), obstacles (grey), the plan
+    """Render the execution figure as PNG bytes.
+
+    PNG bytes. Top left: workspace, regions (blue), obstacles (grey), the plan
     (dashed) with its tube of radius ``execution.tube`` (shaded; none when no tube),
     the executed path (solid). Right: one timeline row per agent with a tick per
     control update; below it the online lower/upper robustness bounds (infinite
-    bounds clipped to the plot) and the final robustness."""
+    bounds clipped to the plot) and the final robustness.
+    """
     from matplotlib.patches import Polygon as Patch
     from shapely.geometry import LineString
 

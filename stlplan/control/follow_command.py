@@ -1,4 +1,6 @@
-"""``stlplan follow SPEC``: simulate a mission's path following (underactuated AUVs,
+"""``stlplan follow SPEC``: simulate a mission's path following, then check it.
+
+``stlplan follow SPEC``: simulate a mission's path following (underactuated AUVs,
 seed 003), coordinated by its ``coordinate paths`` statement, then check the
 mission's requirements with the monitor on the executed run.
 
@@ -38,6 +40,7 @@ SCHEMA = "stlplan.follow/1"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``follow`` command to the CLI's subparsers."""
     p = sub.add_parser(
         "follow", help="path following and coordinated path following (AUVs)",
         description="Simulate the mission's `path`/`follow`/`track` statements with the "
@@ -118,11 +121,15 @@ class FollowResult:
 
     @property
     def failed(self) -> list:
+        """The requirements whose robustness is not positive, as (name, robustness)."""
         return [(n, rho) for n, rho in self.requirements if not rho > 0]
 
     def settling(self) -> dict:
-        """Settling times (s): path error below SETTLE_PATH m per agent, coordination
-        error below SETTLE_COORD (None: not within the run)."""
+        """Settling times (s) of the path and coordination errors.
+
+        Settling times (s): path error below SETTLE_PATH m per agent, coordination
+        error below SETTLE_COORD (None: not within the run).
+        """
         from stlplan.control.coordinated_paths import settling_time
         t = self.run.times
         out: dict[str, object] = {"path": {a: settling_time(t, self.path_error[:, i], SETTLE_PATH)
@@ -132,6 +139,7 @@ class FollowResult:
         return out
 
     def to_json(self) -> str:
+        """Return the result as strict JSON (``to_dict``)."""
         from stlplan.io import dumps_json
         r = self.run
         body = {
@@ -153,8 +161,11 @@ class FollowResult:
 
 
 def vehicles_of(mission):
-    """The mission's path followers as ``coordinated_paths.Vehicle``s (declaration
-    order); StlplanError if an agent follows no path."""
+    """Return the mission's path followers as ``coordinated_paths.Vehicle``s.
+
+    The mission's path followers as ``coordinated_paths.Vehicle``s (declaration
+    order); StlplanError if an agent follows no path.
+    """
     from stlplan.control.coordinated_paths import Vehicle
     from stlplan.dynamics.auv import STATES, AUVParams
     from stlplan.errors import StlplanError
@@ -240,7 +251,7 @@ def follow_mission(mission, *, duration: float | None = None,
 
 
 def _judge(mission, vehicles, run, mode: str) -> FollowResult:
-    """The derived signals of the executed run (by geometry) and the monitor's verdict."""
+    """Judge the executed run: its derived signals (by geometry) and the monitor's verdict."""
     import numpy as np
 
     from stlplan.control import coordinated_paths as cp
@@ -287,6 +298,7 @@ def _judge(mission, vehicles, run, mode: str) -> FollowResult:
 
 
 def run(args) -> int:
+    """Run ``stlplan follow``; return the exit code of the verdict."""
     from stlplan.errors import StlplanError
     from stlplan.io import write_atomic
     from stlplan.mission.loader import load_mission
@@ -315,7 +327,7 @@ def run(args) -> int:
 
 
 def print_result(r: FollowResult) -> None:
-    """The result's lines, ending with the verdict and why."""
+    """Print the result's lines, ending with the verdict and why."""
     run = r.run
     st = r.settling()
     print(f"coordinate {r.mode}" + (f", {run.messages} messages" if r.mode == "consensus"

@@ -1,6 +1,9 @@
-"""The figure of ``stlplan follow --plot``: paths and the vehicles' tracks (equal
+"""The figure of ``stlplan follow --plot``.
+
+Paths and the vehicles' tracks (equal
 aspect, with each vehicle drawn at several times), the path errors and the
-coordination (or tracking) errors against time."""
+coordination (or tracking) errors against time.
+"""
 
 from __future__ import annotations
 
@@ -60,7 +63,7 @@ def follow_figure(r) -> bytes:
 
 
 def _vehicle(ax, xy: np.ndarray, psi: float, colour: str, scale: float) -> None:
-    """A small triangle at ``xy`` pointing along heading ``psi`` (rad)."""
+    """Draw a small triangle at ``xy`` pointing along heading ``psi`` (rad)."""
     body = scale * np.array([[1.0, 0.0], [-0.6, 0.45], [-0.6, -0.45]])
     c, s = np.cos(psi), np.sin(psi)
     pts = body @ np.array([[c, s], [-s, c]]) + xy

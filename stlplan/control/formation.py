@@ -1,4 +1,6 @@
-"""Virtual-structure formation control with consensus-based formation-state estimation
+"""Virtual-structure formation control with consensus-based formation-state estimation.
+
+Virtual-structure formation control with consensus-based formation-state estimation
 (Ren and Sorensen, distributed coordination architecture for multi-robot formation
 control; Ren and Beard 2008, ch. 9; seed 004).
 
@@ -78,8 +80,11 @@ DISTURBED = {"single_integrator": ("x", "y"), "double_integrator": ("vx", "vy"),
 
 def frame_motion(frame: FormationFrame, t: np.ndarray, plan: Plan | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:
-    """xi_d(t) and xi_d'(t), each (len(t), 3): [x, y, theta] in metres and radians;
-    ``plan`` is the plan a ``plan`` frame follows."""
+    """Return the desired frame motion xi_d(t) and its derivative.
+
+    xi_d(t) and xi_d'(t), each (len(t), 3): [x, y, theta] in metres and radians;
+    ``plan`` is the plan a ``plan`` frame follows.
+    """
     t = np.asarray(t, float)
     if frame.kind == "plan":
         return planned_frame(plan, frame.agent, t)
@@ -93,12 +98,15 @@ def frame_motion(frame: FormationFrame, t: np.ndarray, plan: Plan | None = None
 
 def planned_frame(plan: Plan | None, agent: str, t: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
-    """The frame along ``agent``'s planned trajectory (either planner: ``Plan.evaluate``
+    """Return the frame along ``agent``'s planned trajectory at the times ``t``.
+
+    The frame along ``agent``'s planned trajectory (either planner: ``Plan.evaluate``
     gives its position at any time, held after the plan's end) at the update times ``t``
     (uniform): heading along the velocity (held while the frame stands still; before it
     first moves, the heading it first moves in), and the derivatives as forward
     differences over the updates, so the leaders' Euler-integrated estimates follow the
-    planned points exactly."""
+    planned points exactly.
+    """
     if plan is None:
         raise StlplanError(f"the formation's frame follows a plan (`frame plan(agent = "
                            f"{agent})`): give it with --frame-plan PLAN.json")
@@ -125,9 +133,12 @@ def planned_frame(plan: Plan | None, agent: str, t: np.ndarray
 
 
 def frame_clearance(mission: Mission, frame: np.ndarray) -> float | None:
-    """The smallest distance (metres, shapely) of the desired frame path ``frame`` (K,
+    """Return the desired frame path's smallest distance (m) from the obstacles.
+
+    The smallest distance (metres, shapely) of the desired frame path ``frame`` (K,
     3) from the mission's obstacles (their shapes; None without obstacles): what the
-    formation's radius plus allowance must not exceed for every vehicle to keep clear."""
+    formation's radius plus allowance must not exceed for every vehicle to keep clear.
+    """
     from shapely.geometry import LineString, Point
     obstacles = mission.obstacles
     if not obstacles:
@@ -154,8 +165,11 @@ def _waypoints(frame: FormationFrame, t: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def _limits(mission: Mission, model: str) -> tuple[np.ndarray, np.ndarray]:
-    """Per agent and input, the tightest bounds lo <= u_j <= hi written as one-term input
-    bounds (``input |v| <= 0.3``); +-inf where none."""
+    """Return per agent and input the tightest one-term input bounds (lo, hi).
+
+    Per agent and input, the tightest bounds lo <= u_j <= hi written as one-term input
+    bounds (``input |v| <= 0.3``); +-inf where none.
+    """
     names = INPUTS[model]
     lo = np.full((len(mission.agents), len(names)), -np.inf)
     hi = np.full_like(lo, np.inf)
@@ -171,16 +185,68 @@ def _limits(mission: Mission, model: str) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class FormationResult:
-    """What the team did: at every control update ``times`` (s), the controlled points
-    ``points`` (K, n, 2), plant states ``states`` (K, n, s) and inputs (K, n, m; the
-    last held), frame estimates ``estimates`` (K, n, 3), the desired frame ``frame``
-    (K, 3; None leaderless), ``error`` (K, n) each agent's formation error (metres),
-    ``estimation_error`` (K, n) ||position part of xi_i - xi_d|| (metres) and
-    ``heading_error`` (K, n) |theta_i - theta_d| (rad). ``theory`` is the consensus
-    report (guarantee, predicted rate); ``measured_rate`` the fitted decay rate of
-    the team's error (None: nothing to fit). ``requirements`` each requirement's
-    robustness and ``robustness`` the whole formula's on the executed trace over
-    [0, horizon] (None: could not be evaluated)."""
+    """What the team did in one formation run (``simulate_formation``).
+
+    Arrays are sampled at every control update: K updates, n agents (in ``agents``
+    order), s plant states, m inputs.
+
+    Parameters
+    ----------
+    mission : str
+        The mission's name.
+    agents : tuple of str
+        The agents' names.
+    model : str
+        The team's vehicle model (a key of ``STATES``).
+    offsets : numpy.ndarray
+        (n, 2) each agent's offset r_iF in the formation frame (m).
+    times : numpy.ndarray
+        (K,) the update times (s).
+    points : numpy.ndarray
+        (K, n, 2) the controlled points r_i (m).
+    states : numpy.ndarray
+        (K, n, s) the plant states (``STATES[model]``; m, rad, m/s).
+    inputs : numpy.ndarray
+        (K, n, m) the inputs (``INPUTS[model]``), the last one held.
+    estimates : numpy.ndarray
+        (K, n, 3) each agent's estimate xi_i = [x, y, theta] of the frame (m, rad).
+    frame : numpy.ndarray or None
+        (K, 3) the desired frame xi_d (m, rad); None leaderless.
+    error : numpy.ndarray
+        (K, n) each agent's formation error (m; rad for rigid-body attitudes).
+    estimation_error : numpy.ndarray
+        (K, n) ||position part of xi_i - xi_d|| (m).
+    heading_error : numpy.ndarray
+        (K, n) |theta_i - theta_d| (rad).
+    messages : int
+        Messages broadcast during the run.
+    messages_periodic : int
+        Messages a periodic broadcast at every update would have sent (n times the
+        steps).
+    topology : Topology
+        The realised communication graph over time.
+    theory : ConsensusReport
+        The consensus guarantee and predicted rate for this network.
+    measured_rate : float or None
+        The decay rate (1/s) fitted to the team's error (``decay_rate``); None:
+        nothing to fit.
+    requirements : tuple of (str, float)
+        Each requirement's robustness on the executed trace over [0, horizon].
+    robustness : float or None
+        The whole formula's robustness on that trace (the monitor,
+        ``stlplan.logic.robustness``); None: it could not be evaluated.
+    horizon : float
+        The end (s) of the monitored interval.
+    notes : tuple of str, default ()
+        What the user should know about the run (interruptions, disturbances, ...).
+    interrupted : bool, default False
+        Ctrl-C ended the run early; the arrays end at the last update completed.
+    clearance : float, optional
+        The desired frame path's distance from the obstacles (m); None: no obstacles
+        or no frame.
+    radius : float, default 0.0
+        The formation's radius max |r_iF| plus the frame's allowance (m).
+    """
 
     mission: str
     agents: tuple[str, ...]
@@ -217,9 +283,12 @@ class FormationResult:
 
     @property
     def verdict(self) -> str:
-        """``interrupted``; ``unknown`` (the formula could not be evaluated on the run);
+        """The verdict of the formation run.
+
+        ``interrupted``; ``unknown`` (the formula could not be evaluated on the run);
         ``violated`` (robustness <= 0 on the executed trace); ``not guaranteed`` (the
-        network cannot guarantee the formation); else ``satisfied``."""
+        network cannot guarantee the formation); else ``satisfied``.
+        """
         if self.interrupted:
             return "interrupted"
         if self.robustness is None:
@@ -232,10 +301,11 @@ class FormationResult:
 
     @property
     def failed(self) -> tuple[tuple[str, float], ...]:
+        """The requirements whose robustness is not positive, as (name, robustness)."""
         return tuple((n, rho) for n, rho in self.requirements if not rho > 0)
 
     def settling_time(self, tol: float) -> float | None:
-        """The first time after which the team's error stays <= ``tol`` metres."""
+        """Return the first time after which the team's error stays <= ``tol`` metres."""
         above = self.team_error > tol
         if not above.any():
             return 0.0
@@ -243,9 +313,12 @@ class FormationResult:
         return None if k + 1 >= len(above) else float(self.times[k + 1])
 
     def trace(self, horizon: float | None = None) -> Trace:
-        """The executed run as a monitorable trace over [0, horizon]: ``a.x``, ``a.y``,
+        """Return the executed run as a monitorable trace over [0, horizon].
+
+        The executed run as a monitorable trace over [0, horizon]: ``a.x``, ``a.y``,
         the model's other states and held inputs, ``a.formation_error`` and
-        ``formation_error``."""
+        ``formation_error``.
+        """
         keep = self.times <= (self.horizon if horizon is None else horizon) + 1e-9
         cols: dict[str, np.ndarray] = {"formation_error": self.team_error[keep]}
         for i, a in enumerate(self.agents):
@@ -257,7 +330,7 @@ class FormationResult:
         return Trace(self.times[keep], cols)
 
     def to_dict(self, every: int = 1) -> dict:
-        """The JSON fragment, sampled every ``every`` updates."""
+        """Return the JSON fragment, sampled every ``every`` updates."""
         idx = np.arange(0, len(self.times), max(1, every))
         if idx[-1] != len(self.times) - 1:
             idx = np.append(idx, len(self.times) - 1)
@@ -299,16 +372,20 @@ class FormationResult:
         }
 
     def to_json(self, every: int = 1) -> str:
+        """Return the result as strict JSON (``to_dict``)."""
         from stlplan.io import dumps_json
         return dumps_json(self.to_dict(every))
 
 
 def decay_rate(times: np.ndarray, err: np.ndarray, lo: float = 1e-7) -> float | None:
-    """The exponential decay rate (1/s) fitted to ``err`` by least squares on log(err)
+    """Fit the exponential decay rate (1/s) of ``err``.
+
+    The exponential decay rate (1/s) fitted to ``err`` by least squares on log(err)
     over the samples after the error first falls below half its peak, while it stays
     above the floor it settles to (30 times the median of its last tenth: disturbances,
     discretisation, round-off; at least ``lo`` times the peak); None when fewer than 10
-    samples qualify."""
+    samples qualify.
+    """
     err = np.asarray(err, float)
     peak = float(err.max())
     if not peak > 0:
@@ -332,12 +409,48 @@ def simulate_formation(mission: Mission, *, duration: float | None = None,
                        seed: int = 0,
                        trigger: float | None = None, frame_plan: Plan | None = None
                        ) -> FormationResult:
-    """Run the mission's formation for ``duration`` s (default: the horizon) with the
-    control at ``rate`` Hz (rounded so that an update falls on every mission step),
-    then monitor the mission's requirements on the executed trace. ``frame_plan``: the
-    plan a ``frame plan(agent = NAME)`` follows. ``disturbance``: a number bounds
-    ||w||, per name of ``DISTURBED`` (``AGENT.NAME`` for one agent) the half-axes of an
-    ellipsoid (``cli_types.ellipsoid``)."""
+    """Run the mission's formation, then monitor its requirements on the executed trace.
+
+    The scheme is this module's (Ren and Sorensen; Ren and Beard 2008, ch. 9); a
+    ``shape attitude`` formation runs rigid-body attitude consensus instead (Ren 2010).
+
+    Parameters
+    ----------
+    mission : Mission
+        A mission with ``formation`` and ``network`` blocks and one vehicle model.
+    duration : float, optional
+        How long to simulate (s, > 0); default: the mission's horizon.
+    rate : float, default 100.0
+        The control rate (Hz, > 0), rounded so that an update falls on every mission
+        step.
+    disturbance : float or dict or tuple, default 0.0
+        The seeded bounded disturbance on the states ``DISTURBED[model]`` (m/s; m/s^2
+        for double integrators; N m for rigid bodies): a number bounds ||w||; per name
+        (``AGENT.NAME`` for one agent) the half-axes of an ellipsoid
+        (``cli_types.ellipsoid``).
+    seed : int, default 0
+        Seeds the disturbance and the network's drop-outs (unless the network gives
+        its own seed).
+    trigger : float, optional
+        The event-triggered broadcast threshold (m; m/s for the estimate's
+        derivative); None: a message at every update.
+    frame_plan : Plan, optional
+        The plan a ``frame plan(agent = NAME)`` follows.
+
+    Returns
+    -------
+    FormationResult
+        The executed run with its requirements' robustness and the consensus report.
+        Ctrl-C keeps the updates completed (``interrupted``).
+
+    Raises
+    ------
+    StlplanError
+        If the mission has no ``formation`` or ``network`` block, mixes vehicle
+        models, ``rate`` or ``duration`` is not a positive finite number, the
+        disturbance names an unknown agent or state, or an attitude formation is
+        given a trigger or a delayed network.
+    """
     from stlplan.cli_types import ellipsoid
     form = mission.formation
     if form is None:
@@ -375,11 +488,14 @@ def simulate_formation(mission: Mission, *, duration: float | None = None,
 def _run_attitude(mission: Mission, form: Formation, names: tuple[str, ...], h: float,
                   sub: int, steps: int, top: Topology, disturbance: float,
                   seed: int, axes: np.ndarray | None = None) -> FormationResult:
-    """Rigid-body attitude consensus (``stlplan.dynamics.rigid_body``): Ren's torque law
+    """Simulate rigid-body attitude consensus.
+
+    Rigid-body attitude consensus (``stlplan.dynamics.rigid_body``): Ren's torque law
     over the realised graph, RK4 with the torque held over each update, q normalised.
     ``formation_error(a)`` is the largest angle (rad) between a's attitude and another
     body's, by ``pair_angles`` on the executed run; ``formation_error`` the largest over
-    the team. An optional seeded disturbance torque (N m) is added."""
+    the team. An optional seeded disturbance torque (N m) is added.
+    """
     from stlplan.control.consensus_theory import absolute_damping_rate
     n = len(names)
     start = np.array([[a.start.get(s, 0.0) for s in rigid_body.STATES] for a in mission.agents])
@@ -450,9 +566,12 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
          sub: int, steps: int, top: Topology, disturbance: float, seed: int,
          trigger: float | None, frame_plan: Plan | None,
          axes: np.ndarray | None = None) -> FormationResult:
-    """The two-level scheme, vectorised over vehicles. Planar vectors are complex
+    """Simulate the two-level formation scheme.
+
+    The two-level scheme, vectorised over vehicles. Planar vectors are complex
     numbers (x + i y): a rotation by theta is a product with exp(i theta). A message is
-    the row [xi_p, xi_theta, xi_p', xi_theta', e] (complex; the angles real)."""
+    the row [xi_p, xi_theta, xi_p', xi_theta', e] (complex; the angles real).
+    """
     n = len(names)
     rf = np.array([complex(*form.offsets[a]) for a in names])
     lead = np.array([1.0 if a in form.leaders else 0.0 for a in names])
@@ -675,13 +794,16 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
 
 def _estimation_matrices(adj: np.ndarray, lead: np.ndarray, gamma: float, leaderless: bool
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``consensus.track_step`` on one graph in matrix form, for messages that all
+    """Write ``consensus.track_step`` on one graph in matrix form.
+
+    ``consensus.track_step`` on one graph in matrix form, for messages that all
     arrive: xi' = P_now Y + P_del Y_del + C [xi_d'; xi_d] with Y = [xi; xi'] now and
     Y_del the same ``delay`` ago (the neighbours' states and the own state they are
     compared with: Olfati-Saber and Murray's delayed coupling; without a delay Y_del =
     Y). The law is linear, so the matrices are its responses to unit inputs: one
     product per update instead of a dozen elementwise operations. Leaderless, xi stays 0
-    (all zero)."""
+    (all zero).
+    """
     n = len(adj)
     if leaderless:
         return np.zeros((n, 2 * n)), np.zeros((n, 2 * n)), np.zeros((n, 2))
@@ -700,15 +822,18 @@ def _estimation_matrices(adj: np.ndarray, lead: np.ndarray, gamma: float, leader
 
 
 def _network(mission: Mission) -> Network:
-    """The mission's network (``simulate_formation`` checked that there is one)."""
+    """Return the mission's network (``simulate_formation`` checked that there is one)."""
     if mission.network is None:
         raise StlplanError(f"mission {mission.name} has no `network` block")
     return mission.network
 
 
 def _monitored(mission: Mission, r: FormationResult) -> FormationResult:
-    """``r`` with each requirement's robustness and the formula's on its trace over
-    [0, horizon]; a requirement the run is too short for is left out, with a note."""
+    """Return ``r`` monitored: each requirement's robustness and the formula's.
+
+    ``r`` with each requirement's robustness and the formula's on its trace over
+    [0, horizon]; a requirement the run is too short for is left out, with a note.
+    """
     from dataclasses import replace
 
     from stlplan.control.coordination import requirement_robustness

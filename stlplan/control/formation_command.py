@@ -1,4 +1,6 @@
-"""``stlplan formation SPEC``: run a mission's ``formation`` block (virtual structure with
+"""``stlplan formation SPEC``: run a mission's ``formation`` block, then check it.
+
+``stlplan formation SPEC``: run a mission's ``formation`` block (virtual structure with
 consensus-based frame estimation over the mission's ``network``), then check the
 mission's requirements on the executed run with the monitor.
 
@@ -24,6 +26,7 @@ SETTLE_TOL = 0.01
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``formation`` command to the CLI's subparsers."""
     p = sub.add_parser(
         "formation", help="run a formation (virtual structure, consensus estimation)",
         description="Simulate the mission's `formation` block over its `network`: each "
@@ -57,6 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args) -> int:
+    """Run ``stlplan formation``; return the exit code of the verdict."""
     from stlplan.control.formation import simulate_formation
     from stlplan.errors import StlplanError
     from stlplan.io import write_atomic
@@ -97,7 +101,7 @@ def run(args) -> int:
 
 
 def print_result(mission, r) -> None:
-    """The result's lines, ending with the verdict and why."""
+    """Print the result's lines, ending with the verdict and why."""
     f = mission.formation
     th = r.theory
     h = float(r.times[1] - r.times[0])

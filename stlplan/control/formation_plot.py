@@ -1,6 +1,9 @@
-"""The figure of a formation run (matplotlib, Agg): paths with the formation's shape at
+"""The figure of a formation run (matplotlib, Agg).
+
+Paths with the formation's shape at
 several times, formation errors against time, the frame-estimation errors, and which
-links are up over time."""
+links are up over time.
+"""
 
 from __future__ import annotations
 
@@ -11,12 +14,15 @@ SNAPSHOTS = 5
 
 
 def formation_figure(result: FormationResult, mission=None) -> bytes:
-    """A PNG. Top left: the ``mission``'s regions and obstacles (``plot.draw_regions``),
+    """Render the formation figure as PNG bytes.
+
+    A PNG. Top left: the ``mission``'s regions and obstacles (``plot.draw_regions``),
     each vehicle's controlled point (solid), the desired frame's centre (dashed), and the
     formation at ``SNAPSHOTS`` times (vehicles joined in their order, the desired places
     as crosses). Top right: each agent's formation error
     (log scale) with the topology switches. Bottom left: frame-estimation errors
-    (position, metres). Bottom right: one row per link, dark where it is up."""
+    (position, metres). Bottom right: one row per link, dark where it is up.
+    """
     import numpy as np
 
     from stlplan.plot import draw_regions, link_raster, png, pyplot, time_bar
@@ -101,8 +107,11 @@ def formation_figure(result: FormationResult, mission=None) -> bytes:
 
 
 def _attitude_panels(r, quats, rates, colours) -> None:
-    """Rigid bodies (``formation attitude``): each body's quaternion vector part, and
-    its body-rate magnitude, against time."""
+    """Draw the rigid bodies' attitude panels.
+
+    Rigid bodies (``formation attitude``): each body's quaternion vector part, and
+    its body-rate magnitude, against time.
+    """
     import numpy as np
     for i, a in enumerate(r.agents):
         for c, style in zip(range(3, 6), ("-", "--", ":"), strict=True):

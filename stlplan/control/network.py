@@ -38,7 +38,8 @@ class Topology:
     """The realised network: ``adjacency[k]`` (n x n, 0/1) holds on [k dt, (k+1) dt).
 
     ``adjacency[k, i, j] = 1`` when agent i receives agent j's messages at step k.
-    ``scheduled`` is the same before random drop-outs."""
+    ``scheduled`` is the same before random drop-outs.
+    """
 
     agents: tuple[str, ...]
     directed: bool
@@ -48,26 +49,31 @@ class Topology:
 
     @property
     def n(self) -> int:
+        """Number of agents."""
         return len(self.agents)
 
     @property
     def steps(self) -> int:
+        """Number of realised steps."""
         return len(self.adjacency)
 
     def at(self, t: float) -> np.ndarray:
-        """The adjacency in force at time ``t`` (held after the last step)."""
+        """Return the adjacency in force at time ``t`` (held after the last step)."""
         k = min(max(int(np.floor(t / self.dt + 1e-9)), 0), self.steps - 1)
         return self.adjacency[k]
 
     def switches(self) -> np.ndarray:
-        """Times (time units) at which the realised topology changes."""
+        """Return the times (time units) at which the realised topology changes."""
         diff = np.any(self.adjacency[1:] != self.adjacency[:-1], axis=(1, 2))
         return (np.flatnonzero(diff) + 1) * self.dt
 
 
 def scheduled_edges(net: Network, t: float) -> tuple[Edge, ...]:
-    """The edges the schedule has at time ``t`` (before drop-outs): the fixed edges
-    and the schedule entry in force (periodic when written ``switch every``)."""
+    """Return the edges the schedule has at time ``t`` (before drop-outs).
+
+    The edges the schedule has at time ``t`` (before drop-outs): the fixed edges
+    and the schedule entry in force (periodic when written ``switch every``).
+    """
     edges = list(net.edges)
     if net.schedule:
         starts = np.array([s for s, _ in net.schedule])
@@ -91,9 +97,33 @@ def _matrix(edges: tuple[Edge, ...], index: dict[str, int], directed: bool) -> n
 
 def realise(net: Network, agents: tuple[str, ...], dt: float, steps: int,
             seed: int | None = None) -> Topology:
-    """The topology at each of ``steps`` sample steps: scheduled edges, each dropped
-    independently per step with probability ``net.dropout`` (an undirected link drops
-    both ways). ``seed`` overrides the network's own seed."""
+    """Realise the network's topology at each of ``steps`` sample steps.
+
+    Parameters
+    ----------
+    net : Network
+        The mission's ``network`` block.
+    agents : tuple of str
+        The agents, in the order of the adjacency's rows and columns.
+    dt : float
+        The step (time units).
+    steps : int
+        Number of steps (>= 1).
+    seed : int, optional
+        Seeds the drop-outs instead of the network's own seed.
+
+    Returns
+    -------
+    Topology
+        Per step the scheduled edges, each dropped independently with probability
+        ``net.dropout`` (an undirected link drops both ways); ``adjacency[k, i, j] = 1``
+        when i receives j at step k.
+
+    Raises
+    ------
+    StlplanError
+        If ``steps`` < 1.
+    """
     if steps < 1:
         raise StlplanError("a network needs at least one time step")
     index = {a: i for i, a in enumerate(agents)}
@@ -136,7 +166,7 @@ def q_matrix(n: int) -> np.ndarray:
 
 
 def to_graph(adjacency: np.ndarray, agents: tuple[str, ...]) -> nx.DiGraph:
-    """A networkx DiGraph with an edge j -> i wherever ``adjacency[i, j]`` is set."""
+    """Build a networkx DiGraph with an edge j -> i wherever ``adjacency[i, j]`` is set."""
     g = nx.DiGraph()
     g.add_nodes_from(agents)
     rows, cols = np.nonzero(adjacency)
@@ -145,8 +175,11 @@ def to_graph(adjacency: np.ndarray, agents: tuple[str, ...]) -> nx.DiGraph:
 
 
 def spanning_tree_roots(adjacency: np.ndarray, agents: tuple[str, ...]) -> tuple[str, ...]:
-    """The agents whose messages reach every other agent (the possible roots of a
-    directed spanning tree); empty when the graph has none."""
+    """Return the possible roots of a directed spanning tree.
+
+    The agents whose messages reach every other agent (the possible roots of a
+    directed spanning tree); empty when the graph has none.
+    """
     g = to_graph(adjacency, agents)
     cond = nx.condensation(g)
     sources = [c for c in cond.nodes if cond.in_degree(c) == 0]
@@ -161,8 +194,11 @@ def has_spanning_tree(adjacency: np.ndarray, agents: tuple[str, ...]) -> bool:
 
 
 def windowed_integrals(top: Topology, window: float) -> np.ndarray:
-    """(1/n)(1/T) integral over [t, t+T] of Q L Q^T, for every window start t = k dt with
-    the window inside the realised steps; shape (starts, n-1, n-1)."""
+    """Return the windowed integrals of Q L Q^T over the realised schedule.
+
+    (1/n)(1/T) integral over [t, t+T] of Q L Q^T, for every window start t = k dt with
+    the window inside the realised steps; shape (starts, n-1, n-1).
+    """
     w = round(window / top.dt)
     if w < 1 or w > top.steps:
         raise StlplanError(f"the connectivity window {window:g} must span 1 to {top.steps} "
@@ -174,10 +210,13 @@ def windowed_integrals(top: Topology, window: float) -> np.ndarray:
 
 
 def connectivity_in_the_mean(top: Topology, window: float) -> float:
-    """mu: the largest number with (1/n)(1/T) int_t^{t+T} Q L Q^T >= mu I for every
+    """Return the connectivity in the mean mu of a realised schedule.
+
+    mu: the largest number with (1/n)(1/T) int_t^{t+T} Q L Q^T >= mu I for every
     window [t, t+T] of the realised schedule (T = ``window`` time units). For a
     directed graph the symmetric part of the integral is used. 0 or less: not
-    connected in the mean over that window."""
+    connected in the mean over that window.
+    """
     if top.n < 2:
         return np.inf
     m = windowed_integrals(top, window)
@@ -187,8 +226,11 @@ def connectivity_in_the_mean(top: Topology, window: float) -> float:
 
 
 def union_has_spanning_tree(top: Topology, window: float) -> bool:
-    """Whether the union of the graphs over every window [k dt, k dt + T] has a
-    directed spanning tree (Ren & Beard's condition for switching directed graphs)."""
+    """Return whether every window's union graph has a directed spanning tree.
+
+    Whether the union of the graphs over every window [k dt, k dt + T] has a
+    directed spanning tree (Ren & Beard's condition for switching directed graphs).
+    """
     w = round(window / top.dt)
     csum = np.concatenate([np.zeros((1, top.n, top.n)), np.cumsum(top.adjacency, axis=0)])
     unions = (csum[w:] - csum[:-w]) > 0
@@ -203,8 +245,11 @@ def union_has_spanning_tree(top: Topology, window: float) -> bool:
 
 
 def rate_estimate(a: float, b: float, n: int, mu: float, window: float) -> float:
-    """The seeds' estimate of the decay rate of the coordination error (1/time unit):
-    lambda = (a/b) n mu / (T (1 + (a/b) n T)^2), T the window. 0 when mu <= 0."""
+    """Return the seeds' estimate of the coordination error's decay rate.
+
+    The seeds' estimate of the decay rate of the coordination error (1/time unit):
+    lambda = (a/b) n mu / (T (1 + (a/b) n T)^2), T the window. 0 when mu <= 0.
+    """
     if mu <= 0:
         return 0.0
     k = a / b
@@ -212,9 +257,12 @@ def rate_estimate(a: float, b: float, n: int, mu: float, window: float) -> float
 
 
 def rate_estimate_unnormalised(a: float, b: float, n: int, mu: float, window: float) -> float:
-    """The same bound without the leading 1/T: (a/b) n mu / (1 + (a/b) n T)^2, what the
+    """Return the rate estimate without the leading 1/T.
+
+    The same bound without the leading 1/T: (a/b) n mu / (1 + (a/b) n T)^2, what the
     persistency-of-excitation argument gives when mu carries the 1/T of its
-    definition. ``guaranteed_rate`` takes the smaller of the two."""
+    definition. ``guaranteed_rate`` takes the smaller of the two.
+    """
     if mu <= 0:
         return 0.0
     k = a / b
@@ -222,14 +270,17 @@ def rate_estimate_unnormalised(a: float, b: float, n: int, mu: float, window: fl
 
 
 def guaranteed_rate(a: float, b: float, n: int, mu: float, window: float) -> float:
-    """The rate used for predictions: the smaller of the two forms of the estimate."""
+    """Return the rate used for predictions: the smaller of the two forms of the estimate."""
     return min(rate_estimate(a, b, n, mu, window),
                rate_estimate_unnormalised(a, b, n, mu, window))
 
 
 def default_window(net: Network, dt: float) -> float:
-    """T when the block gives none: the switching cycle (``every`` times the number of
-    topologies), the span of an explicit schedule plus one step, else one step."""
+    """Return the default window T (time units) of a network block.
+
+    T when the block gives none: the switching cycle (``every`` times the number of
+    topologies), the span of an explicit schedule plus one step, else one step.
+    """
     if net.window is not None:
         return net.window
     if net.schedule and net.every is not None:
@@ -241,8 +292,11 @@ def default_window(net: Network, dt: float) -> float:
 
 @dataclass(frozen=True)
 class NetworkReport:
-    """What the realised network guarantees: mu over the window T, the rate estimate,
-    spanning trees, and a verdict with its reason."""
+    """What the realised network guarantees.
+
+    Mu over the window T, the rate estimate,
+    spanning trees, and a verdict with its reason.
+    """
 
     window: float
     mu: float
@@ -256,10 +310,13 @@ class NetworkReport:
 
 
 def analyse(top: Topology, window: float, a: float, b: float) -> NetworkReport:
-    """Connectivity figures of a realised topology and whether coordination is
+    """Analyse a realised topology: connectivity figures and the guarantee.
+
+    Connectivity figures of a realised topology and whether coordination is
     guaranteed: undirected graphs need mu > 0 (then the error decays at least at
     ``guaranteed_rate``); directed ones need a spanning tree in the union over every
-    window (Ren & Beard), for which no rate is claimed here."""
+    window (Ren & Beard), for which no rate is claimed here.
+    """
     mu = connectivity_in_the_mean(top, window)
     uniq = {m.tobytes(): m for m in top.adjacency}
     always = all(has_spanning_tree(m, top.agents) for m in uniq.values())
@@ -283,8 +340,11 @@ def analyse(top: Topology, window: float, a: float, b: float) -> NetworkReport:
 
 
 def network_links(net: Network) -> tuple[Edge, ...]:
-    """Every link the network can have (fixed edges and every schedule entry), each once
-    (an undirected link once, in its first spelling): what drop-outs can remove."""
+    """Return every link the network can have, each once.
+
+    Every link the network can have (fixed edges and every schedule entry), each once
+    (an undirected link once, in its first spelling): what drop-outs can remove.
+    """
     out: list[Edge] = []
     for edge in (*net.edges, *(e for _, es in net.schedule for e in es)):
         if edge not in out and (net.directed or edge[::-1] not in out):
@@ -293,9 +353,12 @@ def network_links(net: Network) -> tuple[Edge, ...]:
 
 
 def drop_links(top: Topology, dropouts: tuple[tuple[str, str, float, float], ...]) -> Topology:
-    """``top`` with links forced down: each (sender, receiver, start, end) removes the
+    """Return ``top`` with links forced down.
+
+    ``top`` with links forced down: each (sender, receiver, start, end) removes the
     link on every step k whose start k dt lies in [start, end) (time units; both ways in
-    an undirected network). The falsifier's drop-out schedule (issue 19)."""
+    an undirected network). The falsifier's drop-out schedule (issue 19).
+    """
     if not dropouts:
         return top
     index = {a: i for i, a in enumerate(top.agents)}

@@ -1,4 +1,6 @@
-"""Path following and path tracking for the underactuated AUV (seed 003), by
+"""Path following and path tracking for the underactuated AUV (seed 003).
+
+Path following and path tracking for the underactuated AUV (seed 003), by
 backstepping from the Serret-Frenet kinematics to the inputs tau_u, tau_r.
 
 Kinematics (Lapierre and Jouvencel, IEEE J. Oceanic Eng. 33(2), 2008; Xiang, Lapierre,
@@ -62,11 +64,14 @@ U_FLOOR = 1e-3      #: m/s, the smallest speed used in the course-rate terms
 
 @dataclass(frozen=True)
 class FollowGains:
-    """Gains of the path-following controller (units in brackets):
+    """Gains of the path-following controller.
+
+    Gains of the path-following controller (units in brackets):
     k_x [1/s] virtual target, theta_a [rad] largest approach angle (< pi/2), k_delta
     [1/m] approach-angle slope, gamma [1/m^2 ... dimensionless weight of e in V],
     k_1 [1/s] course error, k_r [1/s] yaw rate, k_u [1/s] surge, k_c [m/s] the
-    along-path speed adaptation (tracking and coordination)."""
+    along-path speed adaptation (tracking and coordination).
+    """
 
     k_x: float = 1.0
     theta_a: float = 0.8
@@ -111,14 +116,18 @@ class Frame:
 
     @property
     def e(self) -> np.ndarray:
+        """The approach error e = chi_e - delta (rad)."""
         return self.chi_e - self.delta
 
 
 def _frame(p: AUVParams, g: FollowGains, X: np.ndarray, u_d: np.ndarray,
            P: np.ndarray, psi_f: np.ndarray, c: np.ndarray) -> Frame:
-    """The kinematic terms for rows X = [x, y, psi, u, v, s] with surge references u_d
+    """Compute the kinematic terms of the Serret-Frenet frame.
+
+    The kinematic terms for rows X = [x, y, psi, u, v, s] with surge references u_d
     and the path's point, heading and curvature at s (``p``'s fields scalars or arrays
-    matching the rows)."""
+    matching the rows).
+    """
     x, y, psi, u, v = X[:, 0], X[:, 1], X[:, 2], X[:, 3], X[:, 4]
     d0, d1 = x - P[:, 0], y - P[:, 1]
     ch, sh = np.cos(psi_f), np.sin(psi_f)
@@ -155,8 +164,11 @@ class Control:
 
 def control(p: AUVParams, g: FollowGains, state: np.ndarray, s: np.ndarray,
             u_d: np.ndarray, paths: Sequence[Path]) -> Control:
-    """The backstepping inputs for n vehicles (``state`` (n, 6)) whose virtual targets
-    are at arc lengths ``s`` on ``paths`` (one per vehicle), with surge references u_d."""
+    """Compute the backstepping inputs for n vehicles.
+
+    The backstepping inputs for n vehicles (``state`` (n, 6)) whose virtual targets
+    are at arc lengths ``s`` on ``paths`` (one per vehicle), with surge references u_d.
+    """
     n = len(state)
     X = np.column_stack([state[:, :5], s])
     psi, u, v, r = state[:, 2], state[:, 3], state[:, 4], state[:, 5]
@@ -193,8 +205,11 @@ def control(p: AUVParams, g: FollowGains, state: np.ndarray, s: np.ndarray,
 
 def _path_at(paths: Sequence[Path], s: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Point, heading, curvature and curvature rate of path i at s[i] (vehicles sharing
-    a path object are evaluated in one call)."""
+    """Evaluate point, heading, curvature and curvature rate of each vehicle's path.
+
+    Point, heading, curvature and curvature rate of path i at s[i] (vehicles sharing
+    a path object are evaluated in one call).
+    """
     P, h, c, dc = np.empty((len(s), 2)), np.empty(len(s)), np.empty(len(s)), np.empty(len(s))
     groups: dict[int, list[int]] = {}
     for i, path in enumerate(paths):
@@ -210,8 +225,11 @@ _TRIPLED: dict[int, tuple[AUVParams, AUVParams]] = {}
 
 
 def _tripled(p: AUVParams) -> AUVParams:
-    """``p`` for three times as many rows (per-vehicle array fields repeated; cached,
-    as every control step needs it)."""
+    """Return ``p`` for three times as many rows.
+
+    ``p`` for three times as many rows (per-vehicle array fields repeated; cached,
+    as every control step needs it).
+    """
     if all(np.ndim(getattr(p, f.name)) == 0 for f in fields(p)):
         return p
     hit = _TRIPLED.get(id(p))
@@ -231,13 +249,19 @@ def lyapunov(ctl: Control, g: FollowGains) -> np.ndarray:
 
 def tracking_speed(s: np.ndarray, s_d: np.ndarray, s_d_dot: np.ndarray,
                    k_c: float) -> np.ndarray:
-    """The surge reference of path tracking: u_d = s_d' + (2/pi) k_c arctan(s_d - s)
-    (m/s; s, s_d in metres): the bounded speed adaptation of seed 003."""
+    """Return the surge reference of path tracking (m/s).
+
+    The surge reference of path tracking: u_d = s_d' + (2/pi) k_c arctan(s_d - s)
+    (m/s; s, s_d in metres): the bounded speed adaptation of seed 003.
+    """
     return s_d_dot + (2 / np.pi) * k_c * np.arctan(s_d - s)
 
 
 def transition_weight(U: np.ndarray, U_low: float, U_high: float) -> np.ndarray:
-    """1 at speeds <= U_low (fully actuated: the sway thruster works), 0 at speeds >=
-    U_high (underactuated: it is switched off), a C^1 smoothstep in between."""
+    """Return the weight of full actuation at speeds ``U``.
+
+    1 at speeds <= U_low (fully actuated: the sway thruster works), 0 at speeds >=
+    U_high (underactuated: it is switched off), a C^1 smoothstep in between.
+    """
     x = np.clip((np.asarray(U) - U_low) / (U_high - U_low), 0.0, 1.0)
     return 1 - x * x * (3 - 2 * x)

@@ -1,4 +1,6 @@
-"""Planar paths for path following: lines, arcs, circles, waypoint polylines with
+"""Planar paths for path following (numpy, vectorised over arc lengths).
+
+Planar paths for path following: lines, arcs, circles, waypoint polylines with
 rounded corners, and Bezier curves (numpy, vectorised over arc lengths).
 
 Every path is parameterised by its arc length s (metres) from its start, with
@@ -40,25 +42,33 @@ class PathError(StlplanError):
 
 @dataclass(frozen=True)
 class Path:
-    """Base class: subclasses give ``length``, ``closed`` and ``_local(s)`` for s in
-    [0, L] (points, headings, curvatures)."""
+    """A planar path parameterised by arc length.
+
+    Base class: subclasses give ``length``, ``closed`` and ``_local(s)`` for s in
+    [0, L] (points, headings, curvatures).
+    """
 
     kind: str = field(init=False, default="path")
 
     @property
     def length(self) -> float:
+        """The path's length (m)."""
         raise NotImplementedError
 
     @property
     def closed(self) -> bool:
+        """Whether the path is closed."""
         return False
 
     def _local(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
 
     def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """P(s) (n, 2), psi_f(s) (n,), c(s) (n,) for any arc lengths ``s`` (beyond the
-        ends of an open path: the end tangent lines, curvature 0)."""
+        """Evaluate point, heading and curvature at arc lengths ``s``.
+
+        P(s) (n, 2), psi_f(s) (n,), c(s) (n,) for any arc lengths ``s`` (beyond the
+        ends of an open path: the end tangent lines, curvature 0).
+        """
         s = np.atleast_1d(np.asarray(s, dtype=float))
         L = self.length
         if self.closed:
@@ -78,12 +88,15 @@ class Path:
         return (self.curvature(np.asarray(s) + h) - self.curvature(np.asarray(s) - h)) / (2 * h)
 
     def point(self, s) -> np.ndarray:
+        """Return the points P(s) (n, 2)."""
         return self.evaluate(s)[0]
 
     def heading(self, s) -> np.ndarray:
+        """Return the headings psi_f(s) (n,) (rad)."""
         return self.evaluate(s)[1]
 
     def curvature(self, s) -> np.ndarray:
+        """Return the curvatures c(s) (n,) (1/m)."""
         return self.evaluate(s)[2]
 
     def polyline(self, spacing: float = CHECK_SPACING) -> np.ndarray:
@@ -103,12 +116,15 @@ class Path:
         return shapely.distance(self._line(), shapely.points(np.asarray(xy, dtype=float)))
 
     def project(self, xy: np.ndarray) -> np.ndarray:
-        """The arc length (m) of the nearest path point to each of ``xy`` (n, 2)."""
+        """Return the arc length (m) of the nearest path point to each of ``xy`` (n, 2)."""
         return shapely.line_locate_point(self._line(), shapely.points(np.asarray(xy, float)))
 
     def frame_errors(self, xy: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(x_e, y_e): the coordinates of ``xy`` in the Serret-Frenet frame at P(s)
-        (along the tangent, along the left normal; metres)."""
+        """Return the coordinates of ``xy`` in the Serret-Frenet frame at P(s).
+
+        (x_e, y_e): the coordinates of ``xy`` in the Serret-Frenet frame at P(s)
+        (along the tangent, along the left normal; metres).
+        """
         p, h, _ = self.evaluate(s)
         d = np.asarray(xy, dtype=float) - p
         c, sn = np.cos(h), np.sin(h)
@@ -123,8 +139,11 @@ class Path:
 
 @dataclass(frozen=True)
 class SegmentPath(Path):
-    """A chain of line segments and circular arcs, each given by its start heading
-    h0 (rad), curvature kappa (1/m, 0 for a line) and length (m), from ``start``."""
+    """A chain of line segments and circular arcs.
+
+    A chain of line segments and circular arcs, each given by its start heading
+    h0 (rad), curvature kappa (1/m, 0 for a line) and length (m), from ``start``.
+    """
 
     start: tuple[float, float] = (0.0, 0.0)
     h0: tuple[float, ...] = ()
@@ -149,10 +168,12 @@ class SegmentPath(Path):
 
     @property
     def length(self) -> float:
+        """The path's length (m)."""
         return float(self._cum[-1])
 
     @property
     def closed(self) -> bool:
+        """Whether the path is closed."""
         return self.is_closed
 
     def curvature_rate(self, s) -> np.ndarray:
@@ -167,15 +188,18 @@ class SegmentPath(Path):
 
 
 def advance(h0, kappa, sigma) -> np.ndarray:
-    """Displacement (n, 2) after ``sigma`` metres from heading h0 at curvature kappa:
-    sigma (cos, sin)(h0 + kappa sigma / 2) sinc(kappa sigma / 2) (exact for arcs, lines)."""
+    """Return the displacement (n, 2) after ``sigma`` metres at constant curvature.
+
+    Displacement (n, 2) after ``sigma`` metres from heading h0 at curvature kappa:
+    sigma (cos, sin)(h0 + kappa sigma / 2) sinc(kappa sigma / 2) (exact for arcs, lines).
+    """
     half = kappa * sigma / 2
     chord = sigma * np.sinc(half / np.pi)
     return np.column_stack([chord * np.cos(h0 + half), chord * np.sin(h0 + half)])
 
 
 def line(a: tuple[float, float], b: tuple[float, float]) -> SegmentPath:
-    """The segment from ``a`` to ``b``."""
+    """Build the segment from ``a`` to ``b``."""
     d = np.subtract(b, a, dtype=float)
     n = float(np.hypot(*d))
     if n <= 0:
@@ -185,8 +209,11 @@ def line(a: tuple[float, float], b: tuple[float, float]) -> SegmentPath:
 
 
 def arc(centre: tuple[float, float], radius: float, a0: float, a1: float) -> SegmentPath:
-    """The arc of ``radius`` about ``centre`` from polar angle a0 to a1 (rad):
-    counterclockwise when a1 > a0, clockwise when a1 < a0."""
+    """Build the arc of ``radius`` about ``centre`` from polar angle a0 to a1 (rad).
+
+    The arc of ``radius`` about ``centre`` from polar angle a0 to a1 (rad):
+    counterclockwise when a1 > a0, clockwise when a1 < a0.
+    """
     if not radius > 0:
         raise PathError("an arc needs a radius > 0")
     if a1 == a0:
@@ -198,8 +225,11 @@ def arc(centre: tuple[float, float], radius: float, a0: float, a1: float) -> Seg
 
 
 def circle(centre: tuple[float, float], radius: float, clockwise: bool = False) -> SegmentPath:
-    """The whole circle, closed, starting where its heading is 0 (east): at the bottom
-    for counterclockwise, at the top for clockwise."""
+    """Build the whole circle, closed, starting where its heading is 0 (east).
+
+    The whole circle, closed, starting where its heading is 0 (east): at the bottom
+    for counterclockwise, at the top for clockwise.
+    """
     if not radius > 0:
         raise PathError("a circle needs a radius > 0")
     a0 = math.pi / 2 if clockwise else -math.pi / 2
@@ -209,9 +239,12 @@ def circle(centre: tuple[float, float], radius: float, clockwise: bool = False) 
 
 
 def waypoints(points: list[tuple[float, float]], radius: float | None = None) -> SegmentPath:
-    """The polyline through ``points`` with each corner rounded by a circular arc of
+    """Build the polyline through ``points`` with rounded corners.
+
+    The polyline through ``points`` with each corner rounded by a circular arc of
     ``radius`` (m; default 0.3 times the shortest leg), tangent to both legs, so the
-    curvature is bounded (1/radius) and the heading continuous."""
+    curvature is bounded (1/radius) and the heading continuous.
+    """
     pts = np.asarray(points, dtype=float)
     if len(pts) < 2:
         raise PathError("waypoints need at least two points")
@@ -249,9 +282,12 @@ def waypoints(points: list[tuple[float, float]], radius: float | None = None) ->
 
 @dataclass(frozen=True)
 class BezierPath(Path):
-    """A planar Bezier curve from its control points (the smooth planner's output,
+    """A planar Bezier curve, parameterised by arc length.
+
+    A planar Bezier curve from its control points (the smooth planner's output,
     ``stlplan.smooth.bernstein``), re-parameterised by arc length through a table of
-    ``samples`` points (trapezoidal rule on |B'|)."""
+    ``samples`` points (trapezoidal rule on |B'|).
+    """
 
     ctrl: tuple[tuple[float, ...], ...] = ()
     samples: int = 4001
@@ -278,6 +314,7 @@ class BezierPath(Path):
 
     @property
     def length(self) -> float:
+        """The path's length (m)."""
         return float(self._cum[-1])
 
     def _local(self, s):
@@ -292,7 +329,7 @@ class BezierPath(Path):
 
 
 def bezier(ctrl: list[tuple[float, float]]) -> BezierPath:
-    """The Bezier curve with control points ``ctrl``."""
+    """Build the Bezier curve with control points ``ctrl``."""
     return BezierPath(tuple(tuple(map(float, p)) for p in ctrl))
 
 

@@ -59,10 +59,12 @@ class Plant:
 
     @property
     def n(self) -> int:
+        """Number of states."""
         return len(self.state_names)
 
     @property
     def m(self) -> int:
+        """Number of inputs."""
         return len(self.input_names)
 
     @property
@@ -92,14 +94,18 @@ class Unicycle(Plant):
 
     @property
     def vehicle(self) -> VehicleModel:
+        """The vehicle model (``stlplan.dynamics.vehicles``) this plant simulates."""
         return _UNICYCLE
 
 
 @dataclass(frozen=True)
 class Omni(Plant):
-    """Three-wheel omnidirectional robot: q' = Rot(theta) (B^T)^{-1} R w
+    """Three-wheel omnidirectional robot: q' = Rot(theta) (B^T)^{-1} R w.
+
+    Three-wheel omnidirectional robot: q' = Rot(theta) (B^T)^{-1} R w
     (Lindemann, Maity, Baras, Dimarogonas, CDC 2018; ``vehicles.Omni``). ``R`` wheel
-    radius, ``L`` body radius, metres."""
+    radius, ``L`` body radius, metres.
+    """
 
     name: str = "omni"
     state_names: tuple[str, ...] = ("x", "y", "theta")
@@ -113,11 +119,15 @@ class Omni(Plant):
 
     @property
     def vehicle(self) -> VehicleModel:
+        """The vehicle model (``stlplan.dynamics.vehicles``) this plant simulates."""
         return self._model
 
     def wheels(self, theta: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-        """Wheel speeds (..., 3) that give the world-frame velocity (..., 3) =
-        (x', y', theta') at heading ``theta`` (``vehicles.Omni.wheels``)."""
+        """Return the wheel speeds (..., 3) that give a world-frame velocity (..., 3).
+
+        Wheel speeds (..., 3) that give the world-frame velocity (..., 3) =
+        (x', y', theta') at heading ``theta`` (``vehicles.Omni.wheels``).
+        """
         return self._model.wheels(theta, velocity)
 
 
@@ -132,13 +142,17 @@ class DoubleIntegrator(Plant):
 
     @property
     def vehicle(self) -> VehicleModel:
+        """The vehicle model (``stlplan.dynamics.vehicles``) this plant simulates."""
         return _DOUBLE
 
 
 @dataclass(frozen=True)
 class SingleIntegrator(Plant):
-    """p' = v (states x, y; inputs vx, vy in m/s; ``vehicles.SingleIntegrator``): the
-    kinematic follower of ``single_integrator`` agents in ``stlplan coordinate``."""
+    """The single integrator p' = v (``vehicles.SingleIntegrator``).
+
+    p' = v (states x, y; inputs vx, vy in m/s; ``vehicles.SingleIntegrator``): the
+    kinematic follower of ``single_integrator`` agents in ``stlplan coordinate``.
+    """
 
     name: str = "single_integrator"
     state_names: tuple[str, ...] = ("x", "y")
@@ -147,6 +161,7 @@ class SingleIntegrator(Plant):
 
     @property
     def vehicle(self) -> VehicleModel:
+        """The vehicle model (``stlplan.dynamics.vehicles``) this plant simulates."""
         return _SINGLE
 
 
@@ -160,17 +175,17 @@ def _bounds(bounds) -> tuple[float, ...] | None:
 
 
 def unicycle(input_bounds=None) -> Unicycle:
-    """A unicycle; ``input_bounds`` = (|v| max m/s, |omega| max rad/s) or None."""
+    """Build a unicycle; ``input_bounds`` = (|v| max m/s, |omega| max rad/s) or None."""
     return Unicycle(input_bounds=_bounds(input_bounds))
 
 
 def omni(R: float = 0.02, L: float = 0.2, input_bounds=None) -> Omni:
-    """The seed's omnidirectional robot (R, L in metres; wheel-speed bounds rad/s)."""
+    """Build the seed's omnidirectional robot (R, L in metres; wheel-speed bounds rad/s)."""
     return Omni(R=float(R), L=float(L), input_bounds=_bounds(input_bounds))
 
 
 def double_integrator(input_bounds=None) -> DoubleIntegrator:
-    """A planar double integrator; ``input_bounds`` = (|ax|, |ay|) max in m/s^2."""
+    """Build a planar double integrator; ``input_bounds`` = (|ax|, |ay|) max in m/s^2."""
     return DoubleIntegrator(input_bounds=_bounds(input_bounds))
 
 
@@ -182,8 +197,26 @@ PLANTS: dict[str, Callable[..., Plant]] = {
 
 
 def make_plant(name: str, **params) -> Plant:
-    """The plant ``name`` built with ``params``; an unknown name or parameter raises
-    StlplanError listing what is known."""
+    """Build the plant ``name`` with ``params``.
+
+    Parameters
+    ----------
+    name : str
+        A key of ``PLANTS``.
+    **params
+        The plant's keyword parameters, e.g. ``R``, ``L`` (m) of ``omni`` or
+        ``input_bounds``.
+
+    Returns
+    -------
+    Plant
+        The simulated plant (its equations from ``stlplan.dynamics.vehicles``).
+
+    Raises
+    ------
+    StlplanError
+        For an unknown name (listing the known plants) or parameter.
+    """
     factory = PLANTS.get(name)
     if factory is None:
         raise StlplanError(f"unknown plant {name!r}; known plants: {', '.join(PLANTS)}")

@@ -37,8 +37,11 @@ HEADING_SPEED = 0.05
 
 @dataclass(frozen=True)
 class RefPoint:
-    """The reference of every agent at one instant: p, v, a (A, 2) in m, m/s, m/s^2;
-    theta, omega (A,) in rad, rad/s."""
+    """The reference of every agent at one instant.
+
+    P, v, a (A, 2) in m, m/s, m/s^2;
+    theta, omega (A,) in rad, rad/s.
+    """
 
     p: np.ndarray
     v: np.ndarray
@@ -64,6 +67,7 @@ class Reference:
 
     @classmethod
     def from_trajectories(cls, trajs: tuple[Trajectory, ...]) -> Reference:
+        """Build the reference of a plan's trajectories (StlplanError: nothing to track)."""
         if not trajs:
             raise StlplanError("the plan has no trajectories to track")
         times = trajs[0].times
@@ -98,23 +102,27 @@ class Reference:
                    from_velocity)
 
     def with_heading(self, theta: float) -> Reference:
-        """The same positions with the constant heading reference ``theta`` (rad), for
-        a holonomic robot whose heading is a task of its own (the omni robots' 45 deg)."""
+        """Return the same positions with a constant heading reference ``theta`` (rad).
+
+        The same positions with the constant heading reference ``theta`` (rad), for
+        a holonomic robot whose heading is a task of its own (the omni robots' 45 deg).
+        """
         from dataclasses import replace
         return replace(self, theta=np.full_like(self.theta, float(theta)),
                        velocity_heading=np.zeros(self.agents, bool))
 
     @property
     def agents(self) -> int:
+        """Number of agents."""
         return self.p.shape[0]
 
     def at(self, t: float) -> RefPoint:
-        """The reference at time ``t`` (arrays (A, ...))."""
+        """Return the reference at time ``t`` (arrays (A, ...))."""
         r = self.sample(np.array([float(t)]))
         return RefPoint(r.p[0], r.v[0], r.a[0], r.theta[0], r.omega[0])
 
     def sample(self, times: np.ndarray) -> RefPoint:
-        """The reference at many instants at once: arrays (T, A, ...)."""
+        """Return the reference at many instants at once: arrays (T, A, ...)."""
         times = np.asarray(times, float)
         N = self.p.shape[1] - 1
         s = np.maximum(times - self.t0, 0.0)
@@ -142,22 +150,28 @@ class Reference:
         return RefPoint(p, v, a, th, om)
 
     def positions(self, times: np.ndarray) -> np.ndarray:
-        """Reference positions (T, A, 2) at many instants."""
+        """Return the reference positions (T, A, 2) at many instants."""
         return self.sample(times).p
 
     @property
     def max_speed(self) -> float:
-        """The largest reference speed (m/s): at the samples, which bound it between them
-        too (|v_k + a_k s| is convex in s; straight segments have constant speed)."""
+        """The largest reference speed (m/s).
+
+        At the samples, which bound it between them
+        too (|v_k + a_k s| is convex in s; straight segments have constant speed).
+        """
         ends = self.v[:, :-1] + self.acc * self.dt * self.exact[:, None, None]
         return float(max(np.linalg.norm(self.v, axis=-1).max(),
                          np.linalg.norm(ends, axis=-1).max(initial=0.0)))
 
 
 def tracking_error(x: np.ndarray, r: RefPoint, names: tuple[str, ...]) -> np.ndarray:
-    """The tracking error x - x_r (..., A, n) of states ``x`` (..., A, n) named ``names``
+    """Return the tracking error x - x_r of states ``x`` from the reference ``r``.
+
+    The tracking error x - x_r (..., A, n) of states ``x`` (..., A, n) named ``names``
     from the reference ``r`` at that instant: position from p, ``vx``, ``vy`` from v,
-    ``theta`` from theta (wrapped to (-pi, pi]): every plant's states are among these."""
+    ``theta`` from theta (wrapped to (-pi, pi]): every plant's states are among these.
+    """
     e = np.array(x, float, copy=True)
     source = {"x": r.p[..., 0], "y": r.p[..., 1], "vx": r.v[..., 0], "vy": r.v[..., 1],
               "theta": r.theta}
@@ -171,10 +185,13 @@ def tracking_error(x: np.ndarray, r: RefPoint, names: tuple[str, ...]) -> np.nda
 
 def _velocity_heading(v: np.ndarray, a: np.ndarray, th: np.ndarray, om: np.ndarray,
                       agents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The exact heading of the motion (T, A) and its rate for the ``agents`` (A,) whose
+    """Return the exact heading of the motion and its rate.
+
+    The exact heading of the motion (T, A) and its rate for the ``agents`` (A,) whose
     velocity ``v`` (T, A, 2) is at least HEADING_SPEED, with acceleration ``a``; the
     sampled ``th``, ``om`` elsewhere. The heading is taken within pi of the sampled one,
-    so it stays as unwrapped as that."""
+    so it stays as unwrapped as that.
+    """
     speed2 = np.einsum("tai,tai->ta", v, v)
     use = agents[None, :] & (speed2 >= HEADING_SPEED ** 2)
     exact = np.arctan2(v[..., 1], v[..., 0])
@@ -184,9 +201,12 @@ def _velocity_heading(v: np.ndarray, a: np.ndarray, th: np.ndarray, om: np.ndarr
 
 
 def _path_heading(seg: np.ndarray) -> np.ndarray:
-    """Headings at samples from segment directions (N, 2): sample k takes segment k's
+    """Return headings at samples from segment directions.
+
+    Headings at samples from segment directions (N, 2): sample k takes segment k's
     direction (the last sample the last segment's); stops hold the previous heading;
-    unwrapped so the heading never jumps by 2 pi."""
+    unwrapped so the heading never jumps by 2 pi.
+    """
     n = len(seg)
     speed = np.linalg.norm(seg, axis=1)
     ang = np.arctan2(seg[:, 1], seg[:, 0])

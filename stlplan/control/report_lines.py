@@ -1,7 +1,10 @@
-"""The result lines that ``stlplan formation``, ``stlplan follow`` and ``stlplan
+"""The result lines that the formation, follow and coordinate commands print alike.
+
+The result lines that ``stlplan formation``, ``stlplan follow`` and ``stlplan
 coordinate`` print alike: each requirement's robustness on the executed run, the whole
 formula's, the notes, and the verdict with its reason (one place, so the commands say
-the same thing the same way)."""
+the same thing the same way).
+"""
 
 from __future__ import annotations
 
@@ -11,9 +14,12 @@ from collections.abc import Iterable, Mapping
 def monitor_lines(requirements: Iterable[tuple[str, float]], notes: Iterable[str],
                   on: str, robustness: float | None = None, every: str = "",
                   horizon: float | None = None) -> list[str]:
-    """``require`` lines (robustness on ``on``, e.g. "the executed run"), the
+    """Return the ``require`` lines and the ``formula`` line of a result.
+
+    ``require`` lines (robustness on ``on``, e.g. "the executed run"), the
     ``formula`` line when ``robustness`` is given (sampled ``every``, e.g. "0.01 s",
-    over [0, ``horizon``]) and the ``note`` lines."""
+    over [0, ``horizon``]) and the ``note`` lines.
+    """
     lines = [f"require    {name}: robustness {rho:.4g} on {on} "
              f"({'holds' if rho > 0 else 'VIOLATED'})" for name, rho in requirements]
     if robustness is not None:
@@ -23,14 +29,20 @@ def monitor_lines(requirements: Iterable[tuple[str, float]], notes: Iterable[str
 
 
 def failures(failed: Iterable[tuple[str, float]], on: str) -> str:
-    """": requirement a fails (robustness -0.1), ... on ``on``" (the formula itself when
-    no single requirement is named)."""
+    """Describe the failing requirements.
+
+    ": requirement a fails (robustness -0.1), ... on ``on``" (the formula itself when
+    no single requirement is named).
+    """
     named = ", ".join(f"requirement {n} fails (robustness {rho:.4g})" for n, rho in failed)
     return f": {named or 'the mission formula fails'} on {on}"
 
 
 def verdict_line(verdict: str, why: Mapping[str, str], quiet: Iterable[str]) -> str:
-    """The ``verdict`` line: the verdict (upper case unless it is one of ``quiet``) and
-    its reason ``why[verdict]``."""
+    """Return the ``verdict`` line.
+
+    The ``verdict`` line: the verdict (upper case unless it is one of ``quiet``) and
+    its reason ``why[verdict]``.
+    """
     word = verdict if verdict in tuple(quiet) else verdict.upper()
     return f"verdict    {word}{why[verdict]}"

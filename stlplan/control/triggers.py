@@ -75,11 +75,14 @@ from stlplan.errors import StlplanError
 
 @dataclass(frozen=True)
 class Context:
-    """What a trigger may read at step ``j``, time ``t`` (seconds), per run and agent:
+    """What a trigger may read at one step.
+
+    What a trigger may read at step ``j``, time ``t`` (seconds), per run and agent:
     the measured state ``x`` (R, A, n), the last update times ``t_k`` (R, A), the
     tracking error ``e`` = x - x_r (R, A, n) and its
     value at the last update ``e_k``, the held input ``u`` (R, A, m), the ``plant``, the
-    reference positions one step ahead ``p_next`` (A, 2) and the simulation step ``h``."""
+    reference positions one step ahead ``p_next`` (A, 2) and the simulation step ``h``.
+    """
 
     j: int
     t: float
@@ -95,6 +98,8 @@ class Context:
 
 @dataclass(frozen=True)
 class Periodic:
+    """Fire every ``period`` seconds (time-triggered control)."""
+
     period: float
 
     def __post_init__(self):
@@ -103,9 +108,11 @@ class Periodic:
 
     @property
     def dwell(self) -> float:
+        """No dwell time (s): updates may come every step."""
         return 0.0
 
     def fire(self, c: Context) -> np.ndarray:
+        """Return where ``period`` seconds have passed since the last update (R, A)."""
         return c.t - c.t_k >= self.period - 1e-9
 
     def __str__(self) -> str:
@@ -114,6 +121,8 @@ class Periodic:
 
 @dataclass(frozen=True)
 class StateDeviation:
+    """Fire when the tracking error has changed by more than ``delta`` since the last update."""
+
     delta: float
 
     def __post_init__(self):
@@ -122,9 +131,11 @@ class StateDeviation:
 
     @property
     def dwell(self) -> float:
+        """No dwell time (s): updates may come every step."""
         return 0.0
 
     def fire(self, c: Context) -> np.ndarray:
+        """Return where the tracking error moved by more than ``delta`` since the last update."""
         d = c.e - c.e_k
         if "theta" in c.plant.state_names:            # both errors are wrapped
             j = c.plant.state_names.index("theta")
@@ -137,8 +148,11 @@ class StateDeviation:
 
 @dataclass(frozen=True)
 class Tube:
-    """The epsilon-tube trigger (metres); ``bind`` sets its error step delta (m), level
-    theta (m), dwell tau (s) and one-step disturbance margin s_1 (m) before use."""
+    """The epsilon-tube trigger.
+
+    The epsilon-tube trigger (metres); ``bind`` sets its error step delta (m), level
+    theta (m), dwell tau (s) and one-step disturbance margin s_1 (m) before use.
+    """
 
     epsilon: float
     delta: float | None = None
@@ -152,10 +166,13 @@ class Tube:
             raise StlplanError(f"tube trigger needs epsilon > 0, got {self.epsilon}")
 
     def bind(self, twin_deviation: float, step_margin: float, growth: float) -> Tube:
-        """This trigger for a loop whose continuous-feedback twin deviates
+        """Return the trigger bound to a loop.
+
+        This trigger for a loop whose continuous-feedback twin deviates
         ``twin_deviation`` d_c m from the plan, with the one-step disturbance margin
         ``step_margin`` s_1 (m) and the bound ``growth`` L (m/s) on the deviation's
-        rate (see the module's docstring for the rules)."""
+        rate (see the module's docstring for the rules).
+        """
         room = self.epsilon - twin_deviation - step_margin
         if room <= 0:
             raise StlplanError(
@@ -168,6 +185,7 @@ class Tube:
                     twin_deviation)
 
     def fire(self, c: Context) -> np.ndarray:
+        """Return where the update must come now (R, A): error step or predicted exit."""
         if self.level is None or self.delta is None:
             raise AssertionError("Tube.fire before bind")     # simulate() binds it
         ahead = np.linalg.norm(rk4_step(c.plant, c.x, c.u, c.h)[..., :2] - c.p_next, axis=-1)
@@ -181,8 +199,27 @@ Trigger = Periodic | StateDeviation | Tube
 
 
 def parse_trigger(text: str, h: float | None = None) -> Trigger:
-    """``periodic:T``, ``state:DELTA``, ``tube:EPS`` or ``continuous`` (every step of
-    length ``h``)."""
+    """Parse a trigger spec.
+
+    Parameters
+    ----------
+    text : str
+        ``periodic:T`` (T in s), ``state:DELTA`` (the tracking error's change),
+        ``tube:EPS`` (EPS in m) or ``continuous`` (an update every simulation step).
+    h : float, optional
+        The simulation step (s); needed for ``continuous``.
+
+    Returns
+    -------
+    Trigger
+        A ``Periodic``, ``StateDeviation`` or (unbound) ``Tube`` trigger.
+
+    Raises
+    ------
+    StlplanError
+        For an unknown kind, a value that is not a finite number (or not > 0), or
+        ``continuous`` without ``h``.
+    """
     text = text.strip()
     if text == "continuous":
         if h is None:

@@ -50,9 +50,12 @@ REMUS = {"m_u": 31.41, "m_v": 65.98, "m_r": 8.33,
 
 @dataclass(frozen=True)
 class AUVParams:
-    """Masses including added mass (m_u, m_v: kg; m_r: kg m^2) and damping
-    coefficients: linear d_u, d_v (kg/s), d_r (kg m^2/s); quadratic d_uu, d_vv (kg/m),
-    d_rr (kg m^2). The defaults are Prestero's REMUS."""
+    """The AUV's masses, including added mass, and damping coefficients.
+
+    Masses m_u, m_v (kg), m_r (kg m^2); damping: linear d_u, d_v (kg/s), d_r
+    (kg m^2/s); quadratic d_uu, d_vv (kg/m), d_rr (kg m^2). The defaults are Prestero's
+    REMUS.
+    """
 
     m_u: Coef = REMUS["m_u"]
     m_v: Coef = REMUS["m_v"]
@@ -83,7 +86,7 @@ class AUVParams:
 
     @classmethod
     def of(cls, params: Mapping[str, object]) -> AUVParams:
-        """The parameters named in a mission's ``auv(...)`` (others at their defaults)."""
+        """Build the parameters named in a mission's ``auv(...)`` (others at their defaults)."""
         names = {f.name for f in fields(cls)}
         return cls(**{k: float(v) for k, v in params.items()  # type: ignore[arg-type]
                       if k in names})
@@ -98,15 +101,20 @@ class AUVParams:
 
 def kinematics(psi: np.ndarray, u: np.ndarray, v: np.ndarray, r: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """x', y', psi' (m/s, m/s, rad/s): the body velocities (surge u, sway v, yaw rate r)
-    in the earth frame at heading ``psi``."""
+    """Return x', y', psi' (m/s, m/s, rad/s) at heading ``psi``.
+
+    The body velocities (surge u, sway v, yaw rate r) in the earth frame.
+    """
     c, s = np.cos(psi), np.sin(psi)
     return u * c - v * s, u * s + v * c, r
 
 
 def derivative(state: np.ndarray, tau: np.ndarray, p: AUVParams) -> np.ndarray:
-    """d/dt of ``state`` (n, 6) under inputs ``tau`` (n, 2: tau_u, tau_r) or (n, 3:
-    tau_u, tau_r, tau_v). Vectorised over the n vehicles."""
+    """Return d/dt of ``state`` (n, 6) under inputs ``tau``.
+
+    ``tau`` is (n, 2: tau_u, tau_r) or (n, 3: tau_u, tau_r, tau_v). Vectorised over the
+    n vehicles.
+    """
     _, _, psi, u, v, r = state.T
     tau_v = tau[:, 2] if tau.shape[1] > 2 else 0.0
     du, dv, dr = p.damping(u, v, r)
@@ -120,8 +128,11 @@ def derivative(state: np.ndarray, tau: np.ndarray, p: AUVParams) -> np.ndarray:
 
 def rk4_step(state: np.ndarray, tau: np.ndarray, p: AUVParams, h: float,
              disturbance: np.ndarray | None = None) -> np.ndarray:
-    """One classical Runge-Kutta step of length ``h`` (s) with ``tau`` held; an optional
-    constant ``disturbance`` (n, 6) is added to the derivative (e.g. a current in x', y')."""
+    """Take one classical Runge-Kutta step of length ``h`` (s) with ``tau`` held.
+
+    An optional constant ``disturbance`` (n, 6) is added to the derivative (e.g. a
+    current in x', y').
+    """
     extra = 0.0 if disturbance is None else disturbance
 
     def f(x: np.ndarray) -> np.ndarray:
@@ -135,9 +146,11 @@ def rk4_step(state: np.ndarray, tau: np.ndarray, p: AUVParams, h: float,
 
 
 def jacobians(state: np.ndarray, p: AUVParams) -> tuple[np.ndarray, np.ndarray]:
-    """A = d(derivative)/d(state) (n, 6, 6) and B = d(derivative)/d(tau_u, tau_r)
-    (n, 6, 2) at the rows of ``state`` (n, 6) (the damping d(u) u has slope
-    d_u + 2 d_uu |u|; the inputs enter linearly, so A does not depend on them)."""
+    """Return A = d(derivative)/d(state) (n, 6, 6) and B = d(derivative)/d(tau_u, tau_r).
+
+    B is (n, 6, 2), at the rows of ``state`` (n, 6) (the damping d(u) u has slope
+    d_u + 2 d_uu |u|; the inputs enter linearly, so A does not depend on them).
+    """
     _, _, psi, u, v, r = state.T
     c, s = np.cos(psi), np.sin(psi)
     n = len(state)

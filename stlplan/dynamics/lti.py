@@ -28,13 +28,16 @@ class Discrete:
 
     @property
     def n(self) -> int:
+        """Number of states."""
         return self.A.shape[0]
 
     @property
     def m(self) -> int:
+        """Number of inputs."""
         return self.B.shape[1]
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Return x[k+1] = A x + B u + c."""
         return self.A @ x + self.B @ u + self.c
 
     def rollout(self, x0: np.ndarray, us: np.ndarray) -> np.ndarray:

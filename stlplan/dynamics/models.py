@@ -40,9 +40,11 @@ Matrices = tuple[np.ndarray, np.ndarray, np.ndarray, bool]   # A, B, c, discrete
 
 @dataclass(frozen=True)
 class ModelSpec:
-    """A model family: parameters with defaults, its signature, and (for models that
-    are linear or linearised) the matrices of x' = A x + B u + c, or of
-    x[k+1] = A x[k] + B u[k] + c when the last element is True."""
+    """A model family: parameters with defaults, its signature, and its matrices.
+
+    For models that are linear or linearised, the matrices of x' = A x + B u + c, or of
+    x[k+1] = A x[k] + B u[k] + c when the last element is True.
+    """
 
     name: str
     doc: str
@@ -57,8 +59,11 @@ class ModelSpec:
 
 
 def _scalar(p: Mapping[str, ParamValue], key: str) -> float:
-    """Parameter ``key`` of ``p``, a number (``resolve_model`` checked that the model's
-    scalar parameters are numbers, not matrices)."""
+    """Return parameter ``key`` of ``p``, a number.
+
+    ``resolve_model`` checked that the model's scalar parameters are numbers, not
+    matrices.
+    """
     v = p[key]
     assert not isinstance(v, tuple), f"parameter {key} is a matrix"
     return float(v)
@@ -82,18 +87,20 @@ def _integrator(p: Mapping[str, ParamValue], order: int) -> Matrices:
 
 
 def _quadrotor(p: Mapping[str, ParamValue]) -> Matrices:
-    """The quadrotor's linearisation about hover (``vehicles.Quadrotor.hover``)."""
+    """Return the quadrotor's linearisation about hover (``vehicles.Quadrotor.hover``)."""
     A, B, c = Quadrotor(_scalar(p, "mass"), _scalar(p, "Ix"), _scalar(p, "Iy"),
                         _scalar(p, "g")).hover()
     return A, B, c, False
 
 
 def _unicycle(p: Mapping[str, ParamValue]) -> list:
-    """The unicycle (``vehicles.Unicycle``) linearised about each heading
-    theta_h = 2 pi k / H, k = -H .. H-1 (two turns, so a plan may unwind through 0) at
+    """Linearise the unicycle (``vehicles.Unicycle``) about each of 2 H headings.
+
+    The headings theta_h = 2 pi k / H, k = -H .. H-1 (two turns, so a plan may unwind through 0) at
     the forward speed v_h = ``speed`` (Zhou, Maity, Baras 2015, the car model):
     x' = cos(th) v - v_h sin(th) (theta - th), y' = sin(th) v + v_h cos(th)
-    (theta - th). The MILP picks one linearisation per step by a binary."""
+    (theta - th). The MILP picks one linearisation per step by a binary.
+    """
     H, v = int(_scalar(p, "headings")), _scalar(p, "speed")
     return [(th, *Unicycle().linearise(th, v))
             for th in (2 * np.pi * k / H for k in range(-H, H))]
@@ -165,7 +172,26 @@ MODELS: dict[str, ModelSpec] = {m.name: m for m in [
 
 def resolve_model(name: str, params: Mapping[str, ParamValue]) -> tuple[dict, Signature]:
     """Check ``params`` against model ``name``; return (all parameters, signature).
-    Raises ``SpecError`` (without a location; the loader adds it)."""
+
+    Parameters
+    ----------
+    name : str
+        A key of ``MODELS``.
+    params : mapping of str to number or matrix
+        The parameters the mission gives (units in the vehicle's ``units``).
+
+    Returns
+    -------
+    tuple of (dict, Signature)
+        Every parameter (the given ones, the rest at their defaults) and the model's
+        state and input names.
+
+    Raises
+    ------
+    SpecError
+        For an unknown model or parameter, a value of the wrong kind or range, or a
+        missing required parameter (without a location; the loader adds it).
+    """
     spec = MODELS.get(name)
     if spec is None:
         raise SpecError(f"unknown dynamics model {name!r}; known models: {', '.join(MODELS)}")

@@ -1,5 +1,6 @@
-"""Rigid-body attitude dynamics with unit quaternions, and the attitude-consensus torque
-law of Ren (W. Ren, "Distributed cooperative attitude synchronization and tracking for
+"""Rigid-body attitude dynamics with unit quaternions, and Ren's attitude-consensus law.
+
+The torque law of Ren (W. Ren, "Distributed cooperative attitude synchronization and tracking for
 multiple rigid bodies", IEEE Trans. Control Systems Technology 18(2), 2010; Ren and
 Beard, *Distributed Consensus in Multi-vehicle Cooperative Control*, 2008; seed 004's
 slides), vectorised over the bodies.
@@ -38,7 +39,7 @@ DEFAULTS = {"Jx": 1.0, "Jy": 0.63, "Jz": 0.85}
 
 
 def multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """The Hamilton product p (x) q of quaternion arrays (..., 4)."""
+    """Return the Hamilton product p (x) q of quaternion arrays (..., 4)."""
     p0, pv = p[..., :1], p[..., 1:]
     q0, qv = q[..., :1], q[..., 1:]
     return np.concatenate([p0 * q0 - np.sum(pv * qv, axis=-1, keepdims=True),
@@ -51,13 +52,16 @@ def conjugate(q: np.ndarray) -> np.ndarray:
 
 
 def normalise(q: np.ndarray) -> np.ndarray:
+    """Return the quaternions ``q`` (..., 4) scaled to unit norm."""
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
 def derivative(q: np.ndarray, w: np.ndarray, tau: np.ndarray, inertia: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
-    """q' and w' for bodies q (n, 4), w (n, 3) under torques tau (n, 3); ``inertia``
-    (n, 3) the principal moments."""
+    """Return q' and w' for bodies q (n, 4), w (n, 3) under torques tau (n, 3) (N m).
+
+    ``inertia`` (n, 3) the principal moments (kg m^2).
+    """
     dq = 0.5 * multiply(q, np.concatenate([np.zeros(w.shape[:-1] + (1,)), w], axis=-1))
     dw = (tau - np.cross(w, inertia * w)) / inertia
     return dq, dw
@@ -73,10 +77,13 @@ def _skew(a: np.ndarray) -> np.ndarray:
 
 def jacobians(q: np.ndarray, w: np.ndarray, inertia: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The Jacobians of ``derivative``: dq'/dq (..., 4, 4) = 1/2 R([0, w]) (right
+    """Return the Jacobians of ``derivative``.
+
+    dq'/dq (..., 4, 4) = 1/2 R([0, w]) (right
     multiplication by [0, w]), dq'/dw (..., 4, 3) = 1/2 L(q)[:, 1:] (left multiplication
     by q, vector columns), dw'/dw (..., 3, 3) = -(skew(w) J - skew(J w)) / J; the
-    torque enters w' as diag(1/J)."""
+    torque enters w' as diag(1/J).
+    """
     w0, w1, w2 = w[..., 0], w[..., 1], w[..., 2]
     z = np.zeros(w.shape[:-1])
     right = np.stack([np.stack([z, -w0, -w1, -w2], -1), np.stack([w0, z, w2, -w1], -1),
@@ -113,8 +120,10 @@ def consensus_torque(q: np.ndarray, w: np.ndarray, adjacency: np.ndarray, k: flo
 
 
 def pair_angles(q: np.ndarray) -> np.ndarray:
-    """(..., n, n): the rotation angle (rad, in [0, pi]) between every two attitudes of
-    q (..., n, 4): 2 atan2(|vec(q_j^* q_i)|, |scalar(q_j^* q_i)|) (q and -q are the
-    same attitude; atan2 keeps small angles exact, unlike arccos of the dot product)."""
+    """Return (..., n, n) the rotation angle (rad, in [0, pi]) between every two attitudes.
+
+    Of q (..., n, 4): 2 atan2(|vec(q_j^* q_i)|, |scalar(q_j^* q_i)|) (q and -q are the
+    same attitude; atan2 keeps small angles exact, unlike arccos of the dot product).
+    """
     rel = multiply(conjugate(q)[..., None, :, :], q[..., :, None, :])
     return 2 * np.arctan2(np.linalg.norm(rel[..., 1:], axis=-1), np.abs(rel[..., 0]))

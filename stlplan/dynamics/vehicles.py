@@ -41,7 +41,7 @@ def _arrays(x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _lead(x: np.ndarray, u: np.ndarray) -> tuple[int, ...]:
-    """The broadcast leading shape of states (..., n) and inputs (..., m)."""
+    """Return the broadcast leading shape of states (..., n) and inputs (..., m)."""
     a, b = x.shape[:-1], u.shape[:-1]
     return a if a == b else np.broadcast_shapes(a, b)
 
@@ -55,8 +55,11 @@ def _sinc(z: Any) -> np.ndarray:
 
 
 def _sinc_slope(z: np.ndarray) -> np.ndarray:
-    """d/dz (sin z / z) = (cos z - sin z / z) / z, by its Taylor series for |z| < 0.1
-    (-z/3 + z^3/30 - z^5/840 + z^7/45360; the closed form cancels there)."""
+    """Compute d/dz (sin z / z) = (cos z - sin z / z) / z.
+
+    By its Taylor series for |z| < 0.1 (-z/3 + z^3/30 - z^5/840 + z^7/45360; the closed
+    form cancels there).
+    """
     z = np.asarray(z, float)
     z2 = z * z
     series = z * (-1 / 3 + z2 * (1 / 30 + z2 * (-1 / 840 + z2 / 45360)))
@@ -74,7 +77,8 @@ class VehicleModel:
     Subclasses set ``name``, ``reference`` (the paper the equations follow),
     ``units`` (of the parameters), the state and input names, and define ``rhs``
     (written with a math module ``m``, numpy or casadi, for the models the smooth
-    planner uses) or ``f`` directly, and ``jacobians``."""
+    planner uses) or ``f`` directly, and ``jacobians``.
+    """
 
     name: ClassVar[str] = ""
     reference: ClassVar[str] = ""
@@ -93,8 +97,11 @@ class VehicleModel:
         return len(self.inputs)
 
     def rhs(self, x: Sequence[Any], u: Sequence[Any], m: Any = np) -> list:
-        """The n state derivatives from the state and input components (scalars,
-        arrays or casadi expressions), with math module ``m`` (numpy or casadi)."""
+        """Return the n state derivatives from the state and input components.
+
+        The components are scalars, arrays or casadi expressions; ``m`` is the math
+        module (numpy or casadi) they are written with.
+        """
         raise NotImplementedError(f"the {self.name} model has no symbolic right-hand side")
 
     def f(self, x: Any, u: Any) -> np.ndarray:
@@ -110,11 +117,11 @@ class VehicleModel:
         return out
 
     def jacobians(self, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
-        """A = df/dx (..., n, n) and B = df/du (..., n, m) at states x, inputs u."""
+        """Return A = df/dx (..., n, n) and B = df/du (..., n, m) at states x, inputs u."""
         raise NotImplementedError
 
     def step(self, x: Any, u: Any, h: Any) -> np.ndarray:
-        """The exact state after ``h`` time units with ``u`` held (zero-order hold)."""
+        """Return the exact state after ``h`` time units with ``u`` held (zero-order hold)."""
         raise NotImplementedError(f"the {self.name} model has no closed-form step")
 
 
@@ -126,10 +133,12 @@ def _zeros(x: np.ndarray, u: np.ndarray, n: int, m: int) -> tuple[np.ndarray, np
 # ------------------------------------------------------------------ unicycle family
 
 def arc(x: Any, y: Any, theta: Any, v: Any, w: Any, h: Any) -> tuple[Any, Any, Any]:
-    """The exact unicycle flow, component-wise (arrays of any broadcastable shapes):
-    from (x, y, theta) at speed ``v`` and turn rate ``w`` held for ``h``, theta + w h,
+    """Compute the exact unicycle flow, component-wise (arrays of any broadcastable shapes).
+
+    From (x, y, theta) at speed ``v`` and turn rate ``w`` held for ``h``, theta + w h,
     and the position moves by v h sinc(w h / 2) (cos, sin)(theta + w h / 2) (the chord
-    of the arc; sin(z)/z keeps it exact for a straight line, w = 0)."""
+    of the arc; sin(z)/z keeps it exact for a straight line, w = 0).
+    """
     a = w * h
     phi = theta + a / 2
     chord = v * h * _sinc(a / 2)
@@ -147,10 +156,13 @@ def _stack3(parts: tuple[Any, Any, Any]) -> np.ndarray:
 
 
 def flat_heading(dp: Any, ddp: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The unicycle's flat output is its position: from the velocity ``dp`` (..., 2)
-    and acceleration ``ddp`` (..., 2) of a path, heading theta = atan2(y', x'), speed
-    v = |p'| and turn rate omega = (x' y'' - y' x'') / |p'|^2 (undefined where the path
-    stops, v = 0). Returns (theta, v, omega)."""
+    """Recover heading, speed and turn rate from the unicycle's flat output, its position.
+
+    From the velocity ``dp`` (..., 2) and acceleration ``ddp`` (..., 2) of a path,
+    heading theta = atan2(y', x'), speed v = |p'| and turn rate
+    omega = (x' y'' - y' x'') / |p'|^2 (undefined where the path stops, v = 0).
+    Returns (theta, v, omega).
+    """
     dp, ddp = np.asarray(dp, float), np.asarray(ddp, float)
     speed2 = dp[..., 0] ** 2 + dp[..., 1] ** 2
     omega = (dp[..., 0] * ddp[..., 1] - dp[..., 1] * ddp[..., 0]) / speed2
@@ -159,8 +171,10 @@ def flat_heading(dp: Any, ddp: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 @dataclass(frozen=True)
 class Unicycle(VehicleModel):
-    """x' = v cos(theta), y' = v sin(theta), theta' = omega; inputs v (m per time
-    unit), omega (rad per time unit)."""
+    """The unicycle: x' = v cos(theta), y' = v sin(theta), theta' = omega.
+
+    Inputs v (m per time unit), omega (rad per time unit).
+    """
 
     name: ClassVar[str] = "unicycle"
     reference: ClassVar[str] = ("the car of Zhou, Maity, Baras, ECC 2015; the unicycle of "
@@ -169,9 +183,11 @@ class Unicycle(VehicleModel):
     inputs: ClassVar[tuple[str, ...]] = ("v", "omega")
 
     def rhs(self, x: Sequence[Any], u: Sequence[Any], m: Any = np) -> list:
+        """Return (v cos theta, v sin theta, omega) (see ``VehicleModel.rhs``)."""
         return [u[0] * m.cos(x[2]), u[0] * m.sin(x[2]), u[1]]
 
     def jacobians(self, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Return A = df/dx (..., 3, 3) and B = df/du (..., 3, 2)."""
         x, u = _arrays(x, u)
         A, B = _zeros(x, u, 3, 2)
         th, v = x[..., 2], u[..., 0]
@@ -181,14 +197,17 @@ class Unicycle(VehicleModel):
         return A, B
 
     def step(self, x: Any, u: Any, h: Any) -> np.ndarray:
+        """Return the exact state after ``h`` with (v, omega) held (``arc``)."""
         x, u = _arrays(x, u)
         return _stack3(arc(x[..., 0], x[..., 1], x[..., 2], u[..., 0], u[..., 1], h))
 
     def step_jacobians(self, x: Any, u: Any, h: float) -> tuple[np.ndarray, np.ndarray]:
-        """A = dF/dx (..., 3, 3), B = dF/du (..., 3, 2) of the exact step F = ``step``:
-        with S = sinc(a / 2), a = omega h, phi = theta + a / 2, F_x = x + v h S cos(phi)
+        """Return A = dF/dx (..., 3, 3), B = dF/du (..., 3, 2) of the exact step F = ``step``.
+
+        With S = sinc(a / 2), a = omega h, phi = theta + a / 2, F_x = x + v h S cos(phi)
         (F_y alike with sin), so dF_x/dtheta = -v h S sin(phi), dF_x/dv = h S cos(phi),
-        dF_x/domega = v h^2 (S'(a) cos(phi) - S sin(phi) / 2), dF_theta/domega = h."""
+        dF_x/domega = v h^2 (S'(a) cos(phi) - S sin(phi) / 2), dF_theta/domega = h.
+        """
         x, u = _arrays(x, u)
         v, a = u[..., 0], u[..., 1] * h
         phi = x[..., 2] + a / 2
@@ -206,9 +225,12 @@ class Unicycle(VehicleModel):
         return A, B
 
     def linearise(self, theta: float, speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(A, B, c) of x' ~ A x + B u + c, the first-order expansion of f about the
-        heading ``theta`` at forward speed ``speed`` and no turn (the seeds' car model):
-        c = f(x0, u0) - B u0 - A x0 with x0 = (0, 0, theta), u0 = (speed, 0)."""
+        """Return (A, B, c) of x' ~ A x + B u + c, the expansion of f about a heading.
+
+        The first-order expansion about the heading ``theta`` (rad) at forward speed
+        ``speed`` (m per time unit) and no turn (the seeds' car model):
+        c = f(x0, u0) - B u0 - A x0 with x0 = (0, 0, theta), u0 = (speed, 0).
+        """
         x0, u0 = np.array([0.0, 0.0, theta]), np.array([speed, 0.0])
         A, B = self.jacobians(x0, u0)
         return A, B, self.f(x0, u0) - B @ u0 - A @ x0
@@ -218,8 +240,10 @@ class Unicycle(VehicleModel):
 
 @dataclass(frozen=True)
 class FixedWing(VehicleModel):
-    """A UAV at constant airspeed: x' = V cos(theta), y' = V sin(theta), theta' = omega,
-    |omega| <= ``max_turn_rate``; input omega (rad per time unit)."""
+    """A UAV at constant airspeed: x' = V cos(theta), y' = V sin(theta), theta' = omega.
+
+    |omega| <= ``max_turn_rate``; input omega (rad per time unit).
+    """
 
     name: ClassVar[str] = "fixed_wing"
     reference: ClassVar[str] = ("Cichella, Kaminer et al., \"Optimal planning strategies "
@@ -232,9 +256,11 @@ class FixedWing(VehicleModel):
     max_turn_rate: float = 0.5
 
     def rhs(self, x: Sequence[Any], u: Sequence[Any], m: Any = np) -> list:
+        """Return (V cos theta, V sin theta, omega) (see ``VehicleModel.rhs``)."""
         return [self.speed * m.cos(x[2]), self.speed * m.sin(x[2]), u[0]]
 
     def jacobians(self, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Return A = df/dx (..., 3, 3) and B = df/du (..., 3, 1)."""
         x, u = _arrays(x, u)
         A, B = _zeros(x, u, 3, 1)
         th = x[..., 2]
@@ -243,6 +269,7 @@ class FixedWing(VehicleModel):
         return A, B
 
     def step(self, x: Any, u: Any, h: Any) -> np.ndarray:
+        """Return the exact state after ``h`` with omega held (``arc`` at speed V)."""
         x, u = _arrays(x, u)
         return _stack3(arc(x[..., 0], x[..., 1], x[..., 2], self.speed, u[..., 0], h))
 
@@ -250,17 +277,21 @@ class FixedWing(VehicleModel):
 
 
 def omni_geometry(L: float) -> np.ndarray:
-    """The seed's B matrix of the three-wheel robot (body radius ``L`` metres): row
-    i of B^T is wheel i's rolling direction in the body frame and its lever arm L."""
+    """Return the seed's B matrix of the three-wheel robot (body radius ``L`` metres).
+
+    Row i of B^T is wheel i's rolling direction in the body frame and its lever arm L.
+    """
     c, s = np.cos(np.pi / 6), np.sin(np.pi / 6)
     return np.array([[0.0, c, -c], [-1.0, s, s], [L, L, L]])
 
 
 @dataclass(frozen=True)
 class Omni(VehicleModel):
-    """Three-wheel omnidirectional robot: [x', y', theta']^T = Rot(theta) (B^T)^{-1} R w
-    with wheel speeds w1..w3 (rad/s), wheel radius ``R`` and body radius ``L``
-    (metres), B = [[0, cos(pi/6), -cos(pi/6)], [-1, sin(pi/6), sin(pi/6)], [L, L, L]]."""
+    """Three-wheel omnidirectional robot: [x', y', theta']^T = Rot(theta) (B^T)^{-1} R w.
+
+    Wheel speeds w1..w3 (rad/s), wheel radius ``R`` and body radius ``L`` (metres),
+    B = [[0, cos(pi/6), -cos(pi/6)], [-1, sin(pi/6), sin(pi/6)], [L, L, L]].
+    """
 
     name: ClassVar[str] = "omni"
     reference: ClassVar[str] = "Lindemann, Maity, Baras, Dimarogonas, CDC 2018"
@@ -277,6 +308,7 @@ class Omni(VehicleModel):
         object.__setattr__(self, "body", self.R * np.linalg.inv(omni_geometry(self.L).T))
 
     def f(self, x: Any, u: Any) -> np.ndarray:
+        """Return dx/dt (..., 3): the body-frame velocity R (B^T)^{-1} w rotated by theta."""
         vb = np.asarray(u, float) @ self.body.T          # body-frame (vx, vy, omega)
         th = np.asarray(x, float)[..., 2]
         c, s = np.cos(th), np.sin(th)
@@ -287,6 +319,7 @@ class Omni(VehicleModel):
         return out
 
     def jacobians(self, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Return A = df/dx (..., 3, 3) and B = df/du (..., 3, 3)."""
         x, u = _arrays(x, u)
         A, _ = _zeros(x, u, 3, 3)
         vb = u @ self.body.T
@@ -300,8 +333,11 @@ class Omni(VehicleModel):
         return A, np.broadcast_to(rot @ self.body, A.shape).copy()
 
     def wheels(self, theta: Any, velocity: Any) -> np.ndarray:
-        """Wheel speeds (..., 3) that give the world-frame velocity (..., 3) =
-        (x', y', theta') at heading ``theta``: w = R^{-1} B^T Rot(theta)^T q'."""
+        """Return the wheel speeds (..., 3) that give a world-frame velocity (..., 3).
+
+        The velocity is (x', y', theta') at heading ``theta`` (rad):
+        w = R^{-1} B^T Rot(theta)^T q'.
+        """
         theta, velocity = np.asarray(theta, float), np.asarray(velocity, float)
         c, s = np.cos(theta), np.sin(theta)
         vb = np.stack([c * velocity[..., 0] + s * velocity[..., 1],
@@ -319,8 +355,11 @@ def _axes(dim: int) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class SingleIntegrator(VehicleModel):
-    """p' = u in ``dim`` 2 or 3: states x, y (, z) (m), inputs vx, vy (, vz) (m per
-    time unit). Its flat output is the position itself."""
+    """The single integrator p' = u in ``dim`` 2 or 3.
+
+    States x, y (, z) (m), inputs vx, vy (, vz) (m per time unit). Its flat output is
+    the position itself.
+    """
 
     name: ClassVar[str] = "single_integrator"
     reference: ClassVar[str] = "kinematic point (Ren and Beard 2008, first-order consensus)"
@@ -332,58 +371,71 @@ class SingleIntegrator(VehicleModel):
 
     @property
     def states(self) -> tuple[str, ...]:   # type: ignore[override]
+        """The state names: x, y (, z)."""
         return _axes(self.dim)
 
     @property
     def inputs(self) -> tuple[str, ...]:   # type: ignore[override]
+        """The input names: vx, vy (, vz)."""
         return tuple(f"v{a}" for a in _axes(self.dim))
 
     def rhs(self, x: Sequence[Any], u: Sequence[Any], m: Any = np) -> list:
+        """Return the velocity inputs (see ``VehicleModel.rhs``)."""
         return list(u[:self.dim])
 
     def f(self, x: Any, u: Any) -> np.ndarray:
+        """Return dx/dt = u, broadcast with x."""
         return np.asarray(u, float) + 0.0 * np.asarray(x, float)
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
-        """(A, B) of x' = A x + B u."""
+        """Return (A, B) of x' = A x + B u."""
         return np.zeros((self.dim, self.dim)), np.eye(self.dim)
 
     def jacobians(self, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``matrices()`` broadcast to the leading shape of x and u."""
         x, u = _arrays(x, u)
         A, B = self.matrices()
         lead = _lead(x, u)
         return np.broadcast_to(A, lead + A.shape).copy(), np.broadcast_to(B, lead + B.shape).copy()
 
     def step(self, x: Any, u: Any, h: Any) -> np.ndarray:
+        """Return the exact state after ``h`` with ``u`` held (``flow``)."""
         x, u = _arrays(x, u)
         return self.flow(x, u, h)
 
     @staticmethod
     def flow(p: Any, v: Any, h: Any) -> Any:
-        """The exact flow p + h v (any arrays, e.g. planar vectors as complex numbers)."""
+        """Return the exact flow p + h v (any arrays, e.g. planar vectors as complex numbers)."""
         return p + h * v
 
 
 @dataclass(frozen=True)
 class DoubleIntegrator(SingleIntegrator):
-    """p'' = u in ``dim`` 2 or 3: states x, y (, z) (m), vx, vy (, vz) (m per time
-    unit), inputs ax, ay (, az) (m per time unit^2). Flat output: the position."""
+    """The double integrator p'' = u in ``dim`` 2 or 3.
+
+    States x, y (, z) (m), vx, vy (, vz) (m per time unit), inputs ax, ay (, az) (m per
+    time unit^2). Flat output: the position.
+    """
 
     name: ClassVar[str] = "double_integrator"
     reference: ClassVar[str] = "point mass (Ren and Beard 2008, second-order consensus)"
 
     @property
     def states(self) -> tuple[str, ...]:   # type: ignore[override]
+        """The state names: positions x, y (, z), then velocities vx, vy (, vz)."""
         return _axes(self.dim) + tuple(f"v{a}" for a in _axes(self.dim))
 
     @property
     def inputs(self) -> tuple[str, ...]:   # type: ignore[override]
+        """The input names: ax, ay (, az)."""
         return tuple(f"a{a}" for a in _axes(self.dim))
 
     def rhs(self, x: Sequence[Any], u: Sequence[Any], m: Any = np) -> list:
+        """Return (velocity, acceleration input) (see ``VehicleModel.rhs``)."""
         return [*x[self.dim:2 * self.dim], *u[:self.dim]]
 
     def f(self, x: Any, u: Any) -> np.ndarray:
+        """Return dx/dt = (v, u) (..., 2 dim)."""
         x, u = _arrays(x, u)
         d = self.dim
         out = np.empty(_lead(x, u) + (2 * d,))
@@ -391,20 +443,24 @@ class DoubleIntegrator(SingleIntegrator):
         return out
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return (A, B) of x' = A x + B u."""
         d = self.dim
         A = np.zeros((2 * d, 2 * d))
         A[:d, d:] = np.eye(d)
         return A, np.vstack([np.zeros((d, d)), np.eye(d)])
 
     def step(self, x: Any, u: Any, h: Any) -> np.ndarray:
+        """Return the exact state after ``h`` with ``u`` held (``flow2``)."""
         x, u = _arrays(x, u)
         d = self.dim
         return np.concatenate(self.flow2(x[..., :d], x[..., d:2 * d], u, h), axis=-1)
 
     @staticmethod
     def flow2(p: Any, v: Any, a: Any, h: Any) -> tuple[Any, Any]:
-        """The exact flow (p + h v + h^2 a / 2, v + h a) of position p and velocity v
-        under the held acceleration a (any arrays, e.g. complex planar vectors)."""
+        """Return the exact flow (p + h v + h^2 a / 2, v + h a) of position p, velocity v.
+
+        Under the held acceleration a (any arrays, e.g. complex planar vectors).
+        """
         return p + h * v + 0.5 * h * h * a, v + h * a
 
 
@@ -412,11 +468,13 @@ class DoubleIntegrator(SingleIntegrator):
 
 @dataclass(frozen=True)
 class Quadrotor(VehicleModel):
-    """The quadrotor of Zhou, Maity, Baras (ECC 2015) without the small-angle
-    linearisation: states x, y, z (m), phi (roll), theta (pitch) (rad), u, v, w (m/s),
+    """The quadrotor of Zhou, Maity, Baras (ECC 2015) without the small-angle linearisation.
+
+    States x, y, z (m), phi (roll), theta (pitch) (rad), u, v, w (m/s),
     p, q (roll and pitch rates, rad/s); inputs thrust F (N), moments M1, M2 (N m):
     u' = (F/m) cos(phi) sin(theta), v' = -(F/m) sin(phi),
-    w' = (F/m) cos(phi) cos(theta) - g, p' = M1/Ix, q' = M2/Iy."""
+    w' = (F/m) cos(phi) cos(theta) - g, p' = M1/Ix, q' = M2/Iy.
+    """
 
     name: ClassVar[str] = "quadrotor_hover"
     reference: ClassVar[str] = "Zhou, Maity, Baras, ECC 2015 (quadrotor about hover)"
@@ -431,6 +489,7 @@ class Quadrotor(VehicleModel):
     g: float = 9.81
 
     def rhs(self, x: Sequence[Any], u: Sequence[Any], m: Any = np) -> list:
+        """Return the ten state derivatives (see ``VehicleModel.rhs``)."""
         phi, theta = x[3], x[4]
         acc = u[0] / self.mass
         return [x[5], x[6], x[7], x[8], x[9],
@@ -438,6 +497,7 @@ class Quadrotor(VehicleModel):
                 acc * m.cos(phi) * m.cos(theta) - self.g, u[1] / self.Ix, u[2] / self.Iy]
 
     def jacobians(self, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Return A = df/dx (..., 10, 10) and B = df/du (..., 10, 3)."""
         x, u = _arrays(x, u)
         A, B = _zeros(x, u, 10, 3)
         for i in range(5):
@@ -453,9 +513,11 @@ class Quadrotor(VehicleModel):
         return A, B
 
     def hover(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(A, B, c) of the linearisation about hover (all states 0, thrust m g), the
-        seeds' model: u' = g theta, v' = -g phi, w' = F/m - g (affine), p' = M1/Ix,
-        q' = M2/Iy. Written out (not from ``jacobians``) so m g / m is exactly g."""
+        """Return (A, B, c) of the linearisation about hover (all states 0, thrust m g).
+
+        The seeds' model: u' = g theta, v' = -g phi, w' = F/m - g (affine), p' = M1/Ix,
+        q' = M2/Iy. Written out (not from ``jacobians``) so m g / m is exactly g.
+        """
         g = self.g
         A = np.zeros((10, 10))
         A[0, 5] = A[1, 6] = A[2, 7] = A[3, 8] = A[4, 9] = 1.0
@@ -471,8 +533,10 @@ class Quadrotor(VehicleModel):
 
 @dataclass(frozen=True)
 class AUV(VehicleModel):
-    """The underactuated AUV with side-slip of ``stlplan.dynamics.auv`` (its equations
-    and Jacobians live there); ``params`` its masses and damping."""
+    """The underactuated AUV with side-slip of ``stlplan.dynamics.auv``.
+
+    Its equations and Jacobians live there; ``params`` its masses and damping.
+    """
 
     name: ClassVar[str] = "auv"
     reference: ClassVar[str] = ("Lapierre and Jouvencel, IEEE J. Oceanic Eng. 33(2), 2008; "
@@ -485,6 +549,7 @@ class AUV(VehicleModel):
     params: auv.AUVParams = field(default_factory=auv.AUVParams)
 
     def f(self, x: Any, u: Any) -> np.ndarray:
+        """Return dx/dt (..., 6) by ``auv.derivative``."""
         x, u = _arrays(x, u)
         lead = _lead(x, u)
         X = np.broadcast_to(x, lead + (6,)).reshape(-1, 6)
@@ -492,6 +557,7 @@ class AUV(VehicleModel):
         return auv.derivative(X, U, self.params).reshape(lead + (6,))
 
     def jacobians(self, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Return A (..., 6, 6) and B (..., 6, 2) by ``auv.jacobians``."""
         x, u = _arrays(x, u)
         lead = _lead(x, u)
         X = np.broadcast_to(x, lead + (6,)).reshape(-1, 6)
@@ -501,9 +567,11 @@ class AUV(VehicleModel):
 
 @dataclass(frozen=True)
 class RigidBody(VehicleModel):
-    """A rigid body rotating in place (``stlplan.dynamics.rigid_body``): states x, y
-    (a fixed place, m), unit quaternion q0..q3, body rate wx, wy, wz (rad/s); inputs
-    torques tx, ty, tz (N m); principal inertia Jx, Jy, Jz (kg m^2)."""
+    """A rigid body rotating in place (``stlplan.dynamics.rigid_body``).
+
+    States x, y (a fixed place, m), unit quaternion q0..q3, body rate wx, wy, wz
+    (rad/s); inputs torques tx, ty, tz (N m); principal inertia Jx, Jy, Jz (kg m^2).
+    """
 
     name: ClassVar[str] = "rigid_body"
     reference: ClassVar[str] = "Ren, IEEE Trans. Control Systems Technology 18(2), 2010"
@@ -516,9 +584,11 @@ class RigidBody(VehicleModel):
 
     @property
     def inertia(self) -> np.ndarray:
+        """The principal inertia (Jx, Jy, Jz) (kg m^2)."""
         return np.array([self.Jx, self.Jy, self.Jz])
 
     def f(self, x: Any, u: Any) -> np.ndarray:
+        """Return dx/dt (..., 9) by ``rigid_body.derivative`` (the place x, y fixed)."""
         x, u = _arrays(x, u)
         lead = _lead(x, u)
         x = np.broadcast_to(x, lead + (9,))
@@ -527,6 +597,7 @@ class RigidBody(VehicleModel):
                               axis=-1)
 
     def jacobians(self, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Return A (..., 9, 9) and B (..., 9, 3) by ``rigid_body.jacobians``."""
         x, u = _arrays(x, u)
         A, B = _zeros(x, u, 9, 3)
         x = np.broadcast_to(x, A.shape[:-2] + (9,))
@@ -562,7 +633,7 @@ VEHICLES: dict[str, Callable[[Mapping[str, Any]], VehicleModel]] = {
 
 
 def vehicle_model(name: str, params: Mapping[str, Any] | None = None) -> VehicleModel:
-    """The vehicle model of a mission's model name, with its parameters.
+    """Build the vehicle model of a mission's model name, with its parameters.
 
     Parameters
     ----------

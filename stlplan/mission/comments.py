@@ -1,4 +1,4 @@
-"""Comments carried from a mission file into its canonical text (``stlplan fmt``).
+r"""Comments carried from a mission file into its canonical text (``stlplan fmt``).
 
 The canonical text (``printer.mission_text``) is printed from the Mission, which keeps
 no comments; ``keep_comments`` puts the source's comments back. Both texts are cut into
@@ -13,8 +13,8 @@ after the last statement stay at the end. So no comment is lost, and since ``#``
 always starts a comment in the mission language, the result loads to the same mission
 as the canonical text.
 
->>> src = "# my mission\\nmission m  # name\\ntime step 1 horizon 5\\n"
->>> print(keep_comments(src, "mission m\\ndialect STL\\ntime step 1 horizon 5\\n"), end="")
+>>> src = "# my mission\nmission m  # name\ntime step 1 horizon 5\n"
+>>> print(keep_comments(src, "mission m\ndialect STL\ntime step 1 horizon 5\n"), end="")
 # my mission
 # name
 mission m
@@ -51,8 +51,10 @@ def _key(code: str) -> Key | None:
 
 
 def _statements(text: str) -> tuple[list[tuple[Key, list[str]]], list[str]]:
-    """The statements of ``text`` as (key, comments), and the comments after the last
-    one. Comments above a statement belong to it, as do the ``#`` ends of its lines."""
+    """Return the statements of ``text`` as (key, comments), and the comments after the last.
+
+    Comments above a statement belong to it, as do the ``#`` ends of its lines.
+    """
     out: list[tuple[Key, list[str]]] = []
     pending: list[str] = []
     depth = 0
@@ -73,8 +75,10 @@ def _statements(text: str) -> tuple[list[tuple[Key, list[str]]], list[str]]:
 
 
 def keep_comments(source: str, canonical: str) -> str:
-    """``canonical`` (comment-free) with the comments of ``source`` placed above the
-    statements they belong to (module docstring)."""
+    """Put the comments of ``source`` into ``canonical`` (comment-free) text.
+
+    Each comment goes above the statement it belongs to (see the module docstring).
+    """
     statements, trailing = _statements(source)
     wanted = {key for key, _ in _statements(canonical)[0]}
     above: dict[Key, list[str]] = {}

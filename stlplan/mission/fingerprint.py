@@ -1,5 +1,6 @@
-"""Does a plan belong to a mission? The mission's fingerprint, and the one check that
-every command reading a plan together with a spec runs (issue 13).
+"""Does a plan belong to a mission? The mission's fingerprint, and the check of a plan.
+
+The check is the one every command reading a plan together with a spec runs (issue 13).
 
 The fingerprint is the sha256 of the mission's canonical text (``mission_text``,
 ``stlplan fmt``) without the lines that do not change what a plan must be: the
@@ -29,8 +30,18 @@ _IGNORED = ("mission ", "option ", "minimize ", "maximize ")
 
 
 def fingerprint(mission: Mission) -> str:
-    """``sha256:<hex>`` of the mission's canonical text without its name, options and
-    objective (see the module docstring)."""
+    """Return ``sha256:<hex>`` of the mission's canonical text (see the module docstring).
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission.
+
+    Returns
+    -------
+    str
+        The fingerprint of its canonical text without its name, options and objective.
+    """
     lines = [ln for ln in mission_text(mission).splitlines() if not ln.startswith(_IGNORED)]
     digest = hashlib.sha256("\n".join(lines).encode("utf-8")).hexdigest()
     return f"sha256:{digest}"
@@ -38,10 +49,25 @@ def fingerprint(mission: Mission) -> str:
 
 def check_plan_matches(mission: Mission, plan: Plan, plan_file: str = "the plan",
                        spec_file: str = "the spec") -> None:
-    """Raise StlplanError (naming ``plan_file`` and ``spec_file``) unless ``plan`` is a
-    plan of ``mission``: same mission name and, when the plan has one, fingerprint; the
-    same agents with the mission's state and input names; samples at k * dt for
-    k = 0..N (N the mission's steps) with N inputs; every number finite."""
+    """Raise StlplanError (naming ``plan_file`` and ``spec_file``) unless ``plan`` fits.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission read from ``spec_file``.
+    plan : Plan
+        The plan read from ``plan_file``.
+    plan_file, spec_file : str
+        How messages name the two inputs.
+
+    Raises
+    ------
+    StlplanError
+        Unless ``plan`` is a plan of ``mission``: same mission name and, when the plan
+        has one, fingerprint; the same agents with the mission's state and input
+        names; samples at k * dt for k = 0..N (N the mission's steps) with N inputs;
+        every number finite.
+    """
     if plan.mission != mission.name:
         raise StlplanError(f"{plan_file} is a plan of mission {plan.mission!r}; {spec_file} "
                            f"is mission {mission.name!r}")

@@ -55,7 +55,7 @@ SIGNALS = ("formation_error",)
 
 
 def shape_offsets(shape: str, value: float, n: int) -> list[tuple[float, float]]:
-    """The offsets r_iF (metres) of a named shape for n agents."""
+    """Return the offsets r_iF (metres) of a named shape for n agents."""
     if shape == "square":
         r = value / math.sqrt(2)
         return [(r * math.cos(math.pi - (2 * j - 1) * math.pi / 4),
@@ -149,8 +149,10 @@ def _names(raw, known: list[str], what: str, seen: set[str]) -> list[str]:
 
 
 def load_formation(stmt, agents: list[Agent], has_network: bool) -> Formation:
-    """The checked ``formation`` statement ``stmt`` (a ``parser.Stmt``); ``has_network``:
-    the mission has a ``network`` block."""
+    """Check the ``formation`` statement ``stmt`` (a ``parser.Stmt``) and build it.
+
+    ``has_network``: the mission has a ``network`` block.
+    """
     shape, params, items, sloc = stmt.args
     names = [a.name for a in agents]
     if shape not in SHAPES:
@@ -247,9 +249,12 @@ def load_formation(stmt, agents: list[Agent], has_network: bool) -> Formation:
 
 
 def formation_signal_in(formula) -> str | None:
-    """The first formation signal (``formation_error``, ``a.formation_error``) that
-    ``formula`` reads, or None: such formulas are judged on executed formation runs
-    (``stlplan formation``), not planned for."""
+    """Return the first formation signal ``formula`` reads, or None.
+
+    The formation signals are ``formation_error`` and ``a.formation_error``; formulas
+    that read one are judged on executed formation runs
+    (``stlplan formation``), not planned for.
+    """
     from stlplan.logic import ast
     for f in ast.walk(formula):
         if isinstance(f, ast.LinPred):

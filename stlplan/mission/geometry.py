@@ -1,5 +1,7 @@
-"""Regions of the workspace: static, moving at constant velocity, or present only
-during time windows (doors), with an exact vectorised signed distance.
+"""Regions of the workspace, with an exact vectorised signed distance.
+
+A region is static, moving at constant velocity, or present only during time windows
+(doors).
 
 Coordinates are metres, times are time units of the mission, velocities metres
 per time unit. Shapes are shapely polygons; a circle keeps its exact centre and
@@ -31,6 +33,7 @@ class Shape:
 
     @cached_property
     def polygon(self) -> Polygon:
+        """The shape as a shapely polygon (a circle with 32 segments per quarter turn)."""
         if self.kind == "box":
             xmin, xmax, ymin, ymax = self.data
             return box(xmin, ymin, xmax, ymax)
@@ -47,9 +50,11 @@ class Shape:
         return self.polygon.bounds
 
     def grown(self, buffer: float) -> Shape | Polygon:
-        """This shape grown by ``buffer`` metres (shrunk when negative). Boxes and
-        circles stay exact; polygons use shapely's mitred buffer, which contains the
-        true Minkowski sum when growing (conservative for obstacles)."""
+        """Return the shape grown by ``buffer`` metres (shrunk when negative).
+
+        Boxes and circles stay exact; polygons use shapely's mitred buffer, which contains the
+        true Minkowski sum when growing (conservative for obstacles).
+        """
         if buffer == 0:
             return self
         if self.kind == "box":
@@ -112,7 +117,7 @@ class Region:
         return on
 
     def at(self, t: float) -> Polygon | None:
-        """The region's polygon at time ``t``, or None when it does not exist then."""
+        """Return the region's polygon at time ``t``, or None when it does not exist then."""
         if not self.present(np.array([t]))[0]:
             return None
         poly = self.shape.polygon
@@ -121,8 +126,10 @@ class Region:
         return shapely.affinity.translate(poly, self.velocity[0] * t, self.velocity[1] * t)
 
     def signed_distance(self, xy: np.ndarray, t: np.ndarray, buffer: float = 0.0) -> np.ndarray:
-        """Signed distance (metres, positive inside) of points ``xy`` (n, 2) at times ``t``
-        (n,) to this region grown by ``buffer``."""
+        """Return the signed distance (metres, positive inside) of points to the region.
+
+        Points ``xy`` (n, 2) at times ``t`` (n,), to this region grown by ``buffer`` (m).
+        """
         x, y = xy[:, 0], xy[:, 1]
         if self.velocity is not None:
             x = x - self.velocity[0] * t

@@ -1,5 +1,6 @@
-"""Loading a mission file: parse, then check every name, shape and time, then
-resolve the formula against the mission (agents made explicit, region names
+"""Loading a mission file: parse, check every name, shape and time, resolve the formula.
+
+The formula is resolved against the mission (agents made explicit, region names
 turned into ``in(agent, region)``). Each failure is a ``SpecError`` at file:line:col.
 """
 
@@ -50,11 +51,37 @@ _SINGLE = ("mission", "dialect", "time", "workspace", "objective", "network", "c
 
 
 def load_mission(path: str | Path, overrides: Mapping[str, float] | None = None) -> Mission:
-    """Read and validate a mission file (``*.stl``), its ``param`` declarations set
-    from ``overrides`` (name -> value; ``--set NAME=VALUE``) where given.
+    """Read and validate a mission file (``*.stl``).
 
-    Raises ``SpecSyntaxError`` or ``SpecError`` with file:line:col on bad input, and
-    ``StlplanError`` naming the declared parameters for an unknown override.
+    The grammar is grammars/mission.lark; the semantics (times in time units, lengths
+    in metres) are those of docs/design.md "Conventions that every part relies on".
+
+    Parameters
+    ----------
+    path : str or Path
+        The mission file, UTF-8 (a byte-order mark is allowed). Its stem, made a valid
+        name, is the mission's name when the file does not give one.
+    overrides : mapping of str to float, optional
+        Values for the mission's ``param NAME = ...`` declarations, by name (what
+        ``--set NAME=VALUE`` passes); each must be finite and declared. Undeclared
+        parameters keep their defaults.
+
+    Returns
+    -------
+    Mission
+        The validated mission, every ``$NAME`` replaced by its parameter's value
+        (``Mission.params`` records the values used).
+
+    Raises
+    ------
+    SpecError
+        If the file is missing or unreadable, or the mission is invalid (an undefined
+        region, a time off the sampling grid, ...), with file:line:col where known.
+    SpecSyntaxError
+        If the text does not parse, with file:line:col and a caret.
+    StlplanError
+        If ``overrides`` names a parameter the mission does not declare (the message
+        lists the declared ones) or gives a non-finite value.
     """
     path = Path(path)
     try:
@@ -69,21 +96,42 @@ def load_mission(path: str | Path, overrides: Mapping[str, float] | None = None)
 
 def loads_mission(text: str, file: str = "<mission>", default_name: str = "mission",
                   overrides: Mapping[str, float] | None = None) -> Mission:
-    """Validate a mission given as text (``file`` is the name shown in messages);
-    ``overrides`` as in ``load_mission``."""
+    """Validate a mission given as text, as ``load_mission`` does for a file.
+
+    Parameters
+    ----------
+    text : str
+        The mission text (the language of grammars/mission.lark).
+    file : str, default "<mission>"
+        The name shown in error messages (file:line:col).
+    default_name : str, default "mission"
+        The mission's name when the text does not give one.
+    overrides : mapping of str to float, optional
+        Values for ``param`` declarations, as in ``load_mission``.
+
+    Returns
+    -------
+    Mission
+        The validated mission.
+
+    Raises
+    ------
+    SpecError, SpecSyntaxError, StlplanError
+        As ``load_mission``.
+    """
     return _Assembler(parse_mission_text(text, file, overrides), file, text,
                       default_name).mission()
 
 
 def _mission_name(stem: str) -> str:
-    """A file name made into a mission name the grammar accepts (``my-task`` -> ``my_task``)."""
+    """Make a file name a mission name the grammar accepts (``my-task`` -> ``my_task``)."""
     name = re.sub(r"\W", "_", stem, flags=re.ASCII) or "mission"
     name = name if not name[0].isdigit() else f"m{name}"
     return f"{name}_" if name in KEYWORDS else name
 
 
 def _workspace_hint(workspace: Shape) -> str:
-    """The workspace's extent in the order ``box()`` takes it (xmin, xmax, ymin, ymax)."""
+    """Describe the workspace's extent in the order ``box()`` takes it."""
     xmin, ymin, xmax, ymax = workspace.bounds()
     return f"the workspace spans x in [{xmin:g}, {xmax:g}], y in [{ymin:g}, {ymax:g}]"
 
@@ -346,9 +394,11 @@ class _Assembler:
 
     def _network(self, s: Stmt | None, c: Stmt | None, agents: list[Agent], dt: float,
                  horizon: float) -> Network | None:
-        """The ``network`` block and ``coordinate`` statement, checked: edges between
-        declared agents written for the block's direction, switch times sorted,
-        multiples of dt and within the horizon, a dropout probability in [0, 1]."""
+        """Check the ``network`` block and ``coordinate`` statement and build them.
+
+        Edges between declared agents written for the block's direction, switch times sorted,
+        multiples of dt and within the horizon, a dropout probability in [0, 1].
+        """
         if s is None:
             if c is not None:
                 raise SpecError("`coordinate` needs a `network` block (who hears whom)", c.loc,
@@ -479,9 +529,26 @@ class _Assembler:
 
 
 def resolve_formula(mission: Mission, formula: ast.Formula) -> ast.Formula:
-    """``formula`` read in the context of ``mission``: agents made explicit, region
-    names checked, and the mission's dialect enforced (used for ``--formula`` with
-    ``--spec``)."""
+    """Read ``formula`` in the context of ``mission`` (``--formula`` with ``--spec``).
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission whose agents, regions, signals and dialect apply.
+    formula : Formula
+        A formula as parsed (``parse_formula``).
+
+    Returns
+    -------
+    Formula
+        The formula with agents made explicit.
+
+    Raises
+    ------
+    SpecError
+        If it names an unknown region, agent or signal, or leaves the mission's
+        dialect.
+    """
     resolved = _resolve(formula, dict(mission.regions), {a.name: a for a in mission.agents},
                         formation_signals(mission.formation)
                         | path_signals(mission.following))
@@ -502,7 +569,7 @@ def _agent_of(name: str | None, agents: dict[str, Agent], loc: Loc | None, what:
 
 
 def formation_signals(formation) -> frozenset[str]:
-    """The signals a ``formation`` block adds (none without one)."""
+    """Return the signals a ``formation`` block adds (none without one)."""
     return frozenset(FORMATION_SIGNALS) if formation is not None else frozenset()
 
 

@@ -39,17 +39,22 @@ class Agent:
 
     @property
     def states(self) -> tuple[str, ...]:
+        """The state names of the agent's model."""
         return self.signature.states
 
     @property
     def inputs(self) -> tuple[str, ...]:
+        """The input names of the agent's model."""
         return self.signature.inputs
 
 
 @dataclass(frozen=True)
 class Requirement:
-    """One ``require`` line: a name an infeasibility report can point at, and its formula
-    with every name resolved against the mission (agents made explicit)."""
+    """One ``require`` line: a name and its resolved formula.
+
+    The name is what an infeasibility report points at; the formula has every name
+    resolved against the mission (agents made explicit).
+    """
 
     name: str
     formula: ast.Formula
@@ -61,15 +66,19 @@ OBJECTIVE_TERMS = ("effort", "time", "robustness")
 
 @dataclass(frozen=True)
 class Objective:
-    """A weighted sum to minimise: ``((weight, term), ...)`` with term in
-    ``OBJECTIVE_TERMS``; ``maximize robustness`` is ``((-1.0, "robustness"),)``.
-    ``sense`` and ``written`` keep how the user wrote it, for printing."""
+    """A weighted sum to minimise: ``((weight, term), ...)``.
+
+    Each term is in ``OBJECTIVE_TERMS``; ``maximize robustness`` is
+    ``((-1.0, "robustness"),)``.
+    ``sense`` and ``written`` keep how the user wrote it, for printing.
+    """
 
     terms: tuple[tuple[float, str], ...] = ()
     sense: str = "minimize"
     loc: Loc | None = field(default=None, compare=False, repr=False)
 
     def weight(self, term: str) -> float:
+        """Return the total weight of ``term`` (0 when absent)."""
         return sum(w for w, t in self.terms if t == term)
 
 
@@ -78,10 +87,12 @@ Edge = tuple[str, str]
 
 @dataclass(frozen=True)
 class Coordination:
-    """How arrivals are timed (the ``coordinate`` statement): ``arrival`` is
-    ``"simultaneous"`` or ``"intervals"`` (agent k, in declaration order, arrives
+    """How arrivals are timed (the ``coordinate`` statement).
+
+    ``arrival`` is ``"simultaneous"`` or ``"intervals"`` (agent k, in declaration order, arrives
     ``interval`` time units after agent k-1); ``leader`` (or None) runs the
-    leader-follower law at the pace ``pace`` (virtual time units per time unit)."""
+    leader-follower law at the pace ``pace`` (virtual time units per time unit).
+    """
 
     arrival: str = "simultaneous"
     interval: float = 0.0
@@ -104,7 +115,8 @@ class Network:
     ``seed``). ``window`` (time units) is the T of connectivity in the mean (None:
     the schedule's period, else one step). ``delay`` (seconds) is a uniform
     communication delay: every message arrives that late (formations: the consensus
-    couplings use the states of ``delay`` ago, Olfati-Saber and Murray 2004)."""
+    couplings use the states of ``delay`` ago, Olfati-Saber and Murray 2004).
+    """
 
     directed: bool
     edges: tuple[Edge, ...] = ()
@@ -120,15 +132,17 @@ class Network:
 
 @dataclass(frozen=True)
 class FormationFrame:
-    """The desired motion xi_d(t) = [x, y, theta] of a formation's frame (metres,
-    radians, seconds): ``circle`` moves like a unicycle from ``start`` with heading
+    """The desired motion xi_d(t) = [x, y, theta] of a formation's frame.
+
+    In metres, radians, seconds: ``circle`` moves like a unicycle from ``start`` with heading
     ``heading``, speed ``speed`` and turn rate ``rate`` (negative: clockwise), i.e. on
     a circle of radius speed/|rate|; ``line`` is the same with rate 0; ``waypoints``
     runs through ``points`` at ``speed``, heading along each segment, and stops at the
     last one; ``plan`` follows agent ``agent``'s trajectory in a plan given to the
     command (``stlplan formation --frame-plan``), heading along its velocity, and
     ``allowance`` (metres) is the tracking allowance added to the formation's radius
-    when the frame's clearance from the obstacles is judged."""
+    when the frame's clearance from the obstacles is judged.
+    """
 
     kind: str
     start: tuple[float, float] = (0.0, 0.0)
@@ -150,7 +164,8 @@ class Formation:
     (leaderless consensus, e.g. rendezvous with the shape ``point``). ``gains``:
     alpha (tracking, 1/s), k (coupling, 1/s), gamma (estimation, 1/s), damping (double
     integrators, 1/s). ``lookahead`` d (metres) is the point ahead of a unicycle that is
-    steered (feedback linearisation)."""
+    steered (feedback linearisation).
+    """
 
     shape: str
     agents: tuple[str, ...]
@@ -165,8 +180,11 @@ class Formation:
 
 @dataclass(frozen=True)
 class PathAssignment:
-    """An agent's ``follow PATH at V`` (path following at V m/s) or ``track PATH at V
-    from S0`` (path tracking of the temporal assignment s_d(t) = S0 + V t, metres)."""
+    """An agent's ``follow PATH at V`` or ``track PATH at V from S0``.
+
+    Path following at V m/s, or path tracking of the temporal assignment
+    s_d(t) = S0 + V t (metres).
+    """
 
     path: str
     speed: float
@@ -177,12 +195,15 @@ class PathAssignment:
 
 @dataclass(frozen=True)
 class PathFollowing:
-    """Paths (``path`` statements: ``stlplan.control.paths.Path`` objects, by name), who
+    """A mission's paths, who follows which, and how they coordinate.
+
+    Paths (``path`` statements: ``stlplan.control.paths.Path`` objects, by name), who
     follows which (``assignments``, by agent), and the ``coordinate paths`` statement:
     ``mode`` is "none", "leader", "reference" (centralised formation reference point)
     or "consensus" (decentralised, over the ``network``); ``offsets`` are the
     normalised along-path offsets o_i (0 when not given); ``gain`` the consensus gain
-    k_tau (1/s). See stlplan.control.coordinated_paths."""
+    k_tau (1/s). See stlplan.control.coordinated_paths.
+    """
 
     paths: Mapping[str, object]
     assignments: Mapping[str, PathAssignment]
@@ -228,10 +249,11 @@ class Mission:
 
     @property
     def obstacles(self) -> tuple[Region, ...]:
+        """The regions that are obstacles."""
         return tuple(r for r in self.regions.values() if r.obstacle)
 
     def agent(self, name: str) -> Agent:
-        """The agent called ``name``; StlplanError naming the mission's agents if none."""
+        """Return the agent called ``name``; StlplanError naming the mission's agents if none."""
         for a in self.agents:
             if a.name == name:
                 return a

@@ -1,5 +1,6 @@
-"""``--set NAME=VALUE``: the command-line way into a mission's ``param`` declarations
-(issue 19), shared by every command that loads a mission (plan, check, fmt, run, track,
+"""``--set NAME=VALUE``: the command-line way into a mission's ``param`` declarations.
+
+Issue 19; shared by every command that loads a mission (plan, check, fmt, run, track,
 verify, control-sets, coordinate, formation, follow, falsify, automaton). The values
 reach ``load_mission(path, overrides)``, which rejects a name the mission does not
 declare, naming the ones it does.
@@ -18,7 +19,7 @@ _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
 def parse_assignment(text: str) -> tuple[str, float]:
-    """``NAME=VALUE`` with a finite number VALUE (an argparse type: errors exit 2)."""
+    """Parse ``NAME=VALUE`` with a finite number VALUE (an argparse type: errors exit 2)."""
     name, sep, value = text.partition("=")
     name = name.strip()
     if not sep or not _NAME.match(name):
@@ -41,8 +42,10 @@ def add_set_argument(p: argparse.ArgumentParser) -> None:
 
 
 def overrides(args: argparse.Namespace) -> dict[str, float]:
-    """The ``--set`` values of parsed arguments as {name: value}; a name set twice is an
-    error (which value was meant is not a guess to make)."""
+    """Return the ``--set`` values of parsed arguments as {name: value}.
+
+    A name set twice is an error (which value was meant is not a guess to make).
+    """
     from stlplan.errors import StlplanError
     out: dict[str, float] = {}
     for name, value in getattr(args, "set", None) or ():

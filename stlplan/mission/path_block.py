@@ -1,5 +1,6 @@
-"""Paths, path following and ``coordinate paths`` in a mission file, checked (called by
-``loader.py``; the simulation is ``stlplan.control.coordinated_paths``).
+"""Paths, path following and ``coordinate paths`` in a mission file, checked.
+
+Called by ``loader.py``; the simulation is ``stlplan.control.coordinated_paths``.
 
     path P1 = line((0, 0), (50, 0))                   a segment
     path A  = arc((cx, cy), R, A0, A1)                polar angles A0 -> A1 (rad;
@@ -50,7 +51,7 @@ def _planar(p: tuple, loc: Loc | None) -> tuple[float, float]:
 
 
 def path_text(raw: tuple) -> str:
-    """The canonical text of a parsed path shape (for ``stlplan fmt``)."""
+    """Return the canonical text of a parsed path shape (for ``stlplan fmt``)."""
     from stlplan.logic.printer import number
     kind, data, _ = raw
 
@@ -70,7 +71,7 @@ def path_text(raw: tuple) -> str:
 
 
 def build_path(raw: tuple):
-    """The ``stlplan.control.paths.Path`` of a parsed path shape; SpecError at its loc."""
+    """Build the ``stlplan.control.paths.Path`` of a parsed path shape; SpecError at its loc."""
     from stlplan.control import paths
     kind, data, loc = raw
     try:
@@ -96,9 +97,11 @@ def build_path(raw: tuple):
 
 def load_following(stmts: list[Stmt], agents: list[Agent], declare, has_network: bool
                    ) -> PathFollowing | None:
-    """The mission's paths, ``follow``/``track`` items and ``coordinate paths``
-    statement, checked (None when it has none). ``declare(name, loc, what)`` claims a
-    name in the mission's namespace."""
+    """Check the mission's paths, ``follow``/``track`` items and ``coordinate paths``.
+
+    None when it has none. ``declare(name, loc, what)`` claims a
+    name in the mission's namespace.
+    """
     paths, texts = {}, {}
     for s in stmts:
         if s.kind == "path":
@@ -183,16 +186,21 @@ def _assignments(stmts: list[Stmt], agents: dict[str, Agent], paths: dict
 
 
 def path_signals(following: PathFollowing | None) -> frozenset[str]:
-    """The signals path following adds (none without paths; coordination_error only
-    with a ``coordinate paths`` statement)."""
+    """Return the signals path following adds.
+
+    None without paths; coordination_error only with a ``coordinate paths`` statement.
+    """
     if following is None:
         return frozenset()
     return frozenset(AGENT_SIGNALS + (TEAM_SIGNALS if following.mode != "none" else ()))
 
 
 def check_signals(f: ast.Formula, following: PathFollowing | None) -> None:
-    """``path_error`` names an agent that follows a path; ``coordination_error`` names
-    none (it is the team's)."""
+    """Check the path signals a formula names (SpecError otherwise).
+
+    ``path_error`` names an agent that follows a path; ``coordination_error`` names
+    none (it is the team's).
+    """
     if isinstance(f, ast.LinPred):
         for _, v in f.terms:
             if v.name in AGENT_SIGNALS and (following is None or v.agent not in

@@ -1,5 +1,8 @@
-"""The canonical text of a mission (``stlplan fmt``): one statement per line, in a
-fixed order, with names made explicit. It loads back to an equal Mission."""
+"""The canonical text of a mission (``stlplan fmt``).
+
+One statement per line, in a fixed order, with names made explicit. It loads back to an
+equal Mission.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +15,7 @@ from stlplan.mission.model import Agent, Bound, Formation, Mission, Network
 
 
 def shape_text(s: Shape) -> str:
+    """Return the canonical text of a shape (``box(...)``, ``circle(...)``, ...)."""
     if s.kind == "box":
         return f"box({', '.join(number(v) for v in s.data)})"
     if s.kind == "circle":
@@ -43,10 +47,12 @@ def _bound(b: Bound, constants: Mapping[str, float] | None = None) -> str:
 
 
 def _centre(lo: float, hi: float, constants: Mapping[str, float]) -> str | None:
-    """How a bound symmetric about its centre c reads back exactly, as the loader
-    expands it: ``""`` for c = 0 (``|M1| <= 0.5``) and `` - weight`` when c is the
+    """Write a bound symmetric about its centre c so that it reads back exactly.
+
+    As the loader expands it: ``""`` for c = 0 (``|M1| <= 0.5``) and `` - weight`` when c is the
     model's constant ``weight`` (``|thrust - weight| <= 5``, not the float noise of
-    ``4.8100000000000005 <= thrust <= 14.81``); None otherwise."""
+    ``4.8100000000000005 <= thrust <= 14.81``); None otherwise.
+    """
     if math.isinf(lo) or math.isinf(hi) or hi <= lo:
         return None
     c, r = (lo + hi) / 2, (hi - lo) / 2
@@ -84,8 +90,10 @@ def _agent(a: Agent) -> list[str]:
 
 
 def _network(net: Network, arrival: bool = True) -> list[str]:
-    """The ``network`` block, and the ``coordinate arrival`` statement unless
-    ``arrival`` is False (the mission coordinates paths instead)."""
+    """Write the ``network`` block, and the ``coordinate arrival`` statement.
+
+    The latter unless ``arrival`` is False (the mission coordinates paths instead).
+    """
     op = " -> " if net.directed else " - "
 
     def edges(es) -> str:
@@ -115,7 +123,7 @@ def _network(net: Network, arrival: bool = True) -> list[str]:
 
 
 def _formation(f: Formation) -> list[str]:
-    """The ``formation`` block (stlplan.mission.formation_block), every default written."""
+    """Write the ``formation`` block (stlplan.mission.formation_block), every default written."""
     from stlplan.mission.formation_block import SHAPES
     pname = SHAPES[f.shape][0]
     head = f"formation {f.shape}" + (f"({pname} = {number(f.size)})" if pname else "")
@@ -144,6 +152,19 @@ def _formation(f: Formation) -> list[str]:
 
 
 def mission_text(m: Mission) -> str:
+    """Return the canonical text of mission ``m`` (what ``stlplan fmt`` prints).
+
+    Parameters
+    ----------
+    m : Mission
+        The mission.
+
+    Returns
+    -------
+    str
+        One statement per line in a fixed order, names explicit, every default
+        written; it loads back to an equal Mission.
+    """
     out = [f"mission {m.name}", f"dialect {m.dialect.value}",
            f"time step {number(m.dt)} horizon {number(m.horizon)}", "",
            f"workspace {shape_text(m.workspace)}"]

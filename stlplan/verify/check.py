@@ -1,5 +1,7 @@
-"""Collision checks of occupancy sets: each agent's tube projected to the plane, plus
-its size, against every obstacle and every other agent's occupancy, step by step.
+"""Collision checks of occupancy sets, step by step.
+
+Each agent's tube projected to the plane, plus its size, is checked against every
+obstacle and every other agent's occupancy.
 
 An occupancy is a list of *cells*, each a planar zonotope that holds the agent's
 position over a time span [t0, t1] (a sample when t0 == t1, a piece of a step when
@@ -36,8 +38,11 @@ PLANAR_ORDER = 12.0   #: generators per dimension kept in the planar polygons
 
 @dataclass(frozen=True, eq=False)
 class Occupancy:
-    """One agent's planar cells: spans [t0, t1] (C,), plan ``step`` (C,), centres (C, 2),
-    generators (C, 2, p), and the vehicle's radius (metres)."""
+    """One agent's planar cells over time, and its radius.
+
+    The cells: spans [t0, t1] (C,), plan ``step`` (C,), centres (C, 2), generators
+    (C, 2, p); and the vehicle's radius (metres).
+    """
 
     agent: str
     t0: np.ndarray
@@ -50,12 +55,13 @@ class Occupancy:
     @classmethod
     def of_cells(cls, agent: str, t0, t1, step, centers, generators, radius: float = 0.0,
                  order: float = PLANAR_ORDER) -> Occupancy:
+        """Build an occupancy from raw cells (``order``: generators kept per dimension)."""
         c, g = reduce_batch(np.asarray(centers, float), np.asarray(generators, float), order)
         return cls(agent, np.asarray(t0, float), np.asarray(t1, float),
                    np.asarray(step, int), c, g, float(radius))
 
     def polygons(self) -> np.ndarray:
-        """The cells as shapely polygons (C,)."""
+        """Return the cells as shapely polygons (C,)."""
         return _polygons(self.centers, self.generators)
 
 
@@ -67,8 +73,10 @@ def _polygons(centers: np.ndarray, gens: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Conflict:
-    """The closest approach at one unsafe step: what (``obstacle NAME`` or
-    ``agent NAME``), when, and the clearance (metres, <= 0)."""
+    """The closest approach at one unsafe step.
+
+    What (``obstacle NAME`` or ``agent NAME``), when, and the clearance (metres, <= 0).
+    """
 
     step: int
     time: float
@@ -79,9 +87,12 @@ class Conflict:
 
 @dataclass(frozen=True)
 class SafetyReport:
-    """Per plan step: ``safe`` (bool) and ``clearance`` (metres, the smallest over the
+    """The safety verdict of a set of occupancies, per plan step.
+
+    Per plan step: ``safe`` (bool) and ``clearance`` (metres, the smallest over the
     step's cells and everything checked); the first unsafe step (None when safe), the
-    minimum clearance, what attains it, and one conflict per unsafe step."""
+    minimum clearance, what attains it, and one conflict per unsafe step.
+    """
 
     times: np.ndarray
     safe_steps: np.ndarray
@@ -93,16 +104,19 @@ class SafetyReport:
 
     @property
     def safe(self) -> bool:
+        """Whether no step is unsafe."""
         return self.first_unsafe is None
 
 
 def check_occupancies(occupancies: Sequence[Occupancy], obstacles: Sequence[Region],
                       times: np.ndarray, separation: float = 0.0) -> SafetyReport:
-    """Check every agent's cells against every obstacle and every other agent's cells
-    (cells of two agents are compared when they have the same span). ``times`` are the
+    """Check every agent's cells against every obstacle and every other agent's cells.
+
+    Cells of two agents are compared when they have the same span. ``times`` are the
     plan's sample times (K,); cells refer to them by ``step``. ``separation`` (metres)
     is demanded between agents on top of their sizes: a pair's clearance is
-    d - r1 - r2 - separation."""
+    d - r1 - r2 - separation.
+    """
     times = np.asarray(times, dtype=float)
     K = len(times)
     best = np.full(K, np.inf)
@@ -168,7 +182,7 @@ def check_occupancies(occupancies: Sequence[Occupancy], obstacles: Sequence[Regi
 
 
 def _aligned(a: Occupancy, b: Occupancy) -> tuple[np.ndarray, np.ndarray]:
-    """Indices of cells of ``a`` and ``b`` with the same span."""
+    """Return the indices of cells of ``a`` and ``b`` with the same span."""
     if len(a.t0) == len(b.t0) and np.allclose(a.t0, b.t0) and np.allclose(a.t1, b.t1):
         idx = np.arange(len(a.t0))
         return idx, idx
@@ -220,19 +234,25 @@ def _vertices(centers: np.ndarray, gens: np.ndarray) -> np.ndarray:
 
 
 def _boundary_distance(centers: np.ndarray, gens: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Distance (C,) from points[k] to the boundary of planar zonotope k (a point inside
-    a convex polygon: its depth; a degenerate zonotope is its own boundary)."""
+    """Return the distance (C,) from points[k] to the boundary of planar zonotope k.
+
+    Distance (C,) from points[k] to the boundary of planar zonotope k (a point inside
+    a convex polygon: its depth; a degenerate zonotope is its own boundary).
+    """
     v = _vertices(centers, gens)
     ring = np.concatenate([v, v[:, :1]], axis=1)          # closed, >= 2 coordinates
     return shapely.distance(shapely.linestrings(ring), shapely.points(points))
 
 
 def _penetration(centers: np.ndarray, gens: np.ndarray, obstacle) -> np.ndarray:
-    """Penetration depth (C,) of each planar zonotope into the polygon ``obstacle``:
+    """Return the penetration depth (C,) of each planar zonotope into ``obstacle``.
+
+    Penetration depth (C,) of each planar zonotope into the polygon ``obstacle``:
     the distance from the origin to the boundary of M = obstacle (+) (-Z), the set of
     translations that make them meet. M is the union over convex pieces Q of the
     obstacle (itself if convex, else its constrained Delaunay triangles) of the convex
-    hulls of the vertex differences q - z."""
+    hulls of the vertex differences q - z.
+    """
     if len(centers) == 0:
         return np.zeros(0)
     if obstacle.convex_hull.equals(obstacle):

@@ -1,5 +1,7 @@
-"""``stlplan verify SPEC.stl --plan PLAN.json``: is the plan safe when followed by a
-tracking controller under uncertainty? Exit 0 safe, 1 unsafe, 2 bad input.
+"""``stlplan verify SPEC.stl --plan PLAN.json``: whether a plan is safe under uncertainty.
+
+The plan is followed by a tracking controller under uncertainty. Exit 0 safe, 1 unsafe,
+2 bad input.
 
 Cheap to import: numpy, shapely and scipy are imported inside ``run``.
 """
@@ -24,6 +26,7 @@ DESCRIPTION = (
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``verify`` and ``control-sets`` commands to the CLI's subparsers."""
     from stlplan.mission.overrides import add_set_argument
     p = sub.add_parser("verify", help="reachable tubes around a plan: safe under uncertainty?",
                        description=DESCRIPTION)
@@ -89,6 +92,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_control_sets(args) -> int:
+    """Run ``stlplan control-sets``: exit code 0 verified, 1 not (bad input raises StlplanError)."""
     import numpy as np
 
     from stlplan.errors import StlplanError
@@ -169,9 +173,12 @@ def _gains(path: str | None):
 
 
 def uncertainty(args):
-    """The ``UncertaintySpec`` of ``--x0-box``, ``--disturbance``, ``--noise`` (each a
+    """Build the ``UncertaintySpec`` of the parsed ``--x0-box``, ``--disturbance``, ``--noise``.
+
+    The ``UncertaintySpec`` of ``--x0-box``, ``--disturbance``, ``--noise`` (each a
     number or NAME=B,... pairs, ``cli_types.bounds``; the names are checked against the
-    mission by ``verify_plan``)."""
+    mission by ``verify_plan``).
+    """
     from stlplan.verify.tubes import UncertaintySpec
 
     def spec(value):
@@ -180,6 +187,7 @@ def uncertainty(args):
 
 
 def run(args) -> int:
+    """Run ``stlplan verify``: exit code 0 safe, 1 unsafe (bad input raises StlplanError)."""
     from stlplan.errors import StlplanError
     from stlplan.mission.loader import load_mission
     from stlplan.mission.overrides import overrides

@@ -1,4 +1,6 @@
-"""Ellipsoids E(q, Q^T Q) = {q + Q v : ||v||_2 <= 1} and sums of their linear images,
+"""Ellipsoids and sums of their linear images, handled through support functions.
+
+Ellipsoids E(q, Q^T Q) = {q + Q v : ||v||_2 <= 1} and sums of their linear images,
 handled through support functions (the seeds' ellipsoidal control sets).
 
 The support function of E(q, Q^T Q) is rho(l) = l.q + ||Q^T l||_2 (Q symmetric here, so
@@ -32,26 +34,32 @@ class Ellipsoid:
 
     @property
     def shape(self) -> np.ndarray:
+        """The shape matrix Q Q^T (Q = ``shape_root``)."""
         return self.shape_root @ self.shape_root.T
 
     def support(self, L: np.ndarray) -> np.ndarray:
+        """Return the support function rho(l) = l.q + ||Q^T l|| for each row l of ``L``."""
         L = np.asarray(L, dtype=float)
         return L @ self.center + np.linalg.norm(L @ self.shape_root, axis=-1)
 
     def linear_map(self, M: np.ndarray) -> Ellipsoid:
+        """Return the image M E = E(M q, (M Q)(M Q)^T)."""
         return Ellipsoid(M @ self.center, M @ self.shape_root)
 
     def volume_log(self) -> float:
-        """log det of the root (the objective the synthesis maximises)."""
+        """Return log det of the root (the objective the synthesis maximises)."""
         s = np.linalg.svd(self.shape_root, compute_uv=False)
         return float(np.sum(np.log(np.maximum(s, 1e-300))))
 
     def containment_excess(self, inner: Ellipsoid) -> float:
-        """max over inner of ||S (x - c)|| - 1 with S = P^{-1/2}: <= 0 iff ``inner`` lies in
+        """Return how far ``inner`` leaves this ellipsoid (<= 0: it lies inside).
+
+        max over inner of ||S (x - c)|| - 1 with S = P^{-1/2}: <= 0 iff ``inner`` lies in
         this ellipsoid. Maximising ||s + M v||^2 over ||v|| <= 1 (s = S (q - c),
         M = S R) is a trust-region problem solved exactly: on the sphere,
         v = (mu I - H)^{-1} g with H = M^T M, g = M^T s and mu >= lambda_max(H) the root
-        of ||v|| = 1 (bisection; the hard case adds the top eigenvector)."""
+        of ||v|| = 1 (bisection; the hard case adds the top eigenvector).
+        """
         w, V = np.linalg.eigh(self.shape)
         if np.any(w <= 0):
             raise StlplanError("the outer ellipsoid must be full-dimensional (an input set "
@@ -84,25 +92,34 @@ class Ellipsoid:
         return float(np.linalg.norm(s + M @ v)) - 1.0
 
     def contains_ellipsoid(self, inner: Ellipsoid, tol: float = 1e-6) -> bool:
-        """Whether ``inner`` lies in this ellipsoid (up to ``tol`` in the outer's scaled
-        radius), by ``containment_excess``."""
+        """Return whether ``inner`` lies in this ellipsoid.
+
+        Whether ``inner`` lies in this ellipsoid (up to ``tol`` in the outer's scaled
+        radius), by ``containment_excess``.
+        """
         return self.containment_excess(inner) <= tol
 
 
 def sum_support(center: np.ndarray, maps: np.ndarray, root: np.ndarray,
                 L: np.ndarray) -> np.ndarray:
-    """Support, in the directions L (d, k), of center (+) sum_j maps[j] E(0, root root^T),
-    maps (J, k, m): rho(l) = l.center + sum_j ||root^T maps[j]^T l||."""
+    """Return the support of a sum of linear images of one ellipsoid, plus a centre.
+
+    Support, in the directions L (d, k), of center (+) sum_j maps[j] E(0, root root^T),
+    maps (J, k, m): rho(l) = l.center + sum_j ||root^T maps[j]^T l||.
+    """
     ML = np.einsum("jkm,dk->djm", maps, L)                 # (d, J, m)
     return L @ center + np.linalg.norm(ML @ root, axis=2).sum(axis=1)
 
 
 def outer_zonotope_2d(center: np.ndarray, support_fn,
                       directions: int = 64) -> tuple[np.ndarray, np.ndarray]:
-    """A planar zonotope (centre (2,), generators (2, D/2)) that encloses the centrally
+    """Enclose a centrally symmetric planar set in a zonotope from its support function.
+
+    A planar zonotope (centre (2,), generators (2, D/2)) that encloses the centrally
     symmetric set about ``center`` with support function ``support_fn(L) -> (d,)``: the
     polygon of its tangent lines in D equally spaced directions (sound: each tangent
-    half-plane contains the set)."""
+    half-plane contains the set).
+    """
     D = 2 * (directions // 2)
     ang = np.arange(D) * 2 * np.pi / D
     L = np.stack([np.cos(ang), np.sin(ang)], axis=1)

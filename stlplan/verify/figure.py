@@ -1,6 +1,9 @@
-"""The tubes drawn over the workspace: each agent's occupancy cells as shaded
+"""The tubes drawn over the workspace (matplotlib, Agg backend).
+
+The tubes drawn over the workspace: each agent's occupancy cells as shaded
 polygons, simulated disturbed runs of the closed loop drawn inside them, obstacles in
-grey (matplotlib, Agg backend)."""
+grey (matplotlib, Agg backend).
+"""
 
 from __future__ import annotations
 
@@ -67,9 +70,12 @@ def tube_figure(mission, plan, verification, samples: int = 30, seed: int = 0) -
 
 
 def _tube_widths(fig, ax, verification, first_unsafe: int | None) -> None:
-    """An inset with each tube's half-width against the step (tubes of centimetres
+    """Draw an inset with each tube's half-width against the step.
+
+    An inset with each tube's half-width against the step (tubes of centimetres
     vanish at a workspace scale of metres), and the first unsafe step marked, in the
-    inset and on the map (a red cross at the tube's centre)."""
+    inset and on the map (a red cross at the tube's centre).
+    """
     inset = ax.inset_axes((0.62, 0.04, 0.35, 0.22))
     for tube in verification.tubes:
         g = tube.occupancy.generators
@@ -86,9 +92,12 @@ def _tube_widths(fig, ax, verification, first_unsafe: int | None) -> None:
 
 
 def control_sets_figure(mission, vehicles, result, samples: int = 30, seed: int = 0) -> bytes:
-    """PNG bytes: each vehicle's reachable positions under its synthesised control set
+    """Render the control-sets figure as PNG bytes.
+
+    PNG bytes: each vehicle's reachable positions under its synthesised control set
     at every step up to the last enforced one (enclosing polygons from the exact support
-    functions), sampled runs with inputs on the sets' boundaries, and l*."""
+    functions), sampled runs with inputs on the sets' boundaries, and l*.
+    """
     from matplotlib.collections import PolyCollection
 
     from stlplan.plot import outside_legend, png, pyplot

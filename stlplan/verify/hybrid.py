@@ -1,5 +1,7 @@
-"""Hybrid automata with linear dynamics per location, and their tubes along a schedule
-of mode switches (the seeds' tuple H = (Q, X, Flow, I, Trans, S0)).
+"""Hybrid automata with linear dynamics per location, and their tubes along a schedule.
+
+The schedule is one of mode switches; an automaton is the seeds' tuple
+H = (Q, X, Flow, I, Trans, S0).
 
 * Q: the locations (names); X: R^n;
 * Flow(q): the sampled closed loop of location q, x[k+1] = A_q x[k] + c_q + w, w in W_q
@@ -45,8 +47,11 @@ class Location:
 
 @dataclass(frozen=True, eq=False)
 class Transition:
-    """source -> target when the guard {x : G x <= g} holds (None: always); then
-    x := R x + r (default: identity)."""
+    """A transition between two locations, with its guard and reset.
+
+    source -> target when the guard {x : G x <= g} holds (None: always); then
+    x := R x + r (default: identity).
+    """
 
     source: str
     target: str
@@ -72,15 +77,19 @@ class HybridAutomaton:
             raise StlplanError(f"initial location {self.initial[0]!r} is not a location")
 
     def transition(self, source: str, target: str) -> Transition | None:
+        """Return the transition from ``source`` to ``target``, or None if there is none."""
         return next((t for t in self.transitions
                      if t.source == source and t.target == target), None)
 
 
 @dataclass(frozen=True, eq=False)
 class HybridTube:
-    """The tube (set k at step k), the location at each step, and what went wrong:
+    """A hybrid automaton's tube along a schedule, and what went wrong.
+
+    The tube (set k at step k), the location at each step, and what went wrong:
     steps whose set leaves its location's invariant, and forced switches whose guard
-    does not hold on the whole set (step, source, target)."""
+    does not hold on the whole set (step, source, target).
+    """
 
     tube: Tube
     modes: tuple[str, ...]
@@ -89,6 +98,7 @@ class HybridTube:
 
     @property
     def ok(self) -> bool:
+        """Whether no invariant or guard is violated."""
         return not self.invariant_violations and not self.guard_violations
 
 
@@ -101,9 +111,12 @@ def _inside(Z: Zonotope, P: Polyhedron | None, tol: float = 1e-9) -> bool:
 
 def schedule_tube(ha: HybridAutomaton, schedule: Sequence[str], dt: float = 1.0,
                   order: float = DEFAULT_ORDER) -> HybridTube:
-    """The tube of ``ha`` along ``schedule`` (the location at steps 0..K-1; its first
+    """Compute the tube of ``ha`` along ``schedule``.
+
+    The tube of ``ha`` along ``schedule`` (the location at steps 0..K-1; its first
     entry must be the initial location): sets 0..K-1. Raises StlplanError when the
-    schedule switches between locations that no transition connects."""
+    schedule switches between locations that no transition connects.
+    """
     if not schedule or schedule[0] != ha.initial[0]:
         raise StlplanError(f"the schedule must start in the initial location {ha.initial[0]!r}")
     Z = ha.initial[1]
@@ -143,8 +156,11 @@ def schedule_tube(ha: HybridAutomaton, schedule: Sequence[str], dt: float = 1.0,
 
 def simulate_schedule(ha: HybridAutomaton, schedule: Sequence[str], x0: np.ndarray,
                       rng: np.random.Generator) -> np.ndarray:
-    """Runs (K, R, n) from the initial states x0 (R, n) along ``schedule``, each w drawn
-    at a random vertex of W_q (vectorised over runs)."""
+    """Simulate runs of the hybrid automaton along ``schedule`` (disturbances at vertices).
+
+    Runs (K, R, n) from the initial states x0 (R, n) along ``schedule``, each w drawn
+    at a random vertex of W_q (vectorised over runs).
+    """
     x = np.asarray(x0, float)
     out = [x]
     for k in range(1, len(schedule)):

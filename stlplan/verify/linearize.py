@@ -1,4 +1,6 @@
-"""Tubes of nonlinear plants, linearised along a reference with the Lagrange remainder
+"""Tubes of nonlinear plants, linearised along a reference (after Althoff et al. 2008).
+
+Tubes of nonlinear plants, linearised along a reference with the Lagrange remainder
 bounded and added as disturbance (after Althoff, Stursberg, Buss 2008, "Reachability
 analysis of nonlinear systems with uncertain parameters using conservative
 linearization", CDC).
@@ -45,20 +47,28 @@ _UNICYCLE = Unicycle()
 
 
 def unicycle_step(x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
-    """F(x, u) for states (..., 3) = (x, y, theta) and inputs (..., 2) = (v, omega):
-    the vehicle's exact step (``stlplan.dynamics.vehicles.Unicycle.step``)."""
+    """Return the unicycle's exact step F(x, u) over ``h``.
+
+    F(x, u) for states (..., 3) = (x, y, theta) and inputs (..., 2) = (v, omega):
+    the vehicle's exact step (``stlplan.dynamics.vehicles.Unicycle.step``).
+    """
     return _UNICYCLE.step(x, u, h)
 
 
 def unicycle_jacobians(x: np.ndarray, u: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """A = dF/dx (K, 3, 3), B = dF/du (K, 3, 2) at the rows of x (K, 3), u (K, 2)
-    (``stlplan.dynamics.vehicles.Unicycle.step_jacobians``)."""
+    """Return the Jacobians of the unicycle's exact step over ``h``.
+
+    A = dF/dx (K, 3, 3), B = dF/du (K, 3, 2) at the rows of x (K, 3), u (K, 2)
+    (``stlplan.dynamics.vehicles.Unicycle.step_jacobians``).
+    """
     return _UNICYCLE.step_jacobians(x, u, h)
 
 
 def remainder_bound(v: float, dtheta: float, domega: float, dv: float, h: float,
                     theta: float | None = None, omega: float = 0.0) -> np.ndarray:
-    """Bounds (2,) (metres) on |F_i(p + delta) - F_i(p) - J delta| for i = x, y, when
+    """Bound the Lagrange remainder of the unicycle's step (metres, per x and y).
+
+    Bounds (2,) (metres) on |F_i(p + delta) - F_i(p) - J delta| for i = x, y, when
     |delta_theta| <= dtheta, |delta_omega| <= domega, |delta_v| <= dv about a point with
     speed v (heading ``theta`` and turn rate ``omega``; None: any heading). With
     dphi(s) = delta_theta + delta_omega h s the remainder of F_x is exactly
@@ -68,7 +78,8 @@ def remainder_bound(v: float, dtheta: float, domega: float, dv: float, h: float,
 
     bounded by |delta_v| h (dtheta + domega h / 2) S + |v| h / 2 (dtheta^2 + dtheta
     domega h + domega^2 h^2 / 3) C, with S, C the largest |sin|, |cos| over the headings
-    the step can reach (F_y: S and C swapped)."""
+    the step can reach (F_y: S and C swapped).
+    """
     if theta is None:
         c = s = 1.0
     else:
@@ -81,7 +92,7 @@ def remainder_bound(v: float, dtheta: float, domega: float, dv: float, h: float,
 
 
 def _max_abs_cos_sin(lo: float, hi: float) -> tuple[float, float]:
-    """max |cos| and max |sin| over the angles [lo, hi] (radians)."""
+    """Return max |cos| and max |sin| over the angles [lo, hi] (radians)."""
     def peak(offset: float, f) -> float:      # a peak of |f| at offset + k pi inside?
         k = np.ceil((lo - offset) / np.pi)
         return 1.0 if offset + k * np.pi <= hi else max(abs(f(lo)), abs(f(hi)))
@@ -90,8 +101,11 @@ def _max_abs_cos_sin(lo: float, hi: float) -> tuple[float, float]:
 
 def ltv_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray | None = None,
             R: np.ndarray | None = None) -> np.ndarray:
-    """Gains K_k (N, m, n) of the finite-horizon LQR on x[k+1] = A_k x + B_k u (backward
-    Riccati recursion, terminal weight Q)."""
+    """Return the gains K_k (N, m, n) of the finite-horizon LQR on a time-varying system.
+
+    Gains K_k (N, m, n) of the finite-horizon LQR on x[k+1] = A_k x + B_k u (backward
+    Riccati recursion, terminal weight Q).
+    """
     N, n, m = B.shape
     Q = np.eye(n) if Q is None else Q
     R = np.eye(m) if R is None else R
@@ -108,9 +122,12 @@ def ltv_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray | None = None,
 
 @dataclass(frozen=True, eq=False)
 class UnicycleLoop:
-    """The unicycle's closed loop around a plan: nominal states (N+1, 3) and inputs
+    """The unicycle's closed loop around a plan.
+
+    Nominal states (N+1, 3) and inputs
     (N, 2), time-varying gains (N, 2, 3), the input box [lo, hi] (2,) at which the
-    actuator saturates (+-inf: no bound), and the step h (time units)."""
+    actuator saturates (+-inf: no bound), and the step h (time units).
+    """
 
     states: np.ndarray
     inputs: np.ndarray
@@ -120,19 +137,22 @@ class UnicycleLoop:
     dt: float
 
     def command(self, k: int, x: np.ndarray, noise: np.ndarray) -> np.ndarray:
-        """The applied (saturated) input at step k for measured states x + noise (runs, 3)."""
+        """Return the applied (saturated) input at step k for measured states x + noise."""
         u = self.inputs[k] - (x + noise - self.states[k]) @ self.gains[k].T
         return np.clip(u, self.lo, self.hi)
 
 
 @dataclass(frozen=True, eq=False)
 class UnicycleTube:
-    """The sampled tube (nominal (+) E_k, k = 0..N), the loop it is around, and per step
+    """The unicycle's sampled tube, its loop, and the input deviation per step.
+
+    The sampled tube (nominal (+) E_k, k = 0..N), the loop it is around, and per step
     how the input deviates from the nominal's: -K_eff e + w, with the effective gains
     ``k_eff`` (N, 2, 3) (the saturation's chord slope times K), w in the zonotope
     ``w_centers`` (N, 2), ``w_generators`` (N, 2, q) (noise, saturation, disturbance),
     and the applied deviation's bound ``du_max`` (N, 2); ``saturated``: whether the
-    nominal or some run reaches the input bounds."""
+    nominal or some run reaches the input bounds.
+    """
 
     tube: Tube
     loop: UnicycleLoop
@@ -145,10 +165,13 @@ class UnicycleTube:
 
 def _error_step(xn: np.ndarray, un: np.ndarray, K: np.ndarray, E: Zonotope,
                 wc: np.ndarray, wg: np.ndarray, du_max: np.ndarray, h: float) -> Zonotope:
-    """The error set after holding the input for h from the nominal state xn with input
+    """Propagate the error set over one held input of duration h.
+
+    The error set after holding the input for h from the nominal state xn with input
     un, when the input deviation is -K e + w (w in the zonotope (wc, wg)) and bounded
     by du_max: (A_h - B_h K) E (+) B_h W (+) box(remainder), with the Jacobians and the
-    Lagrange remainder bound of the h-step map (module docstring)."""
+    Lagrange remainder bound of the h-step map (module docstring).
+    """
     A, B = unicycle_jacobians(xn[None], un[None], h)
     A, B = A[0], B[0]
     lo, hi = E.interval_hull()
@@ -163,11 +186,14 @@ def unicycle_tube(x_plan: np.ndarray, u_plan: np.ndarray, dt: float, unc: Uncert
                   state_names: tuple[str, ...] = ("x", "y", "theta"),
                   lo: np.ndarray | None = None, hi: np.ndarray | None = None,
                   ) -> UnicycleTube:
-    """The sampled tube of the unicycle tracking ``x_plan`` (N+1, 3) with feed-forward
+    """Compute the sampled tube of the unicycle tracking a plan with a saturated controller.
+
+    The sampled tube of the unicycle tracking ``x_plan`` (N+1, 3) with feed-forward
     ``u_plan`` (N, 2) and the saturated controller u = clip(u_n - K_k (e + noise),
     lo, hi) + d. The nominal is that loop without uncertainty (so its inputs stay in
     the bounds); the tube's sets are nominal (+) E_k, E_k propagated by
-    ``_error_step`` with the saturation's effect enclosed by ``reach.saturated_input``."""
+    ``_error_step`` with the saturation's effect enclosed by ``reach.saturated_input``.
+    """
     x_plan = np.asarray(x_plan, float)
     u_plan = np.asarray(u_plan, float)
     N = u_plan.shape[0]
@@ -206,14 +232,17 @@ def unicycle_tube(x_plan: np.ndarray, u_plan: np.ndarray, dt: float, unc: Uncert
 
 def unicycle_intersample(ut: UnicycleTube, substeps: int = 4,
                          order: float = DEFAULT_ORDER) -> tuple[np.ndarray, np.ndarray]:
-    """Enclosures of the positions between samples. The state at t_k + tau is the
+    """Enclose the unicycle's positions between samples.
+
+    Enclosures of the positions between samples. The state at t_k + tau is the
     tau-step map of the held input, so its set is ``_error_step`` with h = tau from
     E_k (tau = j h / S, j = 1..S-1). Over a piece [tau_j, tau_j+1] of length
     l = dt / S (``piece``) the position is within l^2 / 8 max|p''| = l^2 |v| |omega| / 8
     (per coordinate) of the chord between its ends (linear interpolation error,
     |p''| = |v omega|), and the chord lies in the convex hull of the two sets. Returns
     centres (N, S, 2) and generators (N, S, 2, p): piece j of step k covers
-    [t_k + j l, t_k + (j+1) l]."""
+    [t_k + j l, t_k + (j+1) l].
+    """
     loop, tube = ut.loop, ut.tube
     N = len(loop.inputs)
     piece = loop.dt / substeps
@@ -242,9 +271,12 @@ def unicycle_intersample(ut: UnicycleTube, substeps: int = 4,
 
 def simulate_unicycle(loop: UnicycleLoop, unc: Uncertainty, runs: int,
                       rng: np.random.Generator) -> np.ndarray:
-    """States (N + 1, runs, 3) at the samples of the disturbed, saturated nonlinear
+    """Simulate runs of the disturbed, saturated nonlinear unicycle loop.
+
+    States (N + 1, runs, 3) at the samples of the disturbed, saturated nonlinear
     closed loop (exact step map), initial errors uniform in their box, disturbances and
-    noise at the vertices of their boxes, vectorised over runs."""
+    noise at the vertices of their boxes, vectorised over runs.
+    """
     N = loop.inputs.shape[0]
     x = loop.states[0] + rng.uniform(-1, 1, (runs, 3)) * unc.x0
     out = np.empty((N + 1, runs, 3))

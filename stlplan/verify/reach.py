@@ -62,22 +62,27 @@ class Tube:
         return self.centers.shape[0]
 
     def set(self, k: int) -> Zonotope:
+        """Return set k of the tube as a zonotope."""
         return Zonotope(self.centers[k], self.generators[k])
 
     def project(self, dims: tuple[int, ...]) -> Tube:
+        """Return the tube projected onto the coordinates ``dims``."""
         idx = list(dims)
         return Tube(self.times, self.centers[:, idx], self.generators[:, idx],
                     tuple(self.state_names[i] for i in idx) if self.state_names else (),
                     self.interval, self.dt)
 
     def scaled(self, factor: float) -> Tube:
-        """Each set shrunk or grown by ``factor`` about its centre (for testing that a
-        wrong tube is caught)."""
+        """Return the tube with each set scaled by ``factor`` about its centre.
+
+        Each set shrunk or grown by ``factor`` about its centre (for testing that a
+        wrong tube is caught).
+        """
         return Tube(self.times, self.centers, factor * self.generators, self.state_names,
                     self.interval, self.dt)
 
     def shifted(self, offsets: np.ndarray) -> Tube:
-        """The tube translated by ``offsets`` (K, n) or (n,)."""
+        """Return the tube translated by ``offsets`` (K, n) or (n,)."""
         return Tube(self.times, self.centers + offsets, self.generators, self.state_names,
                     self.interval, self.dt)
 
@@ -86,15 +91,19 @@ class Tube:
         return self.centers @ L.T + np.abs(np.einsum("dn,knp->kdp", L, self.generators)).sum(2)
 
     def interval_hull(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return the smallest boxes (lo, hi), each (K, n), containing the sets."""
         r = np.abs(self.generators).sum(axis=2)
         return self.centers - r, self.centers + r
 
 
 @dataclass(frozen=True)
 class Uncertainty:
-    """Half-widths of the boxes: initial-state error ``x0`` (n,) in state units, input
+    """The uncertainty's box half-widths.
+
+    Half-widths of the boxes: initial-state error ``x0`` (n,) in state units, input
     disturbance ``disturbance`` (m,) in input units (constant over each step), sensor
-    noise ``noise`` (n,) in state units (drawn at each sample)."""
+    noise ``noise`` (n,) in state units (drawn at each sample).
+    """
 
     x0: np.ndarray
     disturbance: np.ndarray
@@ -102,6 +111,7 @@ class Uncertainty:
 
     @classmethod
     def zero(cls, n: int, m: int) -> Uncertainty:
+        """Return no uncertainty for n states and m inputs."""
         return cls(np.zeros(n), np.zeros(m), np.zeros(n))
 
 
@@ -109,9 +119,12 @@ class Uncertainty:
 
 def lqr_gain(model: Discrete, Q: np.ndarray | None = None,
              R: np.ndarray | None = None) -> np.ndarray:
-    """The discrete-time LQR gain K (m, n) for u = -K x on ``model`` (its ZOH
+    """Return the discrete-time LQR gain K (m, n) for u = -K x on ``model``.
+
+    The discrete-time LQR gain K (m, n) for u = -K x on ``model`` (its ZOH
     discretisation), from ``scipy.linalg.solve_discrete_are``. Default weights
-    Q = I_n, R = I_m: every state and input in its own unit weighs the same."""
+    Q = I_n, R = I_m: every state and input in its own unit weighs the same.
+    """
     n, m = model.n, model.m
     Q = np.eye(n) if Q is None else np.asarray(Q, dtype=float)
     R = np.eye(m) if R is None else np.asarray(R, dtype=float)
@@ -140,9 +153,12 @@ def error_disturbance(model: Discrete, K: np.ndarray, unc: Uncertainty) -> Zonot
 def propagate(Phi: np.ndarray, omega0: Zonotope, V: Zonotope, steps: int,
               order: float = DEFAULT_ORDER,
               scheme: str = "iterative") -> tuple[np.ndarray, np.ndarray]:
-    """Omega_0 .. Omega_steps of x+ = Phi x + v, v in V, by ``scheme`` (see the module
+    """Propagate the reachable sets of x+ = Phi x + v, v in V, for ``steps`` steps.
+
+    Omega_0 .. Omega_steps of x+ = Phi x + v, v in V, by ``scheme`` (see the module
     docstring). Returns centers (steps+1, n) and generators (steps+1, n, p), every set
-    reduced to at most ``order * n`` generators (p equal for all sets, zero-padded)."""
+    reduced to at most ``order * n`` generators (p equal for all sets, zero-padded).
+    """
     if scheme not in SCHEMES:
         raise StlplanError(f"unknown tube scheme {scheme!r}; expected one of {', '.join(SCHEMES)}")
     n = Phi.shape[0]
@@ -183,7 +199,7 @@ def propagate(Phi: np.ndarray, omega0: Zonotope, V: Zonotope, steps: int,
 
 
 def stack_generators(gs: list[np.ndarray], n: int) -> np.ndarray:
-    """Generator matrices (n, p_k) stacked into (K, n, max p), zero-padded."""
+    """Stack generator matrices (n, p_k) into (K, n, max p), zero-padded."""
     p = max((g.shape[1] for g in gs), default=0)
     out = np.zeros((len(gs), n, p))
     for i, g in enumerate(gs):
@@ -194,8 +210,11 @@ def stack_generators(gs: list[np.ndarray], n: int) -> np.ndarray:
 def discrete_tube(Phi: np.ndarray, X0: Zonotope, W: Zonotope, steps: int, dt: float = 1.0,
                   order: float = DEFAULT_ORDER, scheme: str = "iterative",
                   state_names: tuple[str, ...] = ()) -> Tube:
-    """The sampled tube of x[k+1] = Phi x[k] + w[k], x[0] in X0, w[k] in W: set k holds
-    every x[k] (times k * dt)."""
+    """Compute the sampled tube of x[k+1] = Phi x[k] + w[k].
+
+    The sampled tube of x[k+1] = Phi x[k] + w[k], x[0] in X0, w[k] in W: set k holds
+    every x[k] (times k * dt).
+    """
     c, g = propagate(Phi, X0, W, steps, order, scheme)
     return Tube(np.arange(steps + 1) * dt, c, g, state_names, False, dt)
 
@@ -203,8 +222,11 @@ def discrete_tube(Phi: np.ndarray, X0: Zonotope, W: Zonotope, steps: int, dt: fl
 def continuous_tube(A: np.ndarray, X0: Zonotope, mu: float, dt: float, steps: int,
                     order: float = DEFAULT_ORDER, scheme: str = "iterative",
                     state_names: tuple[str, ...] = ()) -> Tube:
-    """The tube of x' = A x + w, ||w||_inf <= mu, x(0) in X0 (Girard 2005): set i
-    holds x(t) for every t in [i dt, (i+1) dt], i = 0..steps-1."""
+    """Compute the continuous-time tube of x' = A x + w (Girard 2005).
+
+    The tube of x' = A x + w, ||w||_inf <= mu, x(0) in X0 (Girard 2005): set i
+    holds x(t) for every t in [i dt, (i+1) dt], i = 0..steps-1.
+    """
     A = np.asarray(A, dtype=float)
     n = A.shape[0]
     Phi = expm(dt * A)
@@ -227,11 +249,14 @@ def continuous_tube(A: np.ndarray, X0: Zonotope, mu: float, dt: float, steps: in
 
 def saturation_chord(a: np.ndarray, b: np.ndarray, lo: np.ndarray,
                      hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """clip(z, lo, hi) = alpha z + beta + gamma xi, |xi| <= 1, for every z in [a, b]
+    """Enclose clip(z, lo, hi) over z in [a, b] by a chord and an error interval.
+
+    clip(z, lo, hi) = alpha z + beta + gamma xi, |xi| <= 1, for every z in [a, b]
     (elementwise): alpha the chord's slope over [a, b], beta and gamma the centre and
     half-range of clip(z) - alpha z, which is piecewise linear, so its extremes are at
     a, b and the corners lo, hi inside [a, b]. alpha = 1, beta = gamma = 0 when [a, b]
-    lies within [lo, hi] (no saturation: the linear loop is exact)."""
+    lies within [lo, hi] (no saturation: the linear loop is exact).
+    """
     ca, cb = np.clip(a, lo, hi), np.clip(b, lo, hi)
     width = b - a
     alpha = np.where(width > 0, (cb - ca) / np.where(width > 0, width, 1.0), 1.0)
@@ -246,14 +271,17 @@ def saturated_tracking_tube(x_ref: np.ndarray, u_ref: np.ndarray, model: Discret
                             K: np.ndarray, unc: Uncertainty, lo: np.ndarray, hi: np.ndarray,
                             order: float = DEFAULT_ORDER, state_names: tuple[str, ...] = ()
                             ) -> tuple[Tube, np.ndarray, np.ndarray, np.ndarray]:
-    """The sampled tube of the plan followed by u = clip(u_ref - K (x + v - x_ref),
+    """Compute the sampled tube of a plan followed by a saturated tracking controller.
+
+    The sampled tube of the plan followed by u = clip(u_ref - K (x + v - x_ref),
     lo, hi) + d: the actuator saturates at the input box [lo, hi] (m,), the
     disturbance acts after it. At step k the commanded deviation z = -K (e + v) ranges
     over [a, b] (from the set E_k); ``saturation_chord`` encloses clip(z) - u_ref as
     alpha_k z + beta_k + gamma_k xi, so E_k+1 = (Ad - Bd alpha_k K) E_k (+) Bd W_k with
     W_k = beta_k + [-alpha_k K V, gamma_k, D] (recursive scheme, exact up to order
     reduction). Returns the tube x_ref (+) E_k and, per step, the effective gains
-    alpha_k K (N, m, n) and W_k's centres (N, m) and generators (N, m, q)."""
+    alpha_k K (N, m, n) and W_k's centres (N, m) and generators (N, m, q).
+    """
     x_ref, u_ref = np.asarray(x_ref, float), np.asarray(u_ref, float)
     N, n, m = len(u_ref), model.n, model.m
     E = Zonotope.box(np.zeros(n), unc.x0)
@@ -276,11 +304,14 @@ def saturated_tracking_tube(x_ref: np.ndarray, u_ref: np.ndarray, model: Discret
 def saturated_input(K: np.ndarray, E: Zonotope, unc: Uncertainty, room_lo: np.ndarray,
                     room_hi: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The applied input deviation clip(-K (e + v), room_lo, room_hi) + d for e in E,
+    """Enclose the applied input deviation of a saturated controller.
+
+    The applied input deviation clip(-K (e + v), room_lo, room_hi) + d for e in E,
     |v| <= noise, |d| <= disturbance (the actuator's room around the nominal input,
     the disturbance after the actuator), as -(alpha K) e + w: returns alpha K (m, n),
     w's centre (m,) and generators (m, q) (-alpha K V, the chord's error, D), and the
-    bound (m,) of the applied deviation's magnitude."""
+    bound (m,) of the applied deviation's magnitude.
+    """
     cmd = E.linear_map(-K)
     r = np.abs(cmd.generators).sum(axis=1) + np.abs(K) @ unc.noise
     a, b = cmd.center - r, cmd.center + r
@@ -295,8 +326,11 @@ def saturated_input(K: np.ndarray, E: Zonotope, unc: Uncertainty, room_lo: np.nd
 def tracking_tube(x_ref: np.ndarray, model: Discrete, K: np.ndarray, unc: Uncertainty,
                   order: float = DEFAULT_ORDER, scheme: str = "iterative",
                   state_names: tuple[str, ...] = ()) -> Tube:
-    """The sampled tube of the plan ``x_ref`` (N+1, n) followed by the controller
-    u = u_ref - K (x + v - x_ref) + d: x_ref[k] (+) E_k, with E_0 the box ``unc.x0``."""
+    """Compute the sampled tube of a plan followed by a linear tracking controller.
+
+    The sampled tube of the plan ``x_ref`` (N+1, n) followed by the controller
+    u = u_ref - K (x + v - x_ref) + d: x_ref[k] (+) E_k, with E_0 the box ``unc.x0``.
+    """
     x_ref = np.asarray(x_ref, dtype=float)
     n = model.n
     X0 = Zonotope.box(np.zeros(n), unc.x0)
@@ -322,7 +356,8 @@ def intersample_xy(x_ref: np.ndarray, u_ref: np.ndarray, A: np.ndarray, B: np.nd
     with eps_i = h^2/8 sup |z_i''| the linear-interpolation error, z'' = Ã^2 e^{tÃ} z
     bounded componentwise by |Ã^2 z_0| + |Ã|^2 (e^{h|Ã|} - I) |z_0| (elementwise
     absolute values, so no norm of Ã enters). Returns centers (N, s, 2) and generators
-    (N, s, 2, p): piece j of step k covers [t_k + j h, t_k + (j+1) h]."""
+    (N, s, 2, p): piece j of step k covers [t_k + j h, t_k + (j+1) h].
+    """
     N = x_ref.shape[0] - 1
     n, m = B.shape
     dt = err.dt
@@ -376,11 +411,14 @@ def simulate_errors(Phi: np.ndarray, Bd: np.ndarray, K: np.ndarray, unc: Uncerta
                     vertices: bool = True,
                     saturation: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
                     ) -> np.ndarray:
-    """Tracking errors (steps+1, runs, n) of ``runs`` disturbed closed loops, vectorised
+    """Simulate the tracking errors of disturbed closed loops.
+
+    Tracking errors (steps+1, runs, n) of ``runs`` disturbed closed loops, vectorised
     over runs: e[0] uniform in the x0 box, then d[k], v[k] drawn at the boxes' vertices
     (``vertices``, the extreme case) or uniformly inside them. ``saturation`` =
     (u_ref (steps, m), lo, hi): the actuator clips u_ref - K (e + v) into [lo, hi]
-    (the loop of ``saturated_tracking_tube``)."""
+    (the loop of ``saturated_tracking_tube``).
+    """
     n, m = Bd.shape
     draw = (lambda size: rng.choice([-1.0, 1.0], size)) if vertices else \
         (lambda size: rng.uniform(-1.0, 1.0, size))

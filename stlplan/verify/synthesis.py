@@ -1,4 +1,6 @@
-"""Collision-avoidance control sets (the seeds' ellipsoidal method, Baras lectures 3-4),
+"""Collision-avoidance control sets, solved with cvxpy and verified independently.
+
+Collision-avoidance control sets (the seeds' ellipsoidal method, Baras lectures 3-4),
 solved with cvxpy and verified with stlplan's own reachable-set checker.
 
 Two vehicles x_i[k+1] = Ad_i x_i[k] + Bd_i u_i[k] + cd_i (exact ZOH of their models)
@@ -49,8 +51,11 @@ MARGIN = 1e-6
 
 @dataclass(frozen=True, eq=False)
 class Vehicle:
-    """A vehicle for the synthesis: its discrete model, initial state, the indices of
-    its planar position in the state, and its admissible input ellipsoid."""
+    """A vehicle for the control-set synthesis.
+
+    A vehicle for the synthesis: its discrete model, initial state, the indices of
+    its planar position in the state, and its admissible input ellipsoid.
+    """
 
     name: str
     model: Discrete
@@ -61,10 +66,13 @@ class Vehicle:
 
 @dataclass(frozen=True, eq=False)
 class ControlSetResult:
-    """Status (``optimal``, ``infeasible``, or the solver's status), the sets per
+    """The result of a control-set synthesis and of its independent check.
+
+    Status (``optimal``, ``infeasible``, or the solver's status), the sets per
     vehicle, the direction, the enforced steps, the separation the *checker* measured
     (support functions along l*: metres, min over the enforced steps) and the checker's
-    safety report on the planar enclosures (Euclidean distance - d)."""
+    safety report on the planar enclosures (Euclidean distance - d).
+    """
 
     status: str
     sets: dict[str, Ellipsoid]
@@ -79,8 +87,11 @@ class ControlSetResult:
 
     @property
     def verified(self) -> bool:
-        """The checker confirms: separated by ``required`` along l* at every enforced step,
-        the planar enclosures more than ``required`` apart, and each set admissible."""
+        """Whether the checker confirms the sets.
+
+        The checker confirms: separated by ``required`` along l* at every enforced step,
+        the planar enclosures more than ``required`` apart, and each set admissible.
+        """
         return (self.status == "optimal" and self.separation is not None
                 and self.separation >= self.required - 1e-6
                 and self.report is not None and self.report.safe)
@@ -89,8 +100,11 @@ class ControlSetResult:
 # ---------------------------------------------------------------- reachable positions
 
 def _reach_terms(v: Vehicle, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Free positions p0 (2,), affine drift (2,) and maps M_j = C Ad^(k-1-j) Bd (k, 2, m)
-    of the positions at step k."""
+    """Return the terms of a vehicle's positions at step k.
+
+    Free positions p0 (2,), affine drift (2,) and maps M_j = C Ad^(k-1-j) Bd (k, 2, m)
+    of the positions at step k.
+    """
     A, B, c = v.model.A, v.model.B, v.model.c
     C = np.zeros((2, A.shape[0]))
     C[0, v.position[0]] = C[1, v.position[1]] = 1.0
@@ -107,8 +121,11 @@ def _reach_terms(v: Vehicle, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 def position_support(v: Vehicle, U: Ellipsoid, k: int, L: np.ndarray) -> np.ndarray:
-    """Support (d,) of the positions reachable at step k with inputs held in U, in the
-    planar directions L (d, 2), computed exactly (a sum of ellipsoids' supports)."""
+    """Return the exact support (d,) of the positions reachable at step k.
+
+    Support (d,) of the positions reachable at step k with inputs held in U, in the
+    planar directions L (d, 2), computed exactly (a sum of ellipsoids' supports).
+    """
     free, drift, maps = _reach_terms(v, k)
     L = np.atleast_2d(L)
     lin = L @ (free + drift) + np.einsum("dk,jkm,m->d", L, maps, U.center)
@@ -117,8 +134,11 @@ def position_support(v: Vehicle, U: Ellipsoid, k: int, L: np.ndarray) -> np.ndar
 
 
 def default_direction(v1: Vehicle, v2: Vehicle, k: int) -> np.ndarray:
-    """l*: from vehicle 2 towards vehicle 1 at step k under their admissible centres;
-    when they would meet there, perpendicular to their relative velocity."""
+    """Return the default separation direction l* between two vehicles at step k.
+
+    l*: from vehicle 2 towards vehicle 1 at step k under their admissible centres;
+    when they would meet there, perpendicular to their relative velocity.
+    """
     def nominal(v: Vehicle, kk: int) -> np.ndarray:
         free, drift, maps = _reach_terms(v, kk)
         return free + drift + maps.sum(axis=0) @ v.admissible.center if len(maps) else free
@@ -177,7 +197,9 @@ def _solve(cp, prob, solver: str) -> tuple[str, float]:
 def synthesize_pair(v1: Vehicle, v2: Vehicle, separation: float, steps: tuple[int, ...],
                     direction: np.ndarray | None = None, relax: bool = False,
                     solver: str = "CLARABEL") -> ControlSetResult:
-    """Largest control sets (sum of log det) for ``v1`` and ``v2``, inside their
+    """Synthesise the largest control sets that keep two vehicles apart.
+
+    Largest control sets (sum of log det) for ``v1`` and ``v2``, inside their
     admissible ellipsoids, whose reachable positions are ``separation`` metres apart
     along ``direction`` (default ``default_direction`` at the first enforced step;
     vehicle 1 on its positive side) at each of ``steps``.
@@ -185,7 +207,8 @@ def synthesize_pair(v1: Vehicle, v2: Vehicle, separation: float, steps: tuple[in
     The problem is solved in normalised inputs u = c + R w (E(c, R R^T) the admissible
     set, so w ranges over the unit ball): inputs of very different scales (newtons and
     1e-4 N m) then stay well conditioned, log det changes by the constant log det R, and
-    the sets are mapped back, E(c + R q, (R Q)(R Q)^T)."""
+    the sets are mapped back, E(c + R q, (R Q)(R Q)^T).
+    """
     import cvxpy as cp
 
     if separation <= 0:
@@ -230,8 +253,11 @@ def synthesize_pair(v1: Vehicle, v2: Vehicle, separation: float, steps: tuple[in
 
 
 def _normalised(v: Vehicle) -> Vehicle:
-    """The vehicle in inputs w with u = c + R w: B -> B R, c -> c + B c_adm, admissible
-    set the unit ball."""
+    """Return the vehicle in normalised inputs (admissible set the unit ball).
+
+    The vehicle in inputs w with u = c + R w: B -> B R, c -> c + B c_adm, admissible
+    set the unit ball.
+    """
     R, c = v.admissible.shape_root, v.admissible.center
     m = v.model
     model = Discrete(m.A, m.B @ R, m.c + m.B @ c, m.dt)
@@ -247,8 +273,11 @@ def _symmetric(Q) -> np.ndarray:
 def verify_pair(v1: Vehicle, v2: Vehicle, sets: dict[str, Ellipsoid], separation: float,
                 steps: tuple[int, ...], ell: np.ndarray, solver: str = "", seconds: float = 0.0,
                 notes: tuple[str, ...] = ()) -> ControlSetResult:
-    """Check control sets independently of any optimiser: separation along l by support
-    functions, planar enclosures by the collision checker, admissibility by the LMI scan."""
+    """Check control sets independently of any optimiser.
+
+    Separation along l by support functions, planar enclosures by the collision
+    checker, admissibility by the LMI scan.
+    """
     U1, U2 = sets[v1.name], sets[v2.name]
     sep = min(float(-position_support(v1, U1, k, -ell[None])[0]
                     - position_support(v2, U2, k, ell[None])[0]) for k in steps)
@@ -276,8 +305,11 @@ def verify_pair(v1: Vehicle, v2: Vehicle, sets: dict[str, Ellipsoid], separation
 
 @dataclass(frozen=True, eq=False)
 class TimeVaryingResult:
-    """Scalings sigma_s and centres q_s per update interval, the intruder-facing
-    separation the checker measured at every step (metres), and its report."""
+    """The result of a time-varying control-set synthesis and of its check.
+
+    Scalings sigma_s and centres q_s per update interval, the intruder-facing
+    separation the checker measured at every step (metres), and its report.
+    """
 
     status: str
     scales: np.ndarray
@@ -291,13 +323,17 @@ class TimeVaryingResult:
 
     @property
     def verified(self) -> bool:
+        """Whether the synthesis was optimal and the checker found the ego safe."""
         return self.status == "optimal" and self.report is not None and self.report.safe
 
 
 def ego_support(ego: Vehicle, base: Ellipsoid, centers: np.ndarray, scales: np.ndarray,
                 update: int, k: int, L: np.ndarray) -> np.ndarray:
-    """Support (d,) of the ego's positions at step k when the input at step j lies in
-    centers[j // update] + scales[j // update] * base.shape_root * ball."""
+    """Return the support (d,) of the ego's positions at step k under time-varying sets.
+
+    Support (d,) of the ego's positions at step k when the input at step j lies in
+    centers[j // update] + scales[j // update] * base.shape_root * ball.
+    """
     free, drift, maps = _reach_terms(ego, k)
     L = np.atleast_2d(L)
     seg = np.arange(k) // update
@@ -312,13 +348,16 @@ def synthesize_time_varying(ego: Vehicle, base: Ellipsoid, intruder: check.Occup
                             direction: np.ndarray, enforce: tuple[int, ...] | None = None,
                             weights: np.ndarray | None = None, gamma: float = 1.0,
                             solver: str = "CLARABEL") -> TimeVaryingResult:
-    """The ego's control set updated every ``update`` steps: centres q_s and scalings
+    """Synthesise the ego's time-varying control set against an intruder's tube.
+
+    The ego's control set updated every ``update`` steps: centres q_s and scalings
     sigma_s in [0, 1] of ``base`` (kept admissible by the LMI), maximising
     sum_s w_s sigma_s - gamma sum_s ||q_s+1 - q_s|| over the horizon of ``steps`` steps,
     such that at each step k of ``enforce`` (default 1..steps) the ego's reachable
     positions lie ``separation`` metres beyond the intruder's
     predicted cell k (``intruder``, a planar occupancy with one sample cell per step
-    0..steps) along ``direction`` (the ego on its positive side)."""
+    0..steps) along ``direction`` (the ego on its positive side).
+    """
     import cvxpy as cp
 
     ell = np.asarray(direction, float) / np.linalg.norm(direction)
@@ -363,9 +402,12 @@ def verify_time_varying(ego: Vehicle, base: Ellipsoid, centers: np.ndarray, scal
                         update: int, intruder: check.Occupancy, separation: float,
                         enforce: tuple[int, ...], ell: np.ndarray,
                         seconds: float = 0.0) -> TimeVaryingResult:
-    """The checker's view of a time-varying control set: support separation along l at
+    """Check a time-varying control set independently of the optimiser.
+
+    The checker's view of a time-varying control set: support separation along l at
     each enforced step, the planar enclosures against the intruder's cells there,
-    admissibility per update."""
+    admissibility per update.
+    """
     intr = intruder.centers @ ell + np.abs(np.einsum("k,ckp->cp", ell, intruder.generators)).sum(1)
     sep = np.array([-ego_support(ego, base, centers, scales, update, k, -ell[None])[0] - intr[k]
                     for k in enforce])
@@ -395,9 +437,12 @@ def verify_time_varying(ego: Vehicle, base: Ellipsoid, centers: np.ndarray, scal
 # ---------------------------------------------------------------- from a mission
 
 def vehicles_from_mission(mission) -> tuple[list[Vehicle], float, tuple[int, ...]]:
-    """The vehicles of a mission file (its agents, with the largest ellipsoid inside
+    """Build the synthesis vehicles and separation demand of a mission.
+
+    The vehicles of a mission file (its agents, with the largest ellipsoid inside
     each one's input box as the admissible set) and the separation demand taken from
-    its requirement ``G[a,b] dist(p, q) >= d``: (vehicles, d, enforced steps)."""
+    its requirement ``G[a,b] dist(p, q) >= d``: (vehicles, d, enforced steps).
+    """
     from stlplan.logic import ast
     from stlplan.verify.tubes import agent_model
 

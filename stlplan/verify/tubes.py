@@ -1,5 +1,7 @@
-"""Tubes around a plan's agents and the safety verdict: the plan followed by a tracking
-controller under initial-state error, input disturbance and sensor noise.
+"""Tubes around a plan's agents and the safety verdict.
+
+The plan is followed by a tracking controller under initial-state error, input
+disturbance and sensor noise.
 
 For each agent: its model's exact ZOH discretisation (the one the MILP planned with),
 the LQR gain (``reach.lqr_gain``, weights Q = I, R = I) or a gain given by the user,
@@ -27,8 +29,11 @@ from stlplan.verify.linearize import UnicycleLoop, unicycle_intersample, unicycl
 
 @dataclass(frozen=True)
 class UncertaintySpec:
-    """Half-widths as the user gave them: a number for every entry, or per name
-    (``{"x": 0.05, "vx": 0.01}``; names may be ``agent.name`` for one agent)."""
+    """The uncertainty's half-widths as the user gave them.
+
+    Half-widths as the user gave them: a number for every entry, or per name
+    (``{"x": 0.05, "vx": 0.01}``; names may be ``agent.name`` for one agent).
+    """
 
     x0: float | Mapping[str, float] = 0.0
     disturbance: float | Mapping[str, float] = 0.0
@@ -36,14 +41,18 @@ class UncertaintySpec:
 
     def for_agent(self, agent: str, states: tuple[str, ...],
                   inputs: tuple[str, ...]) -> reach.Uncertainty:
+        """Return the half-width vectors of ``agent`` for its states and inputs."""
         return reach.Uncertainty(_vector(self.x0, agent, states),
                                  _vector(self.disturbance, agent, inputs),
                                  _vector(self.noise, agent, states))
 
     def check_names(self, mission: Mission) -> None:
-        """Raise StlplanError on a name that is no state (``--x0-box``, ``--noise``) or
+        """Check that every name is a state or input of the mission's agents.
+
+        Raise StlplanError on a name that is no state (``--x0-box``, ``--noise``) or
         input (``--disturbance``) of any agent of ``mission`` (of agent A for ``A.name``):
-        an unknown name would otherwise silently mean a zero half-width."""
+        an unknown name would otherwise silently mean a zero half-width.
+        """
         for spec, what, kind in ((self.x0, "--x0-box", "states"),
                                  (self.disturbance, "--disturbance", "inputs"),
                                  (self.noise, "--noise", "states")):
@@ -66,7 +75,7 @@ def _check_name(key: str, mission: Mission, what: str, kind: str) -> None:
 
 
 def _vector(spec: float | Mapping[str, float], agent: str, names: tuple[str, ...]) -> np.ndarray:
-    """The half-widths of ``agent``'s ``names`` (names checked by ``check_names``)."""
+    """Return the half-widths of ``agent``'s ``names`` (names checked by ``check_names``)."""
     if isinstance(spec, (int, float)):
         return np.full(len(names), float(spec))
     out = np.zeros(len(names))
@@ -78,8 +87,11 @@ def _vector(spec: float | Mapping[str, float], agent: str, names: tuple[str, ...
 
 
 def parse_halfwidths(text: str | None, what: str) -> float | dict[str, float]:
-    """``"0.05"`` or ``"x=0.05,y=0.05,a.vx=0.01"`` (half-widths >= 0) for ``what``
-    (the option's name, for messages)."""
+    """Parse half-widths: one number, or NAME=VALUE pairs.
+
+    ``"0.05"`` or ``"x=0.05,y=0.05,a.vx=0.01"`` (half-widths >= 0) for ``what``
+    (the option's name, for messages).
+    """
     if text is None:
         return 0.0
     def number(s: str) -> float:
@@ -103,10 +115,13 @@ def parse_halfwidths(text: str | None, what: str) -> float | dict[str, float]:
 
 @dataclass(frozen=True, eq=False)
 class AgentTube:
-    """One agent's tube (sampled, full state), its gain (m, n; for the unicycle the
+    """One agent's tube, its gain and its planar occupancy.
+
+    One agent's tube (sampled, full state), its gain (m, n; for the unicycle the
     time-varying gains (N, m, n)), and its planar occupancy; ``between`` says whether
     the occupancy covers the motion between samples too (not for discrete-time models,
-    whose motion between samples is not defined, nor under ``intersample=False``)."""
+    whose motion between samples is not defined, nor under ``intersample=False``).
+    """
 
     agent: str
     tube: reach.Tube
@@ -124,15 +139,18 @@ class AgentTube:
 
 @dataclass(frozen=True, eq=False)
 class Verification:
-    """The safety report and each agent's tube (each says whether it encloses the
-    motion between samples: ``AgentTube.between``)."""
+    """The safety report and each agent's tube.
+
+    The safety report and each agent's tube (each says whether it encloses the
+    motion between samples: ``AgentTube.between``).
+    """
 
     report: check.SafetyReport
     tubes: tuple[AgentTube, ...]
 
 
 def agent_model(agent: Agent, dt: float):
-    """(A, B, c) of the agent's continuous model and its ZOH discretisation."""
+    """Return (A, B, c) of the agent's continuous model and its ZOH discretisation."""
     spec = MODELS[agent.model]
     if spec.matrices is None:
         raise StlplanError(f"verify supports linear models (integrators, quadrotor_hover, lti) "
@@ -148,12 +166,15 @@ def agent_tube(agent: Agent, traj: Trajectory, dt: float, unc: reach.Uncertainty
                gain: np.ndarray | None = None, order: float = reach.DEFAULT_ORDER,
                scheme: str = "iterative", intersample: bool = True,
                substeps: int = 4) -> AgentTube:
-    """One agent's tube and occupancy, with the inter-sample enclosure when
+    """Compute one agent's tube and occupancy.
+
+    One agent's tube and occupancy, with the inter-sample enclosure when
     ``intersample`` (continuous-time models). Linear models: ``reach.tracking_tube``
     while the commanded inputs stay within the input bounds, else (the actuator
     saturates) ``reach.saturated_tracking_tube``; then ``reach.intersample_xy``. The
     unicycle: ``linearize.unicycle_tube`` around the saturated closed-loop nominal and
-    ``linearize.unicycle_intersample``."""
+    ``linearize.unicycle_intersample``.
+    """
     if agent.model == "unicycle":
         return _unicycle_tube(agent, traj, dt, unc, gain, order, intersample, substeps)
     cont, model = agent_model(agent, dt)
@@ -215,8 +236,11 @@ def _unicycle_tube(agent: Agent, traj: Trajectory, dt: float, unc: reach.Uncerta
 
 def _pieces(agent: Agent, traj: Trajectory, dt: float, cs: np.ndarray,
             gs: np.ndarray) -> check.Occupancy:
-    """Inter-sample cells: piece j of step k (centres (N, S, 2), generators
-    (N, S, 2, p)) covers [t_k + j dt / S, t_k + (j+1) dt / S]."""
+    """Build the inter-sample occupancy cells.
+
+    Inter-sample cells: piece j of step k (centres (N, S, 2), generators
+    (N, S, 2, p)) covers [t_k + j dt / S, t_k + (j+1) dt / S].
+    """
     N, S = cs.shape[:2]
     h = dt / S
     t0 = traj.times[:N, None] + h * np.arange(S)[None]
@@ -226,8 +250,11 @@ def _pieces(agent: Agent, traj: Trajectory, dt: float, cs: np.ndarray,
 
 
 def input_box(agent: Agent) -> tuple[np.ndarray, np.ndarray, list[Bound]]:
-    """The box [lo, hi] (m,) of the agent's one-input bounds (c u <= hi etc.), and the
-    bounds on combinations of inputs (not boxes)."""
+    """Return the box of the agent's one-input bounds, and its other input bounds.
+
+    The box [lo, hi] (m,) of the agent's one-input bounds (c u <= hi etc.), and the
+    bounds on combinations of inputs (not boxes).
+    """
     m = len(agent.inputs)
     lo, hi = np.full(m, -np.inf), np.full(m, np.inf)
     others = []
@@ -244,8 +271,11 @@ def input_box(agent: Agent) -> tuple[np.ndarray, np.ndarray, list[Bound]]:
 
 def _commanded_inputs(traj: Trajectory, K: np.ndarray, unc: reach.Uncertainty,
                       tube: reach.Tube) -> tuple[np.ndarray, np.ndarray]:
-    """The inputs the tracking controller commands, u_ref[k] - K (e + noise) for every
-    error e in the tube's set k, as zonotopes: centres (N, m), generators (N, m, q)."""
+    """Return the input sets the tracking controller commands, as zonotopes.
+
+    The inputs the tracking controller commands, u_ref[k] - K (e + noise) for every
+    error e in the tube's set k, as zonotopes: centres (N, m), generators (N, m, q).
+    """
     N = len(traj.inputs)
     ec, eg = tube.centers[:N] - traj.states[:N], tube.generators[:N]
     ug = np.concatenate([-np.einsum("mn,knp->kmp", K, eg),
@@ -255,9 +285,12 @@ def _commanded_inputs(traj: Trajectory, K: np.ndarray, unc: reach.Uncertainty,
 
 def _check_bounds(agent: Agent, traj: Trajectory, bounds: list[Bound], uc: np.ndarray,
                   ug: np.ndarray) -> None:
-    """Raise StlplanError unless the input sets (centres uc (N, m), generators ug
+    """Check that the commanded input sets satisfy the combined input bounds.
+
+    Raise StlplanError unless the input sets (centres uc (N, m), generators ug
     (N, m, q)) satisfy every bound in ``bounds`` at every step: bounds on combinations
-    of inputs, which verify does not model as saturation."""
+    of inputs, which verify does not model as saturation.
+    """
     for b in bounds:
         a = np.zeros(len(agent.inputs))
         for c, name in b.terms:
@@ -276,8 +309,11 @@ def _check_bounds(agent: Agent, traj: Trajectory, bounds: list[Bound], uc: np.nd
 
 
 def _saturates(lo: np.ndarray, hi: np.ndarray, uc: np.ndarray, ug: np.ndarray) -> bool:
-    """Whether some commanded input set (centres (N, m), generators (N, m, q)) leaves
-    the box [lo, hi] at some step."""
+    """Return whether some commanded input set leaves the input box.
+
+    Whether some commanded input set (centres (N, m), generators (N, m, q)) leaves
+    the box [lo, hi] at some step.
+    """
     r = np.abs(ug).sum(axis=2)
     return bool(np.any(uc - r < lo - 1e-12) or np.any(uc + r > hi + 1e-12))
 
@@ -292,12 +328,51 @@ def verify_plan(mission: Mission, plan: Plan, uncertainty: UncertaintySpec = Unc
                 intersample: bool = True, substeps: int = 4,
                 separation: float = 0.0,
                 sources: tuple[str, str] = ("the plan", "the spec")) -> Verification:
-    """Every agent's tube and the safety report of ``plan`` in ``mission``. ``gains``:
-    one matrix for every agent, or per agent name (missing: the LQR gain).
-    ``separation``: metres demanded between agents beyond their sizes. ``sources``
-    (plan file, spec file) name the inputs in messages. A plan that is not of
-    ``mission`` (``check_plan_matches``) or an uncertainty naming no state or input
-    raises StlplanError."""
+    """Verify a plan: every agent's tube and the safety report.
+
+    The tubes enclose every state the plan followed by the tracking controller can
+    reach under ``uncertainty`` (this module's docstring); the verdict comes from the
+    independent geometric check ``check.check_occupancies`` of their planar
+    occupancies against the obstacles and each other.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission the plan is of (its obstacles, agents' models and bounds).
+    plan : Plan
+        The plan to verify; it must match ``mission`` (``check_plan_matches``).
+    uncertainty : UncertaintySpec, optional
+        Half-widths of the initial-state error, the input disturbance and the sensor
+        noise (state and input units: m, m/s, rad, ...); default none.
+    gains : numpy.ndarray or mapping of str to numpy.ndarray, optional
+        The tracking gain K (m, n): one matrix for every agent, or per agent name;
+        missing: the LQR gain (``reach.lqr_gain``).
+    order : float, default ``reach.DEFAULT_ORDER``
+        Zonotope order kept when reducing (generators per dimension).
+    scheme : {"iterative", "recursive"}, default "iterative"
+        How the sampled sets are propagated (``reach.propagate``).
+    intersample : bool, default True
+        Also enclose the motion between samples (continuous-time models).
+    substeps : int, default 4
+        Pieces per sample step of the inter-sample enclosure.
+    separation : float, default 0.0
+        Distance (m) demanded between agents beyond their sizes.
+    sources : tuple of (str, str), default ("the plan", "the spec")
+        Names of the plan file and the spec file in messages.
+
+    Returns
+    -------
+    Verification
+        The safety report (per step: safe, clearance in metres; the first unsafe
+        step) and each agent's tube.
+
+    Raises
+    ------
+    StlplanError
+        If the plan is not of ``mission``, the uncertainty names no state or input of
+        an agent, a gain has the wrong shape, the model is not supported, or the
+        commanded inputs break a bound on a combination of inputs.
+    """
     check_plan_matches(mission, plan, *sources)
     uncertainty.check_names(mission)
     tubes = []

@@ -36,19 +36,21 @@ class Zonotope:
     # ------------------------------------------------------------ constructors
     @classmethod
     def box(cls, center: np.ndarray, halfwidths: np.ndarray) -> Zonotope:
-        """The axis-aligned box ``center +- halfwidths`` (zero half-widths add no generator)."""
+        """Build the axis-aligned box ``center +- halfwidths`` (zero widths add no generator)."""
         h = np.abs(np.asarray(halfwidths, dtype=float).reshape(-1))
         keep = h > 0
         return cls(center, np.diag(h)[:, keep])
 
     @classmethod
     def point(cls, x: np.ndarray) -> Zonotope:
+        """Build the zonotope of the single point ``x``."""
         x = np.asarray(x, dtype=float).reshape(-1)
         return cls(x, np.zeros((x.shape[0], 0)))
 
     # ------------------------------------------------------------ properties
     @property
     def dim(self) -> int:
+        """The dimension n."""
         return self.center.shape[0]
 
     @property
@@ -69,42 +71,49 @@ class Zonotope:
                         np.hstack([self.generators, other.generators]))
 
     def translate(self, v: np.ndarray) -> Zonotope:
+        """Return the zonotope translated by ``v``."""
         return Zonotope(self.center + np.asarray(v, dtype=float), self.generators)
 
     def scaled(self, factor: float) -> Zonotope:
-        """The zonotope shrunk or grown about its centre by ``factor``."""
+        """Return the zonotope shrunk or grown about its centre by ``factor``."""
         return Zonotope(self.center, factor * self.generators)
 
     def reduce(self, order: float) -> Zonotope:
-        """An enclosing zonotope with at most ``order * n`` generators (Girard 2005)."""
+        """Return an enclosing zonotope with at most ``order * n`` generators (Girard 2005)."""
         c, g = reduce_batch(self.center[None], self.generators[None], order)
         return Zonotope(c[0], g[0])
 
     def convex_hull(self, other: Zonotope) -> Zonotope:
-        """An enclosure of CH(self u other) (Girard 2005, section 3.2):
-        ((c1 + c2)/2, [(G1 + G2)/2, (c1 - c2)/2, (G1 - G2)/2]), generators padded with zeros."""
+        """Return an enclosure of the convex hull of two zonotopes.
+
+        An enclosure of CH(self u other) (Girard 2005, section 3.2):
+        ((c1 + c2)/2, [(G1 + G2)/2, (c1 - c2)/2, (G1 - G2)/2]), generators padded with zeros.
+        """
         c, g = hull_batch(self.center[None], self.generators[None],
                           other.center[None], other.generators[None])
         return Zonotope(c[0], g[0])
 
     def interval_hull(self) -> tuple[np.ndarray, np.ndarray]:
-        """The smallest box containing Z: (lo, hi)."""
+        """Return the smallest box containing Z: (lo, hi)."""
         r = np.abs(self.generators).sum(axis=1)
         return self.center - r, self.center + r
 
     def support(self, directions: np.ndarray) -> np.ndarray:
-        """Support function rho(l) = max_{z in Z} l.z = l.c + sum_j |l.g_j| for each
-        row l of ``directions`` (d, n), or one direction (n,)."""
+        """Return the support function of the zonotope.
+
+        Support function rho(l) = max_{z in Z} l.z = l.c + sum_j |l.g_j| for each
+        row l of ``directions`` (d, n), or one direction (n,).
+        """
         L = np.asarray(directions, dtype=float)
         return L @ self.center + np.abs(L @ self.generators).sum(axis=-1)
 
     def project(self, dims: tuple[int, ...]) -> Zonotope:
-        """The projection onto coordinates ``dims``."""
+        """Return the projection onto coordinates ``dims``."""
         idx = list(dims)
         return Zonotope(self.center[idx], self.generators[idx])
 
     def vertices_2d(self) -> np.ndarray:
-        """The vertices (2p, 2), counter-clockwise, of a 2-D zonotope."""
+        """Return the vertices (2p, 2), counter-clockwise, of a 2-D zonotope."""
         if self.dim != 2:
             raise StlplanError(f"vertices_2d needs a 2-D zonotope, got dimension {self.dim}")
         return polygon_vertices_batch(self.center[None], self.generators[None])[0]
@@ -132,9 +141,12 @@ class Zonotope:
 
 def reduce_batch(centers: np.ndarray, gens: np.ndarray,
                  order: float) -> tuple[np.ndarray, np.ndarray]:
-    """Girard's order reduction for K zonotopes at once: keep the n*(order - 1)
+    """Reduce the order of K zonotopes at once (Girard 2005).
+
+    Girard's order reduction for K zonotopes at once: keep the n*(order - 1)
     generators with the largest ||g||_1 - ||g||_inf (those a box encloses worst), box
-    the rest into n axis-aligned generators. Returns (centers, gens (K, n, <= n*order))."""
+    the rest into n axis-aligned generators. Returns (centers, gens (K, n, <= n*order)).
+    """
     K, n, p = gens.shape
     target = max(int(np.floor(n * order + 1e-9)), n)
     if p <= target:
@@ -166,14 +178,18 @@ def support_batch(centers: np.ndarray, gens: np.ndarray, L: np.ndarray) -> np.nd
 
 
 def interval_hull_batch(centers: np.ndarray, gens: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return the smallest boxes (lo, hi), each (K, n), containing K zonotopes."""
     r = np.abs(gens).sum(axis=2)
     return centers - r, centers + r
 
 
 def polygon_vertices_batch(centers: np.ndarray, gens: np.ndarray) -> np.ndarray:
-    """Vertices (K, 2p, 2), counter-clockwise, of K 2-D zonotopes (centers (K, 2),
+    """Return the vertices of K 2-D zonotopes.
+
+    Vertices (K, 2p, 2), counter-clockwise, of K 2-D zonotopes (centers (K, 2),
     gens (K, 2, p)): generators turned into the upper half plane and sorted by angle;
-    the boundary walks c - sum g, then +2 g_j in angle order, then -2 g_j."""
+    the boundary walks c - sum g, then +2 g_j in angle order, then -2 g_j.
+    """
     K, _, p = gens.shape
     g = np.transpose(gens, (0, 2, 1)).copy()               # (K, p, 2)
     flip = (g[..., 1] < 0) | ((g[..., 1] == 0) & (g[..., 0] < 0))
