@@ -17,7 +17,10 @@ from stlplan.status import (EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_NO, EXIT_OK, E
                             EXIT_USAGE, Status)
 
 
-def _num(v: float) -> str:
+def _num(v: float | None) -> str:
+    """A number as the summaries print it (6 significant digits); None (not known): "-"."""
+    if v is None:
+        return "-"
     return "inf" if v == math.inf else "-inf" if v == -math.inf else f"{v:.6g}"
 
 
@@ -43,9 +46,11 @@ def terminal_columns() -> int:
         columns = 0
     if columns > 0:
         return columns
+    if sys.__stdout__ is None:              # no standard output (pythonw, a daemon)
+        return 80
     try:
         return os.get_terminal_size(sys.__stdout__.fileno()).columns or 80
-    except (AttributeError, ValueError, OSError):
+    except (ValueError, OSError):
         return 80
 
 
@@ -63,9 +68,9 @@ class Parser(argparse.ArgumentParser):
     """argparse with a one-paragraph error: the command, the option and what was
     expected, and where the usage is (exit 2)."""
 
-    def __init__(self, *args, formatter_class: type[argparse.HelpFormatter] = Formatter,
-                 **kwargs):
-        super().__init__(*args, formatter_class=formatter_class, **kwargs)
+    def __init__(self, *args, **kwargs) -> None:     # (no typing import: start-up time)
+        kwargs.setdefault("formatter_class", Formatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n  (usage: {self.prog} --help)\n")
@@ -85,6 +90,7 @@ def build_parser(only: Collection[str] | None = None) -> argparse.ArgumentParser
     # prog given: argparse would otherwise lay out a usage line to find it
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND", prog="stlplan",
                             action=Commands)
+    assert isinstance(sub, Commands)        # typeshed types the result as the default action
     for name, (help_, add_arguments) in BUILTIN_COMMANDS.items():
         if only is None or name in only:
             add_arguments(sub.add_parser(name, help=help_))
@@ -286,8 +292,8 @@ def cmd_check(args) -> int:
         out.append(f"agent      {a.name}: {a.model}, {len(a.states)} states, inputs "
                    f"{', '.join(a.inputs)}; start {start}; {len(a.input_bounds)} input and "
                    f"{len(a.state_bounds)} state bounds")
-    for r in m.requirements:
-        out.append(f"require    {r.name}: {to_text(r.formula)}")
+    for req in m.requirements:
+        out.append(f"require    {req.name}: {to_text(req.formula)}")
     f = m.formula
     h = horizon_steps(f, m.dt)
     out.append(f"formula    {to_text(nnf(f))}  (negation normal form)")
@@ -383,6 +389,7 @@ def cmd_monitor(args) -> int:
             from stlplan.mission.loader import resolve_formula
             formula = resolve_formula(mission, formula)
     else:
+        assert mission is not None          # without --formula the SPEC is required above
         formula = mission.formula
     regions = dict(mission.regions) if mission else None
     if args.online:
@@ -465,6 +472,8 @@ def _monitor_online(args, formula, regions, trace_path: str) -> int:
     if r.violation is not None and args.stop_on_violation:
         print(f"stopped    at the first violation ({r.samples} samples read)")
         return EXIT_NO
+    # None only when the stream stopped early, at a violation: returned above
+    assert r.robustness is not None
     print(f"robustness {_num(r.robustness)}  (at t = 0; {r.samples} samples, "
           f"{len(r.signal)} final values)")
     print(f"verdict    {'satisfied' if r.robustness > 0 else 'violated'}")
@@ -610,7 +619,7 @@ def check_paths(args: argparse.Namespace) -> None:
     from stlplan.errors import StlplanError
     from stlplan.io import check_writable
 
-    def paths(kind: type) -> list[tuple[str, str]]:
+    def paths(kind: type[str]) -> list[tuple[str, str]]:
         out = []
         for dest, value in vars(args).items():
             for v in value if isinstance(value, list) else [value]:

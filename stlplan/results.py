@@ -119,7 +119,7 @@ class Plan:
         has none.
     notes : tuple of str, default ()
         What the user should know (horizon cuts, relaxations, certified clearances).
-    stats : mapping of str to float, optional
+    stats : mapping of str to float or str, optional
         Backend-specific sizes and times (e.g. automaton locations, product states).
     fingerprint : str, optional
         The mission's fingerprint (``stlplan.mission.fingerprint``); None in older files.
@@ -144,7 +144,7 @@ class Plan:
     milp_robustness: float | None = None
     notes: tuple[str, ...] = field(default=())
     #: backend-specific sizes and times (e.g. automaton locations, product states)
-    stats: Mapping[str, float] = field(default_factory=dict)
+    stats: Mapping[str, float | str] = field(default_factory=dict)
     #: the mission's fingerprint (stlplan.mission.fingerprint); None in older files
     fingerprint: str | None = None
     #: per agent, Bezier control points (K, N+1, d) of K segments (bernstein backend)

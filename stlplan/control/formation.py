@@ -697,7 +697,7 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
                 coupling = alpha * e + k_gain * (deg * e - sums[:, 4])
             rd_dot = new[:, 0] + 1j * new[:, 1].real * rot_rf
             u = rd_dot - coupling
-            wz = 0.0
+            wz: complex | np.ndarray = 0.0
             if disturbance:
                 w = draw(k)
                 wz = w[:, 0] + 1j * w[:, 1]

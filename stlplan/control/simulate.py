@@ -14,6 +14,7 @@ measured state (metres / radians) and also seeded.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,9 +24,12 @@ from stlplan.control.plants import Plant
 
 def rk4_step(plant: Plant, x: np.ndarray, u: np.ndarray, h: float,
              w: np.ndarray | None = None) -> np.ndarray:
-    """One classical RK4 step of length ``h`` seconds from state ``x`` (..., n) with the
+    """Take one classical RK4 step of length ``h`` seconds.
+
+    One classical RK4 step of length ``h`` seconds from state ``x`` (..., n) with the
     input ``u`` (..., m) and the additive disturbance ``w`` (..., len(plant.disturbed))
-    held over the step. Returns the state at t + h, same shape as ``x``."""
+    held over the step. Returns the state at t + h, same shape as ``x``.
+    """
     x = np.asarray(x, float)
     u = np.asarray(u, float)
     if w is None:
@@ -46,42 +50,48 @@ def rk4_step(plant: Plant, x: np.ndarray, u: np.ndarray, h: float,
 
 @dataclass(frozen=True)
 class Disturbance:
-    """Bounded additive disturbance: each step, per run, w uniform in the ball
+    """Bounded additive disturbance, seeded.
+
+    Bounded additive disturbance: each step, per run, w uniform in the ball
     ||w|| <= ``bound``; ``hold`` steps share one draw (a slowly varying gust). Seeded.
     ``axes`` (agents, dim), each entry <= ``bound``: per-agent half-axes instead, w in
     the ellipsoid sum (w_i / axes_i)^2 <= 1 (the ball's draw scaled by axes / bound;
-    rows of the sampler cycle over the agents, run by run)."""
+    rows of the sampler cycle over the agents, run by run).
+    """
 
     bound: float = 0.0
     seed: int = 0
     hold: int = 1
     axes: np.ndarray | None = None
 
-    def sampler(self, runs: int, dim: int):
-        """A function step -> w of shape (runs, dim) (zeros when bound is 0)."""
+    def sampler(self, runs: int, dim: int) -> Callable[[int], np.ndarray]:
+        """Return a function step -> w of shape (runs, dim) (zeros when bound is 0)."""
         rng = np.random.default_rng(self.seed)
-        state = {"k": -1, "w": np.zeros((runs, dim))}
+        held_k = -1                     # the hold period whose draw ``w`` is
+        w = np.zeros((runs, dim))
 
         def draw(k: int) -> np.ndarray:
+            nonlocal held_k, w
             if self.bound <= 0:
-                return state["w"]
-            if k // max(self.hold, 1) != state["k"]:
-                state["k"] = k // max(self.hold, 1)
+                return w
+            if k // max(self.hold, 1) != held_k:
+                held_k = k // max(self.hold, 1)
                 d = rng.normal(size=(runs, dim))
                 d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
                 r = self.bound * rng.random((runs, 1)) ** (1.0 / dim)
-                state["w"] = d * r
+                w = d * r
                 if self.axes is not None:
                     axes = np.asarray(self.axes, float)
-                    state["w"] = state["w"] * np.tile(axes / self.bound,
-                                                      (runs // len(axes), 1))
-            return state["w"]
+                    w = w * np.tile(axes / self.bound, (runs // len(axes), 1))
+            return w
         return draw
 
 
 @dataclass(frozen=True)
 class DisturbanceSignal:
-    """An explicit disturbance w(t) (issue 19: the falsifier's search variable, replayed
+    """An explicit disturbance w(t), per run and agent.
+
+    An explicit disturbance w(t) (issue 19: the falsifier's search variable, replayed
     by ``stlplan track --disturbance-file``): per run and agent, ``pieces`` equal pieces
     over [``t0``, ``t0 + duration``] seconds, piecewise ``constant`` (``values`` of shape
     (N, A, pieces, dim): the value on each piece) or piecewise ``linear`` ((N, A,
@@ -90,7 +100,8 @@ class DisturbanceSignal:
     so ||w(t)|| <= bound at every t (a linear piece stays in the convex ball); with
     ``norm`` "box" the bound is on every component instead (|w_i| <= bound, the box
     ``stlplan verify`` takes). Like the seeded draws it is held over each integration
-    step: the value at the step's start."""
+    step: the value at the step's start.
+    """
 
     values: np.ndarray
     t0: float
@@ -119,11 +130,15 @@ class DisturbanceSignal:
 
     @property
     def pieces(self) -> int:
+        """Number of pieces per run and agent."""
         return self.values.shape[2] - (self.kind == "linear")
 
     def at(self, t: float) -> np.ndarray:
-        """w(t) of every run and agent, (N, A, dim); clamped to the end values outside
-        [t0, t0 + duration]."""
+        """Return w(t) of every run and agent, (N, A, dim).
+
+        w(t) of every run and agent, (N, A, dim); clamped to the end values outside
+        [t0, t0 + duration].
+        """
         s = min(max((t - self.t0) / self.duration, 0.0), 1.0) * self.pieces
         i = min(int(s), self.pieces - 1)
         if self.kind == "constant":
@@ -134,8 +149,11 @@ class DisturbanceSignal:
 
 def simulate_open_loop(plant: Plant, x0: np.ndarray, inputs: np.ndarray, h: float,
                        disturbance: Disturbance | None = None) -> np.ndarray:
-    """States (K+1, ..., n) from ``x0`` (..., n) under ``inputs`` (K, ..., m), each held
-    for ``h`` seconds. A plain reference integrator for checks and open-loop replay."""
+    """Simulate the plant open loop under held inputs.
+
+    States (K+1, ..., n) from ``x0`` (..., n) under ``inputs`` (K, ..., m), each held
+    for ``h`` seconds. A plain reference integrator for checks and open-loop replay.
+    """
     x = np.asarray(x0, float)
     lead = x.shape[:-1]
     runs = int(np.prod(lead)) if lead else 1

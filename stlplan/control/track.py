@@ -57,8 +57,11 @@ def _bounds(value, name: str) -> Bounds:
 
 
 def _number(value, name: str, lo: float | None = None, strict: bool = False) -> float:
-    """``value`` as a finite float (>= ``lo``, or > with ``strict``), else StlplanError
-    naming the option ``name``."""
+    """Return ``value`` as a finite float, else raise StlplanError naming the option.
+
+    ``value`` as a finite float (>= ``lo``, or > with ``strict``), else StlplanError
+    naming the option ``name``.
+    """
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -71,8 +74,11 @@ def _number(value, name: str, lo: float | None = None, strict: bool = False) -> 
 
 
 def _bound_max(value: Bounds) -> float:
-    """The largest entry of a bound (the radius of a ball holding the whole box or
-    ellipsoid): what the tube trigger is bound with."""
+    """Return the largest entry of a bound.
+
+    The largest entry of a bound (the radius of a ball holding the whole box or
+    ellipsoid): what the tube trigger is bound with.
+    """
     return max(value.values(), default=0.0) if isinstance(value, Mapping) else float(value)
 
 
@@ -80,12 +86,33 @@ def _bound_max(value: Bounds) -> float:
 class SimulateOptions:
     """The options of one closed-loop simulation (``simulate``), validated once.
 
-    ``rate`` Hz; ``duration`` seconds (None: the reference's end); ``runs`` independent
-    seeded runs; ``disturbance``: the bound on ||w|| (a number: the ball of that
-    radius; an array (agents, dim): per-agent half-axes of an ellipsoid, see
-    ``Disturbance``), ``hold`` steps per draw; ``noise``: the bound of the uniform
-    measurement noise per state (a number, or an array (agents, states)); ``seed``
-    seeds both; ``keep_on_interrupt``: Ctrl-C ends the simulation with the steps done."""
+    Parameters
+    ----------
+    rate : float, default 100.0
+        The simulation rate (Hz, > 0): one RK4 step and one trigger check per 1/rate s.
+    duration : float, optional
+        How long to simulate (s, >= 0); None: until the reference's end.
+    runs : int, default 1
+        Independent seeded runs integrated at once (>= 1).
+    disturbance : float or numpy.ndarray, default 0.0
+        The bound on the disturbance ||w|| on the plant's disturbed states (m/s; m/s^2
+        for the double integrator): a number is the ball of that radius; an array
+        (agents, dim) gives per-agent half-axes of an ellipsoid (see ``Disturbance``).
+    noise : float or numpy.ndarray, default 0.0
+        The bound of the uniform measurement noise per state (m, rad): a number, or an
+        array (agents, states).
+    seed : int, default 0
+        Seeds both the disturbance and the noise (>= 0).
+    hold : int, default 1
+        Simulation steps each disturbance draw is held for (>= 1).
+    keep_on_interrupt : bool, default False
+        Ctrl-C ends the simulation with the steps done instead of propagating.
+
+    Raises
+    ------
+    StlplanError
+        If a value is out of range (naming the option).
+    """
 
     rate: float = 100.0
     duration: float | None = None
@@ -115,27 +142,69 @@ class SimulateOptions:
 
 @dataclass(frozen=True)
 class TrackOptions:
-    """Every option of the tracking stage (``track``; ``stlplan track``/``run``), as the
-    caller gave it, validated once here (StlplanError naming the option). Precedence,
-    resolved once by ``resolved``: the caller's value, else the mission's (``option
-    tube``; the plant of the agent's model), else the default. None: not given.
+    """Every option of the tracking stage (``track``; ``stlplan track``/``run``).
 
-    ``plant`` a name in ``PLANTS`` or a Plant (default: the plan model's plant, see
-    DEFAULT_PLANT, else unicycle), built with ``plant_params``; ``controller`` and
-    ``gains`` the tracking law (default: the plant's first law); ``trigger``
-    ``state:DELTA``, ``periodic:T``, ``tube:EPS``, ``continuous`` or a Trigger;
-    ``rate`` Hz; ``disturbance`` the bound of the seeded disturbance on the plant's
-    disturbed states (m/s; m/s^2 for the double integrator): a number (||w|| <= it) or
-    per state name, ``AGENT.NAME`` for one agent (the ellipsoid of those half-axes);
-    ``noise`` the measurement noise bound per state (m, rad), a number or per name;
-    ``seed`` seeds both; ``hold`` steps per disturbance draw; ``tube`` (m) the radius
-    the deviation is judged by; ``alarm`` a threshold on the online bound
-    ``alarm_bound`` (upper or lower); ``replan`` plans again from the current state on
-    an alarm, with the margin ``epsilon`` (default: ``tube``); ``monitor`` runs the
-    online monitor; ``heading`` (rad) a constant heading reference; ``disturbance_signal``
-    (one run) an explicit disturbance instead of the seeded draws, ``disturbance``
-    then being its bound; ``initial_offset`` (agents, plant states) added to the
-    initial state (what ``stlplan falsify`` searches)."""
+    The options as the caller gave them, validated once here. Precedence, resolved
+    once by ``resolved``: the caller's value, else the mission's (``option tube``; the
+    plant of the agent's model), else the default. None: not given.
+
+    Parameters
+    ----------
+    plant : str or Plant, optional
+        A name in ``PLANTS`` or a Plant; default: the plan model's plant (see
+        ``DEFAULT_PLANT``), else unicycle.
+    controller : str, optional
+        The tracking law (a name the plant offers); default: the plant's first law.
+    gains : mapping of str to float, optional
+        The law's gains by name (finite numbers).
+    trigger : str or Trigger, default "state:0.05"
+        When the law recomputes its input: ``state:DELTA``, ``periodic:T`` (s),
+        ``tube:EPS`` (m), ``continuous``, or a Trigger.
+    rate : float, default 100.0
+        The simulation rate (Hz); the plan's dt must be a whole number of steps.
+    disturbance : float or mapping of str to float, default 0.0
+        The bound of the seeded disturbance on the plant's disturbed states (m/s; m/s^2
+        for the double integrator): a number (||w|| <= it) or per state name,
+        ``AGENT.NAME`` for one agent (the ellipsoid of those half-axes).
+    noise : float or mapping of str to float, default 0.0
+        The bound of the uniform measurement noise per state (m, rad), a number or per
+        name as ``disturbance``.
+    seed : int, default 0
+        Seeds the disturbance and the noise (>= 0).
+    hold : int, default 1
+        Simulation steps per disturbance draw (>= 1).
+    tube : float, optional
+        The radius (m) the deviation from the plan is judged by; default: the
+        mission's ``option tube``.
+    alarm : float, optional
+        A threshold on the online robustness bound ``alarm_bound``; an alarm is
+        recorded when the bound falls below it.
+    alarm_bound : {"upper", "lower"}, default "upper"
+        The online bound the alarm watches: the best value still possible, or the
+        worst.
+    replan : bool, default False
+        Plan again from the current state on an alarm (needs the mission).
+    monitor : bool, default True
+        Run the online monitor at every plan sample.
+    heading : float, optional
+        A constant heading reference (rad).
+    epsilon : float, optional
+        The margin (m) a replan plans with; default: ``tube``.
+    plant_params : mapping of str to float, optional
+        Parameters the plant is built with (finite numbers).
+    disturbance_signal : DisturbanceSignal, optional
+        An explicit disturbance (one run) instead of the seeded draws; its bound is
+        then the disturbance bound.
+    initial_offset : numpy.ndarray, optional
+        (agents, plant states) added to the initial state (what ``stlplan falsify``
+        searches).
+
+    Raises
+    ------
+    StlplanError
+        If a value is out of range or malformed (naming the option), e.g. a negative
+        bound, a non-positive rate, an unknown ``alarm_bound`` or a bad trigger text.
+    """
 
     plant: str | Plant | None = None
     controller: str | None = None
@@ -179,8 +248,11 @@ class TrackOptions:
             parse_trigger(self.trigger, 1.0 / self.rate)
 
     def with_(self, **changes) -> TrackOptions:
-        """These options with ``changes``; an unknown option name is a StlplanError
-        naming it and the known ones (not silently dropped)."""
+        """Return these options with ``changes``.
+
+        These options with ``changes``; an unknown option name is a StlplanError
+        naming it and the known ones (not silently dropped).
+        """
         known = {f.name for f in fields(self)}
         unknown = sorted(set(changes) - known)
         if unknown:
@@ -190,9 +262,12 @@ class TrackOptions:
         return replace(self, **changes)
 
     def resolved(self, plan: Plan, mission=None) -> TrackOptions:
-        """The options with every "not given" settled, once: the caller's value, else
+        """Return the options with every "not given" settled, once.
+
+        The options with every "not given" settled, once: the caller's value, else
         the mission's, else the default (``plant``: the mission agent's model, else the
-        plan's states; ``tube``: the mission's ``option tube``; ``epsilon``: ``tube``)."""
+        plan's states; ``tube``: the mission's ``option tube``; ``epsilon``: ``tube``).
+        """
         plant = self.plant if self.plant is not None else _default_plant(plan, mission)
         tube = self.tube
         if tube is None and mission is not None and "tube" in mission.options:
@@ -203,8 +278,11 @@ class TrackOptions:
 
 @dataclass(frozen=True)
 class Runs:
-    """N simulated runs: ``times`` (K+1,), true states ``X`` (K+1, N, A, n), held inputs
-    ``U`` (K, N, A, m), ``fired`` (K, N, A): the input of step j was recomputed at t_j."""
+    """N simulated runs of a closed loop.
+
+    N simulated runs: ``times`` (K+1,), true states ``X`` (K+1, N, A, n), held inputs
+    ``U`` (K, N, A, m), ``fired`` (K, N, A): the input of step j was recomputed at t_j.
+    """
 
     times: np.ndarray
     X: np.ndarray
@@ -229,12 +307,16 @@ class Runs:
         return np.linalg.norm(self.X[..., :2] - ref[:, None], axis=-1)
 
     def updates(self, run: int = 0) -> list[np.ndarray]:
+        """Return, per agent, the times (s) at which run ``run`` recomputed the input."""
         return [self.times[:-1][self.fired[:, run, a]] for a in range(self.fired.shape[2])]
 
 
 def initial_state(plant: Plant, trajs: tuple[Trajectory, ...], ref: Reference) -> np.ndarray:
-    """(A, n): the plan's first sample for every plant state the plan has (by name);
-    theta from the reference heading, other states 0."""
+    """Return the initial states (A, n) of a plan's agents on ``plant``.
+
+    (A, n): the plan's first sample for every plant state the plan has (by name);
+    theta from the reference heading, other states 0.
+    """
     x0 = np.zeros((len(trajs), plant.n))
     for i, tr in enumerate(trajs):
         for j, name in enumerate(plant.state_names):
@@ -246,26 +328,54 @@ def initial_state(plant: Plant, trajs: tuple[Trajectory, ...], ref: Reference) -
 
 
 def simulate(reference: Reference, plant: Plant, law, trigger: Trigger,
-             options: SimulateOptions = SimulateOptions(), *, x0: np.ndarray | None = None,
+             options: SimulateOptions = SimulateOptions(), *, x0: np.ndarray,
              on_sample: Callable[[int, float, np.ndarray], Reference | None] | None = None,
              sample_every: int = 0, signal: DisturbanceSignal | None = None,
              **settings) -> Runs:
-    """Track ``reference`` with ``law`` on ``plant`` for ``options.runs`` seeded runs
-    from ``x0`` (agents, n) (``SimulateOptions``: rate, duration, disturbance, noise,
-    seed, hold).
+    """Simulate the closed loop: track ``reference`` with ``law`` on ``plant``.
 
-    ``on_sample(j, t, X_j)`` is called every ``sample_every`` steps with the true states
-    (N, A, n); it may return a new reference, tracked from then on. The input is
-    computed at the first step and again on a new reference, otherwise when the
-    trigger fires; no update comes sooner than ``trigger.dwell`` after the previous one
-    (those two included).
+    The input is computed at the first step and again on a new reference, otherwise
+    when the trigger fires; no update comes sooner than ``trigger.dwell`` after the
+    previous one (those two included). The plant moves by RK4 steps of 1/rate s.
 
-    With ``options.keep_on_interrupt``, Ctrl-C (KeyboardInterrupt) during the steps ends
-    the simulation with the steps completed so far (``Runs.interrupted``; issue 14); it
-    propagates when not even one step is complete, or without it.
-    ``signal``: an explicit disturbance (runs, agents) instead of the seeded draws;
-    its bound is then the disturbance bound (the tube trigger is bound with it).
-    Keywords ``settings`` replace fields of ``options`` (``rate=200``), as in ``track``."""
+    Parameters
+    ----------
+    reference : Reference
+        The reference to track (positions in m, times in s).
+    plant : Plant
+        The simulated plant.
+    law : callable
+        The tracking law ``law(x, ref) -> u`` (``make_controller``).
+    trigger : Trigger
+        When the input is recomputed; an unbound ``Tube`` is bound to this loop first.
+    options : SimulateOptions, optional
+        Rate, duration, runs, disturbance, noise, seed, hold, keep_on_interrupt.
+    x0 : numpy.ndarray
+        The initial states (agents, n), shared by every run.
+    on_sample : callable, optional
+        ``on_sample(j, t, X_j)``, called every ``sample_every`` steps with the true
+        states (N, A, n); it may return a new reference, tracked from then on.
+    sample_every : int, default 0
+        Steps between calls of ``on_sample`` (0: never).
+    signal : DisturbanceSignal, optional
+        An explicit disturbance (runs, agents) instead of the seeded draws; its bound
+        is then the disturbance bound (the tube trigger is bound with it).
+    **settings
+        Fields of ``options`` to replace (``rate=200``), as in ``track``.
+
+    Returns
+    -------
+    Runs
+        The runs' times, true states, held inputs and update flags. With
+        ``options.keep_on_interrupt``, Ctrl-C (KeyboardInterrupt) during the steps ends
+        the simulation with the steps completed so far (``Runs.interrupted``; issue
+        14); it propagates when not even one step is complete, or without it.
+
+    Raises
+    ------
+    StlplanError
+        If a tube trigger cannot be bound to this loop.
+    """
     o = replace(options, **settings) if settings else options
     rate, runs, noise, seed = o.rate, o.runs, o.noise, o.seed
     disturbance = (signal.bound if signal is not None
@@ -345,9 +455,12 @@ def simulate(reference: Reference, plant: Plant, law, trigger: Trigger,
 
 def continuous_deviation(reference: Reference, plant: Plant, law, rate: float,
                          duration: float, x0: np.ndarray) -> float:
-    """d_c (m): the largest position deviation from ``reference`` of the continuous-
+    """Return d_c (m), the deviation of the continuous-feedback closed loop.
+
+    d_c (m): the largest position deviation from ``reference`` of the continuous-
     feedback closed loop (an update every step) on the nominal plant (no disturbance,
-    no noise) from ``x0`` over ``duration`` seconds."""
+    no noise) from ``x0`` over ``duration`` seconds.
+    """
     twin = simulate(reference, plant, law, Periodic(1.0 / rate),
                     SimulateOptions(rate=rate, duration=duration), x0=x0)
     return float(twin.deviation().max())
@@ -355,9 +468,12 @@ def continuous_deviation(reference: Reference, plant: Plant, law, rate: float,
 
 def bind_tube(trigger: Tube, reference: Reference, plant: Plant, law, rate: float,
               duration: float, x0: np.ndarray, disturbance: float) -> Tube:
-    """``trigger`` with its level and dwell (``Tube.bind``) for this loop: d_c from the
+    """Return the tube ``trigger`` bound to this loop.
+
+    ``trigger`` with its level and dwell (``Tube.bind``) for this loop: d_c from the
     continuous-feedback twin, s_1 = w h (kinematic plants) or w h^2 / 2 (a disturbance
-    on the velocity), L = 2 v_r + lambda epsilon + w (see ``stlplan.control.triggers``)."""
+    on the velocity), L = 2 v_r + lambda epsilon + w (see ``stlplan.control.triggers``).
+    """
     h = 1.0 / rate
     d_c = continuous_deviation(reference, plant, law, rate, duration, x0)
     kinematic = plant.disturbed == (0, 1)
@@ -367,7 +483,7 @@ def bind_tube(trigger: Tube, reference: Reference, plant: Plant, law, rate: floa
 
 
 def tube_note(trigger: Tube) -> str:
-    """What the tube trigger was bound to, for the execution's notes."""
+    """Describe what the tube trigger was bound to, for the execution's notes."""
     return (f"tube trigger: continuous-feedback deviation {trigger.twin_deviation:.4g} m; "
             f"fires when the error changes by {trigger.delta:.4g} or the one-step "
             f"prediction leaves {trigger.level:.4g} m of the plan; dwell {trigger.dwell:.4g} s "
@@ -381,14 +497,44 @@ def _index(r, j: int):
 
 def track(plan: Plan, options: TrackOptions | str | Plant | None = None, *, mission=None,
           **changes) -> Execution:
-    """Track ``plan`` with ``options`` (``TrackOptions``; keywords ``changes`` replace
-    its fields: ``track(plan, mission=m, plant="omni", tube=0.1)``; a plant name or Plant
-    in place of the options means ``plant=``) on a plant with an
-    event-triggered law and monitor the result. ``mission`` (a Mission) supplies the
-    formula and regions to monitor against, and its options (``TrackOptions.resolved``);
-    without it the execution is not monitored (robustness None). Ctrl-C during the
-    simulation returns the execution so far, ``interrupted`` and not judged; before the
-    first step (or during the tube trigger's binding) it propagates: nothing to keep."""
+    """Track ``plan`` on a plant with an event-triggered law and monitor the result.
+
+    The loop and its conventions are those of this module's docstring; the verdict
+    comes from the offline monitor (``stlplan.logic.robustness``) on the executed
+    simulation-rate trace, never from the plan.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan to track; it must have trajectories.
+    options : TrackOptions or str or Plant, optional
+        The tracking options (default ``TrackOptions()``); a plant name or Plant in
+        their place means ``plant=`` (the older call ``track(plan, "unicycle")``).
+    mission : Mission, optional
+        Supplies the formula and regions to monitor against, and its options
+        (``TrackOptions.resolved``); without it the execution is not monitored
+        (robustness None). Needed for ``replan``.
+    **changes
+        Fields of ``TrackOptions`` to replace, e.g.
+        ``track(plan, mission=m, plant="omni", tube=0.1)``.
+
+    Returns
+    -------
+    Execution
+        Run 0's executed trajectories (simulation rate), input updates, events and
+        alarms, the online bounds at the plan samples, the offline robustness (None
+        without a mission or when interrupted) and the largest deviation from the
+        reference (m). Ctrl-C during the simulation returns the execution so far,
+        ``interrupted`` and not judged; before the first step (or during the tube
+        trigger's binding) it propagates: nothing to keep.
+
+    Raises
+    ------
+    StlplanError
+        If an option is invalid or unknown, the plan has no trajectory, ``replan`` is
+        asked without a mission, or the plan's dt is not a whole number of simulation
+        steps at ``rate``.
+    """
     if isinstance(options, (str, Plant)):      # the older call track(plan, "unicycle", ...)
         options, changes = None, {"plant": options, **changes}
     o = (options or TrackOptions()).with_(**changes).resolved(plan, mission)
@@ -397,6 +543,7 @@ def track(plan: Plan, options: TrackOptions | str | Plant | None = None, *, miss
                            f"(status {plan.status}); nothing to track")
     if o.replan and mission is None:
         raise StlplanError("replanning needs the mission (give the spec)")
+    assert o.plant is not None              # resolved() settles the plant
     p = o.plant if isinstance(o.plant, Plant) else make_plant(o.plant, **o.plant_params)
     law = make_controller(p, o.controller, **o.gains)
     trig = parse_trigger(o.trigger, 1.0 / o.rate) if isinstance(o.trigger, str) else o.trigger
@@ -485,24 +632,30 @@ def track(plan: Plan, options: TrackOptions | str | Plant | None = None, *, miss
 
 
 def _per_agent(value: Bounds, agents: tuple[str, ...], plant: Plant, which: str):
-    """A disturbance bound (on the plant's disturbed states) or a noise bound (on its
+    """Convert a disturbance or noise bound to the form SimulateOptions takes.
+
+    A disturbance bound (on the plant's disturbed states) or a noise bound (on its
     states) as SimulateOptions takes it: the number, or (agents, names) per name, the
-    names checked against the plant's (``cli_types.per_name``)."""
+    names checked against the plant's (``cli_types.per_name``).
+    """
     if not isinstance(value, Mapping):
         return float(value)
     from stlplan.cli_types import per_name
     names = (tuple(plant.state_names[i] for i in plant.disturbed) if which == "disturbance"
              else tuple(plant.state_names))
     kind = "disturbed states" if which == "disturbance" else "states"
-    return per_name(value, {a: names for a in agents}, f"--{which}",
+    return per_name(dict(value), {a: names for a in agents}, f"--{which}",
                     f"{kind} of the {plant.name} plant")
 
 
 def check_bound_names(o: TrackOptions, mission) -> None:
-    """The per-name ``disturbance`` and ``noise`` of ``o`` checked against the plant the
+    """Check the per-name bounds of ``o`` against the plant of the mission's agents.
+
+    The per-name ``disturbance`` and ``noise`` of ``o`` checked against the plant the
     mission's agents will be tracked on, before any planning (``stlplan run``); a
     StlplanError names the option and the valid names. Nothing to check while the
-    plant is known only from the plan."""
+    plant is known only from the plan.
+    """
     name = o.plant if o.plant is not None else DEFAULT_PLANT.get(mission.agents[0].model)
     if name is None or isinstance(name, Plant):
         return
@@ -513,7 +666,7 @@ def check_bound_names(o: TrackOptions, mission) -> None:
 
 
 def _bound_notes(o: TrackOptions) -> tuple[str, ...]:
-    """A note for each bound given per name (the execution records the largest)."""
+    """Return a note for each bound given per name (the execution records the largest)."""
     return tuple(f"{which} per name: " + ", ".join(f"{k}={v:g}" for k, v in value.items())
                  for which, value in (("disturbance", o.disturbance), ("noise", o.noise))
                  if isinstance(value, Mapping))
@@ -521,8 +674,11 @@ def _bound_notes(o: TrackOptions) -> tuple[str, ...]:
 
 def _first_alarm(bounds: list[tuple[float, float, float]], alarm: float | None,
                  which: str) -> tuple[float, float, float] | None:
-    """The first (t, lower, upper) of ``bounds`` whose ``which`` bound (``lower`` or
-    ``upper``) is below ``alarm``; None without an alarm threshold or when none is."""
+    """Return the first monitored sample whose bound is below the alarm threshold.
+
+    The first (t, lower, upper) of ``bounds`` whose ``which`` bound (``lower`` or
+    ``upper``) is below ``alarm``; None without an alarm threshold or when none is.
+    """
     if alarm is None:
         return None
     k = 1 if which == "lower" else 2
@@ -530,9 +686,12 @@ def _first_alarm(bounds: list[tuple[float, float, float]], alarm: float | None,
 
 
 def _interrupted_note(stop: float, end: float, bounds: list[tuple[float, float, float]]) -> str:
-    """What a Ctrl-C at time ``stop`` of a simulation to ``end`` left: the online
+    """Describe what a Ctrl-C during the simulation left.
+
+    What a Ctrl-C at time ``stop`` of a simulation to ``end`` left: the online
     monitor's last bounds (every completion of the monitored samples has a robustness
-    within them)."""
+    within them).
+    """
     note = (f"interrupted (Ctrl-C) at t = {stop:g} of {end:g}: the partial execution is "
             "not judged")
     if bounds:
@@ -557,8 +716,11 @@ def _default_plant(plan: Plan, mission) -> str:
 
 def _replan(mission, agents, plant: Plant, X: np.ndarray, t: float, notes: list[str],
             epsilon: float | None) -> Reference | None:
-    """A fresh plan of ``mission`` from the current states over the remaining horizon;
-    None (with a note) when none is found."""
+    """Plan ``mission`` again from the current states over the remaining horizon.
+
+    A fresh plan of ``mission`` from the current states over the remaining horizon;
+    None (with a note) when none is found.
+    """
     from stlplan.backends import plan as make_plan
     remaining = math.floor((mission.horizon - t) / mission.dt + 1e-9) * mission.dt
     if remaining <= 0:
@@ -590,8 +752,11 @@ def _replan(mission, agents, plant: Plant, X: np.ndarray, t: float, notes: list[
 
 
 def runs_robustness(runs: Runs, agents: tuple[str, ...], plant: Plant, mission) -> np.ndarray:
-    """The offline monitor's robustness of each run against the mission's (original)
-    formula, at the simulation rate: shape (N,)."""
+    """Return the offline monitor's robustness of each run, (N,).
+
+    The offline monitor's robustness of each run against the mission's (original)
+    formula, at the simulation rate: shape (N,).
+    """
     from stlplan.logic.robustness import robustness
     out = np.empty(runs.X.shape[1])
     for r in range(len(out)):

@@ -46,10 +46,10 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -62,6 +62,9 @@ from stlplan.results import Plan, SolverReport, Trajectory
 from stlplan.smooth import bernstein as bz
 from stlplan.smooth.vehicles import Vehicle, agent_vehicle
 from stlplan.status import Status
+
+if TYPE_CHECKING:
+    import casadi
 
 CONTINUOUS, SAMPLED = "continuous-time certified", "sampled"
 REF_SAMPLES = 20            #: reference samples per segment when reading its structure
@@ -185,6 +188,8 @@ class Transcription:
         self.counts = {"dynamics": 0, "bounds": 0, "structure": 0, "separation": 0}
         #: lifted differences (Q, agent a, agent b, segment k) of ``separate``
         self.lifted: list[tuple[Any, str, str, int]] = []
+        #: IPOPT's solution after ``solve`` (None before, or when casadi raised)
+        self.sol: casadi.OptiSol | None = None
 
     def add_agent(self, agent: Agent, T: Any = None) -> AgentVars:
         """Add agent ``agent``'s state and input curves, dynamics and bounds.
@@ -331,8 +336,9 @@ class Transcription:
                 self.opti.set_initial(Q, initial[a][0][k][:, 0:2] - initial[b][0][k][:, 0:2])
         self.opti.set_initial(self.rho, 0.0)
         self.opti.minimize(self.cost)
-        ipopt = {"print_level": 0, "sb": "yes", "max_iter": self.opt.max_iter, "tol": 1e-7,
-                 "hessian_approximation": self.opt.hessian}
+        ipopt: dict[str, int | float | str] = {
+            "print_level": 0, "sb": "yes", "max_iter": self.opt.max_iter, "tol": 1e-7,
+            "hessian_approximation": self.opt.hessian}
         if self.opt.time_limit is not None:
             ipopt["max_cpu_time"] = float(self.opt.time_limit)
         self.opti.solver("ipopt", {"print_time": False, "expand": self.opt.expand}, ipopt)
@@ -350,9 +356,15 @@ class Transcription:
     def values(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """Return the solved control points of agent ``name``: X (K, N+1, n), U (K, N+1, m)."""
         av = self.agents[name]
-        X = np.stack([np.asarray(self.sol.value(x)).reshape(self.N + 1, -1) for x in av.X])
-        U = np.stack([np.asarray(self.sol.value(u)).reshape(self.N + 1, -1) for u in av.U])
+        X = np.stack([self.value(x).reshape(self.N + 1, -1) for x in av.X])
+        U = np.stack([self.value(u).reshape(self.N + 1, -1) for u in av.U])
         return X, U
+
+    def value(self, expr: Any) -> np.ndarray:
+        """Return the solved value of the casadi expression ``expr`` (after ``solve``)."""
+        if self.sol is None:
+            raise AssertionError("Transcription.value before a solution")   # a caller's bug
+        return np.asarray(self.sol.value(expr))
 
 
 @lru_cache(maxsize=64)
@@ -388,7 +400,7 @@ def separation_rows(lib, diff, N: int):
 
 # ------------------------------------------------------------------ the reference
 
-def _region_atoms(f: ast.Formula) -> set[tuple[str, str, bool]]:
+def _region_atoms(f: ast.Formula) -> set[tuple[str | None, str, bool]]:
     """Return (agent, region, positive) of every ``in`` atom of ``f`` in negation normal form.
 
     positive False: it occurs as ``!in``.
@@ -608,7 +620,7 @@ def simulate_batch(vehicle: Vehicle, starts: np.ndarray, U: np.ndarray, T: float
     return sol.y.T.reshape(len(times), V, n).transpose(1, 0, 2)
 
 
-def certify(mission: Mission, coefficients: dict[str, np.ndarray], K: int, N: int,
+def certify(mission: Mission, coefficients: Mapping[str, np.ndarray], K: int, N: int,
             solver: str = "scip", time_limit: float | None = 30.0) -> tuple[float | None, str]:
     """Certify a lower bound of the continuous-time robustness of fixed position curves.
 
@@ -620,7 +632,7 @@ def certify(mission: Mission, coefficients: dict[str, np.ndarray], K: int, N: in
     ----------
     mission : Mission
         The mission.
-    coefficients : dict of str to numpy.ndarray
+    coefficients : mapping of str to numpy.ndarray
         Position control points (K, N+1, 2) per agent.
     K, N : int
         Segments and degree.
@@ -747,7 +759,7 @@ def refine(mission: Mission, plan: Plan, options: Any = None) -> Plan:
                     stats=stats)
     curves = {name: tr.values(name) for name in tr.agents}
     return check_refined(mission, plan.backend, curves, K, N, tr.T, opt, report, notes, stats,
-                         float(tr.sol.value(tr.rho)))
+                         float(tr.value(tr.rho)))
 
 
 def check_refined(mission: Mission, source: str, curves: dict[str, tuple[np.ndarray, np.ndarray]],
@@ -781,7 +793,6 @@ def check_refined(mission: Mission, source: str, curves: dict[str, tuple[np.ndar
         sim_trajs.append(replace(tj, states=xs))
     simulated = robustness(formula, Plan(mission.name, "sim", Status.OPTIMAL,
                                                  tuple(sim_trajs)).trace(), mission.regions)
-    vehicle_bound = None if certified is None else certified - deviation
     stats = dict(stats) | {"dense_samples_per_segment": S, "nlp_margin": margin,
                            "simulated_robustness": simulated, "sim_max_deviation": deviation,
                            "dynamics_residual_dense": residual}
@@ -792,6 +803,7 @@ def check_refined(mission: Mission, source: str, curves: dict[str, tuple[np.ndar
              f"deviation <= {deviation:.3g} m, robustness {simulated:.4g}; dynamics "
              f"residual on dense samples {residual:.3g}"]
     if certified is not None:
+        vehicle_bound = certified - deviation
         extra.append(f"certified continuous-time robustness of the curves >= {certified:.4g}"
                      + (f"; of the simulated vehicle >= {vehicle_bound:.4g}"
                         f" (certified minus deviation)" if vehicle_bound > 0 else ""))

@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from stlplan.dynamics.models import _scalar
 from stlplan.errors import StlplanError
 from stlplan.logic import ast
 from stlplan.logic.horizon import horizon_steps
@@ -217,7 +218,7 @@ class _Team:
 
     def tf_value(self, name: str) -> float:
         v = self.tf[name]
-        return float(v) if isinstance(v, float) else float(self.tr.sol.value(v))
+        return float(v) if isinstance(v, float) else float(self.tr.value(v))
 
 
 def _goal_rows(team: _Team, mission: Mission, goals: dict[str, str], names: list[str]) -> None:
@@ -431,7 +432,7 @@ def _speed_bound(mission: Mission, name: str) -> float | None:
     """
     agent = mission.agent(name)
     if agent.model == "fixed_wing":
-        return float(agent.params["speed"])
+        return _scalar(agent.params, "speed")
     if agent.model == "unicycle":
         for b in agent.input_bounds:
             if [n for _, n in b.terms] == ["v"]:
@@ -743,9 +744,9 @@ class _Certifier:
         margins = pts @ A.T - B[None, :]                  # (points, faces): a p - b
         if not inside:
             return float(np.max(np.min(margins, axis=0)))
-        low = float(np.min(-margins))
-        if low >= 0:
-            return low
+        inner = float(np.min(-margins))
+        if inner >= 0:
+            return inner
         # a control point outside: the polyhedral margin is no lower bound there (the
         # distance to a corner exceeds every face's); the distance to the convex region
         # is convex, so on the hull it is at most its largest value at a control point
