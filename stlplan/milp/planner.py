@@ -14,6 +14,7 @@ from stlplan.logic import ast
 from stlplan.logic.rewrite import nnf, scale_time
 from stlplan.logic.robustness import robustness
 from stlplan.milp.encode import AgentVars, FormulaEncoder
+from stlplan.milp.inverse import Inverse, avoided
 from stlplan.milp.halfplanes import CIRCLE_FACES
 from stlplan.milp.model import ModelBuilder, MilpModel
 from stlplan.milp.registry import SOLVERS
@@ -289,18 +290,21 @@ def _need_bounds(agent: Agent, names: tuple[str, ...], lo: np.ndarray, hi: np.nd
 
 @dataclass(frozen=True, eq=False)
 class Built:
-    """A mission's MILP and what reads its solutions: the agents' variables, the
-    relaxation binaries (``build(relax=True)``) and the encoder (its robustness
-    variable; ``violations`` under lazy avoidance)."""
+    """A mission's MILP and what reads its solutions back: the agents' variables, the
+    relaxation binaries (``build(relax=True)``), the ``Inverse`` (the robustness
+    column, the atoms' activations, lazy avoidance's ``violations``) and, under lazy
+    avoidance only, the live encoder, whose ``extend`` appends a next round's rows to
+    the model in place (None otherwise: nothing is read back from it)."""
     model: MilpModel
     agents: dict
-    encoder: FormulaEncoder
+    inverse: Inverse
     drop: np.ndarray | None = None
+    encoder: FormulaEncoder | None = None
 
     @property
     def rho(self) -> int:
         """The robustness variable's column."""
-        return self.encoder.rho
+        return self.inverse.rho
 
 
 def build(mission: Mission, margin: float, intersample: bool = True, relax: bool = False,
@@ -323,7 +327,7 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
             s = enc.holds(nnf(req.formula))
             mb.add_rows(np.array([[s[0], drop[k]]]), [1.0, 1.0], 1.0, np.inf)
         mb.add_cost(drop, 1.0)
-        return Built(mb.build(), agents, enc, drop)
+        return Built(mb.build(), agents, enc.inverse(), drop)
     rho = enc.root(nnf(mission.formula))
     w_effort = mission.objective.weight("effort")
     if w_effort:
@@ -333,7 +337,8 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
     w_time = mission.objective.weight("time")
     if w_time:
         mb.add_cost(completion_time(mb, enc, mission.horizon), w_time)
-    return Built(mb.build(), agents, enc)
+    return Built(mb.build(), agents, enc.inverse(),
+                 encoder=enc if lazy is not None else None)
 
 
 def add_effort(mb: ModelBuilder, mission: Mission, agents: dict, weight: float) -> None:
@@ -679,7 +684,7 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
                     stats=stats, settings=settings)
     plan = replace(_plan_of(mission, built, result), report=report, notes=notes, stats=stats,
                    settings=settings)
-    guarantee, why = plan_guarantee(mission, built.encoder, result.x, plan)
+    guarantee, why = plan_guarantee(mission, built.inverse, result.x, plan)
     plan = replace(plan, guarantee=guarantee, notes=plan.notes + why)
     return replace(plan, robustness=robustness(mission.formula, plan.trace(), mission.regions))
 
@@ -691,7 +696,7 @@ BOUNDED_PATH = ("single_integrator", "double_integrator")
 INTER_SAMPLE, SAMPLED = "inter-sample", "sampled"    #: of stlplan.results.GUARANTEES
 
 
-def plan_guarantee(mission: Mission, encoder: FormulaEncoder, x: np.ndarray, plan: Plan
+def plan_guarantee(mission: Mission, inverse: Inverse, x: np.ndarray, plan: Plan
                    ) -> tuple[str, tuple[str, ...]]:
     """(guarantee, notes) of the plan made of solution ``x``. INTER_SAMPLE when every
     avoidance atom of the encoded formula (each ``!in(O)`` and ``dist(a, b) >= d``) has
@@ -704,9 +709,9 @@ def plan_guarantee(mission: Mission, encoder: FormulaEncoder, x: np.ndarray, pla
     seen); and the claim is then re-checked on the path itself (``_path_violations``),
     a failure noted. SAMPLED otherwise, and when the formula avoids nothing (the other
     atoms, ``in(A)`` among them, are checked at the samples only)."""
-    avoid = [f for f in encoder.memo if (isinstance(f, ast.Not) and isinstance(
-        f.child, ast.InRegion)) or (isinstance(f, ast.Dist) and f.op in (">=", ">"))]
-    if not encoder.intersample or not avoid:
+    avoid = [f for f in inverse.atoms if avoided(f) is not None
+             or (isinstance(f, ast.Dist) and f.op in (">=", ">"))]
+    if not inverse.intersample or not avoid:
         return SAMPLED, ()
 
     def bounded(agent: str) -> bool:
@@ -723,7 +728,7 @@ def plan_guarantee(mission: Mission, encoder: FormulaEncoder, x: np.ndarray, pla
             ok = region.obstacle and bounded(f.child.agent) and on_samples(region.closed)
         if not ok:
             return SAMPLED, ()
-    bad = _path_violations(mission, encoder, x, plan, avoid)
+    bad = _path_violations(mission, inverse, x, plan, avoid)
     if bad:
         return SAMPLED, (f"inter-sample check: the continuous path breaks {bad}; the plan "
                          "holds at its samples only (please report this)",)
@@ -757,7 +762,7 @@ def continuous_path(mission: Mission, plan: Plan, points: int = PATH_POINTS
     return times, out
 
 
-def _path_violations(mission: Mission, encoder: FormulaEncoder, x: np.ndarray, plan: Plan,
+def _path_violations(mission: Mission, inverse: Inverse, x: np.ndarray, plan: Plan,
                      avoid: list) -> str:
     """The first avoidance atom (as text) that the continuous path (``continuous_path``)
     breaks on a step [t, t + 1] from a sample t that the solution relies on it at
@@ -768,7 +773,7 @@ def _path_violations(mission: Mission, encoder: FormulaEncoder, x: np.ndarray, p
     samples = np.arange(mission.steps) * mission.dt
     rely = np.zeros(len(times), bool)
     for f in avoid:
-        used = x[encoder.memo[f]][:-1] > 1e-6
+        used = x[inverse.atoms[f]][:-1] > 1e-6
         if isinstance(f, ast.Not):
             used &= mission.regions[f.child.region].present(samples)
         on = np.flatnonzero(used)                                  # steps [t, t + 1]
@@ -817,12 +822,11 @@ def crowding(mission: Mission, built: Built) -> float:
     """The share of the workspace's area that the regions the formula avoids (``!in``)
     cover, each at its place at t = 0 (0 when it avoids none)."""
     from shapely.ops import unary_union
-    avoided = {f.child.region for f in built.encoder.memo
-               if isinstance(f, ast.Not) and isinstance(f.child, ast.InRegion)}
-    if not avoided:
+    regions = {a.atom.child.region for a in built.inverse.avoid}
+    if not regions:
         return 0.0
     ws = mission.workspace.polygon
-    cover = unary_union([mission.regions[r].shape.polygon for r in sorted(avoided)])
+    cover = unary_union([mission.regions[r].shape.polygon for r in sorted(regions)])
     return float(cover.intersection(ws).area / ws.area)
 
 
@@ -845,7 +849,7 @@ def _solve(mission: Mission, margin: float, opts: MilpOptions) -> _Run:
     # (with nothing to avoid it is the eager one already); eager asked for: built so
     built = build(mission, margin, opts.intersample) if first is None else _all_avoided(first)
     if first is None:                      # eager asked for: its measures, for the stats
-        pairs, crowd = built.encoder.avoidance_pairs(), crowding(mission, built)
+        pairs, crowd = built.inverse.pairs, crowding(mission, built)
     build_seconds = time.perf_counter() - t0
     result = solve(built.model, opts.solver, _solve_options(opts))
     return _Run(built, result, build_seconds, "eager", 1, (), pairs, crowd,
@@ -857,12 +861,12 @@ def _all_avoided(first: Built) -> Built:
     the eager model's rows, appended (``FormulaEncoder.extend``) instead of a second
     build of the whole mission."""
     enc = first.encoder
-    full = {f: np.ones(enc.N + 1, bool) for f in enc.memo
-            if isinstance(f, ast.Not) and isinstance(f.child, ast.InRegion)}
+    assert enc is not None, "lazy's first model keeps its encoder"
+    full = {a.atom: np.ones(enc.N + 1, bool) for a in first.inverse.avoid}
     if not full:
         return first
     enc.extend(full)
-    return replace(first, model=enc.mb.build())
+    return replace(first, model=enc.mb.build(), inverse=enc.inverse(), encoder=None)
 
 
 def auto_avoidance(mission: Mission, first: Built) -> tuple[str, int, float]:
@@ -871,7 +875,7 @@ def auto_avoidance(mission: Mission, first: Built) -> tuple[str, int, float]:
     least CROWDED of the workspace, or when eager's avoidance binaries (``pairs``, one
     per half-plane and sample) number at most PAIRS_PER_BINARY per binary or SOS1
     member of ``first``; lazy otherwise; eager when nothing is avoided (one model)."""
-    pairs = first.encoder.avoidance_pairs()
+    pairs = first.inverse.pairs
     crowd = crowding(mission, first)
     rest = first.model.num_binaries + sum(len(g) for g in first.model.sos1)
     eager = pairs == 0 or crowd >= CROWDED or pairs <= PAIRS_PER_BINARY * rest
@@ -942,7 +946,7 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions, first: Bui
         solve_seconds += result.seconds
         nodes += int(result.stats.get("nodes", 0))
         iterations += int(result.stats.get("lp_iterations", 0))
-        bad = built.encoder.violations(result.x) if result.x is not None else {}
+        bad = built.inverse.violations(result.x) if result.x is not None else {}
         stopped = result.status is Status.INTERRUPTED or (left is not None
                                                           and left <= result.seconds)
         if not bad or stopped:
@@ -953,9 +957,9 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions, first: Bui
             grow[f][1:] |= mask[:-1]
             grow[f][:-1] |= mask[1:]
     if bad:              # out of time or Ctrl-C, with a best solution that enters one
-        result = _best_avoiding(result, built.encoder)
+        result = _best_avoiding(result, built.inverse)
     result = replace(result, seconds=solve_seconds)
-    encoded = sum(int(m.sum()) for m in (built.encoder.lazy or {}).values())
+    encoded = sum(int(m.sum()) for m in (built.inverse.lazy or {}).values())
     notes: tuple[str, ...] = (f"lazy avoidance: {rounds} round(s); avoided regions encoded "
                               f"at {encoded} (region, sample) pairs",)
     if result.status is Status.INTERRUPTED and result.x is None and bad:
@@ -969,14 +973,14 @@ def _solve_lazily(mission: Mission, margin: float, opts: MilpOptions, first: Bui
                 lp_iterations=iterations)
 
 
-def _best_avoiding(result: SolveResult, encoder: FormulaEncoder) -> SolveResult:
+def _best_avoiding(result: SolveResult, inverse: Inverse) -> SolveResult:
     """``result``, a lazy round stopped (Ctrl-C, time limit) with a best solution that
     enters an avoided region, with its best pooled solution that enters none in its place
     (a plan of the eager model, not proved optimal), or with no solution when none does.
     The gap is relative to that solution's objective."""
     status = Status.INTERRUPTED if result.status is Status.INTERRUPTED else Status.TIME_LIMIT
     for obj, x in result.pool:
-        if not encoder.violations(x):
+        if not inverse.violations(x):
             gap = (abs(obj - result.bound) / max(abs(obj), 1e-9)
                    if result.bound is not None and np.isfinite(result.bound) else None)
             return replace(result, status=status, x=x, objective=obj, gap=gap)
@@ -989,9 +993,11 @@ def _next_round(mission: Mission, margin: float, opts: MilpOptions, built: Built
     also encoded at the samples of ``grow``; ``in_place``: appended to ``built``'s own
     model (its columns and rows keep their indices), else built anew."""
     if in_place:
-        built.encoder.extend(grow)
-        return replace(built, model=built.encoder.mb.build())
-    masks = dict(built.encoder.lazy or {})
+        enc = built.encoder
+        assert enc is not None, "a lazy round's model keeps its encoder"
+        enc.extend(grow)
+        return replace(built, model=enc.mb.build(), inverse=enc.inverse())
+    masks = dict(built.inverse.lazy or {})
     for f, mask in grow.items():
         masks[f] = masks.get(f, np.zeros_like(mask)) | mask
     return build(mission, margin, opts.intersample, lazy=masks)

@@ -249,18 +249,18 @@ def test_a_stopped_lazy_round_keeps_its_best_pooled_solution_that_avoids_every_r
     m = loads_mission(_doors(False))
     first = build(m, MARGIN, lazy={})
     through = solve(first.model, "scip", SolveOptions(threads=1))
-    assert through.status == Status.OPTIMAL and first.encoder.violations(through.x)
+    assert through.status == Status.OPTIMAL and first.inverse.violations(through.x)
     around = solve(_all_avoided(build(m, MARGIN, lazy={})).model, "scip",
                    SolveOptions(threads=1))
     x = around.x[:first.model.num_vars]               # the first model's columns first
-    assert not first.encoder.violations(x)
+    assert not first.inverse.violations(x)
     stopped = SolveResult(Status.INTERRUPTED, through.x, through.objective, through.bound,
                           0.0, 1.0, "scip",
                           pool=((through.objective, through.x), (around.objective, x)))
-    kept = _best_avoiding(stopped, first.encoder)
+    kept = _best_avoiding(stopped, first.inverse)
     assert kept.status == Status.INTERRUPTED and np.array_equal(kept.x, x)
     assert kept.objective == around.objective
     assert kept.gap is not None and kept.gap >= 0
     none = _best_avoiding(replace(stopped, status=Status.TIME_LIMIT,
-                                  pool=stopped.pool[:1]), first.encoder)
+                                  pool=stopped.pool[:1]), first.inverse)
     assert none.status == Status.TIME_LIMIT and none.x is None and none.objective is None

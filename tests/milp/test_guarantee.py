@@ -115,10 +115,10 @@ def test_the_claim_is_rechecked_on_the_path():
     built = build(m, MARGIN, True)
     r = solve(built.model, "scip", SolveOptions(threads=1))
     honest = _plan_of(m, built, r)
-    assert plan_guarantee(m, built.encoder, r.x, honest) == (INTER_SAMPLE, ())
+    assert plan_guarantee(m, built.inverse, r.x, honest) == (INTER_SAMPLE, ())
     cutting = plan(m, margin=MARGIN, threads=1, intersample=False)
     assert _deepest(m, cutting) > 1e-3
-    claim, notes = plan_guarantee(m, built.encoder, r.x,
+    claim, notes = plan_guarantee(m, built.inverse, r.x,
                                   replace(honest, trajectories=cutting.trajectories))
     assert claim == SAMPLED and "inter-sample check" in notes[0]
 
@@ -142,7 +142,7 @@ def test_a_quadrotor_plan_is_sampled_only():
     m = load_mission(SPECS / "task1.stl")
     built = build(m, MARGIN, True, lazy={})
     x = np.zeros(built.model.num_vars)
-    assert plan_guarantee(m, built.encoder, x, None) == (SAMPLED, ())
+    assert plan_guarantee(m, built.inverse, x, None) == (SAMPLED, ())
 
 
 def test_a_door_that_appears_at_the_next_sample_is_not_a_false_alarm():

@@ -1,0 +1,48 @@
+"""Robustness bounds of a formula by interval arithmetic (part of ``FormulaEncoder``,
+stlplan/milp/encode.py): rho is bounded above by the formula's bound (a region's
+half-width, min over ``&``, max over ``|``), which lets the solver prove optimality
+where it is attained and sizes every big-M."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from stlplan.logic import ast
+from stlplan.milp.atoms import DIST_FACES, AtomRows
+
+
+class RobustnessBounds(AtomRows):
+    """``bounds(f)``: (least, greatest) robustness f can have over the state box."""
+
+    bounds_memo: dict[ast.Formula, tuple[float, float]]
+
+    def bounds(self, f: ast.Formula) -> tuple[float, float]:
+        if f not in self.bounds_memo:
+            self.bounds_memo[f] = self._bounds(f)
+        return self.bounds_memo[f]
+
+    def _bounds(self, f: ast.Formula) -> tuple[float, float]:
+        match f:
+            case ast.Const(v):
+                return (self.diameter, self.diameter) if v else (-self.diameter, -self.diameter)
+            case ast.LinPred(terms, op, rhs):
+                coefs, lbs, ubs, _ = self._linear(terms, op)
+                sign = 1.0 if op in (">=", ">") else -1.0
+                return (float(np.sum(np.where(coefs > 0, coefs * lbs, coefs * ubs))) - sign * rhs,
+                        float(np.sum(np.where(coefs > 0, coefs * ubs, coefs * lbs))) - sign * rhs)
+            case ast.InRegion(name, _, buffer):
+                sb = self.m.regions[name].shape.bounds()
+                return -self.diameter, max(0.0, 0.5 * min(sb[2] - sb[0], sb[3] - sb[1]) + buffer)
+            case ast.Not(ast.InRegion(name, _, buffer)):
+                sb = self.m.regions[name].shape.bounds()
+                return -max(0.0, 0.5 * min(sb[2] - sb[0], sb[3] - sb[1]) + buffer), self.diameter
+            case ast.Dist(_, _, op, d):
+                if op in (">=", ">"):
+                    return -d, self.diameter - d
+                return d - self.diameter / np.cos(np.pi / DIST_FACES), d
+            case ast.And(args) | ast.Or(args):
+                kids = [self.bounds(a) for a in args]
+                pick = min if isinstance(f, ast.And) else max
+                return pick(k[0] for k in kids), pick(k[1] for k in kids)
+        kids = [self.bounds(c) for c in ast.children(f)]
+        return min(k[0] for k in kids), max(k[1] for k in kids)
