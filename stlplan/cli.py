@@ -365,32 +365,16 @@ def _offline_trace(path: str):
 
 
 def cmd_monitor(args) -> int:
+    """Run ``stlplan monitor``: the verdict of a formula on a trace, by the monitor."""
     from stlplan.errors import StlplanError
-    from stlplan.logic.parser import parse_formula
-    from stlplan.logic.printer import to_text
-    from stlplan.logic.robustness import Policy, Verdict, evaluate, robustness_signal
+    from stlplan.logic.robustness import Policy, Verdict, evaluate
 
-    if args.formula is not None:          # [SPEC] TRACE, or the old TRACE --spec SPEC
-        if len(args.paths) not in (1, 2) or (len(args.paths) == 2 and args.spec):
-            raise StlplanError("with --formula, give [SPEC.stl] TRACE.csv")
-        trace_path, spec = args.paths[-1], args.paths[0] if len(args.paths) == 2 else args.spec
-    else:
-        if len(args.paths) != 2 or args.spec:
-            raise StlplanError("give SPEC.stl TRACE.csv, or --formula F [SPEC.stl] TRACE.csv")
-        spec, trace_path = args.paths
+    spec, trace_path = _monitor_paths(args)
     mission = None
     if spec:
         from stlplan.mission.loader import load_mission
         mission = load_mission(spec)
-    if args.formula is not None:
-        dialect = args.dialect or (mission.dialect if mission else "STL")
-        formula = parse_formula(args.formula, dialect)
-        if mission:
-            from stlplan.mission.loader import resolve_formula
-            formula = resolve_formula(mission, formula)
-    else:
-        assert mission is not None          # without --formula the SPEC is required above
-        formula = mission.formula
+    formula = _monitor_formula(args, mission)
     regions = dict(mission.regions) if mission else None
     if args.online:
         return _monitor_online(args, formula, regions, trace_path)
@@ -399,6 +383,51 @@ def cmd_monitor(args) -> int:
     trace = _offline_trace(trace_path)
     policy = Policy.of(args.policy)
     result = evaluate(formula, trace, regions, policy, args.tolerance)
+    print("\n".join(_monitor_lines(args, formula, trace, trace_path, regions, policy, result)))
+    if result.boundary:
+        print(f"warning: |robustness| = {_num(abs(result.robustness))} <= tolerance "
+              f"{_num(args.tolerance)}: the verdict is on the boundary and a small change "
+              "of the trace could flip it", file=sys.stderr)
+    _monitor_outputs(args, formula, trace, trace_path, spec, regions, policy, result)
+    return {Verdict.SATISFIED: EXIT_OK, Verdict.VIOLATED: EXIT_NO,
+            Verdict.UNKNOWN: EXIT_UNKNOWN}[result.verdict]
+
+
+def _monitor_paths(args) -> tuple[str | None, str]:
+    """Return (SPEC or None, TRACE) from monitor's paths: SPEC TRACE, or with
+    ``--formula`` [SPEC] TRACE (or the old TRACE --spec SPEC)."""
+    from stlplan.errors import StlplanError
+    if args.formula is not None:
+        if len(args.paths) not in (1, 2) or (len(args.paths) == 2 and args.spec):
+            raise StlplanError("with --formula, give [SPEC.stl] TRACE.csv")
+        return args.paths[0] if len(args.paths) == 2 else args.spec, args.paths[-1]
+    if len(args.paths) != 2 or args.spec:
+        raise StlplanError("give SPEC.stl TRACE.csv, or --formula F [SPEC.stl] TRACE.csv")
+    return args.paths[0], args.paths[1]
+
+
+def _monitor_formula(args, mission):
+    """Return the formula monitor judges: ``--formula`` (parsed in the mission's dialect,
+    its names resolved against the mission) or the mission's formula."""
+    from stlplan.logic.parser import parse_formula
+    if args.formula is None:
+        assert mission is not None          # without --formula the SPEC is required
+        return mission.formula
+    formula = parse_formula(args.formula, args.dialect or (mission.dialect if mission
+                                                           else "STL"))
+    if mission:
+        from stlplan.mission.loader import resolve_formula
+        formula = resolve_formula(mission, formula)
+    return formula
+
+
+def _monitor_lines(args, formula, trace, trace_path: str, regions, policy,
+                   result) -> list[str]:
+    """Return the lines monitor prints: formula, trace, policy, robustness (with the
+    bounds of a weak/strong policy), the verdict, and with ``--explain`` the critical
+    path."""
+    from stlplan.logic.printer import to_text
+    from stlplan.logic.robustness import Policy
     out = [f"formula    {to_text(formula)}",
            f"trace      {trace_path}: {len(trace)} samples, dt = {_num(trace.dt)}, "
            f"signals {', '.join(trace.signals)}",
@@ -415,35 +444,38 @@ def cmd_monitor(args) -> int:
         for step in explain(formula, trace, regions):
             out.append(f"  t = {_num(step.time):>8}  rho = {_num(step.value):>10}  "
                        f"{to_text(step.formula)}")
-    print("\n".join(out))
-    if result.boundary:
-        print(f"warning: |robustness| = {_num(abs(result.robustness))} <= tolerance "
-              f"{_num(args.tolerance)}: the verdict is on the boundary and a small change "
-              "of the trace could flip it", file=sys.stderr)
+    return out
+
+
+def _monitor_outputs(args, formula, trace, trace_path: str, spec: str | None, regions,
+                     policy, result) -> None:
+    """Write monitor's files: the JSON report (``-o``), the robustness signal CSV
+    (``--signal``) and the plot (``--plot``), each naming the trace and spec as inputs."""
+    if not (args.output or args.signal or args.plot):
+        return
+    from stlplan.io import dumps_json, write_atomic
+    from stlplan.logic.printer import to_text
+    from stlplan.logic.robustness import robustness_signal
     inputs = tuple(p for p in (trace_path, spec) if p)
     if args.output:
-        from stlplan.io import dumps_json, write_atomic
         write_atomic(args.output, dumps_json({
             "schema": "stlplan.monitor/1", "formula": to_text(formula),
             "trace": str(trace_path), "samples": len(trace), "dt": trace.dt,
             "policy": policy.value, "robustness": result.robustness, "lower": result.lower,
             "upper": result.upper, "verdict": result.verdict.value,
             "boundary": result.boundary}), inputs)
-    if args.signal or args.plot:
-        rho = robustness_signal(formula, trace, regions, policy)
+    if not (args.signal or args.plot):
+        return
+    rho = robustness_signal(formula, trace, regions, policy)
     if args.signal:
-        from stlplan.io import write_atomic
         times = trace.times[: len(rho)].tolist()
         body = "time,robustness\n" + "".join(
             f"{t!r},{r!r}\n" for t, r in zip(times, rho.tolist(), strict=True))
         write_atomic(args.signal, body, inputs)
     if args.plot:
-        from stlplan.io import write_atomic
         from stlplan.plot import monitor_figure
         write_atomic(args.plot, monitor_figure(trace.times, trace.signals, rho,
                                                to_text(formula)), inputs)
-    return {Verdict.SATISFIED: EXIT_OK, Verdict.VIOLATED: EXIT_NO,
-            Verdict.UNKNOWN: EXIT_UNKNOWN}[result.verdict]
 
 
 def _monitor_online(args, formula, regions, trace_path: str) -> int:
@@ -515,9 +547,9 @@ _CERTIFIER = {"milp": "MILP", "bernstein": "Bezier MILP, in continuous time,",
 
 
 def cmd_plan(args) -> int:
+    """Run ``stlplan plan``: plan, print the summary, write the outputs, say why."""
     from stlplan.backends import plan_with
     from stlplan.cli_args import plan_options
-    from stlplan.io import write_atomic
     from stlplan.mission.loader import load_mission
     from stlplan.mission.overrides import overrides
 
@@ -532,6 +564,15 @@ def cmd_plan(args) -> int:
     finally:
         if progress:
             progress.close()
+    print("\n".join(_plan_lines(args, m, p)))
+    if p.trajectories:
+        _plan_outputs(args, m, p)
+    return _plan_outcome(m, p)
+
+
+def _plan_lines(args, m, p) -> list[str]:
+    """Return the summary plan prints: backend, status, model size, objective, and for a
+    plan with trajectories the monitor's robustness, verdict, guarantee and warnings."""
     r = p.report
     out = [f"mission    {m.name}  ({args.spec})",
            f"backend    {p.backend}" + (f" ({r.solver})" if r else ""), f"status     {p.status}"]
@@ -556,22 +597,33 @@ def cmd_plan(args) -> int:
         out.append(f"guarantee  {p.guarantee}")
         from stlplan.logic.horizon_cut import horizon_warnings
         out += [f"warning    {w}" for w in horizon_warnings(m, p)]
-    print("\n".join(out))
+    return out
+
+
+def _plan_outputs(args, m, p) -> None:
+    """Write plan's files for a plan with trajectories: JSON (``-o``), CSV, and the
+    workspace, time and control-point figures."""
+    from stlplan.io import write_atomic
     inputs = (args.spec,)
-    if p.trajectories:
-        if args.output:
-            write_atomic(args.output, p.to_json(), inputs)
-        if args.csv:
-            write_atomic(args.csv, p.trace().to_csv(), inputs)
-        if args.plot:
-            from stlplan.plot import plan_figure
-            write_atomic(args.plot, plan_figure(m, p), inputs)
-        if args.plot_time:
-            from stlplan.plot import time_figure
-            write_atomic(args.plot_time, time_figure(m, p), inputs)
-        if args.plot_control_points:
-            from stlplan.smooth.figure import control_figure
-            write_atomic(args.plot_control_points, control_figure(m, p), inputs)
+    if args.output:
+        write_atomic(args.output, p.to_json(), inputs)
+    if args.csv:
+        write_atomic(args.csv, p.trace().to_csv(), inputs)
+    if args.plot:
+        from stlplan.plot import plan_figure
+        write_atomic(args.plot, plan_figure(m, p), inputs)
+    if args.plot_time:
+        from stlplan.plot import time_figure
+        write_atomic(args.plot_time, time_figure(m, p), inputs)
+    if args.plot_control_points:
+        from stlplan.smooth.figure import control_figure
+        write_atomic(args.plot_control_points, control_figure(m, p), inputs)
+
+
+def _plan_outcome(m, p) -> int:
+    """Print why a plan is not a plain success (infeasible, stopped early, violated by
+    the monitor) and its notes; return the exit code (``Plan.exit_code``)."""
+    r = p.report
     if p.status is Status.INFEASIBLE and p.backend == "bernstein":
         print("stlplan plan: no piecewise Bezier plan of this segmentation is certified in "
               "continuous time (the encoding is conservative: this does not prove that no "

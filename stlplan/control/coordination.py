@@ -481,7 +481,10 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0,
 
     Virtual-time coordination over the mission's ``network`` block (this module's
     docstring); the verdict (``CoordinationResult.verdict``) comes from the monitor on
-    the executed trajectories.
+    the executed trajectories. The stages: the schedule of arrivals and the clock
+    (``_Schedule``), the realised network, the initial team state (``_initial_team``),
+    the simulation loop (``_simulate``), then the arrivals, the monitor and the notes
+    (``_result``).
 
     Parameters
     ----------
@@ -531,44 +534,231 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0,
     """
     net = _network(mission)
     names = tuple(a.name for a in mission.agents)
+    plan = _in_mission_order(plan, names)
+    plant = _plant(mission)
+    coord = net.coordination
+    leader = names.index(coord.leader) if coord.leader else None
+    r = pace or (lambda t: coord.pace)
+    sched = _Schedule.of(mission, plan_paths(plan), r, arrive_tol, settle, gains.h)
+    net_steps = sched.steps // sched.sub
+    top = drop_links(realise(net, names, mission.dt, net_steps,
+                             seed=None if net.dropout == 0 or net.seed else seed), dropouts)
+    window = default_window(net, mission.dt)
+    report = analyse(top, min(window, net_steps * mission.dt), gains.a, gains.b)
+    x, gam = _initial_team(plant, plan, gamma0)
+    bound, axes = disturbance_bounds(mission, disturbance)
+    draw = _disturbance_draw(bound, axes, seed, sched.h, len(names), disturbance_signal)
+    run = _simulate(plant, sched, top, gains, x, gam, leader, r, trigger, draw)
+    return _result(mission, plant, sched, run, top, report, r, arrive_tol, bound, trigger)
+
+
+def _in_mission_order(plan: Plan, names: tuple[str, ...]) -> Plan:
+    """Return ``plan`` with its trajectories in the order of the mission's agents ``names``.
+
+    Every later array is indexed by agent in the mission's order.
+
+    Raises
+    ------
+    StlplanError
+        If the plan's agents are not the mission's.
+    """
     by_agent = {tr.agent: tr for tr in plan.trajectories}
     if set(by_agent) != set(names):
         raise StlplanError(f"the plan's agents ({', '.join(by_agent)}) are not the mission's "
                            f"({', '.join(names)})")
-    plan = Plan(plan.mission, plan.backend, plan.status, tuple(by_agent[a] for a in names))
-    plant = _plant(mission)
-    paths = plan_paths(plan)
-    n = len(names)
-    coord = net.coordination
-    leader = names.index(coord.leader) if coord.leader else None
-    r = pace or (lambda t: coord.pace)
-    planned = planned_arrivals(mission, paths, arrive_tol)
-    targets = target_arrivals(mission, planned)
-    scale = np.where(targets > 0, planned / np.maximum(targets, 1e-12), 1.0)
+    return Plan(plan.mission, plan.backend, plan.status, tuple(by_agent[a] for a in names))
 
-    g = gains
-    h = g.h
-    t_end = max(float(targets.max()) / max(r(0.0), 1e-6) + settle, mission.horizon)
-    sub = max(1, round(mission.dt / h))
-    h = mission.dt / sub
-    steps = math.ceil(t_end / mission.dt) * sub
-    net_steps = steps // sub
-    top = drop_links(realise(net, names, mission.dt, net_steps,
-                             seed=None if net.dropout == 0 or net.seed else seed), dropouts)
-    window = default_window(net, mission.dt)
-    report = analyse(top, min(window, net_steps * mission.dt), g.a, g.b)
 
-    # states
+@dataclass(frozen=True)
+class _Schedule:
+    """How each agent's virtual time maps onto its plan, and the simulated clock.
+
+    An agent's plan time is ``scale * gamma`` until its virtual time reaches its target
+    arrival ``targets`` (plan time ``planned``), then ``planned + (gamma - targets)``,
+    so that gamma = target is the moment it arrives (module docstring). The clock:
+    ``sub`` integration steps of ``h`` time units per mission step, ``steps`` in all,
+    covering ``t_end`` (the last target arrival at the initial pace plus ``settle``,
+    at least the mission's horizon). Arrays are (n,) in the mission's agent order.
+    """
+
+    paths: Paths
+    planned: np.ndarray
+    targets: np.ndarray
+    scale: np.ndarray
+    h: float
+    sub: int
+    steps: int
+    t_end: float
+
+    @staticmethod
+    def of(mission: Mission, paths: Paths, pace: Callable[[float], float],
+           arrive_tol: float, settle: float, h: float) -> _Schedule:
+        """Return the schedule of ``mission`` along ``paths``.
+
+        Parameters
+        ----------
+        mission : Mission
+            The mission (its ``coordinate`` statement, ``dt`` and horizon).
+        paths : Paths
+            The planned paths, in the mission's agent order.
+        pace : callable
+            The leader's pace r(t) (virtual time units per time unit).
+        arrive_tol : float
+            Distance (m) within which a planned path counts as arrived.
+        settle : float
+            Time units simulated after the last target arrival.
+        h : float
+            The requested integration step (time units), rounded to divide ``dt``.
+
+        Returns
+        -------
+        _Schedule
+            The arrivals, the time scaling and the clock.
+        """
+        planned = planned_arrivals(mission, paths, arrive_tol)
+        targets = target_arrivals(mission, planned)
+        scale = np.where(targets > 0, planned / np.maximum(targets, 1e-12), 1.0)
+        t_end = max(float(targets.max()) / max(pace(0.0), 1e-6) + settle, mission.horizon)
+        sub = max(1, round(mission.dt / h))
+        steps = math.ceil(t_end / mission.dt) * sub
+        return _Schedule(paths, planned, targets, scale, mission.dt / sub, sub, steps, t_end)
+
+    def reference(self, gam: np.ndarray, rate: np.ndarray, acc_g: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Return the references at virtual times ``gam`` moving at ``rate``, ``acc_g``.
+
+        Parameters
+        ----------
+        gam, rate, acc_g : numpy.ndarray
+            Virtual times (n,), their rates and accelerations.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            Position (n, 2) in m, velocity (m/time unit) and acceleration of the
+            references (zero once a path has ended), and dp/dgamma (n, 2).
+        """
+        before = gam <= self.targets
+        s = np.where(before, self.scale * gam, self.planned + (gam - self.targets))
+        ds = np.where(before, self.scale, 1.0)
+        last = (self.paths.pos.shape[1] - 1) * self.paths.dt
+        s = np.clip(s, 0.0, last)
+        p, v, a = self.paths.at(s)
+        ended = (s >= last)[:, None]
+        sdot = (ds * rate)[:, None]
+        vr = np.where(ended, 0.0, v * sdot)
+        ar = np.where(ended, 0.0, a * sdot**2 + v * (ds * acc_g)[:, None])
+        return p, vr, ar, v * ds[:, None]
+
+
+def _initial_team(plant: Plant, plan: Plan, gamma0: np.ndarray | None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Return the vehicles' initial states (n, plant.n) and virtual times (n,).
+
+    Each state is the plan's first sample of the plant's state names (0 for a state
+    the plan does not have); the virtual times are ``gamma0``, by default 0.
+
+    Raises
+    ------
+    StlplanError
+        If ``gamma0`` is not one finite virtual time per agent.
+    """
+    n = len(plan.trajectories)
     x = np.zeros((n, plant.n))
-    for i, a in enumerate(names):
-        tr = by_agent[a]
+    for i, tr in enumerate(plan.trajectories):
         for j, s in enumerate(plant.state_names):
             x[i, j] = tr.states[0, tr.state_names.index(s)] if s in tr.state_names else 0.0
     gam = np.zeros(n) if gamma0 is None else np.asarray(gamma0, float).copy()
     if gam.shape != (n,) or not np.all(np.isfinite(gam)):
         raise StlplanError(f"gamma0 needs one finite virtual time per agent ({n}), got "
                            f"{gam.shape}")
-    bound, axes = disturbance_bounds(mission, disturbance)
+    return x, gam
+
+
+def _disturbance_draw(bound: float, axes: np.ndarray | None, seed: int, h: float, n: int,
+                      signal: DisturbanceSignal | None) -> Callable[[int], np.ndarray]:
+    """Return w at integration step k, (n, 2): the seeded draws or an explicit signal.
+
+    The seeded draws (``simulate.Disturbance``) are held for one time unit.
+
+    Raises
+    ------
+    StlplanError
+        If ``signal`` is not for one run of ``n`` agents with 2 components.
+    """
+    draw = Disturbance(bound, seed, hold=max(1, round(1.0 / h)), axes=axes).sampler(n, 2)
+    if signal is None:
+        return draw
+    shape = signal.values.shape
+    if shape[:2] != (1, n) or shape[3] != 2:
+        raise StlplanError(f"a disturbance signal for {n} agents needs values (1, {n}, "
+                           f"knots, 2), got {shape}")
+    return lambda k: signal.at(k * h)[0]
+
+
+@dataclass(frozen=True)
+class _Run:
+    """What the simulation loop recorded, up to the last step reached.
+
+    ``times`` (steps + 1,), virtual times ``G`` and rates ``GR`` (steps + 1, n), states
+    ``X`` (steps + 1, n, plant.n), inputs ``U`` (steps, n, plant.m), path errors
+    ``PE`` (m), the ``messages`` broadcast and whether a Ctrl-C ended it early.
+    """
+
+    times: np.ndarray
+    G: np.ndarray
+    GR: np.ndarray
+    X: np.ndarray
+    U: np.ndarray
+    PE: np.ndarray
+    messages: int
+    interrupted: bool
+
+    @property
+    def steps(self) -> int:
+        """Return the number of integration steps simulated."""
+        return len(self.times) - 1
+
+
+def _simulate(plant: Plant, sched: _Schedule, top: Topology, g: Gains, x: np.ndarray,
+              gam: np.ndarray, leader: int | None, r: Callable[[float], float],
+              trigger: float | None, draw: Callable[[int], np.ndarray]) -> _Run:
+    """Integrate the virtual times and the vehicles over the schedule's clock.
+
+    One vectorised step per integration step: broadcast (periodic, or when gamma
+    leaves the neighbours' prediction by more than ``trigger``), the coordination law
+    on what each agent heard (module docstring), the tracking law, RK4 on the plant.
+    A Ctrl-C keeps the steps reached (re-raised before one mission sample).
+
+    Parameters
+    ----------
+    plant : Plant
+        The team plant (``_plant``).
+    sched : _Schedule
+        Arrivals, time scaling and clock.
+    top : Topology
+        The realised network, one adjacency per mission step.
+    g : Gains
+        Gains of the law and the followers.
+    x, gam : numpy.ndarray
+        Initial states (n, plant.n) and virtual times (n,).
+    leader : int or None
+        Index of the leader (leader-follower variant), None: every agent paced.
+    r : callable
+        The pace r(t).
+    trigger : float or None
+        Event-triggered threshold (virtual time units); None: periodic broadcast.
+    draw : callable
+        The disturbance at integration step k, (n, 2).
+
+    Returns
+    -------
+    _Run
+        The recorded steps.
+    """
+    n, h, sub, steps = len(gam), sched.h, sched.sub, sched.steps
+    net_steps = steps // sub
+    reference = sched.reference
     rate = np.ones(n)             # nominal pace; a leader starts at its own
     chi = np.ones(n)
     if leader is not None:
@@ -580,13 +770,6 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0,
     est_t = np.zeros((n, n))
     sent_v, sent_r, sent_t = gam.copy(), rate.copy(), np.zeros(n)
     messages = 0
-    draw = Disturbance(bound, seed, hold=max(1, round(1.0 / h)), axes=axes).sampler(n, 2)
-    if disturbance_signal is not None:
-        shape = disturbance_signal.values.shape
-        if shape[:2] != (1, n) or shape[3] != 2:
-            raise StlplanError(f"a disturbance signal for {n} agents needs values (1, {n}, "
-                               f"knots, 2), got {shape}")
-        draw = lambda k: disturbance_signal.at(k * h)[0]  # noqa: E731
     kp = g.kp
     pd = DoubleIntegratorPD(plant, g.kp, g.kd) if plant.n == 4 else None
     no_heading = np.zeros(n)
@@ -596,18 +779,6 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0,
     X = np.zeros((steps + 1, n, plant.n))
     U = np.zeros((steps, n, plant.m))
     PE = np.zeros((steps + 1, n))
-
-    def reference(gam, rate, acc_g):
-        before = gam <= targets
-        s = np.where(before, scale * gam, planned + (gam - targets))
-        ds = np.where(before, scale, 1.0)
-        s = np.clip(s, 0.0, (paths.pos.shape[1] - 1) * paths.dt)
-        p, v, a = paths.at(s)
-        ended = (s >= (paths.pos.shape[1] - 1) * paths.dt)[:, None]
-        sdot = (ds * rate)[:, None]
-        vr = np.where(ended, 0.0, v * sdot)
-        ar = np.where(ended, 0.0, a * sdot**2 + v * (ds * acc_g)[:, None])
-        return p, vr, ar, v * ds[:, None]
 
     done = -1                 # the last step whose state is recorded
     try:
@@ -659,30 +830,54 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0,
     except KeyboardInterrupt:     # Ctrl-C: keep what was simulated, marked interrupted
         if done < sub:        # not even one sample at the mission's dt
             raise
-    interrupted = done < steps
-    if interrupted:
-        steps = done
-        times, G, GR, X, PE, U = (times[:done + 1], G[:done + 1], GR[:done + 1],
-                                  X[:done + 1], PE[:done + 1], U[:done])
+    if done < steps:
+        return _Run(times[:done + 1], G[:done + 1], GR[:done + 1], X[:done + 1], U[:done],
+                    PE[:done + 1], messages, True)
+    return _Run(times, G, GR, X, U, PE, messages, False)
 
-    error = G.max(axis=1) - G.min(axis=1)
-    # arrivals: first time within tol of the path's end
+
+def _arrivals(mission: Mission, sched: _Schedule, run: _Run, pace0: float,
+              arrive_tol: float) -> tuple[tuple[float | None, ...], float]:
+    """Return each agent's arrival time (None: never) and the arrival spread.
+
+    An arrival is the first time within ``arrive_tol`` of the goal region, else of
+    the path's end to stay (``arrival_index``); the spread is that of (arrival -
+    scheduled offset), the offsets at the initial pace ``pace0`` (inf if one never
+    arrives).
+    """
+    names = tuple(a.name for a in mission.agents)
     arrivals = tuple(
-        None if (ka := arrival_index(mission, a, X[:, i, :2], paths.pos[i, -1], arrive_tol,
-                                     grow=arrive_tol)) is None
-        else float(times[ka]) for i, a in enumerate(names))
-    offsets = (targets - targets.min()) / max(r(0.0), 1e-6)
+        None if (ka := arrival_index(mission, a, run.X[:, i, :2], sched.paths.pos[i, -1],
+                                     arrive_tol, grow=arrive_tol)) is None
+        else float(run.times[ka]) for i, a in enumerate(names))
+    offsets = (sched.targets - sched.targets.min()) / max(pace0, 1e-6)
     if all(a is not None for a in arrivals):
         rel = np.array(arrivals) - offsets
-        spread = float(rel.max() - rel.min())
-    else:
-        spread = math.inf
-    idx = np.arange(0, steps + 1, sub)
+        return arrivals, float(rel.max() - rel.min())
+    return arrivals, math.inf
+
+
+def _result(mission: Mission, plant: Plant, sched: _Schedule, run: _Run, top: Topology,
+            report: NetworkReport, r: Callable[[float], float], arrive_tol: float,
+            bound: float, trigger: float | None) -> CoordinationResult:
+    """Assemble the result: arrivals, trajectories, the monitor's verdict data, notes.
+
+    The executed trajectories (at the mission's dt) and the fine ones (every
+    integration step) are built from the run; the monitor (``_monitor``) reads the fine
+    ones for each requirement's and the formula's robustness, the independent check
+    behind ``CoordinationResult.verdict``.
+    """
+    names = tuple(a.name for a in mission.agents)
+    n, steps, times, X, U = len(names), run.steps, run.times, run.X, run.U
+    error = run.G.max(axis=1) - run.G.min(axis=1)
+    arrivals, spread = _arrivals(mission, sched, run, r(0.0), arrive_tol)
+    idx = np.arange(0, steps + 1, sched.sub)
     executed = tuple(Trajectory(a, times[idx], plant.state_names, X[idx, i],
                                 plant.input_names, U[idx[:-1], i]) for i, a in enumerate(names))
     fine = tuple(Trajectory(a, times, plant.state_names, X[:, i], plant.input_names, U[:, i])
                  for i, a in enumerate(names))
-    notes = [f"interrupted (Ctrl-C) at t = {times[-1]:g} of {t_end:g}"] if interrupted else []
+    notes = ([f"interrupted (Ctrl-C) at t = {times[-1]:g} of {sched.t_end:g}"]
+             if run.interrupted else [])
     requirements, rho = _monitor(mission, fine, notes)
     seps = {name for name, _ in separation_requirements(mission)}
     separation = tuple((name, v) for name, v in requirements if name in seps)
@@ -690,13 +885,14 @@ def coordinate(mission: Mission, plan: Plan, *, seed: int = 0,
         notes.append(f"with a disturbance of {bound:g} the error converges to a "
                      "neighbourhood of 0, not to 0")
     if trigger is not None:
-        notes.append(f"event-triggered broadcast (threshold {trigger:g}): {messages} messages "
-                     f"instead of {n * steps}")
+        notes.append(f"event-triggered broadcast (threshold {trigger:g}): {run.messages} "
+                     f"messages instead of {n * steps}")
     return CoordinationResult(
-        mission.name, names, times, G, GR, error, PE, executed,
-        tuple(float(v) for v in planned), tuple(float(v) for v in targets), arrivals, spread,
-        messages, n * steps, top, report, report.guaranteed, report.reason, separation, rho,
-        tuple(notes), fine, requirements, mission.horizon, interrupted)
+        mission.name, names, times, run.G, run.GR, error, run.PE, executed,
+        tuple(float(v) for v in sched.planned), tuple(float(v) for v in sched.targets),
+        arrivals, spread, run.messages, n * steps, top, report, report.guaranteed,
+        report.reason, separation, rho, tuple(notes), fine, requirements, mission.horizon,
+        run.interrupted)
 
 
 def _monitor(mission: Mission, fine: tuple[Trajectory, ...], notes: list[str]

@@ -580,13 +580,7 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
     alpha = 0.0 if leaderless else g["alpha"]
     k_gain, gamma, damp, d = g["k"], g["gamma"], g["damping"], form.lookahead
     times = np.arange(steps + 1) * h
-    if leaderless or form.frame is None:
-        ref = np.zeros((steps + 1, 2), complex)
-        dref = ref
-    else:
-        r3, dr3 = frame_motion(form.frame, times, frame_plan)
-        ref = np.column_stack([r3[:, 0] + 1j * r3[:, 1], r3[:, 2]])
-        dref = np.column_stack([dr3[:, 0] + 1j * dr3[:, 1], dr3[:, 2]])
+    ref, dref = _frame_reference(form, times, frame_plan, leaderless)
     lo, hi = _limits(mission, model)
     bounded = bool(np.isfinite(lo).any() or np.isfinite(hi).any())
 
@@ -733,50 +727,19 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
             raise
     if trigger is None:
         messages = n * done
-    interrupted = done < steps
     K = done + 1
     times, Z, TH, VZ, XI = times[:K], Z[:K], TH[:K], VZ[:K], XI[:K]
-    U = np.stack([UC[:K].real, UC[:K].imag], axis=2)
-    if K > 1:
-        U[-1] = U[-2]
-    centre = Z - d * np.exp(1j * TH) if model == "unicycle" else Z
-    cols = [centre.real, centre.imag]
-    if model == "unicycle":
-        cols.append(TH)
-    elif model == "double_integrator":
-        cols += [VZ.real, VZ.imag]
-    states = np.stack(cols, axis=2)
-    points = np.stack([Z.real, Z.imag], axis=2)
+    states, points, U = _recorded(model, d, Z, TH, VZ, UC[:K])
     estimates = np.stack([XI[:, :, 0].real, XI[:, :, 0].imag, XI[:, :, 1].real], axis=2)
-    frame = None
-    if leaderless:
-        q = Z - rf[None]
-        err = np.abs(q - q.mean(axis=1, keepdims=True))
-        est = head = np.zeros((K, n))
-    else:
-        fz, fth = ref[:K, 0], ref[:K, 1].real
-        err = np.abs(Z - (fz[:, None] + np.exp(1j * fth)[:, None] * rf[None]))
-        est = np.abs(XI[:, :, 0] - fz[:, None])
-        head = np.abs(XI[:, :, 1].real - fth[:, None])
-        frame = np.column_stack([fz.real, fz.imag, fth])
+    err, est, head, frame = _errors(Z, XI, rf, ref[:K], leaderless)
     window = default_window(_network(mission), mission.dt)
     theory = guarantee(top.adjacency, lead, mission.dt, min(window, top.steps * mission.dt),
                        alpha, k_gain, gamma,
                        order=2 if model == "double_integrator" else 1, damping=damp,
                        leaderless=leaderless, delay=lag * h)
-    notes = []
-    delay = _network(mission).delay
-    if abs(lag * h - delay) > 1e-9:
-        notes.append(f"the delay {delay:g} s is simulated as {lag} control updates "
-                     f"({lag * h:g} s)")
-    if interrupted:
-        notes.append(f"interrupted (Ctrl-C) at t = {times[-1]:g} of {steps * h:g} s")
-    if disturbance:
-        notes.append(f"with a disturbance of {disturbance:g} the errors converge to a "
-                     "neighbourhood of 0, not to 0")
-    if trigger is not None:
-        notes.append(f"event-triggered broadcast (threshold {trigger:g}): {messages} "
-                     f"messages instead of {n * steps}")
+    interrupted = done < steps
+    notes = _notes(_network(mission).delay, lag, h, times, steps, interrupted, disturbance,
+                   trigger, messages, n)
     offsets = np.column_stack([rf.real, rf.imag])
     radius = float(np.abs(rf).max()) + (form.frame.allowance if form.frame else 0.0)
     clearance = None if frame is None else frame_clearance(mission, frame)
@@ -790,6 +753,98 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
         decay_rate(times, err.max(axis=1)), (), None,
         min(mission.horizon, float(times[-1])), tuple(notes), interrupted, clearance, radius)
     return _monitored(mission, result)
+
+
+def _frame_reference(form: Formation, times: np.ndarray, frame_plan: Plan | None,
+                     leaderless: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Return the frame's reference and its derivative at ``times``, (steps + 1, 2).
+
+    Columns [position (complex x + i y, m), heading (real part, rad)] and their time
+    derivatives; zero for a leaderless formation or one without a frame (the
+    leaders then hold their start).
+    """
+    if leaderless or form.frame is None:
+        ref = np.zeros((len(times), 2), complex)
+        return ref, ref
+    r3, dr3 = frame_motion(form.frame, times, frame_plan)
+    return (np.column_stack([r3[:, 0] + 1j * r3[:, 1], r3[:, 2]]),
+            np.column_stack([dr3[:, 0] + 1j * dr3[:, 1], dr3[:, 2]]))
+
+
+def _recorded(model: str, d: float, Z: np.ndarray, TH: np.ndarray, VZ: np.ndarray,
+              UC: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the recorded run as real arrays: states, controlled points and inputs.
+
+    Parameters
+    ----------
+    model : str
+        The vehicle model (``STATES``).
+    d : float
+        The unicycle's look-ahead distance (m) from the centre to the controlled point.
+    Z, TH, VZ, UC : numpy.ndarray
+        Controlled points (complex, m), headings (rad), velocities (complex, m/s) and
+        inputs (complex u0 + i u1), (K, n) each.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        States (K, n, len(STATES[model])), points (K, n, 2) and inputs (K, n, 2), the
+        last input repeated (none is applied after the last sample).
+    """
+    U = np.stack([UC.real, UC.imag], axis=2)
+    if len(U) > 1:
+        U[-1] = U[-2]
+    centre = Z - d * np.exp(1j * TH) if model == "unicycle" else Z
+    cols = [centre.real, centre.imag]
+    if model == "unicycle":
+        cols.append(TH)
+    elif model == "double_integrator":
+        cols += [VZ.real, VZ.imag]
+    return np.stack(cols, axis=2), np.stack([Z.real, Z.imag], axis=2), U
+
+
+def _errors(Z: np.ndarray, XI: np.ndarray, rf: np.ndarray, ref: np.ndarray,
+            leaderless: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """Return the formation, estimate and heading errors (K, n) and the frame (K, 3).
+
+    With leaders: each vehicle's distance (m) to its place in the reference frame
+    ``ref``, its estimate's distance to the frame's position and heading error (rad),
+    and the frame [x, y, theta]. Leaderless: the distance of each vehicle's
+    offset-corrected point to the team's mean (the shape, wherever it is), no
+    estimation errors and no frame.
+    """
+    if leaderless:
+        q = Z - rf[None]
+        zero = np.zeros(Z.shape)
+        return np.abs(q - q.mean(axis=1, keepdims=True)), zero, zero, None
+    fz, fth = ref[:, 0], ref[:, 1].real
+    err = np.abs(Z - (fz[:, None] + np.exp(1j * fth)[:, None] * rf[None]))
+    est = np.abs(XI[:, :, 0] - fz[:, None])
+    head = np.abs(XI[:, :, 1].real - fth[:, None])
+    return err, est, head, np.column_stack([fz.real, fz.imag, fth])
+
+
+def _notes(delay: float, lag: int, h: float, times: np.ndarray, steps: int,
+           interrupted: bool, disturbance: float, trigger: float | None, messages: int,
+           n: int) -> list[str]:
+    """Return the run's notes: a rounded delay, a Ctrl-C, a disturbance, the messages.
+
+    ``delay`` (s) as simulated in ``lag`` updates of ``h`` s, the time reached of
+    ``steps`` updates, the disturbance bound and the event-triggered message count.
+    """
+    notes = []
+    if abs(lag * h - delay) > 1e-9:
+        notes.append(f"the delay {delay:g} s is simulated as {lag} control updates "
+                     f"({lag * h:g} s)")
+    if interrupted:
+        notes.append(f"interrupted (Ctrl-C) at t = {times[-1]:g} of {steps * h:g} s")
+    if disturbance:
+        notes.append(f"with a disturbance of {disturbance:g} the errors converge to a "
+                     "neighbourhood of 0, not to 0")
+    if trigger is not None:
+        notes.append(f"event-triggered broadcast (threshold {trigger:g}): {messages} "
+                     f"messages instead of {n * steps}")
+    return notes
 
 
 def _estimation_matrices(adj: np.ndarray, lead: np.ndarray, gamma: float, leaderless: bool
