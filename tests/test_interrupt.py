@@ -339,3 +339,36 @@ def test_ctrl_c_during_the_diagnosis_stops_it(tmp_path):
     assert "diagnosis interrupted (Ctrl-C): no further solve was run" in run.stderr
     assert "SOLVES 2" in run.stderr
     assert "would not help" not in run.stderr
+
+
+#: sends SIGINT to this process as the formation simulation's 200th single-integrator
+#: step starts
+AT_FORMATION_STEP = """
+import os, signal, sys, time
+import stlplan.cli as cli
+from stlplan.dynamics import vehicles
+flow, calls = vehicles.SingleIntegrator.flow, [0]
+def counted(*args):
+    calls[0] += 1
+    if calls[0] == 200:
+        print(f"SIGINT-AT {time.time()!r}", file=sys.stderr, flush=True)
+        os.kill(os.getpid(), signal.SIGINT)
+    return flow(*args)
+vehicles.SingleIntegrator.flow = staticmethod(counted)
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def test_ctrl_c_during_a_formation_run_keeps_the_run_so_far(tmp_path):
+    """`formation`: Ctrl-C mid-run ends it at once; -o holds the steps simulated, marked
+    interrupted and not judged; exit 130."""
+    out = tmp_path / "run.json"
+    run, took = _run(AT_FORMATION_STEP, "formation", "specs/formation_line.stl",
+                     "--rate", "20", "-o", out)
+    assert run.returncode == 130, run.stdout + run.stderr
+    assert took < PROMPT_JSON, took
+    _quiet_and_clean(run)
+    assert "verdict    interrupted" in run.stdout and "satisfied" not in run.stdout
+    body = json.loads(out.read_text())
+    assert body["status"] == "interrupted" and body["verdict"] == "interrupted"
+    assert 1 < len(body["times"]) < 40 * 20 + 1        # stopped before the 40 s horizon
