@@ -21,3 +21,15 @@ def run_stlplan(*args, cwd: Path | str = REPO, timeout: float = 120) -> subproce
 def stlplan_cli():
     """The ``run_stlplan`` function, as a fixture."""
     return run_stlplan
+
+
+def planned(spec: Path | str, tmp_path_factory, backend: str | None = None):
+    """(mission, plan, plan file) of ``spec``, planned in this process (the default
+    backend and solver unless ``backend``), the plan written as JSON to a fresh folder."""
+    from stlplan.backends import plan
+    from stlplan.mission.loader import load_mission
+    mission = load_mission(spec)
+    p = plan(mission) if backend is None else plan(mission, backend)
+    path = tmp_path_factory.mktemp("plan") / "plan.json"
+    path.write_text(p.to_json())
+    return mission, p, path

@@ -19,7 +19,7 @@ from stlplan.cli import build_parser, main
 from stlplan.cli_args import Refused, Renamed
 from stlplan.control.simulate import Disturbance
 from stlplan.mission.loader import load_mission
-from tests.conftest import REPO
+from tests.conftest import REPO, planned
 
 SPECS = REPO / "specs"
 COOP = SPECS / "falsify_coop.stl"              # 2 double integrators over a network
@@ -163,22 +163,12 @@ def test_a_bad_bound_names_the_flag_and_what_is_valid(value, message):
 @pytest.fixture(scope="module")
 def coop(tmp_path_factory):
     """(mission, plan, plan file) of the cooperative falsify_coop mission."""
-    from stlplan.backends import plan
-    mission = load_mission(COOP)
-    p = plan(mission)
-    path = tmp_path_factory.mktemp("vocab") / "coop.json"
-    path.write_text(p.to_json())
-    return mission, p, path
+    return planned(COOP, tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
 def reach(tmp_path_factory):
-    from stlplan.backends import plan
-    mission = load_mission(REACH)
-    p = plan(mission)
-    path = tmp_path_factory.mktemp("vocab") / "reach.json"
-    path.write_text(p.to_json())
-    return mission, p, path
+    return planned(REACH, tmp_path_factory)
 
 
 def _cli_json(tmp_path, *argv) -> dict:

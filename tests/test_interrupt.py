@@ -189,13 +189,9 @@ PROMPT_JSON = 3.0
 
 def _planned(spec: str, tmp_path_factory):
     """(plan file, mission, plan) of ``spec`` (planned in this process, default solver)."""
-    from stlplan.backends import plan as make_plan
-    from stlplan.mission.loader import load_mission
-    mission = load_mission(ROOT / spec)
-    p = make_plan(mission)
+    from tests.conftest import planned
+    mission, p, path = planned(ROOT / spec, tmp_path_factory)
     assert p.satisfied, p.status
-    path = tmp_path_factory.mktemp("plan") / "plan.json"
-    path.write_text(p.to_json())
     return path, mission, p
 
 

@@ -17,8 +17,7 @@ from stlplan.campaign.falsify import (NOT_A_PROOF, Objective, TrackLoop, VerifyL
 from stlplan.cli import main
 from stlplan.control.command import TrackOptions
 from stlplan.errors import StlplanError
-from stlplan.mission.loader import load_mission
-from tests.conftest import REPO
+from tests.conftest import REPO, planned
 
 SEED = REPO / "specs" / "unicycle_seed.stl"
 REACH = REPO / "specs" / "verify" / "disturbed_reach.stl"
@@ -27,22 +26,12 @@ REACH = REPO / "specs" / "verify" / "disturbed_reach.stl"
 @pytest.fixture(scope="module")
 def seed(tmp_path_factory):
     """(mission, plan, plan file) of the seed mission planned WITHOUT margin."""
-    from stlplan.backends import plan
-    mission = load_mission(SEED)
-    p = plan(mission)
-    path = tmp_path_factory.mktemp("falsify") / "seed_plan.json"
-    path.write_text(p.to_json())
-    return mission, p, path
+    return planned(SEED, tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
 def reach(tmp_path_factory):
-    from stlplan.backends import plan
-    mission = load_mission(REACH)
-    p = plan(mission)
-    path = tmp_path_factory.mktemp("falsify") / "reach_plan.json"
-    path.write_text(p.to_json())
-    return mission, p, path
+    return planned(REACH, tmp_path_factory)
 
 
 def signed(poly, x, y) -> np.ndarray:

@@ -16,6 +16,7 @@ from stlplan.mission.loader import load_mission
 from stlplan.results import Plan
 from stlplan.verify import reach
 from stlplan.verify.tubes import UncertaintySpec, agent_model, verify_plan
+from tests.conftest import planned as plan_file
 
 SPEC = Path(__file__).resolve().parents[2] / "specs" / "verify" / "disturbed_reach.stl"
 
@@ -31,11 +32,8 @@ def _exit(argv: list[str]) -> int:
 
 @pytest.fixture(scope="module")
 def planned(tmp_path_factory):
-    mission = load_mission(SPEC)
-    p = make_plan(mission, "milp")
+    mission, p, path = plan_file(SPEC, tmp_path_factory, "milp")
     assert p.satisfied
-    path = tmp_path_factory.mktemp("verify") / "plan.json"
-    path.write_text(p.to_json())
     return mission, p, path
 
 
