@@ -148,21 +148,36 @@ def test_ctrl_c_while_run_plans_ends_run(tmp_path):
     assert "updates" not in out.stdout and "nothing tracked" in out.stderr
 
 
-#: sends SIGINT to this process as the simulation's STEP-th RK4 step (1-based) starts
-AT_STEP = """
-import os, signal, sys, time
+def at_call(target: str, nth: int, mark: Path | None = None) -> str:
+    """A script that runs ``stlplan`` with ``target`` ("module:function" or
+    "module:Class.staticmethod") counted: as its call number ``nth`` starts, the process
+    sends SIGINT to itself and writes the moment to stderr, or, given ``mark``, only
+    touches that file (no output of its own: the test then signals from outside)."""
+    module, _, name = target.partition(":")
+    owner, _, attr = name.rpartition(".")
+    act = (f"open({str(mark)!r}, 'w').close()" if mark else
+           "print(f'SIGINT-AT {time.time()!r}', file=sys.stderr, flush=True); "
+           "os.kill(os.getpid(), signal.SIGINT)")
+    wrap = "staticmethod(counted)" if owner else "counted"
+    inner = f"owner = getattr(owner, {owner!r})" if owner else ""
+    return f"""
+import importlib, os, signal, sys, time
 import stlplan.cli as cli
-from stlplan.control import track
-step, calls = track.rk4_step, [0]
+owner = importlib.import_module({module!r})
+{inner}
+real, calls = getattr(owner, {attr!r}), [0]
 def counted(*args, **kwargs):
     calls[0] += 1
-    if calls[0] == STEP:
-        print(f"SIGINT-AT {time.time()!r}", file=sys.stderr, flush=True)
-        os.kill(os.getpid(), signal.SIGINT)
-    return step(*args, **kwargs)
-track.rk4_step = counted
+    if calls[0] == {nth}:
+        {act}
+    return real(*args, **kwargs)
+setattr(owner, {attr!r}, {wrap})
 sys.exit(cli.main(sys.argv[1:]))
 """
+
+
+#: the simulation's RK4 step of ``track`` / ``run``
+RK4_STEP = "stlplan.control.track:rk4_step"
 
 #: sends SIGINT to this process as solve number NTH starts (its Ctrl-C handler in
 #: place), and writes how many solves were started to stderr at exit
@@ -205,30 +220,13 @@ def disturbed_reach(tmp_path_factory):
     return _planned("specs/verify/disturbed_reach.stl", tmp_path_factory)
 
 
-#: touches the file MARK once the simulation's 100th RK4 step starts (no stdout or
-#: stderr of its own): the test sends its SIGINT from outside once the file is there
-MARK_AT_STEP = """
-import sys
-import stlplan.cli as cli
-from stlplan.control import track
-step, calls = track.rk4_step, [0]
-def counted(*args, **kwargs):
-    calls[0] += 1
-    if calls[0] == 100:
-        open(MARK, "w").close()
-    return step(*args, **kwargs)
-track.rk4_step = counted
-sys.exit(cli.main(sys.argv[1:]))
-"""
-
-
 def test_ctrl_c_while_tracking_keeps_the_execution_so_far(reach_avoid, tmp_path):
     """`track` at a high simulation rate, a Ctrl-C from outside once the simulation has
     started: it stops at once, -o holds the partial execution with status interrupted
     (not judged), 130."""
     plan, ex, mark = reach_avoid[0], tmp_path / "ex.json", tmp_path / "started"
     rate = 20000
-    script = MARK_AT_STEP.replace("MARK", repr(str(mark)))
+    script = at_call(RK4_STEP, 100, mark)
     proc = subprocess.Popen([sys.executable, "-c", script, "track", "specs/reach_avoid.stl",
                              "--plan", plan, "--rate", str(rate), "-o", ex], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -260,7 +258,7 @@ def test_interrupted_execution_is_a_prefix_of_the_full_one(disturbed_reach, tmp_
     plan, mission, p = disturbed_reach
     out = tmp_path / "ex.json"
     args = ("--plan", plan, "--tube", "0.3", "--disturbance", "0.02", "--seed", "4")
-    run, took = _run(AT_STEP.replace("STEP", "401"), "track", "specs/verify/disturbed_reach.stl",
+    run, took = _run(at_call(RK4_STEP, 401), "track", "specs/verify/disturbed_reach.stl",
                      *args, "-o", out)
     assert run.returncode == 130, run.stdout + run.stderr
     assert took < PROMPT_JSON, took
@@ -292,7 +290,7 @@ def test_ctrl_c_while_run_tracks_writes_execution_and_figure(tmp_path):
     """`run`: a Ctrl-C during the simulation (after planning) still writes -o and --plot,
     and exits 130 with one line on stderr."""
     out, png = tmp_path / "ex.json", tmp_path / "ex.png"
-    run, took = _run(AT_STEP.replace("STEP", "300"), "run", "specs/verify/disturbed_reach.stl",
+    run, took = _run(at_call(RK4_STEP, 300), "run", "specs/verify/disturbed_reach.stl",
                      "-o", out, "--plot", png)
     assert run.returncode == 130, run.stdout + run.stderr
     assert took < PROMPT_FIGURE, took
@@ -337,30 +335,12 @@ def test_ctrl_c_during_the_diagnosis_stops_it(tmp_path):
     assert "would not help" not in run.stderr
 
 
-#: sends SIGINT to this process as the formation simulation's 200th single-integrator
-#: step starts
-AT_FORMATION_STEP = """
-import os, signal, sys, time
-import stlplan.cli as cli
-from stlplan.dynamics import vehicles
-flow, calls = vehicles.SingleIntegrator.flow, [0]
-def counted(*args):
-    calls[0] += 1
-    if calls[0] == 200:
-        print(f"SIGINT-AT {time.time()!r}", file=sys.stderr, flush=True)
-        os.kill(os.getpid(), signal.SIGINT)
-    return flow(*args)
-vehicles.SingleIntegrator.flow = staticmethod(counted)
-sys.exit(cli.main(sys.argv[1:]))
-"""
-
-
 def test_ctrl_c_during_a_formation_run_keeps_the_run_so_far(tmp_path):
     """`formation`: Ctrl-C mid-run ends it at once; -o holds the steps simulated, marked
     interrupted and not judged; exit 130."""
     out = tmp_path / "run.json"
-    run, took = _run(AT_FORMATION_STEP, "formation", "specs/formation_line.stl",
-                     "--rate", "20", "-o", out)
+    step = at_call("stlplan.dynamics.vehicles:SingleIntegrator.flow", 200)
+    run, took = _run(step, "formation", "specs/formation_line.stl", "--rate", "20", "-o", out)
     assert run.returncode == 130, run.stdout + run.stderr
     assert took < PROMPT_JSON, took
     _quiet_and_clean(run)
