@@ -243,6 +243,15 @@ def _time_marks(xy: np.ndarray, times: np.ndarray, spacing: float) -> list[int]:
     return marks
 
 
+#: the colour map of moving-obstacle footprints by time
+TIME_CMAP = "viridis"
+
+
+def _time_norm(times: np.ndarray):
+    """Scale colours of moving-obstacle footprints from first to last of ``times`` (s)."""
+    return pyplot().Normalize(float(times[0]), float(times[-1]) if len(times) > 1 else 1.0)
+
+
 def draw_regions(ax, mission, times: np.ndarray) -> bool:
     """Draw the mission's regions on ``ax``; return whether one moves.
 
@@ -253,8 +262,8 @@ def draw_regions(ax, mission, times: np.ndarray) -> bool:
     from matplotlib.patches import Polygon as Patch
     plt = pyplot()
     palette = plt.get_cmap("Set2")
-    clock = plt.get_cmap("viridis")
-    norm = plt.Normalize(float(times[0]), float(times[-1]) if len(times) > 1 else 1.0)
+    clock = plt.get_cmap(TIME_CMAP)
+    norm = _time_norm(times)
     moving = False
     goals = [r for r in mission.regions.values() if not r.obstacle]
     for k, r in enumerate(goals):
@@ -284,8 +293,8 @@ def draw_regions(ax, mission, times: np.ndarray) -> bool:
 def time_bar(fig, ax, times: np.ndarray) -> None:
     """Add the colour bar of ``draw_regions``' moving-obstacle footprints."""
     plt = pyplot()
-    norm = plt.Normalize(float(times[0]), float(times[-1]) if len(times) > 1 else 1.0)
-    bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=plt.get_cmap("viridis")),
+    norm = _time_norm(times)
+    bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=plt.get_cmap(TIME_CMAP)),
                        ax=ax, shrink=0.7)
     bar.set_label(f"moving obstacles at {TIME_LABEL}")
 
