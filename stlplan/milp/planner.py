@@ -14,6 +14,7 @@ from stlplan.errors import StlplanError
 from stlplan.logic import ast
 from stlplan.logic.rewrite import nnf, scale_time
 from stlplan.logic.robustness import robustness
+from stlplan.milp.attain import Run, solve_at_bound
 from stlplan.milp.encode import AgentVars, FormulaEncoder
 from stlplan.milp.inverse import Inverse, avoided
 from stlplan.milp.halfplanes import CIRCLE_FACES
@@ -62,6 +63,9 @@ class MilpOptions:
     #: seconds for the whole diagnosis of an infeasible mission; None: the mission's
     #: ``option diagnosis_time``, else DIAGNOSIS_TIME
     diagnosis_time: float | None = None
+    #: ask first for rho at its a priori bound (``bound_pin``, stlplan/milp/attain.py);
+    #: None: the mission's ``option bound_first``, else on
+    bound_first: bool | None = None
 
 
 AVOIDANCE = ("auto", "eager", "lazy")   #: the modes of obstacle avoidance
@@ -462,6 +466,8 @@ class Built:
     inverse: Inverse
     drop: np.ndarray | None = None
     encoder: FormulaEncoder | None = None
+    #: rho's a priori upper bound (``FormulaEncoder.bound_rho``; inf: none)
+    rho_bound: float = np.inf
 
     @property
     def rho(self) -> int:
@@ -527,7 +533,7 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
     if w_time:
         mb.add_cost(completion_time(mb, enc, mission.horizon), w_time)
     return Built(mb.build(), agents, enc.inverse(),
-                 encoder=enc if lazy is not None else None)
+                 encoder=enc if lazy is not None else None, rho_bound=enc.rho_ub)
 
 
 def add_effort(mb: ModelBuilder, mission: Mission, agents: dict[str, AgentVars],
@@ -1255,9 +1261,58 @@ def _solve(mission: Mission, margin: float, opts: MilpOptions) -> _Run:
     if first is None:                      # eager asked for: its measures, for the stats
         pairs, crowd = built.inverse.pairs, crowding(mission, built)
     build_seconds = time.perf_counter() - t0
-    result = solve(built.model, opts.solver, _solve_options(opts))
+    pin = bound_pin(mission, built, opts)
+    if pin is None:
+        result = solve(built.model, opts.solver, _solve_options(opts))
+    else:
+        result = solve_at_bound(built.model, built.rho, pin, _runner(opts), opts.time_limit)
     return _Run(built, result, build_seconds, "eager", 1, (), pairs, crowd,
                 int(result.stats.get("nodes") or 0), int(result.stats.get("lp_iterations") or 0))
+
+
+def bound_pin(mission: Mission, built: Built, opts: MilpOptions) -> float | None:
+    """Return the bound rho is first asked to reach (``solve_at_bound``), or None.
+
+    rho's a priori bound when robustness is the whole objective (``maximize
+    robustness``), the bound is finite and above the margin, and neither
+    ``opts.bound_first`` nor the mission's ``option bound_first`` is off.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission.
+    built : Built
+        Its model.
+    opts : MilpOptions
+        The planner's options.
+
+    Returns
+    -------
+    float or None
+        The bound (metres / signal units), or None: solve the model as posed.
+    """
+    obj = mission.objective
+    alone = obj.weight("robustness") < 0 and not any(
+        obj.weight(t) for t in {t for _, t in obj.terms} - {"robustness"})
+    lb = built.model.lb[built.rho]
+    return (built.rho_bound if _bound_first(mission, opts) and alone
+            and lb < built.rho_bound < np.inf else None)
+
+
+def _bound_first(mission: Mission, opts: MilpOptions) -> bool:
+    """Tell whether rho is asked at its bound first: ``opts``, else the mission, else on."""
+    if opts.bound_first is not None:
+        return opts.bound_first
+    return mission.options.get("bound_first", "on") == "on"
+
+
+def _runner(opts: MilpOptions) -> Run:
+    """Return the ``attain.Run`` of ``opts``: one solve with its solver and settings."""
+    def run(model: MilpModel, time_limit: float | None, nodes: int | None,
+            offset: float) -> SolveResult:
+        return solve(model, opts.solver, replace(_solve_options(opts, time_limit, offset),
+                                                 node_limit=nodes))
+    return run
 
 
 def _all_avoided(first: Built) -> Built:
@@ -1311,6 +1366,9 @@ def auto_avoidance(mission: Mission, first: Built) -> tuple[str, int, float]:
 def _stats(run: _Run) -> dict[str, float]:
     """Return the plan's ``stats``: model size, lazy rounds, solver work, times per phase (s).
 
+    With ``bound_first``, also the seconds of the pinned attempt and whether its plan
+    reached the bound (1) or not (0; ``solve_at_bound``).
+
     Numbers only (a value the solver did not give is left out).
     """
     m, r = run.built.model, run.result
@@ -1319,7 +1377,9 @@ def _stats(run: _Run) -> dict[str, float]:
              "crowding": round(run.crowding, 4), "lazy_rounds": run.rounds if run.mode ==
              "lazy" else 0, "nodes": run.nodes, "lp_iterations": run.lp_iterations,
              "root_bound": r.stats.get("root_bound"), "build_seconds": run.build_seconds,
-             "presolve_seconds": r.stats.get("presolve_seconds"), "solve_seconds": r.seconds}
+             "presolve_seconds": r.stats.get("presolve_seconds"), "solve_seconds": r.seconds,
+             "pin_seconds": r.stats.get("pin_seconds"),
+             "pin_attained": r.stats.get("pin_attained")}
     return {k: v for k, v in stats.items() if v is not None}
 
 
@@ -1332,7 +1392,8 @@ def _settings(mission: Mission, margin: float, opts: MilpOptions,
            "time_limit": opts.time_limit, "gap": opts.gap, "threads": opts.threads,
            "seed": opts.seed, "max_model_size": _size_limit(mission, opts),
            "disjunctions": str(mission.options.get("disjunctions", "binary")),
-           "diagnosis_time": _diagnosis_budget(mission, opts)}
+           "diagnosis_time": _diagnosis_budget(mission, opts),
+           "bound_first": "on" if _bound_first(mission, opts) else "off"}
     return {k: v for k, v in out.items() if v is not None and v != ""}
 
 

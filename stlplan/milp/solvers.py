@@ -90,6 +90,9 @@ class SolveOptions:
     verbose: bool = False
     progress: Progress | None = None
     seed: int | None = None      #: solver's random seed (benchmarks: spread of run times)
+    #: stop after this many branch-and-bound nodes (None: no limit); a solve it stops
+    #: ends FEASIBLE with its incumbent, or TIME_LIMIT without one
+    node_limit: int | None = None
 
 
 class _Throttle:
@@ -410,6 +413,8 @@ class HighsSolver:
             h.setOptionValue("threads", int(opts.threads))
         if opts.seed is not None:
             h.setOptionValue("random_seed", int(opts.seed))
+        if opts.node_limit is not None:
+            h.setOptionValue("mip_max_nodes", int(opts.node_limit))
         with StopOnSigint() as stop, _stdout_to_stderr(opts.verbose):
             best = _highs_callbacks(h, opts.progress if model.num_binaries else None, stop)
             t0 = time.perf_counter()
@@ -702,6 +707,7 @@ def _scip_run(m: Model, cols: list[Variable], watch: _Watch,
     """Solve the set-up model ``m`` under ``opts`` (its limits replace earlier ones)."""
     m.setParam("limits/time", SCIP_INF if opts.time_limit is None else float(opts.time_limit))
     m.setParam("limits/gap", float(opts.gap) if opts.gap is not None else 0.0)
+    m.setParam("limits/nodes", -1 if opts.node_limit is None else int(opts.node_limit))
     if opts.threads:
         m.setParam("parallel/maxnthreads", int(opts.threads))
     if opts.seed is not None:

@@ -44,7 +44,9 @@ OPTIONS = {"backend": tuple(PLANNERS), "solver": tuple(SOLVERS), "cell": float,
            # stop: every agent ends at rest (stlplan.milp.planner.terminal_stop)
            "terminal": ("free", "stop"),
            # the largest MILP built, in nonzeros (stlplan.milp.planner.check_size)
-           "max_model_size": float}
+           "max_model_size": float,
+           # maximize robustness: ask first for rho at its bound (stlplan/milp/attain.py)
+           "bound_first": ("on", "off")}
 _SINGLE = ("mission", "dialect", "time", "workspace", "objective", "network", "coordinate",
            "coordinate_paths",
            "formation")

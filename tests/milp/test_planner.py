@@ -528,11 +528,15 @@ def _bounded_lp_feasible(m, steps: int) -> bool:
     return res.status == 0
 
 
-def test_gap_limited_plan_is_feasible_with_its_gap_never_optimal():
+def test_gap_limited_plan_is_feasible_with_its_gap_never_optimal(tmp_path):
     """Issue 13: with --gap 0.5 SCIP stops at its gap limit on either_or (maximise
-    robustness); the plan is "feasible" with its gap, and the command exits 3."""
+    robustness); the plan is "feasible" with its gap, and the command exits 3. (Asked
+    first for rho at its bound, the planner finds a plan there, optimal: so the
+    issue's case is posed with `option bound_first = off`.)"""
     from stlplan.cli import main
-    m = load_mission(SPECS / "either_or.stl")
+    spec = tmp_path / "either_or.stl"
+    spec.write_text((SPECS / "either_or.stl").read_text() + "\noption bound_first = off\n")
+    m = load_mission(spec)
     for solver in ("scip", "highs"):
         p = plan(m, solver=solver, gap=0.5)
         r = p.report
@@ -544,7 +548,10 @@ def test_gap_limited_plan_is_feasible_with_its_gap_never_optimal():
             assert r.gap == pytest.approx(abs(r.bound - r.objective) / abs(r.objective),
                                           rel=1e-3)
     assert plan(m, solver="scip", gap=0.5).status == "feasible"   # the issue's case
-    assert main(["plan", str(SPECS / "either_or.stl"), "--gap", "0.5", "--quiet"]) == 3
+    assert main(["plan", str(spec), "--gap", "0.5", "--quiet"]) == 3
+    on = plan(load_mission(SPECS / "either_or.stl"), solver="scip", gap=0.5)
+    assert on.status == "optimal" and on.stats["pin_attained"] == 1
+    assert on.report.objective == pytest.approx(on.report.bound, abs=1e-9)
 
 
 def test_a_huge_horizon_is_refused_at_once_with_the_option_to_raise_the_limit():
