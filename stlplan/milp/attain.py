@@ -5,11 +5,10 @@ interval arithmetic over the reachable boxes, and the corridor bound), and every
 big-M is sized by that bound. Where a plan reaches it (a plan that sits at the
 centre of the region it must reach, of a stone it must cross, or of a key's room),
 the model with rho pinned at the bound is a search for any plan, which presolving
-shrinks and which ends at the first plan found: DoorPuzzle at T = 50 takes 1-14
-nodes instead of 127-561, SteppingStones at T = 50 one node instead of 25-73
-(benchmarks/README.md, "Update 11"). Where no plan reaches it, presolving usually
-proves so at once (0.05-0.1 s on NarrowPassage and RandomMultitarget), and the
-model is solved as posed.
+shrinks and which ends at the first plan found: SteppingStones at T = 50 takes one
+node instead of 25-73 (benchmarks/README.md, "Update 11"). Where no plan reaches it,
+presolving usually proves so at once (0.02-0.1 s on NarrowPassage and
+RandomMultitarget), and the model is solved as posed.
 
 Why the pinned model's answer is the model's (P the model, v the pin, P' = P with
 rho >= v): every solution of P outside P' has rho < v, so when P' has a solution
@@ -32,9 +31,9 @@ from stlplan.milp.solvers import SolveResult
 from stlplan.status import Status
 
 #: the pinned attempt stops after this many branch-and-bound nodes (the plans found in
-#: Update 11 took 1-14; an attempt that branches more is not a quick search, and the
+#: Update 11 took 1-335; an attempt that branches more is not a quick search, and the
 #: model is then solved as posed) ...
-PIN_NODES = 200
+PIN_NODES = 1000
 #: ... or after this share of the time limit
 PIN_SHARE = 0.5
 #: the pin sits this far below the bound (relative, at least absolute for a bound
