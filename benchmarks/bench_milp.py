@@ -4,11 +4,13 @@ Usage::
 
     python benchmarks/bench_milp.py [--horizons stlpy,30] [--scenarios all]
                                     [--time-limit 120] [--solver scip|highs]
-                                    [--write-specs DIR] [--stlplan-only --seeds 3]
+                                    [--write-specs DIR] [--seeds 3] [--stlplan-only]
     python benchmarks/bench_milp.py --horizons 50        # the long run
     python benchmarks/bench_milp.py --stlplan-only --horizons stlpy   # stlplan alone
 
-``--horizons stlpy`` is each scenario's horizon in stlpy's example script.
+``--horizons stlpy`` is each scenario's horizon in stlpy's example script. Each side
+is solved once per solver seed 0 .. ``--seeds``-1 and its solve of median time is
+reported (the issue's targets are medians of three seeds).
 
 The six double-integrator scenarios of ``stlpy.benchmarks`` (ReachAvoid, EitherOr,
 NarrowPassage, RandomMultitarget, DoorPuzzle, SteppingStones) are posed to both tools
@@ -395,7 +397,7 @@ class MpsSolve:
     values: dict[str, float]          #: variable name -> value (empty without a solution)
 
 
-def solve_mps_scip(path: str, time_limit: float) -> MpsSolve:
+def solve_mps_scip(path: str, time_limit: float, seed: int = 0) -> MpsSolve:
     """Solve an MPS file with SCIP as stlplan's adapter does: one thread, time limit,
     the adapter's settings (``stlplan.milp.solvers.scip_settings``: separation off,
     probing stopped after 100 useless probes), every other parameter at its default; so
@@ -408,6 +410,7 @@ def solve_mps_scip(path: str, time_limit: float) -> MpsSolve:
     scip_settings(m)
     m.setParam("limits/time", float(time_limit))
     m.setParam("parallel/maxnthreads", 1)
+    m.setParam("randomization/randomseedshift", int(seed))
     t0 = time.perf_counter()
     m.optimize()
     seconds = time.perf_counter() - t0
@@ -423,7 +426,7 @@ def solve_mps_scip(path: str, time_limit: float) -> MpsSolve:
     return MpsSolve(status, seconds, values)
 
 
-def solve_mps_highs(path: str, time_limit: float) -> MpsSolve:
+def solve_mps_highs(path: str, time_limit: float, seed: int = 0) -> MpsSolve:
     """Solve an MPS file with HiGHS as stlplan's adapter does (one thread, time limit)."""
     import highspy
     from stlplan.milp.solvers import new_highs
@@ -431,6 +434,7 @@ def solve_mps_highs(path: str, time_limit: float) -> MpsSolve:
     h.readModel(path)
     h.setOptionValue("time_limit", float(time_limit))
     h.setOptionValue("threads", 1)
+    h.setOptionValue("random_seed", int(seed))
     t0 = time.perf_counter()
     h.run()
     seconds = time.perf_counter() - t0
@@ -448,13 +452,19 @@ def solve_mps_highs(path: str, time_limit: float) -> MpsSolve:
     return MpsSolve(status, seconds, values)
 
 
-MPS_SOLVERS: dict[str, Callable[[str, float], MpsSolve]] = {
+MPS_SOLVERS: dict[str, Callable[[str, float, int], MpsSolve]] = {
     "scip": solve_mps_scip, "highs": solve_mps_highs}
 
 
+def _median_run(runs: Sequence[Any], seconds: Callable[[Any], float]) -> Any:
+    """The run of median time (the upper median of an even count)."""
+    return sorted(runs, key=seconds)[len(runs) // 2]
+
+
 def run_stlpy(sc: Scenario, spec: Any, system: Any, T: int, solver: str,
-              time_limit: float) -> Side:
-    """Build stlpy's MILP (not solved by Gurobi), write it to MPS and solve that."""
+              time_limit: float, seeds: int = 1) -> Side:
+    """Build stlpy's MILP (not solved by Gurobi), write it to MPS and solve that, once per
+    solver seed 0 .. seeds-1; the solve of median time is reported."""
     t0 = time.perf_counter()
     micp = GurobiMICPSolver(spec, system, np.array(sc.x0), T, robustness_cost=True,
                             verbose=False)
@@ -468,7 +478,8 @@ def run_stlpy(sc: Scenario, spec: Any, system: Any, T: int, solver: str,
         path = os.path.join(tmp, "stlpy.mps")
         micp.model.write(path)
         micp.model.dispose()
-        result = MPS_SOLVERS[solver](path, time_limit)
+        result = _median_run([MPS_SOLVERS[solver](path, time_limit, seed)
+                              for seed in range(seeds)], lambda r: r.seconds)
     rho, positions = None, None
     if result.values:
         rho = result.values["rho[0]"]
@@ -477,9 +488,12 @@ def run_stlpy(sc: Scenario, spec: Any, system: Any, T: int, solver: str,
     return Side(binaries, rows, build_s, result.seconds, result.status, rho, positions)
 
 
-def run_stlplan(mission: Mission, solver: str, time_limit: float) -> Side:
-    """Plan with stlplan's MILP backend: robustness >= 0, maximised, one thread."""
-    p = stlplan_plan(mission, solver=solver, margin=0.0, time_limit=time_limit, threads=1)
+def run_stlplan(mission: Mission, solver: str, time_limit: float, seeds: int = 1) -> Side:
+    """Plan with stlplan's MILP backend: robustness >= 0, maximised, one thread; once per
+    solver seed 0 .. seeds-1, the plan of median solve time reported."""
+    p = _median_run([stlplan_plan(mission, solver=solver, margin=0.0, time_limit=time_limit,
+                                  threads=1, solver_seed=seed) for seed in range(seeds)],
+                    lambda p: p.report.solve_seconds)
     r = p.report
     positions = None
     if p.trajectories:
@@ -569,11 +583,11 @@ def missions(sc: Scenario, T: int, options: Sequence[str], write_specs: Path | N
 
 
 def run_row(sc: Scenario, T: int, solver: str, time_limit: float,
-            write_specs: Path | None, options: Sequence[str] = ()) -> Row:
+            write_specs: Path | None, options: Sequence[str] = (), seeds: int = 1) -> Row:
     spec, ms = missions(sc, T, options, write_specs)
-    ours = run_stlplan(ms["natural"], solver, time_limit)
-    raw = run_stlplan(ms["raw"], solver, time_limit)
-    theirs = run_stlpy(sc, spec, sc.make(T).GetSystem(), T, solver, time_limit)
+    ours = run_stlplan(ms["natural"], solver, time_limit, seeds)
+    raw = run_stlplan(ms["raw"], solver, time_limit, seeds)
+    theirs = run_stlpy(sc, spec, sc.make(T).GetSystem(), T, solver, time_limit, seeds)
     gaps = [abs(stlpy_monitor(spec, side.positions) - stlplan_monitor(ms["raw"], side.positions))
             for side in (ours, raw, theirs) if side.positions is not None]
     short = None
@@ -604,9 +618,10 @@ def _ratio(row: Row) -> str:
     return text if ours == theirs else (">=" if ours else "<=") + text
 
 
-def print_table(rows: Sequence[Row], solver: str) -> None:
+def print_table(rows: Sequence[Row], solver: str, seeds: int) -> None:
     print(f"stlplan natural form (regions, obstacles, default options but "
-          f"{', '.join(NATURAL_OPTIONS)}) / raw predicates / stlpy, {solver}, one thread:\n")
+          f"{', '.join(NATURAL_OPTIONS)}) / raw predicates / stlpy, {solver}, one thread; "
+          f"each side's solve of median time over solver seeds 0..{seeds - 1}:\n")
     print(f"| scenario | T | binaries | rows | build s | {solver} solve s | stlpy / natural "
           f"| status | robustness |")
     print("|---|---:|---:|---:|---:|---:|---:|---|---|")
@@ -793,7 +808,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="plan with stlplan alone (no stlpy model), once per --seeds seed, "
                          "and print each mission's median solve time and their total")
     ap.add_argument("--seeds", type=int, default=3,
-                    help="with --stlplan-only: solver random seeds 0 .. N-1 (default 3)")
+                    help="solver random seeds 0 .. N-1 (default 3): each side's solve of "
+                         "median time is reported (with --stlplan-only, every seed's)")
     ap.add_argument("--forms", type=_forms, default=list(FORMS),
                     help="with --stlplan-only: comma list of natural, raw (default both)")
     ap.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
@@ -814,11 +830,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     for sc in args.scenarios:
         for h in dict.fromkeys(sc.horizon if h == "stlpy" else h for h in args.horizons):
             rows.append(run_row(sc, h, args.solver, args.time_limit, args.write_specs,
-                                options))
+                                options, args.seeds))
             r = rows[-1]
             print(f"# {sc.name} T={h}: stlplan {r.ours.status} in {r.ours.solve_s:.2f} s, "
                   f"stlpy {r.theirs.status} in {r.theirs.solve_s:.2f} s", file=sys.stderr)
-    print_table(rows, args.solver)
+    print_table(rows, args.solver, args.seeds)
     print_checks(rows)
     print_targets(rows)
     return 1 if any(r.conflicts() for r in rows) else 0
