@@ -73,8 +73,29 @@ def pinned(model: MilpModel, rho: int, bound: float) -> MilpModel:
     0.4999999
     """
     lb = model.lb.copy()
-    lb[rho] = max(lb[rho], bound - PIN_TOLERANCE * max(1.0, abs(bound)))
+    lb[rho] = max(lb[rho], pin_value(bound))
     return replace(model, lb=lb)
+
+
+def pin_value(bound: float) -> float:
+    """Return where rho is pinned for ``bound``: PIN_TOLERANCE below it (relative).
+
+    Parameters
+    ----------
+    bound : float
+        rho's a priori upper bound.
+
+    Returns
+    -------
+    float
+        bound - PIN_TOLERANCE max(1, |bound|).
+
+    Examples
+    --------
+    >>> pin_value(2.0)
+    1.9999998
+    """
+    return bound - PIN_TOLERANCE * max(1.0, abs(bound))
 
 
 def solve_at_bound(model: MilpModel, rho: int, bound: float, run: Run,

@@ -14,7 +14,7 @@ from stlplan.errors import StlplanError
 from stlplan.logic import ast
 from stlplan.logic.rewrite import nnf, scale_time
 from stlplan.logic.robustness import robustness
-from stlplan.milp.attain import Run, solve_at_bound
+from stlplan.milp.attain import Run, pin_value, solve_at_bound
 from stlplan.milp.encode import AgentVars, FormulaEncoder
 from stlplan.milp.inverse import Inverse, avoided
 from stlplan.milp.halfplanes import CIRCLE_FACES
@@ -1274,7 +1274,7 @@ def bound_pin(mission: Mission, built: Built, opts: MilpOptions) -> float | None
     """Return the bound rho is first asked to reach (``solve_at_bound``), or None.
 
     rho's a priori bound when robustness is the whole objective (``maximize
-    robustness``), the bound is finite and above the margin, and neither
+    robustness``), the pin is finite and above the margin, and neither
     ``opts.bound_first`` nor the mission's ``option bound_first`` is off.
 
     Parameters
@@ -1294,9 +1294,10 @@ def bound_pin(mission: Mission, built: Built, opts: MilpOptions) -> float | None
     obj = mission.objective
     alone = obj.weight("robustness") < 0 and not any(
         obj.weight(t) for t in {t for _, t in obj.terms} - {"robustness"})
+    # (a pin at or below rho's own lower bound would pose the same model twice)
     lb = built.model.lb[built.rho]
     return (built.rho_bound if _bound_first(mission, opts) and alone
-            and lb < built.rho_bound < np.inf else None)
+            and np.isfinite(built.rho_bound) and pin_value(built.rho_bound) > lb else None)
 
 
 def _bound_first(mission: Mission, opts: MilpOptions) -> bool:

@@ -116,6 +116,9 @@ def test_no_pin_unless_robustness_is_the_whole_objective():
     built = build(m, 0.0, False)
     assert bound_pin(m, built, MilpOptions()) == built.rho_bound < np.inf
     assert bound_pin(m, built, MilpOptions(bound_first=False)) is None
+    # a margin within the pin's tolerance of the bound: the pinned model would be the same
+    near = build(m, built.rho_bound - 1e-9, False)
+    assert near.rho_bound == built.rho_bound and bound_pin(m, near, MilpOptions()) is None
 
 
 def test_a_mixed_objective_plan_has_no_attempt():
