@@ -24,8 +24,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import replace
 
-import numpy as np
-
 from stlplan.milp.model import MilpModel
 from stlplan.milp.solvers import SolveResult
 from stlplan.status import Status
@@ -130,15 +128,15 @@ def solve_at_bound(model: MilpModel, rho: int, bound: float, run: Run,
     budget = None if time_limit is None else PIN_SHARE * time_limit
     first = run(pinned(model, rho, bound), budget, PIN_NODES, 0.0)
     spent = first.seconds
-    if first.x is not None or first.status is Status.INTERRUPTED:
-        found = ("no plan was found before Ctrl-C" if first.x is None else
-                 f"a plan reaches rho >= {bound:.6g} - {PIN_TOLERANCE:g}, the bound rho "
-                 "has before any row, so it is optimal (the model was solved with rho "
-                 "pinned there)")
-        return _with(first, spent, 1.0 if first.x is not None else 0.0,
-                     (f"robustness asked at its bound first: {found}",))
-    why = ("no plan reaches it" if first.status is Status.INFEASIBLE
-           else f"no plan within {PIN_NODES} nodes")
+    found = first.x is not None and first.status is not Status.ERROR
+    if found or first.status is Status.INTERRUPTED:
+        what = (f"a plan reaches rho's bound {bound:.6g} (to {PIN_TOLERANCE:g} relative), "
+                "the bound rho has before any row, so it is optimal (the model was solved "
+                "with rho pinned there)" if found else "no plan was found before Ctrl-C")
+        return _with(first, spent, float(found),
+                     (f"robustness asked at its bound first: {what}",))
+    why = {Status.INFEASIBLE: "no plan reaches it", Status.ERROR: "the solver failed"}.get(
+        first.status, f"no plan within {PIN_NODES} nodes or {PIN_SHARE:g} of the time limit")
     left = None if time_limit is None else time_limit - spent
     if left is not None and left <= 0:      # (a solver takes 0 s as no limit at all)
         return _with(replace(first, status=Status.TIME_LIMIT, bound=None, gap=None), spent,
@@ -147,8 +145,7 @@ def solve_at_bound(model: MilpModel, rho: int, bound: float, run: Run,
     second = run(model, left, None, spent)
     stats = dict(second.stats)
     for key in ("nodes", "lp_iterations"):
-        stats[key] = float(np.nansum([first.stats.get(key) or 0.0,
-                                      second.stats.get(key) or 0.0]))
+        stats[key] = (first.stats.get(key) or 0.0) + (second.stats.get(key) or 0.0)
     out = replace(second, seconds=spent + second.seconds, stats=stats,
                   notes=first.notes + second.notes)
     return _with(out, spent, 0.0, (f"robustness asked at its bound {bound:.6g} first: {why} "

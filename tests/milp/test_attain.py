@@ -169,6 +169,17 @@ def test_no_plan_at_the_bound_solves_the_model_as_posed_in_the_time_left():
     assert r.stats["pin_attained"] == 0 and r.status is Status.OPTIMAL
 
 
+def test_a_failed_attempt_with_a_solution_is_not_trusted():
+    """A pinned solve that ends ERROR (a fractional binary, say) keeps its x: that x
+    is not returned; the model is solved as posed."""
+    model, rho, bound = _model()
+    results = iter([_result(Status.ERROR, np.zeros(model.num_vars)),
+                    _result(Status.OPTIMAL, np.ones(model.num_vars))])
+    r = attain.solve_at_bound(model, rho, bound, lambda *a: next(results), None)
+    assert r.status is Status.OPTIMAL and r.x[0] == 1 and r.stats["pin_attained"] == 0
+    assert "the solver failed" in r.notes[-1]
+
+
 @pytest.mark.parametrize("first", [Status.INFEASIBLE, Status.TIME_LIMIT])
 def test_no_time_left_is_a_time_limit_never_a_proof(first):
     """Pinned infeasible says nothing of the model: with no time left there is no
