@@ -61,6 +61,47 @@ class RobustnessBounds(AtomRows):
             case ast.And(args) | ast.Or(args):
                 kids = [self.bounds(a) for a in args]
                 pick = min if isinstance(f, ast.And) else max
-                return pick(k[0] for k in kids), pick(k[1] for k in kids)
+                hi = pick(k[1] for k in kids)
+                if isinstance(f, ast.And):
+                    hi = min(hi, opposed_bound(args))
+                return pick(k[0] for k in kids), hi
         kids = [self.bounds(c) for c in ast.children(f)]
         return min(k[0] for k in kids), max(k[1] for k in kids)
+
+
+def opposed_bound(args: tuple[ast.Formula, ...]) -> float:
+    """Bound a conjunction by its opposed linear predicates: a.x + b1 and -a.x + b2.
+
+    The smaller of two robustnesses that sum to b1 + b2 is at most (b1 + b2) / 2, so
+    ``x >= 1 & x <= 2`` is at most 0.5 (what ``in(box(1, 2, ...))`` is bounded by; the
+    box of a raw predicate form, as stlpy writes it, gets the bound its region would).
+
+    Parameters
+    ----------
+    args : tuple of Formula
+        The conjuncts.
+
+    Returns
+    -------
+    float
+        The least such (b1 + b2) / 2 over the pairs of opposed conjuncts; inf when there
+        is none.
+
+    Examples
+    --------
+    >>> x = ast.Var("x")
+    >>> opposed_bound((ast.LinPred(((1.0, x),), ">=", 1.0), ast.LinPred(((1.0, x),), "<=", 2.0)))
+    0.5
+    """
+    seen: dict[tuple, float] = {}
+    best = np.inf
+    for a in args:
+        if not isinstance(a, ast.LinPred):
+            continue
+        sign = 1.0 if a.op in (">=", ">") else -1.0      # robustness sign (a.x) - sign rhs
+        key = tuple(sorted((str(v), sign * c) for c, v in a.terms))
+        anti = tuple(sorted((str(v), -sign * c) for c, v in a.terms))
+        if anti in seen:
+            best = min(best, 0.5 * (seen[anti] - sign * a.rhs))
+        seen[key] = min(seen.get(key, np.inf), -sign * a.rhs)
+    return float(best)

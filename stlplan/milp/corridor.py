@@ -6,7 +6,8 @@ Part of ``FormulaEncoder`` (stlplan/milp/encode.py), through
 The pattern: among the top-level conjuncts of the formula, ``G[0,b] (in(S_1) | ... |
 in(S_n))`` (the agent stays in the union of the boxes S_i: stepping stones, corridors,
 roads) and ``F[c,d] in(Goal)`` for the same agent, every region a static box that is
-present at every sample, and the ``G`` window covering every witness sample of the
+present at every sample (or written as its four bounds, ``x >= a & x <= b & y >= c &
+y <= d``, as stlpy writes regions), and the ``G`` window covering every witness sample of the
 ``F``. Its LP relaxation lets the fractional binaries "teleport" between boxes, so
 SCIP proves an optimum such as SteppingStones' 0.0527 (set by one jump between two
 stones) only by branching over which boxes are used when (2,807 nodes at T = 50).
@@ -95,8 +96,11 @@ def _box(mission: Mission, atom: ast.Formula, samples: np.ndarray
          ) -> tuple[str, np.ndarray, np.ndarray] | None:
     """Return (agent, lo, hi) of ``in(R)`` for a static box R present at every sample.
 
-    R is grown by the atom's buffer; None for anything else.
+    R is grown by the atom's buffer; a conjunction of bounds on x and y is its box too
+    (``_predicate_box``); None for anything else.
     """
+    if isinstance(atom, ast.And):
+        return _predicate_box(atom)
     if not isinstance(atom, ast.InRegion) or atom.agent is None:
         return None
     region = mission.regions[atom.region]
@@ -106,6 +110,38 @@ def _box(mission: Mission, atom: ast.Formula, samples: np.ndarray
     xmin, xmax, ymin, ymax = region.shape.data
     return (atom.agent, np.array([xmin, ymin]) - atom.buffer,
             np.array([xmax, ymax]) + atom.buffer)
+
+
+def _predicate_box(f: ast.And) -> tuple[str, np.ndarray, np.ndarray] | None:
+    """Return (agent, lo, hi) of ``x >= a & x <= b & y >= c & y <= d`` (raw predicates).
+
+    Each conjunct one bound on one agent's x or y with coefficient +-1 (several on one
+    side: the tightest), both sides of both axes given. Its MILP rows are a box's: p(t)
+    within the box shrunk by rho wherever the conjunction is active, as ``in(box)``'s
+    (stlpy writes its regions so). None for anything else.
+    """
+    lo, hi = {"x": -np.inf, "y": -np.inf}, {"x": np.inf, "y": np.inf}
+    agents, stack = set(), list(f.args)
+    while stack:
+        g = stack.pop()
+        if isinstance(g, ast.And):
+            stack.extend(g.args)
+            continue
+        if not isinstance(g, ast.LinPred) or len(g.terms) != 1:
+            return None
+        c, v = g.terms[0]
+        if v.name not in lo or v.index is not None or v.agent is None or abs(c) != 1.0:
+            return None
+        sign = 1.0 if g.op in (">=", ">") else -1.0     # robustness sign (c x - rhs)
+        if sign * c > 0:                                # x - sign rhs: a lower side
+            lo[v.name] = max(lo[v.name], sign * g.rhs)
+        else:                                           # -sign rhs - x: an upper side
+            hi[v.name] = min(hi[v.name], -sign * g.rhs)
+        agents.add(v.agent)
+    corners = np.array([lo["x"], lo["y"], hi["x"], hi["y"]])
+    if len(agents) != 1 or not np.all(np.isfinite(corners)):
+        return None
+    return agents.pop(), corners[:2], corners[2:]
 
 
 def _union(mission: Mission, part: ast.Formula, dt: float, samples: np.ndarray

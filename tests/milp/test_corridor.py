@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from stlplan.backends import plan
+from stlplan.logic import ast
 from stlplan.logic.rewrite import nnf
 from stlplan.milp import encode
 from stlplan.milp.corridor import SLACK, corridor_bound
@@ -179,3 +180,48 @@ def test_stepping_stones_bound_is_the_optimum(monkeypatch):
     without = plan(m, margin=0.0, threads=1, solver_seed=0)
     assert without.status == "optimal"
     assert bound == pytest.approx(without.milp_robustness + SLACK, abs=1e-9)
+
+
+def _raw(text: str, m) -> str:
+    """``text`` with every in(R) of a box region written as its four bounds on x, y."""
+    def bounds(match):
+        xmin, xmax, ymin, ymax = m.regions[match.group(1)].shape.data
+        return f"(x >= {xmin!r} & x <= {xmax!r} & y >= {ymin!r} & y <= {ymax!r})"
+    return re.sub(r"in\((\w+)\)", bounds, text)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_raw_predicate_boxes_get_the_bound_of_their_regions(seed):
+    """stlpy writes regions as conjunctions of bounds: the same corridor bound, the
+    same optimum, and the monitor agreeing with the plan."""
+    text, _, _ = _corridor_mission(seed)
+    m = loads_mission(text)
+    raw = loads_mission(_raw(text, m))
+    assert "in(" not in _raw(text, m).split("require", 1)[1]
+    assert _rho_bound(raw) == pytest.approx(_rho_bound(m), abs=1e-12)
+    p, q = (plan(x, margin=0.0, threads=1, solver_seed=0) for x in (m, raw))
+    assert p.status == q.status
+    if p.status == "optimal":
+        assert q.milp_robustness == pytest.approx(p.milp_robustness, abs=1e-6)
+        assert q.robustness == pytest.approx(q.milp_robustness, abs=1e-6)
+
+
+@pytest.mark.parametrize("conjunct, bounded", [
+    ("(x >= 1 & x <= 2 & y >= 1)", False),                  # a side missing
+    ("(x >= 1 & x <= 2 & y >= 1 & y <= 2 & vx >= 0)", False),   # another signal
+    ("(2 * x >= 1 & x <= 2 & y >= 1 & y <= 2)", False),     # not a unit coefficient
+    ("(x >= 1 & x <= 2 & (y >= 1 & y <= 2))", True),        # nested: still a box
+    ("(-x <= -1 & -x >= -2 & y >= 1 & y <= 2)", True),      # signs flipped: the same box
+])
+def test_which_predicate_conjunctions_are_boxes(conjunct, bounded):
+    from stlplan.milp.corridor import _predicate_box
+    text = ("mission m\ntime step 1 horizon 4\nworkspace box(0, 10, 0, 10)\n"
+            "agent r : double_integrator {\n  start (1.5, 1.5)\n  input |ax| <= 1, |ay| <= 1\n"
+            "}\nrequire a: G " + conjunct + "\n")
+    f = loads_mission(text).formula
+    while not isinstance(f, ast.And):
+        f = f.child
+    box = _predicate_box(f)
+    assert (box is not None) == bounded
+    if box is not None:
+        assert box[0] == "r" and box[1].tolist() == [1, 1] and box[2].tolist() == [2, 2]
