@@ -462,15 +462,19 @@ def test_a_plant_in_place_of_the_options_is_the_plant(tmp_path):
     assert a.plant == b.plant == "double_integrator" and a.robustness == b.robustness
 
 
-def test_simulate_keywords_replace_option_fields(seed):
-    """`simulate(..., runs=3, seed=2)` is `simulate(..., SimulateOptions(runs=3, seed=2))`:
-    the same runs, draw for draw; a bad value is refused by the options' validation."""
-    m, robust, _ = seed
+def _unicycle_loop(robust):
+    """(reference, plant, law, trigger, x0) of the unicycle tracking ``robust``'s plan."""
     plant = make_plant("unicycle")
     law = make_controller(plant, "lyapunov")
     ref = Reference.from_trajectories(robust.trajectories)
-    x0 = initial_state(plant, robust.trajectories, ref)
-    trig = parse_trigger("state:0.05")
+    return ref, plant, law, parse_trigger("state:0.05"), initial_state(
+        plant, robust.trajectories, ref)
+
+
+def test_simulate_keywords_replace_option_fields(seed):
+    """`simulate(..., runs=3, seed=2)` is `simulate(..., SimulateOptions(runs=3, seed=2))`:
+    the same runs, draw for draw; a bad value is refused by the options' validation."""
+    ref, plant, law, trig, x0 = _unicycle_loop(seed[1])
     a = simulate(ref, plant, law, trig, SimulateOptions(runs=3, disturbance=0.05, seed=2,
                                                         duration=2.0), x0=x0)
     b = simulate(ref, plant, law, trig, x0=x0, runs=3, disturbance=0.05, seed=2,
@@ -483,12 +487,7 @@ def test_simulate_keywords_replace_option_fields(seed):
 def test_per_agent_half_axes_need_one_row_per_agent(seed):
     """Half-axes (rows, dim) whose rows divide runs x agents but are not the agents
     (2 rows, 1 agent, 2 runs) used to give each run another row's axes, silently."""
-    m, robust, _ = seed
-    plant = make_plant("unicycle")
-    law = make_controller(plant, "lyapunov")
-    ref = Reference.from_trajectories(robust.trajectories)
-    x0 = initial_state(plant, robust.trajectories, ref)
-    trig = parse_trigger("state:0.05")
+    ref, plant, law, trig, x0 = _unicycle_loop(seed[1])
     one = simulate(ref, plant, law, trig, x0=x0, runs=2, disturbance=np.array([[0.05, 0.0]]),
                    seed=2, duration=1.0)
     assert np.isfinite(one.X).all()
