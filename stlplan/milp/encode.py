@@ -38,6 +38,7 @@ import numpy as np
 from stlplan.errors import StlplanError
 from stlplan.logic import ast
 from stlplan.milp.atoms import DIST_FACES, AgentVars
+from stlplan.milp.cliques import maximal_cliques
 from stlplan.milp.bounds import RobustnessBounds
 from stlplan.milp.corridor import formula_corridor_bound
 from stlplan.milp.disjunctions import DISJUNCTIONS
@@ -174,16 +175,11 @@ class FormulaEncoder(FlowRows, RobustnessBounds, LazyAvoidance):
                  and self.m.regions[f.region].velocity is None]
         if self.margin < 0 or len(atoms) < 2:
             return
-        import networkx as nx
-        g = nx.Graph()
-        g.add_nodes_from(range(len(atoms)))
         shapes = [self.m.regions[f.region].shape.polygon.buffer(max(f.buffer, 0.0))
                   for f in atoms]
-        for i in range(len(atoms)):
-            for j in range(i):
-                if atoms[i].agent == atoms[j].agent and shapes[i].disjoint(shapes[j]):
-                    g.add_edge(i, j)
-        for clique in nx.find_cliques(g):
+        edges = [(i, j) for i in range(len(atoms)) for j in range(i)
+                 if atoms[i].agent == atoms[j].agent and shapes[i].disjoint(shapes[j])]
+        for clique in maximal_cliques(len(atoms), edges):
             if len(clique) >= 2:
                 cols = np.column_stack([self.memo[atoms[i]] for i in clique])
                 self.mb.add_rows(cols, 1.0, -np.inf, 1.0)
