@@ -807,7 +807,8 @@ def _plan_outcome(m, p) -> int:
     if p.status is not Status.OPTIMAL:
         gap = f", gap {_percent(r.gap)}" if r and r.gap is not None and p.trajectories else ""
         why = ("interrupted (Ctrl-C" if p.status is Status.INTERRUPTED
-               else f"the solver stopped ({p.status}")
+               else f"the planner's own model has no solution ({p.status}, see the notes"
+               if "exact_check_seconds" in p.stats else f"the solver stopped ({p.status}")
         print(f"stlplan plan: {why}{gap})"
               + ("; the best plan found is reported" if p.trajectories else ""), file=sys.stderr)
     elif not p.satisfied:

@@ -66,6 +66,7 @@ class AtomRows(DisjunctionRows):
     times: np.ndarray       #: (N+1,) time units of each sample
     diameter: float         #: metres: the workspace's diagonal
     intersample: bool
+    relaxed_geometry: bool  #: approximations turned outward (``FormulaEncoder``)
     lazy: dict[ast.Formula, np.ndarray] | None
     rho: int
     rho_ub: float
@@ -188,7 +189,8 @@ class AtomRows(DisjunctionRows):
         a_j . p <= b_j(t) at each sample (a moving region shifts b_j with time), and whether
         it exists.
         """
-        A, B = halfplanes(region.shape, buffer, outer=not inside)
+        outer = inside if self.relaxed_geometry else not inside
+        A, B = halfplanes(region.shape, buffer, outer=outer)
         b_t = np.repeat(B[None, :], self.N + 1, axis=0)
         if region.velocity is not None:
             b_t = b_t + (A @ np.asarray(region.velocity))[None, :] * self.times[:, None]
@@ -262,6 +264,8 @@ class AtomRows(DisjunctionRows):
 
         At least max_k n_k . delta (so ``>=`` needs one face: a disjunction) and at most
         max_k n_k . delta / cos(pi / K) (so ``<=`` needs every face: a conjunction).
+        ``relaxed_geometry`` (``FormulaEncoder``) swaps the two polygons: every pair of positions
+        that meets the distance meets the rows.
         """
         ax, ay = self._position(a)
         bx, by = self._position(b)
@@ -272,6 +276,9 @@ class AtomRows(DisjunctionRows):
         alo, ahi = self._position_box(a)
         blo, bhi = self._position_box(b)
         dlo, dhi = alo - bhi, ahi - blo                       # (N+1, 2): p_a - p_b
+        scale = 1.0 / np.cos(np.pi / DIST_FACES)
+        if self.relaxed_geometry == (op in (">=", ">")):
+            normals = normals * scale          # the polygon outside the circle
         nd_lo, nd_hi = self._range(normals[None], dlo[:, None], dhi[:, None])   # (N+1, K)
         if op in (">=", ">"):              # n.(pa - pb) - d >= rho for one face
             z = self.mb.add_vars((n1, DIST_FACES), binary=True)
@@ -286,7 +293,6 @@ class AtomRows(DisjunctionRows):
                     self._margin_rows(z[rows, k], cols[u], np.array([nx, ny, -nx, -ny]),
                                       np.full(len(u), -need), nd_lo[u, k] - need)
             return
-        scale = 1.0 / np.cos(np.pi / DIST_FACES)
         for k, (nx, ny) in enumerate(normals):   # d - n.(pa - pb) / cos(pi/K) >= rho, all faces
-            self._margin_rows(s, cols, scale * np.array([-nx, -ny, nx, ny]), np.full(n1, d),
-                              d - scale * nd_hi[:, k])
+            self._margin_rows(s, cols, np.array([-nx, -ny, nx, ny]), np.full(n1, d),
+                              d - nd_hi[:, k])

@@ -60,16 +60,23 @@ class FormulaEncoder(FlowRows, RobustnessBounds, LazyAvoidance):
     def __init__(self, mission: Mission, mb: ModelBuilder, agents: dict[str, AgentVars],
                  intersample: bool = True, disjunctions: str = "binary",
                  margin: float = 0.0, pinned: bool = False,
-                 lazy: dict[ast.Formula, np.ndarray] | None = None):
+                 lazy: dict[ast.Formula, np.ndarray] | None = None, relaxed_geometry: bool = False):
         """Set up rho >= ``margin`` and the encoder's state.
 
         With ``pinned`` (robustness not maximised) rho = margin, as the margin is all that is
         needed (every row only gets harder as rho grows), and each big-M shrinks to margin -
         (least value). ``lazy`` (lazy avoidance): encode each ``!in(R)`` atom only at the
-        samples of its mask (none when absent); None encodes every sample.
+        samples of its mask (none when absent); None encodes every sample. ``relaxed_geometry``
+        turns each approximation of the geometry the other way (``AtomRows``: circles
+        circumscribed where entered and inscribed where avoided, the norm's polygon of
+        ``dist`` on the other side of the circle) and adds no clique rows, so that with
+        margin 0 and no inter-sample rows every trajectory whose sampled robustness is
+        >= 0 is a solution: the model's infeasibility is then a proof
+        (``exact_check`` in stlplan/milp/planner.py).
         """
         self.m, self.mb, self.agents = mission, mb, agents
         self.margin = margin
+        self.relaxed_geometry = relaxed_geometry
         self.lazy = lazy
         self.intersample = intersample
         if disjunctions not in DISJUNCTIONS:
@@ -173,7 +180,7 @@ class FormulaEncoder(FlowRows, RobustnessBounds, LazyAvoidance):
         """
         atoms = [f for f in self.memo if isinstance(f, ast.InRegion)
                  and self.m.regions[f.region].velocity is None]
-        if self.margin < 0 or len(atoms) < 2:
+        if self.margin < 0 or self.relaxed_geometry or len(atoms) < 2:
             return
         shapes = [self.m.regions[f.region].shape.polygon.buffer(max(f.buffer, 0.0))
                   for f in atoms]

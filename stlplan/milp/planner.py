@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -23,7 +23,7 @@ from stlplan.milp.registry import SOLVERS
 from stlplan.milp.solvers import (Progress, ScipSession, SolveOptions, SolveResult, Status,
                                   solve, write_model)
 from stlplan.mission.geometry import Shape
-from stlplan.mission.model import Agent, Mission
+from stlplan.mission.model import Agent, Mission, Objective
 from stlplan.results import Plan, SolverReport, Trajectory
 
 DEFAULT_MARGIN = 1e-3   #: robustness the plan must reach (metres / signal units), > 0
@@ -482,7 +482,8 @@ class Built:
 
 
 def build(mission: Mission, margin: float, intersample: bool = True, relax: bool = False,
-          lazy: dict[ast.Formula, np.ndarray] | None = None) -> Built:
+          lazy: dict[ast.Formula, np.ndarray] | None = None,
+          relaxed_geometry: bool = False) -> Built:
     """Build the MILP of ``mission``.
 
     With ``relax``, requirement i may be dropped by setting its binary d_i, and the
@@ -503,6 +504,9 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
     lazy : dict of Formula to numpy.ndarray, or None
         Lazy avoidance: the samples ((N+1,) bool masks) at which each avoided region is
         encoded (``FormulaEncoder``); None: every sample (eager).
+    relaxed_geometry : bool
+        Approximate circles and distances from outside (``FormulaEncoder``), for
+        ``exact_check``.
 
     Returns
     -------
@@ -515,7 +519,8 @@ def build(mission: Mission, margin: float, intersample: bool = True, relax: bool
     w_rob = mission.objective.weight("robustness")
     enc = FormulaEncoder(mission, mb, agents, intersample,
                          str(mission.options.get("disjunctions", "binary")),
-                         margin, pinned=relax or not w_rob, lazy=lazy)
+                         margin, pinned=relax or not w_rob, lazy=lazy,
+                         relaxed_geometry=relaxed_geometry)
     if relax:
         drop = mb.add_vars(len(mission.requirements), binary=True)
         for k, req in enumerate(mission.requirements):   # requirement k holds unless d_k
@@ -755,7 +760,10 @@ def _verdict(mission: Mission, margin: float, opts: MilpOptions, budget: _Budget
         if robustness(mission.formula, trace, mission.regions) > 0:
             return "would make the mission satisfiable"
         return "is undecided (the solver's plan fails the monitor)"
-    return "would not help" if r.status is Status.INFEASIBLE else "is undecided"
+    if r.status is not Status.INFEASIBLE:
+        return "is undecided"
+    r = _diagnosis_solve(_relaxed(mission).model, opts, budget)    # as exact_check
+    return "would not help" if _no_robustness(r) else "is undecided"
 
 
 def _vanished_regions(mission: Mission) -> list[str]:
@@ -986,6 +994,12 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     notes = run.notes + result.notes
     if result.status is Status.INFEASIBLE:
         t0 = time.perf_counter()
+        check, checked = exact_check(mission, opts)
+        stats["exact_check_seconds"] = time.perf_counter() - t0
+        unproved = _unproved(mission, margin, check, checked, notes, stats, settings)
+        if unproved is not None:
+            return unproved
+        t0 = time.perf_counter()
         notes += diagnose(mission, margin, opts)
         stats["diagnosis_seconds"] = time.perf_counter() - t0
         return Plan(mission.name, "milp", result.status, report=report, notes=notes,
@@ -998,6 +1012,99 @@ def plan_milp(mission: Mission, opts: MilpOptions = MilpOptions()) -> Plan:
     guarantee, why = plan_guarantee(mission, built.inverse, result.x, plan)
     plan = replace(plan, guarantee=guarantee, notes=plan.notes + why)
     return replace(plan, robustness=robustness(mission.formula, plan.trace(), mission.regions))
+
+
+def exact_check(mission: Mission, opts: MilpOptions) -> tuple[Built, SolveResult]:
+    """Solve the relaxation that decides whether an infeasible plan model proves anything.
+
+    The plan's model is conservative: robustness at least the margin (> 0), the
+    inter-sample rows (with a double integrator's bulge), circles inscribed where
+    entered and circumscribed where avoided, the norm's polygon of ``dist`` inside the
+    circle. Its infeasibility is not a proof that no trajectory satisfies the formula
+    (a region entered through a gap narrower than the bulge, a robustness of 0.0005).
+    This model has margin 0, no inter-sample rows, the geometry approximated from
+    outside (``FormulaEncoder``'s ``relaxed_geometry``), and maximises rho (the
+    mission's objective dropped). Every trajectory with sampled robustness >= 0 is a
+    solution at rho = 0 (polygons' half-planes decide the sign exactly; clique rows
+    are not added), so its infeasibility proves that none satisfies the formula.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission whose plan model is infeasible.
+    opts : MilpOptions
+        The plan's options (solver, time limit, threads, seed).
+
+    Returns
+    -------
+    built : Built
+        The relaxation.
+    result : SolveResult
+        Its solve.
+    """
+    built = _relaxed(mission)
+    return built, solve(built.model, opts.solver, _solve_options(opts))
+
+
+def _relaxed(mission: Mission) -> Built:
+    """Build ``exact_check``'s model of ``mission``."""
+    most_robust = replace(mission, objective=Objective(((-1.0, "robustness"),), "maximize"))
+    return build(most_robust, 0.0, intersample=False, relaxed_geometry=True)
+
+
+def _unproved(mission: Mission, margin: float, check: Built, checked: SolveResult,
+              notes: tuple[str, ...], stats: dict[str, float],
+              settings: Mapping[str, float | str]) -> Plan | None:
+    """Return the plan of a mission whose plan model is infeasible, or None when it has none.
+
+    None when ``checked`` (``exact_check``) proves it: no solution, or rho at most
+    NO_ROBUSTNESS in every solution (a proved optimum of the relaxation; e.g. a goal
+    reached exactly at its boundary). A solution the monitor accepts is a ``feasible``
+    plan (never ``optimal``: the mission's objective was dropped); one it rejects is
+    reported as such, undecided; without a solution the status is the check's (time
+    limit, interrupted, error).
+    """
+    if checked.status is Status.INFEASIBLE:
+        return None
+    report = SolverReport(checked.solver, checked.status.value, checked.objective,
+                          checked.bound, checked.gap, 0.0, checked.seconds,
+                          check.model.num_vars, check.model.num_binaries,
+                          check.model.num_rows, len(check.model.sos1))
+    model = (f"the planner's model (robustness >= {margin:g}, the inter-sample rows, "
+             "circles and distances approximated from inside) has no solution")
+    if checked.x is None or checked.status is Status.ERROR:
+        status = (checked.status if checked.status in (Status.INTERRUPTED, Status.ERROR)
+                  else Status.TIME_LIMIT)
+        return Plan(mission.name, "milp", status, report=report, stats=stats,
+                    settings=settings, notes=notes + (
+                        f"{model}; whether the mission has none was not decided (the check "
+                        f"without them ended: {checked.status.value})",))
+    plan = replace(_plan_of(mission, check, checked), status=Status.FEASIBLE,
+                   report=report, stats=stats, settings=settings)
+    rob = robustness(mission.formula, plan.trace(), mission.regions)
+    if rob <= 0 and _no_robustness(checked):
+        return None
+    why = (f"{model}; this plan is from the model without them and maximises robustness "
+           "(the mission's objective dropped)")
+    if rob <= 0:
+        why += ": the monitor rejects it, so whether the mission can be met is not decided"
+    guarantee, reasons = plan_guarantee(mission, check.inverse, checked.x, plan)
+    return replace(plan, guarantee=guarantee, robustness=rob,
+                   notes=notes + (why,) + reasons)
+
+
+#: the most robustness (signal units) a proved optimum of ``exact_check``'s model may
+#: have for the mission to count as infeasible (the solvers' tolerances are 1e-9 or more)
+NO_ROBUSTNESS = 1e-9
+
+
+def _no_robustness(r: SolveResult) -> bool:
+    """Tell whether ``exact_check``'s solve ``r`` proves no trajectory has robustness > 0.
+
+    Infeasible, or a proved optimum of rho (its objective is -rho) at most NO_ROBUSTNESS.
+    """
+    return r.status is Status.INFEASIBLE or (
+        r.status is Status.OPTIMAL and r.bound is not None and -r.bound <= NO_ROBUSTNESS)
 
 
 #: models whose continuous path between two samples the inter-sample rows bound: a
