@@ -782,6 +782,13 @@ def _plan_outputs(args, m, p) -> None:
         write_atomic(args.plot_control_points, control_figure(m, p), inputs)
 
 
+#: what ``infeasible`` means for a backend whose "no plan" is not a proof about the mission
+CONSERVATIVE_NO_PLAN = {
+    "bernstein": "no piecewise Bezier plan of this segmentation is certified in continuous time",
+    "automata": "no plan on this grid abstraction (cells, neighbours, time steps)",
+}
+
+
 def _plan_outcome(m, p) -> int:
     """Print why a plan is not a plain success, and its notes; return the exit code.
 
@@ -789,10 +796,10 @@ def _plan_outcome(m, p) -> int:
     code is ``Plan.exit_code``.
     """
     r = p.report
-    if p.status is Status.INFEASIBLE and p.backend == "bernstein":
-        print("stlplan plan: no piecewise Bezier plan of this segmentation is certified in "
-              "continuous time (the encoding is conservative: this does not prove that no "
-              "trajectory satisfies the formula)", file=sys.stderr)
+    if p.status is Status.INFEASIBLE and p.backend in CONSERVATIVE_NO_PLAN:
+        print(f"stlplan plan: {CONSERVATIVE_NO_PLAN[p.backend]} (the encoding is "
+              "conservative: this does not prove that no trajectory satisfies the formula)",
+              file=sys.stderr)
         for note in p.notes:
             print(f"  {note}", file=sys.stderr)
         return EXIT_NO

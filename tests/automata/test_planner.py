@@ -71,7 +71,8 @@ def test_door_that_never_opens_is_infeasible_and_exits_1(capsys):
     assert p.stats["product_states"] > 0
     assert main(["plan", str(spec), "--stats"]) == 1
     out, err = capsys.readouterr()
-    assert "product_states" in out and "no trajectory within the horizon" in err
+    assert "product_states" in out and "no plan on this grid abstraction" in err
+    assert "does not prove that no trajectory satisfies the formula" in err
     # the same mission with the door open from t = 6 on is feasible
     door = replace(m.regions["door"], closed=((0.0, 5.0),))
     opened = replace(m, regions={**m.regions, "door": door})
