@@ -51,7 +51,8 @@ from stlplan.logic import ast
 from stlplan.logic.horizon import horizon_steps
 from stlplan.logic.rewrite import desugar
 from stlplan.logic.robustness import Policy, RegionLike, robustness_signal
-from stlplan.logic.streaming import Fold, StreamMonitor, reject_nan, require_fed
+from stlplan.logic.streaming import (Fold, StreamMonitor, reject_nan, require_fed,
+                                     require_signals)
 from stlplan.logic.trace import Trace
 
 _INF = math.inf
@@ -191,13 +192,13 @@ class _TemporalLeaf(_Leaf):
     work for the bounds, independent of the window and of the trace.
     """
 
-    def __init__(self, f: ast.Temporal, dt: float, regions):
+    def __init__(self, f: ast.Temporal, dt: float, regions, t0: float = 0.0):
         super().__init__(f, dt)
         self.dt = dt
         self.a, self.b = f.interval.steps(dt)
         self.ops = ast.children(f)
         self.hc = max(horizon_steps(c, dt) for c in self.ops)      # operand horizon
-        self.streams = [StreamMonitor(c, dt, regions) for c in self.ops]
+        self.streams = [StreamMonitor(c, dt, regions, t0) for c in self.ops]   # regions move
         self.pending: list[deque[float]] = [deque() for _ in self.ops]
         self.fold = Fold(f, self.a)
         self.final_value: float | None = None
@@ -367,7 +368,7 @@ class OnlineMonitor:
         if f not in self._leaves:
             if isinstance(f, ast.TEMPORAL) and not any(_has_unbounded(c)
                                                        for c in ast.children(f)):
-                leaf: _Leaf = _TemporalLeaf(f, self.dt, self.regions)
+                leaf: _Leaf = _TemporalLeaf(f, self.dt, self.regions, self.t0)
             elif not _has_unbounded(f):
                 leaf = _BoundedLeaf(f, self.dt)
             else:
@@ -417,6 +418,8 @@ class OnlineMonitor:
         signal the formula names.
         """
         buf = self._buf
+        if buf.n == 0:
+            require_signals(self.formula, frozenset(sample))
         buf.push(self.t0 + buf.n * self.dt, sample)
         regions = self.regions
         values = []

@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
-from typing import TextIO
+from typing import Any, TextIO
 
 from stlplan.errors import TraceError
 from stlplan.logic import ast
@@ -71,19 +71,21 @@ def monitor_stream(formula: ast.Formula, lines: Iterable[str], source: str,
         With file:line on malformed CSV, non-finite values or irregular time stamps.
     """
     rows = csv.reader(lines)
-    header = _header(next(rows, None), source)
-    tcol = next((j for j, h in enumerate(header) if h in TIME_COLUMNS), None)
+    header = _header(next(_checked(rows, source), None), source)
+    # Trace.from_csv's choice: ``time`` before ``t`` (a header may have both, ``t`` a signal)
+    tcol = next((header.index(h) for h in TIME_COLUMNS if h in header), None)
     if tcol is None:
         raise TraceError(f"{source}:1: the header needs a time column "
                          f"({' or '.join(TIME_COLUMNS)})")
     names = [(j, h) for j, h in enumerate(header) if j != tcol]
     mon: StreamMonitor | None = None
     t0: float | None = None
+    prev = 0.0                              # the previous sample's time stamp
     first: dict[str, float] = {}
     signal: list[tuple[float, float]] = []
     violation = None
     n = 0
-    for row in rows:
+    for row in _checked(rows, source):
         line = rows.line_num
         if not row or not any(c.strip() for c in row):
             continue
@@ -93,7 +95,7 @@ def monitor_stream(formula: ast.Formula, lines: Iterable[str], source: str,
         sample = {h: _number(row[j], h, line, source) for j, h in names}
         n += 1
         if t0 is None:                      # the step is known at the second sample
-            t0, first = t, sample
+            t0, first, prev = t, sample, t
             continue
         if mon is None:
             dt = t - t0
@@ -104,11 +106,14 @@ def monitor_stream(formula: ast.Formula, lines: Iterable[str], source: str,
             fed = [first, sample]
         else:
             dt = mon.dt
-            if abs(t - (t0 + (n - 1) * dt)) > 1e-6 * dt * n + 1e-12:
+            # each step against the first, as Trace.from_csv (first_irregular) checks: a
+            # tolerance growing with n would let a dropped sample through in a long stream
+            if abs((t - prev) - dt) > 1e-6 * dt + 1e-12:
                 raise TraceError(f"{source}:{line}: the trace is not uniformly sampled at "
-                                 f"t = {t:g} (expected {t0 + (n - 1) * dt:g}: a constant step "
+                                 f"t = {t:g} (expected {prev + dt:g}: a constant step "
                                  f"of {dt:g})")
             fed = [sample]
+        prev = t
         for s in fed:
             got = mon.update(s)
             if got is None:
@@ -135,10 +140,23 @@ def monitor_stream(formula: ast.Formula, lines: Iterable[str], source: str,
     return StreamResult(value, violation, n, tuple(signal))
 
 
+def _checked(rows: Any, source: str) -> Iterator[list[str]]:
+    """Yield the rows of the csv reader ``rows``; its errors become a TraceError at file:line."""
+    while True:
+        try:
+            row = next(rows)
+        except StopIteration:
+            return
+        except csv.Error as exc:
+            raise TraceError(f"{source}:{rows.line_num}: not CSV: {exc}") from None
+        yield row
+
+
 def _header(row: list[str] | None, source: str) -> list[str]:
     if not row:
         raise TraceError(f"{source}: empty trace: expected a header row and samples")
     header = [h.strip() for h in row]
+    header[0] = header[0].removeprefix("\ufeff").strip()   # a spreadsheet's BOM is not data
     if len(set(header)) != len(header):
         raise TraceError(f"{source}:1: duplicate column names in the header")
     return header

@@ -28,7 +28,7 @@ and they give the largest and smallest robustness still possible (sound bounds:
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 from collections.abc import Mapping
 
@@ -214,8 +214,12 @@ class Evaluator:
             case ast.LinPred(terms, op, rhs):
                 sign = 1.0 if op in (">=", ">") else -1.0
                 margin = np.full(n, -sign * rhs)
-                for c, var in terms:
-                    margin += (sign * c) * self.trace.column(str(var), f.loc)
+                with np.errstate(over="ignore", invalid="ignore"):   # refused just below
+                    for c, var in terms:
+                        margin += (sign * c) * self.trace.column(str(var), f.loc)
+                if np.isnan(margin).any():      # inf - inf: min/max would hide it
+                    k = int(np.flatnonzero(np.isnan(margin))[0])
+                    raise TraceError(overflow_message(self.trace.times[k]), f.loc)
                 return self._sign(margin, op in ("<", ">"))
             case ast.InRegion(region, agent, buffer):
                 shape = self.regions.get(region)
@@ -309,6 +313,23 @@ class Evaluator:
         out = sig.copy()
         out[max(0, length - h):] = fill
         return out
+
+
+def overflow_message(t: float) -> str:
+    """Say that a linear atom's terms overflow at time ``t`` (one message for every monitor).
+
+    Parameters
+    ----------
+    t : float
+        The time stamp of the sample, in time units.
+
+    Returns
+    -------
+    str
+        The message of the TraceError.
+    """
+    return (f"the left-hand side overflows at t = {t:g}: its terms reach +inf and -inf "
+            "(values or coefficients too large for floating point)")
 
 
 def until(p: np.ndarray, q: np.ndarray, a: int, b: int | None) -> np.ndarray:
@@ -414,10 +435,39 @@ def robustness_signal(formula: ast.Formula, trace: Trace,
         sig = Evaluator(trace, regions, None, 0, boolean).signal(formula)[: len(trace) - h]
     else:
         h = horizon_steps(formula, trace.dt)
+        if h > len(trace) + 1:              # a window wider than the prefix can tell apart
+            formula = _clamped(formula, len(trace), trace.dt)
+            h = horizon_steps(formula, trace.dt)
         pad = np.inf if policy is Policy.WEAK else -np.inf
         sig = Evaluator(trace, regions, pad, h + 1, boolean).signal(formula)[: len(trace)]
     # boolean atoms are +-1, propositions and constants +-inf: the sign is the verdict
     return np.sign(sig) if boolean else sig
+
+
+def _clamped(f: ast.Formula, n: int, dt: float) -> ast.Formula:
+    """``f`` with each bounded window [a, b] cut to [a', a' + min(b - a, n + 1)].
+
+    Here a' = min(a, n + 1). For WEAK/STRONG on a prefix of n samples, padded past
+    its end: on the padding every subformula is one constant (atoms are, and F, G,
+    U, R, X of signals constant from sample n on are constant from n on), so a window
+    seen from t < n only tells apart the samples it covers before n, whether it
+    covers sample n, and whether it covers one after it (until: the min of p over
+    [t, t') does not change past n + 1). The cut window covers the same of each, so
+    every value at t < n is unchanged, while the padding (the horizon + 1) stays
+    O(n x depth): ``G[0, 1e8]`` on five samples padded 1e8 values per subformula
+    before. Unbounded windows are kept (their cut, in ``Evaluator.operand``, sees a
+    horizon >= n wherever the original's is >= n).
+    """
+    g = ast.map_children(f, lambda c: _clamped(c, n, dt))
+    interval = getattr(g, "interval", None)
+    if interval is None or not interval.bounded:
+        return g
+    a, b = interval.steps(dt)
+    lo = min(a, n + 1)
+    hi = lo + min(b - a, n + 1)
+    if (lo, hi) == (a, b):
+        return g
+    return replace(g, interval=replace(interval, lo=lo * dt, hi=hi * dt))
 
 
 def robustness(formula: ast.Formula, trace: Trace,

@@ -46,7 +46,8 @@ from stlplan.errors import TraceError
 from stlplan.logic import ast
 from stlplan.logic.horizon import horizon_steps
 from stlplan.logic.rewrite import desugar
-from stlplan.logic.robustness import Policy, RegionLike, require_samples, robustness_signal
+from stlplan.logic.robustness import (Policy, RegionLike, overflow_message, require_samples,
+                                      robustness_signal)
 from stlplan.logic.trace import Trace
 
 _INF = math.inf
@@ -87,10 +88,11 @@ def _lit(x: float) -> str:
 
 
 class _Lin(_Node):
-    __slots__ = ("base", "terms")
+    __slots__ = ("base", "terms", "loc")
 
     def __init__(self, f: ast.LinPred, negate: bool = False):
         super().__init__(0)
+        self.loc = f.loc
         sign = 1.0 if f.op in (">=", ">") else -1.0
         if negate:          # -(b + c x) == (-b) + (-c) x exactly: rounding is symmetric
             sign = -sign
@@ -100,7 +102,13 @@ class _Lin(_Node):
     def code(self, g, i, warm):
         # the offline evaluator's order of operations: ((base + c1 x1) + c2 x2) ...
         terms = "".join(f" + {_lit(c)} * sample[{name!r}]" for c, name in self.terms)
-        return [], [f"v{i} = {_lit(self.base)}{terms}"]
+        lines = [f"v{i} = {_lit(self.base)}{terms}"]
+        # inf - inf (huge values or coefficients) is NaN, which min/max would hide
+        lines.append(f"if v{i} != v{i}: {g.bind(f'N{i}', self)}.overflow(t)")
+        return [], lines
+
+    def overflow(self, t: float) -> None:
+        raise TraceError(overflow_message(t), self.loc)
 
 
 class _Prop(_Node):
@@ -165,8 +173,10 @@ class _Dist(_Atom):
         self.rhs, self.sign = f.rhs, 1.0 if f.op in (">=", ">") else -1.0
 
     def value(self, sample, t):
-        d = float(np.linalg.norm(np.array([sample[self.a[0]] - sample[self.b[0]],
-                                           sample[self.a[1]] - sample[self.b[1]]])))
+        # the offline evaluator's call (norm along axis 1), so the values are ``==``
+        d = float(np.linalg.norm(np.array([[sample[self.a[0]] - sample[self.b[0]],
+                                            sample[self.a[1]] - sample[self.b[1]]]]),
+                                 axis=1)[0])
         return d - self.rhs if self.sign > 0 else self.rhs - d
 
 
@@ -777,6 +787,7 @@ class StreamMonitor:
     # ------------------------------------------------------------------ feeding
     def _check(self, sample: Mapping[str, float]) -> None:
         if self._names is None:
+            require_signals(self._f, frozenset(sample))
             self._names = tuple(sample)
             self._keys = frozenset(sample)
         elif sample.keys() != self._keys:
@@ -1108,6 +1119,43 @@ def saturated(f: ast.Formula, dt: float, weak: bool) -> bool:
                 return any(saturated(g, dt, weak) for g in full)
             return len(full) == len(args) and all(saturated(g, dt, weak) for g in full)
     return False
+
+
+def require_signals(formula: ast.Formula, names: frozenset[str]) -> None:
+    """Raise TraceError if the formula reads a signal that is not among ``names``.
+
+    The check the offline evaluator makes through ``Trace.column`` (same message, at the
+    atom that names the signal), done once, on the first sample of a stream: the
+    generated program would otherwise fail with a bare KeyError.
+
+    Parameters
+    ----------
+    formula : Formula
+        The monitored formula.
+    names : frozenset of str
+        The signals of the first sample.
+
+    Raises
+    ------
+    TraceError
+        Naming the first missing signal and the atom that reads it.
+    """
+    for g in ast.walk(formula):
+        match g:
+            case ast.LinPred(terms):
+                wanted = [str(v) for _, v in terms]
+            case ast.Prop(name):
+                wanted = [name]
+            case ast.InRegion(_, agent):
+                wanted = [f"{agent}.x" if agent else "x", f"{agent}.y" if agent else "y"]
+            case ast.Dist(a, b):
+                wanted = [f"{c}.{k}" if c else k for c in (a, b) for k in ("x", "y")]
+            case _:
+                continue
+        for name in wanted:
+            if name not in names:
+                have = ", ".join(sorted(names)) or "none"
+                raise TraceError(f"the trace has no signal {name!r} (it has: {have})", g.loc)
 
 
 def reject_nan(sample: Mapping[str, float], k: int) -> None:

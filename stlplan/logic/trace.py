@@ -80,6 +80,9 @@ class Trace:
         n = len(self.times)
         if n == 0:
             raise TraceError("the trace has no samples")
+        if self.period is not None and not 0 < self.period < np.inf:
+            raise TraceError(f"the sampling period must be a positive number of time units, "
+                             f"got {self.period!r}")
         for name, values in self.signals.items():
             if len(values) != n:
                 raise TraceError(f"signal {name!r} has {len(values)} samples, time has {n}")
@@ -199,7 +202,7 @@ class Trace:
         """
         path = Path(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            text = path.read_text(encoding="utf-8-sig")     # a spreadsheet's BOM is not data
         except UnicodeDecodeError:
             raise TraceError(f"cannot read trace {path}: not UTF-8 text (binary?)") from None
         except OSError as exc:
@@ -234,9 +237,9 @@ class Trace:
         >>> Trace.from_csv_text("time,x\n0,1\n2,3\n").dt
         2.0
         """
-        reader = csv.reader(io.StringIO(text))
+        reader = csv.reader(io.StringIO(text.removeprefix("\ufeff")))
         try:
-            numbered = [(reader.line_num, r) for r in reader if r and any(c.strip() for c in r)]
+            numbered = [(reader.line_num, r) for r in reader if r and "".join(r).strip()]
         except csv.Error as exc:
             raise TraceError(f"{file}:{reader.line_num}: not CSV: {exc}") from None
         lines = [k for k, _ in numbered]
@@ -251,8 +254,10 @@ class Trace:
             if len(row) != len(header):
                 raise TraceError(f"{len(row)} values, the header has {len(header)}",
                                  Loc(i, 1, file=file, text=text))
-        data = np.array([[_finite(c, header[j], i, file, text) for j, c in enumerate(row)]
-                         for i, row in zip(lines[1:], rows[1:], strict=True)], dtype=float)
+        data = _numbers(rows[1:], header, lines[1:], file, text)
+        if len(data) == 1 and dt is None:
+            raise TraceError(f"{file}: a trace of one sample has no sampling period: it needs "
+                             "at least two samples (to know its step)")
         time_col = next((h for h in TIME_COLUMNS if h in header), None)
         signals = {h: data[:, j] for j, h in enumerate(header) if h != time_col}
         if time_col is not None:
@@ -284,6 +289,24 @@ class Trace:
         cols = np.column_stack([self.times] + [self.signals[k] for k in names])
         w.writerows([[repr(float(v)) for v in row] for row in cols])
         return out.getvalue()
+
+
+def _numbers(rows: list[list[str]], header: list[str], lines: list[int], file: str,
+             text: str) -> np.ndarray:
+    """Read the cells of ``rows`` as finite numbers (numpy's parse is Python's ``float``).
+
+    Vectorised; on a bad cell the row-major scan of ``_finite`` names the first one.
+    """
+    try:
+        data = np.array(rows, dtype=float)
+    except ValueError:
+        data = None
+    if data is not None and data.ndim == 2 and np.isfinite(data).all():
+        return data
+    for i, row in zip(lines, rows, strict=True):
+        for j, c in enumerate(row):
+            _finite(c, header[j], i, file, text)
+    raise AssertionError("a cell numpy refused was read")     # unreachable: a bug
 
 
 def _finite(cell: str, column: str, line: int, file: str, text: str) -> float:
