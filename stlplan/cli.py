@@ -559,6 +559,11 @@ def _monitor_lines(args, formula, trace, trace_path: str, regions, policy,
     out.append(f"verdict    {result.verdict.value}")
     if args.explain:
         from stlplan.logic.explain import explain
+        from stlplan.logic.horizon import horizon_steps
+        if horizon_steps(formula, trace.dt) + 1 > len(trace):
+            out.append("explain    not available: the trace is shorter than the formula's "
+                       "horizon (the critical path follows the strict policy)")
+            return out
         out.append("explain    critical path (each node's value at its sample):")
         for step in explain(formula, trace, regions):
             out.append(f"  t = {_num(step.time):>8}  rho = {_num(step.value):>10}  "
@@ -623,12 +628,15 @@ def _monitor_online(args, formula, regions, trace_path: str) -> int:
             raise StlplanError(f"no such trace file: {trace_path}") from None
         except UnicodeDecodeError:
             raise StlplanError(f"cannot read trace {trace_path}: not UTF-8 text") from None
+        except OSError as exc:
+            raise StlplanError(f"cannot read trace {trace_path}: {exc.strerror or exc}") from None
     if r.violation is not None and args.stop_on_violation:
         print(f"stopped    at the first violation ({r.samples} samples read)")
         return EXIT_NO
     # None only when the stream stopped early, at a violation: returned above
     assert r.robustness is not None
-    print(f"robustness {_num(r.robustness)}  (at t = 0; {r.samples} samples, "
+    first = f"t = {_num(r.signal[0][0])}" if r.signal else "the first sample"
+    print(f"robustness {_num(r.robustness)}  (at {first}; {r.samples} samples, "
           f"{len(r.signal)} final values)")
     print(f"verdict    {'satisfied' if r.robustness > 0 else 'violated'}")
     return EXIT_OK if r.robustness > 0 else EXIT_NO
