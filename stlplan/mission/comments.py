@@ -4,9 +4,11 @@ The canonical text (``printer.mission_text``) is printed from the Mission, which
 no comments; ``keep_comments`` puts the source's comments back. Both texts are cut into
 statements: a statement starts on a line outside every bracket whose first word is a
 statement keyword, and runs to the next one. Each statement has a key, its keyword and,
-for declarations, its name (``("agent", "r1")``, ``("require", "reach")``,
-``("workspace",)``). Every comment of a source statement (the full-line comments above
-it and the ``# ...`` ends of its lines, in order) goes above the canonical statement
+for declarations, its name (``("agent", "r1")``, ``("workspace",)``); a ``require`` is
+keyed by its place among the requirements (``("require", "2")`` for the second), since
+the canonical text names the unlabelled ones (``r1``, ...) and keeps their order.
+Every comment of a source statement (the full-line comments above it and the ``# ...``
+ends of its lines, in order) goes above the canonical statement
 with the same key; the comments of a statement the canonical text does not have (a
 ``param``, whose values are filled in) go above the next one it has, and the comments
 after the last statement stay at the end. So no comment is lost, and since ``#``
@@ -29,8 +31,7 @@ KEYWORDS = frozenset({"mission", "dialect", "time", "workspace", "region", "obst
                       "agent", "require", "minimize", "maximize", "network", "coordinate",
                       "formation", "path", "option", "param"})
 #: statements whose key includes their name (the word after the keyword)
-NAMED = frozenset({"agent", "region", "obstacle", "require", "path", "option", "param",
-                   "coordinate"})
+NAMED = frozenset({"agent", "region", "obstacle", "path", "option", "param", "coordinate"})
 
 Key = tuple[str, ...]
 
@@ -57,10 +58,13 @@ def _statements(text: str) -> tuple[list[tuple[Key, list[str]]], list[str]]:
     """
     out: list[tuple[Key, list[str]]] = []
     pending: list[str] = []
-    depth = 0
+    depth = requires = 0
     for line in text.splitlines():
         code, comment = _split(line)
         key = _key(code) if depth == 0 else None
+        if key == ("require",):
+            requires += 1
+            key = ("require", str(requires))
         if key is not None:
             out.append((key, pending))
             pending = []
@@ -104,8 +108,12 @@ def keep_comments(source: str, canonical: str) -> str:
     trailing = carry + trailing
     out: list[str] = []
     placed: set[Key] = set()
+    requires = 0
     for line in canonical.splitlines():
         top = _key(_split(line)[0]) if not line.startswith(" ") else None
+        if top == ("require",):
+            requires += 1
+            top = ("require", str(requires))
         if top is not None and top not in placed:
             placed.add(top)
             out += above.get(top, [])

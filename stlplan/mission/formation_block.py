@@ -33,7 +33,7 @@ import math
 from typing import Any
 
 from stlplan.errors import SpecError
-from stlplan.mission.model import Agent, Formation, FormationFrame
+from stlplan.mission.model import MAGNITUDE, Agent, Formation, FormationFrame
 from stlplan.source import Loc
 
 #: shape -> (its parameter or None, the number of agents it needs or None: any)
@@ -96,6 +96,13 @@ def _positive(v, what: str, loc: Loc | None, zero: bool = False) -> float:
     if not ok:
         raise SpecError(f"{what} must be a {'number >= 0' if zero else 'positive number'}, "
                         f"got {v!r}", loc)
+    return _in_range(v, what, loc)
+
+
+def _in_range(v: float, what: str, loc: Loc | None) -> float:
+    if abs(v) > MAGNITUDE:
+        raise SpecError(f"{what} {v:g} is out of range: numbers in a mission are finite and "
+                        f"at most {MAGNITUDE:g} in magnitude", loc)
     return v
 
 
@@ -116,6 +123,8 @@ def _frame(kind: str, args: tuple, kloc: Loc | None, loc: Loc | None) -> Formati
             if not (isinstance(value, tuple) and len(value) == 2
                     and all(math.isfinite(c) for c in value)):
                 raise SpecError("start is a planar point (x, y)", nloc)
+            for c in value:
+                _in_range(c, "the frame's start coordinate", nloc)
         elif name == "agent":
             if not isinstance(value, str):
                 raise SpecError("agent is the name of the plan's agent whose trajectory the "
@@ -126,11 +135,14 @@ def _frame(kind: str, args: tuple, kloc: Loc | None, loc: Loc | None) -> Formati
                         isinstance(c, float) and math.isfinite(c) for c in p)
                     for p in value)):
                 raise SpecError("points is a list of at least two points [[x, y], ...]", nloc)
-            value = tuple((float(p[0]), float(p[1])) for p in value)
+            value = tuple((_in_range(float(p[0]), "a frame waypoint's x", nloc),
+                           _in_range(float(p[1]), "a frame waypoint's y", nloc)) for p in value)
             if any(math.dist(a, b) <= 0 for a, b in zip(value, value[1:], strict=False)):
                 raise SpecError("consecutive waypoints must differ", nloc)
         elif not (isinstance(value, float) and math.isfinite(value)):
             raise SpecError(f"frame argument {name} is a finite number, got {value!r}", nloc)
+        else:
+            _in_range(value, f"frame argument {name}", nloc)
         got[name] = value
     if kind == "plan":
         if "agent" not in got:
@@ -236,15 +248,20 @@ def load_formation(stmt, agents: list[Agent], has_network: bool) -> Formation:
                 raise SpecError(f"agent {name} has two offsets", item.loc)
             if len(point) != 2:
                 raise SpecError("an offset is a planar point (x, y) in metres", item.loc)
-            offsets[name] = (float(point[0]), float(point[1]))
+            offsets[name] = (_in_range(float(point[0]), "the offset's x", item.loc),
+                             _in_range(float(point[1]), "the offset's y", item.loc))
         elif item.kind == "frame":
             kind, args, kloc = item.args
             frame = _frame(kind, args, kloc, item.loc)
         elif item.kind == "gains":
+            given: set[str] = set()
             for key, v, gloc in item.args[0]:
                 if key not in GAINS:
                     raise SpecError(f"unknown formation gain {key!r}; the gains are "
                                     f"{', '.join(GAINS)}", gloc)
+                if key in given:
+                    raise SpecError(f"gain {key} given twice", gloc)
+                given.add(key)
                 gains[key] = _positive(v, f"gain {key}", gloc, zero=key != "damping")
         elif item.kind == "lookahead":
             lookahead = _positive(item.args[0], "the lookahead d (metres)", item.loc)

@@ -12,6 +12,7 @@ from dataclasses import replace
 from collections.abc import Mapping
 from pathlib import Path
 
+from shapely.geometry import Point
 from shapely.validation import explain_validity
 
 from stlplan.backends import PLANNERS
@@ -22,12 +23,13 @@ from stlplan.logic import ast
 from stlplan.logic.dialect import Dialect, check_dialect
 from stlplan.logic.horizon import horizon_steps
 from stlplan.logic.parser import KEYWORDS
+from stlplan.logic.printer import number
 from stlplan.mission.formation_block import SIGNALS as FORMATION_SIGNALS
 from stlplan.mission.formation_block import load_formation
 from stlplan.mission.path_block import check_signals, load_following, path_signals
 from stlplan.mission.geometry import Region, Shape
-from stlplan.mission.model import (OBJECTIVE_TERMS, Agent, Bound, Coordination, Mission,
-                                   Network, Objective, Requirement)
+from stlplan.mission.model import (MAGNITUDE, OBJECTIVE_TERMS, Agent, Bound, Coordination,
+                                   Mission, Network, Objective, Requirement)
 from stlplan.mission.parser import Stmt, parse_mission_text
 from stlplan.source import Loc
 
@@ -47,6 +49,8 @@ OPTIONS = {"backend": tuple(PLANNERS), "solver": tuple(SOLVERS), "cell": float,
            "max_model_size": float,
            # maximize robustness: ask first for rho at its bound (stlplan/milp/attain.py)
            "bound_first": ("on", "off")}
+#: how far outside the workspace a region or a start may lie and still count as inside (m)
+_ROOM = 1e-9
 _SINGLE = ("mission", "dialect", "time", "workspace", "objective", "network", "coordinate",
            "coordinate_paths",
            "formation")
@@ -138,8 +142,35 @@ def _workspace_hint(workspace: Shape) -> str:
     return f"the workspace spans x in [{xmin:g}, {xmax:g}], y in [{ymin:g}, {ymax:g}]"
 
 
+def _magnitude(value: float, loc: Loc | None, what: str) -> float:
+    """Return ``value``, refused unless finite and at most ``MAGNITUDE`` in magnitude."""
+    if not abs(value) <= MAGNITUDE:
+        raise SpecError(f"{what} {value:g} is out of range: numbers in a mission are finite "
+                        f"and at most {MAGNITUDE:g} in magnitude", loc)
+    return value
+
+
+def _model_numbers(value, key: str, loc: Loc | None) -> None:
+    """Refuse a model parameter's nonzero number outside [1/MAGNITUDE, MAGNITUDE].
+
+    (``mass = 1e-300`` made the MILP's rows infinite; ``mass = 1e300`` made the
+    planner call a hovering quadrotor unable to stay anywhere.)
+    """
+    if isinstance(value, (tuple, list)):
+        for v in value:
+            _model_numbers(v, key, loc)
+    elif isinstance(value, float) and math.isfinite(value) and value != 0 \
+            and not 1 / MAGNITUDE <= abs(value) <= MAGNITUDE:
+        raise SpecError(f"parameter {key} = {value:g} is out of range: a model's numbers are "
+                        f"0 or between {1 / MAGNITUDE:g} and {MAGNITUDE:g} in magnitude", loc)
+
+
 def _shape(raw: tuple) -> Shape:
     kind, data, loc = raw
+    for v in (data if kind == "box" else [*data[0], data[1]] if kind == "circle"
+              else [c for p in data for c in p]):
+        if math.isfinite(v):
+            _magnitude(v, loc, "the shape's number")
     if kind == "box":
         xmin, xmax, ymin, ymax = data
         if not (xmin < xmax and ymin < ymax) or any(math.isinf(v) for v in data):
@@ -150,7 +181,11 @@ def _shape(raw: tuple) -> Shape:
         centre, r = data
         if len(centre) != 2 or not 0 < r < math.inf:
             raise SpecError("a circle is circle((x, y), r) with r > 0", loc)
-        return Shape("circle", (*centre, r))
+        shape = Shape("circle", (*centre, r))
+        if not shape.polygon.area > 0:      # a radius so small that its polygon is empty
+            raise SpecError(f"the circle's radius {r:g} is too small: its polygon has no area",
+                            loc)
+        return shape
     if any(len(p) != 2 for p in data):
         raise SpecError("polygon vertices are planar points (x, y)", loc)
     if len(data) < 3:
@@ -236,7 +271,7 @@ class _Assembler:
 
     def _regions(self, workspace: Shape) -> dict[str, Region]:
         out: dict[str, Region] = {}
-        room = workspace.polygon.buffer(1e-9)
+        room = workspace.polygon
         for s in self.stmts:
             if s.kind == "region":
                 name, raw, nloc = s.args
@@ -251,12 +286,16 @@ class _Assembler:
             # where the agent may be; stlpy's DoorPuzzle walls do); `in(A)`'s robustness
             # uses the whole region. Only a static one that misses the workspace
             # entirely is refused: nothing could ever be inside it.
-            if motion is None and not room.intersects(shape.polygon):
+            # (a distance, not a buffered workspace: shapely's buffer of a polygon some
+            # 1e8 m wide by 1e-9 is empty)
+            if motion is None and room.distance(shape.polygon) > _ROOM:
                 raise SpecError(f"{s.kind} {name} lies entirely outside the workspace",
                                 raw[2], hint=_workspace_hint(workspace))
             if motion is not None and not all(math.isfinite(v) for v in motion):
                 raise SpecError("an obstacle's velocity must be finite (metres per time unit)",
                                 s.loc)
+            for v in motion or ():
+                _magnitude(v, s.loc, "the obstacle's velocity")
             windows = None
             if closed:
                 for t0, t1, wloc in closed:
@@ -268,7 +307,7 @@ class _Assembler:
 
     def _agents(self, workspace: Shape) -> list[Agent]:
         agents = []
-        room = workspace.polygon.buffer(1e-9)
+        room = workspace.polygon
         for s in self.stmts:
             if s.kind != "agent":
                 continue
@@ -278,6 +317,7 @@ class _Assembler:
             for key, value, ploc in params:
                 if key in pvals:
                     raise SpecError(f"parameter {key} given twice", ploc)
+                _model_numbers(value, key, ploc)
                 pvals[key] = value
             try:
                 full, sig = resolve_model(model, pvals)
@@ -287,20 +327,31 @@ class _Assembler:
             start: dict[str, float] | None = None
             bounds: dict[str, list[Bound]] = {"input": [], "state": []}
             size = 0.0
+            once: dict[str, Loc | None] = {}
             for item in items:
+                kind = "start" if item.kind.startswith("start") else item.kind
+                if kind in ("start", "size"):
+                    if kind in once:
+                        first = once[kind]
+                        raise SpecError(f"a second `{kind}` in agent {name}'s block (the first "
+                                        f"is at line {first.line if first else '?'})", item.loc)
+                    once[kind] = item.loc
                 if item.kind == "start_point":
                     (point,) = item.args
                     axes = [a for a in ("x", "y", "z") if a in sig.states][: len(point)]
                     if len(axes) != len(point):
                         raise SpecError(f"model {model} has no z; give start (x, y)", item.loc)
-                    start = dict(zip(axes, point, strict=True))
+                    start = {a: _magnitude(v, item.loc, f"the start {a} =")
+                             for a, v in zip(axes, point, strict=True)}
                 elif item.kind == "start_state":
                     start = {}
                     for key, value, kloc in item.args[0]:
                         if key not in sig.states:
                             raise SpecError(f"{model} has no state {key!r} (its states: "
                                             f"{', '.join(sig.states)})", kloc)
-                        start[key] = value
+                        if key in start:
+                            raise SpecError(f"the start state {key} is given twice", kloc)
+                        start[key] = _magnitude(value, kloc, f"the start state {key} =")
                 elif item.kind in bounds:
                     names = sig.inputs if item.kind == "input" else sig.states
                     bounds[item.kind] += [self._bound(b, names, sig.constants, item.kind, model)
@@ -309,14 +360,21 @@ class _Assembler:
                     size = item.args[0]
                     if not 0 <= size < math.inf:
                         raise SpecError("an agent's size is a radius >= 0 (metres)", item.loc)
+                    _magnitude(size, item.loc, "the size")
             if start is None:
                 raise SpecError(f"agent {name} has no initial state", nloc,
                                 hint="add `start (x, y)` or `start x = ..., y = ...` to its block")
             full_start = {k: float(start.get(k, 0.0)) for k in sig.states}
-            if not room.covers(Shape("box", (full_start["x"], full_start["x"] + 1e-12,
-                                             full_start["y"], full_start["y"] + 1e-12)).polygon):
+            if not (math.isfinite(full_start["x"]) and math.isfinite(full_start["y"])
+                    and room.distance(Point(full_start["x"], full_start["y"])) <= _ROOM):
                 raise SpecError(f"agent {name} starts outside the workspace", nloc,
                                 hint=_workspace_hint(workspace))
+            for b in bounds["state"]:
+                value = sum(c * full_start[n] for c, n in b.terms)
+                if not b.lo - 1e-9 <= value <= b.hi + 1e-9:
+                    raise SpecError(f"agent {name} starts outside its state bound: it is "
+                                    f"{value:g} at the start, not in [{b.lo:g}, {b.hi:g}]",
+                                    b.loc, hint="change the start or widen the bound")
             agents.append(Agent(name, model, full, sig, full_start, tuple(bounds["input"]),
                                 tuple(bounds["state"]), size, loc=nloc))
         return agents
@@ -327,6 +385,7 @@ class _Assembler:
         terms: dict[str, float] = {}
         offset = 0.0
         for coef, name, nloc in expr:
+            _magnitude(coef, nloc, "the coefficient")
             if name in names:
                 terms[name] = terms.get(name, 0.0) + coef
             elif name in constants:
@@ -348,9 +407,17 @@ class _Assembler:
             lo, hi = lo_v, hi_v
         else:
             lo, hi = (-math.inf, c) if op in ("<=", "<", "≤") else (c, math.inf)
+        for v in (lo, hi):
+            if math.isfinite(v):
+                _magnitude(v, loc, "the bound")
         lo, hi = lo - offset, hi - offset
-        if lo > hi:
-            raise SpecError(f"empty bound: {lo:g} > {hi:g}", loc)
+        for v in (lo, hi):              # with the model's constants (weight = mass * g)
+            if math.isfinite(v):
+                _magnitude(v, loc, "the bound, with the model's constants,")
+        if lo > hi or lo == math.inf or hi == -math.inf:
+            raise SpecError(f"empty bound: {lo:g} > {hi:g}" if lo > hi else
+                            f"empty bound: nothing is {'>= inf' if lo == math.inf else '<= -inf'}",
+                            loc)
         return Bound(tuple((c, n) for n, c in terms.items()), lo, hi, loc=loc)
 
     def _requirements(self, regions, agents, dialect, dt, horizon,
@@ -367,6 +434,7 @@ class _Assembler:
                 raise SpecError(f"duplicate requirement name {name!r}", lloc)
             labels[name] = lloc
             resolved = _resolve(formula, regions, by_name, signals)
+            _check_numbers(resolved)
             check_dialect(resolved, dialect)
             h = horizon_steps(resolved, dt)
             if h * dt > horizon + 1e-9:
@@ -388,9 +456,16 @@ class _Assembler:
         for w, name, loc in terms:
             if not math.isfinite(w):
                 raise SpecError("objective weights must be finite", loc)
+            _magnitude(w, loc, "the weight")
             if name not in OBJECTIVE_TERMS:
                 raise SpecError(f"unknown objective term {name!r}; expected one of "
                                 f"{', '.join(OBJECTIVE_TERMS)}", loc)
+            # effort is a cost (a sum of |u|, or of u^2): maximizing it has no bounded,
+            # exact encoding (the MILP's |u| rows would grow without limit)
+            if name == "effort" and sign * w < 0:
+                raise SpecError(f"effort is a cost and can only be minimized; `{sense} "
+                                f"{number(w)} * effort` would maximize it", loc,
+                                hint="give effort a weight >= 0 in minimize (<= 0 in maximize)")
             out.append((sign * w, name))
         return Objective(tuple(out), sense, loc=s.loc)
 
@@ -507,11 +582,12 @@ class _Assembler:
                 if not 0 < raw_pace < math.inf:
                     raise SpecError(f"the leader's pace is a positive rate, got {raw_pace:g}",
                                     c.loc)
-                pace = raw_pace
+                pace = _magnitude(raw_pace, c.loc, "the leader's pace")
         return Coordination(arrival, interval, name, pace, loc=c.loc)
 
     def _options(self) -> dict[str, str | float]:
         out: dict[str, str | float] = {}
+        lines: dict[str, Loc | None] = {}
         for s in self.stmts:
             if s.kind != "option":
                 continue
@@ -519,6 +595,11 @@ class _Assembler:
             if name not in OPTIONS:
                 raise SpecError(f"unknown option {name!r}; known options: {', '.join(OPTIONS)}",
                                 nloc)
+            if name in lines:
+                first = lines[name]
+                raise SpecError(f"a second `option {name}` (the first is at line "
+                                f"{first.line if first else '?'})", nloc)
+            lines[name] = nloc
             allowed = OPTIONS[name]
             if not isinstance(allowed, tuple):          # a number
                 if not isinstance(value, float) or not 0 < value < math.inf:
@@ -557,6 +638,20 @@ def resolve_formula(mission: Mission, formula: ast.Formula) -> ast.Formula:
     check_signals(resolved, mission.following)
     check_dialect(resolved, mission.dialect)
     return resolved
+
+
+def _check_numbers(f: ast.Formula) -> None:
+    """Refuse a formula constant, coefficient, dist threshold or buffer beyond ``MAGNITUDE``."""
+    for node in ast.walk(f):
+        match node:
+            case ast.LinPred(terms, _, rhs):
+                for c, _v in terms:
+                    _magnitude(c, node.loc, "the coefficient")
+                _magnitude(rhs, node.loc, "the constant")
+            case ast.Dist(_, _, _, rhs):
+                _magnitude(rhs, node.loc, "the distance")
+            case ast.InRegion(_, _, buffer):
+                _magnitude(buffer, node.loc, "the buffer")
 
 
 def _agent_of(name: str | None, agents: dict[str, Agent], loc: Loc | None, what: str) -> str:

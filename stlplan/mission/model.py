@@ -13,6 +13,11 @@ from stlplan.logic.dialect import Dialect
 from stlplan.mission.geometry import Region, Shape
 from stlplan.source import Loc
 
+#: the largest magnitude of a number in a mission (a coordinate, length, speed, start value,
+#: bound, gain, objective weight or formula constant; m, time units): what a plan file may
+#: hold (``stlplan.results.SAMPLE_LIMIT``), and small enough for the MILP's big-M rows
+MAGNITUDE = 1e9
+
 
 @dataclass(frozen=True)
 class Bound:

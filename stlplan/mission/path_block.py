@@ -26,7 +26,7 @@ import math
 
 from stlplan.errors import SpecError, StlplanError
 from stlplan.logic import ast
-from stlplan.mission.model import Agent, PathAssignment, PathFollowing
+from stlplan.mission.model import MAGNITUDE, Agent, PathAssignment, PathFollowing
 from stlplan.mission.parser import Stmt
 from stlplan.source import Loc
 
@@ -41,6 +41,9 @@ def _finite(v: float, what: str, loc: Loc | None, positive: bool = False) -> flo
     if not math.isfinite(v) or (positive and v <= 0):
         raise SpecError(f"{what} must be a {'positive' if positive else 'finite'} number, "
                         f"got {v:g}", loc)
+    if abs(v) > MAGNITUDE:
+        raise SpecError(f"{what} {v:g} is out of range: numbers in a mission are finite and "
+                        f"at most {MAGNITUDE:g} in magnitude", loc)
     return v
 
 
