@@ -103,7 +103,11 @@ class PlanOptions:
     refine: str | None = None
 
     def given(self) -> frozenset[str]:
-        """Return the names of the options the caller set (not None, not False).
+        """Return the names of the options the caller set (not their defaults).
+
+        A value differing from the field's default is given: ``intersample=False``
+        (``--no-intersample``) and ``gap=0`` are given (``0 == False``), ``verbose=False``
+        is not.
 
         Returns
         -------
@@ -111,7 +115,8 @@ class PlanOptions:
             Field names.
         """
         return frozenset(f.name for f in fields(self)
-                         if getattr(self, f.name) not in (None, False))
+                         if getattr(self, f.name) is not None
+                         and getattr(self, f.name) is not f.default)
 
 
 @dataclass(frozen=True)
@@ -161,7 +166,9 @@ class Planner:
         """
         unused = sorted(options.given() - self.options - _EVERY_BACKEND)
         if unused:
-            flags = ", ".join("--" + n.replace("_", "-") for n in unused)
+            flags = ", ".join("--no-intersample" if n == "intersample" and not
+                              options.intersample else "--" + n.replace("_", "-")
+                              for n in unused)
             raise StlplanError(
                 f"{flags} {'is not an option' if len(unused) == 1 else 'are not options'} "
                 f"of the {self.name} backend (it takes: "
@@ -314,9 +321,28 @@ def plan_with(mission: Mission, backend: str | None, options: PlanOptions) -> Pl
     if planner is None:
         raise StlplanError(f"unknown backend {name!r}; expected one of: "
                            + ", ".join(PLANNERS))
+    _check_magnitudes(mission, options)
     if options.epsilon:
         return _stamped(mission, _plan_robust(mission, options.epsilon, planner, options))
     return _stamped(mission, planner.plan(mission, options))
+
+
+#: the largest --epsilon (metres) and margin (atom units) taken, the mission's own limit
+#: on numbers: beyond it the solvers' numbers (SCIP's infinity is 1e20) lose every digit
+#: of the workspace's coordinates
+MAX_MAGNITUDE = 1e9     # = stlplan.mission.model.MAGNITUDE (not imported: start-up time)
+
+
+def _check_magnitudes(mission: Mission, options: PlanOptions) -> None:
+    """Refuse an epsilon or margin above ``MAX_MAGNITUDE`` (the option or ``option margin``)."""
+    margin = options.margin
+    where = "--margin"
+    if margin is None and isinstance(mission.options.get("margin"), (int, float)):
+        margin, where = float(mission.options["margin"]), f"option margin of {mission.name}"
+    for what, value in (("--epsilon", options.epsilon), (where, margin)):
+        if value is not None and not abs(value) <= MAX_MAGNITUDE:
+            raise StlplanError(f"{what} {value:g} is above {MAX_MAGNITUDE:g}: the solvers' "
+                               "numbers cannot represent the workspace beside it")
 
 
 def _plan_bernstein(mission: Mission, degree: int | None, segments: int | None,

@@ -60,8 +60,9 @@ def run(args) -> int:
     ------
     StlplanError
         If neither or both of a mission file and ``--formula`` are given, ``--horizon`` is
-        not a multiple of the time step, or (with ``--uppaal``) is shorter than the
-        formula's horizon; and on errors in the mission or formula.
+        not a multiple of the time step, is more than ``MAX_STEPS`` steps, or (with
+        ``--uppaal``) is shorter than the formula's horizon; and on errors in the mission
+        or formula.
     """
     import time
 
@@ -70,6 +71,7 @@ def run(args) -> int:
     from stlplan.automata.uppaal import to_uppaal
     from stlplan.errors import StlplanError
     from stlplan.io import write_atomic
+    from stlplan.logic.ast import MAX_STEPS
     from stlplan.logic.horizon import horizon_steps
     from stlplan.logic.parser import parse_formula
 
@@ -95,6 +97,10 @@ def run(args) -> int:
         if abs(H * dt - horizon) > 1e-9 * max(1.0, horizon):
             raise StlplanError(f"--horizon {horizon:g} is not a multiple of the time step "
                                f"{dt:g}")
+    if H > MAX_STEPS:      # UPPAAL's integers are 32-bit: t ranges over 0..H + 1
+        what = "--horizon" if args.horizon is not None else "the mission's horizon"
+        raise StlplanError(f"{what} {H * dt:g} is more than {MAX_STEPS:g} time steps of "
+                           f"dt = {dt:g}: lengthen the time step or shorten the horizon")
     if args.uppaal and H < h:
         raise StlplanError(
             f"--horizon {H * dt:g} is shorter than the formula's horizon, {h * dt:g} "

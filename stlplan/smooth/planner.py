@@ -25,12 +25,14 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from stlplan.errors import StlplanError
 from stlplan.logic import ast
 from stlplan.logic.rewrite import nnf
 from stlplan.logic.robustness import robustness
 from stlplan.milp.model import ModelBuilder
+from stlplan.milp.planner import BYTES_PER_NONZERO, MAX_MODEL_SIZE
 from stlplan.milp.solvers import SolveOptions, Status, solve
 from stlplan.mission.model import Mission
 from stlplan.results import Plan, SolverReport, Trajectory
@@ -185,14 +187,54 @@ def plan_bernstein(mission: Mission, opts: BernsteinOptions = BernsteinOptions()
     first = _plan_with(mission, opts, K, margin)
     if first.status is not Status.INFEASIBLE:
         return first
-    second = _plan_with(mission, opts, 2 * K, margin)
+    try:
+        second = _plan_with(mission, opts, 2 * K, margin)
+    except _TooLarge:              # the retry only: the first answer stands
+        return first
     return replace(second, notes=first.notes[-1:] + second.notes)
+
+
+class _TooLarge(StlplanError):
+    """The Bezier MILP grew above the mission's model size limit while being built."""
+
+
+class _SizedBuilder(ModelBuilder):
+    """A ``ModelBuilder`` that stops, as soon as its rows pass ``limit`` nonzeros.
+
+    The Bezier MILP grows with segments x degree, and faster where windows span many
+    segments (a stay), so it is measured while built rather than estimated.
+    """
+
+    def __init__(self, mission: Mission, degree: int, segments: int) -> None:
+        super().__init__()
+        self._limit = float(mission.options.get("max_model_size", MAX_MODEL_SIZE))
+        self._what = (mission.name, degree, segments)
+        self._nonzeros = 0
+
+    def add_rows(self, cols: ArrayLike, vals: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> None:
+        """Add rows as ``ModelBuilder.add_rows``, refusing a model above the limit.
+
+        Parameters
+        ----------
+        cols, vals, lo, hi
+            As ``ModelBuilder.add_rows``.
+        """
+        self._nonzeros += np.atleast_2d(np.asarray(cols)).size
+        if self._nonzeros > self._limit:
+            name, degree, segments = self._what
+            raise _TooLarge(
+                f"the Bezier MILP of mission {name} with {segments} segments of degree "
+                f"{degree} has more than {self._limit:.3g} nonzeros (a solver needs "
+                f"roughly {self._limit * BYTES_PER_NONZERO / 1e9:.3g} GB or more for it)",
+                hint="use fewer segments (--segments) or a lower --degree, or raise the "
+                     "limit with `option max_model_size = N`")
+        super().add_rows(cols, vals, lo, hi)
 
 
 def _plan_with(mission: Mission, opts: BernsteinOptions, K: int, margin: float) -> Plan:
     """Plan ``mission`` with K segments (one try of ``plan_bernstein``)."""
     t0 = time.perf_counter()
-    mb = ModelBuilder()
+    mb = _SizedBuilder(mission, opts.degree, K)
     w_rob = mission.objective.weight("robustness")
     enc = BezierEncoder(mission, mb, opts.degree, K, margin, pinned=not w_rob)
     rho = enc.root(nnf(mission.formula))
