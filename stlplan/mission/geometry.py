@@ -174,7 +174,10 @@ class Region:
             return np.ones(t.shape, dtype=bool)
         on = np.zeros(t.shape, dtype=bool)
         for t0, t1 in self.closed:
-            on |= (t >= t0) & (t <= t1)
+            # sample times k * dt carry rounding (3 * 0.1 > 0.3): a window's ends are
+            # matched within 1e-9 relative, or a door is open at its last closed sample
+            tol = 1e-9 * max(1.0, abs(t0), abs(t1))
+            on |= (t >= t0 - tol) & (t <= t1 + tol)
         return on
 
     def at(self, t: float) -> Polygon | None:
