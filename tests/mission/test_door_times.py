@@ -33,7 +33,8 @@ require avoid: G !in(door)
 
 
 def test_a_door_closed_until_0_3_is_closed_at_the_sample_0_3():
-    # 3 * 0.1 = 0.30000000000000004 > 0.3: the door was open at its last closed sample,
-    # and `plan` said "satisfied" for a vehicle inside it
+    # 3 * 0.1 = 0.30000000000000004 > 0.3: the door was open at its last closed sample;
+    # the inter-sample rows hid it, and the exact check (no such rows) then planned, and
+    # `plan` said "satisfied", a vehicle inside the door at t = 0.3
     p = plan(loads_mission(DOOR, "door.stl"))
     assert p.status == "infeasible"
