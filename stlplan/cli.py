@@ -419,6 +419,8 @@ def cmd_fmt(args) -> int:
     if (args.formula is None) == (args.spec is None):
         raise StlplanError("fmt takes a mission file or --formula, not both or neither")
     if args.formula is not None:
+        if getattr(args, "set", None):
+            raise StlplanError("--set sets a mission file's `param`s; a --formula has none")
         f = parse_formula(args.formula, args.dialect or "STL")
         _emit(to_text(nnf(f) if args.nnf else f) + "\n", args.output, ())
         return EXIT_OK
@@ -428,6 +430,9 @@ def cmd_fmt(args) -> int:
     from stlplan.mission.overrides import overrides
     from stlplan.mission.printer import mission_text
     m = load_mission(args.spec, overrides(args))
+    if args.dialect and args.dialect != m.dialect.value:
+        raise StlplanError(f"--dialect {args.dialect}: {args.spec} declares dialect "
+                           f"{m.dialect.value}; --dialect applies to --formula")
     if args.nnf:
         m = replace(m, requirements=tuple(replace(r, formula=nnf(r.formula))
                                           for r in m.requirements))

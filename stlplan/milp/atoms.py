@@ -190,7 +190,11 @@ class AtomRows(DisjunctionRows):
         it exists.
         """
         outer = inside if self.relaxed_geometry else not inside
-        A, B = halfplanes(region.shape, buffer, outer=outer)
+        try:
+            A, B = halfplanes(region.shape, buffer, outer=outer)
+        except StlplanError as e:          # a non-convex polygon: name it where declared
+            raise StlplanError(f"region {region.name}: {e.message}", region.loc,
+                               hint=e.hint) from None
         b_t = np.repeat(B[None, :], self.N + 1, axis=0)
         if region.velocity is not None:
             b_t = b_t + (A @ np.asarray(region.velocity))[None, :] * self.times[:, None]

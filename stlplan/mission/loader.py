@@ -39,7 +39,8 @@ OPTIONS: dict[str, type | tuple]
 OPTIONS = {"backend": tuple(PLANNERS), "solver": tuple(SOLVERS), "cell": float,
            "time_limit": float, "neighbours": (4.0, 8.0), "margin": float,
            "intersample": ("on", "off"), "effort": ("l1", "quadratic"),
-           "disjunctions": ("binary", "log", "log-obstacles", "flow"), "tube": float,
+           # log-obstacles is written log_obstacles: a `-` is no part of an option value
+           "disjunctions": ("binary", "log", "log_obstacles", "flow"), "tube": float,
            "avoidance": ("auto", "eager", "lazy"),
            # seconds for the whole diagnosis of an infeasible MILP (planner.diagnose)
            "diagnosis_time": float,
@@ -607,7 +608,7 @@ class _Assembler:
             elif value not in allowed:
                 raise SpecError(f"option {name} takes one of: "
                                 f"{', '.join(str(a).removesuffix('.0') for a in allowed)}", s.loc)
-            out[name] = value
+            out[name] = "log-obstacles" if value == "log_obstacles" else value
         return out
 
 

@@ -214,5 +214,6 @@ def mission_text(m: Mission) -> str:
         mode = {"leader": f"leader {f.leader}", "reference": "reference",
                 "consensus": f"consensus gain {number(f.gain)}"}[f.mode]
         out.append("coordinate paths " + (f"offsets {offsets} " if offsets else "") + mode)
-    out += [f"option {k} = {v if isinstance(v, str) else number(v)}" for k, v in m.options.items()]
+    out += [f"option {k} = {v.replace('-', '_') if isinstance(v, str) else number(v)}"
+            for k, v in m.options.items()]
     return "\n".join(out) + "\n"

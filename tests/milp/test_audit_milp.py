@@ -10,8 +10,8 @@
   are re-simulated and its robustness recomputed by a naive evaluator (shapely);
 - ``--epsilon`` / ``--margin`` / ``option margin`` above 1e9 were passed to the solver
   (SCIP: "error in input data", exit 70; HiGHS: status error, exit 3): now bad input;
-- ``option disjunctions = log-obstacles`` cannot be written in a mission (xfail: the
-  mission grammar's option values are numbers or names, reported to the lead).
+- ``option disjunctions = log-obstacles`` could not be written in a mission (option
+  values are numbers or names): it is written ``log_obstacles``.
 """
 
 from __future__ import annotations
@@ -331,9 +331,12 @@ def test_a_margin_at_the_limit_still_plans_or_says_why():
     assert p.status.value == "infeasible" or not p.satisfied or p.notes
 
 
-@pytest.mark.xfail(strict=True, reason="reported (h3): the mission grammar's option values "
-                   "are numbers or names, so `log-obstacles` (a documented value of option "
-                   "disjunctions) cannot be written in a mission file")
-def test_option_disjunctions_log_obstacles_can_be_written():
-    m = loads_mission(SPEC.read_text() + "option disjunctions = log-obstacles\n", "m.stl")
+def test_option_disjunctions_log_obstacles_is_written_with_an_underscore(tmp_path):
+    # `log-obstacles` (the encoding's name) cannot be written: option values are numbers
+    # or names; the mission writes log_obstacles, and fmt prints it back so
+    m = loads_mission(SPEC.read_text() + "option disjunctions = log_obstacles\n", "m.stl")
     assert m.options["disjunctions"] == "log-obstacles"
+    from stlplan.mission.printer import mission_text
+    again = loads_mission(mission_text(m), "m2.stl")
+    assert again.options["disjunctions"] == "log-obstacles"
+    assert plan(m).satisfied

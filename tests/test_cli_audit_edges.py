@@ -1,0 +1,44 @@
+"""CLI edge cases found by the audits (the parts in stlplan/cli.py and the milp package)."""
+
+from stlplan.cli import main
+from tests.conftest import REPO
+
+
+def test_online_on_a_directory_is_bad_input(tmp_path, capsys):
+    assert main(["monitor", "--online", "--formula", "x >= 0", str(tmp_path)]) == 2
+    assert "cannot read trace" in capsys.readouterr().err
+
+
+def test_online_names_the_first_sample_time(tmp_path, capsys):
+    csv = tmp_path / "late.csv"
+    csv.write_text("time,x\n5,1\n6,2\n7,3\n")
+    assert main(["monitor", "--online", "--formula", "x >= 0", str(csv)]) == 0
+    out = capsys.readouterr().out
+    assert "(at t = 5;" in out and "at t = 0" not in out
+
+
+def test_explain_under_a_weak_policy_on_a_short_trace_says_why_not(tmp_path, capsys):
+    csv = tmp_path / "short.csv"
+    csv.write_text("time,x\n0,1\n1,2\n")
+    code = main(["monitor", "--formula", "G[0,5] x >= 0", str(csv), "--policy", "weak",
+                 "--explain"])
+    out = capsys.readouterr().out
+    assert code in (0, 3) and "explain    not available" in out
+
+
+def test_fmt_refuses_options_it_would_ignore(capsys):
+    assert main(["fmt", "--dialect", "MITL", str(REPO / "specs" / "task1.stl")]) == 2
+    assert main(["fmt", "--formula", "F x >= 1", "--set", "a=1"]) == 2
+    err = capsys.readouterr().err
+    assert "--dialect applies to --formula" in err and "a --formula has none" in err
+
+
+def test_a_non_convex_region_is_named_where_declared(tmp_path, capsys):
+    spec = tmp_path / "nc.stl"
+    spec.write_text("mission nc\ntime step 1 horizon 5\nworkspace box(0, 10, 0, 10)\n"
+                    "region L = polygon((1, 1), (5, 1), (5, 5), (3, 2), (1, 5))\n"
+                    "agent r : single_integrator { start (0.5, 0.5)  input |vx| <= 1, "
+                    "|vy| <= 1 }\nrequire F in(L)\n")
+    assert main(["plan", str(spec)]) == 2
+    assert "nc.stl:4:8: error: region L: the milp backend needs convex regions" in \
+        capsys.readouterr().err
