@@ -42,3 +42,16 @@ def test_a_non_convex_region_is_named_where_declared(tmp_path, capsys):
     assert main(["plan", str(spec)]) == 2
     assert "nc.stl:4:8: error: region L: the milp backend needs convex regions" in \
         capsys.readouterr().err
+
+
+def test_a_predicate_below_the_solvers_tolerance_is_refused_not_called_infeasible(tmp_path,
+                                                                                   capsys):
+    # 1e-9 * x >= 1e-9 holds with robustness up to 7.5e-9; SCIP dropped the coefficient
+    # and `plan` said "no trajectory ... satisfies the formula"
+    spec = tmp_path / "tiny.stl"
+    spec.write_text("mission tiny\ntime step 1 horizon 8\nworkspace box(0, 10, 0, 10)\n"
+                    "agent r : single_integrator { start (0.5, 0.5)  input |vx| <= 1, "
+                    "|vy| <= 1 }\nrequire F[0,8] (1e-9*r.x >= 1e-9)\n")
+    assert main(["plan", str(spec)]) == 2
+    assert "tiny.stl:5:17: error: the milp backend cannot weigh a predicate" in \
+        capsys.readouterr().err

@@ -28,6 +28,9 @@ from stlplan.milp.halfplanes import halfplanes
 from stlplan.mission.model import Mission
 
 DIST_FACES = 8       #: faces of the polygon that approximates the Euclidean norm
+#: the least largest coefficient of a linear predicate the MILP takes: SCIP's and HiGHS's
+#: feasibility tolerance (1e-6) is absolute, and SCIP drops coefficients below 1e-9
+MIN_COEFFICIENT = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,6 +175,13 @@ class AtomRows(DisjunctionRows):
                 coefs, lbs, ubs, cols = self._linear(terms, op, per_sample=True)
                 sign = 1.0 if op in (">=", ">") else -1.0
                 self._need_finite(f, lbs, ubs)
+                if not np.abs(coefs).max() >= MIN_COEFFICIENT:
+                    raise StlplanError(
+                        f"the milp backend cannot weigh a predicate whose coefficients are "
+                        f"all below {MIN_COEFFICIENT:g} in magnitude: the solvers' "
+                        "tolerances would decide it, not the plan", f.loc,
+                        hint="multiply the predicate through by a constant (its robustness "
+                        "is in the units it is written in)")
                 lo = self._range(coefs, lbs, ubs)[0] - sign * rhs
                 self._margin_rows(s, np.column_stack(cols), coefs,
                                   np.full(self.N + 1, -sign * rhs), lo)
