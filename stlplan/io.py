@@ -274,6 +274,16 @@ def _reject_constant(name: str) -> float:
                      f"\"{JSON_INF}\" and \"{JSON_NEG_INF}\", no value as null")
 
 
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"the key {key!r} appears twice in one object (only the last "
+                             "would count: an edit lost?)")
+        out[key] = value
+    return out
+
+
 #: the JSON Schema files (draft 2020-12), one per document kind and version: schema
 #: ``stlplan.NAME/V`` is the file ``NAME-V.json`` (``common.json``: shared definitions)
 SCHEMA_DIR = Path(__file__).resolve().with_name("schemas")
@@ -428,7 +438,8 @@ def loads_json(text: str, source: str, schema: str | Sequence[str]) -> Any:
     import json
     what = load_schema(_names(schema)[-1])["title"]
     try:
-        body = json.loads(text, parse_constant=_reject_constant)
+        body = json.loads(text, parse_constant=_reject_constant,
+                          object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as exc:
         raise StlplanError(f"{source}:{exc.lineno}:{exc.colno}: not JSON: {exc.msg}") from None
     except ValueError as exc:

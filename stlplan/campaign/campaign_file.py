@@ -66,6 +66,10 @@ _TOP = {"campaign", "options", "params", "grid", "random"}
 _CAMPAIGN_KEYS = {"name", "missions", "command", "out", "workers", "timeout", "retries",
                   "seeds", "seed", "repetitions"}
 _DIST_KEYS = {"low", "high", "integer", "log", "choices"}
+#: the most jobs a campaign may list (each is a row of results.jsonl and a dict in memory)
+MAX_JOBS = 1_000_000
+#: the largest seed (``cli_types``' seeds are in 0..2^31-1)
+_MAX_SEED = 2**31 - 1
 
 
 def locate(text: str, file: str, table: str, key: str | None = None) -> Loc | None:
@@ -319,6 +323,7 @@ class _Reader:
                         grid_params=self.grid("grid.params", self.params),
                         **self.random(), seeds=self.seeds(c), workers=workers,
                         timeout=None if timeout is None else float(timeout), retries=retries)
+        self.check_size(camp)
         self.check_seed_option(camp)
         self.check_options(camp)
         self.check_params(camp)
@@ -439,6 +444,9 @@ class _Reader:
                                 "campaign", "seeds")
             for s in seeds:
                 self.number("campaign", "seeds", s, 0, integer=True)
+                if s > _MAX_SEED:
+                    raise self.fail(f"seeds must be at most {_MAX_SEED}, got {s}",
+                                    "campaign", "seeds")
             if len(set(seeds)) != len(seeds):
                 raise self.fail("seeds repeat a value (the jobs would be the same)",
                                 "campaign", "seeds")
@@ -447,7 +455,27 @@ class _Reader:
             return (None,)
         first = self.number("campaign", "seed", c.get("seed", 0), 0, integer=True)
         reps = self.number("campaign", "repetitions", c.get("repetitions", 1), 1, integer=True)
+        if reps > MAX_JOBS:              # before the seeds are listed
+            raise self.fail(f"repetitions must be at most {MAX_JOBS:.0e}, got {reps}",
+                            "campaign", "repetitions")
+        if first + reps - 1 > _MAX_SEED:
+            raise self.fail(f"the seeds {first}..{first + reps - 1} go past the largest seed "
+                            f"{_MAX_SEED}", "campaign", "seed" if "seed" in c else
+                            "repetitions")
         return tuple(range(first, first + reps))
+
+    def check_size(self, camp: Campaign) -> None:
+        grids = [*camp.grid_params.values(), *camp.grid_options.values()]
+        n = len(camp.missions) * math.prod(len(v) for v in grids) \
+            * max(1, camp.random_samples) * len(camp.seeds)
+        if n > MAX_JOBS:
+            table = ("grid.options" if camp.grid_options else "grid.params") if grids else (
+                "random" if camp.random_samples else "campaign")
+            raise self.fail(f"the campaign lists {n:.3g} jobs ({len(camp.missions)} "
+                            f"mission(s) x {math.prod(len(v) for v in grids)} grid point(s) "
+                            f"x {max(1, camp.random_samples)} random point(s) x "
+                            f"{len(camp.seeds)} seed(s)); at most {MAX_JOBS:.0e} are run",
+                            table, hint="sweep fewer values, or split the campaign")
 
     def check_seed_option(self, camp: Campaign) -> None:
         varied = {**camp.grid_options, **camp.random_options, **camp.options}

@@ -239,6 +239,8 @@ class TrackLoop:
         """
         from stlplan.cli_types import ellipsoid
         ref, plant = self.reference, self.plant
+        _check_pieces("--pieces", pieces, round((ref.end - ref.t0) * self.options.rate),
+                      f"simulation steps over the plan at {self.options.rate:g} Hz")
         radius, axes = ellipsoid(bound, self.agents,
                                  tuple(plant.state_names[i] for i in plant.disturbed),
                                  "--disturbance", f"disturbed states of the {plant.name} plant")
@@ -764,6 +766,8 @@ def replay_options(path: str, options: TrackOptions, plan: Plan,
                                    f"has {value!r}: give the same tracking options to replay")
         params = {**loop["plant_params"], **body["plant_params"]}
         gains = {**loop["gains"], **body["gains"]}
+        _check_replay_shapes(path, given["plant"], params, agents, signal, int(dist["pieces"]),
+                             list(off["states"]), offset)
     except (KeyError, TypeError, ValueError) as exc:
         raise StlplanError(f"{path}: malformed falsification result ({exc!r})") from None
     if options.disturbance:
@@ -773,6 +777,40 @@ def replay_options(path: str, options: TrackOptions, plan: Plan,
                            "--heading or --replan")
     return replace(options, plant_params=params, gains=gains, disturbance_signal=signal,
                    initial_offset=offset)
+
+
+def _check_replay_shapes(path: str, plant_name: str, params: dict, agents: tuple[str, ...],
+                         signal, pieces: int, states: list[str], offset: np.ndarray) -> None:
+    """Refuse a found.json whose disturbance or offset does not fit the replayed plant.
+
+    The disturbance values must be (agents, knots, the plant's disturbed states) with
+    ``pieces`` pieces, the initial offset (agents, the plant's states) named by its
+    states, or the replay would fail inside the simulation or not be the input found.
+    """
+    from stlplan.control.plants import make_plant
+    plant = make_plant(plant_name, **params)
+    dim = len(plant.disturbed)
+    v = signal.values
+    if v.shape[1] != len(agents) or v.shape[3] != dim:
+        raise StlplanError(f"{path}: disturbance.values has {v.shape[1]} agent(s) of "
+                           f"{v.shape[3]} component(s); the {plant_name} plant of the plan's "
+                           f"{len(agents)} agent(s) is disturbed in {dim} state(s) "
+                           f"({', '.join(plant.state_names[i] for i in plant.disturbed)})")
+    if pieces != signal.pieces:
+        raise StlplanError(f"{path}: disturbance.pieces is {pieces}, but its values have "
+                           f"{signal.pieces} piece(s) ({signal.kind})")
+    if states != list(plant.state_names) or offset.shape != (len(agents), plant.n):
+        raise StlplanError(f"{path}: initial_offset must name the {plant_name} plant's "
+                           f"states {', '.join(plant.state_names)} and give them for each of "
+                           f"the {len(agents)} agent(s); it has states {', '.join(states)} "
+                           f"and values of shape {offset.shape}")
+
+
+def _check_pieces(flag: str, pieces: int, steps: int, what: str) -> None:
+    """Refuse more pieces than ``steps`` (each piece lasts at least one step)."""
+    if pieces > max(1, steps):
+        raise StlplanError(f"{flag} {pieces}: more pieces than the {max(1, steps)} {what} "
+                           "(each piece must last at least one step)")
 
 
 def _fingerprint(mission) -> str:
@@ -873,6 +911,8 @@ class CoopLoop:
         from stlplan.control.network import network_links
         assert self.mission.network is not None          # checked in __post_init__
         h = float(self.mission.horizon)
+        for flag, k in (("--pieces", pieces), ("--dropouts", dropouts)):
+            _check_pieces(flag, k, self.mission.steps, "time steps of the mission")
         radius, axes = disturbance_bounds(self.mission, bound)
         return SearchSpace(self.agents, ("x", "y"), 2, radius, 0.0, h, pieces, kind,
                            links=network_links(self.mission.network), dropouts=dropouts,
@@ -1051,6 +1091,12 @@ def read_coop_replay(path: str, mission: Mission) -> tuple[CoopLoop, Candidates]
             raise StlplanError(f"{path}: found for mission {body['mission']!r}, not for this "
                                "mission (name or fingerprint differs)")
         plan = Plan.from_json(json.dumps(body["plan"]), f"{path}: plan")
+        from stlplan.mission.fingerprint import check_plan_matches
+        check_plan_matches(mission, plan, f"{path}: its plan", "the spec")
+        trigger = body["loop"]["trigger"]
+        if trigger is not None and not float(trigger) > 0:
+            raise StlplanError(f"{path}: loop.trigger must be a threshold > 0 or null, got "
+                               f"{trigger!r}")
         loop = CoopLoop(plan, mission, int(body["loop"]["seed"]), body["loop"]["trigger"])
         dist = body["disturbance"]
         if list(dist["agents"]) != list(loop.agents):
@@ -1059,8 +1105,18 @@ def read_coop_replay(path: str, mission: Mission) -> tuple[CoopLoop, Candidates]
         signal = DisturbanceSignal(np.asarray(dist["values"], float)[None], float(dist["t0"]),
                                    float(dist["duration"]), float(dist["bound"]),
                                    str(dist["kind"]))
+        if int(dist["pieces"]) != signal.pieces:
+            raise StlplanError(f"{path}: disturbance.pieces is {dist['pieces']}, but its "
+                               f"values have {signal.pieces} piece(s) ({signal.kind})")
         drops = tuple((str(d["link"][0]), str(d["link"][1]), float(d["start"]), float(d["end"]))
                       for d in body["dropouts"])
+        for i, (a, b, t0, t1) in enumerate(drops):
+            if not t0 <= t1:
+                raise StlplanError(f"{path}: dropouts[{i}] (link {a} - {b}) ends at {t1:g} "
+                                   f"before it starts at {t0:g}")
+        if set(body["start_delays"]) != set(loop.agents):
+            raise StlplanError(f"{path}: start_delays names {sorted(body['start_delays'])}; "
+                               f"the mission's agents are {list(loop.agents)}")
         delays = np.array([[float(body["start_delays"][a]) for a in loop.agents]])
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise StlplanError(f"{path}: malformed falsification result ({exc!r})") from None

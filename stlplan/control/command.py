@@ -293,6 +293,8 @@ def cmd_run(args) -> int:
     tube = args.tube if args.tube is not None else args.epsilon
     options = _options(args, tube)          # every option checked before planning
     mission = load_mission(args.spec, overrides(args))
+    if mission.network is not None:
+        _refuse_tracking_options(args)
     from stlplan.control.track import check_bound_names
     check_bound_names(options, mission)     # per-name bounds: before planning
     p = _plan_for_run(mission, args)
@@ -316,6 +318,31 @@ def cmd_run(args) -> int:
                       output=args.output, plot=args.plot)
     ex = execute(mission, p, options)
     return _report(mission, p, ex, args, (args.spec,))
+
+
+#: ``run``'s tracking options and their defaults: a mission with a network is
+#: coordinated (as ``coordinate``), which takes none of them
+_TRACK_ONLY = {"plant": None, "controller": None, "gains": None, "trigger": "state:0.05",
+               "rate": 100.0, "noise": 0.0, "tube": None, "alarm": None,
+               "alarm_bound": "upper", "heading": None, "replan": False}
+
+
+def _refuse_tracking_options(args) -> None:
+    """Refuse ``run``'s tracking options on a mission that is coordinated instead.
+
+    Coordination (``coordinate``) takes ``--disturbance``, ``--seed``, ``-o`` and
+    ``--plot`` only; a tracking option given would otherwise be ignored silently, and a
+    ``--tube`` seem checked when it is not.
+    """
+    from stlplan.errors import StlplanError
+    given = [k for k, default in _TRACK_ONLY.items()
+             if getattr(args, k, default) != default]
+    if given:
+        flags = ", ".join("--" + k.replace("_", "-") for k in given)
+        raise StlplanError(f"{args.spec}: the mission has a `network` block, so `run` "
+                           f"coordinates it (as `stlplan coordinate`) instead of tracking: "
+                           f"{flags} {'is' if len(given) == 1 else 'are'} not used there",
+                           hint="drop them, or track one vehicle's plan with `stlplan track`")
 
 
 def _plan_for_run(mission, args):

@@ -169,6 +169,10 @@ def normalised_rate(vehicles: Sequence[Vehicle]) -> float:
     return float(np.mean([v.speed / v.path.length for v in vehicles]))
 
 
+#: the most integration steps a run simulates (its arrays grow with them)
+MAX_STEPS = 1_000_000
+
+
 def simulate(vehicles: Sequence[Vehicle], duration: float, dt: float,
              coordination: Coordination = NO_COORDINATION, gains: FollowGains = GAINS,
              comms: Comms | None = None, current: np.ndarray | None = None,
@@ -226,6 +230,10 @@ def simulate(vehicles: Sequence[Vehicle], duration: float, dt: float,
         raise StlplanError("consensus coordination needs a communication network")
     steps = round(duration / dt)
     sub = max(1, math.ceil(dt / substep - 1e-9))
+    if steps * sub > MAX_STEPS:
+        raise StlplanError(f"the duration {duration:g} s is {steps * sub:.3g} integration "
+                           f"steps of {dt / sub:g} s; at most {MAX_STEPS:.0e} are simulated "
+                           f"(a duration of at most {MAX_STEPS // sub * dt:g} s)")
     h = dt / sub
     w = normalised_rate(vehicles)
     state = np.array([v.start for v in vehicles], dtype=float)

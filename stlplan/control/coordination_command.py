@@ -105,7 +105,9 @@ def run(args) -> int:
     starts = T.agent_times(args.delay, names, "--start-delay")
     gamma0 = np.array([-starts[a] if a in starts else 0.0 for a in names])
     if args.plan:                          # read (and validated) before any output
+        from stlplan.mission.fingerprint import check_plan_matches
         p = Plan.read(args.plan)
+        check_plan_matches(mission, p, args.plan, args.spec)
     print(f"mission    {mission.name}  ({args.spec})")
     if args.plan:
         print(f"margin     that of the given plan {args.plan}")

@@ -284,6 +284,9 @@ def follow_mission(mission, *, duration: float | None = None,
         current = current * axes / speed
     duration = mission.horizon if duration is None else duration
     steps = round(duration / mission.dt)
+    if steps > cp.MAX_STEPS:               # before the topology is realised for them
+        raise StlplanError(f"the duration {duration:g} s is {steps:.3g} time steps of "
+                           f"{mission.dt:g} s; at most {cp.MAX_STEPS:.0e} are simulated")
     comms = None
     if f.mode == "consensus":
         top = mission_topology(mission, steps + 1, seed if mission.network.seed == 0 else None)

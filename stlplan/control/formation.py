@@ -539,6 +539,10 @@ def decay_rate(times: np.ndarray, err: np.ndarray, lo: float = 1e-7) -> float | 
     return float(-slope)
 
 
+#: the most control updates a formation run simulates (its arrays grow with them)
+MAX_UPDATES = 1_000_000
+
+
 def simulate_formation(mission: Mission, *, duration: float | None = None,
                        rate: float = 100.0, disturbance: float | dict | tuple = 0.0,
                        seed: int = 0,
@@ -608,6 +612,10 @@ def simulate_formation(mission: Mission, *, duration: float | None = None,
     sub = max(1, round(mission.dt * rate))
     h = mission.dt / sub
     steps = max(1, round(duration / h))
+    if steps > MAX_UPDATES:
+        raise StlplanError(f"the duration {duration:g} s is {steps:.3g} control updates at "
+                           f"{1 / h:g} Hz; at most {MAX_UPDATES:.0e} are simulated (a "
+                           f"duration of at most {MAX_UPDATES * h:g} s at this rate)")
     # the graph changes (switches, drop-outs) at the mission's steps; held in between
     top = realise(mission.network, names, mission.dt, math.ceil(steps / sub),
                   seed=None if mission.network.dropout == 0 or mission.network.seed else seed)

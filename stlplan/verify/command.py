@@ -25,6 +25,11 @@ DESCRIPTION = (
     "Exit 0 safe, 1 unsafe, 2 bad input.")
 
 
+#: the most pieces per step of the inter-sample enclosure (each costs a matrix
+#: exponential and a set per agent and step)
+MAX_SUBSTEPS = 1000
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``verify`` and ``control-sets`` commands to the CLI's subparsers.
 
@@ -254,8 +259,8 @@ def run(args) -> int:
         raise StlplanError(f"--order must be >= 1, got {args.order:g}")
     if not 0 <= args.separation < float("inf"):
         raise StlplanError(f"--separation must be >= 0 metres, got {args.separation:g}")
-    if args.substeps < 1:
-        raise StlplanError(f"--substeps must be >= 1, got {args.substeps}")
+    if not 1 <= args.substeps <= MAX_SUBSTEPS:
+        raise StlplanError(f"--substeps must be in 1..{MAX_SUBSTEPS}, got {args.substeps}")
     mission = load_mission(args.spec, overrides(args))
     plan = Plan.read(args.plan)
     unc = uncertainty(args)

@@ -305,6 +305,47 @@ def agent_tube(agent: Agent, traj: Trajectory, dt: float, unc: reach.Uncertainty
     return AgentTube(agent.name, tube, K, occ, unc, between, inputs is not None)
 
 
+#: relative tolerance of ``_check_follows_model`` (the MILP solvers' feasibility
+#: tolerance is 1e-6 on its rows)
+_MODEL_TOL = 1e-5
+
+
+def _check_follows_model(agent: Agent, traj: Trajectory, dt: float, plan_file: str) -> None:
+    """Refuse a plan whose samples do not follow the agent's model or start.
+
+    The tube is the plan's states plus the tracking error from the plan's first state,
+    whose recursion assumes x[k+1] = Ad x[k] + Bd u[k] + cd (the feed-forward cancels);
+    a plan that starts elsewhere than the agent's start, or whose samples break the
+    recursion (edited, or of another model), would get a tube around states the
+    vehicle does not follow, and a "safe" that is not true. The unicycle's tube is
+    around its own simulated nominal, so only its start is checked.
+    """
+    X, U = traj.states, traj.inputs
+    for name, want in agent.start.items():
+        i = agent.states.index(name) if name in agent.states else None
+        if i is not None and abs(X[0, i] - want) > _MODEL_TOL * (1.0 + abs(want)):
+            raise StlplanError(
+                f"{plan_file}: agent {agent.name} starts at {name} = {X[0, i]:.6g}, not at "
+                f"its start {name} = {want:g} in the mission; verify's tube starts at the "
+                "plan's first state", hint="plan the mission again")
+    if agent.model == "unicycle" or not len(U):
+        return
+    model = agent_model(agent, dt)[1]
+    pred = X[:-1] @ model.A.T + U @ model.B.T + model.c
+    gap = np.abs(pred - X[1:])
+    scale = 1.0 + np.maximum(np.abs(pred), np.abs(X[1:]))
+    bad = np.argwhere(gap > _MODEL_TOL * scale)
+    if len(bad):
+        k, i = (int(j) for j in bad[0])
+        raise StlplanError(
+            f"{plan_file}: agent {agent.name}'s states do not follow its inputs through "
+            f"its {agent.model} model: from step {k} (t = {traj.times[k]:g}) the inputs "
+            f"lead to {agent.states[i]} = {pred[k, i]:.6g} at step {k + 1}, the plan has "
+            f"{X[k + 1, i]:.6g}; verify's tube is around the plan's states, which the "
+            "tracked vehicle follows only when they follow the inputs",
+            hint="plan the mission again (`stlplan plan SPEC -o PLAN.json`)")
+
+
 def _unicycle_tube(agent: Agent, traj: Trajectory, dt: float, unc: reach.Uncertainty,
                    gain: np.ndarray | None, order: float, intersample: bool,
                    substeps: int) -> AgentTube:
@@ -478,9 +519,11 @@ def verify_plan(mission: Mission, plan: Plan, uncertainty: UncertaintySpec = Unc
     Raises
     ------
     StlplanError
-        If the plan is not of ``mission``, the uncertainty names no state or input of
-        an agent, a gain has the wrong shape, the model is not supported, or the
-        commanded inputs break a bound on a combination of inputs.
+        If the plan is not of ``mission`` (or starts elsewhere than its agents' starts,
+        or its samples do not follow its inputs through a linear model), the
+        uncertainty names no state or input of an agent, a gain has the wrong shape, the
+        model is not supported, or the commanded inputs break a bound on a combination
+        of inputs.
     """
     check_plan_matches(mission, plan, *sources)
     uncertainty.check_names(mission)
@@ -488,6 +531,7 @@ def verify_plan(mission: Mission, plan: Plan, uncertainty: UncertaintySpec = Unc
     for traj in plan.trajectories:
         agent = mission.agent(traj.agent)
         unc = uncertainty.for_agent(agent.name, agent.states, agent.inputs)
+        _check_follows_model(agent, traj, mission.dt, sources[0])
         tubes.append(agent_tube(agent, traj, mission.dt, unc,
                                 gains if gains is None or isinstance(gains, np.ndarray)
                                 else gains.get(agent.name),
