@@ -214,7 +214,7 @@ class Evaluator:
             case ast.LinPred(terms, op, rhs):
                 sign = 1.0 if op in (">=", ">") else -1.0
                 margin = np.full(n, -sign * rhs)
-                with np.errstate(over="ignore", invalid="ignore"):   # refused just below
+                with np.errstate(invalid="ignore"):   # inf - inf: refused just below
                     for c, var in terms:
                         margin += (sign * c) * self.trace.column(str(var), f.loc)
                 if np.isnan(margin).any():      # inf - inf: min/max would hide it
