@@ -55,3 +55,21 @@ def test_a_predicate_below_the_solvers_tolerance_is_refused_not_called_infeasibl
     assert main(["plan", str(spec)]) == 2
     assert "tiny.stl:5:17: error: the milp backend cannot weigh a predicate" in \
         capsys.readouterr().err
+
+
+def test_track_refuses_a_plan_that_does_not_start_at_the_start(tmp_path, capsys):
+    import json
+
+    from stlplan.backends import plan
+    from stlplan.mission.loader import load_mission
+    spec = REPO / "specs" / "reach_avoid.stl"
+    body = json.loads(plan(load_mission(spec)).to_json())
+    path = tmp_path / "p.json"
+    path.write_text(json.dumps(body))
+    assert main(["track", str(spec), "--plan", str(path)]) in (0, 1)
+    for agent in body["agents"].values():
+        agent["states"]["x"][0] += 3.0                  # judged from elsewhere before
+    path.write_text(json.dumps(body))
+    capsys.readouterr()
+    assert main(["track", str(spec), "--plan", str(path)]) == 2
+    assert "starts at x = " in capsys.readouterr().err

@@ -107,6 +107,13 @@ def _check_trajectory(mission: Mission, tr, times: np.ndarray, plan_file: str,
         if not np.all(np.isfinite(arr)):
             raise StlplanError(f"{plan_file}: agent {tr.agent} has {what} that are not "
                                "finite numbers (NaN or infinity)")
+    for name, want in agent.start.items():      # track and verify begin at the plan's
+        if name in tr.state_names:               # first sample: it must be the start
+            got = float(tr.states[0, list(tr.state_names).index(name)])
+            if abs(got - want) > 1e-5 * (1.0 + abs(want)):
+                raise StlplanError(f"{plan_file}: agent {tr.agent} starts at {name} = "
+                                   f"{got:.6g}; its start in {spec_file} is {want:g}",
+                                   hint="plan the mission again")
     if not np.allclose(tr.times, times, rtol=0.0, atol=1e-9 * max(1.0, mission.horizon)):
         raise StlplanError(f"{plan_file}: agent {tr.agent}'s sample times are not k * "
                            f"{mission.dt:g} for k = 0..{N} (the time step of {spec_file})")
