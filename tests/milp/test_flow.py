@@ -155,7 +155,7 @@ def test_the_mission_option_reaches_the_planner_and_a_bad_value_is_refused():
     m = loads_mission(_mission(2) + "option disjunctions = flow\n")
     p = plan(m, solver="scip", margin=MARGIN, threads=1)
     assert p.settings["disjunctions"] == "flow"
-    with pytest.raises(StlplanError, match="binary, log, log-obstacles, flow"):
+    with pytest.raises(StlplanError, match="binary, log, log_obstacles, flow"):
         loads_mission(_mission(2) + "option disjunctions = flows\n")
 
 
