@@ -321,18 +321,31 @@ def test_ctrl_c_during_a_replan_ends_the_tracking(reach_avoid, tmp_path):
 
 
 def test_ctrl_c_during_the_diagnosis_stops_it(tmp_path):
-    """specs/conflict.stl is infeasible (proved by the first solve); its diagnosis runs
-    four more. A Ctrl-C in the first of them ends the diagnosis: no other solve, a note
-    says so, and the proved infeasibility is still reported (exit 1)."""
+    """specs/conflict.stl is infeasible (the first solve, then the exact check's);
+    its diagnosis runs four more. A Ctrl-C in the first of them ends the diagnosis: no
+    other solve, a note says so, and the proved infeasibility is still reported (exit
+    1)."""
     out = tmp_path / "p.json"
-    run, took = _run(AT_SOLVE.replace("NTH", "2"), "plan", "specs/conflict.stl", "-o", out)
+    run, took = _run(AT_SOLVE.replace("NTH", "3"), "plan", "specs/conflict.stl", "-o", out)
     assert run.returncode == 1, run.stdout + run.stderr
     assert took < PROMPT, took
     _quiet_and_clean(run)
     assert "status     infeasible" in run.stdout
     assert "diagnosis interrupted (Ctrl-C): no further solve was run" in run.stderr
-    assert "SOLVES 2" in run.stderr
+    assert "SOLVES 3" in run.stderr
     assert "would not help" not in run.stderr
+
+
+def test_ctrl_c_during_the_exact_check_is_not_a_verdict(tmp_path):
+    """The plan model of specs/conflict.stl is infeasible; a Ctrl-C in the exact check
+    (the second solve) leaves it unproved: interrupted, exit 130, never infeasible."""
+    out = tmp_path / "p.json"
+    run, took = _run(AT_SOLVE.replace("NTH", "2"), "plan", "specs/conflict.stl", "-o", out)
+    assert run.returncode == 130, run.stdout + run.stderr
+    assert took < PROMPT, took
+    _quiet_and_clean(run)
+    assert "status     interrupted" in run.stdout and "infeasible" not in run.stdout
+    assert "was not decided" in run.stdout and "SOLVES 2" in run.stderr
 
 
 def test_ctrl_c_during_a_formation_run_keeps_the_run_so_far(tmp_path):

@@ -27,7 +27,7 @@ DESCRIPTION = (
 
 #: the most pieces per step of the inter-sample enclosure (each costs a matrix
 #: exponential and a set per agent and step)
-MAX_SUBSTEPS = 1000
+MAX_SUBSTEPS = 10000
 
 
 def register(sub: argparse._SubParsersAction) -> None:

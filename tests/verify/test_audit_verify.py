@@ -99,7 +99,7 @@ def test_huge_substeps_refused_at_once(reach, capsys):
     _, _, path = reach
     assert main(["verify", str(REACH), "--plan", str(path), "--substeps", "100000000"]) == 2
     err = capsys.readouterr().err
-    assert "--substeps must be in 1..1000" in err and "Traceback" not in err
+    assert "--substeps must be in 1..10000" in err and "Traceback" not in err
 
 
 def test_plan_with_a_duplicated_key_is_refused(reach, tmp_path, capsys):
