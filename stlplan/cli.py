@@ -737,7 +737,7 @@ def cmd_plan(args) -> int:
     print("\n".join(_plan_lines(args, m, p)))
     if p.trajectories:
         _plan_outputs(args, m, p)
-    return _plan_outcome(m, p)
+    return _plan_outcome(m, p, args.epsilon)
 
 
 def _plan_lines(args, m, p) -> list[str]:
@@ -802,7 +802,7 @@ CONSERVATIVE_NO_PLAN = {
 }
 
 
-def _plan_outcome(m, p) -> int:
+def _plan_outcome(m, p, epsilon: float | None = None) -> int:
     """Print why a plan is not a plain success, and its notes; return the exit code.
 
     Not a plain success: infeasible, stopped early, or violated by the monitor. The exit
@@ -817,8 +817,11 @@ def _plan_outcome(m, p) -> int:
             print(f"  {note}", file=sys.stderr)
         return EXIT_NO
     if p.status is Status.INFEASIBLE:
+        robustly = (f" {_num(epsilon)}-robustly (together with every trajectory within "
+                    f"{_num(epsilon)} m of it; the formula itself may be satisfiable)"
+                    if epsilon else "")
         print(f"stlplan plan: no trajectory within the horizon ({_num(m.horizon)} time units, "
-              f"{m.steps} steps) satisfies the formula", file=sys.stderr)
+              f"{m.steps} steps) satisfies the formula{robustly}", file=sys.stderr)
         for note in p.notes:
             print(f"  {note}", file=sys.stderr)
         return EXIT_NO

@@ -73,3 +73,10 @@ def test_track_refuses_a_plan_that_does_not_start_at_the_start(tmp_path, capsys)
     capsys.readouterr()
     assert main(["track", str(spec), "--plan", str(path)]) == 2
     assert "starts at x = " in capsys.readouterr().err
+
+
+def test_no_epsilon_robust_plan_is_not_called_no_plan(capsys):
+    # reach_avoid is satisfiable; its 3-robust formula is not (the goal shrinks to nothing)
+    assert main(["plan", str(REPO / "specs" / "reach_avoid.stl"), "--epsilon", "3"]) == 1
+    err = capsys.readouterr().err
+    assert "satisfies the formula 3-robustly" in err and "may be satisfiable" in err
