@@ -35,7 +35,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Collection, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -374,7 +374,8 @@ def surface_figure(lines: Sequence[dict[str, Any]], x: str, y: str) -> bytes:
     return png(fig)
 
 
-def render(store: Store, folder: str | Path | None, swept: Sequence[str] | None = None) -> str:
+def render(store: Store, folder: str | Path | None, swept: Sequence[str] | None = None,
+           keys: Collection[str] | None = None) -> str:
     """Summarise the rows in ``store`` as a text table; with ``folder``, write files and plots.
 
     Parameters
@@ -385,6 +386,8 @@ def render(store: Store, folder: str | Path | None, swept: Sequence[str] | None 
         The report folder (None: the table only).
     swept : sequence of str, optional
         The columns to group by (default: the columns that vary, seed excluded).
+    keys : collection of str, optional
+        Only the rows of these job keys (a campaign's jobs); default every row.
 
     Returns
     -------
@@ -393,7 +396,11 @@ def render(store: Store, folder: str | Path | None, swept: Sequence[str] | None 
     """
     from stlplan.errors import StlplanError
     from stlplan.io import write_atomic
-    rows = [flat(r) for r in store.latest().values()]
+    latest = store.latest()
+    rows = [flat(r) for k, r in latest.items() if keys is None or k in keys]
+    apart = len(latest) - len(rows)
+    note = (f"\nnote       {apart} row(s) in {store.path} of jobs not in this campaign "
+            f"(kept in the file, left out of the report)" if apart else "")
     if not rows and not store.path.exists():
         raise StlplanError(f"no campaign results in {store.folder} (expected "
                            f"{store.path})")
@@ -402,7 +409,7 @@ def render(store: Store, folder: str | Path | None, swept: Sequence[str] | None 
     lines = summary(rows, by)
     text = table_text(lines)
     if folder is None:
-        return text
+        return text + note
     folder = Path(folder)
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -420,4 +427,4 @@ def render(store: Store, folder: str | Path | None, swept: Sequence[str] | None 
         numeric = [c for c in by if all(_num(line[c]) is not None for line in lines)]
         if len(by) == 2 and len(numeric) == 2:
             write_atomic(folder / "surface.png", surface_figure(lines, *numeric))
-    return text + f"\nreport     {folder}/ (summary.csv, rows.csv, plots)"
+    return text + note + f"\nreport     {folder}/ (summary.csv, rows.csv, plots)"

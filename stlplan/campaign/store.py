@@ -11,10 +11,14 @@ Issue 19, "Nothing lost": the lines are in ``DIR/results.jsonl``.
   a successful row; a failed row (``"error"`` set) is retried by the next run and
   superseded by its newer row.
 - Strict JSON (RFC 8259) through ``stlplan.io.strict``: infinities as "inf"/"-inf".
+- One writer: a sweep holds an exclusive lock on ``DIR/.sweep.lock`` (``Store.lock``)
+  while it runs, so a second sweep on the same folder is refused instead of running
+  every job again beside it (duplicate rows).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -26,6 +30,7 @@ from stlplan.errors import StlplanError
 
 ROW_SCHEMA = "stlplan.campaign.row/1"
 RESULTS = "results.jsonl"
+LOCK = ".sweep.lock"
 
 
 def job_key(job: Mapping[str, Any]) -> str:
@@ -69,6 +74,40 @@ class Store:
         except OSError as exc:
             raise StlplanError(f"--out {self.folder}: cannot create the campaign folder: "
                                f"{exc.strerror or exc}") from None
+
+    @contextlib.contextmanager
+    def lock(self) -> Iterator[None]:
+        """Hold the folder's writer lock (``DIR/.sweep.lock``) for the ``with`` block.
+
+        The lock (``flock``) goes with the process: a killed sweep leaves none behind.
+
+        Returns
+        -------
+        context manager
+            Holding the lock while the block runs.
+
+        Raises
+        ------
+        StlplanError
+            If another process holds it (a sweep running on the same folder).
+        """
+        import fcntl
+        path = self.folder / LOCK
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o666)
+        except OSError as exc:
+            raise StlplanError(f"--out {self.folder}: cannot create its lock file {path}: "
+                               f"{exc.strerror or exc}") from None
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise StlplanError(f"--out {self.folder}: another sweep is writing to this "
+                                   f"campaign folder (it holds {path}); wait for it to "
+                                   f"finish, or give another --out") from None
+            yield
+        finally:
+            os.close(fd)
 
     def append(self, row: Mapping[str, Any]) -> None:
         """Write ``row`` (with the row schema) as one line: one write, then fsync.
@@ -148,9 +187,11 @@ class Store:
 def read_rows(path: str | Path) -> Iterator[dict[str, Any]]:
     """Read the rows of a results file, skipping a last line cut short by a kill.
 
-    Lines that are not complete JSON objects (a write cut short by a kill) are skipped; a
-    row that does not match the row schema (stlplan/schemas/campaign.row-1.json) is a
-    StlplanError naming ``path:line`` and the field. A missing file has no rows.
+    A line that starts a JSON object but does not end it (a write cut short by a kill) is
+    skipped; any other line that is not a row (a file that is not a campaign's results)
+    is a StlplanError naming ``path:line``, so nothing is appended to a file of another
+    kind; a row that does not match the row schema (stlplan/schemas/campaign.row-1.json)
+    is a StlplanError naming ``path:line`` and the field. A missing file has no rows.
 
     Parameters
     ----------
@@ -165,11 +206,11 @@ def read_rows(path: str | Path) -> Iterator[dict[str, Any]]:
     Raises
     ------
     StlplanError
-        On a row that does not match the schema.
+        On a row that does not match the schema, or a line that is not a campaign row.
     """
     from stlplan.io import validate
     try:
-        fh = open(path, encoding="utf-8")
+        fh = open(path, encoding="utf-8", errors="replace")
     except FileNotFoundError:
         return
     except OSError as exc:
@@ -177,10 +218,18 @@ def read_rows(path: str | Path) -> Iterator[dict[str, Any]]:
             from None
     with fh:
         for number, line in enumerate(fh, 1):
+            if not line.strip():
+                continue
             try:
                 row = json.loads(line)
             except json.JSONDecodeError:
-                continue
-            if isinstance(row, dict) and row.get("schema") == ROW_SCHEMA:
-                validate(row, ROW_SCHEMA, f"{path}:{number}")
-                yield row
+                if line.startswith("{"):        # a row cut short by a kill
+                    continue
+                row = None
+            if not (isinstance(row, dict) and row.get("schema") == ROW_SCHEMA):
+                raise StlplanError(f"{path}:{number}: not a row of a campaign's results "
+                                   f"(schema {ROW_SCHEMA!r}): this file is not a campaign "
+                                   f"folder's results.jsonl; give the campaign another "
+                                   f"--out folder")
+            validate(row, ROW_SCHEMA, f"{path}:{number}")
+            yield row

@@ -287,6 +287,13 @@ def _file_hashes(options: Mapping[str, Any]) -> dict[str, str | None]:
     return out
 
 
+def _job_key(job: Mapping[str, Any]) -> str:
+    """Return the key of a job of ``Campaign.jobs`` (its input files' contents included)."""
+    files = _file_hashes(job["options"])
+    return job_key({**{k: job[k] for k in ("text", "params", "command", "options")},
+                    **({"files": files} if files else {})})
+
+
 def plan_jobs(camp: Campaign, store: Store) -> tuple[list[dict], list[str], int]:
     """List the campaign's distinct jobs minus those with a successful row in ``store``.
 
@@ -308,14 +315,20 @@ def plan_jobs(camp: Campaign, store: Store) -> tuple[list[dict], list[str], int]
     Raises
     ------
     StlplanError
-        On a row of ``store`` that does not match the row schema.
+        On a row of ``store`` that does not match the row schema, or a row of another
+        campaign (its ``campaign`` name differs: the rows are never mixed).
     """
-    done = store.done()
+    latest = store.latest()
+    for row in latest.values():
+        other = row.get("campaign")
+        if other is not None and other != camp.name:
+            raise StlplanError(f"--out {store.folder}: holds the results of campaign "
+                               f"{other!r} ({store.path}), not of {camp.name!r}; give "
+                               f"this campaign its own --out folder")
+    done = {key for key, row in latest.items() if row.get("error") is None}
     jobs, keys, seen, skipped = [], [], set(), 0
     for job in camp.jobs():
-        files = _file_hashes(job["options"])
-        key = job_key({**{k: job[k] for k in ("text", "params", "command", "options")},
-                       **({"files": files} if files else {})})
+        key = _job_key(job)
         if key in seen:
             continue
         seen.add(key)
@@ -390,11 +403,19 @@ def run_campaign(camp: Campaign, out: str | Path, *, scheduler: str | None = Non
     Raises
     ------
     StlplanError
-        If the engine cannot start (``Engine``).
+        If the engine cannot start (``Engine``), ``out`` holds rows of another campaign
+        (by name), or another sweep is writing to ``out`` (``Store.lock``).
     """
-    from stlplan.campaign.engine import Engine
     store = Store(out)
     store.create()
+    with store.lock():                  # one sweep at a time per folder
+        return _run_locked(camp, store, scheduler, workers, cluster, quiet)
+
+
+def _run_locked(camp: Campaign, store: Store, scheduler: str | None, workers: int | None,
+                cluster: str | None, quiet: bool) -> dict[str, float]:
+    """``run_campaign`` once the folder's lock is held."""
+    from stlplan.campaign.engine import Engine
     jobs, keys, skipped = plan_jobs(camp, store)
     counts = {"jobs": len(jobs) + skipped, "skipped": skipped, "ran": 0, "failed": 0,
               "startup_seconds": 0.0}
@@ -407,7 +428,8 @@ def run_campaign(camp: Campaign, out: str | Path, *, scheduler: str | None = Non
         progress = _Progress(len(jobs), engine.workers, quiet)     # once the workers are up
         try:
             for res in engine.map(run_job, jobs, timeout=camp.timeout, retries=camp.retries):
-                row = {**job_row(jobs[res.index], keys[res.index]), **(res.value or {}),
+                row = {**job_row(jobs[res.index], keys[res.index]), "campaign": camp.name,
+                       **(res.value or {}),
                        "error": res.error, "attempts": res.attempts, "seconds": res.seconds}
                 store.append(row)
                 counts["ran"] += 1
@@ -474,5 +496,8 @@ def run_command(args, command: str | None = None) -> int:
           f"failed, in {time.perf_counter() - t0:.1f} s (of which start-up of the "
           f"workers {counts['startup_seconds']:.1f} s)")
     print(f"results    {out / 'results.jsonl'}")
-    print(render(Store(out), args.report, camp.swept))
+    # the report is this campaign's: rows of jobs it no longer has (an edited grid) are
+    # kept in the file but left out
+    keys = {_job_key(job) for job in camp.jobs()}
+    print(render(Store(out), args.report, camp.swept, keys=keys))
     return EXIT_NO if counts["failed"] else EXIT_OK
