@@ -373,6 +373,61 @@ def tracking_rate(adjacency: np.ndarray, alpha: float, k: float, order: int = 1,
     return float(-lam.real.max())
 
 
+def _sampled_instability(adjacency: np.ndarray, alpha: float, k: float, gamma: float,
+                         leaderless: bool, delay: float, step: float, order: int = 1,
+                         damping: float = 2.0) -> str:
+    """Return why the law sampled every ``step`` s diverges ('' if it does not).
+
+    First order, the run updates e[k+1] = e[k] - h (alpha I + k L) e[k] (the frame
+    estimates xi[k+1] = xi[k] - h gamma (xi[k] - xi_r[k]) with leaders) on every graph of
+    the schedule: stable iff |1 - h a| < 1 for each eigenvalue a of alpha I + k L
+    (leaderless, the zero eigenvalue left out). Second order, the acceleration
+    c (-a e - v) is held over h and integrated exactly: [e, v] is multiplied by
+    [[1 - h^2 c a / 2, h - h^2 c / 2], [-h c a, 1 - h c]], stable iff its spectral
+    radius is below 1. With a delay of lag = round(D / h) updates (the leaderless
+    undirected first-order case ``guarantee`` covers), e[k+1] = e[k] - h k L e[k - lag],
+    stable iff h k mu < 2 sin(pi / (4 lag + 2)) for each nonzero mu (Levin and May 1976).
+    """
+    lag = round(delay / step) if delay > 0 else 0
+    worst = 0.0
+    for adj in {a.tobytes(): a for a in adjacency}.values():
+        mu = eig_laplacian(adj)
+        if leaderless:
+            mu = nonzero(mu)
+        if len(mu):
+            a = (0.0 if leaderless else alpha) + k * mu.astype(complex)
+            if lag:
+                worst = max(worst, float(np.abs(mu).max()))
+            elif order == 2:
+                c, h = damping, step
+                for am in a:
+                    m = np.array([[1 - h * h * c * am / 2, h - h * h * c / 2],
+                                  [-h * c * am, 1 - h * c]])
+                    worst = max(worst, float(np.abs(np.linalg.eigvals(m)).max()))
+            else:
+                worst = max(worst, float(np.abs(1 - step * a).max()))
+    rate = f"sampled every {step:g} s (the control rate {1 / step:.4g} Hz)"
+    if lag:
+        limit = 2 * math.sin(math.pi / (4 * lag + 2))
+        if step * k * worst >= limit:
+            return (f"{rate} with the delay as {lag} updates, h k lambda_max = "
+                    f"{step * k * worst:.4g} is not below 2 sin(pi / (4 lag + 2)) = "
+                    f"{limit:.4g}: the sampled delayed consensus x[k+1] = x[k] - h k L "
+                    "x[k - lag] diverges (Levin and May 1976) although the delay is below "
+                    "the continuous bound; raise --rate")
+        return ""
+    if worst >= 1:
+        what = ("the spectral radius of the held-acceleration step" if order == 2
+                else "max |1 - h (alpha + k mu)|")
+        return (f"{rate}, the law is unstable: {what} = {worst:.4g} >= 1 over the "
+                "Laplacian eigenvalues mu, so the continuous-time rates do not carry "
+                "over; raise --rate or lower alpha, k" + (", damping" if order == 2 else ""))
+    if not leaderless and abs(1 - step * gamma) >= 1:
+        return (f"{rate}, the frame estimates are unstable: |1 - h gamma| = "
+                f"{abs(1 - step * gamma):.4g} >= 1; raise --rate or lower gamma")
+    return ""
+
+
 @dataclass(frozen=True)
 class ConsensusReport:
     """What the (realised) graph guarantees for a formation.
@@ -425,7 +480,8 @@ class ConsensusReport:
 
 def guarantee(adjacency: np.ndarray, leaders: np.ndarray, dt: float, window_s: float,
               alpha: float, k: float, gamma: float, order: int = 1, damping: float = 2.0,
-              leaderless: bool = False, delay: float = 0.0) -> ConsensusReport:
+              leaderless: bool = False, delay: float = 0.0, step: float = 0.0
+              ) -> ConsensusReport:
     """Check what a realised schedule guarantees for a formation.
 
     The theory check of a formation over a realised schedule ``adjacency`` (K, n, n)
@@ -438,7 +494,13 @@ def guarantee(adjacency: np.ndarray, leaders: np.ndarray, dt: float, window_s: f
     (an estimate) and only the convergence itself is claimed. With a communication
     ``delay`` (s), leaderless first-order consensus on a fixed undirected graph is
     guaranteed iff the delay is below ``delay_bound``; every other case with a delay is
-    not guaranteed (no bound is known here).
+    not guaranteed (no bound is known here). Given the control ``step`` h of a
+    first-order run, the sampled law must be stable too (``_sampled_instability``):
+    Euler's condition max |1 - h (alpha + k mu)| < 1 over every graph's Laplacian
+    eigenvalues mu (and h gamma < 2 for the estimates), and with a delay of lag = D / h
+    updates, h k lambda_max < 2 sin(pi / (4 lag + 2)), the sampled delayed consensus
+    x[k+1] = x[k] - h k L x[k - lag] (Levin and May 1976): below the continuous bound
+    the sampled run can still diverge.
 
     Parameters
     ----------
@@ -464,6 +526,9 @@ def guarantee(adjacency: np.ndarray, leaders: np.ndarray, dt: float, window_s: f
         The team agrees on a frame without leaders.
     delay : float
         Uniform communication delay, s (default 0: none).
+    step : float
+        The control step h of the simulated run, s (default 0: continuous time, no
+        sampled-stability check).
 
     Returns
     -------
@@ -519,6 +584,11 @@ def guarantee(adjacency: np.ndarray, leaders: np.ndarray, dt: float, window_s: f
         elif reach:
             why += (f"; the delay {delay:g} s is below pi / (2 k lambda_max) = {limit:.4g} s "
                     "(Olfati-Saber and Murray 2004), the rate above ignores it")
+    if reach and step > 0:
+        unstable = _sampled_instability(adjacency, alpha, k, gamma, leaderless, delay, step,
+                                        order, damping)
+        if unstable:
+            reach, why = False, unstable
     return ConsensusReport(tuple(complex(m) for m in eig_laplacian(adj0)), tree, reach,
                            window_s, est, track, alpha + k * rho, critical_gamma(adj0),
                            predicted if reach else 0.0, reach, why, delay, bound)

@@ -1008,7 +1008,11 @@ class _Mailbox:
     when gamma leaves the prediction gamma_s + gamma'_s (t - t_s) its neighbours
     extrapolate from its last message by more than ``trigger`` (virtual time units);
     receiver i holds sender j's last message (``est_*[i, j]``: value, rate, time) that
-    arrived over a link up.
+    arrived over a link up. Event-triggered, a link that comes up brings the sender's
+    last broadcast (a handshake, as ``stlplan.control.formation`` does): without it a
+    receiver that was cut off when its neighbour broadcast would extrapolate an older
+    message for as long as the neighbour stays within its prediction, so what it hears
+    would not be within ``trigger`` of the neighbour's virtual time.
     """
 
     def __init__(self, gam: np.ndarray, rate: np.ndarray, trigger: float | None) -> None:
@@ -1017,7 +1021,8 @@ class _Mailbox:
         self.est_v, self.est_r, self.est_t = np.tile(gam, (n, 1)), np.tile(rate, (n, 1)), \
             np.zeros((n, n))
         self.sent_v, self.sent_r, self.sent_t = gam.copy(), rate.copy(), np.zeros(n)
-        self.messages = 0            #: broadcasts so far
+        self.before = np.zeros((n, n))   #: the links up at the previous step
+        self.messages = 0            #: broadcasts so far (and handshakes)
 
     def exchange(self, k: int, t: float, adj: np.ndarray, gam: np.ndarray, rate: np.ndarray
                  ) -> np.ndarray:
@@ -1041,6 +1046,14 @@ class _Mailbox:
             self.est_v = np.where(got, gam[None, :], self.est_v)
             self.est_r = np.where(got, rate[None, :], self.est_r)
             self.est_t = np.where(got, t, self.est_t)
+        if trigger is not None:      # handshake: a link that came up brings the last broadcast
+            fresh = (adj > 0) & (self.before == 0) & ~send[None, :]
+            if fresh.any():
+                self.messages += int(fresh.sum())
+                self.est_v = np.where(fresh, self.sent_v[None, :], self.est_v)
+                self.est_r = np.where(fresh, self.sent_r[None, :], self.est_r)
+                self.est_t = np.where(fresh, self.sent_t[None, :], self.est_t)
+        self.before = adj
         if trigger is None:
             return self.est_v
         return self.est_v + self.est_r * (t - self.est_t)
@@ -1167,7 +1180,9 @@ def _result(mission: Mission, plant: Plant, sched: _Schedule, run: _Run, top: To
                      "neighbourhood of 0, not to 0")
     if trigger is not None:
         notes.append(f"event-triggered broadcast (threshold {trigger:g}): {run.messages} "
-                     f"messages instead of {n * steps}")
+                     f"messages instead of {n * steps}; each agent hears its neighbours' "
+                     f"virtual times to within {trigger:g}, so the error converges to a "
+                     "neighbourhood of 0 set by the threshold, not to 0")
     return CoordinationResult(
         mission.name, names, times, run.G, run.GR, error, run.PE, executed,
         tuple(float(v) for v in sched.planned), tuple(float(v) for v in sched.targets),

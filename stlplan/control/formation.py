@@ -624,8 +624,9 @@ def simulate_formation(mission: Mission, *, duration: float | None = None,
             raise StlplanError("attitude consensus is simulated with periodic, undelayed "
                                "messages: drop --trigger and the network's `delay`")
         return _run_attitude(mission, form, names, h, sub, steps, top, bound, seed, axes)
-    return _run(mission, form, model, names, h, sub, steps, top, bound, seed, trigger,
-                frame_plan, axes)
+    with np.errstate(over="ignore", invalid="ignore"):    # a diverging run: _monitored
+        return _run(mission, form, model, names, h, sub, steps, top, bound, seed, trigger,
+                    frame_plan, axes)
 
 
 def _run_attitude(mission: Mission, form: Formation, names: tuple[str, ...], h: float,
@@ -765,7 +766,8 @@ def _run(mission: Mission, form: Formation, model: str, names: tuple[str, ...], 
     theory = guarantee(top.adjacency, lead, mission.dt, min(window, top.steps * mission.dt),
                        alpha, k_gain, gamma,
                        order=2 if model == "double_integrator" else 1, damping=damp,
-                       leaderless=leaderless, delay=lag * h)
+                       leaderless=leaderless, delay=max(lag * h, _network(mission).delay),
+                       step=h)
     interrupted = done < steps
     notes = _notes(_network(mission).delay, lag, h, times, steps, interrupted, disturbance,
                    trigger, messages, n)
@@ -1090,7 +1092,9 @@ def _notes(delay: float, lag: int, h: float, times: np.ndarray, steps: int,
                      "neighbourhood of 0, not to 0")
     if trigger is not None:
         notes.append(f"event-triggered broadcast (threshold {trigger:g}): {messages} "
-                     f"messages instead of {n * steps}")
+                     f"messages instead of {n * steps}; the errors converge to a "
+                     "neighbourhood of 0 set by the threshold, not to 0 (the rates above "
+                     "are those of periodic messages)")
     return notes
 
 
@@ -1139,6 +1143,14 @@ def _monitored(mission: Mission, r: FormationResult) -> FormationResult:
     from dataclasses import replace
 
     from stlplan.control.coordination import requirement_robustness
+    bad = np.flatnonzero(~np.isfinite(r.team_error))
+    if len(bad):           # the sampled law diverged: nothing a monitor can judge
+        th = r.theory
+        raise StlplanError(
+            f"the formation run of {mission.name} diverged: its errors overflow from t = "
+            f"{r.times[bad[0]]:g} s at the control rate {1 / (r.times[1] - r.times[0]):g} Hz"
+            + ("" if th.guaranteed else f" ({th.reason})"),
+            hint="raise --rate or lower the formation's gains")
     notes = list(r.notes)
     out, rho = requirement_robustness(mission, r.trace(mission.horizon), notes, "the run")
     return replace(r, requirements=out, robustness=rho, notes=tuple(notes))

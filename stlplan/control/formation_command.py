@@ -156,7 +156,8 @@ def print_result(mission, r) -> None:
     if th.delay:
         bound = "none known for this case" if th.delay_bound is None else (
             f"pi / (2 k lambda_max) = {th.delay_bound:.4g} s (Olfati-Saber and Murray 2004): "
-            + ("below, converges" if th.delay < th.delay_bound else "NOT below, diverges"))
+            + (("below, converges" if th.guaranteed else "below")
+               if th.delay < th.delay_bound else "NOT below, diverges"))
         print(f"delay      {th.delay:g} s on every message; bound {bound}")
     print(f"guarantee  {'yes' if th.guaranteed else 'NO'}: {th.reason}")
     settle = r.settling_time(SETTLE_TOL)

@@ -245,7 +245,7 @@ class TrackOptions:
             raise StlplanError(f"track option alarm_bound: expected upper or lower, got "
                                f"{self.alarm_bound!r}")
         if isinstance(self.trigger, str):
-            parse_trigger(self.trigger, 1.0 / self.rate)
+            _whole_period(parse_trigger(self.trigger, 1.0 / self.rate), self.rate)
 
     def with_(self, **changes) -> TrackOptions:
         """Return these options with ``changes``.
@@ -755,6 +755,24 @@ def track(plan: Plan, options: TrackOptions | str | Plant | None = None, *, miss
                      o.disturbance_signal.bound if o.disturbance_signal is not None
                      else _bound_max(o.disturbance), _bound_max(o.noise), o.seed,
                      tuple(notes) + _bound_notes(o) + runs.notes, runs.interrupted)
+
+
+def _whole_period(trig: Trigger, rate: float) -> None:
+    """Refuse a periodic trigger whose period is not a whole number of simulation steps.
+
+    The trigger is checked once per step of 1 / ``rate`` s, so such a period would
+    silently become the next whole number of steps (periodic:0.013 at 100 Hz updated
+    every 0.02 s).
+    """
+    if not isinstance(trig, Periodic):
+        return
+    steps = trig.period * rate
+    if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
+        actual = max(1, math.ceil(steps - 1e-6)) / rate
+        raise StlplanError(f"trigger {trig}: the period {trig.period:g} s is not a whole "
+                           f"number of simulation steps of {1 / rate:g} s (at {rate:g} Hz); "
+                           f"it would update every {actual:g} s",
+                           hint=f"periodic:{actual:g}, or a --rate that divides it")
 
 
 def _per_agent(value: Bounds, agents: tuple[str, ...], plant: Plant, which: str):
