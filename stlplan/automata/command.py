@@ -98,7 +98,8 @@ def run(args) -> int:
             raise StlplanError(f"--horizon {horizon:g} is not a multiple of the time step "
                                f"{dt:g}")
     if H > MAX_STEPS:      # UPPAAL's integers are 32-bit: t ranges over 0..H + 1
-        what = "--horizon" if args.horizon is not None else "the mission's horizon"
+        what = ("--horizon" if args.horizon is not None else "the mission's horizon"
+                if args.spec is not None else "the default horizon (the formula's + 10 dt)")
         raise StlplanError(f"{what} {H * dt:g} is more than {MAX_STEPS:g} time steps of "
                            f"dt = {dt:g}: lengthen the time step or shorten the horizon")
     if args.uppaal and H < h:

@@ -253,20 +253,38 @@ class Labels:
         if shape.is_empty or not anywhere:
             inside, touch = np.zeros(n, bool), np.zeros(n, bool)
         elif len(key) == 4:                           # static in space
-            inside = shapely.contains(shape, g.boxes) if throughout else np.zeros(n, bool)
-            touch = self._touch(shape, g.boxes)
+            inside = shapely.contains(shape, self._cells) if throughout else np.zeros(n, bool)
+            touch = self._touch(shape, self._cells)
         else:
             if region.velocity is None:   # _make_key gives a 6-tuple to moving regions only
                 raise AssertionError(f"a moving key for the static region {region.name}")
             vx, vy = region.velocity
-            b0 = shapely.transform(g.boxes, lambda c: c - np.array([vx * t0, vy * t0]))
-            b1 = shapely.transform(g.boxes, lambda c: c - np.array([vx * t1, vy * t1]))
+            b0 = shapely.transform(self._cells, lambda c: c - np.array([vx * t0, vy * t0]))
+            b1 = shapely.transform(self._cells, lambda c: c - np.array([vx * t1, vy * t1]))
             hulls = shapely.convex_hull(shapely.union(b0, b1))
             inside = shapely.contains(shape, hulls) if throughout else np.zeros(n, bool)
             touch = self._touch(shape, hulls)
         pair = (inside.reshape(g.ny, g.nx), touch.reshape(g.ny, g.nx))
         self.cache[key] = pair
         return pair
+
+    @cached_property
+    def _cells(self) -> np.ndarray:
+        """The cells shrunk by a rounding tolerance, row-major, for the labels.
+
+        ``x0 + ix * cell`` is off by an ulp or so from the decimal a region is written
+        in (``0.1 * 3 != 0.3``): a region that is a cell exactly would not contain it,
+        and a wall beside a cell would overlap it. The robot keeps ``cell / (2 S)``
+        (far more than the tolerance) inside its cells at the samples.
+        """
+        g = self.grid
+        scale = max(1.0, abs(g.x0), abs(g.y0), abs(g.x0) + g.nx * g.cell,
+                    abs(g.y0) + g.ny * g.cell)
+        tol = min(1e-9 * scale, 1e-6 * g.cell)
+        iy, ix = np.divmod(np.arange(g.nx * g.ny), g.nx)
+        x = g.x0 + ix * g.cell
+        y = g.y0 + iy * g.cell
+        return shapely.box(x + tol, y + tol, x + g.cell - tol, y + g.cell - tol)
 
     def _touch(self, shape, cells: np.ndarray) -> np.ndarray:
         hit = shapely.intersects(shape, cells)

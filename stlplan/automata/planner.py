@@ -3,8 +3,9 @@
 MITL formula -> network of timed automata (``mitl``); workspace -> grid with
 time-varying conservative labels (``grid``); least-time path in their product
 (``search``; a lasso for a recurrence such as ``G F[0,2] A`` when the labels do not
-vary in time); the cell path -> a unicycle trajectory whose samples lie inside the
-cells of the path by a margin and which enters a cell only in the last sub-step before
+vary in time, and when no lasso exists the search over the horizon, which the monitor
+reads the recurrence up to); the cell path -> a unicycle trajectory whose samples lie
+inside the cells of the path by a margin and which enters a cell only in the last sub-step before
 the cell path does (``refine``). The trajectory, sampled every dt / substeps, and the
 cell path, sampled every dt, are both re-checked by the monitor against the ORIGINAL
 formula; the plan's robustness is the trajectory's (at most minus the excess if the
@@ -298,6 +299,15 @@ def plan_automata(mission: Mission, options: AutomataOptions = AutomataOptions()
     t1 = time.perf_counter()
     search = lasso if use_lasso else least_time
     res = search(product, labels, start, N, moves, options.time_limit)
+    lasso_failed = use_lasso and res.status is Status.INFEASIBLE
+    if lasso_failed:
+        # no infinite run, but the monitor reads the horizon only: a G cut short by it
+        # may still hold on a finite path, so the horizon's least-time search decides
+        left = None if options.time_limit is None else max(
+            options.time_limit - (time.perf_counter() - t1), 0.0)
+        use_lasso = False
+        product = Product(network, N)
+        res = least_time(product, labels, start, N, moves, left)
     t_search = time.perf_counter() - t1
     stats: dict[str, float] = {
         "automaton_components": len(network.components),
@@ -311,7 +321,10 @@ def plan_automata(mission: Mission, options: AutomataOptions = AutomataOptions()
     if any(t != "time" for _, t in mission.objective.terms):
         notes.append("the automata backend minimises time (then moves); the mission's "
                      "other objective terms are not optimised")
-    if is_recurrence(f) and not use_lasso:
+    if lasso_failed:
+        notes.append("a recurrence with no infinite plan on the grid (no reachable cycle of "
+                     "the product): planned over the horizon, not as a lasso")
+    elif is_recurrence(f) and not use_lasso:
         notes.append("a recurrence over time-varying labels (moving obstacles, doors): "
                      "planned over the horizon, not as a lasso")
     backend_solver = "scc-lasso" if use_lasso else "layered-dijkstra"
@@ -378,7 +391,9 @@ def _judged(mission: Mission, grid, res, traj: Trajectory, S: int,
         notes.append("refinement left the two cells of a step (a bug: please report it)")
     plan = Plan(mission.name, "automata", Status.OPTIMAL, (traj,), report,
                 milp_robustness=rho_path, notes=tuple(notes), stats=stats)
-    rho = robustness(mission.formula, plan.trace(), mission.regions)
+    from stlplan.smooth.encode import next_as_shift
+    # X is one mission step dt, not one sample of the trajectory's dt / S
+    rho = robustness(next_as_shift(mission.formula, dt), plan.trace(), mission.regions)
     if rho <= 0 < rho_path:
         notes.append(f"the refined trajectory fails the formula at its samples (robustness "
                      f"{rho:.3g}) although the cell path satisfies it ({rho_path:.3g}): the "
