@@ -502,9 +502,27 @@ def _region_atoms(f: ast.Formula) -> set[tuple[str | None, str, bool]]:
 
 
 def _distance_atoms(f: ast.Formula) -> list[tuple[str, str, float]]:
-    """Return (a, b, d) of every ``dist(a, b) >= d`` (or >) atom of ``f``."""
-    return [(g.a, g.b, float(g.rhs)) for g in ast.walk(f)
+    """Return (a, b, d) of every ``dist(a, b) >= d`` (or >) atom of ``f`` in negation normal form.
+
+    ``!(dist(a, b) >= d)`` is ``dist(a, b) < d``: not a separation.
+    """
+    from stlplan.logic.rewrite import nnf
+    return [(g.a, g.b, float(g.rhs)) for g in ast.walk(nnf(f))
             if isinstance(g, ast.Dist) and g.op in (">=", ">")]
+
+
+def _unencoded_atoms(f: ast.Formula) -> list[str]:
+    """Return the atoms of ``f`` the NLP has no rows for (not ``in`` or ``dist >=``), as text."""
+    from stlplan.logic.printer import to_text
+    from stlplan.logic.rewrite import nnf
+    out: list[str] = []
+    for g in ast.walk(nnf(f)):
+        if isinstance(g, (ast.LinPred, ast.Prop)) or (
+                isinstance(g, ast.Dist) and g.op not in (">=", ">")):
+            text = to_text(g)
+            if text not in out:
+                out.append(text)
+    return out
 
 
 def _reference(plan: Plan, agent: str, t: np.ndarray) -> np.ndarray:
@@ -923,9 +941,16 @@ def refine(mission: Mission, plan: Plan, options: Any = None) -> Plan:
              **{f"structure_{k}": v for k, v in structure.items()}}
     report = SolverReport("ipopt", status, None, None, None, build, seconds,
                           int(tr.opti.nx), 0, int(tr.opti.ng))
-    notes = (f"nonlinear refinement (casadi/IPOPT) of the {plan.backend} plan: {K} Bezier "
-             f"segments of degree {N}, {tr.T:g} time units each"
-             + (f" (IPOPT failed on {K0} segments)" if K != K0 else ""),)
+    notes: tuple[str, ...] = (
+        f"nonlinear refinement (casadi/IPOPT) of the {plan.backend} plan: {K} Bezier "
+        f"segments of degree {N}, {tr.T:g} time units each"
+        + (f" (IPOPT failed on {K0} segments)" if K != K0 else ""),)
+    loose = _unencoded_atoms(mission.formula)
+    if loose:
+        notes += (f"the NLP does not encode {', '.join(loose[:5])}"
+                  + (f" and {len(loose) - 5} more" if len(loose) > 5 else "")
+                  + ": the refined plan meets them only if its solution happens to (the "
+                  "monitor judges it)",)
     if not ok:
         return Plan(mission.name, f"{plan.backend}+nlp", Status.ERROR, report=report,
                     notes=notes + (f"IPOPT ended {status}: no refined plan (a local "
@@ -1016,10 +1041,17 @@ def check_refined(mission: Mission, source: str, curves: dict[str, tuple[np.ndar
              f"deviation <= {deviation:.3g} m, robustness {simulated:.4g}; dynamics "
              f"residual on dense samples {residual:.3g}"]
     if certified is not None:
-        vehicle_bound = certified - deviation
-        extra.append(f"certified continuous-time robustness of the curves >= {certified:.4g}"
-                     + (f"; of the simulated vehicle >= {vehicle_bound:.4g}"
-                        f" (certified minus deviation)" if vehicle_bound > 0 else ""))
+        # region margins move 1:1 with the position, distances 2:1 (both agents move); a
+        # predicate on other signals (velocities...) moves by what the deviation does not say
+        lip = 2.0 if any(isinstance(g, ast.Dist) for g in ast.walk(formula)) else 1.0
+        other = any(isinstance(g, (ast.LinPred, ast.Prop)) for g in ast.walk(formula))
+        vehicle_bound = certified - lip * deviation
+        from stlplan.smooth.planner import round_down
+        extra.append(f"certified continuous-time robustness of the curves >= "
+                     f"{round_down(certified)}"
+                     + (f"; of the simulated vehicle >= {round_down(vehicle_bound)}"
+                        f" (certified minus {'twice ' if lip == 2 else ''}the deviation)"
+                        if vehicle_bound > 0 and not other else ""))
     else:
         extra.append(why)
     return replace(plan, robustness=dense, milp_robustness=certified, stats=stats,

@@ -403,26 +403,54 @@ def _unreachable(mission: Mission, goals: dict[str, str], interval: float,
     arrival the horizon allows (the mission's, minus the later arrivals' intervals). A
     proof of infeasibility of the mission; empty when none.
     """
-    import shapely
     out = []
     n = len(mission.agents)
+    required = _must_visit(nnf(mission.formula))
     for name, goal in goals.items():
         vmax = _speed_bound(mission, name)
-        if vmax is None:
+        region = mission.regions[goal]
+        # only a goal every satisfying run must enter proves anything (not one side of an
+        # `|`), and only a region that stays where it is at t = 0
+        if vmax is None or (name, goal) not in required or region.velocity is not None:
             continue
         a = mission.agent(name)
-        shape = mission.regions[goal].shape
-        if shape.kind == "circle":    # exact (shapely's circle is an inscribed polygon)
-            cx, cy, r = shape.data
-            gap = max(0.0, float(np.hypot(a.start["x"] - cx, a.start["y"] - cy)) - r)
-        else:
-            gap = float(shape.polygon.distance(shapely.Point(a.start["x"], a.start["y"])))
+        # to the region as the formula has it (``in(a, G + 2)``: grown), exact for circles
+        gap = max(0.0, -float(region.signed_distance(
+            np.array([[a.start["x"], a.start["y"]]]), np.zeros(1),
+            required[(name, goal)])[0]))
         latest = mission.horizon - interval * (n - 1 - order[name])
         if gap > vmax * latest + 1e-9:
+            need = f"needs {gap / vmax:.4g} time units" if vmax > 0 else "cannot move"
             out.append(f"vehicle {name} cannot reach {goal}: {gap:.4g} m away at speed "
-                       f"<= {vmax:g} needs {gap / vmax:.4g} time units, the horizon leaves "
-                       f"{latest:g}")
+                       f"<= {vmax:g} {need}, the horizon leaves {latest:g}")
     return out
+
+
+def _must_visit(f: ast.Formula) -> dict[tuple[str | None, str], float]:
+    """Return the (agent, region) pairs every run satisfying ``f`` (NNF) is inside at some instant.
+
+    With the largest buffer of the ``in`` atoms that require it (the most generous region).
+    ``&``: either side's; ``|``: both sides'; F, G, X, and the right side of U: the
+    operand's; release and negations: none.
+    """
+    match f:
+        case ast.InRegion(region, agent, buffer):
+            return {(agent, region): buffer}
+        case ast.And(args):
+            out: dict[tuple[str | None, str], float] = {}
+            for g in args:
+                for k, b in _must_visit(g).items():
+                    out[k] = max(out.get(k, -math.inf), b)
+            return out
+        case ast.Or(args):
+            sides = [_must_visit(g) for g in args]
+            if not sides:
+                return {}
+            keys = set(sides[0]).intersection(*sides[1:])
+            return {k: max(s[k] for s in sides) for k in keys}
+        case ast.Eventually(_, c) | ast.Always(_, c) | ast.Next(c) | ast.Until(_, _, c):
+            return _must_visit(c)
+    return {}
 
 
 def _speed_bound(mission: Mission, name: str) -> float | None:
@@ -549,11 +577,17 @@ def plan_team(mission: Mission, options: TeamOptions | None = None) -> Plan:
         "joint" if len(names) <= opts.joint_limit else "sequential")
     common = arrival == "simultaneous"
     t0 = time.perf_counter()
-    unreachable = _unreachable(mission, goals, interval, order)
+    unreachable = _unreachable(mission, goals, 0.0, order)     # the formula's own horizon
     if unreachable:
         return Plan(mission.name, "bernstein-team", Status.INFEASIBLE, notes=tuple(
             unreachable) + ("proved by distance over speed: no trajectory satisfies the "
                             "mission",), stats={"team_mode": mode})
+    late = _unreachable(mission, goals, interval, order) if interval else []
+    if late:     # only the arrival schedule is impossible: the formula itself may hold
+        return Plan(mission.name, "bernstein-team", Status.ERROR, notes=tuple(late) + (
+            f"the arrival schedule (every {interval:g}) leaves too little time; no team plan "
+            "with it (this does not prove that no trajectory satisfies the formula)",),
+            stats={"team_mode": mode})
     if mode == "joint":
         groups = [names]
     else:
@@ -799,28 +833,38 @@ def certified_robustness(mission: Mission, coeffs: dict[str, np.ndarray], edges:
         return None, f"not certified: {exc}"
 
 
-def _simulated_deviation(mission: Mission, curves, tfs, trajs) -> float:
-    """Return the largest |simulated - planned position| over vehicles and samples.
+def _simulated_deviation(mission: Mission, curves, tfs, trajs) -> tuple[float, float]:
+    """Return the largest |simulated - planned position|: up to the arrivals, and over the horizon.
 
-    Up to each vehicle's arrival; the nonlinear model integrated (``nlp.simulate_batch``,
-    the vehicles of one model and arrival time together) under the plan's input curves.
+    The nonlinear model integrated (``nlp.simulate_batch``, the vehicles of one model and
+    arrival time together) under the plan's input curves up to each vehicle's arrival,
+    then on from its simulated arrival state under the plan's inputs there (zero),
+    against the arrival state the plan holds: a unicycle stops, a fixed wing flies on.
     """
     groups: dict[tuple, list] = {}
     for tj in trajs:
         veh = agent_vehicle(mission.agent(tj.agent))
         key = (veh.model, tuple(sorted(veh.params.items())), veh.states, tfs[tj.agent])
         groups.setdefault(key, []).append((veh, tj))
-    deviation = 0.0
+    flight = held = 0.0
     for (_, _, _, tf), members in groups.items():
         veh, times = members[0][0], members[0][1].times
         flying = times <= tf
+        fly_t = times[flying] if times[flying][-1] >= tf else np.append(times[flying], tf)
         starts = np.stack([curves[tj.agent][0][0, 0] for _, tj in members])
         U = np.stack([curves[tj.agent][1] for _, tj in members])
-        xs = simulate_batch(veh, starts, U, tf, times[flying])
+        xs = simulate_batch(veh, starts, U, tf, fly_t)
         planned = np.stack([tj.states[flying, :2] for _, tj in members])
-        deviation = max(deviation, float(np.max(np.linalg.norm(xs[:, :, :2] - planned,
-                                                               axis=2))))
-    return deviation
+        flight = max(flight, float(np.max(np.linalg.norm(xs[:, :int(flying.sum()), :2]
+                                                         - planned, axis=2))))
+        later = times[~flying]
+        if len(later):
+            zero = np.zeros((len(members), 1, 2, len(veh.inputs)))
+            after = simulate_batch(veh, xs[:, -1], zero, float(later[-1]),
+                                   np.concatenate([[tf], later]))[:, 1:]
+            kept = np.stack([tj.states[~flying, :2] for _, tj in members])
+            held = max(held, float(np.max(np.linalg.norm(after[:, :, :2] - kept, axis=2))))
+    return flight, max(flight, held)
 
 
 def _check_team(mission: Mission, curves, tfs, pairs, opts: TeamOptions, mode: str,
@@ -844,7 +888,7 @@ def _check_team(mission: Mission, curves, tfs, pairs, opts: TeamOptions, mode: s
         xs = bz.evaluate(X[0], tau)
         us = np.where((times < tf)[:, None], bz.evaluate(U[0], tau), 0.0)[:-1]
         trajs.append(Trajectory(agent.name, times, agent.states, xs, agent.inputs, us))
-    deviation = _simulated_deviation(mission, curves, tfs, trajs)
+    flight, deviation = _simulated_deviation(mission, curves, tfs, trajs)
     pair_bounds = _pairs_lower(coeffs, pairs, edges, True, opts.tol)
     sep = {p: float(v.min()) for p, v in pair_bounds.items()}
     worst = min((sep[p] - d for p, d in pairs.items()), default=math.inf)
@@ -859,9 +903,10 @@ def _check_team(mission: Mission, curves, tfs, pairs, opts: TeamOptions, mode: s
                            f"the certified bound {certified:.9g} (mission {mission.name}): "
                            "a bug in the certifier")
     guarantee = CONTINUOUS if certified is not None and certified > 0 else SAMPLED
-    notes = _team_notes(curves, tfs, pairs, sep, opts, mode, arrival, interval, deviation,
-                        certified, why)
+    notes = _team_notes(curves, tfs, pairs, sep, opts, mode, arrival, interval, flight,
+                        deviation, certified, why)
     stats = {"team_mode": mode, "vehicles": len(curves), "sim_max_deviation": deviation,
+             "sim_max_deviation_flight": flight,
              "certified_separation_margin": worst if math.isfinite(worst) else 0.0,
              "dense_samples_per_segment": int(round(min(np.diff(edges)) / h)),
              **({"certified_robustness": certified} if certified is not None else {}),
@@ -872,7 +917,7 @@ def _check_team(mission: Mission, curves, tfs, pairs, opts: TeamOptions, mode: s
 
 
 def _team_notes(curves, tfs, pairs, sep, opts: TeamOptions, mode: str, arrival: str,
-                interval: float, deviation: float, certified: float | None,
+                interval: float, flight: float, deviation: float, certified: float | None,
                 why: str) -> list[str]:
     from stlplan.smooth.planner import round_down
     how = "one NLP" if mode == "joint" else \
@@ -897,13 +942,19 @@ def _team_notes(curves, tfs, pairs, sep, opts: TeamOptions, mode: str, arrival: 
         notes.append(why)
     else:
         notes.append(f"certified continuous-time robustness of the stored position curves "
-                     f">= {certified:.4g} (control points, polyhedral margins, certified "
+                     f">= {round_down(certified)} (control points, polyhedral margins, certified "
                      "distances)" + ("" if certified > 0 else ": not positive, so the plan "
                                      "is only checked on samples"))
     bound = "" if certified is None else (
-        f"; the vehicles' robustness is then >= {certified - 2 * deviation:.4g} (certified "
-        "minus twice the deviation: region margins move 1:1, distances 2:1 with it)")
+        f"; the vehicles' robustness is then >= {round_down(certified - 2 * deviation)} (certified "
+        "minus twice the deviation: region margins move 1:1, distances 2:1 with it)"
+        if certified - 2 * deviation > 0 else "; no bound for the vehicles themselves: "
+        "the certified robustness does not exceed twice the deviation")
+    after = "" if deviation <= flight else (
+        f" up to the arrivals, {deviation:.3g} m over the horizon (after its arrival a "
+        "vehicle under the plan's inputs there, zero, leaves the arrival state the plan "
+        "holds: a fixed wing flies on at its airspeed, an integrator coasts)")
     notes.append("the guarantee is about the position curves the plan stores; simulation of "
                  f"the nonlinear models under the plan's inputs (solve_ivp): deviation <= "
-                 f"{deviation:.3g} m" + bound)
+                 f"{flight:.3g} m" + after + bound)
     return notes
