@@ -902,9 +902,16 @@ def _check_team(mission: Mission, curves, tfs, pairs, opts: TeamOptions, mode: s
         raise CertifierBug(f"plan_team: the dense monitor gives robustness {dense:.9g} below "
                            f"the certified bound {certified:.9g} (mission {mission.name}): "
                            "a bug in the certifier")
-    guarantee = CONTINUOUS if certified is not None and certified > 0 else SAMPLED
+    # the guarantee is about the curves; it is given only when the vehicles, simulated
+    # under the plan's inputs, keep it too: a distance moves by both agents' deviations
+    flown = certified is not None and certified > 2 * flight
+    guarantee = CONTINUOUS if certified is not None and certified > 0 and flown else SAMPLED
     notes = _team_notes(curves, tfs, pairs, sep, opts, mode, arrival, interval, flight,
                         deviation, certified, why)
+    if certified is not None and certified > 0 and not flown:
+        notes.append(f"no continuous-time guarantee: the vehicles simulated under the plan's "
+                     f"inputs stray up to {flight:.3g} m from the curves before arriving, "
+                     f"more than half the certified robustness {certified:.3g}")
     stats = {"team_mode": mode, "vehicles": len(curves), "sim_max_deviation": deviation,
              "sim_max_deviation_flight": flight,
              "certified_separation_margin": worst if math.isfinite(worst) else 0.0,

@@ -315,3 +315,26 @@ def test_an_impossible_arrival_schedule_is_not_an_infeasible_formula():
     p = plan_team(m)
     assert p.status == "error" and not p.trajectories
     assert any("arrival schedule" in n for n in p.notes)
+
+
+QUAD_TEAM = """mission quad_team
+time step 1 horizon 12
+workspace box(0, 10, 0, 10)
+region G1 = box(8, 10, 8, 10)
+region G2 = box(8, 10, 0, 2)
+agent q1 : quadrotor_hover { start x = 1, y = 1 }
+agent q2 : quadrotor_hover { start x = 1, y = 9 }
+require reach: F G in(q1, G1) & F G in(q2, G2)
+require apart: G dist(q1, q2) >= 0.5
+"""
+
+
+def test_a_team_whose_vehicles_cannot_fly_its_curves_is_not_certified():
+    # the quadrotor team NLP holds the dynamics at its nodes only: the curves were
+    # "continuous-time certified" while the simulated vehicles strayed 8.4 m from them
+    from stlplan.backends import plan
+    p = plan(loads_mission(QUAD_TEAM, "quad_team.stl"), backend="bernstein")
+    flight, certified = p.stats["sim_max_deviation_flight"], p.stats["certified_robustness"]
+    assert 2 * flight >= certified > 0
+    assert p.guarantee == "sampled"
+    assert any("no continuous-time guarantee" in n for n in p.notes)
