@@ -529,17 +529,19 @@ def _monitor_formula(args, mission):
     """Return the formula monitor judges.
 
     ``--formula`` (parsed in the mission's dialect, its names resolved against the
-    mission) or the mission's formula.
+    mission) or the mission's formula; with a mission, ``X`` is one mission step (a plan
+    of the automata or bernstein backend is sampled more finely).
     """
     from stlplan.logic.parser import parse_formula
+    from stlplan.logic.rewrite import next_as_shift
     if args.formula is None:
         assert mission is not None          # without --formula the SPEC is required
-        return mission.formula
+        return next_as_shift(mission.formula, mission.dt)
     formula = parse_formula(args.formula, args.dialect or (mission.dialect if mission
                                                            else "STL"))
-    if mission:
+    if mission:                             # X is one mission step, also on a dense plan
         from stlplan.mission.loader import resolve_formula
-        formula = resolve_formula(mission, formula)
+        formula = next_as_shift(resolve_formula(mission, formula), mission.dt)
     return formula
 
 

@@ -80,3 +80,17 @@ def test_no_epsilon_robust_plan_is_not_called_no_plan(capsys):
     assert main(["plan", str(REPO / "specs" / "reach_avoid.stl"), "--epsilon", "3"]) == 1
     err = capsys.readouterr().err
     assert "satisfies the formula 3-robustly" in err and "may be satisfiable" in err
+
+
+def test_monitor_reads_x_as_one_mission_step_on_a_dense_plan(tmp_path, capsys):
+    # the automata plan has 4 samples per step: `monitor SPEC PLAN` read X as the next
+    # sample and called the plan `plan` had judged satisfied violated
+    spec = tmp_path / "x.stl"
+    spec.write_text("mission x\ndialect MITL\ntime step 1 horizon 3\nworkspace box(0, 3, 0, 3)\n"
+                    "region A = box(1, 2, 0, 1)\nagent robot : unicycle { start (0.5, 0.5) }\n"
+                    "require X (X (A))\noption backend = automata\n")
+    out = tmp_path / "x.json"
+    assert main(["plan", str(spec), "-o", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["monitor", str(spec), str(out)]) == 0
+    assert "verdict    satisfied" in capsys.readouterr().out

@@ -391,7 +391,7 @@ def _judged(mission: Mission, grid, res, traj: Trajectory, S: int,
         notes.append("refinement left the two cells of a step (a bug: please report it)")
     plan = Plan(mission.name, "automata", Status.OPTIMAL, (traj,), report,
                 milp_robustness=rho_path, notes=tuple(notes), stats=stats)
-    from stlplan.smooth.encode import next_as_shift
+    from stlplan.logic.rewrite import next_as_shift
     # X is one mission step dt, not one sample of the trajectory's dt / S
     rho = robustness(next_as_shift(mission.formula, dt), plan.trace(), mission.regions)
     if rho <= 0 < rho_path:

@@ -252,3 +252,43 @@ def promise(f: ast.Formula, epsilon: float) -> str:
     if missed:
         text += "; NOT covered (kept as written): " + ", ".join(missed)
     return text
+
+
+def next_as_always(c: ast.Formula, dt: float) -> ast.Formula:
+    """Return ``X c`` on a mission's grid: ``G[dt,dt] c``, c one mission step dt later.
+
+    Parameters
+    ----------
+    c : Formula
+        The operand of ``X``.
+    dt : float
+        The mission's time step (time units).
+
+    Returns
+    -------
+    Formula
+        ``G[dt,dt] c``.
+    """
+    return ast.Always(ast.Interval(dt, dt), c, loc=getattr(c, "loc", None))
+
+
+def next_as_shift(f: ast.Formula, dt: float) -> ast.Formula:
+    """Replace every ``X c`` in ``f`` by ``G[dt,dt] c``: X's meaning on the mission's grid.
+
+    The mission's time grid has sample k at k dt; made explicit for dense traces (on
+    which the monitor's X would step one dense sample instead).
+
+    Parameters
+    ----------
+    f : Formula
+        The formula.
+    dt : float
+        The mission's time step (time units).
+
+    Returns
+    -------
+    Formula
+        The formula without ``X``.
+    """
+    f = ast.map_children(f, lambda c: next_as_shift(c, dt))
+    return next_as_always(f.child, dt) if isinstance(f, ast.Next) else f

@@ -70,6 +70,7 @@ import numpy as np
 from stlplan.errors import StlplanError
 from stlplan.logic import ast
 from stlplan.logic.horizon import horizon_steps
+from stlplan.logic.rewrite import next_as_always
 from stlplan.milp.halfplanes import halfplanes
 from stlplan.milp.model import ModelBuilder
 from stlplan.mission.model import Agent, Mission
@@ -116,33 +117,6 @@ def _weights(sel: tuple, n: int, held: bool) -> np.ndarray:
     if sel[0] == "elev" or (sel[0] == "held" and held):
         return elevation_matrix(n, sel[2])[sel[1]]
     return np.eye(n + 1)[0 if sel[0] == "first" else -1]
-
-
-def _shift(c: ast.Formula, dt: float) -> ast.Formula:
-    """``X c`` as the bernstein backend reads it: c one mission step dt later."""
-    return ast.Always(ast.Interval(dt, dt), c, loc=getattr(c, "loc", None))
-
-
-def next_as_shift(f: ast.Formula, dt: float) -> ast.Formula:
-    """Replace every ``X c`` in ``f`` by ``G[dt,dt] c``: X's meaning on the mission's grid.
-
-    The mission's time grid has sample k at k dt; made explicit for dense traces (on
-    which the monitor's X would step one dense sample instead).
-
-    Parameters
-    ----------
-    f : Formula
-        The formula.
-    dt : float
-        The mission's time step (time units).
-
-    Returns
-    -------
-    Formula
-        The formula without ``X``.
-    """
-    f = ast.map_children(f, lambda c: next_as_shift(c, dt))
-    return _shift(f.child, dt) if isinstance(f, ast.Next) else f
 
 
 @dataclass(frozen=True, eq=False)
@@ -501,7 +475,7 @@ class BezierEncoder:
                 for i in range(len(s)):
                     self._or(s[i], [int(k[i]) for k in kids])
             case ast.Next(c):           # X c: c one mission step dt later (next_as_shift)
-                self._le(s, self.at(_shift(c, self.m.dt), kind))
+                self._le(s, self.at(next_as_always(c, self.m.dt), kind))
             case ast.Always(i, c) | ast.Eventually(i, c):
                 self._temporal(f, i, c, kind, s)
             case ast.Until(i, p, q):

@@ -1010,7 +1010,7 @@ def check_refined(mission: Mission, source: str, curves: dict[str, tuple[np.ndar
                 notes=tuple(notes), stats=stats,
                 coefficients={n: X[:, :, :2] for n, (X, _) in curves.items()},
                 durations=(T,) * K)
-    from stlplan.smooth.encode import next_as_shift
+    from stlplan.logic.rewrite import next_as_shift
     formula = next_as_shift(mission.formula, mission.dt)   # X is one mission step dt
     dense = robustness(formula, plan.trace(), mission.regions)
     certified, why = (certify(mission, plan.coefficients, K, N, opt.solver)

@@ -14,7 +14,7 @@ MILP solver adapters, and checks the plan twice, independently of the solver:
 
 The guarantee is "continuous-time certified" when rho > 0 (the MILP's robustness is a
 lower bound of the continuous-time robustness), else "sampled". ``X c`` means c one
-mission step dt later (``encode.next_as_shift``), on the dense samples as in the
+mission step dt later (``stlplan.logic.rewrite.next_as_shift``), on the dense samples as in the
 encoding.
 """
 
@@ -38,7 +38,8 @@ from stlplan.mission.model import Mission
 from stlplan.results import Plan, SolverReport, Trajectory
 from stlplan.smooth.bernstein import basis, derivative_matrix
 from stlplan.smooth.distance import curve_curve_distance, curve_polygon_distance
-from stlplan.smooth.encode import BezierEncoder, next_as_shift
+from stlplan.logic.rewrite import next_as_shift
+from stlplan.smooth.encode import BezierEncoder
 
 DEFAULT_DEGREE = 5      #: Bezier degree per segment (C^1 joints need >= 2; 5 leaves 2 free
                         #: interior control points per axis after position and velocity)

@@ -894,7 +894,7 @@ def _check_team(mission: Mission, curves, tfs, pairs, opts: TeamOptions, mode: s
     worst = min((sep[p] - d for p, d in pairs.items()), default=math.inf)
     plan = Plan(mission.name, "bernstein-team", Status.OPTIMAL, tuple(trajs), report=report,
                 coefficients=coeffs, durations=tuple(float(x) for x in np.diff(edges)))
-    from stlplan.smooth.encode import next_as_shift
+    from stlplan.logic.rewrite import next_as_shift
     dense = robustness(next_as_shift(mission.formula, mission.dt), plan.trace(),
                        mission.regions)     # X is one mission step dt on the dense trace
     certified, why = certified_robustness(mission, coeffs, edges, h, pair_bounds, opts.tol)
