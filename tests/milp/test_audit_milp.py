@@ -19,36 +19,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.optimize import linprog
-from shapely.geometry import Point, box
+from shapely.geometry import box
 
 from stlplan.backends import plan
 from stlplan.errors import StlplanError
 from stlplan.mission.loader import load_mission, loads_mission
 from tests.conftest import REPO
+from tests.random_formulas import random_formula, signed, text as formula_text
 
 UMAX, X0, MARGIN = 1.5, (1.0, 1.0), 1e-3
 
 
 # ------------------------------------------------------------- formulas, oracle
-def _text(f) -> str:
-    match f:
-        case ("in", n):
-            return f"in({n})"
-        case ("notin", n):
-            return f"!in({n})"
-        case ("lin", i, s, c):
-            return f"r.{'xy'[i]} {'>=' if s > 0 else '<='} {c:g}"
-        case ("and" | "or" as op, a, b):
-            return f"({_text(a)} {'&' if op == 'and' else '|'} {_text(b)})"
-        case ("not", a):
-            return f"!({_text(a)})"
-        case ("F" | "G" as op, a, b, c):
-            return f"{op}[{a},{b}] ({_text(c)})"
-        case ("U" | "R" as op, a, b, p, q):
-            return f"(({_text(p)}) {op}[{a},{b}] ({_text(q)}))"
-    raise AssertionError(f)
-
-
 def _nnf(f, neg: bool = False):
     dual = {"and": "or", "or": "and", "F": "G", "G": "F", "U": "R", "R": "U"}
     match f:
@@ -69,18 +51,13 @@ def _nnf(f, neg: bool = False):
     raise AssertionError(f)
 
 
-def _signed(shape, p) -> float:
-    d = shape.exterior.distance(Point(p))
-    return d if shape.contains(Point(p)) else -d
-
-
 def _rho(f, x, t, shapes) -> float:
     """Naive robustness (docs/design.md: until's inner range half-open)."""
     match f:
         case ("in", n):
-            return _signed(shapes[n], x[t])
+            return signed(shapes[n], x[t])
         case ("notin", n):
-            return -_signed(shapes[n], x[t])
+            return -signed(shapes[n], x[t])
         case ("lin", i, s, c):
             return s * (x[t, i] - c)
         case ("and", a, b):
@@ -213,30 +190,6 @@ def _oracle(f, N, boxes, objective):
     return best is not None, best
 
 
-def _formula(rng, names, budget: int, depth: int):
-    if depth == 0 or budget <= 0 or rng.random() < 0.25:
-        r = rng.random()
-        if r < 0.45:
-            return ("in", str(rng.choice(names)))
-        if r < 0.75:
-            return ("notin", str(rng.choice(names)))
-        return ("lin", int(rng.integers(0, 2)), int(rng.choice([1, -1])),
-                round(float(rng.uniform(1, 9)), 1))
-    op = str(rng.choice(["F", "G", "U", "R", "and", "or", "not"],
-                        p=[.25, .2, .12, .08, .15, .12, .08]))
-    if op in ("and", "or"):
-        return (op, _formula(rng, names, budget, depth - 1),
-                _formula(rng, names, budget, depth - 1))
-    if op == "not":
-        return ("not", _formula(rng, names, budget, depth - 1))
-    a = int(rng.integers(0, max(1, budget)))
-    b = int(rng.integers(a, budget + 1))
-    if op in ("F", "G"):
-        return (op, a, b, _formula(rng, names, budget - b, depth - 1))
-    return (op, a, b, _formula(rng, names, budget - b, depth - 1),
-            _formula(rng, names, budget - b, depth - 1))
-
-
 def _mission(seed: int):
     rng = np.random.default_rng(seed)
     N = int(rng.integers(3, 6))
@@ -246,14 +199,14 @@ def _mission(seed: int):
         w, h = rng.uniform(0.8, 3, 2)
         boxes[f"A{i}"] = (round(x0, 1), round(min(x0 + w, 10), 1), round(y0, 1),
                           round(min(y0 + h, 10), 1))
-    reqs = [_formula(rng, list(boxes), N, int(rng.integers(1, 4)))
+    reqs = [random_formula(rng, list(boxes), N, int(rng.integers(1, 4)))
             for _ in range(int(rng.integers(1, 3)))]
     objective = str(rng.choice(["effort", "robustness", "feasible"]))
     lines = [f"mission audit{seed}", f"time step 1 horizon {N}", "workspace box(0, 10, 0, 10)"]
     lines += [f"region {n} = box({b[0]}, {b[1]}, {b[2]}, {b[3]})" for n, b in boxes.items()]
     lines += ["agent r : single_integrator {", f"  start ({X0[0]}, {X0[1]})",
               f"  input |vx| <= {UMAX}, |vy| <= {UMAX}", "}"]
-    lines += [f"require q{i}: {_text(f)}" for i, f in enumerate(reqs)]
+    lines += [f"require q{i}: {formula_text(f)}" for i, f in enumerate(reqs)]
     lines += {"effort": ["minimize effort"], "robustness": ["maximize robustness"],
               "feasible": []}[objective]
     lines.append(f"option disjunctions = {rng.choice(['binary', 'log', 'flow'])}")

@@ -18,13 +18,14 @@ from math import comb
 import numpy as np
 import pytest
 import shapely
-from shapely.geometry import Point, box
+from shapely.geometry import box
 
 from stlplan.backends import plan
 from stlplan.errors import StlplanError
 from stlplan.mission.loader import load_mission, loads_mission
 from stlplan.smooth.planner import BernsteinOptions, plan_bernstein
 from tests.conftest import REPO
+from tests.random_formulas import random_formula, signed, text as formula_text
 
 SPEC = REPO / "specs" / "reach_avoid.stl"
 
@@ -83,37 +84,13 @@ def _bezier(P: np.ndarray, tau: np.ndarray) -> np.ndarray:
     return B @ P
 
 
-def _signed(shape, p) -> float:
-    d = shape.exterior.distance(Point(p))
-    return d if shape.contains(Point(p)) else -d
-
-
-def _text(f) -> str:
-    match f:
-        case ("in", n):
-            return f"in({n})"
-        case ("notin", n):
-            return f"!in({n})"
-        case ("lin", i, s, c):
-            return f"r.{'xy'[i]} {'>=' if s > 0 else '<='} {c:g}"
-        case ("and" | "or" as op, a, b):
-            return f"({_text(a)} {'&' if op == 'and' else '|'} {_text(b)})"
-        case ("not", a):
-            return f"!({_text(a)})"
-        case ("F" | "G" as op, a, b, c):
-            return f"{op}[{a},{b}] ({_text(c)})"
-        case ("U" | "R" as op, a, b, p, q):
-            return f"(({_text(p)}) {op}[{a},{b}] ({_text(q)}))"
-    raise AssertionError(f)
-
-
 def _signal(f, pts: np.ndarray, times: np.ndarray, shapes) -> np.ndarray:
     """Naive robustness at every dense sample (docs/design.md semantics; until's inner
     range half-open; release its dual)."""
     n = len(times)
     match f:
         case ("in", name):
-            return np.array([_signed(shapes[name], p) for p in pts])
+            return np.array([signed(shapes[name], p) for p in pts])
         case ("notin", name):
             return -_signal(("in", name), pts, times, shapes)
         case ("lin", i, s, c):
@@ -148,30 +125,6 @@ def _signal(f, pts: np.ndarray, times: np.ndarray, shapes) -> np.ndarray:
     raise AssertionError(f)
 
 
-def _formula(rng, names, budget: int, depth: int):
-    if depth == 0 or budget <= 0 or rng.random() < 0.25:
-        r = rng.random()
-        if r < 0.45:
-            return ("in", str(rng.choice(names)))
-        if r < 0.75:
-            return ("notin", str(rng.choice(names)))
-        return ("lin", int(rng.integers(0, 2)), int(rng.choice([1, -1])),
-                round(float(rng.uniform(1, 9)), 1))
-    op = str(rng.choice(["F", "G", "U", "R", "and", "or", "not"],
-                        p=[.25, .2, .12, .08, .15, .12, .08]))
-    if op in ("and", "or"):
-        return (op, _formula(rng, names, budget, depth - 1),
-                _formula(rng, names, budget, depth - 1))
-    if op == "not":
-        return ("not", _formula(rng, names, budget, depth - 1))
-    a = int(rng.integers(0, max(1, budget)))
-    b = int(rng.integers(a, budget + 1))
-    if op in ("F", "G"):
-        return (op, a, b, _formula(rng, names, budget - b, depth - 1))
-    return (op, a, b, _formula(rng, names, budget - b, depth - 1),
-            _formula(rng, names, budget - b, depth - 1))
-
-
 def _mission(seed: int):
     rng = np.random.default_rng(seed)
     N = int(rng.integers(4, 8))
@@ -187,7 +140,7 @@ def _mission(seed: int):
         obst = (round(x0, 1), round(x0 + w, 1), round(y0, 1), round(y0 + h, 1))
         if not (obst[0] <= 1 <= obst[1] and obst[2] <= 1 <= obst[3]):
             break
-    f = _formula(rng, list(boxes), N, int(rng.integers(1, 3)))
+    f = random_formula(rng, list(boxes), N, int(rng.integers(1, 3)))
     double = bool(rng.integers(0, 2))
     lines = [f"mission bz{seed}", f"time step 1 horizon {N}", "workspace box(0, 10, 0, 10)"]
     lines += [f"region {n} = box({b[0]}, {b[1]}, {b[2]}, {b[3]})" for n, b in boxes.items()]
@@ -198,7 +151,7 @@ def _mission(seed: int):
     else:
         lines += ["agent r : single_integrator {", "  start (1, 1)",
                   "  input |vx| <= 1.5, |vy| <= 1.5", "}"]
-    lines += [f"require q: {_text(f)}", "require safe: G !in(O)",
+    lines += [f"require q: {formula_text(f)}", "require safe: G !in(O)",
               str(rng.choice(["maximize robustness", "minimize effort"]))]
     shapes = {n: box(b[0], b[2], b[1], b[3]) for n, b in boxes.items()}
     shapes["O"] = box(obst[0], obst[2], obst[1], obst[3])
