@@ -20,17 +20,8 @@ from stlplan.campaign.report import render
 from stlplan.campaign.store import Store
 from stlplan.campaign.sweep import run_campaign
 from stlplan.errors import StlplanError
+from tests.campaign.test_store import MISSION
 
-MISSION = """\
-param gx = 3
-mission reach
-time step 1 horizon 6
-workspace box(-5, 5, -5, 5)
-region goal = box($gx, 4, -1, 1)
-agent a : single_integrator { start (0, 0) input |vx| <= 1, |vy| <= 1 }
-require F in(goal)
-minimize effort
-"""
 RUN = """\
 [campaign]
 name = "runs"
